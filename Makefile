@@ -1,0 +1,37 @@
+# codewheel: set-up and the two commands of the README.
+#   make demo   build and run the main job on the committed demo
+#   make test   build and run every test
+# Both install the Debian packages the build needs when they are missing.
+
+APT_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config
+CARGO ?= cargo
+
+.PHONY: deps build demo test bench lint clean
+
+deps:
+	@if ! pkg-config --exists opencv4 2>/dev/null || ! command -v clang >/dev/null 2>&1 \
+	    || ! ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1 \
+	    || ! ls /usr/include/opencv4/opencv2/aruco.hpp >/dev/null 2>&1; then \
+	  echo "installing system packages: $(APT_PACKAGES)"; \
+	  SUDO=$$(command -v sudo >/dev/null 2>&1 && [ "$$(id -u)" != 0 ] && echo sudo); \
+	  $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $(APT_PACKAGES); \
+	fi
+
+build: deps
+	$(CARGO) build --release
+
+demo: build
+	./target/release/codewheel demo
+
+test: deps
+	$(CARGO) test --release
+
+bench: deps
+	$(CARGO) bench
+
+lint: deps
+	$(CARGO) clippy --release --all-targets -- -D warnings
+
+clean:
+	$(CARGO) clean

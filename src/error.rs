@@ -1,0 +1,68 @@
+//! The library's error type. Every variant names what went wrong and, where a
+//! file is involved, which file: the binary prints the chain and exits non-zero.
+
+use std::path::PathBuf;
+
+/// Errors of the codewheel library.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A parameter is outside what the operation supports (an alphabet of 1,
+    /// a window of 0, a graph too large to hold in memory, ...).
+    #[error("invalid parameter: {0}")]
+    InvalidParameter(String),
+
+    /// A sequence string is malformed (a foreign symbol, too short, ...).
+    #[error("invalid sequence: {0}")]
+    InvalidSequence(String),
+
+    /// A codebook file or value breaks one of the rules of DESIGN.md.
+    #[error("invalid codebook {}: {reason}", path.display())]
+    InvalidCodebook { path: PathBuf, reason: String },
+
+    /// A search ended without finding a sequence with the requested properties.
+    #[error("no sequence found: {0}")]
+    NotFound(String),
+
+    /// Reading or writing a file failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// A JSON document could not be parsed.
+    #[error("{}: malformed JSON: {source}", path.display())]
+    Json {
+        path: PathBuf,
+        #[source]
+        source: serde_json::Error,
+    },
+
+    /// An image could not be encoded or decoded.
+    #[error("{}: {source}", path.display())]
+    Image {
+        path: PathBuf,
+        #[source]
+        source: image::ImageError,
+    },
+
+    /// An OpenCV call failed.
+    #[error("OpenCV: {0}")]
+    OpenCv(#[from] opencv::Error),
+}
+
+/// Result alias of the library.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// An I/O error with the path it concerns.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io { path: path.into(), source }
+    }
+
+    /// A codebook error with the path it concerns.
+    pub fn codebook(path: impl Into<PathBuf>, reason: impl Into<String>) -> Self {
+        Error::InvalidCodebook { path: path.into(), reason: reason.into() }
+    }
+}

@@ -1,0 +1,17 @@
+//! codewheel reads the absolute angle of robot wheels from camera frames.
+//!
+//! Each wheel carries error-tolerant cyclic sequences printed around its
+//! tread (Wolfe and Chirikjian, "Error-Tolerant Cyclic Sequences for
+//! Vision-Based Absolute Encoders"). This library holds every stage; the
+//! `codewheel` binary is a thin command line over it.
+//!
+//! - [`sequence`]: `(n, d)`-sequences and their search (the paper's Sections 2-3);
+//! - [`codebook`]: parallel sequences, their phasing (Section 4) and the codebook file;
+//! - [`artwork`]: printable tread strips (SVG, PDF, PNG).
+
+pub mod artwork;
+pub mod codebook;
+pub mod error;
+pub mod sequence;
+
+pub use error::{Error, Result};
