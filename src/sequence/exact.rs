@@ -73,7 +73,6 @@ pub struct Engine<'g> {
     g: &'g DeBruijn,
     balls: Balls,
     blocked: Vec<u16>,
-    allowed: Vec<bool>,
     free: usize,
     prefix_shift: u32,
     prefix_free: Vec<u32>,
@@ -139,7 +138,6 @@ impl<'g> Engine<'g> {
 
             balls,
             blocked: vec![0; slots],
-            allowed: vec![false; slots],
             free: 0,
             prefix_shift: g.bits() * (d - 1),
             prefix_free: vec![0; 1 << class_bits],
@@ -197,13 +195,14 @@ impl<'g> Engine<'g> {
     /// Sets which vertices the path may use besides `start`, and resets the
     /// blocked counts and bounds.
     fn reset(&mut self, start: u32, allowed: impl Fn(u32) -> bool) {
-        self.blocked.fill(0);
         self.prefix_free.fill(0);
         self.suffix_free.fill(0);
         self.free = 0;
         for v in 0..self.g.slots() as u32 {
             let ok = v != start && self.g.is_vertex(v) && allowed(v);
-            self.allowed[v as usize] = ok;
+            // A vertex the path may not use carries one permanent block, so
+            // "free" is a single test and counts change exactly on 0 <-> 1.
+            self.blocked[v as usize] = u16::from(!ok);
             if ok {
                 self.free += 1;
                 self.prefix_free[(v >> self.prefix_shift) as usize] += 1;
@@ -219,7 +218,7 @@ impl<'g> Engine<'g> {
         for &w in self.balls.of(v) {
             let b = &mut self.blocked[w as usize];
             *b += 1;
-            if *b == 1 && self.allowed[w as usize] {
+            if *b == 1 {
                 self.free -= 1;
                 let p = &mut self.prefix_free[(w >> self.prefix_shift) as usize];
                 *p -= 1;
@@ -239,7 +238,7 @@ impl<'g> Engine<'g> {
         for &w in self.balls.of(v) {
             let b = &mut self.blocked[w as usize];
             *b -= 1;
-            if *b == 0 && self.allowed[w as usize] {
+            if *b == 0 {
                 self.free += 1;
                 let p = &mut self.prefix_free[(w >> self.prefix_shift) as usize];
                 if *p == 0 {
@@ -257,7 +256,7 @@ impl<'g> Engine<'g> {
 
     #[inline]
     fn is_free(&self, v: u32) -> bool {
-        self.allowed[v as usize] && self.blocked[v as usize] == 0
+        self.blocked[v as usize] == 0
     }
 
     /// Free vertices that lie on some path from the end of the path back to

@@ -71,6 +71,11 @@ pub fn table(
                     seconds: 0.0,
                 },
             };
+            // An (n-1, d)-sequence read through windows of n is an (n, d)-sequence.
+            let cell = match cells.iter().find(|c: &&Cell| c.n + 1 == n && c.d == d) {
+                Some(up) if up.length > cell.length => Cell { n, d, proven: false, seconds: cell.seconds, ..up.clone() },
+                _ => cell,
+            };
             progress(&cell);
             cells.push(cell);
         }

@@ -1,0 +1,171 @@
+//! End-to-end runs of the `codewheel` binary in temporary directories: the
+//! sequence, codebook and print subcommands, their outputs re-read, and bad
+//! input refused with a message naming the file and a non-zero exit.
+
+use codewheel::codebook::Codebook;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn codewheel(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_codewheel")).args(args).output().expect("run codewheel")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = codewheel(args);
+    assert!(out.status.success(), "{args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Runs a command that must fail; returns its stderr.
+fn fails(args: &[&str]) -> String {
+    let out = codewheel(args);
+    assert!(!out.status.success(), "{args:?} should fail");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    err
+}
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/codebooks").join(name)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn search_writes_a_valid_codebook() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("8-2.json");
+    let stdout = ok(&["sequence", "search", "--n", "8", "--d", "2", "--out", s(&out)]);
+    assert!(stdout.contains("length 63") && stdout.contains("proven optimal"), "{stdout}");
+    let book = Codebook::load(&out).unwrap();
+    assert_eq!((book.length(), book.window(), book.min_distance()), (63, 8, 2));
+    let json = ok(&["sequence", "search", "--n", "6", "--d", "3", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["length"], 7);
+    assert_eq!(v["proven_optimal"], true);
+}
+
+#[test]
+fn random_sequences_are_reproducible() {
+    let a = ok(&["sequence", "random", "--n", "8", "--length", "170", "--seed", "3"]);
+    let b = ok(&["sequence", "random", "--n", "8", "--length", "170", "--seed", "3"]);
+    let c = ok(&["sequence", "random", "--n", "8", "--length", "170", "--seed", "4"]);
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+    assert_eq!(a.trim().len(), 170);
+}
+
+#[test]
+fn build_then_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("2x8-1.json");
+    ok(&["codebook", "build", "--generate", "2x(8,1)", "--length", "60", "--seed", "2", "--out", s(&out)]);
+    let stdout = ok(&["codebook", "check", s(&out)]);
+    assert!(stdout.contains("ok: 2 x K=60"), "{stdout}");
+    // From explicit sequences and from a file of them.
+    let book = Codebook::load(&out).unwrap();
+    let list = dir.path().join("seqs.txt");
+    let lines: Vec<String> = book.sequences().iter().map(|q| q.to_string()).collect();
+    std::fs::write(&list, lines.join("\n")).unwrap();
+    let again = dir.path().join("again.json");
+    ok(&["codebook", "build", "--sequence", s(&list), "--window", "8", "--out", s(&again)]);
+    let rebuilt = Codebook::load(&again).unwrap();
+    assert_eq!(rebuilt.min_distance(), book.min_distance());
+    let err = fails(&["codebook", "build", "--sequence", "0101", "--sequence", "01100", "--window", "3", "--out", s(&again)]);
+    assert!(err.contains("lengths"), "{err}");
+}
+
+#[test]
+fn the_paper_encoders_are_committed_and_valid() {
+    let shapes = [("10-1", 1, 10), ("8-1", 1, 8), ("10-2", 1, 10), ("2x8-1", 2, 8), ("3x8-1", 3, 8), ("2x10-2", 2, 10)];
+    for (name, strips, window) in shapes {
+        let book = Codebook::load(fixture(&format!("{name}.json"))).unwrap();
+        assert_eq!((book.strips(), book.window(), book.length()), (strips, window, 170), "{name}");
+        let d_each = if name.ends_with("-2") { 2 } else { 1 };
+        assert!(book.per_sequence_min_distance().iter().all(|&d| d >= d_each), "{name}");
+        assert!(book.source().is_some_and(|s| s.contains("--seed")), "{name} records no seed");
+    }
+}
+
+#[test]
+fn corrupt_codebooks_are_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(fixture("2x10-2.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["min_distance"] = serde_json::json!(9);
+    let bad = dir.path().join("claims.json");
+    std::fs::write(&bad, v.to_string()).unwrap();
+    let err = fails(&["codebook", "check", s(&bad)]);
+    assert!(err.contains("claims.json") && err.contains("min_distance claims 9"), "{err}");
+    let truncated = dir.path().join("truncated.json");
+    std::fs::write(&truncated, &text[..text.len() / 2]).unwrap();
+    let err = fails(&["codebook", "check", s(&truncated)]);
+    assert!(err.contains("truncated.json") && err.contains("malformed JSON"), "{err}");
+    let err = fails(&["codebook", "check", "/nonexistent/book.json"]);
+    assert!(err.contains("/nonexistent/book.json"), "{err}");
+}
+
+#[test]
+fn bad_flags_are_refused() {
+    let err = fails(&["sequence", "search", "--n", "6", "--d", "2", "--length", "40"]);
+    assert!(err.contains("Singleton bound"), "{err}");
+    let err = fails(&["sequence", "search", "--n", "6", "--d", "2", "--method", "magic"]);
+    assert!(err.contains("unknown method"), "{err}");
+    let err = fails(&["sequence", "search", "--n", "6", "--d", "2", "--time-limit", "0"]);
+    assert!(err.contains("time limit"), "{err}");
+    let err = fails(&["sequence", "search", "--n", "30", "--d", "2"]);
+    assert!(err.contains("bits a vertex"), "{err}");
+    let err = fails(&["sequence", "table", "--n", "9..3"]);
+    assert!(err.contains("--n"), "{err}");
+    let err = fails(&["read"]);
+    assert!(err.contains("not implemented yet"), "{err}");
+}
+
+/// Prints a codebook, reads the PNG back and recovers every bit of every
+/// strip at the centres of the bits (artwork layout of DESIGN.md).
+#[test]
+fn printed_png_gives_back_the_sequences() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["3x8-1", "2x10-2"] {
+        let book = Codebook::load(fixture(&format!("{name}.json"))).unwrap();
+        let png = dir.path().join(format!("{name}.png"));
+        let svg = dir.path().join(format!("{name}.svg"));
+        let pdf = dir.path().join(format!("{name}.pdf"));
+        let (radius, width, margin, dpi) = (0.055, 0.012, 0.006, 300.0);
+        ok(&[
+            "print", "--codebook", s(&fixture(&format!("{name}.json"))), "--radius", "0.055", "--width", "0.012",
+            "--margin", "0.006", "--dpi", "300", "--out", s(&png), "--out", s(&svg), "--out", s(&pdf),
+        ]);
+        let img = image::open(&png).unwrap().to_luma8();
+        let px = dpi / 0.0254;
+        let length = 2.0 * std::f64::consts::PI * radius;
+        assert_eq!(img.width(), ((length + 2.0 * margin) * px).ceil() as u32);
+        let (k, m) = (book.length(), book.strips());
+        for (l, seq) in book.sequences().iter().enumerate() {
+            let y = (margin + (l as f64 + 0.5) * width / m as f64) * px;
+            let read: Vec<u8> = (0..k)
+                .map(|i| {
+                    let x = (margin + (i as f64 + 0.5) * length / k as f64) * px;
+                    u8::from(img.get_pixel(x as u32, y as u32).0[0] > 127)
+                })
+                .collect();
+            assert_eq!(read, seq.symbols(), "{name} strip {l}");
+        }
+        assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
+        check_pdf_xref(&std::fs::read(&pdf).unwrap());
+    }
+}
+
+/// Every object offset in the PDF's cross-reference table points at that object.
+fn check_pdf_xref(pdf: &[u8]) {
+    let text = String::from_utf8_lossy(pdf);
+    let start: usize = text.rsplit("startxref\n").next().unwrap().lines().next().unwrap().parse().unwrap();
+    assert!(text[start..].starts_with("xref"));
+    let offsets: Vec<usize> = text[start..].lines().skip(3).take_while(|l| l.ends_with(" n ")).map(|l| l[..10].parse().unwrap()).collect();
+    assert_eq!(offsets.len(), 5);
+    for (i, off) in offsets.iter().enumerate() {
+        assert!(text[*off..].starts_with(&format!("{} 0 obj", i + 1)), "object {}", i + 1);
+    }
+}
