@@ -68,7 +68,7 @@ impl Artwork {
     /// When the radius or width is not positive or the margin is negative.
     pub fn new(book: &Codebook, config: &ArtworkConfig) -> Result<Self> {
         let ArtworkConfig { radius_m, width_m, margin_m, marks } = *config;
-        if !(radius_m > 0.0 && radius_m.is_finite()) || !(width_m > 0.0 && width_m.is_finite()) {
+        if !(radius_m > 0.0 && radius_m.is_finite() && width_m > 0.0 && width_m.is_finite()) {
             return Err(Error::InvalidParameter(format!(
                 "radius {radius_m} m and width {width_m} m must be positive"
             )));

@@ -97,7 +97,7 @@ fn best_shift(base: &[u16], d: &DistanceMatrix) -> (usize, Score) {
             floor.fetch_max(s.min, Ordering::Relaxed);
             Some((t, s))
         })
-        .reduce_with(|a, b| pick(a, b))
+        .reduce_with(pick)
         .unwrap_or((0, Score { min: 0, sum_sq: 0 }))
 }
 

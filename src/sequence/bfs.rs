@@ -69,7 +69,7 @@ pub fn bfs(g: &DeBruijn, d: u32, length: Option<usize>, deadline: Option<Instant
         // with T = false are never pushed.
         let mut queue = std::collections::VecDeque::from([0u32]);
         while let Some(i) = queue.pop_front() {
-            if nodes.len() >= max_paths || (paths % 4096 == 0 && deadline.is_some_and(|t| Instant::now() >= t)) {
+            if nodes.len() >= max_paths || (paths.is_multiple_of(4096) && deadline.is_some_and(|t| Instant::now() >= t)) {
                 complete = false;
                 break 'starts;
             }

@@ -25,6 +25,7 @@ use rand::seq::SliceRandom;
 use rand::RngCore;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// How often (in path levels) the reachability bound is recomputed; it costs
@@ -71,7 +72,7 @@ pub fn upper_bound(q: u8, n: usize, d: u32) -> usize {
 /// counting bounds, allocated once and reused across starts and restarts.
 pub struct Engine<'g> {
     g: &'g DeBruijn,
-    balls: Balls,
+    balls: Arc<Balls>,
     blocked: Vec<u16>,
     free: usize,
     prefix_shift: u32,
@@ -130,10 +131,15 @@ impl<'g> Engine<'g> {
         if d == 0 || d as usize > n {
             return Err(Error::InvalidParameter(format!("distance d = {d} must be in 1..={n}")));
         }
-        let balls = Balls::new(g, d - 1)?;
+        Ok(Engine::with_balls(g, d, Arc::new(Balls::new(g, d - 1)?)))
+    }
+
+    /// An engine that shares the distance balls (radius `d - 1`) of another.
+    fn with_balls(g: &'g DeBruijn, d: u32, balls: Arc<Balls>) -> Self {
+        let n = g.window();
         let slots = g.slots();
         let class_bits = g.bits() * (n as u32 + 1 - d);
-        Ok(Engine {
+        Engine {
             g,
 
             balls,
@@ -164,7 +170,7 @@ impl<'g> Engine<'g> {
             shared: None,
             start_rank: 0,
             recorded: false,
-        })
+        }
     }
 
     /// Stops the search at this instant (checked every few thousand nodes).
@@ -365,7 +371,7 @@ impl<'g> Engine<'g> {
     fn limit_reached(&mut self) -> bool {
         if self.nodes >= self.node_limit {
             self.stopped = true;
-        } else if self.nodes % CLOCK_EVERY == 0 {
+        } else if self.nodes.is_multiple_of(CLOCK_EVERY) {
             if self.deadline.is_some_and(|deadline| Instant::now() >= deadline) {
                 self.stopped = true;
             }
@@ -422,7 +428,7 @@ impl<'g> Engine<'g> {
             Goal::Length(k) => k - len,
             Goal::Longest { .. } => usize::MAX,
         };
-        if len % REACH_EVERY == 0 || closing_in <= 2 * self.g.window() {
+        if len.is_multiple_of(REACH_EVERY) || closing_in <= 2 * self.g.window() {
             match self.reachable_bound() {
                 Some(r) if len + r.room >= needed && r.return_edges <= closing_in.saturating_add(1) => {}
                 _ => return,
@@ -525,6 +531,14 @@ pub fn exact(g: &DeBruijn, d: u32, config: ExactConfig) -> Result<ExactOutcome> 
     let symmetry = config.symmetry;
     // Searches one start; false when stopped by the deadline.
     let run = |engine: &mut Engine, start: u32| -> bool {
+        // Every vertex of the cycle is at least `start`: too few are left.
+        engine.goal = config.goal;
+        engine.start_rank = start_rank(start);
+        engine.sync_shared();
+        if (g.slots() - start as usize) < engine.needed().max(n) {
+            engine.recorded = false;
+            return true;
+        }
         let allowed = |v: u32| v > start && (!symmetry || sym_ok(start, v));
         // A cheap look at the room before the search proper.
         engine.reset(start, allowed);
@@ -566,18 +580,17 @@ pub fn exact(g: &DeBruijn, d: u32, config: ExactConfig) -> Result<ExactOutcome> 
             if known >= bound {
                 return Ok(ExactOutcome { sequence: None, complete: true, nodes: 0 });
             }
+            let template = Engine::new(g, d)?;
             let results: Vec<(u64, Vec<u32>, u64, bool)> = starts
                 .par_iter()
                 .map_init(
                     || {
-                        Engine::new(g, d).map(|mut e| {
-                            e.set_deadline(config.deadline);
-                            e.shared = Some(&shared);
-                            e
-                        })
+                        let mut e = Engine::with_balls(g, d, Arc::clone(&template.balls));
+                        e.set_deadline(config.deadline);
+                        e.shared = Some(&shared);
+                        e
                     },
                     |engine, &start| {
-                        let Ok(engine) = engine else { return (0, Vec::new(), 0, false) };
                         if (shared.load(Ordering::Relaxed) >> 34) as usize >= bound {
                             return (0, Vec::new(), 0, true);
                         }
@@ -592,8 +605,6 @@ pub fn exact(g: &DeBruijn, d: u32, config: ExactConfig) -> Result<ExactOutcome> 
                     },
                 )
                 .collect();
-            // An engine that failed to build failed for every worker alike.
-            Engine::new(g, d)?;
             let complete = results.iter().all(|r| r.3);
             let nodes = results.iter().map(|r| r.2).sum();
             let best = results.into_iter().filter(|r| !r.1.is_empty()).max_by_key(|r| r.0);
@@ -621,7 +632,7 @@ pub fn de_bruijn(q: u8, n: usize) -> Result<Sequence> {
 
 fn fkm(t: usize, p: usize, n: usize, q: u8, a: &mut [u8], out: &mut Vec<u8>) {
     if t > n {
-        if n % p == 0 {
+        if n.is_multiple_of(p) {
             out.extend_from_slice(&a[1..=p]);
         }
         return;

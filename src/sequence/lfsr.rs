@@ -30,7 +30,7 @@ pub struct LfsrSequence {
 }
 
 fn is_prime(q: u8) -> bool {
-    q >= 2 && (2..q).all(|p| q % p != 0)
+    q >= 2 && (2..q).all(|p| !q.is_multiple_of(p))
 }
 
 /// Longest cycle of the register (`None` for the zero state only).
