@@ -19,6 +19,14 @@ pub enum Error {
     #[error("invalid codebook {}: {reason}", path.display())]
     InvalidCodebook { path: PathBuf, reason: String },
 
+    /// A camera calibration file is malformed or unusable.
+    #[error("invalid calibration {}: {reason}", path.display())]
+    InvalidCalibration { path: PathBuf, reason: String },
+
+    /// A rig file is malformed or unusable.
+    #[error("invalid rig {}: {reason}", path.display())]
+    InvalidRig { path: PathBuf, reason: String },
+
     /// A search ended without finding a sequence with the requested properties.
     #[error("no sequence found: {0}")]
     NotFound(String),
@@ -59,6 +67,16 @@ impl Error {
     /// An I/O error with the path it concerns.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io { path: path.into(), source }
+    }
+
+    /// A calibration error with the path it concerns.
+    pub fn calibration(path: impl Into<PathBuf>, reason: impl Into<String>) -> Self {
+        Error::InvalidCalibration { path: path.into(), reason: reason.into() }
+    }
+
+    /// A rig error with the path it concerns.
+    pub fn rig(path: impl Into<PathBuf>, reason: impl Into<String>) -> Self {
+        Error::InvalidRig { path: path.into(), reason: reason.into() }
     }
 
     /// A codebook error with the path it concerns.

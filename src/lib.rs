@@ -10,8 +10,11 @@
 //! - [`artwork`]: printable tread strips (SVG, PDF, PNG).
 
 pub mod artwork;
+pub mod camera;
 pub mod codebook;
 pub mod error;
+pub mod geometry;
+pub mod rig;
 pub mod sequence;
 
 pub use error::{Error, Result};

@@ -1,0 +1,286 @@
+//! The rig: which robots exist, their tags, and where each wheel sits in the
+//! tag (robot) frame, with its codebook (DESIGN.md `codewheel-rig/1`). The
+//! tread point at body angle `alpha` and axial offset `x` is
+//! `P(alpha, x) = c + x a + R (cos(alpha) u + sin(alpha) f)`, `f = u x a`;
+//! code coordinate `s` sits at `alpha = 2 pi s / K - theta`.
+//!
+//! Extension (README): a robot may give its `body` as an axis-aligned box
+//! `{ "min": [x,y,z], "max": [x,y,z] }` in the tag frame, which the
+//! simulator renders and the reader uses for occlusion; without it the body
+//! is a box from the tag plane down to the ground, as wide as the wheels allow.
+
+use crate::codebook::Codebook;
+use crate::error::{Error, Result};
+use nalgebra::{Point3, Unit, Vector3};
+use serde::Deserialize;
+use std::collections::HashSet;
+use std::f64::consts::TAU;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The `format` tag of rig files.
+pub const FORMAT: &str = "codewheel-rig/1";
+/// Gap between a default body and the inner face of a wheel.
+const BODY_CLEARANCE_M: f64 = 0.003;
+/// Outer edge of a tag36h11 with its white border, relative to the tag size
+/// (the black square is 8 of the 10 cells).
+pub const TAG_WHITE_BORDER: f64 = 10.0 / 8.0;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RigFile {
+    format: String,
+    tag_family: String,
+    robots: Vec<RobotFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotFile {
+    name: String,
+    tag_id: i32,
+    tag_size: f64,
+    wheels: Vec<WheelFile>,
+    #[serde(default)]
+    body: Option<BodyFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BodyFile {
+    min: [f64; 3],
+    max: [f64; 3],
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WheelFile {
+    name: String,
+    center: [f64; 3],
+    axle: [f64; 3],
+    up: [f64; 3],
+    radius: f64,
+    width: f64,
+    codebook: String,
+}
+
+/// A wheel in its robot's tag frame.
+#[derive(Clone, Debug)]
+pub struct Wheel {
+    /// Name, unique within the robot.
+    pub name: String,
+    /// Centre `c` (metres, tag frame).
+    pub center: Vector3<f64>,
+    /// Unit axle `a`.
+    pub axle: Unit<Vector3<f64>>,
+    /// Unit up `u` (perpendicular to `a`): the reading point's direction.
+    pub up: Unit<Vector3<f64>>,
+    /// Forward `f = u x a`.
+    pub forward: Unit<Vector3<f64>>,
+    /// Radius `R` (metres).
+    pub radius: f64,
+    /// Width `w` (metres).
+    pub width: f64,
+    /// The codebook printed on the tread.
+    pub codebook: Arc<Codebook>,
+    /// Where the codebook came from.
+    pub codebook_path: PathBuf,
+}
+
+impl Wheel {
+    /// Tread point at body angle `alpha` (radians) and axial offset `x` (metres).
+    #[inline]
+    pub fn point(&self, alpha: f64, x: f64) -> Point3<f64> {
+        Point3::from(
+            self.center + self.axle.into_inner() * x + self.radius * (alpha.cos() * self.up.into_inner() + alpha.sin() * self.forward.into_inner()),
+        )
+    }
+
+    /// Body angle at which code coordinate `s` (bits) sits when the wheel angle is `theta`.
+    #[inline]
+    pub fn body_angle(&self, s: f64, theta: f64) -> f64 {
+        TAU * s / self.codebook.length() as f64 - theta
+    }
+
+    /// Code coordinate in `[0, K)` at body angle `alpha` for wheel angle `theta`.
+    #[inline]
+    pub fn code_coordinate(&self, alpha: f64, theta: f64) -> f64 {
+        let k = self.codebook.length() as f64;
+        ((alpha + theta) / TAU * k).rem_euclid(k)
+    }
+
+    /// Strip (0-based) covering axial offset `x`, `None` off the tread.
+    #[inline]
+    pub fn strip_at(&self, x: f64) -> Option<usize> {
+        let m = self.codebook.strips();
+        let t = (x + self.width / 2.0) / self.width * m as f64;
+        (t >= 0.0 && t < m as f64).then(|| t as usize)
+    }
+
+    /// Axial offset of the centre line of strip `l`.
+    pub fn strip_center(&self, l: usize) -> f64 {
+        let m = self.codebook.strips() as f64;
+        -self.width / 2.0 + (l as f64 + 0.5) * self.width / m
+    }
+}
+
+/// An axis-aligned box in the tag frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyBox {
+    /// Lower corner.
+    pub min: Vector3<f64>,
+    /// Upper corner.
+    pub max: Vector3<f64>,
+}
+
+/// A robot: its tag and wheels.
+#[derive(Clone, Debug)]
+pub struct Robot {
+    /// Name, unique in the rig.
+    pub name: String,
+    /// AprilTag 36h11 id.
+    pub tag_id: i32,
+    /// Edge of the tag's outer black square (metres).
+    pub tag_size: f64,
+    /// Wheels.
+    pub wheels: Vec<Wheel>,
+    /// The body box (tag frame).
+    pub body: BodyBox,
+}
+
+impl Robot {
+    /// Height of the tag plane above the ground when the robot stands on its
+    /// wheels with the tag facing up (each wheel's lowest point on the ground).
+    pub fn ride_height(&self) -> f64 {
+        self.wheels.iter().map(|w| w.radius - w.center.z).fold(0.0, f64::max)
+    }
+}
+
+/// A validated rig.
+#[derive(Clone, Debug)]
+pub struct Rig {
+    /// Tag family (`tag36h11`).
+    pub tag_family: String,
+    /// Robots.
+    pub robots: Vec<Robot>,
+}
+
+fn vec3(v: [f64; 3]) -> Vector3<f64> {
+    Vector3::new(v[0], v[1], v[2])
+}
+
+impl Rig {
+    /// Reads a rig (JSON, or YAML by extension `.yaml`/`.yml`) and the codebooks it names.
+    ///
+    /// # Errors
+    /// When the file or a codebook cannot be read, or a value is unusable.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let bad = |r: String| Error::rig(path, r);
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let yaml = matches!(path.extension().and_then(|e| e.to_str()), Some("yaml" | "yml"));
+        let file: RigFile = if yaml {
+            serde_yaml_ng::from_str(&text).map_err(|e| bad(format!("malformed YAML: {e}")))?
+        } else {
+            serde_json::from_str(&text).map_err(|e| bad(format!("malformed JSON: {e}")))?
+        };
+        if file.format != FORMAT {
+            return Err(bad(format!("format is {:?}, expected {FORMAT:?}", file.format)));
+        }
+        if file.tag_family != "tag36h11" {
+            return Err(bad(format!("tag_family {:?} is not supported (only tag36h11)", file.tag_family)));
+        }
+        if file.robots.is_empty() {
+            return Err(bad("no robots".into()));
+        }
+        let base = path.parent().unwrap_or(Path::new("."));
+        let mut names = HashSet::new();
+        let mut ids = HashSet::new();
+        let mut robots = Vec::new();
+        for r in file.robots {
+            if !names.insert(r.name.clone()) {
+                return Err(bad(format!("robot name {:?} appears twice", r.name)));
+            }
+            if !(0..587).contains(&r.tag_id) || !ids.insert(r.tag_id) {
+                return Err(bad(format!("robot {:?}: tag_id {} is outside 0..587 or used twice", r.name, r.tag_id)));
+            }
+            if !(r.tag_size > 0.0 && r.tag_size.is_finite()) {
+                return Err(bad(format!("robot {:?}: tag_size {} must be positive", r.name, r.tag_size)));
+            }
+            let mut wheel_names = HashSet::new();
+            let mut wheels = Vec::new();
+            for w in r.wheels {
+                let ctx = format!("robot {:?} wheel {:?}", r.name, w.name);
+                if !wheel_names.insert(w.name.clone()) {
+                    return Err(bad(format!("{ctx}: the name appears twice")));
+                }
+                let axle = Unit::try_new(vec3(w.axle), 1e-9).ok_or_else(|| bad(format!("{ctx}: axle is zero")))?;
+                let up_raw = vec3(w.up);
+                if up_raw.norm() < 1e-9 || (up_raw.normalize().dot(&axle)).abs() > 1e-3 {
+                    return Err(bad(format!("{ctx}: up must be non-zero and perpendicular to the axle")));
+                }
+                // Remove the tiny parallel part so the frame is exactly orthonormal.
+                let up = Unit::new_normalize(up_raw - axle.into_inner() * up_raw.dot(&axle));
+                let forward = Unit::new_normalize(up.cross(&axle));
+                if !(w.radius > 0.0 && w.width > 0.0 && w.radius.is_finite() && w.width.is_finite()) {
+                    return Err(bad(format!("{ctx}: radius and width must be positive")));
+                }
+                if !w.center.iter().all(|v| v.is_finite()) {
+                    return Err(bad(format!("{ctx}: center must be finite")));
+                }
+                let codebook_path = base.join(&w.codebook);
+                let codebook = Arc::new(Codebook::load(&codebook_path)?);
+                wheels.push(Wheel {
+                    name: w.name,
+                    center: vec3(w.center),
+                    axle,
+                    up,
+                    forward,
+                    radius: w.radius,
+                    width: w.width,
+                    codebook,
+                    codebook_path,
+                });
+            }
+            let body = match r.body {
+                Some(b) => {
+                    if (0..3).any(|i| !(b.min[i] < b.max[i])) {
+                        return Err(bad(format!("robot {:?}: body min must be below max in x, y and z", r.name)));
+                    }
+                    BodyBox { min: vec3(b.min), max: vec3(b.max) }
+                }
+                None => default_body(r.tag_size, &wheels),
+            };
+            robots.push(Robot { name: r.name, tag_id: r.tag_id, tag_size: r.tag_size, wheels, body });
+        }
+        Ok(Rig { tag_family: file.tag_family, robots })
+    }
+
+    /// The robot with this tag id.
+    pub fn robot_by_tag(&self, id: i32) -> Option<&Robot> {
+        self.robots.iter().find(|r| r.tag_id == id)
+    }
+}
+
+/// A box under the tag: from the tag plane down to the ground, covering the
+/// tag's white border, as long as the wheels and as wide as their inner faces allow.
+fn default_body(tag_size: f64, wheels: &[Wheel]) -> BodyBox {
+    let half_tag = tag_size * TAG_WHITE_BORDER / 2.0;
+    let height = wheels.iter().map(|w| w.radius - w.center.z).fold(0.0, f64::max).max(tag_size);
+    // Half extents along the tag's x and y: stop short of each wheel's inner face.
+    let mut half = [f64::INFINITY, f64::INFINITY];
+    let mut reach = [half_tag, half_tag];
+    for w in wheels {
+        for (i, axis) in [Vector3::x(), Vector3::y()].iter().enumerate() {
+            let along = w.axle.dot(axis).abs();
+            if along > 0.7 {
+                half[i] = half[i].min(w.center.dot(axis).abs() - w.width / 2.0 - BODY_CLEARANCE_M);
+            } else {
+                reach[i] = reach[i].max(w.center.dot(axis).abs() + w.radius * 0.6);
+            }
+        }
+    }
+    let hx = if half[0].is_finite() { half[0].max(half_tag) } else { reach[0] };
+    let hy = if half[1].is_finite() { half[1].max(half_tag) } else { reach[1] };
+    BodyBox { min: Vector3::new(-hx, -hy, -height), max: Vector3::new(hx, hy, 0.0) }
+}
