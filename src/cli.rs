@@ -32,8 +32,10 @@ enum Command {
     Codebook(CodebookCommand),
     /// Printable true-scale tread strips (SVG, PDF, PNG) from a codebook.
     Print(PrintArgs),
-    /// Synthetic camera frames with exact truth (not implemented yet: issue 3).
-    Simulate(Pending),
+    /// Synthetic camera frames of robots with coded wheels, with noise and exact truth.
+    ///
+    /// Example: codewheel simulate --rig fixtures/demo/rig.json --calib calib/sim-640x480.yaml --frames 20 --seed 1 --noise 0.3 --out /tmp/sim
+    Simulate(SimulateArgs),
     /// AprilTag detection and pose (not implemented yet: issue 7).
     Detect(Pending),
     /// The reading pipeline, frames to wheel angles (not implemented yet: issue 7).
@@ -55,6 +57,8 @@ struct Pending {
     #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
     rest: Vec<String>,
 }
+
+pub use crate::simulate::SimulateArgs;
 
 #[derive(Subcommand, Debug)]
 enum SequenceCommand {
@@ -272,7 +276,7 @@ impl Cli {
                 Ok(())
             }
             Command::Print(a) => print(a),
-            Command::Simulate(_) => pending("simulate", 3),
+            Command::Simulate(a) => crate::simulate::run(a),
             Command::Detect(_) => pending("detect", 7),
             Command::Read(_) => pending("read", 7),
             Command::Compare(_) => pending("compare", 7),

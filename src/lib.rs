@@ -14,7 +14,9 @@ pub mod camera;
 pub mod codebook;
 pub mod error;
 pub mod geometry;
+pub mod output;
 pub mod rig;
 pub mod sequence;
+pub mod sim;
 
 pub use error::{Error, Result};

@@ -1,0 +1,187 @@
+//! The imaging simulator (the paper's Section 6, for whole scenes): renders
+//! what the reader sees — ground, robots with their tags, wheels with their
+//! codebooks on the tread — by ray casting with supersampling, adds the
+//! noise of [`noise`], and gives the exact truth in the readings schema.
+//!
+//! Frames: [`scene`]. Geometry and shading: [`render`] (private). The same
+//! conventions as everywhere (DESIGN.md): wheel angle `theta`, code
+//! coordinate `s` at body angle `2 pi s / K - theta`, strip 0 at `x = -w/2`.
+
+mod render;
+pub mod noise;
+pub mod scene;
+
+pub use noise::NoiseConfig;
+pub use render::reflectance;
+pub use scene::{FrameState, RobotState, SceneOptions};
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::geometry::{CameraFromTag, CameraFromWorld};
+use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
+use crate::rig::Rig;
+use image::GrayImage;
+use nalgebra::{Point3, UnitQuaternion, Vector3};
+use opencv::core::Mat;
+use opencv::prelude::*;
+use rand::Rng;
+
+/// Default samples per pixel side: 4 x 4 = 16 samples, so a bit edge inside
+/// a pixel gives its mixed intensity to within 1/16.
+pub const DEFAULT_SUPERSAMPLE: u32 = 4;
+
+/// Renderer settings.
+#[derive(Clone, Debug)]
+pub struct SimConfig {
+    /// Samples per pixel side.
+    pub supersample: u32,
+    /// Image and pose noise.
+    pub noise: NoiseConfig,
+    /// Exposure time for motion blur (seconds); 0 renders every sample at the frame time.
+    pub exposure_s: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig { supersample: DEFAULT_SUPERSAMPLE, noise: NoiseConfig::paper(0.0), exposure_s: 0.0 }
+    }
+}
+
+/// One rendered frame.
+#[derive(Clone, Debug)]
+pub struct SimFrame {
+    /// The 8-bit grey image.
+    pub image: GrayImage,
+    /// The truth, in the readings schema.
+    pub truth: FrameReadings,
+    /// Per robot (in `truth.robots` order), the pose a paper-mode reader is
+    /// given: the true pose with pose noise.
+    pub reader_poses: Vec<CameraFromTag>,
+}
+
+/// Renders frames of one rig seen by one camera.
+pub struct Simulator {
+    camera: Camera,
+    camera_from_world: CameraFromWorld,
+    rig: Rig,
+    bitmaps: Vec<Vec<u8>>,
+    config: SimConfig,
+    clean: Vec<f32>,
+}
+
+/// The tag's 8 x 8 bitmap (black border, 6 x 6 data) from OpenCV's
+/// DICT_APRILTAG_36h11, row 0 at the top as printed.
+///
+/// # Errors
+/// When OpenCV cannot draw the marker (an id outside the dictionary).
+pub fn tag_bitmap(id: i32) -> Result<Vec<u8>> {
+    let dict = opencv::aruco::get_predefined_dictionary(opencv::aruco::PREDEFINED_DICTIONARY_NAME::DICT_APRILTAG_36h11)?;
+    let mut img = Mat::default();
+    opencv::aruco::draw_marker(&dict, id, 8, &mut img, 1)?;
+    Ok(img.data_typed::<u8>()?.to_vec())
+}
+
+impl Simulator {
+    /// A simulator for `rig` seen by `camera` posed at `camera_from_world`.
+    ///
+    /// # Errors
+    /// When a tag bitmap cannot be drawn or the settings are unusable.
+    pub fn new(camera: Camera, camera_from_world: CameraFromWorld, rig: Rig, config: SimConfig) -> Result<Self> {
+        if !(1..=16).contains(&config.supersample) {
+            return Err(Error::InvalidParameter(format!("supersample {} must be in 1..=16", config.supersample)));
+        }
+        if !(config.noise.coefficient >= 0.0 && config.noise.coefficient.is_finite()) {
+            return Err(Error::InvalidParameter(format!("noise {} must be >= 0", config.noise.coefficient)));
+        }
+        let bitmaps = rig.robots.iter().map(|r| tag_bitmap(r.tag_id)).collect::<Result<Vec<_>>>()?;
+        let clean = vec![0.0; camera.width as usize * camera.height as usize];
+        Ok(Simulator { camera, camera_from_world, rig, bitmaps, config, clean })
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+    /// The camera pose.
+    pub fn camera_from_world(&self) -> &CameraFromWorld {
+        &self.camera_from_world
+    }
+    /// The rig.
+    pub fn rig(&self) -> &Rig {
+        &self.rig
+    }
+
+    /// Renders frame `index` of `state`; `rng` draws the noise.
+    ///
+    /// # Errors
+    /// When an OpenCV call of the noise stage fails.
+    pub fn render(&mut self, index: u64, state: &FrameState, rng: &mut impl Rng) -> Result<SimFrame> {
+        let c = &self.camera;
+        render::render(c, &self.camera_from_world, &self.rig, &self.bitmaps, state, self.config.supersample, self.config.exposure_s, &mut self.clean);
+        let pixels = noise::apply(&self.clean, c.width, c.height, &self.config.noise, rng)?;
+        let image = GrayImage::from_raw(c.width, c.height, pixels)
+            .ok_or_else(|| Error::InvalidParameter("image buffer size mismatch".into()))?;
+        let (truth, reader_poses) = self.truth(index, state, rng);
+        Ok(SimFrame { image, truth, reader_poses })
+    }
+
+    fn truth(&self, index: u64, state: &FrameState, rng: &mut impl Rng) -> (FrameReadings, Vec<CameraFromTag>) {
+        let cfw = &self.camera_from_world;
+        let noise = &self.config.noise;
+        let (sigma_t, sigma_r) = (noise.pose_m * noise.coefficient, noise.pose_rad * noise.coefficient);
+        let mut poses = Vec::new();
+        let robots = state
+            .robots
+            .iter()
+            .map(|rs| {
+                let robot = &self.rig.robots[rs.robot];
+                let pose: CameraFromTag = *cfw * rs.world_from_tag;
+                let (rvec, tvec) = pose.rvec_tvec();
+                let h = robot.tag_size / 2.0;
+                let corners = [(-h, h), (h, h), (h, -h), (-h, -h)].map(|(x, y)| {
+                    let p = self.camera.project(&pose.apply(&Point3::new(x, y, 0.0)).coords).unwrap_or(nalgebra::Point2::new(f64::NAN, f64::NAN));
+                    [p.x, p.y]
+                });
+                let wheels = robot
+                    .wheels
+                    .iter()
+                    .zip(&rs.wheel_angles)
+                    .map(|(w, &theta)| {
+                        let p = w.point(0.0, 0.0);
+                        if render::visible(&self.camera, cfw, &self.rig, state, rs.robot, &p, &w.up.into_inner()) {
+                            WheelReading::with_angle(&w.name, WheelStatus::Ok, theta, 1.0)
+                        } else {
+                            WheelReading { angle_rad: Some(theta.rem_euclid(std::f64::consts::TAU)), angle_deg: Some(theta.rem_euclid(std::f64::consts::TAU).to_degrees()), ..WheelReading::not_visible(&w.name) }
+                        }
+                    })
+                    .collect();
+                let reader = if sigma_t > 0.0 || sigma_r > 0.0 {
+                    let dt = Vector3::from_fn(|_, _| noise::gaussian(rng) * sigma_t);
+                    let dr = Vector3::from_fn(|_, _| noise::gaussian(rng) * sigma_r);
+                    let iso = pose.isometry();
+                    CameraFromTag::from_isometry(nalgebra::Isometry3::from_parts(
+                        (iso.translation.vector + dt).into(),
+                        iso.rotation * UnitQuaternion::from_scaled_axis(dr),
+                    ))
+                } else {
+                    pose
+                };
+                poses.push(reader);
+                let noisy = sigma_t > 0.0 || sigma_r > 0.0;
+                let (rr, rt) = reader.rvec_tvec();
+                RobotReading {
+                    name: robot.name.clone(),
+                    tag_id: robot.tag_id,
+                    rvec,
+                    tvec,
+                    reprojection_error_px: 0.0,
+                    tag_corners_px: Some(corners),
+                    reader_rvec: noisy.then_some(rr),
+                    reader_tvec: noisy.then_some(rt),
+                    wheels,
+                }
+            })
+            .collect();
+        (FrameReadings { frame: index, time_s: state.time_s, robots, error: None }, poses)
+    }
+}

@@ -1,0 +1,386 @@
+//! What the simulator renders in each frame: where every robot stands, how
+//! its wheels are turned, how it moves during the exposure, and what hides
+//! parts of it. Frames come from a seeded random generator (positions in
+//! view, any yaw, small tilt), from a smooth trajectory (robots driving
+//! circles, wheels rolling without slip), or from a scene file.
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::geometry::{CameraFromWorld, WorldFromTag};
+use crate::rig::Rig;
+use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use rand::Rng;
+use serde::Deserialize;
+use std::collections::HashMap;
+use std::f64::consts::TAU;
+use std::path::Path;
+
+/// Largest tilt of a random robot away from upright (radians): "small tilt".
+pub const MAX_TILT_RAD: f64 = 0.07;
+/// Pixels kept clear between a robot's outline and the image border.
+const BORDER_PX: f64 = 6.0;
+/// Attempts at placing the robots before giving up.
+const PLACEMENT_TRIES: usize = 2000;
+
+/// A sphere (tag frame) standing in for anything that hides part of a wheel.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sphere {
+    /// Centre in the tag frame (metres).
+    pub center: Vector3<f64>,
+    /// Radius (metres).
+    pub radius: f64,
+}
+
+/// One robot at one frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotState {
+    /// Index into the rig's robots.
+    pub robot: usize,
+    /// Pose at the frame time.
+    pub world_from_tag: WorldFromTag,
+    /// Wheel angles (radians), in the rig's wheel order.
+    pub wheel_angles: Vec<f64>,
+    /// Velocity of the tag origin in the world (m/s), for motion blur.
+    pub velocity: Vector3<f64>,
+    /// Turn rate about the world's vertical (rad/s).
+    pub yaw_rate: f64,
+    /// Wheel angle rates (rad/s).
+    pub wheel_rates: Vec<f64>,
+    /// Occluders over the wheels.
+    pub occluders: Vec<Sphere>,
+}
+
+impl RobotState {
+    /// The pose `dt` seconds after the frame time, moving with the state's velocities.
+    pub fn world_from_tag_at(&self, dt: f64) -> WorldFromTag {
+        if dt == 0.0 || (self.velocity.norm() == 0.0 && self.yaw_rate == 0.0) {
+            return self.world_from_tag;
+        }
+        let iso = self.world_from_tag.isometry();
+        let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), self.yaw_rate * dt);
+        let t = iso.translation.vector + self.velocity * dt;
+        WorldFromTag::from_isometry(Isometry3::from_parts(Translation3::from(t), turn * iso.rotation))
+    }
+}
+
+/// One frame's scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameState {
+    /// Time (seconds).
+    pub time_s: f64,
+    /// Robots in view.
+    pub robots: Vec<RobotState>,
+}
+
+/// Camera looking at the world origin from `height` metres, tilted by
+/// `tilt_rad` from straight down (about the camera's x axis); with no tilt
+/// the image's x runs along the world's x and its y against the world's y.
+pub fn camera_pose(height: f64, tilt_rad: f64) -> CameraFromWorld {
+    let centre = Vector3::new(0.0, -height * tilt_rad.sin(), height * tilt_rad.cos());
+    let forward = (-centre).normalize();
+    let right = Vector3::x();
+    let down = forward.cross(&right);
+    // Rows of R (camera from world) are the camera axes in world coordinates.
+    let r = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_rows(&[right.transpose(), down.transpose(), forward.transpose()]));
+    CameraFromWorld::from_rotation(r, -(r * centre))
+}
+
+/// Whether the robot's outline (body and wheels), posed as given, projects
+/// inside the image with a margin.
+pub fn in_view(camera: &Camera, cfw: &CameraFromWorld, rig: &Rig, robot: usize, pose: &WorldFromTag) -> bool {
+    let r = &rig.robots[robot];
+    outline(rig, robot).iter().all(|p| {
+        let _ = r;
+        camera
+            .project(&cfw.apply(&pose.apply(p)).coords)
+            .is_some_and(|q| q.x >= BORDER_PX && q.y >= BORDER_PX && q.x <= f64::from(camera.width) - 1.0 - BORDER_PX && q.y <= f64::from(camera.height) - 1.0 - BORDER_PX)
+    })
+}
+
+/// Corners of a box around the robot's body and wheels (tag frame).
+fn outline(rig: &Rig, robot: usize) -> Vec<Point3<f64>> {
+    let r = &rig.robots[robot];
+    let (mut lo, mut hi) = (r.body.min, r.body.max);
+    for w in &r.wheels {
+        lo = lo.inf(&(w.center - Vector3::repeat(w.radius)));
+        hi = hi.sup(&(w.center + Vector3::repeat(w.radius)));
+    }
+    (0..8)
+        .map(|c| Point3::new(if c & 1 == 0 { lo.x } else { hi.x }, if c & 2 == 0 { lo.y } else { hi.y }, if c & 4 == 0 { lo.z } else { hi.z }))
+        .collect()
+}
+
+/// Footprint radius of a robot on the ground (for keeping robots apart).
+fn footprint(rig: &Rig, robot: usize) -> f64 {
+    outline(rig, robot).iter().map(|p| (p.x * p.x + p.y * p.y).sqrt()).fold(0.0, f64::max)
+}
+
+/// The ground region the camera sees: the bounding box of the image
+/// corners' rays on the ground plane.
+fn ground_box(camera: &Camera, cfw: &CameraFromWorld) -> (f64, f64, f64, f64) {
+    let wfc = cfw.inverse();
+    let o = wfc.apply(&Point3::origin());
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for (u, v) in [(0.0, 0.0), (f64::from(camera.width), 0.0), (0.0, f64::from(camera.height)), (f64::from(camera.width), f64::from(camera.height))] {
+        let d = wfc.apply_vector(&camera.ray(u, v));
+        let t = if d.z < -1e-6 { -o.z / d.z } else { 10.0 };
+        let p = o + d * t.min(10.0);
+        x0 = x0.min(p.x);
+        x1 = x1.max(p.x);
+        y0 = y0.min(p.y);
+        y1 = y1.max(p.y);
+    }
+    (x0, x1, y0, y1)
+}
+
+/// A pose standing on the ground at `(x, y)` with heading `yaw` and a tilt
+/// of `tilt` about the horizontal direction `tilt_dir`.
+fn standing_pose(rig: &Rig, robot: usize, x: f64, y: f64, yaw: f64, tilt: f64, tilt_dir: f64) -> WorldFromTag {
+    let yaw_q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
+    let axis = nalgebra::Unit::new_normalize(Vector3::new(tilt_dir.cos(), tilt_dir.sin(), 0.0));
+    let tilt_q = UnitQuaternion::from_axis_angle(&axis, tilt);
+    let z = rig.robots[robot].ride_height();
+    WorldFromTag::from_isometry(Isometry3::from_parts(Translation3::new(x, y, z), tilt_q * yaw_q))
+}
+
+/// Options of the random and trajectory scenes.
+#[derive(Clone, Debug)]
+pub struct SceneOptions {
+    /// Probability that a wheel gets an occluder.
+    pub occlusion: f64,
+    /// Largest tilt (radians).
+    pub max_tilt: f64,
+}
+
+impl Default for SceneOptions {
+    fn default() -> Self {
+        SceneOptions { occlusion: 0.0, max_tilt: MAX_TILT_RAD }
+    }
+}
+
+fn occluders(rig: &Rig, robot: usize, p: f64, rng: &mut impl Rng) -> Vec<Sphere> {
+    let mut out = Vec::new();
+    for w in &rig.robots[robot].wheels {
+        if p > 0.0 && rng.gen_bool(p.min(1.0)) {
+            // Above the tread, a little off the reading point: hides up to about a third of the window.
+            let along = rng.gen_range(-0.5..0.5) * w.radius;
+            let radius = rng.gen_range(0.15..0.35) * w.radius;
+            let lift = w.radius + radius + rng.gen_range(0.005..0.02);
+            let center = w.center + w.up.into_inner() * lift + w.forward.into_inner() * along;
+            out.push(Sphere { center, radius });
+        }
+    }
+    out
+}
+
+/// A random frame: every robot of the rig at a random place in view, any
+/// yaw, a small tilt, random wheel angles, not overlapping.
+///
+/// # Errors
+/// When the robots cannot be fitted into the view.
+pub fn random_frame(camera: &Camera, cfw: &CameraFromWorld, rig: &Rig, options: &SceneOptions, time_s: f64, rng: &mut impl Rng) -> Result<FrameState> {
+    let (x0, x1, y0, y1) = ground_box(camera, cfw);
+    let mut robots: Vec<RobotState> = Vec::new();
+    let mut placed: Vec<(f64, f64, f64)> = Vec::new();
+    for k in 0..rig.robots.len() {
+        let radius = footprint(rig, k);
+        let mut found = None;
+        for _ in 0..PLACEMENT_TRIES {
+            let (x, y) = (rng.gen_range(x0..x1), rng.gen_range(y0..y1));
+            let yaw = rng.gen_range(0.0..TAU);
+            let tilt = rng.gen_range(0.0..=options.max_tilt);
+            let tilt_dir = rng.gen_range(0.0..TAU);
+            if placed.iter().any(|&(px, py, pr)| ((px - x).powi(2) + (py - y).powi(2)).sqrt() < pr + radius) {
+                continue;
+            }
+            let pose = standing_pose(rig, k, x, y, yaw, tilt, tilt_dir);
+            if in_view(camera, cfw, rig, k, &pose) {
+                found = Some(pose);
+                placed.push((x, y, radius));
+                break;
+            }
+        }
+        let pose = found.ok_or_else(|| {
+            Error::InvalidParameter(format!(
+                "cannot fit robot {:?} into the view with the others; use fewer robots or a wider view",
+                rig.robots[k].name
+            ))
+        })?;
+        let n = rig.robots[k].wheels.len();
+        robots.push(RobotState {
+            robot: k,
+            world_from_tag: pose,
+            wheel_angles: (0..n).map(|_| rng.gen_range(0.0..TAU)).collect(),
+            velocity: Vector3::zeros(),
+            yaw_rate: 0.0,
+            wheel_rates: vec![0.0; n],
+            occluders: occluders(rig, k, options.occlusion, rng),
+        });
+    }
+    Ok(FrameState { time_s, robots })
+}
+
+/// A smooth trajectory: each robot drives a circle at constant speed, its
+/// wheels rolling without slip; `frames` frames at `fps`.
+///
+/// # Errors
+/// When the circles cannot be fitted into the view.
+#[allow(clippy::too_many_arguments)] // a scene is all of these
+pub fn trajectory(
+    camera: &Camera,
+    cfw: &CameraFromWorld,
+    rig: &Rig,
+    options: &SceneOptions,
+    frames: usize,
+    fps: f64,
+    speed_m_s: f64,
+    rng: &mut impl Rng,
+) -> Result<Vec<FrameState>> {
+    let (x0, x1, y0, y1) = ground_box(camera, cfw);
+    let span = (x1 - x0).min(y1 - y0);
+    struct Circle {
+        cx: f64,
+        cy: f64,
+        rho: f64,
+        phi0: f64,
+        omega: f64,
+        angles0: Vec<f64>,
+    }
+    let mut circles: Vec<Circle> = Vec::new();
+    for k in 0..rig.robots.len() {
+        let foot = footprint(rig, k);
+        let mut found = None;
+        for _ in 0..PLACEMENT_TRIES {
+            let rho = rng.gen_range(0.05..0.25) * span;
+            let (cx, cy) = (rng.gen_range(x0..x1), rng.gen_range(y0..y1));
+            if circles.iter().any(|c| ((c.cx - cx).powi(2) + (c.cy - cy).powi(2)).sqrt() < c.rho + rho + 2.0 * foot) {
+                continue;
+            }
+            // Every point of the circle, at every heading the robot has there, in view.
+            let ok = (0..16).all(|i| {
+                let phi = TAU * f64::from(i) / 16.0;
+                let pose = standing_pose(rig, k, cx + rho * phi.cos(), cy + rho * phi.sin(), phi + TAU / 4.0, 0.0, 0.0);
+                in_view(camera, cfw, rig, k, &pose)
+            });
+            if ok {
+                let dir = if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
+                let n = rig.robots[k].wheels.len();
+                found = Some(Circle {
+                    cx,
+                    cy,
+                    rho,
+                    phi0: rng.gen_range(0.0..TAU),
+                    omega: dir * speed_m_s / rho,
+                    angles0: (0..n).map(|_| rng.gen_range(0.0..TAU)).collect(),
+                });
+                break;
+            }
+        }
+        circles.push(found.ok_or_else(|| {
+            Error::InvalidParameter(format!("cannot fit a trajectory for robot {:?} into the view", rig.robots[k].name))
+        })?);
+    }
+    let occl: Vec<Vec<Sphere>> = (0..rig.robots.len()).map(|k| occluders(rig, k, options.occlusion, rng)).collect();
+    Ok((0..frames)
+        .map(|f| {
+            let t = f as f64 / fps;
+            let robots = circles
+                .iter()
+                .enumerate()
+                .map(|(k, c)| {
+                    let phi = c.phi0 + c.omega * t;
+                    // Heading along the direction of travel.
+                    let yaw = phi + c.omega.signum() * TAU / 4.0;
+                    let pose = standing_pose(rig, k, c.cx + c.rho * phi.cos(), c.cy + c.rho * phi.sin(), yaw, 0.0, 0.0);
+                    let v = c.rho * c.omega * Vector3::new(-phi.sin(), phi.cos(), 0.0);
+                    // Rolling without slip: theta' = (v_wheel . (a x z)) / R in the tag frame.
+                    let v_tag = pose.inverse().apply_vector(&v);
+                    let rates: Vec<f64> = rig.robots[k]
+                        .wheels
+                        .iter()
+                        .map(|w| {
+                            let vw = v_tag + Vector3::new(0.0, 0.0, c.omega).cross(&w.center);
+                            vw.dot(&w.axle.cross(&Vector3::z())) / w.radius
+                        })
+                        .collect();
+                    RobotState {
+                        robot: k,
+                        world_from_tag: pose,
+                        wheel_angles: c.angles0.iter().zip(&rates).map(|(a, r)| (a + r * t).rem_euclid(TAU)).collect(),
+                        velocity: v,
+                        yaw_rate: c.omega,
+                        wheel_rates: rates,
+                        occluders: occl[k].clone(),
+                    }
+                })
+                .collect();
+            FrameState { time_s: t, robots }
+        })
+        .collect())
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    format: String,
+    frames: Vec<SceneFrame>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFrame {
+    time_s: f64,
+    robots: Vec<SceneRobot>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneRobot {
+    name: String,
+    position: [f64; 2],
+    #[serde(default)]
+    yaw: f64,
+    #[serde(default)]
+    wheels: HashMap<String, f64>,
+}
+
+/// Reads a scene file (`codewheel-scene/1`): per frame, each robot's ground
+/// position `[x, y]` (metres, world), `yaw` (radians) and wheel angles by name.
+///
+/// # Errors
+/// When the file cannot be read or names a robot or wheel the rig lacks.
+pub fn load_scene(path: &Path, rig: &Rig) -> Result<Vec<FrameState>> {
+    let bad = |r: String| Error::InvalidParameter(format!("scene {}: {r}", path.display()));
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let file: SceneFile = serde_json::from_str(&text).map_err(|source| Error::Json { path: path.to_path_buf(), source })?;
+    if file.format != "codewheel-scene/1" {
+        return Err(bad(format!("format is {:?}, expected \"codewheel-scene/1\"", file.format)));
+    }
+    file.frames
+        .iter()
+        .enumerate()
+        .map(|(f, frame)| {
+            let robots = frame
+                .robots
+                .iter()
+                .map(|r| {
+                    let k = rig.robots.iter().position(|x| x.name == r.name).ok_or_else(|| bad(format!("frame {f}: no robot {:?} in the rig", r.name)))?;
+                    let wheels = &rig.robots[k].wheels;
+                    if let Some(name) = r.wheels.keys().find(|n| !wheels.iter().any(|w| &w.name == *n)) {
+                        return Err(bad(format!("frame {f}: robot {:?} has no wheel {name:?}", r.name)));
+                    }
+                    Ok(RobotState {
+                        robot: k,
+                        world_from_tag: standing_pose(rig, k, r.position[0], r.position[1], r.yaw, 0.0, 0.0),
+                        wheel_angles: wheels.iter().map(|w| r.wheels.get(&w.name).copied().unwrap_or(0.0)).collect(),
+                        velocity: Vector3::zeros(),
+                        yaw_rate: 0.0,
+                        wheel_rates: vec![0.0; wheels.len()],
+                        occluders: Vec::new(),
+                    })
+                })
+                .collect::<Result<Vec<_>>>()?;
+            Ok(FrameState { time_s: frame.time_s, robots })
+        })
+        .collect()
+}

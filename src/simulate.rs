@@ -1,0 +1,196 @@
+//! `codewheel simulate`: flags -> simulator configuration -> frames on disk
+//! (PNG and/or video) and `truth.jsonl`.
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use codewheel::camera::Camera;
+use codewheel::output::JsonLinesWriter;
+use codewheel::rig::Rig;
+use codewheel::sim::noise::{DEFAULT_AWGN, DEFAULT_BLUR_PX, DEFAULT_POSE_M, DEFAULT_RANGE_LOSS};
+use codewheel::sim::scene::{camera_pose, load_scene, random_frame, trajectory};
+use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator, DEFAULT_SUPERSAMPLE};
+use indicatif::{ProgressBar, ProgressStyle};
+use opencv::core::{Mat, Size};
+use opencv::prelude::*;
+use opencv::videoio::VideoWriter;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    /// Rig file (robots, tags, wheels, codebooks).
+    #[arg(long)]
+    rig: PathBuf,
+    /// Camera calibration (ROS camera_info YAML or OpenCV FileStorage).
+    #[arg(long)]
+    calib: PathBuf,
+    /// Number of frames (random and trajectory scenes).
+    #[arg(long, default_value_t = 10)]
+    frames: usize,
+    /// Seed of poses, wheel angles and noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Noise coefficient C: every source at C times its maximum (0 = clean).
+    #[arg(long, default_value_t = 0.0)]
+    noise: f64,
+    /// Output directory for frame_NNNNNN.png and truth.jsonl.
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write the frames as a video (OpenCV VideoWriter; .mp4 or .avi).
+    #[arg(long)]
+    video: Option<PathBuf>,
+    /// Leave out the PNG frames (with --video).
+    #[arg(long)]
+    no_png: bool,
+    /// Frames per second (trajectory timing and video).
+    #[arg(long, default_value_t = 30.0)]
+    fps: f64,
+    /// "random" (each frame drawn anew), "trajectory" (robots drive circles), or a scene file.
+    #[arg(long, default_value = "random")]
+    scene: String,
+    /// Robot speed on a trajectory, m/s.
+    #[arg(long, default_value_t = 0.1)]
+    speed: f64,
+    /// Camera height above the ground, metres.
+    #[arg(long, default_value_t = 0.8)]
+    camera_height: f64,
+    /// Camera tilt from straight down, degrees (oblique views).
+    #[arg(long, default_value_t = 0.0)]
+    camera_tilt: f64,
+    /// Samples per pixel side (4 = 16 samples a pixel).
+    #[arg(long, default_value_t = DEFAULT_SUPERSAMPLE)]
+    supersample: u32,
+    /// Motion blur: the exposure as a fraction of the frame interval (0 = off).
+    #[arg(long, default_value_t = 0.0)]
+    motion_blur: f64,
+    /// Uneven lighting at C = 1: brightness change across the image (e.g. 0.3).
+    #[arg(long, default_value_t = 0.0)]
+    lighting: f64,
+    /// JPEG compression: the quality at C = 1 (100 at C = 0).
+    #[arg(long)]
+    jpeg: Option<u8>,
+    /// Probability that a wheel gets an occluding object over its tread.
+    #[arg(long, default_value_t = 0.0)]
+    occlusion: f64,
+    /// Gaussian blur sigma at C = 1, pixels.
+    #[arg(long, default_value_t = DEFAULT_BLUR_PX)]
+    blur_max: f64,
+    /// Additive white Gaussian noise sigma at C = 1 (1 = full range).
+    #[arg(long, default_value_t = DEFAULT_AWGN)]
+    awgn_max: f64,
+    /// Contrast loss at C = 1 (fraction pulled to mid grey).
+    #[arg(long, default_value_t = DEFAULT_RANGE_LOSS)]
+    range_loss_max: f64,
+    /// Pose noise at C = 1: translation sigma, metres.
+    #[arg(long, default_value_t = DEFAULT_POSE_M)]
+    pose_m_max: f64,
+    /// Pose noise at C = 1: rotation sigma, degrees.
+    #[arg(long, default_value_t = 0.5)]
+    pose_deg_max: f64,
+}
+
+fn positive(v: f64, what: &str) -> Result<()> {
+    if !(v > 0.0 && v.is_finite()) {
+        bail!("{what} must be a positive number, not {v}");
+    }
+    Ok(())
+}
+
+fn non_negative(v: f64, what: &str) -> Result<()> {
+    if !(v >= 0.0 && v.is_finite()) {
+        bail!("{what} must not be negative, not {v}");
+    }
+    Ok(())
+}
+
+pub fn run(a: SimulateArgs) -> Result<()> {
+    positive(a.fps, "--fps")?;
+    positive(a.camera_height, "--camera-height")?;
+    for (v, what) in [(a.noise, "--noise"), (a.motion_blur, "--motion-blur"), (a.lighting, "--lighting"), (a.occlusion, "--occlusion"), (a.blur_max, "--blur-max"), (a.awgn_max, "--awgn-max"), (a.range_loss_max, "--range-loss-max"), (a.pose_m_max, "--pose-m-max"), (a.pose_deg_max, "--pose-deg-max"), (a.speed, "--speed")] {
+        non_negative(v, what)?;
+    }
+    if a.occlusion > 1.0 || a.motion_blur > 1.0 {
+        bail!("--occlusion and --motion-blur are fractions in 0..=1");
+    }
+    if !(-80.0..=80.0).contains(&a.camera_tilt) {
+        bail!("--camera-tilt {} must be within +-80 degrees", a.camera_tilt);
+    }
+    if a.no_png && a.video.is_none() {
+        bail!("--no-png needs --video, or nothing would be written");
+    }
+    let camera = Camera::load(&a.calib)?;
+    let rig = Rig::load(&a.rig)?;
+    let cfw = camera_pose(a.camera_height, a.camera_tilt.to_radians());
+    let noise = NoiseConfig {
+        coefficient: a.noise,
+        blur_px: a.blur_max,
+        awgn: a.awgn_max,
+        range_loss: a.range_loss_max,
+        pose_m: a.pose_m_max,
+        pose_rad: a.pose_deg_max.to_radians(),
+        lighting: a.lighting,
+        jpeg_quality: a.jpeg,
+    };
+    let config = SimConfig { supersample: a.supersample, noise, exposure_s: a.motion_blur / a.fps };
+    let options = SceneOptions { occlusion: a.occlusion, ..SceneOptions::default() };
+    let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
+    let frames = match a.scene.as_str() {
+        "random" => (0..a.frames)
+            .map(|f| random_frame(&camera, &cfw, &rig, &options, f as f64 / a.fps, &mut rng))
+            .collect::<codewheel::Result<Vec<_>>>()?,
+        "trajectory" => trajectory(&camera, &cfw, &rig, &options, a.frames, a.fps, a.speed, &mut rng)?,
+        file => load_scene(Path::new(file), &rig)?,
+    };
+    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
+    let mut truth = JsonLinesWriter::create(a.out.join("truth.jsonl"))?;
+    let (w, h) = (camera.width, camera.height);
+    let mut video = match &a.video {
+        Some(path) => Some(open_video(path, a.fps, w, h)?),
+        None => None,
+    };
+    let mut sim = Simulator::new(camera, cfw, rig, config)?;
+    let bar = ProgressBar::new(frames.len() as u64);
+    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {per_sec}, eta {eta}").unwrap_or(ProgressStyle::default_bar()));
+    for (i, state) in frames.iter().enumerate() {
+        let frame = sim.render(i as u64, state, &mut rng)?;
+        if !a.no_png {
+            let path = a.out.join(format!("frame_{i:06}.png"));
+            frame.image.save(&path).with_context(|| format!("cannot write {}", path.display()))?;
+        }
+        if let Some(writer) = video.as_mut() {
+            let grey = Mat::new_rows_cols_with_data(h as i32, w as i32, frame.image.as_raw())?;
+            let mut bgr = Mat::default();
+            opencv::imgproc::cvt_color(&grey, &mut bgr, opencv::imgproc::COLOR_GRAY2BGR, 0)?;
+            writer.write(&bgr)?;
+        }
+        truth.write(&frame.truth)?;
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    if let Some(mut writer) = video {
+        writer.release()?;
+    }
+    eprintln!(
+        "wrote {} frames{} and truth.jsonl to {}",
+        frames.len(),
+        a.video.as_ref().map(|v| format!(" (video {})", v.display())).unwrap_or_default(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+fn open_video(path: &Path, fps: f64, w: u32, h: u32) -> Result<VideoWriter> {
+    let fourcc = match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("mp4") => VideoWriter::fourcc('m', 'p', '4', 'v')?,
+        Some("avi") => VideoWriter::fourcc('M', 'J', 'P', 'G')?,
+        Some("mkv") => VideoWriter::fourcc('X', 'V', 'I', 'D')?,
+        _ => bail!("{}: unknown video format (use .mp4, .avi or .mkv)", path.display()),
+    };
+    let name = path.to_str().with_context(|| format!("{}: not a UTF-8 path", path.display()))?;
+    let writer = VideoWriter::new(name, fourcc, fps, Size::new(w as i32, h as i32), true)?;
+    if !writer.is_opened()? {
+        bail!("{}: OpenCV cannot open a video writer there", path.display());
+    }
+    Ok(writer)
+}
