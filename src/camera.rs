@@ -249,14 +249,22 @@ impl Camera {
     /// Inverse of [`Camera::distort`] by fixed-point iteration.
     pub fn undistort(&self, xd: f64, yd: f64) -> (f64, f64) {
         let [k1, k2, p1, p2, k3] = self.dist;
+        if self.dist == [0.0; 5] {
+            return (xd, yd);
+        }
         let (mut x, mut y) = (xd, yd);
         for _ in 0..UNDISTORT_ITERATIONS {
             let r2 = x * x + y * y;
             let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
             let dx = 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
             let dy = p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
-            x = (xd - dx) / radial;
-            y = (yd - dy) / radial;
+            let (nx, ny) = ((xd - dx) / radial, (yd - dy) / radial);
+            let step = (nx - x).abs() + (ny - y).abs();
+            (x, y) = (nx, ny);
+            // Converged to well below 1e-9 px at any focal length we meet.
+            if step < 1e-14 {
+                break;
+            }
         }
         (x, y)
     }

@@ -114,7 +114,7 @@ impl Wheel {
     pub fn strip_at(&self, x: f64) -> Option<usize> {
         let m = self.codebook.strips();
         let t = (x + self.width / 2.0) / self.width * m as f64;
-        (t >= 0.0 && t < m as f64).then(|| t as usize)
+        (t >= 0.0 && t < m as f64).then_some(t as usize)
     }
 
     /// Axial offset of the centre line of strip `l`.
@@ -244,7 +244,7 @@ impl Rig {
             }
             let body = match r.body {
                 Some(b) => {
-                    if (0..3).any(|i| !(b.min[i] < b.max[i])) {
+                    if (0..3).any(|i| b.min[i].partial_cmp(&b.max[i]) != Some(std::cmp::Ordering::Less)) {
                         return Err(bad(format!("robot {:?}: body min must be below max in x, y and z", r.name)));
                     }
                     BodyBox { min: vec3(b.min), max: vec3(b.max) }
@@ -283,4 +283,52 @@ fn default_body(tag_size: f64, wheels: &[Wheel]) -> BodyBox {
     let hx = if half[0].is_finite() { half[0].max(half_tag) } else { reach[0] };
     let hy = if half[1].is_finite() { half[1].max(half_tag) } else { reach[1] };
     BodyBox { min: Vector3::new(-hx, -hy, -height), max: Vector3::new(hx, hy, 0.0) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write_rig(dir: &Path, edit: impl FnOnce(&mut serde_json::Value)) -> PathBuf {
+        let book = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/codebooks/2x10-2.json");
+        let mut v = serde_json::json!({ "format": FORMAT, "tag_family": "tag36h11", "robots": [ {
+            "name": "a", "tag_id": 3, "tag_size": 0.05, "wheels": [
+              { "name": "left", "center": [0.0, 0.06, -0.03], "axle": [0.0, 1.0, 0.0], "up": [0.0, 0.0, 1.0],
+                "radius": 0.055, "width": 0.012, "codebook": book } ] } ] });
+        edit(&mut v);
+        let p = dir.join("rig.json");
+        std::fs::write(&p, v.to_string()).unwrap();
+        p
+    }
+
+    #[test]
+    fn default_body_clears_the_wheels_and_the_tag_rides_at_wheel_height() {
+        let dir = tempfile::tempdir().unwrap();
+        let rig = Rig::load(write_rig(dir.path(), |_| {})).unwrap();
+        let r = &rig.robots[0];
+        assert!(r.body.max.y < 0.06 - 0.006 && r.body.max.y >= 0.05 * TAG_WHITE_BORDER / 2.0);
+        assert_eq!(r.body.max.z, 0.0);
+        assert!((r.ride_height() - 0.085).abs() < 1e-12);
+        let w = &r.wheels[0];
+        // Reading point: straight up from the centre, at the radius.
+        assert!((w.point(0.0, 0.0).coords - Vector3::new(0.0, 0.06, 0.025)).norm() < 1e-12);
+        assert_eq!(w.strip_at(-0.0059), Some(0));
+        assert_eq!(w.strip_at(0.0059), Some(1));
+        assert_eq!(w.strip_at(0.0061), None);
+    }
+
+    #[test]
+    fn bad_rigs_are_refused_with_the_reason() {
+        let dir = tempfile::tempdir().unwrap();
+        let cases: [(&str, Box<dyn Fn(&mut serde_json::Value)>); 4] = [
+            ("perpendicular", Box::new(|v| v["robots"][0]["wheels"][0]["up"] = serde_json::json!([0.0, 1.0, 0.0]))),
+            ("tag_id", Box::new(|v| v["robots"][0]["tag_id"] = serde_json::json!(9999))),
+            ("tag_family", Box::new(|v| v["tag_family"] = serde_json::json!("tag16h5"))),
+            ("radius", Box::new(|v| v["robots"][0]["wheels"][0]["radius"] = serde_json::json!(-1.0))),
+        ];
+        for (needle, edit) in cases {
+            let e = Rig::load(write_rig(dir.path(), edit)).unwrap_err().to_string();
+            assert!(e.contains("rig.json") && e.contains(needle), "{needle}: {e}");
+        }
+    }
 }

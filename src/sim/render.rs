@@ -31,6 +31,9 @@ pub mod reflectance {
     pub const SKY: f32 = 0.2;
 }
 
+/// Most robots whose boxes may overlap at one pixel (more are not drawn there).
+const MAX_NEAR: usize = 8;
+
 /// A robot's geometry and state at one instant, in its tag frame.
 struct Instant {
     tag_from_world: Transform<TagFrame, WorldFrame>,
@@ -93,10 +96,16 @@ pub(super) fn render(
         let y = y as u32;
         for (x, px) in row.iter_mut().enumerate() {
             let x = x as u32;
-            let near: Vec<&RobotView> = views
-                .iter()
-                .filter(|v| x >= v.bbox.0 && x < v.bbox.1 && y >= v.bbox.2 && y < v.bbox.3)
-                .collect();
+            // The robots whose box holds this pixel (on the stack: rigs are small).
+            let mut near: [Option<&RobotView>; MAX_NEAR] = [None; MAX_NEAR];
+            let mut count = 0;
+            for v in views.iter().filter(|v| x >= v.bbox.0 && x < v.bbox.1 && y >= v.bbox.2 && y < v.bbox.3) {
+                if count < MAX_NEAR {
+                    near[count] = Some(v);
+                    count += 1;
+                }
+            }
+            let near = &near[..count];
             if near.is_empty() {
                 *px = if all_ground || sees_ground(x, y) { reflectance::GROUND } else { reflectance::SKY };
                 continue;
@@ -111,7 +120,7 @@ pub(super) fn render(
                     let v = f64::from(y) - 0.5 + (f64::from(j) + 0.5) / f64::from(supersample);
                     let dir = world_from_camera.apply_vector(&camera.ray(u, v));
                     let bin = ((j * supersample + i) as usize + shift) % bins;
-                    acc += shade(&origin, &dir, &near, bin);
+                    acc += shade(&origin, &dir, near, bin);
                 }
             }
             *px = acc / bins as f32;
@@ -120,10 +129,10 @@ pub(super) fn render(
 }
 
 /// The reflectance seen along one ray.
-fn shade(origin: &Point3<f64>, dir: &Vector3<f64>, near: &[&RobotView], bin: usize) -> f32 {
+fn shade(origin: &Point3<f64>, dir: &Vector3<f64>, near: &[Option<&RobotView>], bin: usize) -> f32 {
     let mut best_t = if dir.z < 0.0 { -origin.z / dir.z } else { f64::INFINITY };
     let mut value = if best_t.is_finite() { reflectance::GROUND } else { reflectance::SKY };
-    for view in near {
+    for view in near.iter().flatten() {
         let inst = &view.instants[bin];
         let o = inst.tag_from_world.apply(origin);
         let d = inst.tag_from_world.apply_vector(dir);
@@ -280,7 +289,9 @@ fn pixel_bbox(camera: &Camera, cfw: &CameraFromWorld, robot: &Robot, state: &Rob
     let mut lo = robot.body.min;
     let mut hi = robot.body.max;
     for wh in &robot.wheels {
-        let ext = Vector3::new(1.0, 1.0, 1.0) * wh.radius.max(wh.width);
+        // A disc of radius R across the axle, w/2 along it.
+        let a = wh.axle.into_inner();
+        let ext = Vector3::from_fn(|i, _| wh.radius * (1.0 - a[i] * a[i]).max(0.0).sqrt() + wh.width / 2.0 * a[i].abs());
         lo = lo.inf(&(wh.center - ext));
         hi = hi.sup(&(wh.center + ext));
     }

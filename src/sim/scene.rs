@@ -251,7 +251,7 @@ pub fn trajectory(
         let foot = footprint(rig, k);
         let mut found = None;
         for _ in 0..PLACEMENT_TRIES {
-            let rho = rng.gen_range(0.05..0.25) * span;
+            let rho = rng.gen_range(0.1..0.3) * span;
             let (cx, cy) = (rng.gen_range(x0..x1), rng.gen_range(y0..y1));
             if circles.iter().any(|c| ((c.cx - cx).powi(2) + (c.cy - cy).powi(2)).sqrt() < c.rho + rho + 2.0 * foot) {
                 continue;
