@@ -13,6 +13,7 @@ pub mod artwork;
 pub mod camera;
 pub mod codebook;
 pub mod error;
+pub mod fiducial;
 pub mod geometry;
 pub mod output;
 pub mod rig;

@@ -1,0 +1,279 @@
+//! AprilTag 36h11 detection and tag pose: the first stage of the reading
+//! pipeline. Two detectors, selectable (`--detector`):
+//!
+//! - `apriltag` (default): the native AprilTag 3 library (Debian's
+//!   libapriltag-dev) through a small C shim; the reference detector;
+//! - `aruco`: OpenCV 4.6's aruco module with `DICT_APRILTAG_36h11`, default
+//!   parameters (the baseline).
+//!
+//! Corners come out in DESIGN.md's convention whatever the detector: pixel
+//! (0,0) is the centre of the top-left pixel, and the order is OpenCV's (the
+//! tag's top-left, top-right, bottom-right, bottom-left as printed). The pose
+//! is `solvePnPGeneric` with `SOLVEPNP_IPPE_SQUARE` (not 4.6's
+//! estimatePoseSingleMarkers, which passes the flag into the wrong argument);
+//! both solutions are kept and the one with the smaller reprojection error
+//! wins; the pose is flagged ambiguous when the other is nearly as good.
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::geometry::CameraFromTag;
+use opencv::core::{Mat, Point2f, Point3d, Vector};
+use opencv::prelude::*;
+use std::ffi::c_int;
+use std::str::FromStr;
+
+/// Ratio of the two IPPE solutions' reprojection errors above which the pose
+/// is flagged ambiguous (the planar pose flip a small or frontal tag allows).
+pub const AMBIGUITY_RATIO: f64 = 0.6;
+
+/// Which detector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DetectorKind {
+    /// Native AprilTag 3.
+    Apriltag,
+    /// OpenCV aruco, default parameters.
+    Aruco,
+}
+
+impl FromStr for DetectorKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "apriltag" => Ok(DetectorKind::Apriltag),
+            "aruco" => Ok(DetectorKind::Aruco),
+            _ => Err(Error::InvalidParameter(format!("unknown detector {s:?} (apriltag or aruco)"))),
+        }
+    }
+}
+
+/// One detected tag.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Detection {
+    /// Tag id.
+    pub id: i32,
+    /// Corners (pixels, DESIGN.md convention, OpenCV order).
+    pub corners: [[f64; 2]; 4],
+    /// Bits corrected (AprilTag; 0 for aruco).
+    pub hamming: i32,
+    /// AprilTag's decision margin (0 for aruco).
+    pub margin: f64,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Default)]
+struct CwDetection {
+    id: i32,
+    hamming: i32,
+    decision_margin: f32,
+    center: [f64; 2],
+    corners: [[f64; 2]; 4],
+}
+
+#[repr(C)]
+struct CwDetector {
+    _private: [u8; 0],
+}
+
+extern "C" {
+    fn cw_apriltag_create(nthreads: c_int, quad_decimate: f32, quad_sigma: f32, refine_edges: c_int, decode_sharpening: f64, max_hamming: c_int) -> *mut CwDetector;
+    fn cw_apriltag_destroy(d: *mut CwDetector);
+    fn cw_apriltag_detect(d: *mut CwDetector, buf: *const u8, width: c_int, height: c_int, stride: c_int, out: *mut CwDetection, max: c_int) -> c_int;
+}
+
+/// The native detector: owns the C detector and a result buffer.
+struct Native {
+    ptr: *mut CwDetector,
+    buffer: Vec<CwDetection>,
+}
+
+// The C detector is used from one thread at a time (behind &mut self).
+unsafe impl Send for Native {}
+
+impl Drop for Native {
+    fn drop(&mut self) {
+        // SAFETY: `ptr` came from cw_apriltag_create and is destroyed once.
+        unsafe { cw_apriltag_destroy(self.ptr) }
+    }
+}
+
+/// Most detections returned from one image.
+const MAX_DETECTIONS: usize = 512;
+
+/// Parameters of the native AprilTag detector (AprilTag's names and meanings).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ApriltagConfig {
+    /// Worker threads.
+    pub nthreads: usize,
+    /// Quad detection on an image decimated by this factor (1 = full resolution).
+    pub quad_decimate: f32,
+    /// Gaussian blur before quad detection (pixels; 0 = none).
+    pub quad_sigma: f32,
+    /// Snap quad edges to strong gradients.
+    pub refine_edges: bool,
+    /// Sharpening of the decoded bits.
+    pub decode_sharpening: f64,
+}
+
+impl Default for ApriltagConfig {
+    /// Full resolution (our tags are small: about 50 px) and edge refinement,
+    /// which on the simulator's frames brings corners from about 0.25 px to
+    /// under 0.1 px of the truth.
+    fn default() -> Self {
+        ApriltagConfig { nthreads: 1, quad_decimate: 1.0, quad_sigma: 0.0, refine_edges: true, decode_sharpening: 0.25 }
+    }
+}
+
+/// A tag detector, configured once and reused frame after frame.
+pub struct TagDetector {
+    kind: DetectorKind,
+    native: Option<Native>,
+    aruco: Option<(opencv::core::Ptr<opencv::aruco::Dictionary>, opencv::core::Ptr<opencv::aruco::DetectorParameters>)>,
+}
+
+impl TagDetector {
+    /// A detector of `kind` (the native one with [`ApriltagConfig::default`]).
+    ///
+    /// # Errors
+    /// When the underlying library cannot create its detector.
+    pub fn new(kind: DetectorKind) -> Result<Self> {
+        Self::with_config(kind, ApriltagConfig::default())
+    }
+
+    /// A detector of `kind`; `config` applies to the native one.
+    ///
+    /// # Errors
+    /// When the underlying library cannot create its detector.
+    pub fn with_config(kind: DetectorKind, config: ApriltagConfig) -> Result<Self> {
+        match kind {
+            DetectorKind::Apriltag => {
+                let c = config;
+                // SAFETY: plain values in; a null pointer is checked below.
+                let ptr = unsafe {
+                    cw_apriltag_create(c.nthreads.clamp(1, 64) as c_int, c.quad_decimate, c.quad_sigma, c_int::from(c.refine_edges), c.decode_sharpening, 2)
+                };
+                if ptr.is_null() {
+                    return Err(Error::InvalidParameter("AprilTag could not create its detector".into()));
+                }
+                Ok(TagDetector { kind, native: Some(Native { ptr, buffer: vec![CwDetection::default(); MAX_DETECTIONS] }), aruco: None })
+            }
+            DetectorKind::Aruco => {
+                let dict = opencv::aruco::get_predefined_dictionary(opencv::aruco::PREDEFINED_DICTIONARY_NAME::DICT_APRILTAG_36h11)?;
+                // Default parameters, as the baseline measured in the README.
+                let params = opencv::aruco::DetectorParameters::create()?;
+                Ok(TagDetector { kind, native: None, aruco: Some((dict, params)) })
+            }
+        }
+    }
+
+    /// The detector's kind.
+    pub fn kind(&self) -> DetectorKind {
+        self.kind
+    }
+
+    /// Detects tags in an 8-bit grey image of `width x height` (row major, no padding).
+    ///
+    /// # Errors
+    /// When the buffer does not match the size, or the detector fails.
+    pub fn detect(&mut self, pixels: &[u8], width: u32, height: u32) -> Result<Vec<Detection>> {
+        if pixels.len() != width as usize * height as usize || width == 0 || height == 0 {
+            return Err(Error::InvalidParameter(format!("image buffer of {} bytes is not {width}x{height}", pixels.len())));
+        }
+        if let Some(native) = self.native.as_mut() {
+            // SAFETY: the buffer holds width*height bytes with stride = width;
+            // `out` has MAX_DETECTIONS slots and the shim writes at most that many.
+            let n = unsafe {
+                cw_apriltag_detect(native.ptr, pixels.as_ptr(), width as c_int, height as c_int, width as c_int, native.buffer.as_mut_ptr(), MAX_DETECTIONS as c_int)
+            };
+            if n < 0 {
+                return Err(Error::InvalidParameter("AprilTag detection failed".into()));
+            }
+            return Ok(native.buffer[..(n as usize).min(MAX_DETECTIONS)].iter().map(from_apriltag).collect());
+        }
+        let Some((dict, params)) = &self.aruco else { return Ok(Vec::new()) };
+        let img = Mat::new_rows_cols_with_data(height as i32, width as i32, pixels)?;
+        let mut corners: Vector<Vector<Point2f>> = Vector::new();
+        let mut ids: Vector<i32> = Vector::new();
+        let mut rejected: Vector<Vector<Point2f>> = Vector::new();
+        opencv::aruco::detect_markers(&img, dict, &mut corners, &mut ids, params, &mut rejected)?;
+        Ok(ids
+            .iter()
+            .zip(corners.iter())
+            .map(|(id, c)| {
+                let mut out = [[0.0; 2]; 4];
+                for (k, p) in c.iter().take(4).enumerate() {
+                    out[k] = [f64::from(p.x), f64::from(p.y)];
+                }
+                Detection { id, corners: out, hamming: 0, margin: 0.0 }
+            })
+            .collect())
+    }
+}
+
+/// AprilTag's corners to ours: (0,0) moves from the top-left pixel's outer
+/// corner to its centre, and the order from AprilTag's (top-right first,
+/// counter-clockwise as printed) to OpenCV's (top-left first, clockwise).
+fn from_apriltag(d: &CwDetection) -> Detection {
+    let p = |k: usize| [d.corners[k][0] - 0.5, d.corners[k][1] - 0.5];
+    Detection { id: d.id, corners: [p(APRILTAG_ORDER[0]), p(APRILTAG_ORDER[1]), p(APRILTAG_ORDER[2]), p(APRILTAG_ORDER[3])], hamming: d.hamming, margin: f64::from(d.decision_margin) }
+}
+
+/// Index into AprilTag's corners of our corners 0..4 (checked against the
+/// simulator's truth in the tests).
+const APRILTAG_ORDER: [usize; 4] = [1, 0, 3, 2];
+
+/// A tag pose with its quality.
+#[derive(Clone, Copy, Debug)]
+pub struct TagPose {
+    /// The pose.
+    pub pose: CameraFromTag,
+    /// RMS reprojection error of the corners (pixels).
+    pub reprojection_error_px: f64,
+    /// Whether the other IPPE solution is nearly as good.
+    pub ambiguous: bool,
+}
+
+/// Pose of a tag of edge `tag_size` (metres) from its corners.
+///
+/// # Errors
+/// When OpenCV's solver fails or returns no solution.
+pub fn tag_pose(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64) -> Result<TagPose> {
+    let h = tag_size / 2.0;
+    let object: Vector<Point3d> = [(-h, h), (h, h), (h, -h), (-h, -h)].iter().map(|&(x, y)| Point3d::new(x, y, 0.0)).collect();
+    let image: Vector<opencv::core::Point2d> = corners.iter().map(|c| opencv::core::Point2d::new(c[0], c[1])).collect();
+    let mut rvecs: Vector<Mat> = Vector::new();
+    let mut tvecs: Vector<Mat> = Vector::new();
+    let mut errors = Mat::default();
+    let rvec = Mat::default();
+    let tvec = Mat::default();
+    let n = opencv::calib3d::solve_pnp_generic(
+        &object,
+        &image,
+        &camera.k_mat()?,
+        &camera.dist_mat()?,
+        &mut rvecs,
+        &mut tvecs,
+        false,
+        opencv::calib3d::SolvePnPMethod::SOLVEPNP_IPPE_SQUARE,
+        &rvec,
+        &tvec,
+        &mut errors,
+    )?;
+    if n < 1 || rvecs.is_empty() {
+        return Err(Error::InvalidParameter("solvePnP found no pose".into()));
+    }
+    let errs: Vec<f64> = (0..n as usize).map(|i| errors.at::<f64>(i as i32).copied().unwrap_or(f64::INFINITY)).collect();
+    let best = (0..errs.len()).min_by(|&a, &b| errs[a].total_cmp(&errs[b])).unwrap_or(0);
+    let vec3 = |m: &Mat| -> Result<[f64; 3]> {
+        let mut m64 = Mat::default();
+        m.convert_to(&mut m64, opencv::core::CV_64F, 1.0, 0.0)?;
+        let d = m64.data_typed::<f64>()?;
+        if d.len() < 3 {
+            return Err(Error::InvalidParameter("solvePnP returned a short vector".into()));
+        }
+        Ok([d[0], d[1], d[2]])
+    };
+    let pose = CameraFromTag::from_rvec_tvec(vec3(&rvecs.get(best)?)?, vec3(&tvecs.get(best)?)?);
+    let other = errs.iter().enumerate().filter(|&(i, _)| i != best).map(|(_, &e)| e).fold(f64::INFINITY, f64::min);
+    let ambiguous = other.is_finite() && errs[best] / other.max(1e-12) > AMBIGUITY_RATIO;
+    Ok(TagPose { pose, reprojection_error_px: errs[best], ambiguous })
+}

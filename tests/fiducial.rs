@@ -1,0 +1,150 @@
+//! Tag detection and pose on the simulator's frames (exact truth) and on
+//! AprilTag's own test photos (`../shared/peer-data/apriltag/`, skipped with a
+//! message when absent).
+
+use codewheel::camera::Camera;
+use codewheel::fiducial::{tag_pose, ApriltagConfig, DetectorKind, TagDetector};
+use codewheel::rig::Rig;
+use codewheel::sim::scene::{camera_pose, random_frame};
+use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::path::{Path, PathBuf};
+
+fn root(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+}
+
+#[test]
+fn both_detectors_find_simulated_tags_at_the_truth_corners_in_order() {
+    let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    for tilt in [0.0f64, 30.0] {
+        let mut sim = Simulator::new(camera.clone(), camera_pose(0.8, tilt.to_radians()), rig.clone(), SimConfig { noise: NoiseConfig::paper(0.0), ..SimConfig::default() }).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        for i in 0..5 {
+            let state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 0.0, &mut rng).unwrap();
+            let f = sim.render(i, &state, &mut rng).unwrap();
+            let truth = &f.truth.robots[0];
+            let want = truth.tag_corners_px.unwrap();
+            for (kind, tol) in [(DetectorKind::Apriltag, 0.25), (DetectorKind::Aruco, 2.5)] {
+                let mut det = TagDetector::new(kind).unwrap();
+                let found = det.detect(f.image.as_raw(), 640, 480).unwrap();
+                // The baseline may miss a tag; AprilTag must not.
+                if kind == DetectorKind::Aruco && found.is_empty() {
+                    continue;
+                }
+                assert_eq!(found.len(), 1, "{kind:?} tilt {tilt} frame {i}");
+                assert_eq!(found[0].id, truth.tag_id);
+                for k in 0..4 {
+                    let e = dist(found[0].corners[k], want[k]);
+                    assert!(e < tol, "{kind:?} tilt {tilt} frame {i} corner {k}: {e:.3} px ({:?} vs {:?})", found[0].corners, want);
+                }
+                // The pose from the detected corners is the truth pose.
+                let pose = tag_pose(&camera, &found[0].corners, 0.05).unwrap();
+                let t = pose.pose.translation();
+                let dt = ((t.x - truth.tvec[0]).powi(2) + (t.y - truth.tvec[1]).powi(2) + (t.z - truth.tvec[2]).powi(2)).sqrt();
+                if kind == DetectorKind::Apriltag {
+                    assert!(dt < 0.003, "tilt {tilt} frame {i}: translation off by {dt:.4} m");
+                    assert!(pose.reprojection_error_px < 0.3);
+                }
+            }
+        }
+    }
+}
+
+/// AprilTag's own detections of the peer photos: `id, (x y) x 4`, AprilTag's
+/// pixel convention (shifted here by -0.5 to DESIGN.md's).
+fn peer_truth(path: &Path) -> Vec<(i32, Vec<[f64; 2]>)> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            let (id, rest) = l.split_once(',').unwrap();
+            let nums: Vec<f64> = rest.replace(['(', ')', ','], " ").split_whitespace().map(|v| v.parse().unwrap()).collect();
+            (id.trim().parse().unwrap(), nums.chunks(2).map(|c| [c[0] - 0.5, c[1] - 0.5]).collect())
+        })
+        .collect()
+}
+
+fn peer_dir() -> Option<PathBuf> {
+    let dir = root("../shared/peer-data/apriltag");
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        eprintln!("skipped: {} is absent (AprilTag's test photos live in the shared folder)", dir.display());
+        None
+    }
+}
+
+/// Per photo: (expected tags, found, worst corner error of the found ones).
+fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<(usize, usize, f64, Vec<f64>)> {
+    let Some(dir) = peer_dir() else { return Vec::new() };
+    let mut photos: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "jpg")).collect();
+    photos.sort();
+    assert_eq!(photos.len(), 3);
+    let mut det = TagDetector::with_config(kind, config).unwrap();
+    photos
+        .iter()
+        .map(|photo| {
+            let img = opencv::imgcodecs::imread(photo.to_str().unwrap(), opencv::imgcodecs::IMREAD_GRAYSCALE).unwrap();
+            use opencv::prelude::*;
+            let (w, h) = (img.cols() as u32, img.rows() as u32);
+            let found = det.detect(img.data_bytes().unwrap(), w, h).unwrap();
+            let truth = peer_truth(&photo.with_extension("txt"));
+            let mut errors = Vec::new();
+            for (id, corners) in &truth {
+                let centre = |c: &[[f64; 2]]| [c.iter().map(|p| p[0]).sum::<f64>() / 4.0, c.iter().map(|p| p[1]).sum::<f64>() / 4.0];
+                let tc = centre(corners);
+                // The detection of this tag: same id, nearest centre, within a few pixels.
+                let m = found.iter().filter(|d| d.id == *id).min_by(|a, b| dist(centre(&a.corners), tc).total_cmp(&dist(centre(&b.corners), tc)));
+                if let Some(d) = m.filter(|d| dist(centre(&d.corners), tc) < 5.0) {
+                    // Order-insensitive: AprilTag lists corners in its own order.
+                    let worst = corners.iter().map(|c| d.corners.iter().map(|&p| dist(p, *c)).fold(f64::INFINITY, f64::min)).fold(0.0, f64::max);
+                    errors.push(worst);
+                }
+            }
+            let worst = errors.iter().copied().fold(0.0, f64::max);
+            (truth.len(), errors.len(), worst, errors)
+        })
+        .collect()
+}
+
+#[test]
+fn native_apriltag_matches_apriltag_on_the_peer_photos() {
+    // The reference detections were made with refine_edges off: compare like with like.
+    let results = run_peer(DetectorKind::Apriltag, ApriltagConfig { refine_edges: false, ..ApriltagConfig::default() });
+    if results.is_empty() {
+        return;
+    }
+    let expected: usize = results.iter().map(|r| r.0).sum();
+    let found: usize = results.iter().map(|r| r.1).sum();
+    assert_eq!(expected, 47);
+    assert_eq!(found, 47, "{results:?}");
+    let mut errs: Vec<f64> = results.iter().flat_map(|r| r.3.clone()).collect();
+    errs.sort_by(f64::total_cmp);
+    // Same library, same settings: the corners agree to a thousandth of a
+    // pixel but for three tags (0.11-0.14 px), whose JPEG decoding differs.
+    assert!(errs[errs.len() / 2] < 0.005, "median corner off by {:.4} px", errs[errs.len() / 2]);
+    assert!(errs.iter().filter(|&&e| e < 0.1).count() >= 44, "{errs:?}");
+    assert!(errs[errs.len() - 1] < 0.2, "worst corner off by {:.3} px", errs[errs.len() - 1]);
+}
+
+#[test]
+fn aruco_baseline_finds_part_of_the_peer_tags() {
+    let results = run_peer(DetectorKind::Aruco, ApriltagConfig::default());
+    if results.is_empty() {
+        return;
+    }
+    let found: usize = results.iter().map(|r| r.1).sum();
+    // The shared notes measured about 20 of 47 with default parameters.
+    assert!((12..=30).contains(&found), "aruco found {found}");
+    let mut errs: Vec<f64> = results.iter().flat_map(|r| r.3.clone()).collect();
+    errs.sort_by(f64::total_cmp);
+    assert!(errs[errs.len() / 2] < 2.0, "median corner error {:.2}", errs[errs.len() / 2]);
+}
