@@ -12,11 +12,15 @@
 pub mod artwork;
 pub mod camera;
 pub mod codebook;
+pub mod decode;
 pub mod error;
 pub mod fiducial;
 pub mod geometry;
 pub mod output;
+pub mod pipeline;
+pub mod projection;
 pub mod rig;
+pub mod sampling;
 pub mod sequence;
 pub mod sim;
 
