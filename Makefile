@@ -22,12 +22,13 @@ deps:
 build: deps
 	$(CARGO) build --release
 
-# Until the reading pipeline lands (issue 7), the demo is the sequence side:
-# validate the committed encoders, recompute Table 1, print the 2x(10,2) tread.
+# The main job on the committed demo: read the demo video (fixtures/demo) and
+# compare with its truth, writing readings and an annotated video; then the
+# sequence side: validate the committed encoders and print the 2x(10,2) tread.
 demo: build
-	./target/release/codewheel codebook check fixtures/codebooks/*.json
-	./target/release/codewheel sequence table --n 3..10 --d 1..4 --time-limit 1
 	mkdir -p target/demo
+	./target/release/codewheel read --out target/demo/readings.jsonl --annotate target/demo/annotated.mp4
+	./target/release/codewheel codebook check fixtures/codebooks/*.json
 	./target/release/codewheel print --codebook fixtures/codebooks/2x10-2.json \
 	    --radius 0.055 --width 0.012 \
 	    --out target/demo/2x10-2.svg --out target/demo/2x10-2.pdf --out target/demo/2x10-2.png

@@ -36,12 +36,19 @@ enum Command {
     ///
     /// Example: codewheel simulate --rig fixtures/demo/rig.json --calib calib/sim-640x480.yaml --frames 20 --seed 1 --noise 0.3 --out /tmp/sim
     Simulate(SimulateArgs),
-    /// AprilTag detection and pose (not implemented yet: issue 7).
-    Detect(Pending),
-    /// The reading pipeline, frames to wheel angles (not implemented yet: issue 7).
-    Read(Pending),
-    /// Fraction of readings correct against truth (not implemented yet: issue 7).
-    Compare(Pending),
+    /// AprilTag 36h11 detection: ids, corners, pose.
+    ///
+    /// Example: codewheel detect photo.jpg --calib calib/sim-640x480.yaml --tag-size 0.05 --json
+    Detect(crate::read::DetectArgs),
+    /// The reading pipeline: frames -> tag pose -> tread samples -> wheel angles (JSON Lines).
+    ///
+    /// With no INPUT it reads the committed demo and compares with its truth.
+    /// Example: codewheel read run.mp4 --rig rig.json --calib calib/cam.yaml --out readings.jsonl
+    Read(crate::read::ReadArgs),
+    /// Fraction of readings within a tolerance of the truth, median and p95 error.
+    ///
+    /// Example: codewheel compare truth.jsonl readings.jsonl --rig rig.json
+    Compare(crate::read::CompareArgs),
     /// Accuracy against noise, the paper's Fig. 7 (not implemented yet: issue 4).
     Evaluate(Pending),
     /// Camera calibration from board images (not implemented yet: issue 5).
@@ -277,9 +284,9 @@ impl Cli {
             }
             Command::Print(a) => print(a),
             Command::Simulate(a) => crate::simulate::run(a),
-            Command::Detect(_) => pending("detect", 7),
-            Command::Read(_) => pending("read", 7),
-            Command::Compare(_) => pending("compare", 7),
+            Command::Detect(a) => crate::read::detect(a),
+            Command::Read(a) => crate::read::run(a),
+            Command::Compare(a) => crate::read::compare_cmd(a),
             Command::Evaluate(_) => pending("evaluate", 4),
             Command::Calibrate(_) => pending("calibrate", 5),
             Command::Report(_) => pending("report", 6),

@@ -199,7 +199,7 @@ mod tests {
             assert!(r.confidence > 0.3, "{}", r.confidence);
         }
         let flat = vec![100.0; 100];
-        assert!(d.decode(&flat, &vec![true; 100]).is_none());
+        assert!(d.decode(&flat, &[true; 100]).is_none());
     }
 
     proptest! {

@@ -12,6 +12,7 @@
 pub mod artwork;
 pub mod camera;
 pub mod codebook;
+pub mod compare;
 pub mod decode;
 pub mod error;
 pub mod fiducial;
@@ -23,5 +24,6 @@ pub mod rig;
 pub mod sampling;
 pub mod sequence;
 pub mod sim;
+pub mod source;
 
 pub use error::{Error, Result};

@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 use crate::fiducial::{tag_pose, ApriltagConfig, Detection, DetectorKind, TagDetector};
 use crate::geometry::CameraFromTag;
 use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
-use crate::projection::{reading_window, MIN_FACING_COS};
+use crate::projection::{reading_window, Window, MIN_FACING_COS};
 use crate::rig::Rig;
 use crate::sampling::sample;
 use image::GrayImage;
@@ -70,6 +70,8 @@ pub struct Pipeline {
     decoders: Vec<Vec<Decoder>>,
     values: Vec<f32>,
     timing: Option<TimingHook>,
+    keep_windows: bool,
+    windows: Vec<(usize, usize, Window)>,
 }
 
 impl Pipeline {
@@ -83,7 +85,17 @@ impl Pipeline {
         }
         let detector = TagDetector::with_config(config.detector, config.apriltag)?;
         let decoders = rig.robots.iter().map(|r| r.wheels.iter().map(|w| Decoder::new(&w.codebook, config.samples_per_bit)).collect()).collect();
-        Ok(Pipeline { camera, rig, config, detector, decoders, values: Vec::new(), timing: None })
+        Ok(Pipeline { camera, rig, config, detector, decoders, values: Vec::new(), timing: None, keep_windows: false, windows: Vec::new() })
+    }
+
+    /// Keeps each frame's reading windows (for annotated output).
+    pub fn keep_windows(&mut self, keep: bool) {
+        self.keep_windows = keep;
+    }
+
+    /// The last frame's reading windows: (robot, wheel, window), when kept.
+    pub fn windows(&self) -> &[(usize, usize, Window)] {
+        &self.windows
     }
 
     /// Sets (or clears) the timing hook.
@@ -120,6 +132,7 @@ impl Pipeline {
                 self.camera.height
             )));
         }
+        self.windows.clear();
         let t = Instant::now();
         let detections = self.detector.detect(image.as_raw(), image.width(), image.height())?;
         self.time(Stage::Detect, t);
@@ -170,6 +183,9 @@ impl Pipeline {
                 }
             };
             out.push(reading);
+            if self.keep_windows {
+                self.windows.push((k, wi, window));
+            }
             if let Some(hook) = self.timing.as_mut() {
                 hook(Stage::Wheel, t.elapsed());
             }

@@ -320,7 +320,8 @@ mod tests {
     #[test]
     fn bad_rigs_are_refused_with_the_reason() {
         let dir = tempfile::tempdir().unwrap();
-        let cases: [(&str, Box<dyn Fn(&mut serde_json::Value)>); 4] = [
+        type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+        let cases: [(&str, Edit); 4] = [
             ("perpendicular", Box::new(|v| v["robots"][0]["wheels"][0]["up"] = serde_json::json!([0.0, 1.0, 0.0]))),
             ("tag_id", Box::new(|v| v["robots"][0]["tag_id"] = serde_json::json!(9999))),
             ("tag_family", Box::new(|v| v["tag_family"] = serde_json::json!("tag16h5"))),

@@ -52,7 +52,7 @@ fn committed_demo_truth_regenerates() {
     let out = codewheel(&[
         "simulate", "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml")),
         "--frames", "60", "--fps", "30", "--seed", "1", "--noise", "0.3", "--awgn-max", "0", "--scene", "trajectory",
-        "--speed", "0.15", "--motion-blur", "0.5", "--video", s(&video), "--no-png", "--out", s(dir.path()),
+        "--speed", "0.15", "--motion-blur", "0.2", "--video", s(&video), "--no-png", "--out", s(dir.path()),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let want = std::fs::read_to_string(root("fixtures/demo/truth.jsonl")).unwrap();

@@ -1,0 +1,134 @@
+//! Readings against truth: the fraction of wheels read correctly within a
+//! tolerance (by default one bit, the paper's `+-2 pi / K`), and the median
+//! and 95th percentile of the angle error. Frames are matched by index,
+//! robots and wheels by name; only wheels the truth marks `ok` count.
+
+use crate::output::{FrameReadings, WheelStatus};
+use serde::Serialize;
+use std::collections::HashMap;
+use std::f64::consts::{PI, TAU};
+
+/// The comparison of one wheel (or of all, under the name `all`).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct WheelScore {
+    /// `robot/wheel`, or `all`.
+    pub name: String,
+    /// Wheels the truth says are visible.
+    pub compared: usize,
+    /// Of those, read with an angle (ok or low confidence).
+    pub read: usize,
+    /// Of those, within the tolerance.
+    pub correct: usize,
+    /// `correct / compared`.
+    pub fraction_correct: f64,
+    /// Median absolute error of the read ones, in bits.
+    pub median_error_bits: f64,
+    /// 95th percentile, in bits.
+    pub p95_error_bits: f64,
+    /// Median absolute error, degrees.
+    pub median_error_deg: f64,
+}
+
+/// One wheel's error: (bits, degrees).
+type ErrorPair = (f64, f64);
+
+/// Signed difference `a - b` in `(-pi, pi]`.
+pub fn angle_diff(a: f64, b: f64) -> f64 {
+    (a - b + PI).rem_euclid(TAU) - PI
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[(((sorted.len() - 1) as f64) * q).round() as usize]
+}
+
+/// Compares `readings` with `truth`; `bits_of(robot, wheel)` gives each
+/// wheel's `K` (for the tolerance and the errors in bits), `tolerance_bits`
+/// the tolerance. The last score is `all`.
+pub fn compare(truth: &[FrameReadings], readings: &[FrameReadings], bits_of: impl Fn(&str, &str) -> usize, tolerance_bits: f64) -> Vec<WheelScore> {
+    let by_frame: HashMap<u64, &FrameReadings> = readings.iter().map(|f| (f.frame, f)).collect();
+    // Per wheel: one entry per compared frame, the error (bits, degrees) if read.
+    let mut per: Vec<(String, Vec<Option<ErrorPair>>)> = Vec::new();
+    for tf in truth {
+        let rf = by_frame.get(&tf.frame);
+        for tr in &tf.robots {
+            let rr = rf.and_then(|f| f.robots.iter().find(|r| r.name == tr.name));
+            for tw in tr.wheels.iter().filter(|w| w.status == WheelStatus::Ok) {
+                let k = bits_of(&tr.name, &tw.name) as f64;
+                let err = rr
+                    .and_then(|r| r.wheels.iter().find(|w| w.name == tw.name))
+                    .and_then(|w| w.angle_rad.zip(tw.angle_rad))
+                    .map(|(a, b)| {
+                        let e = angle_diff(a, b).abs();
+                        (e * k / TAU, e.to_degrees())
+                    });
+                let name = format!("{}/{}", tr.name, tw.name);
+                match per.iter_mut().find(|(n, _)| *n == name) {
+                    Some((_, v)) => v.push(err),
+                    None => per.push((name, vec![err])),
+                }
+            }
+        }
+    }
+    let all: Vec<Option<ErrorPair>> = per.iter().flat_map(|(_, v)| v.iter().copied()).collect();
+    per.push(("all".into(), all));
+    per.into_iter()
+        .map(|(name, v)| {
+            let mut bits: Vec<f64> = v.iter().flatten().map(|e| e.0).collect();
+            let mut deg: Vec<f64> = v.iter().flatten().map(|e| e.1).collect();
+            bits.sort_by(f64::total_cmp);
+            deg.sort_by(f64::total_cmp);
+            let correct = bits.iter().filter(|&&e| e <= tolerance_bits).count();
+            WheelScore {
+                name,
+                compared: v.len(),
+                read: bits.len(),
+                correct,
+                fraction_correct: if v.is_empty() { f64::NAN } else { correct as f64 / v.len() as f64 },
+                median_error_bits: percentile(&bits, 0.5),
+                p95_error_bits: percentile(&bits, 0.95),
+                median_error_deg: percentile(&deg, 0.5),
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::output::{RobotReading, WheelReading};
+
+    fn frame(i: u64, angle: f64, status: WheelStatus) -> FrameReadings {
+        FrameReadings {
+            frame: i,
+            time_s: 0.0,
+            robots: vec![RobotReading {
+                name: "r".into(),
+                tag_id: 0,
+                rvec: [0.0; 3],
+                tvec: [0.0; 3],
+                reprojection_error_px: 0.0,
+                tag_corners_px: None,
+                reader_rvec: None,
+                reader_tvec: None,
+                wheels: vec![WheelReading::with_angle("w", status, angle, 1.0)],
+            }],
+            error: None,
+        }
+    }
+
+    #[test]
+    fn counts_within_a_bit_across_the_wrap() {
+        let k = 170;
+        let bit = TAU / k as f64;
+        let truth: Vec<_> = (0..4).map(|i| frame(i, 0.01, WheelStatus::Ok)).collect();
+        let read = vec![frame(0, 0.01 + 0.5 * bit, WheelStatus::Ok), frame(1, TAU - 0.3 * bit + 0.01, WheelStatus::Ok), frame(2, 0.01 + 3.0 * bit, WheelStatus::Ok)];
+        let s = compare(&truth, &read, |_, _| k, 1.0);
+        let all = s.last().unwrap();
+        assert_eq!((all.compared, all.read, all.correct), (4, 3, 2));
+        assert!((all.fraction_correct - 0.5).abs() < 1e-12);
+        assert!((all.median_error_bits - 0.5).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,269 @@
+//! Frame sources: an image file, a directory or glob of images (sorted
+//! naturally: `frame_2` before `frame_10`), a video file (OpenCV videoio),
+//! or a V4L2 device (`/dev/videoN`). Frames come out as 8-bit grey images
+//! with their index and time; a frame that cannot be decoded comes out as an
+//! error for that frame, and the source goes on.
+
+use crate::error::{Error, Result};
+use image::GrayImage;
+use opencv::core::Mat;
+use opencv::prelude::*;
+use opencv::videoio::{VideoCapture, CAP_ANY, CAP_PROP_FPS, CAP_PROP_FRAME_HEIGHT, CAP_PROP_FRAME_WIDTH, CAP_V4L2};
+use std::path::{Path, PathBuf};
+
+const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "tif", "tiff", "pgm", "ppm", "webp"];
+const VIDEO_EXTENSIONS: &[&str] = &["mp4", "avi", "mkv", "mov", "webm", "m4v", "mpg", "mpeg"];
+
+/// What to read.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Input {
+    /// Image files, in order.
+    Images(Vec<PathBuf>),
+    /// A video file.
+    Video(PathBuf),
+    /// A V4L2 device.
+    Device(PathBuf),
+}
+
+/// Requests for a live device (each optional).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DeviceRequest {
+    /// Frame width.
+    pub width: Option<u32>,
+    /// Frame height.
+    pub height: Option<u32>,
+    /// Frames per second.
+    pub fps: Option<f64>,
+}
+
+fn has_ext(p: &Path, list: &[&str]) -> bool {
+    p.extension().and_then(|e| e.to_str()).is_some_and(|e| list.contains(&e.to_ascii_lowercase().as_str()))
+}
+
+/// Compares names with digit runs as numbers.
+pub fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
+    fn parts(s: &str) -> Vec<(bool, &str)> {
+        let mut out = Vec::new();
+        let mut start = 0;
+        let bytes = s.as_bytes();
+        for i in 1..=bytes.len() {
+            if i == bytes.len() || bytes[i].is_ascii_digit() != bytes[start].is_ascii_digit() {
+                out.push((bytes[start].is_ascii_digit(), &s[start..i]));
+                start = i;
+            }
+        }
+        out
+    }
+    let (pa, pb) = (parts(a), parts(b));
+    for (x, y) in pa.iter().zip(&pb) {
+        let ord = match (x.0, y.0) {
+            (true, true) => {
+                let (tx, ty) = (x.1.trim_start_matches('0'), y.1.trim_start_matches('0'));
+                tx.len().cmp(&ty.len()).then(tx.cmp(ty)).then(x.1.len().cmp(&y.1.len()))
+            }
+            _ => x.1.cmp(y.1),
+        };
+        if ord != std::cmp::Ordering::Equal {
+            return ord;
+        }
+    }
+    pa.len().cmp(&pb.len())
+}
+
+fn sorted(mut files: Vec<PathBuf>) -> Vec<PathBuf> {
+    files.sort_by(|a, b| natural_cmp(&a.to_string_lossy(), &b.to_string_lossy()));
+    files
+}
+
+impl Input {
+    /// Works out what `spec` names.
+    ///
+    /// # Errors
+    /// When nothing is there, a directory or glob holds no images, or a file
+    /// is neither an image nor a video by its extension.
+    pub fn resolve(spec: &str) -> Result<Input> {
+        if spec.starts_with("/dev/video") {
+            return Ok(Input::Device(PathBuf::from(spec)));
+        }
+        let path = Path::new(spec);
+        if spec.contains(['*', '?', '[']) {
+            let files: Vec<PathBuf> = glob::glob(spec)
+                .map_err(|e| Error::InvalidParameter(format!("{spec}: bad glob pattern: {e}")))?
+                .filter_map(|p| p.ok())
+                .filter(|p| has_ext(p, IMAGE_EXTENSIONS))
+                .collect();
+            if files.is_empty() {
+                return Err(Error::InvalidParameter(format!("{spec}: no images match")));
+            }
+            return Ok(Input::Images(sorted(files)));
+        }
+        if path.is_dir() {
+            let files: Vec<PathBuf> = std::fs::read_dir(path)
+                .map_err(|e| Error::io(path, e))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| has_ext(p, IMAGE_EXTENSIONS))
+                .collect();
+            if files.is_empty() {
+                return Err(Error::InvalidParameter(format!("{spec}: the directory holds no images")));
+            }
+            return Ok(Input::Images(sorted(files)));
+        }
+        if !path.exists() {
+            return Err(Error::io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "no such file")));
+        }
+        if has_ext(path, VIDEO_EXTENSIONS) {
+            Ok(Input::Video(path.to_path_buf()))
+        } else if has_ext(path, IMAGE_EXTENSIONS) {
+            Ok(Input::Images(vec![path.to_path_buf()]))
+        } else {
+            Err(Error::InvalidParameter(format!("{spec}: neither an image nor a video (by its extension)")))
+        }
+    }
+}
+
+/// One frame from a source.
+pub struct Frame {
+    /// Index (0-based).
+    pub index: u64,
+    /// Time in seconds (video position, or index / fps).
+    pub time_s: f64,
+    /// The image, or why this frame could not be had.
+    pub image: Result<GrayImage>,
+}
+
+/// An open source of frames.
+pub struct Source {
+    kind: Kind,
+    index: u64,
+    fps: f64,
+    mat: Mat,
+    grey: Mat,
+}
+
+enum Kind {
+    Images(std::vec::IntoIter<PathBuf>),
+    Capture(VideoCapture, String),
+}
+
+fn to_grey(mat: &Mat, grey: &mut Mat) -> Result<GrayImage> {
+    let src = if mat.channels() == 1 {
+        mat
+    } else {
+        let code = if mat.channels() == 4 { opencv::imgproc::COLOR_BGRA2GRAY } else { opencv::imgproc::COLOR_BGR2GRAY };
+        opencv::imgproc::cvt_color(mat, grey, code, 0)?;
+        &*grey
+    };
+    let (w, h) = (src.cols() as u32, src.rows() as u32);
+    let data = if src.is_continuous() { src.data_bytes()?.to_vec() } else { src.try_clone()?.data_bytes()?.to_vec() };
+    GrayImage::from_raw(w, h, data).ok_or_else(|| Error::InvalidParameter("frame buffer does not match its size".into()))
+}
+
+impl Source {
+    /// Opens `input`; `fps` times image sequences (and videos that report none).
+    ///
+    /// # Errors
+    /// When a video or device cannot be opened.
+    pub fn open(input: &Input, fps: f64, device: DeviceRequest) -> Result<Source> {
+        let kind = match input {
+            Input::Images(files) => Kind::Images(files.clone().into_iter()),
+            Input::Video(path) => {
+                let name = path.to_string_lossy().into_owned();
+                let cap = VideoCapture::from_file(&name, CAP_ANY)?;
+                if !cap.is_opened()? {
+                    return Err(Error::InvalidParameter(format!("{name}: OpenCV cannot open this video")));
+                }
+                Kind::Capture(cap, name)
+            }
+            Input::Device(path) => {
+                let name = path.to_string_lossy().into_owned();
+                if !path.exists() {
+                    return Err(Error::InvalidParameter(format!("{name}: no such device")));
+                }
+                let index: i32 = name.trim_start_matches("/dev/video").parse().map_err(|_| Error::InvalidParameter(format!("{name}: not a /dev/videoN device")))?;
+                let mut cap = VideoCapture::new(index, CAP_V4L2)?;
+                if !cap.is_opened()? {
+                    return Err(Error::InvalidParameter(format!("{name}: the V4L2 device cannot be opened")));
+                }
+                if let Some(w) = device.width {
+                    cap.set(CAP_PROP_FRAME_WIDTH, f64::from(w))?;
+                }
+                if let Some(h) = device.height {
+                    cap.set(CAP_PROP_FRAME_HEIGHT, f64::from(h))?;
+                }
+                if let Some(f) = device.fps {
+                    cap.set(CAP_PROP_FPS, f)?;
+                }
+                Kind::Capture(cap, name)
+            }
+        };
+        let fps = match &kind {
+            Kind::Capture(cap, _) => cap.get(CAP_PROP_FPS).ok().filter(|f| *f > 0.0 && f.is_finite()).unwrap_or(fps),
+            Kind::Images(_) => fps,
+        };
+        Ok(Source { kind, index: 0, fps, mat: Mat::default(), grey: Mat::default() })
+    }
+
+    /// Frames per second used for times.
+    pub fn fps(&self) -> f64 {
+        self.fps
+    }
+
+    /// Number of frames when known (image lists).
+    pub fn len_hint(&self) -> Option<u64> {
+        match &self.kind {
+            Kind::Images(it) => Some(it.len() as u64),
+            Kind::Capture(cap, _) => cap.get(opencv::videoio::CAP_PROP_FRAME_COUNT).ok().filter(|n| *n > 0.0).map(|n| n as u64),
+        }
+    }
+}
+
+impl Iterator for Source {
+    type Item = Frame;
+    fn next(&mut self) -> Option<Frame> {
+        let index = self.index;
+        let time_s = index as f64 / self.fps;
+        let image = match &mut self.kind {
+            Kind::Images(files) => {
+                let path = files.next()?;
+                let name = path.to_string_lossy().into_owned();
+                match opencv::imgcodecs::imread(&name, opencv::imgcodecs::IMREAD_UNCHANGED) {
+                    Ok(m) if !m.empty() => to_grey(&m, &mut self.grey),
+                    Ok(_) => Err(Error::InvalidParameter(format!("{name}: not an image OpenCV can decode"))),
+                    Err(e) => Err(Error::InvalidParameter(format!("{name}: {e}"))),
+                }
+            }
+            Kind::Capture(cap, name) => match cap.read(&mut self.mat) {
+                Ok(true) if !self.mat.empty() => to_grey(&self.mat, &mut self.grey),
+                Ok(_) => return None,
+                Err(e) => Err(Error::InvalidParameter(format!("{name}: frame {index}: {e}"))),
+            },
+        };
+        self.index += 1;
+        Some(Frame { index, time_s, image })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn natural_order() {
+        let mut v = vec!["f10.png", "f2.png", "f1.png", "f02.png", "a.png"];
+        v.sort_by(|a, b| natural_cmp(a, b));
+        assert_eq!(v, ["a.png", "f1.png", "f2.png", "f02.png", "f10.png"]);
+    }
+
+    #[test]
+    fn inputs_resolve_or_say_why_not() {
+        let dir = tempfile::tempdir().unwrap();
+        assert!(Input::resolve(dir.path().to_str().unwrap()).unwrap_err().to_string().contains("no images"));
+        let txt = dir.path().join("notes.txt");
+        std::fs::write(&txt, "x").unwrap();
+        assert!(Input::resolve(txt.to_str().unwrap()).unwrap_err().to_string().contains("neither an image nor a video"));
+        assert!(Input::resolve("/nonexistent/x.mp4").is_err());
+        assert_eq!(Input::resolve("/dev/video7").unwrap(), Input::Device("/dev/video7".into()));
+        let err = Source::open(&Input::Device("/dev/video97".into()), 30.0, DeviceRequest::default()).err().unwrap();
+        assert!(err.to_string().contains("/dev/video97"));
+    }
+}

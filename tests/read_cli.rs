@@ -1,0 +1,143 @@
+//! `codewheel read`, `detect` and `compare` end to end: the committed demo,
+//! readings written and re-read, and bad input refused with a clear message
+//! and a non-zero exit, never a panic; a bad frame is reported and skipped.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+fn codewheel(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_codewheel")).current_dir(env!("CARGO_MANIFEST_DIR")).args(args).output().unwrap()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn fails(args: &[&str]) -> String {
+    let out = codewheel(args);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "{args:?} should fail: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    err
+}
+
+#[test]
+fn the_demo_reads_and_scores_itself() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.jsonl");
+    let csv = dir.path().join("r.csv");
+    let o = codewheel(&["read", "--out", s(&out), "--csv", s(&csv)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("60 frames"), "{err}");
+    let readings = codewheel::output::read_json_lines(&out).unwrap();
+    assert_eq!(readings.len(), 60);
+    let truth = codewheel::output::read_json_lines(root("fixtures/demo/truth.jsonl")).unwrap();
+    let scores = codewheel::compare::compare(&truth, &readings, |_, _| 170, 1.0);
+    let all = scores.last().unwrap();
+    assert!(all.fraction_correct >= 0.98, "{all:?}");
+    assert!(all.median_error_bits < 0.2, "{all:?}");
+    let rows = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(rows.lines().count(), 1 + 120);
+    // The compare subcommand agrees.
+    let o = codewheel(&["compare", s(&root("fixtures/demo/truth.jsonl")), s(&out), "--rig", s(&root("fixtures/demo/rig.json")), "--json"]);
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v.as_array().unwrap().last().unwrap()["correct"], all.correct);
+}
+
+#[test]
+fn image_directories_read_and_a_bad_frame_is_skipped() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("frames");
+    let o = codewheel(&[
+        "simulate", "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml")),
+        "--frames", "4", "--seed", "8", "--out", s(&frames),
+    ]);
+    assert!(o.status.success());
+    // A corrupt frame in the middle, and one of the wrong size.
+    std::fs::write(frames.join("frame_000001.png"), b"not a png").unwrap();
+    image::GrayImage::new(320, 240).save(frames.join("frame_000002.png")).unwrap();
+    let out = dir.path().join("r.jsonl");
+    let o = codewheel(&["read", s(&frames), "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml")), "--out", s(&out)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("frame 1 skipped") && err.contains("frame_000001.png"), "{err}");
+    assert!(err.contains("frame 2 skipped") && err.contains("320x240"), "{err}");
+    let readings = codewheel::output::read_json_lines(&out).unwrap();
+    assert_eq!(readings.len(), 4);
+    assert!(readings[1].error.is_some() && readings[2].error.is_some());
+    let truth = codewheel::output::read_json_lines(frames.join("truth.jsonl")).unwrap();
+    for i in [0usize, 3] {
+        let scores = codewheel::compare::compare(&truth[i..=i], &readings[i..=i], |_, _| 170, 1.0);
+        assert_eq!(scores.last().unwrap().fraction_correct, 1.0, "frame {i}");
+    }
+}
+
+#[test]
+fn bad_inputs_fail_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let rig = root("fixtures/demo/rig.json");
+    let calib = root("calib/sim-640x480.yaml");
+    let base = |input: &str, rig: &Path, calib: &Path| -> Vec<String> {
+        vec!["read".into(), input.into(), "--rig".into(), s(rig).into(), "--calib".into(), s(calib).into(), "--out".into(), s(&dir.path().join("o.jsonl")).into()]
+    };
+    let run = |v: Vec<String>| fails(&v.iter().map(String::as_str).collect::<Vec<_>>());
+    // A truncated video: cut the demo to its first 10 kB.
+    let truncated = dir.path().join("cut.mp4");
+    let bytes = std::fs::read(root("fixtures/demo/demo.mp4")).unwrap();
+    std::fs::write(&truncated, &bytes[..10_000]).unwrap();
+    let out = codewheel(&base(s(&truncated), &rig, &calib).iter().map(String::as_str).collect::<Vec<_>>());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    if !out.status.success() {
+        assert!(err.contains("cut.mp4"), "{err}");
+    }
+    // A file that is not an image.
+    let txt = dir.path().join("notes.png");
+    std::fs::write(&txt, "hello").unwrap();
+    let err = run(base(s(&txt), &rig, &calib));
+    assert!(err.contains("notes.png") && err.contains("no frame could be read"), "{err}");
+    // A rig naming a codebook that does not exist.
+    let bad_rig = dir.path().join("rig.json");
+    std::fs::write(&bad_rig, std::fs::read_to_string(&rig).unwrap().replace("../codebooks/2x10-2.json", "gone.json")).unwrap();
+    let err = run(base(s(&root("fixtures/demo/demo.mp4")), &bad_rig, &calib));
+    assert!(err.contains("gone.json"), "{err}");
+    // A calibration whose camera matrix is 3x4.
+    let bad_calib = dir.path().join("cam.yaml");
+    std::fs::write(&bad_calib, std::fs::read_to_string(&calib).unwrap().replacen("cols: 3\n  data: [700.0, 0.0, 319.5, 0.0, 700.0, 239.5, 0.0, 0.0, 1.0]", "cols: 4\n  data: [700.0, 0.0, 319.5, 0.0, 700.0, 239.5, 0.0, 0.0, 1.0]", 1)).unwrap();
+    let err = run(base(s(&root("fixtures/demo/demo.mp4")), &rig, &bad_calib));
+    assert!(err.contains("cam.yaml") && err.contains("3x3"), "{err}");
+    // A device that does not exist.
+    let err = run(base("/dev/video93", &rig, &calib));
+    assert!(err.contains("/dev/video93"), "{err}");
+    // A missing input.
+    let err = run(base("/nonexistent/run.mp4", &rig, &calib));
+    assert!(err.contains("/nonexistent/run.mp4"), "{err}");
+    let err = fails(&["read", "x.mp4"]);
+    assert!(err.contains("--rig"), "{err}");
+}
+
+#[test]
+fn detect_prints_the_schema_on_the_peer_photos() {
+    let dir = root("../shared/peer-data/apriltag");
+    if !dir.is_dir() {
+        eprintln!("skipped: {} is absent", dir.display());
+        return;
+    }
+    let photo = dir.join("34139872896_defdb2f8d9_c.jpg");
+    let o = codewheel(&["detect", s(&photo), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["tags"].as_array().unwrap().len(), 10);
+    assert_eq!(v["tags"][0]["family"], "tag36h11");
+    assert_eq!(v["tags"][0]["corners"].as_array().unwrap().len(), 4);
+    let err = fails(&["detect", s(&photo), "--tag-size", "0.05"]);
+    assert!(err.contains("--calib"), "{err}");
+    let err = fails(&["detect", "/nonexistent.png"]);
+    assert!(err.contains("/nonexistent.png"), "{err}");
+}
