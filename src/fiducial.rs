@@ -119,7 +119,7 @@ impl Default for ApriltagConfig {
     /// which on the simulator's frames brings corners from about 0.25 px to
     /// under 0.1 px of the truth.
     fn default() -> Self {
-        ApriltagConfig { nthreads: 1, quad_decimate: 1.0, quad_sigma: 0.0, refine_edges: true, decode_sharpening: 0.25 }
+        ApriltagConfig { nthreads: 2, quad_decimate: 1.0, quad_sigma: 0.0, refine_edges: true, decode_sharpening: 0.25 }
     }
 }
 

@@ -27,21 +27,31 @@ pub const MIN_VALID_FRACTION: f64 = 0.5;
 pub struct PipelineConfig {
     /// Tag detector.
     pub detector: DetectorKind,
-    /// Native detector parameters.
+    /// Native detector parameters of whole-frame searches.
     pub apriltag: ApriltagConfig,
+    /// Native detector parameters of the searches around tracked tags.
+    pub apriltag_roi: ApriltagConfig,
     /// Samples per bit `p`.
     pub samples_per_bit: usize,
     /// Confidence below which a reading is `low_confidence`.
     pub low_confidence: f64,
+    /// Look for each tag near where it was in the last frame (videos);
+    /// off, every frame is searched whole.
+    pub tracking: bool,
 }
 
 impl Default for PipelineConfig {
     fn default() -> Self {
         PipelineConfig {
             detector: DetectorKind::Apriltag,
-            apriltag: ApriltagConfig::default(),
+            // Whole frames at half resolution: 4x faster on noisy frames, and
+            // tags of 30 px and more are still found; the small regions
+            // around tracked tags at full resolution, for the corners.
+            apriltag: ApriltagConfig { quad_decimate: 2.0, quad_sigma: 0.8, ..ApriltagConfig::default() },
+            apriltag_roi: ApriltagConfig { nthreads: 1, quad_sigma: 0.8, ..ApriltagConfig::default() },
             samples_per_bit: DEFAULT_SAMPLES_PER_BIT,
             low_confidence: LOW_CONFIDENCE,
+            tracking: true,
         }
     }
 }
@@ -66,12 +76,41 @@ pub struct Pipeline {
     rig: Rig,
     config: PipelineConfig,
     detector: TagDetector,
+    roi_detector: TagDetector,
     /// Per robot, per wheel.
     decoders: Vec<Vec<Decoder>>,
     values: Vec<f32>,
     timing: Option<TimingHook>,
     keep_windows: bool,
     windows: Vec<(usize, usize, Window)>,
+    /// Per robot: its tag's corners in the last frame, if seen.
+    tracks: Vec<Option<[[f64; 2]; 4]>>,
+    since_full_scan: u32,
+    crop: Vec<u8>,
+}
+
+/// Least distance (pixels) between a tag's corners and the edge of the
+/// region it was found in: the white border must be inside.
+const ROI_EDGE_PX: f64 = 4.0;
+
+/// Frames between whole-frame tag searches while every robot is tracked.
+pub const FULL_SCAN_EVERY: u32 = 30;
+
+/// The search region around a tag's last corners: the corners' box grown by
+/// half a tag width each way (room for the white border and some motion,
+/// while leaving out most of the wheels, whose code looks like tag cells),
+/// clipped to the image.
+fn roi(corners: &[[f64; 2]; 4], w: u32, h: u32) -> (u32, u32, u32, u32) {
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for c in corners {
+        x0 = x0.min(c[0]);
+        y0 = y0.min(c[1]);
+        x1 = x1.max(c[0]);
+        y1 = y1.max(c[1]);
+    }
+    let grow = 0.5 * (x1 - x0).max(y1 - y0).max(16.0);
+    let clamp = |v: f64, hi: u32| v.round().clamp(0.0, f64::from(hi)) as u32;
+    (clamp(x0 - grow, w), clamp(y0 - grow, h), clamp(x1 + grow, w).max(clamp(x0 - grow, w) + 1), clamp(y1 + grow, h).max(clamp(y0 - grow, h) + 1))
 }
 
 impl Pipeline {
@@ -84,8 +123,10 @@ impl Pipeline {
             return Err(Error::InvalidParameter(format!("samples per bit {} must be in 1..=64", config.samples_per_bit)));
         }
         let detector = TagDetector::with_config(config.detector, config.apriltag)?;
+        let roi_detector = TagDetector::with_config(config.detector, config.apriltag_roi)?;
         let decoders = rig.robots.iter().map(|r| r.wheels.iter().map(|w| Decoder::new(&w.codebook, config.samples_per_bit)).collect()).collect();
-        Ok(Pipeline { camera, rig, config, detector, decoders, values: Vec::new(), timing: None, keep_windows: false, windows: Vec::new() })
+        let tracks = vec![None; rig.robots.len()];
+        Ok(Pipeline { camera, rig, config, detector, roi_detector, decoders, values: Vec::new(), timing: None, keep_windows: false, windows: Vec::new(), tracks, since_full_scan: 0, crop: Vec::new() })
     }
 
     /// Keeps each frame's reading windows (for annotated output).
@@ -134,7 +175,7 @@ impl Pipeline {
         }
         self.windows.clear();
         let t = Instant::now();
-        let detections = self.detector.detect(image.as_raw(), image.width(), image.height())?;
+        let detections = self.detect_tags(image)?;
         self.time(Stage::Detect, t);
         let mut robots = Vec::new();
         for k in 0..self.rig.robots.len() {
@@ -159,6 +200,77 @@ impl Pipeline {
             });
         }
         Ok(FrameReadings { frame, time_s, robots, error: None })
+    }
+
+    /// Tags of the rig in `image`. With tracking on, a robot seen in the
+    /// last frame is looked for only in a region around its last corners;
+    /// the whole frame is searched when one is lost, when a robot has not
+    /// been seen, and every [`FULL_SCAN_EVERY`] frames (to find newcomers).
+    fn detect_tags(&mut self, image: &GrayImage) -> Result<Vec<Detection>> {
+        let (w, h) = (image.width(), image.height());
+        let tracked = self.config.tracking && self.since_full_scan < FULL_SCAN_EVERY && self.tracks.iter().all(Option::is_some);
+        if tracked {
+            let mut found = Vec::new();
+            for k in 0..self.tracks.len() {
+                let Some(corners) = self.tracks[k] else { break };
+                match self.detect_near(image, &corners, self.rig.robots[k].tag_id)? {
+                    Some(d) => found.push(d),
+                    None => {
+                        found.clear();
+                        break;
+                    }
+                }
+            }
+            if found.len() == self.tracks.len() {
+                self.since_full_scan += 1;
+                self.update_tracks(&found);
+                return Ok(found);
+            }
+        }
+        let mut found = self.detector.detect(image.as_raw(), w, h)?;
+        // The whole-frame search may run at reduced resolution: take each
+        // rig tag's corners from a full-resolution search around it.
+        for d in found.iter_mut() {
+            if self.rig.robot_by_tag(d.id).is_some() {
+                if let Some(fine) = self.detect_near(image, &d.corners, d.id)? {
+                    *d = fine;
+                }
+            }
+        }
+        self.since_full_scan = 0;
+        self.update_tracks(&found);
+        Ok(found)
+    }
+
+    /// The tag `id` searched for in the region around `corners` only.
+    fn detect_near(&mut self, image: &GrayImage, corners: &[[f64; 2]; 4], id: i32) -> Result<Option<Detection>> {
+        let w = image.width();
+        let (x0, y0, x1, y1) = roi(corners, w, image.height());
+        self.crop.clear();
+        for y in y0..y1 {
+            let row = (y * w) as usize;
+            self.crop.extend_from_slice(&image.as_raw()[row + x0 as usize..row + x1 as usize]);
+        }
+        let (cw, ch) = (x1 - x0, y1 - y0);
+        let hits = self.roi_detector.detect(&self.crop, cw, ch)?;
+        // A tag cut by the region's edge gets extrapolated corners: only
+        // tags well inside the region count (else the whole frame is searched).
+        let inside = |d: &Detection| {
+            d.corners.iter().all(|c| c[0] >= ROI_EDGE_PX && c[1] >= ROI_EDGE_PX && c[0] <= f64::from(cw) - 1.0 - ROI_EDGE_PX && c[1] <= f64::from(ch) - 1.0 - ROI_EDGE_PX)
+        };
+        Ok(hits.into_iter().filter(|d| d.id == id && inside(d)).max_by(|a, b| a.margin.total_cmp(&b.margin)).map(|mut d| {
+            for c in &mut d.corners {
+                c[0] += f64::from(x0);
+                c[1] += f64::from(y0);
+            }
+            d
+        }))
+    }
+
+    fn update_tracks(&mut self, found: &[Detection]) {
+        for (k, robot) in self.rig.robots.iter().enumerate() {
+            self.tracks[k] = found.iter().filter(|d| d.id == robot.tag_id).max_by(|a, b| a.margin.total_cmp(&b.margin)).map(|d| d.corners);
+        }
     }
 
     /// Reads the wheels of robot `k` (rig order) posed at `pose`: the part of

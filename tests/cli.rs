@@ -119,7 +119,7 @@ fn bad_flags_are_refused() {
     assert!(err.contains("bits a vertex"), "{err}");
     let err = fails(&["sequence", "table", "--n", "9..3"]);
     assert!(err.contains("--n"), "{err}");
-    let err = fails(&["read"]);
+    let err = fails(&["evaluate"]);
     assert!(err.contains("not implemented yet"), "{err}");
 }
 

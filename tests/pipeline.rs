@@ -42,6 +42,9 @@ pub fn accuracy(noise: f64, tilt_deg: f64, frames: u64, seed: u64) -> (usize, us
                 let Some(a) = gw.angle_rad else { continue };
                 let e = wrap(a - tw.angle_rad.unwrap()).abs() * k / TAU;
                 errs.push(e);
+                if e > 1.0 && std::env::var_os("SHOW").is_some() {
+                    eprintln!("frame {i} {} {}: error {e:.2} bits, status {:?} conf {:.2}, truth {:.3}", truth.name, tw.name, gw.status, gw.confidence, tw.angle_rad.unwrap());
+                }
                 if e <= 1.0 {
                     ok += 1;
                 }

@@ -1,0 +1,142 @@
+//! Reading speed, each against its baseline in the same run:
+//! - one wheel's decode stage (window projection, sampling, correlation)
+//!   against the plain reference correlation;
+//! - tag detection on AprilTag's test photos: native AprilTag 3 against
+//!   OpenCV aruco (skipped when `../shared/peer-data/apriltag` is absent);
+//! - the whole pipeline on a 300-frame 640x480 video with one robot, two
+//!   wheels, against OpenCV decoding the same video and nothing else.
+
+use codewheel::camera::Camera;
+use codewheel::decode::{correlate_reference, Decoder};
+use codewheel::fiducial::{DetectorKind, TagDetector};
+use codewheel::pipeline::{Pipeline, PipelineConfig};
+use codewheel::projection::reading_window;
+use codewheel::rig::Rig;
+use codewheel::sampling::sample;
+use codewheel::sim::scene::{camera_pose, trajectory};
+use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator};
+use codewheel::source::{DeviceRequest, Input, Source};
+use criterion::{criterion_group, criterion_main, Criterion};
+use opencv::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::hint::black_box;
+use std::path::{Path, PathBuf};
+
+fn root(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+fn setup() -> (Camera, Rig, Simulator) {
+    let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    let config = SimConfig { noise: NoiseConfig::paper(0.3), ..SimConfig::default() };
+    let sim = Simulator::new(camera.clone(), camera_pose(0.8, 0.0), rig.clone(), config).unwrap();
+    (camera, rig, sim)
+}
+
+fn decode_stage(c: &mut Criterion) {
+    let (camera, rig, mut sim) = setup();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let states = trajectory(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 1, 30.0, 0.1, &mut rng).unwrap();
+    let frame = sim.render(0, &states[0], &mut rng).unwrap();
+    let pose = frame.reader_poses[0];
+    let robot = &rig.robots[0];
+    let wheel = &robot.wheels[0];
+    let mut decoder = Decoder::new(&wheel.codebook, 5);
+    let mut values = Vec::new();
+    let mut group = c.benchmark_group("decode one wheel (2x(10,2), p = 5)");
+    group.bench_function("window + sampling + correlation", |b| {
+        b.iter(|| {
+            let mut w = reading_window(&camera, &pose, robot, wheel, 5);
+            sample(&frame.image, &mut w, &mut values);
+            black_box(decoder.decode(&values, &w.valid))
+        })
+    });
+    let mut w = reading_window(&camera, &pose, robot, wheel, 5);
+    sample(&frame.image, &mut w, &mut values);
+    let centred: Vec<f64> = values.iter().map(|v| f64::from(*v) / 255.0 - 0.5).collect();
+    group.bench_function("correlation only", |b| b.iter(|| black_box(decoder.decode(&values, &w.valid))));
+    group.bench_function("reference correlation (baseline)", |b| b.iter(|| black_box(correlate_reference(&wheel.codebook, 5, &centred))));
+    group.finish();
+}
+
+fn detection(c: &mut Criterion) {
+    let dir = root("../shared/peer-data/apriltag");
+    if !dir.is_dir() {
+        eprintln!("skipped detection bench: {} is absent", dir.display());
+        return;
+    }
+    let photo = dir.join("34085369442_304b6bafd9_c.jpg");
+    let img = opencv::imgcodecs::imread(&photo, opencv::imgcodecs::IMREAD_GRAYSCALE).unwrap();
+    let (w, h) = (img.cols() as u32, img.rows() as u32);
+    let bytes = img.data_bytes().unwrap().to_vec();
+    let mut group = c.benchmark_group("detect a peer photo (25 tags)");
+    for (name, kind) in [("apriltag", DetectorKind::Apriltag), ("aruco (baseline)", DetectorKind::Aruco)] {
+        let mut det = TagDetector::new(kind).unwrap();
+        eprintln!("{name}: {} tags found", det.detect(&bytes, w, h).unwrap().len());
+        group.bench_function(name, |b| b.iter(|| black_box(det.detect(&bytes, w, h).unwrap().len())));
+    }
+    group.finish();
+}
+
+fn end_to_end(c: &mut Criterion) {
+    let (camera, rig, mut sim) = setup();
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("run.mp4");
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let states = trajectory(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 300, 30.0, 0.1, &mut rng).unwrap();
+    let fourcc = opencv::videoio::VideoWriter::fourcc('m', 'p', '4', 'v').unwrap();
+    let mut writer = opencv::videoio::VideoWriter::new(&video, fourcc, 30.0, opencv::core::Size::new(640, 480), true).unwrap();
+    for (i, s) in states.iter().enumerate() {
+        let f = sim.render(i as u64, s, &mut rng).unwrap();
+        let grey = opencv::core::Mat::new_rows_cols_with_data(480, 640, f.image.as_raw()).unwrap();
+        let mut bgr = opencv::core::Mat::default();
+        opencv::imgproc::cvt_color(&grey, &mut bgr, opencv::imgproc::COLOR_GRAY2BGR, 0).unwrap();
+        writer.write(&bgr).unwrap();
+    }
+    writer.release().unwrap();
+    let input = Input::Video(video.clone());
+    let mut group = c.benchmark_group("300-frame 640x480 video");
+    group.sample_size(10);
+    group.bench_function("decode only (OpenCV, baseline)", |b| {
+        b.iter(|| {
+            let src = Source::open(&input, 30.0, DeviceRequest::default()).unwrap();
+            black_box(src.filter(|f| f.image.is_ok()).count())
+        })
+    });
+    let mut pipe = Pipeline::new(camera, rig, PipelineConfig::default()).unwrap();
+    // One pass with the timing hook, to say where the time goes.
+    let totals = std::sync::Arc::new(std::sync::Mutex::new([0f64; 3]));
+    let sink = totals.clone();
+    pipe.set_timing(Some(Box::new(move |stage, d| {
+        if let Ok(mut t) = sink.lock() {
+            t[stage as usize] += d.as_secs_f64();
+        }
+    })));
+    for f in Source::open(&input, 30.0, DeviceRequest::default()).unwrap() {
+        if let Ok(img) = f.image {
+            pipe.process(f.index, f.time_s, &img).unwrap();
+        }
+    }
+    if let Ok(t) = totals.lock() {
+        eprintln!("per frame: detect {:.2} ms, pose {:.3} ms, wheels {:.3} ms", t[0] * 1e3 / 300.0, t[1] * 1e3 / 300.0, t[2] * 1e3 / 300.0);
+    }
+    pipe.set_timing(None);
+    group.bench_function("full pipeline", |b| {
+        b.iter(|| {
+            let src = Source::open(&input, 30.0, DeviceRequest::default()).unwrap();
+            let mut read = 0;
+            for f in src {
+                if let Ok(img) = f.image {
+                    read += pipe.process(f.index, f.time_s, &img).unwrap().robots.len();
+                }
+            }
+            black_box(read)
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, decode_stage, detection, end_to_end);
+criterion_main!(benches);
