@@ -63,3 +63,74 @@ fn clean_frames_read_within_one_bit() {
     assert_eq!(ok, n);
     assert!(errs[errs.len() / 2] < 0.2);
 }
+
+fn rig_file(dir: &Path) -> PathBuf {
+    let books = root("fixtures/codebooks");
+    let wheel = |name: &str, y: f64, book: &str| {
+        serde_json::json!({ "name": name, "center": [0.0, y, -0.03], "axle": [0.0, 1.0, 0.0], "up": [0.0, 0.0, 1.0],
+            "radius": 0.055, "width": 0.012, "codebook": books.join(book) })
+    };
+    let v = serde_json::json!({ "format": "codewheel-rig/1", "tag_family": "tag36h11", "robots": [
+        { "name": "a", "tag_id": 0, "tag_size": 0.05, "wheels": [wheel("left", 0.06, "2x10-2.json"), wheel("right", -0.06, "2x10-2.json")] },
+        { "name": "b", "tag_id": 5, "tag_size": 0.05, "wheels": [wheel("left", 0.06, "3x8-1.json"), wheel("right", -0.06, "10-2.json")] } ] });
+    let p = dir.join("two.json");
+    std::fs::write(&p, v.to_string()).unwrap();
+    p
+}
+
+/// (wheels compared, correct within one bit, reported ok, reported ok and correct).
+fn run(rig: &Rig, noise: f64, occlusion: f64, frames: u64, seed: u64) -> (usize, usize, usize, usize) {
+    let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let mut sim = Simulator::new(camera.clone(), camera_pose(0.8, 0.0), rig.clone(), SimConfig { noise: NoiseConfig::paper(noise), ..SimConfig::default() }).unwrap();
+    let mut pipe = Pipeline::new(camera, rig.clone(), PipelineConfig::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let options = SceneOptions { occlusion, ..SceneOptions::default() };
+    let (mut n, mut ok, mut claimed, mut claimed_ok) = (0, 0, 0, 0);
+    for i in 0..frames {
+        let state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &options, 0.0, &mut rng).unwrap();
+        let f = sim.render(i, &state, &mut rng).unwrap();
+        let read = pipe.process(i, 0.0, &f.image).unwrap();
+        for truth in &f.truth.robots {
+            let robot = rig.robots.iter().find(|r| r.name == truth.name).unwrap();
+            for (tw, wheel) in truth.wheels.iter().zip(&robot.wheels).filter(|(w, _)| w.status == WheelStatus::Ok) {
+                n += 1;
+                let k = wheel.codebook.length() as f64;
+                let got = read.robots.iter().find(|r| r.name == truth.name).and_then(|r| r.wheels.iter().find(|w| w.name == tw.name));
+                let right = got.and_then(|w| w.angle_rad).is_some_and(|a| wrap(a - tw.angle_rad.unwrap()).abs() * k / TAU <= 1.0);
+                let said_ok = got.is_some_and(|w| w.status == WheelStatus::Ok);
+                ok += usize::from(right);
+                claimed += usize::from(said_ok);
+                claimed_ok += usize::from(said_ok && right);
+            }
+        }
+    }
+    (n, ok, claimed, claimed_ok)
+}
+
+#[test]
+fn several_robots_each_with_their_own_codebooks() {
+    let dir = tempfile::tempdir().unwrap();
+    let rig = Rig::load(rig_file(dir.path())).unwrap();
+    let (n, ok, _, _) = run(&rig, 0.0, 0.0, 15, 4);
+    assert!(n >= 50, "{n}");
+    assert_eq!(ok, n, "{ok}/{n}");
+}
+
+/// An object over part of every tread (the reader cannot know it is there):
+/// most wheels still read, and the confidence flags most of those that do not.
+#[test]
+fn partial_occlusion_is_read_or_flagged() {
+    let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    let (n, ok, claimed, claimed_ok) = run(&rig, 0.0, 1.0, 30, 6);
+    eprintln!("occluded: {ok}/{n} correct; {claimed_ok}/{claimed} of those reported ok");
+    assert!(ok as f64 >= 0.6 * n as f64, "{ok}/{n}");
+    assert!(claimed_ok as f64 >= 0.9 * claimed as f64, "{claimed_ok}/{claimed}");
+}
+
+#[test]
+fn moderate_noise_still_reads_most_wheels() {
+    let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    let (n, ok, _, _) = run(&rig, 0.5, 0.0, 30, 7);
+    eprintln!("noise 0.5: {ok}/{n}");
+    assert!(ok as f64 >= 0.9 * n as f64, "{ok}/{n}");
+}
