@@ -115,11 +115,14 @@ pub struct ApriltagConfig {
 }
 
 impl Default for ApriltagConfig {
-    /// Full resolution (our tags are small: about 50 px) and edge refinement,
-    /// which on the simulator's frames brings corners from about 0.25 px to
-    /// under 0.1 px of the truth.
+    /// The settings of AprilTag's reference detections of the peer photos:
+    /// full resolution (small tags) and no edge refinement, with two threads.
+    /// On those photos this finds all 47 tags; with `refine_edges` on, 46.
+    /// On the simulator's frames edge refinement brings the corners from
+    /// about 0.25 px to under 0.1 px of the truth, so the reading pipeline
+    /// turns it on (see `PipelineConfig`).
     fn default() -> Self {
-        ApriltagConfig { nthreads: 2, quad_decimate: 1.0, quad_sigma: 0.0, refine_edges: true, decode_sharpening: 0.25 }
+        ApriltagConfig { nthreads: 2, quad_decimate: 1.0, quad_sigma: 0.0, refine_edges: false, decode_sharpening: 0.25 }
     }
 }
 

@@ -46,9 +46,11 @@ impl Default for PipelineConfig {
             detector: DetectorKind::Apriltag,
             // Whole frames at half resolution: 4x faster on noisy frames, and
             // tags of 30 px and more are still found; the small regions
-            // around tracked tags at full resolution, for the corners.
-            apriltag: ApriltagConfig { quad_decimate: 2.0, quad_sigma: 0.8, ..ApriltagConfig::default() },
-            apriltag_roi: ApriltagConfig { nthreads: 1, quad_sigma: 0.8, ..ApriltagConfig::default() },
+            // around tracked tags at full resolution with edge refinement,
+            // for the corners. A little blur before segmentation (0.8 px)
+            // keeps image noise from splitting into thousands of quads.
+            apriltag: ApriltagConfig { quad_decimate: 2.0, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() },
+            apriltag_roi: ApriltagConfig { nthreads: 1, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() },
             samples_per_bit: DEFAULT_SAMPLES_PER_BIT,
             low_confidence: LOW_CONFIDENCE,
             tracking: true,
@@ -94,10 +96,10 @@ pub struct Pipeline {
 const ROI_EDGE_PX: f64 = 4.0;
 
 /// Frames between whole-frame tag searches while every robot is tracked.
-pub const FULL_SCAN_EVERY: u32 = 30;
+pub const FULL_SCAN_EVERY: u32 = 90;
 
 /// The search region around a tag's last corners: the corners' box grown by
-/// half a tag width each way (room for the white border and some motion,
+/// 0.35 tag widths each way (room for the white border, 0.125, and motion,
 /// while leaving out most of the wheels, whose code looks like tag cells),
 /// clipped to the image.
 fn roi(corners: &[[f64; 2]; 4], w: u32, h: u32) -> (u32, u32, u32, u32) {
@@ -108,7 +110,7 @@ fn roi(corners: &[[f64; 2]; 4], w: u32, h: u32) -> (u32, u32, u32, u32) {
         x1 = x1.max(c[0]);
         y1 = y1.max(c[1]);
     }
-    let grow = 0.5 * (x1 - x0).max(y1 - y0).max(16.0);
+    let grow = 0.35 * (x1 - x0).max(y1 - y0).max(16.0);
     let clamp = |v: f64, hi: u32| v.round().clamp(0.0, f64::from(hi)) as u32;
     (clamp(x0 - grow, w), clamp(y0 - grow, h), clamp(x1 + grow, w).max(clamp(x0 - grow, w) + 1), clamp(y1 + grow, h).max(clamp(y0 - grow, h) + 1))
 }

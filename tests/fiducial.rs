@@ -32,7 +32,7 @@ fn both_detectors_find_simulated_tags_at_the_truth_corners_in_order() {
             let truth = &f.truth.robots[0];
             let want = truth.tag_corners_px.unwrap();
             for (kind, tol) in [(DetectorKind::Apriltag, 0.25), (DetectorKind::Aruco, 2.5)] {
-                let mut det = TagDetector::new(kind).unwrap();
+                let mut det = TagDetector::with_config(kind, ApriltagConfig { refine_edges: true, ..ApriltagConfig::default() }).unwrap();
                 let found = det.detect(f.image.as_raw(), 640, 480).unwrap();
                 // The baseline may miss a tag; AprilTag must not.
                 if kind == DetectorKind::Aruco && found.is_empty() {
@@ -117,8 +117,8 @@ fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<(usize, usize, f6
 
 #[test]
 fn native_apriltag_matches_apriltag_on_the_peer_photos() {
-    // The reference detections were made with refine_edges off: compare like with like.
-    let results = run_peer(DetectorKind::Apriltag, ApriltagConfig { refine_edges: false, ..ApriltagConfig::default() });
+    // The default settings are those of the reference detections.
+    let results = run_peer(DetectorKind::Apriltag, ApriltagConfig::default());
     if results.is_empty() {
         return;
     }
