@@ -2,36 +2,19 @@
 //! sequence, codebook and print subcommands, their outputs re-read, and bad
 //! input refused with a message naming the file and a non-zero exit.
 
+mod common;
+use common::*;
+
 use codewheel::codebook::Codebook;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-fn codewheel(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_codewheel")).args(args).output().expect("run codewheel")
-}
 
-fn ok(args: &[&str]) -> String {
-    let out = codewheel(args);
-    assert!(out.status.success(), "{args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
 
-/// Runs a command that must fail; returns its stderr.
-fn fails(args: &[&str]) -> String {
-    let out = codewheel(args);
-    assert!(!out.status.success(), "{args:?} should fail");
-    let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-    err
-}
 
-fn fixture(name: &str) -> PathBuf {
+fn fixture(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/codebooks").join(name)
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 #[test]
 fn search_writes_a_valid_codebook() {

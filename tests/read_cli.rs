@@ -2,28 +2,14 @@
 //! readings written and re-read, and bad input refused with a clear message
 //! and a non-zero exit, never a panic; a bad frame is reported and skipped.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::*;
 
-fn root(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
-}
+use std::path::Path;
 
-fn codewheel(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_codewheel")).current_dir(env!("CARGO_MANIFEST_DIR")).args(args).output().unwrap()
-}
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
-fn fails(args: &[&str]) -> String {
-    let out = codewheel(args);
-    let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(!out.status.success(), "{args:?} should fail: {err}");
-    assert!(!err.contains("panicked"), "{err}");
-    err
-}
+
 
 #[test]
 fn the_demo_reads_and_scores_itself() {
