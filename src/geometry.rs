@@ -103,6 +103,29 @@ impl<A, B, C> Mul<Transform<B, C>> for Transform<A, B> {
     }
 }
 
+/// Slab test of the ray `o + t d` against the axis-aligned box `[min, max]`:
+/// `(t_enter, t_exit, axis of the entry face)`, or `None` when the line
+/// misses the box. The caller decides what counts (in front, inside).
+pub fn ray_box(o: &Point3<f64>, d: &Vector3<f64>, min: &Vector3<f64>, max: &Vector3<f64>) -> Option<(f64, f64, usize)> {
+    let (mut t0, mut t1, mut axis) = (f64::NEG_INFINITY, f64::INFINITY, 0);
+    for i in 0..3 {
+        if d[i].abs() < 1e-15 {
+            if o[i] < min[i] || o[i] > max[i] {
+                return None;
+            }
+            continue;
+        }
+        let (a, b) = ((min[i] - o[i]) / d[i], (max[i] - o[i]) / d[i]);
+        let (near, far) = if a <= b { (a, b) } else { (b, a) };
+        if near > t0 {
+            t0 = near;
+            axis = i;
+        }
+        t1 = t1.min(far);
+    }
+    (t0 <= t1).then_some((t0, t1, axis))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

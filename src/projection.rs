@@ -40,21 +40,10 @@ impl Window {
     }
 }
 
-/// Slab test of a ray against an axis-aligned box; entry distance.
+/// Distance along the ray at which it is first inside the box (0 when it
+/// starts inside), `None` when the box is missed or behind.
 fn ray_box(o: &Point3<f64>, d: &Vector3<f64>, min: &Vector3<f64>, max: &Vector3<f64>) -> Option<f64> {
-    let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
-    for i in 0..3 {
-        if d[i].abs() < 1e-15 {
-            if o[i] < min[i] || o[i] > max[i] {
-                return None;
-            }
-            continue;
-        }
-        let (a, b) = ((min[i] - o[i]) / d[i], (max[i] - o[i]) / d[i]);
-        t0 = t0.max(a.min(b));
-        t1 = t1.min(a.max(b));
-    }
-    (t0 <= t1 && t1 > 0.0).then_some(t0.max(0.0))
+    crate::geometry::ray_box(o, d, min, max).filter(|&(_, t1, _)| t1 > 0.0).map(|(t0, _, _)| t0.max(0.0))
 }
 
 /// Whether the ray from `o` towards `p` (tag frame) meets another wheel's
@@ -62,8 +51,7 @@ fn ray_box(o: &Point3<f64>, d: &Vector3<f64>, min: &Vector3<f64>, max: &Vector3<
 fn hidden_by_wheel(o: &Point3<f64>, p: &Point3<f64>, others: &[&Wheel]) -> bool {
     let d = p - o;
     others.iter().any(|w| {
-        let a = w.axle.into_inner();
-        let ext = Vector3::from_fn(|i, _| w.radius * (1.0 - a[i] * a[i]).max(0.0).sqrt() + w.width / 2.0 * a[i].abs());
+        let ext = w.half_extent();
         ray_box(o, &d, &(w.center - ext), &(w.center + ext)).is_some_and(|t| t < 1.0 - 1e-6)
     })
 }

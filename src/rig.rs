@@ -117,6 +117,13 @@ impl Wheel {
         (t >= 0.0 && t < m as f64).then_some(t as usize)
     }
 
+    /// Half extents (tag frame axes) of the wheel's axis-aligned bounding
+    /// box: a disc of radius `R` across the axle, `w/2` along it.
+    pub fn half_extent(&self) -> Vector3<f64> {
+        let a = self.axle.into_inner();
+        Vector3::from_fn(|i, _| self.radius * (1.0 - a[i] * a[i]).max(0.0).sqrt() + self.width / 2.0 * a[i].abs())
+    }
+
     /// Axial offset of the centre line of strip `l`.
     pub fn strip_center(&self, l: usize) -> f64 {
         let m = self.codebook.strips() as f64;

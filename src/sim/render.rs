@@ -218,27 +218,9 @@ fn tread_value(wheel: &crate::rig::Wheel, p: &Point3<f64>, theta: f64) -> f32 {
     reflectance::INK + (reflectance::PAPER - reflectance::INK) * f32::from(symbol) / top
 }
 
-/// Slab test: entry distance and the axis of the entry face.
+/// Entry distance (in front of the origin) and the axis of the entry face.
 fn hit_box(o: &Point3<f64>, d: &Vector3<f64>, min: &Vector3<f64>, max: &Vector3<f64>) -> Option<(f64, usize)> {
-    let (mut t0, mut t1, mut axis) = (f64::NEG_INFINITY, f64::INFINITY, 0);
-    for i in 0..3 {
-        if d[i].abs() < 1e-15 {
-            if o[i] < min[i] || o[i] > max[i] {
-                return None;
-            }
-            continue;
-        }
-        let (mut a, mut b) = ((min[i] - o[i]) / d[i], (max[i] - o[i]) / d[i]);
-        if a > b {
-            std::mem::swap(&mut a, &mut b);
-        }
-        if a > t0 {
-            t0 = a;
-            axis = i;
-        }
-        t1 = t1.min(b);
-    }
-    (t0 <= t1 && t0 > 0.0).then_some((t0, axis))
+    crate::geometry::ray_box(o, d, min, max).filter(|&(t0, _, _)| t0 > 0.0).map(|(t0, _, axis)| (t0, axis))
 }
 
 /// Nearest hit on a wheel: `(t, true)` on the tread, `(t, false)` on a side face.
@@ -289,9 +271,7 @@ fn pixel_bbox(camera: &Camera, cfw: &CameraFromWorld, robot: &Robot, state: &Rob
     let mut lo = robot.body.min;
     let mut hi = robot.body.max;
     for wh in &robot.wheels {
-        // A disc of radius R across the axle, w/2 along it.
-        let a = wh.axle.into_inner();
-        let ext = Vector3::from_fn(|i, _| wh.radius * (1.0 - a[i] * a[i]).max(0.0).sqrt() + wh.width / 2.0 * a[i].abs());
+        let ext = wh.half_extent();
         lo = lo.inf(&(wh.center - ext));
         hi = hi.sup(&(wh.center + ext));
     }
