@@ -91,6 +91,11 @@ pub struct Pipeline {
     crop: Vec<u8>,
 }
 
+/// One tag per robot: the most confident detection of `id`.
+fn best_of<'a>(detections: impl Iterator<Item = &'a Detection>, id: i32) -> Option<&'a Detection> {
+    detections.filter(|d| d.id == id).max_by(|a, b| a.margin.total_cmp(&b.margin))
+}
+
 /// Least distance (pixels) between a tag's corners and the edge of the
 /// region it was found in: the white border must be inside.
 const ROI_EDGE_PX: f64 = 4.0;
@@ -182,8 +187,7 @@ impl Pipeline {
         let mut robots = Vec::new();
         for k in 0..self.rig.robots.len() {
             let id = self.rig.robots[k].tag_id;
-            // One tag per robot: the most confident detection of its id.
-            let Some(det) = detections.iter().filter(|d| d.id == id).max_by(|a, b| a.margin.total_cmp(&b.margin)) else { continue };
+            let Some(det) = best_of(detections.iter(), id) else { continue };
             let t = Instant::now();
             let pose = tag_pose(&self.camera, &det.corners, self.rig.robots[k].tag_size)?;
             self.time(Stage::Pose, t);
@@ -260,7 +264,7 @@ impl Pipeline {
         let inside = |d: &Detection| {
             d.corners.iter().all(|c| c[0] >= ROI_EDGE_PX && c[1] >= ROI_EDGE_PX && c[0] <= f64::from(cw) - 1.0 - ROI_EDGE_PX && c[1] <= f64::from(ch) - 1.0 - ROI_EDGE_PX)
         };
-        Ok(hits.into_iter().filter(|d| d.id == id && inside(d)).max_by(|a, b| a.margin.total_cmp(&b.margin)).map(|mut d| {
+        Ok(best_of(hits.iter().filter(|d| inside(d)), id).cloned().map(|mut d| {
             for c in &mut d.corners {
                 c[0] += f64::from(x0);
                 c[1] += f64::from(y0);
@@ -271,7 +275,7 @@ impl Pipeline {
 
     fn update_tracks(&mut self, found: &[Detection]) {
         for (k, robot) in self.rig.robots.iter().enumerate() {
-            self.tracks[k] = found.iter().filter(|d| d.id == robot.tag_id).max_by(|a, b| a.margin.total_cmp(&b.margin)).map(|d| d.corners);
+            self.tracks[k] = best_of(found.iter(), robot.tag_id).map(|d| d.corners);
         }
     }
 

@@ -381,11 +381,13 @@ impl<'g> Engine<'g> {
     }
 
     /// The length the search must beat (longest) or reach (exact length).
+    /// A cycle has at least `n` vertices, whatever the goal.
     fn needed(&self) -> usize {
         match self.goal {
             Goal::Longest { known } => known + 1,
             Goal::Length(k) => k,
         }
+        .max(self.min_len)
     }
 
     fn done(&self) -> bool {
@@ -490,11 +492,6 @@ impl<'g> Engine<'g> {
     pub fn best_sequence(&self) -> Option<Sequence> {
         (!self.best.is_empty()).then(|| self.g.cycle_to_sequence(&self.best).ok()).flatten()
     }
-
-    /// Global bound for cycles through `start` within the current allowed set.
-    fn start_room(&self) -> usize {
-        1 + self.free.min(self.prefix_classes).min(self.suffix_classes)
-    }
 }
 
 /// Exact search configuration.
@@ -535,25 +532,13 @@ pub fn exact(g: &DeBruijn, d: u32, config: ExactConfig) -> Result<ExactOutcome> 
         engine.goal = config.goal;
         engine.start_rank = start_rank(start);
         engine.sync_shared();
-        if (g.slots() - start as usize) < engine.needed().max(n) {
+        if (g.slots() - start as usize) < engine.needed() {
             engine.recorded = false;
             return true;
         }
         let allowed = |v: u32| v > start && (!symmetry || sym_ok(start, v));
-        // A cheap look at the room before the search proper.
-        engine.reset(start, allowed);
-        engine.path.push(start);
-        engine.block(start);
-        let room = engine.start_room();
-        engine.unblock(start);
-        engine.path.clear();
-        engine.goal = config.goal;
-        engine.start_rank = start_rank(start);
-        engine.sync_shared();
-        if room < engine.needed().max(n) {
-            engine.recorded = false;
-            return true;
-        }
+        // The room bound at the first node prunes the rest (run_from resets
+        // the arrays and sets the bar itself).
         engine.run_from(start, config.goal, u64::MAX, allowed)
     };
     match config.goal {
