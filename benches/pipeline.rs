@@ -10,7 +10,8 @@ use codewheel::camera::Camera;
 use codewheel::decode::{correlate_reference, Decoder};
 use codewheel::fiducial::{DetectorKind, TagDetector};
 use codewheel::pipeline::{Pipeline, PipelineConfig};
-use codewheel::projection::reading_window;
+use codewheel::pipeline::{read_wheel, ReaderOptions, Scratch};
+use codewheel::projection::{reading_window, reading_window_with};
 use codewheel::rig::Rig;
 use codewheel::sampling::sample;
 use codewheel::sim::scene::{camera_pose, trajectory};
@@ -43,20 +44,25 @@ fn decode_stage(c: &mut Criterion) {
     let pose = frame.reader_poses[0];
     let robot = &rig.robots[0];
     let wheel = &robot.wheels[0];
+    let mut scratch = Scratch::default();
+    let mut group = c.benchmark_group("decode one wheel (2x(10,2))");
+    for (name, options) in [("paper reader: window + sampling + correlation", ReaderOptions::PAPER), ("best reader: window + sampling + correlation", ReaderOptions::BEST)] {
+        let mut decoder = options.decoder(wheel);
+        group.bench_function(name, |b| {
+            b.iter(|| black_box(read_wheel(&camera, &pose, robot, wheel, &options.window, &mut decoder, 0.2, &frame.image, &mut scratch)))
+        });
+    }
     let mut decoder = Decoder::new(&wheel.codebook, 5);
-    let mut values = Vec::new();
-    let mut group = c.benchmark_group("decode one wheel (2x(10,2), p = 5)");
-    group.bench_function("window + sampling + correlation", |b| {
-        b.iter(|| {
-            let mut w = reading_window(&camera, &pose, robot, wheel, 5);
-            sample(&frame.image, &mut w, &mut values);
-            black_box(decoder.decode(&values, &w.valid))
-        })
-    });
     let mut w = reading_window(&camera, &pose, robot, wheel, 5);
-    sample(&frame.image, &mut w, &mut values);
+    let (mut values, mut mask) = (Vec::new(), Vec::new());
+    sample(&frame.image, &mut w, &mut values, &mut mask);
     let centred: Vec<f64> = values.iter().map(|v| f64::from(*v) / 255.0 - 0.5).collect();
-    group.bench_function("correlation only", |b| b.iter(|| black_box(decoder.decode(&values, &w.valid))));
+    group.bench_function("correlation only (p = 5, n bits)", |b| b.iter(|| black_box(decoder.decode(&values, &mask))));
+    let mut best = ReaderOptions::BEST.decoder(wheel);
+    let mut wb = reading_window_with(&camera, &pose, robot, wheel, &ReaderOptions::BEST.window);
+    let (mut vb, mut mb) = (Vec::new(), Vec::new());
+    sample(&frame.image, &mut wb, &mut vb, &mut mb);
+    group.bench_function("correlation only (best: p = 3, 40 bits, six blurs)", |b| b.iter(|| black_box(best.decode(&vb, &mb))));
     group.bench_function("reference correlation (baseline)", |b| b.iter(|| black_box(correlate_reference(&wheel.codebook, 5, &centred))));
     group.finish();
 }

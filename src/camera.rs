@@ -64,6 +64,12 @@ fn plumb_bob() -> String {
 }
 
 impl Camera {
+    /// The camera of the `width x height` region of this one's image whose
+    /// top-left pixel is `(x0, y0)`: the same rays, the principal point moved.
+    pub fn crop(&self, x0: u32, y0: u32, width: u32, height: u32) -> Camera {
+        Camera { width, height, cx: self.cx - f64::from(x0), cy: self.cy - f64::from(y0), ..self.clone() }
+    }
+
     /// A camera of `width x height` with focal length `f` pixels, the
     /// principal point at the image centre, and distortion `dist`.
     pub fn centred(width: u32, height: u32, f: f64, dist: [f64; 5]) -> Self {

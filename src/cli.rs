@@ -49,8 +49,10 @@ enum Command {
     ///
     /// Example: codewheel compare truth.jsonl readings.jsonl --rig rig.json
     Compare(crate::read::CompareArgs),
-    /// Accuracy against noise, the paper's Fig. 7 (not implemented yet: issue 4).
-    Evaluate(Pending),
+    /// Accuracy against noise, the paper's Fig. 7: encoders x readers x noise levels.
+    ///
+    /// Example: codewheel evaluate --trials 300 --noise 0:1.5:0.1 --out evaluation
+    Evaluate(crate::evaluate_cmd::EvaluateArgs),
     /// Camera calibration from board images (not implemented yet: issue 5).
     Calibrate(Pending),
     /// HTML report of readings (not implemented yet: issue 6).
@@ -287,7 +289,7 @@ impl Cli {
             Command::Detect(a) => crate::read::detect(a),
             Command::Read(a) => crate::read::run(a),
             Command::Compare(a) => crate::read::compare_cmd(a),
-            Command::Evaluate(_) => pending("evaluate", 4),
+            Command::Evaluate(a) => crate::evaluate_cmd::run(&a),
             Command::Calibrate(_) => pending("calibrate", 5),
             Command::Report(_) => pending("report", 6),
         }

@@ -6,6 +6,20 @@
 //! confidence from the margin to the best peak more than one bit away, and
 //! masked samples (they add nothing to any shift).
 //!
+//! Options past the paper ([`DecodeOptions`], each measured by `codewheel
+//! evaluate`):
+//! - robust normalisation by percentiles instead of the minimum and maximum;
+//! - normalised cross-correlation: each strip's samples centred on their
+//!   mean and each shift's score divided by its template's centred norm, so
+//!   that a wrong grey offset or a window with more ones than zeros cannot
+//!   favour a shift (the maximum-likelihood choice under Gaussian noise
+//!   with unknown gain and offset);
+//! - blur-aware matching: the score of a template blurred by a Gaussian
+//!   equals the plain scores convolved with that Gaussian along the shifts
+//!   (correlation commutes with convolution), so trying several blurs costs
+//!   a few short convolutions; the blur whose normalised peak is highest
+//!   is the one the image has.
+//!
 //! The templates are stored twice over (`p K + p n` values a strip) so that
 //! each shift is one contiguous dot product; [`correlate_reference`] is the
 //! plain version the tests hold it to.
@@ -21,18 +35,63 @@ const LOW_PERCENTILE: f64 = 0.05;
 const HIGH_PERCENTILE: f64 = 0.95;
 /// Least spread (grey levels) between those percentiles: below it there is no code to read.
 pub const MIN_CONTRAST: f32 = 6.0;
+/// Blurs tried by the blur-aware decoder: Gaussian sigma in bits.
+pub const BLUR_CANDIDATES: [f64; 6] = [0.0, 0.2, 0.35, 0.5, 0.7, 0.9];
+
+/// How samples are mapped into `[0, 1]` before `h = -1/2` is added.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Normalise {
+    /// By the minimum and maximum (the paper).
+    MinMax,
+    /// By the 5th and 95th percentiles.
+    Percentile,
+}
+
+/// Decoder settings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DecodeOptions {
+    /// Normalisation of the samples.
+    pub normalise: Normalise,
+    /// Normalised cross-correlation (centred samples, scores over template norms).
+    pub ncc: bool,
+    /// Parabolic sub-sample refinement of the peak.
+    pub refine: bool,
+    /// Try the blurs of [`BLUR_CANDIDATES`] and keep the best match.
+    pub blur_aware: bool,
+}
+
+impl DecodeOptions {
+    /// The paper's decoder: min-max normalisation, plain correlation, the best whole shift.
+    pub const PAPER: DecodeOptions = DecodeOptions { normalise: Normalise::MinMax, ncc: false, refine: false, blur_aware: false };
+}
+
+impl Default for DecodeOptions {
+    /// Percentile normalisation with peak refinement (the first reader of `read`).
+    fn default() -> Self {
+        DecodeOptions { normalise: Normalise::Percentile, ncc: false, refine: true, blur_aware: false }
+    }
+}
 
 /// The decoder of one codebook at `p` samples a bit: templates built once.
 #[derive(Clone, Debug)]
 pub struct Decoder {
     per_bit: usize,
     k: usize,
-    window: usize,
-    /// Per strip: the upsampled sequence minus 1/2, `p K + p n` long.
+    bits: usize,
+    options: DecodeOptions,
+    /// Per strip: the upsampled sequence minus 1/2, `p K + p bits` long.
     templates: Vec<Vec<f32>>,
+    /// Per blur candidate: the kernel along the shifts, and per shift the
+    /// inverse norm of the blurred window templates over all strips
+    /// (centred with NCC).
+    blurs: Vec<(Vec<f32>, Vec<f32>)>,
     scores: Vec<f32>,
+    blurred: Vec<f32>,
+    best: Vec<f32>,
+    padded: Vec<f32>,
     centred: Vec<f32>,
     sorted: Vec<f32>,
+    blur_bits: f64,
 }
 
 /// A decoded window.
@@ -45,28 +104,88 @@ pub struct Decoded {
     pub confidence: f64,
 }
 
+/// A normalised Gaussian kernel of `sigma` samples, `2 r + 1` taps.
+fn gaussian_kernel(sigma: f64) -> Vec<f32> {
+    if sigma <= 1e-6 {
+        return vec![1.0];
+    }
+    let r = (3.0 * sigma).ceil() as i64;
+    let g: Vec<f64> = (-r..=r).map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp()).collect();
+    let sum: f64 = g.iter().sum();
+    g.iter().map(|v| (v / sum) as f32).collect()
+}
+
+/// Cyclic convolution of `x` with a centred odd kernel into `out`
+/// (`padded` is scratch: `x` with `r` values wrapped on either side).
+fn convolve_cyclic(x: &[f32], kernel: &[f32], padded: &mut Vec<f32>, out: &mut Vec<f32>) {
+    let (n, r) = (x.len(), kernel.len() / 2);
+    padded.clear();
+    padded.extend((0..n + 2 * r).map(|i| x[(i + n - r % n) % n]));
+    out.clear();
+    out.extend((0..n).map(|b| dot(kernel, &padded[b..b + kernel.len()])));
+}
+
 impl Decoder {
-    /// A decoder for `book` at `per_bit` samples a bit.
+    /// A decoder for `book` at `per_bit` samples a bit over the codebook's
+    /// window, with the default options.
     pub fn new(book: &Codebook, per_bit: usize) -> Self {
-        let per_bit = per_bit.max(1);
-        let (k, n) = (book.length(), book.window());
-        let top = f32::from(book.alphabet_size() - 1);
-        let templates = book
-            .sequences()
-            .iter()
-            .map(|s| (0..per_bit * (k + n)).map(|t| f32::from(s.symbols()[(t / per_bit) % k]) / top - 0.5).collect())
-            .collect();
-        Decoder { per_bit, k, window: n, templates, scores: vec![0.0; per_bit * k], centred: Vec::new(), sorted: Vec::new() }
+        Self::with_options(book, per_bit, book.window(), DecodeOptions::default())
     }
 
-    /// Samples per strip (`p n`).
+    /// A decoder for windows of `bits` bits (at most `K`) decoded with `options`.
+    pub fn with_options(book: &Codebook, per_bit: usize, bits: usize, options: DecodeOptions) -> Self {
+        let per_bit = per_bit.max(1);
+        let k = book.length();
+        let bits = bits.clamp(1, k);
+        let top = f32::from(book.alphabet_size() - 1);
+        let templates: Vec<Vec<f32>> = book
+            .sequences()
+            .iter()
+            .map(|s| (0..per_bit * (k + bits)).map(|t| f32::from(s.symbols()[(t / per_bit) % k]) / top - 0.5).collect())
+            .collect();
+        let (pk, len) = (per_bit * k, per_bit * bits);
+        let candidates: &[f64] = if options.blur_aware { &BLUR_CANDIDATES } else { &BLUR_CANDIDATES[..1] };
+        let blurs = candidates
+            .iter()
+            .map(|&sigma| {
+                let kernel = gaussian_kernel(sigma * per_bit as f64);
+                let (mut blurred, mut padded) = (Vec::new(), Vec::new());
+                let mut energy = vec![0.0f32; pk];
+                for t in &templates {
+                    convolve_cyclic(&t[..pk], &kernel, &mut padded, &mut blurred);
+                    let twice: Vec<f32> = blurred.iter().chain(blurred.iter()).copied().collect();
+                    for (b, e) in energy.iter_mut().enumerate() {
+                        let w = &twice[b..b + len.min(pk)];
+                        let mean = w.iter().sum::<f32>() / w.len() as f32;
+                        *e += if options.ncc { w.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() } else { w.iter().map(|v| v * v).sum::<f32>() };
+                    }
+                }
+                let inv_norms = energy.iter().map(|&e| if e > 0.0 { e.sqrt().recip() } else { 0.0 }).collect();
+                (kernel, inv_norms)
+            })
+            .collect();
+        Decoder { per_bit, k, bits, options, templates, blurs, scores: vec![0.0; pk], blurred: Vec::new(), best: Vec::new(), padded: Vec::new(), centred: Vec::new(), sorted: Vec::new(), blur_bits: 0.0 }
+    }
+
+    /// Samples per strip (`p` times the window's bits).
     pub fn samples_per_strip(&self) -> usize {
-        self.per_bit * self.window
+        self.per_bit * self.bits
+    }
+
+    /// The options.
+    pub fn options(&self) -> &DecodeOptions {
+        &self.options
+    }
+
+    /// The blur (sigma, bits) the last blur-aware decode matched; 0 otherwise.
+    pub fn blur_bits(&self) -> f64 {
+        self.blur_bits
     }
 
     /// Normalises `values` (grey levels, strip-major, `valid` marks usable
-    /// ones) into `[0, 1]` by the 5th and 95th percentiles and shifts by
-    /// `-1/2`; masked samples become 0. `None` when there is no contrast.
+    /// ones) into `[0, 1]` and shifts by `-1/2` (with NCC, each strip's
+    /// mean is taken off instead); masked samples become 0. `None` when
+    /// there is no contrast.
     fn centre(&mut self, values: &[f32], valid: &[bool]) -> Option<()> {
         self.sorted.clear();
         self.sorted.extend(values.iter().zip(valid).filter(|(_, &ok)| ok).map(|(&v, _)| v));
@@ -74,17 +193,44 @@ impl Decoder {
             return None;
         }
         self.sorted.sort_by(f32::total_cmp);
-        let at = |q: f64| self.sorted[((self.sorted.len() - 1) as f64 * q).round() as usize];
-        let (lo, hi) = (at(LOW_PERCENTILE), at(HIGH_PERCENTILE));
+        let (lo, hi) = match self.options.normalise {
+            Normalise::MinMax => (self.sorted[0], self.sorted[self.sorted.len() - 1]),
+            Normalise::Percentile => {
+                let at = |q: f64| self.sorted[((self.sorted.len() - 1) as f64 * q).round() as usize];
+                (at(LOW_PERCENTILE), at(HIGH_PERCENTILE))
+            }
+        };
         if hi - lo < MIN_CONTRAST {
             return None;
         }
         self.centred.clear();
-        self.centred.extend(values.iter().zip(valid).map(|(&v, &ok)| if ok { ((v - lo) / (hi - lo)).clamp(0.0, 1.0) - 0.5 } else { 0.0 }));
+        // Clamping guards plain correlation against outliers; NCC is linear
+        // in the samples, and clamping there would clip the noise that
+        // averages out.
+        let clamp = !self.options.ncc;
+        self.centred.extend(values.iter().zip(valid).map(|(&v, &ok)| {
+            if ok {
+                let u = (v - lo) / (hi - lo);
+                (if clamp { u.clamp(0.0, 1.0) } else { u }) - 0.5
+            } else {
+                0.0
+            }
+        }));
+        if self.options.ncc {
+            let len = self.samples_per_strip();
+            for (x, ok) in self.centred.chunks_mut(len).zip(valid.chunks(len)) {
+                let used = ok.iter().filter(|&&v| v).count();
+                if used == 0 {
+                    continue;
+                }
+                let mean = x.iter().sum::<f32>() / used as f32;
+                x.iter_mut().zip(ok).filter(|(_, &v)| v).for_each(|(v, _)| *v -= mean);
+            }
+        }
         Some(())
     }
 
-    /// Decodes a window: `values` strip-major (`p n` a strip), `valid` the mask.
+    /// Decodes a window: `values` strip-major (`p bits` a strip), `valid` the mask.
     /// `None` when the samples carry no contrast.
     pub fn decode(&mut self, values: &[f32], valid: &[bool]) -> Option<Decoded> {
         let len = self.samples_per_strip();
@@ -98,7 +244,27 @@ impl Decoder {
                 *score += dot(x, &tpl[b..b + len]);
             }
         }
-        Some(peak(&self.scores, self.per_bit, pk))
+        // Each blur's scores are the plain scores convolved along the shifts;
+        // over the blurred template's norm (NCC, or the blur-aware choice
+        // between blurs) they compare across shifts and blurs alike.
+        self.blur_bits = 0.0;
+        if self.blurs.len() > 1 {
+            let mut best = (f32::NEG_INFINITY, 0usize);
+            for (c, (kernel, inv_norms)) in self.blurs.iter().enumerate() {
+                convolve_cyclic(&self.scores, kernel, &mut self.padded, &mut self.blurred);
+                self.blurred.iter_mut().zip(inv_norms).for_each(|(s, n)| *s *= n);
+                let peak = self.blurred.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                if peak > best.0 {
+                    best = (peak, c);
+                    std::mem::swap(&mut self.best, &mut self.blurred);
+                }
+            }
+            self.blur_bits = BLUR_CANDIDATES[best.1];
+            std::mem::swap(&mut self.scores, &mut self.best);
+        } else if self.options.ncc {
+            self.scores.iter_mut().zip(&self.blurs[0].1).for_each(|(s, n)| *s *= n);
+        }
+        Some(peak(&self.scores, self.per_bit, pk, self.options.refine))
     }
 
     /// Wheel angle (radians, `[0, 2 pi)`) of a decoded shift for a window
@@ -130,9 +296,10 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
     s
 }
 
-/// The best shift (parabola through its neighbours) and the margin to the
-/// best shift more than one bit (`p` samples) away, cyclically.
-fn peak(scores: &[f32], per_bit: usize, pk: usize) -> Decoded {
+/// The best shift (refined by a parabola through its neighbours when
+/// `refine`) and the margin to the best shift more than one bit (`p`
+/// samples) away, cyclically.
+fn peak(scores: &[f32], per_bit: usize, pk: usize, refine: bool) -> Decoded {
     let (best, &c1) = scores.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap_or((0, &0.0));
     let far = |b: usize| {
         let d = (b + pk - best) % pk;
@@ -141,7 +308,7 @@ fn peak(scores: &[f32], per_bit: usize, pk: usize) -> Decoded {
     let c2 = scores.iter().enumerate().filter(|&(b, _)| far(b)).map(|(_, &s)| s).fold(f32::NEG_INFINITY, f32::max);
     let (l, r) = (scores[(best + pk - 1) % pk], scores[(best + 1) % pk]);
     let denom = l - 2.0 * c1 + r;
-    let delta = if denom < 0.0 { (0.5 * (l - r) / denom).clamp(-0.5, 0.5) } else { 0.0 };
+    let delta = if refine && denom < 0.0 { (0.5 * (l - r) / denom).clamp(-0.5, 0.5) } else { 0.0 };
     let confidence = if c1 > 0.0 && c2.is_finite() { f64::from((c1 - c2.max(0.0)) / c1).clamp(0.0, 1.0) } else { 0.0 };
     Decoded { shift: (best as f64 + f64::from(delta)).rem_euclid(pk as f64), confidence }
 }
@@ -200,6 +367,62 @@ mod tests {
         }
         let flat = vec![100.0; 100];
         assert!(d.decode(&flat, &[true; 100]).is_none());
+    }
+
+    /// Ideal samples blurred along the strip by a Gaussian of `sigma` bits, with a gain and offset.
+    fn blurred(book: &Codebook, p: usize, bits: usize, s0: f64, sigma: f64) -> Vec<f32> {
+        let k = book.length() as f64;
+        book.sequences()
+            .iter()
+            .flat_map(|s| {
+                (0..p * bits).map(move |j| {
+                    let c = s0 + (j as f64 + 0.5) / p as f64;
+                    // Integrate the square wave against the Gaussian numerically.
+                    let taps = 41;
+                    let (mut acc, mut wsum) = (0.0, 0.0);
+                    for t in 0..taps {
+                        let u = (t as f64 / (taps - 1) as f64 - 0.5) * 6.0 * sigma.max(1e-3);
+                        let w = (-(u * u) / (2.0 * sigma.max(1e-3).powi(2))).exp();
+                        let bit = s.symbols()[(c + u).rem_euclid(k) as usize];
+                        acc += w * f64::from(bit);
+                        wsum += w;
+                    }
+                    (60.0 + 40.0 * acc / wsum) as f32
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_option_decodes_clean_windows_and_blur_aware_finds_the_blur() {
+        let b = book();
+        for options in [DecodeOptions::PAPER, DecodeOptions::default(), DecodeOptions { ncc: true, ..DecodeOptions::default() }, DecodeOptions { ncc: true, blur_aware: true, ..DecodeOptions::default() }] {
+            for bits in [10, 40] {
+                let mut d = Decoder::with_options(&b, 3, bits, options);
+                for s0 in [0.0, 41.3, 168.0] {
+                    let x = blurred(&b, 3, bits, s0, 0.5);
+                    let r = d.decode(&x, &vec![true; x.len()]).unwrap();
+                    let err = (r.shift - s0 * 3.0 + 255.0).rem_euclid(510.0) - 255.0;
+                    let tolerance = if options.refine { 0.5 } else { 1.0 };
+                    assert!(err.abs() <= tolerance, "{options:?} bits {bits} s0 {s0}: shift {}", r.shift);
+                    if options.blur_aware {
+                        assert!((d.blur_bits() - 0.5).abs() <= 0.16, "blur {} for 0.5", d.blur_bits());
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn ncc_ignores_an_offset_that_biases_plain_correlation() {
+        // Samples whose black level is lifted: plain correlation then favours
+        // templates with more ones; NCC does not care.
+        let b = book();
+        let mut d = Decoder::with_options(&b, 3, 10, DecodeOptions { ncc: true, ..DecodeOptions::default() });
+        let mut x = blurred(&b, 3, 10, 77.0, 0.0);
+        x.iter_mut().for_each(|v| *v = *v * 0.3 + 150.0);
+        let r = d.decode(&x, &vec![true; x.len()]).unwrap();
+        assert!((r.shift - 231.0).abs() <= 0.5, "{}", r.shift);
     }
 
     proptest! {

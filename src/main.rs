@@ -1,6 +1,7 @@
 //! The `codewheel` binary: parses the command line and hands it to [`cli`].
 
 mod cli;
+mod evaluate_cmd;
 mod read;
 mod simulate;
 

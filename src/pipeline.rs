@@ -6,13 +6,13 @@
 //! allocated once; [`Pipeline::process`] runs the stages once per frame.
 
 use crate::camera::Camera;
-use crate::decode::{Decoder, LOW_CONFIDENCE};
+use crate::decode::{DecodeOptions, Decoder, Normalise, LOW_CONFIDENCE};
 use crate::error::{Error, Result};
 use crate::fiducial::{tag_pose, ApriltagConfig, Detection, DetectorKind, TagDetector};
 use crate::geometry::CameraFromTag;
 use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
-use crate::projection::{reading_window, Window, MIN_FACING_COS};
-use crate::rig::Rig;
+use crate::projection::{reading_window_with, Window, WindowOptions, MIN_FACING_COS};
+use crate::rig::{Rig, Robot, Wheel};
 use crate::sampling::sample;
 use image::GrayImage;
 use std::time::{Duration, Instant};
@@ -21,6 +21,88 @@ use std::time::{Duration, Instant};
 pub const DEFAULT_SAMPLES_PER_BIT: usize = 5;
 /// Least fraction of usable samples for a wheel to be read at all.
 pub const MIN_VALID_FRACTION: f64 = 0.5;
+/// Bits per strip of the long window (about 42 degrees either side of the
+/// reading point on a wheel of K = 170, where the tread is still
+/// foreshortened by less than 0.75), when the codebook's `n` is shorter.
+pub const LONG_WINDOW_BITS: usize = 40;
+/// Sample lines across each strip of the wide window.
+pub const WIDE_LINES: usize = 7;
+/// Samples per bit of the long window: 3 measured as good as 5 (a bit is
+/// about two pixels), and the correlation costs `p^2`.
+pub const LONG_SAMPLES_PER_BIT: usize = 3;
+
+/// How each wheel is read once its pose is known: the window and the decoder.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ReaderOptions {
+    /// Window layout.
+    pub window: WindowOptions,
+    /// Decoder options.
+    pub decode: DecodeOptions,
+}
+
+/// The readers `codewheel evaluate` compares, each adding one thing to the
+/// one before: name, what it adds, options.
+pub const READERS: [(&str, &str, ReaderOptions); 6] = [
+    ("paper", "the paper's decoder: n bits of the centre line, min-max normalisation, best whole shift", ReaderOptions::PAPER),
+    ("robust", "+ percentile normalisation and parabolic peak refinement", ReaderOptions::with(WindowOptions::paper(DEFAULT_SAMPLES_PER_BIT), DecodeOptions { normalise: Normalise::Percentile, ncc: false, refine: true, blur_aware: false })),
+    ("ncc", "+ normalised cross-correlation (centred samples, per-shift template norms)", ReaderOptions::with(WindowOptions::paper(DEFAULT_SAMPLES_PER_BIT), DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false })),
+    ("wide", "+ seven sample lines across each strip, averaged", ReaderOptions::with(WindowOptions { per_bit: DEFAULT_SAMPLES_PER_BIT, bits: 0, lines: WIDE_LINES }, DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false })),
+    ("long", "+ a window of 40 bits instead of n (3 samples a bit)", ReaderOptions::with(WindowOptions { per_bit: LONG_SAMPLES_PER_BIT, bits: LONG_WINDOW_BITS, lines: WIDE_LINES }, DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false })),
+    ("blur", "+ blur-aware matching (the best of six blurred templates)", ReaderOptions::BEST),
+];
+
+impl ReaderOptions {
+    /// The paper's reader.
+    pub const PAPER: ReaderOptions = ReaderOptions::with(WindowOptions::paper(DEFAULT_SAMPLES_PER_BIT), DecodeOptions::PAPER);
+    /// Every improvement: the default of `read`.
+    pub const BEST: ReaderOptions = ReaderOptions::with(
+        WindowOptions { per_bit: LONG_SAMPLES_PER_BIT, bits: LONG_WINDOW_BITS, lines: WIDE_LINES },
+        DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: true },
+    );
+
+    /// A reader of `window` and `decode`.
+    pub const fn with(window: WindowOptions, decode: DecodeOptions) -> Self {
+        ReaderOptions { window, decode }
+    }
+
+    /// The reader of [`READERS`] called `name`.
+    pub fn named(name: &str) -> Option<Self> {
+        READERS.iter().find(|r| r.0 == name).map(|r| r.2)
+    }
+
+    /// A decoder for `wheel` with these options.
+    pub fn decoder(&self, wheel: &Wheel) -> Decoder {
+        Decoder::with_options(&wheel.codebook, self.window.per_bit, self.window.bits_for(&wheel.codebook), self.decode)
+    }
+}
+
+/// Scratch buffers of [`read_wheel`].
+#[derive(Default)]
+pub struct Scratch {
+    values: Vec<f32>,
+    mask: Vec<bool>,
+}
+
+/// Reads one wheel of `robot` posed at `pose` in `image` with `decoder`
+/// (made by [`ReaderOptions::decoder`] for this wheel): the part of the
+/// pipeline after the tag. Returns the reading and its window.
+#[allow(clippy::too_many_arguments)]
+pub fn read_wheel(camera: &Camera, pose: &CameraFromTag, robot: &Robot, wheel: &Wheel, window: &WindowOptions, decoder: &mut Decoder, low_confidence: f64, image: &GrayImage, scratch: &mut Scratch) -> (WheelReading, Window) {
+    let mut window = reading_window_with(camera, pose, robot, wheel, window);
+    if window.facing < MIN_FACING_COS {
+        return (WheelReading::not_visible(&wheel.name), window);
+    }
+    sample(image, &mut window, &mut scratch.values, &mut scratch.mask);
+    let usable = scratch.mask.iter().filter(|&&v| v).count() as f64 / scratch.mask.len().max(1) as f64;
+    let reading = match decoder.decode(&scratch.values, &scratch.mask) {
+        Some(d) if usable >= MIN_VALID_FRACTION => {
+            let status = if d.confidence < low_confidence { WheelStatus::LowConfidence } else { WheelStatus::Ok };
+            WheelReading::with_angle(&wheel.name, status, decoder.angle(&d, window.alpha_start), d.confidence)
+        }
+        _ => WheelReading::not_visible(&wheel.name),
+    };
+    (reading, window)
+}
 
 /// Pipeline settings.
 #[derive(Clone, Debug)]
@@ -31,8 +113,8 @@ pub struct PipelineConfig {
     pub apriltag: ApriltagConfig,
     /// Native detector parameters of the searches around tracked tags.
     pub apriltag_roi: ApriltagConfig,
-    /// Samples per bit `p`.
-    pub samples_per_bit: usize,
+    /// How wheels are read (window and decoder).
+    pub reader: ReaderOptions,
     /// Confidence below which a reading is `low_confidence`.
     pub low_confidence: f64,
     /// Look for each tag near where it was in the last frame (videos);
@@ -51,7 +133,7 @@ impl Default for PipelineConfig {
             // keeps image noise from splitting into thousands of quads.
             apriltag: ApriltagConfig { quad_decimate: 2.0, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() },
             apriltag_roi: ApriltagConfig { nthreads: 1, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() },
-            samples_per_bit: DEFAULT_SAMPLES_PER_BIT,
+            reader: ReaderOptions::BEST,
             low_confidence: LOW_CONFIDENCE,
             tracking: true,
         }
@@ -81,7 +163,7 @@ pub struct Pipeline {
     roi_detector: TagDetector,
     /// Per robot, per wheel.
     decoders: Vec<Vec<Decoder>>,
-    values: Vec<f32>,
+    scratch: Scratch,
     timing: Option<TimingHook>,
     keep_windows: bool,
     windows: Vec<(usize, usize, Window)>,
@@ -126,14 +208,17 @@ impl Pipeline {
     /// # Errors
     /// When the detector cannot be created or the settings are unusable.
     pub fn new(camera: Camera, rig: Rig, config: PipelineConfig) -> Result<Self> {
-        if !(1..=64).contains(&config.samples_per_bit) {
-            return Err(Error::InvalidParameter(format!("samples per bit {} must be in 1..=64", config.samples_per_bit)));
+        if !(1..=64).contains(&config.reader.window.per_bit) {
+            return Err(Error::InvalidParameter(format!("samples per bit {} must be in 1..=64", config.reader.window.per_bit)));
+        }
+        if !(1..=9).contains(&config.reader.window.lines) {
+            return Err(Error::InvalidParameter(format!("sample lines {} must be in 1..=9", config.reader.window.lines)));
         }
         let detector = TagDetector::with_config(config.detector, config.apriltag)?;
         let roi_detector = TagDetector::with_config(config.detector, config.apriltag_roi)?;
-        let decoders = rig.robots.iter().map(|r| r.wheels.iter().map(|w| Decoder::new(&w.codebook, config.samples_per_bit)).collect()).collect();
+        let decoders = rig.robots.iter().map(|r| r.wheels.iter().map(|w| config.reader.decoder(w)).collect()).collect();
         let tracks = vec![None; rig.robots.len()];
-        Ok(Pipeline { camera, rig, config, detector, roi_detector, decoders, values: Vec::new(), timing: None, keep_windows: false, windows: Vec::new(), tracks, since_full_scan: 0, crop: Vec::new() })
+        Ok(Pipeline { camera, rig, config, detector, roi_detector, decoders, scratch: Scratch::default(), timing: None, keep_windows: false, windows: Vec::new(), tracks, since_full_scan: 0, crop: Vec::new() })
     }
 
     /// Keeps each frame's reading windows (for annotated output).
@@ -286,20 +371,8 @@ impl Pipeline {
         let mut out = Vec::with_capacity(robot.wheels.len());
         for (wi, wheel) in robot.wheels.iter().enumerate() {
             let t = Instant::now();
-            let mut window = reading_window(&self.camera, pose, robot, wheel, self.config.samples_per_bit);
-            let reading = if window.facing < MIN_FACING_COS {
-                WheelReading::not_visible(&wheel.name)
-            } else {
-                sample(image, &mut window, &mut self.values);
-                let decoder = &mut self.decoders[k][wi];
-                match decoder.decode(&self.values, &window.valid) {
-                    Some(d) if window.valid_fraction() >= MIN_VALID_FRACTION => {
-                        let status = if d.confidence < self.config.low_confidence { WheelStatus::LowConfidence } else { WheelStatus::Ok };
-                        WheelReading::with_angle(&wheel.name, status, decoder.angle(&d, window.alpha_start), d.confidence)
-                    }
-                    _ => WheelReading::not_visible(&wheel.name),
-                }
-            };
+            let decoder = &mut self.decoders[k][wi];
+            let (reading, window) = read_wheel(&self.camera, pose, robot, wheel, &self.config.reader.window, decoder, self.config.low_confidence, image, &mut self.scratch);
             out.push(reading);
             if self.keep_windows {
                 self.windows.push((k, wi, window));

@@ -8,7 +8,7 @@ use codewheel::compare::{compare, WheelScore};
 use codewheel::fiducial::{DetectorKind, TagDetector};
 use codewheel::geometry::CameraFromTag;
 use codewheel::output::{read_json_lines, FrameReadings, JsonLinesWriter, WheelStatus};
-use codewheel::pipeline::{detect_with_pose, Pipeline, PipelineConfig, DEFAULT_SAMPLES_PER_BIT};
+use codewheel::pipeline::{detect_with_pose, Pipeline, PipelineConfig, ReaderOptions, DEFAULT_SAMPLES_PER_BIT, READERS};
 use codewheel::rig::Rig;
 use codewheel::source::{DeviceRequest, Input, Source};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -45,6 +45,10 @@ pub struct ReadArgs {
     /// Samples per bit p.
     #[arg(long, default_value_t = DEFAULT_SAMPLES_PER_BIT)]
     samples_per_bit: usize,
+    /// Wheel reader: blur (every improvement, the default), long, wide, ncc,
+    /// robust, or paper (the paper's decoder); see `codewheel evaluate`.
+    #[arg(long, default_value = "blur")]
+    reader: String,
     /// Frames per second of an image sequence (for time stamps).
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
@@ -192,7 +196,9 @@ pub fn run(a: ReadArgs) -> Result<()> {
     }
     let camera = Camera::load(&calib_path)?;
     let rig = Rig::load(&rig_path)?;
-    let config = PipelineConfig { detector: a.detector.parse::<DetectorKind>()?, samples_per_bit: a.samples_per_bit, ..PipelineConfig::default() };
+    let mut reader = ReaderOptions::named(&a.reader).with_context(|| format!("unknown --reader {:?}: one of {}", a.reader, READERS.map(|r| r.0).join(", ")))?;
+    reader.window.per_bit = a.samples_per_bit;
+    let config = PipelineConfig { detector: a.detector.parse::<DetectorKind>()?, reader, ..PipelineConfig::default() };
     let input = Input::resolve(&input_spec)?;
     let live = matches!(input, Input::Device(_));
     let mut source = Source::open(&input, a.fps, DeviceRequest { width: a.width, height: a.height, fps: a.device_fps })?;

@@ -29,13 +29,26 @@ pub fn bilinear(img: &GrayImage, x: f64, y: f64) -> Option<f32> {
     Some((f[0] * (1.0 - fx) + f[1] * fx) * (1.0 - fy) + (f[2] * (1.0 - fx) + f[3] * fx) * fy)
 }
 
-/// Samples every point of `window` into `values` (grey levels 0..255) and
-/// clears `window.valid` where a sample cannot be used.
-pub fn sample(img: &GrayImage, window: &mut Window, values: &mut Vec<f32>) {
+/// Samples every point of `window` (clearing `window.valid` where a point
+/// cannot be used) and averages each sample's lines across the strip into
+/// `values` (grey levels 0..255, `p n` a strip, strip-major); `mask` says
+/// which samples are usable: those with at least half their lines usable.
+pub fn sample(img: &GrayImage, window: &mut Window, values: &mut Vec<f32>, mask: &mut Vec<bool>) {
     values.clear();
-    for (p, ok) in window.points.iter().zip(window.valid.iter_mut()) {
-        let v = if *ok { bilinear(img, p.x, p.y) } else { None };
-        *ok = v.is_some();
-        values.push(v.unwrap_or(0.0));
+    mask.clear();
+    let lines = window.lines.max(1);
+    for (points, oks) in window.points.chunks(lines).zip(window.valid.chunks_mut(lines)) {
+        let (mut sum, mut used) = (0.0f32, 0usize);
+        for (p, ok) in points.iter().zip(oks.iter_mut()) {
+            let v = if *ok { bilinear(img, p.x, p.y) } else { None };
+            *ok = v.is_some();
+            if let Some(v) = v {
+                sum += v;
+                used += 1;
+            }
+        }
+        let usable = 2 * used >= lines && used > 0;
+        values.push(if usable { sum / used as f32 } else { 0.0 });
+        mask.push(usable);
     }
 }

@@ -73,21 +73,48 @@ pub struct SimulateArgs {
     /// Probability that a wheel gets an occluding object over its tread.
     #[arg(long, default_value_t = 0.0)]
     occlusion: f64,
-    /// Gaussian blur sigma at C = 1, pixels.
-    #[arg(long, default_value_t = DEFAULT_BLUR_PX)]
-    blur_max: f64,
-    /// Additive white Gaussian noise sigma at C = 1 (1 = full range).
-    #[arg(long, default_value_t = DEFAULT_AWGN)]
-    awgn_max: f64,
-    /// Contrast loss at C = 1 (fraction pulled to mid grey).
-    #[arg(long, default_value_t = DEFAULT_RANGE_LOSS)]
-    range_loss_max: f64,
+    #[command(flatten)]
+    image_noise: ImageNoiseArgs,
     /// Pose noise at C = 1: translation sigma, metres.
     #[arg(long, default_value_t = DEFAULT_POSE_M)]
     pose_m_max: f64,
     /// Pose noise at C = 1: rotation sigma, degrees.
     #[arg(long, default_value_t = 0.5)]
     pose_deg_max: f64,
+}
+
+/// The maxima (values at C = 1) of the paper's three image noise sources.
+#[derive(Args, Debug, Clone)]
+pub struct ImageNoiseArgs {
+    /// Gaussian blur sigma at C = 1, pixels.
+    #[arg(long, default_value_t = DEFAULT_BLUR_PX)]
+    pub blur_max: f64,
+    /// Additive white Gaussian noise sigma at C = 1 (1 = full range).
+    #[arg(long, default_value_t = DEFAULT_AWGN)]
+    pub awgn_max: f64,
+    /// Contrast loss at C = 1 (fraction pulled to mid grey).
+    #[arg(long, default_value_t = DEFAULT_RANGE_LOSS)]
+    pub range_loss_max: f64,
+}
+
+impl ImageNoiseArgs {
+    /// Checks the values and gives the noise at `coefficient` with these
+    /// maxima, `pose_m` / `pose_deg` of pose noise, and nothing else.
+    pub fn noise(&self, coefficient: f64, pose_m: f64, pose_deg: f64) -> Result<NoiseConfig> {
+        for (v, what) in [(coefficient, "--noise"), (self.blur_max, "--blur-max"), (self.awgn_max, "--awgn-max"), (self.range_loss_max, "--range-loss-max"), (pose_m, "--pose-m-max"), (pose_deg, "--pose-deg-max")] {
+            non_negative(v, what)?;
+        }
+        Ok(NoiseConfig {
+            coefficient,
+            blur_px: self.blur_max,
+            awgn: self.awgn_max,
+            range_loss: self.range_loss_max,
+            pose_m,
+            pose_rad: pose_deg.to_radians(),
+            lighting: 0.0,
+            jpeg_quality: None,
+        })
+    }
 }
 
 fn positive(v: f64, what: &str) -> Result<()> {
@@ -107,7 +134,7 @@ fn non_negative(v: f64, what: &str) -> Result<()> {
 pub fn run(a: SimulateArgs) -> Result<()> {
     positive(a.fps, "--fps")?;
     positive(a.camera_height, "--camera-height")?;
-    for (v, what) in [(a.noise, "--noise"), (a.motion_blur, "--motion-blur"), (a.lighting, "--lighting"), (a.occlusion, "--occlusion"), (a.blur_max, "--blur-max"), (a.awgn_max, "--awgn-max"), (a.range_loss_max, "--range-loss-max"), (a.pose_m_max, "--pose-m-max"), (a.pose_deg_max, "--pose-deg-max"), (a.speed, "--speed")] {
+    for (v, what) in [(a.noise, "--noise"), (a.motion_blur, "--motion-blur"), (a.lighting, "--lighting"), (a.occlusion, "--occlusion"), (a.speed, "--speed")] {
         non_negative(v, what)?;
     }
     if a.occlusion > 1.0 || a.motion_blur > 1.0 {
@@ -122,16 +149,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     let camera = Camera::load(&a.calib)?;
     let rig = Rig::load(&a.rig)?;
     let cfw = camera_pose(a.camera_height, a.camera_tilt.to_radians());
-    let noise = NoiseConfig {
-        coefficient: a.noise,
-        blur_px: a.blur_max,
-        awgn: a.awgn_max,
-        range_loss: a.range_loss_max,
-        pose_m: a.pose_m_max,
-        pose_rad: a.pose_deg_max.to_radians(),
-        lighting: a.lighting,
-        jpeg_quality: a.jpeg,
-    };
+    let noise = NoiseConfig { lighting: a.lighting, jpeg_quality: a.jpeg, ..a.image_noise.noise(a.noise, a.pose_m_max, a.pose_deg_max)? };
     let config = SimConfig { supersample: a.supersample, noise, exposure_s: a.motion_blur / a.fps };
     let options = SceneOptions { occlusion: a.occlusion, ..SceneOptions::default() };
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);

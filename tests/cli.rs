@@ -102,7 +102,7 @@ fn bad_flags_are_refused() {
     assert!(err.contains("bits a vertex"), "{err}");
     let err = fails(&["sequence", "table", "--n", "9..3"]);
     assert!(err.contains("--n"), "{err}");
-    let err = fails(&["evaluate"]);
+    let err = fails(&["calibrate"]);
     assert!(err.contains("not implemented yet"), "{err}");
 }
 

@@ -21,7 +21,7 @@ use crate::geometry::{CameraFromTag, CameraFromWorld};
 use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
 use crate::rig::Rig;
 use image::GrayImage;
-use nalgebra::{Point3, UnitQuaternion, Vector3};
+use nalgebra::Point3;
 use opencv::core::Mat;
 use opencv::prelude::*;
 use rand::Rng;
@@ -116,8 +116,8 @@ impl Simulator {
     /// # Errors
     /// When an OpenCV call of the noise stage fails.
     pub fn render(&mut self, index: u64, state: &FrameState, rng: &mut impl Rng) -> Result<SimFrame> {
+        self.render_clean(state);
         let c = &self.camera;
-        render::render(c, &self.camera_from_world, &self.rig, &self.bitmaps, state, self.config.supersample, self.config.exposure_s, &mut self.clean);
         let pixels = noise::apply(&self.clean, c.width, c.height, &self.config.noise, rng)?;
         let image = GrayImage::from_raw(c.width, c.height, pixels)
             .ok_or_else(|| Error::InvalidParameter("image buffer size mismatch".into()))?;
@@ -125,10 +125,17 @@ impl Simulator {
         Ok(SimFrame { image, truth, reader_poses })
     }
 
+    /// Renders `state` without noise: intensities in `[0, 1]`, row major.
+    /// With [`noise::apply`] this is [`Simulator::render`]'s image; apart, one
+    /// clean render serves many noise levels (the evaluation).
+    pub fn render_clean(&mut self, state: &FrameState) -> &[f32] {
+        render::render(&self.camera, &self.camera_from_world, &self.rig, &self.bitmaps, state, self.config.supersample, self.config.exposure_s, &mut self.clean);
+        &self.clean
+    }
+
     fn truth(&self, index: u64, state: &FrameState, rng: &mut impl Rng) -> (FrameReadings, Vec<CameraFromTag>) {
         let cfw = &self.camera_from_world;
         let noise = &self.config.noise;
-        let (sigma_t, sigma_r) = (noise.pose_m * noise.coefficient, noise.pose_rad * noise.coefficient);
         let mut poses = Vec::new();
         let robots = state
             .robots
@@ -155,19 +162,9 @@ impl Simulator {
                         }
                     })
                     .collect();
-                let reader = if sigma_t > 0.0 || sigma_r > 0.0 {
-                    let dt = Vector3::from_fn(|_, _| noise::gaussian(rng) * sigma_t);
-                    let dr = Vector3::from_fn(|_, _| noise::gaussian(rng) * sigma_r);
-                    let iso = pose.isometry();
-                    CameraFromTag::from_isometry(nalgebra::Isometry3::from_parts(
-                        (iso.translation.vector + dt).into(),
-                        iso.rotation * UnitQuaternion::from_scaled_axis(dr),
-                    ))
-                } else {
-                    pose
-                };
+                let reader = noise::perturb_pose(&pose, noise, rng);
                 poses.push(reader);
-                let noisy = sigma_t > 0.0 || sigma_r > 0.0;
+                let noisy = noise.coefficient > 0.0 && (noise.pose_m > 0.0 || noise.pose_rad > 0.0);
                 let (rr, rt) = reader.rvec_tvec();
                 RobotReading {
                     name: robot.name.clone(),

@@ -5,6 +5,8 @@
 //! together the same way, Fig. 6). Pose noise lives in [`super::Simulator`].
 
 use crate::error::Result;
+use crate::geometry::CameraFromTag;
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use opencv::core::{Mat, Size, Vector, BORDER_REPLICATE, CV_32F};
 use opencv::prelude::*;
 use rand::Rng;
@@ -67,6 +69,21 @@ pub fn gaussian(rng: &mut impl Rng) -> f64 {
     let u1: f64 = rng.gen_range(f64::MIN_POSITIVE..1.0);
     let u2: f64 = rng.gen();
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// The pose a paper-mode reader is given: `pose` with Gaussian noise of
+/// `pose_m` (translation, each axis) and `pose_rad` (rotation vector, each
+/// axis) times the coefficient: the translation in the camera frame, the
+/// rotation about the tag's axes. No draws when both are 0.
+pub fn perturb_pose(pose: &CameraFromTag, noise: &NoiseConfig, rng: &mut impl Rng) -> CameraFromTag {
+    let (sigma_t, sigma_r) = (noise.pose_m * noise.coefficient, noise.pose_rad * noise.coefficient);
+    if sigma_t <= 0.0 && sigma_r <= 0.0 {
+        return *pose;
+    }
+    let dt = Vector3::from_fn(|_, _| gaussian(rng) * sigma_t);
+    let dr = Vector3::from_fn(|_, _| gaussian(rng) * sigma_r);
+    let iso = pose.isometry();
+    CameraFromTag::from_isometry(Isometry3::from_parts((iso.translation.vector + dt).into(), iso.rotation * UnitQuaternion::from_scaled_axis(dr)))
 }
 
 /// Applies the image noise to a clean image (`[0, 1]`, row major) and

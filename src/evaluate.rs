@@ -1,0 +1,510 @@
+//! Accuracy against noise (the paper's Section 6 and Fig. 7): for each
+//! encoder (codebook) and noise coefficient, random robot poses and wheel
+//! angles are rendered, read, and the readings within one bit (`+-2 pi / K`,
+//! the paper's tolerance) counted.
+//!
+//! Every encoder sees the same draws: trial `t`'s pose, wheel and angle
+//! come from its own seeded stream, and so does the image noise of trial
+//! `t` at level `c`. In [`Mode::Paper`] the reader is given the true pose
+//! with pose noise (the paper: "minor noise was added to the position"), and
+//! only the region around the wheel's tread is rendered (a camera cropped to
+//! it: the same rays); the clean render of a trial is made once and every
+//! noise level and reader is applied to it. In [`Mode::Pipeline`] whole
+//! frames go through tag detection and pose estimation first.
+//!
+//! Several readers ([`crate::pipeline::READERS`]) read the same images, so
+//! each improvement over the paper's decoder is its own curve.
+
+use crate::camera::Camera;
+use crate::codebook::{derive_seed, Codebook};
+use crate::compare::{angle_diff, percentile};
+use crate::error::{Error, Result};
+use crate::geometry::{CameraFromTag, CameraFromWorld};
+use crate::output::WheelStatus;
+use crate::pipeline::{read_wheel, Pipeline, PipelineConfig, ReaderOptions, Scratch, LONG_WINDOW_BITS};
+use crate::rig::Rig;
+use crate::sim::noise::{self, perturb_pose};
+use crate::sim::{scene, NoiseConfig, SceneOptions, SimConfig, Simulator};
+use image::GrayImage;
+use nalgebra::Point3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use std::f64::consts::TAU;
+use std::path::Path;
+use std::str::FromStr;
+use std::sync::Arc;
+
+/// Pose noise at `C = 1` the evaluation gives its paper-mode reader:
+/// translation sigma (metres). The paper calls its pose noise "minor"; at
+/// `simulate`'s 1 mm and 0.5 degrees the pose alone slides more than 5% of
+/// readings past one bit (2 mm of tread) from `C` of about 0.85, for every
+/// encoder and reader alike, and hides the image noise being compared.
+pub const DEFAULT_POSE_M: f64 = 0.0002;
+/// Rotation sigma at `C = 1`, degrees (see [`DEFAULT_POSE_M`]).
+pub const DEFAULT_POSE_DEG: f64 = 0.1;
+/// Correct-fraction threshold whose crossing [`breakdown`] reports.
+pub const BREAKDOWN_FRACTION: f64 = 0.95;
+/// Pixels around the tread's projected box that paper mode renders (room
+/// for blur, pose noise and the reader's longest window).
+const CROP_MARGIN_PX: f64 = 10.0;
+/// Draws of a pose before a trial gives up finding its wheel visible.
+const VISIBLE_TRIES: usize = 50;
+/// Salt of the image-noise streams.
+const NOISE_SALT: u64 = 0x006e_6f69_7365;
+
+/// How the reader gets the robot's pose.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// The true pose with pose noise; only the wheel's region is rendered (the paper).
+    Paper,
+    /// Whole frames through tag detection and pose estimation.
+    Pipeline,
+}
+
+impl FromStr for Mode {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "paper" => Ok(Mode::Paper),
+            "pipeline" => Ok(Mode::Pipeline),
+            _ => Err(Error::InvalidParameter(format!("mode {s:?} is not paper or pipeline"))),
+        }
+    }
+}
+
+/// An encoder under test: a name and its codebook.
+#[derive(Clone, Debug)]
+pub struct Encoder {
+    /// Name (the codebook's file stem).
+    pub name: String,
+    /// The codebook.
+    pub book: Arc<Codebook>,
+}
+
+impl Encoder {
+    /// Loads a codebook; the name is its file stem.
+    ///
+    /// # Errors
+    /// When the codebook cannot be read or is invalid.
+    pub fn load(path: &Path) -> Result<Self> {
+        let book = Codebook::load(path)?;
+        let name = path.file_stem().map_or_else(|| path.display().to_string(), |s| s.to_string_lossy().into_owned());
+        Ok(Encoder { name, book: Arc::new(book) })
+    }
+}
+
+/// A sweep.
+#[derive(Clone, Debug)]
+pub struct EvalConfig {
+    /// The camera.
+    pub camera: Camera,
+    /// Its pose.
+    pub camera_from_world: CameraFromWorld,
+    /// The rig: its first robot is used, every wheel's codebook replaced by the encoder's.
+    pub rig: Rig,
+    /// Encoders.
+    pub encoders: Vec<Encoder>,
+    /// Readers: name and options.
+    pub readers: Vec<(String, ReaderOptions)>,
+    /// Noise coefficients.
+    pub levels: Vec<f64>,
+    /// The noise sources at coefficient 1 (the coefficient field is ignored).
+    pub noise: NoiseConfig,
+    /// Trials per encoder and level.
+    pub trials: usize,
+    /// Seed of every draw.
+    pub seed: u64,
+    /// How the pose is obtained.
+    pub mode: Mode,
+    /// Probability that a trial's wheel gets an occluder the reader does not know about.
+    pub occlusion: f64,
+    /// Renderer samples per pixel side.
+    pub supersample: u32,
+}
+
+/// The result of one encoder, reader and noise level.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cell {
+    /// Encoder name.
+    pub encoder: String,
+    /// Reader name.
+    pub reader: String,
+    /// Noise coefficient.
+    pub noise: f64,
+    /// Trials.
+    pub trials: usize,
+    /// Trials that gave an angle.
+    pub read: usize,
+    /// Trials within one bit.
+    pub correct: usize,
+    /// Median absolute error of the readings, bits (NaN when none).
+    pub median_error_bits: f64,
+}
+
+impl Cell {
+    /// Fraction correct.
+    pub fn fraction(&self) -> f64 {
+        self.correct as f64 / self.trials.max(1) as f64
+    }
+
+    /// Wilson 95% interval of the fraction correct.
+    pub fn interval(&self) -> (f64, f64) {
+        wilson(self.correct, self.trials)
+    }
+}
+
+/// Wilson score interval (95%) of `k` successes in `n` trials.
+pub fn wilson(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (z, n, p) = (1.959_964, n as f64, k as f64 / n as f64);
+    let denom = 1.0 + z * z / n;
+    let centre = (p + z * z / (2.0 * n)) / denom;
+    let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / denom;
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+/// One trial's draw: the scene and which wheel is read.
+struct Draw {
+    state: scene::FrameState,
+    wheel: usize,
+}
+
+impl EvalConfig {
+    fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::InvalidParameter(m));
+        if self.encoders.is_empty() || self.readers.is_empty() || self.levels.is_empty() {
+            return bad("an evaluation needs at least one encoder, reader and noise level".into());
+        }
+        if self.trials == 0 {
+            return bad("trials must be at least 1".into());
+        }
+        if let Some(c) = self.levels.iter().find(|c| !(c.is_finite() && **c >= 0.0)) {
+            return bad(format!("noise level {c} must be >= 0"));
+        }
+        if self.rig.robots.is_empty() || self.rig.robots[0].wheels.is_empty() {
+            return bad("the rig's first robot has no wheels".into());
+        }
+        if !(0.0..=1.0).contains(&self.occlusion) {
+            return bad(format!("occlusion {} must be a probability in [0, 1]", self.occlusion));
+        }
+        Ok(())
+    }
+
+    /// The rig with every wheel carrying `book`, only the first robot.
+    fn rig_for(&self, book: &Arc<Codebook>) -> Rig {
+        let mut rig = self.rig.clone();
+        rig.robots.truncate(1);
+        for w in &mut rig.robots[0].wheels {
+            w.codebook = Arc::clone(book);
+        }
+        rig
+    }
+
+    /// Trial `t`'s pose, angles and wheel (the same for every encoder): the
+    /// wheel is drawn again until the renderer says it is visible.
+    fn draw(&self, t: usize) -> Result<Draw> {
+        let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(self.seed, t));
+        let rig = &self.rig;
+        let robot = &rig.robots[0];
+        let wheel = t % robot.wheels.len();
+        let options = SceneOptions { occlusion: self.occlusion, ..SceneOptions::default() };
+        let mut one = rig.clone();
+        one.robots.truncate(1);
+        for _ in 0..VISIBLE_TRIES {
+            let state = scene::random_frame(&self.camera, &self.camera_from_world, &one, &options, 0.0, &mut rng)?;
+            let pose: CameraFromTag = self.camera_from_world * state.robots[0].world_from_tag;
+            let w = &robot.wheels[wheel];
+            let window = crate::projection::reading_window(&self.camera, &pose, robot, w, 1);
+            if window.facing >= crate::projection::MIN_FACING_COS && window.valid_fraction() >= 0.99 {
+                return Ok(Draw { state, wheel });
+            }
+        }
+        Err(Error::InvalidParameter(format!("trial {t}: no pose with the wheel in full view in {VISIBLE_TRIES} draws")))
+    }
+
+    /// The image region (x0, y0, w, h) around the tread's top that every
+    /// reader of every encoder reads in trial `draw`.
+    fn crop(&self, draw: &Draw) -> (u32, u32, u32, u32) {
+        let robot = &self.rig.robots[0];
+        let wheel = &robot.wheels[draw.wheel];
+        let pose: CameraFromTag = self.camera_from_world * draw.state.robots[0].world_from_tag;
+        let bits = self
+            .encoders
+            .iter()
+            .flat_map(|e| self.readers.iter().map(move |r| r.1.window.bits.max(e.book.window())))
+            .max()
+            .unwrap_or(LONG_WINDOW_BITS) as f64
+            + 2.0;
+        let k = self.encoders.iter().map(|e| e.book.length()).min().unwrap_or(1) as f64;
+        let eye = pose.inverse().apply(&Point3::origin());
+        let v = eye.coords - wheel.center;
+        let alpha_c = v.dot(&wheel.forward).atan2(v.dot(&wheel.up));
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        let steps = 64;
+        for i in 0..=steps {
+            let alpha = alpha_c + (i as f64 / steps as f64 - 0.5) * bits * TAU / k;
+            for x in [-wheel.width / 2.0, 0.0, wheel.width / 2.0] {
+                if let Some(p) = self.camera.project(&pose.apply(&wheel.point(alpha, x)).coords) {
+                    x0 = x0.min(p.x);
+                    y0 = y0.min(p.y);
+                    x1 = x1.max(p.x);
+                    y1 = y1.max(p.y);
+                }
+            }
+        }
+        let (w, h) = (f64::from(self.camera.width), f64::from(self.camera.height));
+        let lo = |v: f64, hi: f64| (v - CROP_MARGIN_PX).floor().clamp(0.0, hi - 1.0);
+        let up = |v: f64, hi: f64| (v + CROP_MARGIN_PX).ceil().clamp(0.0, hi - 1.0);
+        let (cx0, cy0, cx1, cy1) = (lo(x0, w), lo(y0, h), up(x1, w), up(y1, h));
+        (cx0 as u32, cy0 as u32, (cx1 - cx0) as u32 + 1, (cy1 - cy0) as u32 + 1)
+    }
+}
+
+/// Error of a reading in bits, `None` when there is no angle.
+fn error_bits(reading: &crate::output::WheelReading, truth: f64, k: usize) -> Option<f64> {
+    if reading.status == WheelStatus::NotVisible {
+        return None;
+    }
+    reading.angle_rad.map(|a| angle_diff(a, truth).abs() * k as f64 / TAU)
+}
+
+/// Per level, per reader: the error in bits, if read.
+type TrialErrors = Vec<Vec<Option<f64>>>;
+
+/// Runs the sweep; `progress` is called once per finished trial (of
+/// `encoders x trials`). Cells come encoder-major, then reader, then level.
+///
+/// # Errors
+/// When the settings are unusable, a trial's wheel is never in view, or an
+/// OpenCV call fails.
+pub fn run(config: &EvalConfig, progress: &(dyn Fn() + Sync)) -> Result<Vec<Cell>> {
+    config.validate()?;
+    let draws: Vec<Draw> = (0..config.trials).into_par_iter().map(|t| config.draw(t)).collect::<Result<_>>()?;
+    let jobs: Vec<(usize, usize)> = (0..config.encoders.len()).flat_map(|e| (0..config.trials).map(move |t| (e, t))).collect();
+    let results: Vec<TrialErrors> = jobs
+        .par_iter()
+        .map_init(
+            || None::<Pipeline>,
+            |pipeline, &(e, t)| {
+                let r = trial(config, e, t, &draws[t], pipeline);
+                progress();
+                r
+            },
+        )
+        .collect::<Result<_>>()?;
+    let mut cells = Vec::new();
+    for (e, encoder) in config.encoders.iter().enumerate() {
+        let rows = &results[e * config.trials..(e + 1) * config.trials];
+        for (r, (reader, _)) in config.readers.iter().enumerate() {
+            for (l, &level) in config.levels.iter().enumerate() {
+                let errs: Vec<Option<f64>> = rows.iter().map(|row| row[l][r]).collect();
+                let mut read: Vec<f64> = errs.iter().flatten().copied().collect();
+                read.sort_by(f64::total_cmp);
+                cells.push(Cell {
+                    encoder: encoder.name.clone(),
+                    reader: reader.clone(),
+                    noise: level,
+                    trials: config.trials,
+                    read: read.len(),
+                    correct: read.iter().filter(|&&b| b <= 1.0).count(),
+                    median_error_bits: percentile(&read, 0.5),
+                });
+            }
+        }
+    }
+    Ok(cells)
+}
+
+/// Encoder `e` on trial `t`: every level, every reader.
+fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, pipeline: &mut Option<Pipeline>) -> Result<TrialErrors> {
+    let book = &config.encoders[e].book;
+    let rig = config.rig_for(book);
+    let robot = &rig.robots[0];
+    let wheel = &robot.wheels[draw.wheel];
+    let truth = draw.state.robots[0].wheel_angles[draw.wheel];
+    let camera = match config.mode {
+        Mode::Paper => {
+            let (x0, y0, w, h) = config.crop(draw);
+            config.camera.crop(x0, y0, w, h)
+        }
+        Mode::Pipeline => config.camera.clone(),
+    };
+    let sim_config = SimConfig { supersample: config.supersample, noise: NoiseConfig { coefficient: 0.0, ..config.noise.clone() }, exposure_s: 0.0 };
+    let mut sim = Simulator::new(camera.clone(), config.camera_from_world, rig.clone(), sim_config)?;
+    let clean = sim.render_clean(&draw.state).to_vec();
+    let true_pose: CameraFromTag = config.camera_from_world * draw.state.robots[0].world_from_tag;
+    let mut decoders: Vec<_> = config.readers.iter().map(|(_, o)| o.decoder(wheel)).collect();
+    let mut scratch = Scratch::default();
+    let mut out = Vec::with_capacity(config.levels.len());
+    for (l, &level) in config.levels.iter().enumerate() {
+        let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(derive_seed(config.seed ^ NOISE_SALT, t), l));
+        let noise = NoiseConfig { coefficient: level, ..config.noise.clone() };
+        let pixels = noise::apply(&clean, camera.width, camera.height, &noise, &mut rng)?;
+        let image = GrayImage::from_raw(camera.width, camera.height, pixels).ok_or_else(|| Error::InvalidParameter("image buffer size mismatch".into()))?;
+        let pose = match config.mode {
+            Mode::Paper => Some(perturb_pose(&true_pose, &noise, &mut rng)),
+            Mode::Pipeline => detected_pose(&camera, &rig, &image, pipeline)?,
+        };
+        let row = config
+            .readers
+            .iter()
+            .zip(decoders.iter_mut())
+            .map(|((_, options), decoder)| {
+                let pose = pose?;
+                let (reading, _) = read_wheel(&camera, &pose, robot, wheel, &options.window, decoder, 0.0, &image, &mut scratch);
+                error_bits(&reading, truth, book.length())
+            })
+            .collect();
+        out.push(row);
+    }
+    Ok(out)
+}
+
+/// The pose the full pipeline detects for the rig's first robot, if its tag is found.
+fn detected_pose(camera: &Camera, rig: &Rig, image: &GrayImage, pipeline: &mut Option<Pipeline>) -> Result<Option<CameraFromTag>> {
+    if pipeline.is_none() {
+        let config = PipelineConfig { tracking: false, ..PipelineConfig::default() };
+        *pipeline = Some(Pipeline::new(camera.clone(), rig.clone(), config)?);
+    }
+    let p = pipeline.as_mut().expect("set above");
+    let frame = p.process(0, 0.0, image)?;
+    Ok(frame.robots.iter().find(|r| r.tag_id == rig.robots[0].tag_id).map(|r| CameraFromTag::from_rvec_tvec(r.rvec, r.tvec)))
+}
+
+/// The noise coefficient at which `encoder` read by `reader` first falls
+/// below [`BREAKDOWN_FRACTION`] correct, interpolated linearly between the
+/// levels around the crossing; `None` when it never falls below (within
+/// the levels), `Some(first level)` when it starts below.
+pub fn breakdown(cells: &[Cell], encoder: &str, reader: &str) -> Option<f64> {
+    let mut curve: Vec<&Cell> = cells.iter().filter(|c| c.encoder == encoder && c.reader == reader).collect();
+    curve.sort_by(|a, b| a.noise.total_cmp(&b.noise));
+    let mut prev: Option<&Cell> = None;
+    for c in curve {
+        if c.fraction() < BREAKDOWN_FRACTION {
+            return Some(match prev {
+                None => c.noise,
+                Some(p) => p.noise + (p.fraction() - BREAKDOWN_FRACTION) / (p.fraction() - c.fraction()) * (c.noise - p.noise),
+            });
+        }
+        prev = Some(c);
+    }
+    None
+}
+
+/// `results.csv`: a row per cell.
+pub fn to_csv(cells: &[Cell]) -> String {
+    let mut s = String::from("encoder,reader,noise,trials,read,correct,fraction,ci_low,ci_high,median_error_bits\n");
+    for c in cells {
+        let (lo, hi) = c.interval();
+        s += &format!("{},{},{:.3},{},{},{},{:.4},{:.4},{:.4},{:.4}\n", c.encoder, c.reader, c.noise, c.trials, c.read, c.correct, c.fraction(), lo, hi, c.median_error_bits);
+    }
+    s
+}
+
+/// A Markdown table: a row per encoder and reader, a column per level (percent correct),
+/// and the breakdown point.
+pub fn to_markdown(cells: &[Cell]) -> String {
+    let mut levels: Vec<f64> = cells.iter().map(|c| c.noise).collect();
+    levels.sort_by(f64::total_cmp);
+    levels.dedup();
+    let mut keys: Vec<(String, String)> = Vec::new();
+    for c in cells {
+        let key = (c.encoder.clone(), c.reader.clone());
+        if !keys.contains(&key) {
+            keys.push(key);
+        }
+    }
+    let mut s = String::from("| encoder | reader |");
+    for l in &levels {
+        s += &format!(" {l:.1} |");
+    }
+    s += " below 95% at |\n|---|---|";
+    s += &"---:|".repeat(levels.len() + 1);
+    s += "\n";
+    for (e, r) in &keys {
+        s += &format!("| {e} | {r} |");
+        for l in &levels {
+            match cells.iter().find(|c| &c.encoder == e && &c.reader == r && c.noise == *l) {
+                Some(c) => s += &format!(" {:.1} |", 100.0 * c.fraction()),
+                None => s += " |",
+            }
+        }
+        match breakdown(cells, e, r) {
+            Some(b) => s += &format!(" {b:.2} |\n"),
+            None => s += &format!(" > {:.1} |\n", levels.last().copied().unwrap_or(0.0)),
+        }
+    }
+    s
+}
+
+/// Parses `A:B:STEP` (inclusive of B up to rounding) or a comma-separated list.
+///
+/// # Errors
+/// When the text is neither, or the step is not positive.
+pub fn parse_levels(text: &str) -> Result<Vec<f64>> {
+    let bad = || Error::InvalidParameter(format!("noise levels {text:?}: expected A:B:STEP (e.g. 0:1.5:0.1) or a list (0,0.5,1)"));
+    let parts: Vec<&str> = text.split(':').collect();
+    let levels = if parts.len() == 3 {
+        let v: Vec<f64> = parts.iter().map(|p| p.trim().parse::<f64>()).collect::<std::result::Result<_, _>>().map_err(|_| bad())?;
+        let (a, b, step) = (v[0], v[1], v[2]);
+        if !(step > 0.0 && a.is_finite() && b.is_finite() && b >= a) {
+            return Err(bad());
+        }
+        let n = ((b - a) / step + 1e-9).floor() as usize;
+        (0..=n).map(|i| ((a + i as f64 * step) * 1e9).round() / 1e9).collect()
+    } else {
+        text.split(',').map(|p| p.trim().parse::<f64>()).collect::<std::result::Result<Vec<_>, _>>().map_err(|_| bad())?
+    };
+    if levels.is_empty() || levels.iter().any(|c| !(c.is_finite() && *c >= 0.0)) {
+        return Err(bad());
+    }
+    Ok(levels)
+}
+
+/// The image region paper mode renders for a pose: exposed for tests.
+pub fn tread_box(config: &EvalConfig, t: usize) -> Result<(u32, u32, u32, u32)> {
+    Ok(config.crop(&config.draw(t)?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn levels_parse_ranges_and_lists() {
+        assert_eq!(parse_levels("0:1.5:0.1").unwrap().len(), 16);
+        assert_eq!(parse_levels("0:1.5:0.1").unwrap()[15], 1.5);
+        assert_eq!(parse_levels("0, 0.5,1").unwrap(), vec![0.0, 0.5, 1.0]);
+        assert!(parse_levels("1:0:0.1").is_err());
+        assert!(parse_levels("0:1:0").is_err());
+        assert!(parse_levels("a,b").is_err());
+        assert!(parse_levels("-1").is_err());
+    }
+
+    #[test]
+    fn wilson_interval_contains_the_fraction_and_narrows() {
+        let (lo, hi) = wilson(95, 100);
+        assert!(lo < 0.95 && hi > 0.95 && hi <= 1.0);
+        let (lo2, hi2) = wilson(950, 1000);
+        assert!(hi2 - lo2 < hi - lo);
+        assert_eq!(wilson(0, 0), (0.0, 1.0));
+        let (lo3, hi3) = wilson(10, 10);
+        assert!(hi3 > 0.999 && lo3 > 0.6, "{lo3} {hi3}");
+    }
+
+    fn cell(noise: f64, correct: usize) -> Cell {
+        Cell { encoder: "e".into(), reader: "r".into(), noise, trials: 100, read: 100, correct, median_error_bits: 0.1 }
+    }
+
+    #[test]
+    fn breakdown_interpolates_the_crossing() {
+        let cells = vec![cell(0.0, 100), cell(0.5, 99), cell(1.0, 91)];
+        let b = breakdown(&cells, "e", "r").unwrap();
+        assert!((b - 0.75).abs() < 1e-9, "{b}");
+        assert_eq!(breakdown(&cells[..2], "e", "r"), None);
+        assert_eq!(breakdown(&[cell(0.0, 10)], "e", "r"), Some(0.0));
+    }
+}

@@ -1,0 +1,224 @@
+//! `codewheel evaluate`: the accuracy sweep of the paper's Fig. 7 and the
+//! readers past it, written as CSV, Markdown and SVG/PNG charts.
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use codewheel::camera::Camera;
+use codewheel::evaluate::{self, breakdown, Cell, Encoder, EvalConfig, Mode};
+use codewheel::pipeline::{ReaderOptions, READERS};
+use codewheel::plot::{self, Chart, Series};
+use codewheel::rig::Rig;
+use codewheel::sim::{scene::camera_pose, DEFAULT_SUPERSAMPLE};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The paper's six encoders (Fig. 5), in its order.
+const PAPER_ENCODERS: [&str; 6] = ["10-1", "8-1", "10-2", "2x8-1", "3x8-1", "2x10-2"];
+
+#[derive(Args, Debug)]
+pub struct EvaluateArgs {
+    /// Codebooks to compare (default: the paper's six in fixtures/codebooks).
+    #[arg(long, num_args = 1..)]
+    encoders: Vec<PathBuf>,
+    /// Noise coefficients: A:B:STEP or a list (0,0.5,1).
+    #[arg(long, default_value = "0:1.5:0.1")]
+    noise: String,
+    /// Random poses per encoder and noise level (the same for every encoder).
+    #[arg(long, default_value_t = 300)]
+    trials: usize,
+    /// Seed of every draw.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// paper: the reader is given the true pose with pose noise, only the
+    /// wheel's region is rendered (Section 6); pipeline: whole frames,
+    /// tag detection and pose included.
+    #[arg(long, default_value = "paper")]
+    mode: String,
+    /// Readers to compare, comma-separated (default: all, each adding one
+    /// improvement to the one before): paper, robust, ncc, wide, long, blur.
+    #[arg(long)]
+    readers: Option<String>,
+    /// Probability that a trial's wheel is partly hidden by an occluder the reader does not know about.
+    #[arg(long, default_value_t = 0.0)]
+    occlusion: f64,
+    /// Rig whose first robot's wheels carry each encoder in turn.
+    #[arg(long)]
+    rig: Option<PathBuf>,
+    /// Camera calibration.
+    #[arg(long)]
+    calib: Option<PathBuf>,
+    /// Camera height above the ground, metres (0.8: about 1 px per mm on the tread, as in the paper).
+    #[arg(long, default_value_t = 0.8)]
+    camera_height: f64,
+    #[command(flatten)]
+    image_noise: crate::simulate::ImageNoiseArgs,
+    /// Pose noise at C = 1 given to the paper-mode reader: translation
+    /// sigma, metres ("minor", as in the paper; see the README for why it
+    /// is smaller than `simulate`'s).
+    #[arg(long, default_value_t = evaluate::DEFAULT_POSE_M)]
+    pose_m_max: f64,
+    /// Pose noise at C = 1: rotation sigma, degrees.
+    #[arg(long, default_value_t = evaluate::DEFAULT_POSE_DEG)]
+    pose_deg_max: f64,
+    /// Renderer samples per pixel side.
+    #[arg(long, default_value_t = DEFAULT_SUPERSAMPLE)]
+    supersample: u32,
+    /// Output directory: results.csv, results.md, fig7.svg/png, readers.svg/png.
+    #[arg(long, default_value = "evaluation")]
+    out: PathBuf,
+}
+
+/// A file of the source tree: from the working directory, else beside the binary's sources.
+fn tree_path(rel: &str) -> PathBuf {
+    let here = PathBuf::from(rel);
+    if here.exists() {
+        here
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+    }
+}
+
+fn readers(spec: Option<&str>) -> Result<Vec<(String, ReaderOptions)>> {
+    match spec {
+        None => Ok(READERS.iter().map(|r| (r.0.to_string(), r.2)).collect()),
+        Some(s) => s
+            .split(',')
+            .map(|name| {
+                let name = name.trim();
+                ReaderOptions::named(name).map(|o| (name.to_string(), o)).with_context(|| format!("unknown reader {name:?}: one of {}", READERS.map(|r| r.0).join(", ")))
+            })
+            .collect(),
+    }
+}
+
+pub fn run(a: &EvaluateArgs) -> Result<()> {
+    let mode: Mode = a.mode.parse()?;
+    let levels = evaluate::parse_levels(&a.noise)?;
+    let encoder_paths: Vec<PathBuf> = if a.encoders.is_empty() { PAPER_ENCODERS.iter().map(|e| tree_path(&format!("fixtures/codebooks/{e}.json"))).collect() } else { a.encoders.clone() };
+    let encoders = encoder_paths.iter().map(|p| Encoder::load(p)).collect::<codewheel::error::Result<Vec<_>>>()?;
+    if !(a.camera_height > 0.0 && a.camera_height.is_finite()) {
+        bail!("--camera-height {} must be positive", a.camera_height);
+    }
+    let camera = Camera::load(a.calib.clone().unwrap_or_else(|| tree_path("calib/sim-640x480.yaml")))?;
+    let rig = Rig::load(a.rig.clone().unwrap_or_else(|| tree_path("fixtures/demo/rig.json")))?;
+    let config = EvalConfig {
+        camera,
+        camera_from_world: camera_pose(a.camera_height, 0.0),
+        rig,
+        encoders,
+        readers: readers(a.readers.as_deref())?,
+        levels,
+        noise: a.image_noise.noise(1.0, a.pose_m_max, a.pose_deg_max)?,
+        trials: a.trials,
+        seed: a.seed,
+        mode,
+        occlusion: a.occlusion,
+        supersample: a.supersample,
+    };
+    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
+    let total = (config.encoders.len() * config.trials) as u64;
+    let bar = ProgressBar::new(total);
+    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} renders (encoder x trial), {per_sec}, eta {eta}").unwrap_or(ProgressStyle::default_bar()));
+    let started = Instant::now();
+    let cells = evaluate::run(&config, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let secs = started.elapsed().as_secs_f64();
+    write_outputs(&a.out, &config, &cells, secs)?;
+    println!(
+        "{} encoders x {} readers x {} levels x {} trials ({} mode) in {:.1} s",
+        config.encoders.len(),
+        config.readers.len(),
+        config.levels.len(),
+        config.trials,
+        a.mode,
+        secs
+    );
+    println!("{}", breakdown_table(&config, &cells));
+    println!("wrote {}/results.csv, results.md, fig7.svg/png, readers.svg/png", a.out.display());
+    Ok(())
+}
+
+/// Per encoder, the noise level where each reader falls below 95%.
+fn breakdown_table(config: &EvalConfig, cells: &[Cell]) -> String {
+    let top = config.levels.iter().copied().fold(0.0, f64::max);
+    let mut s = String::from("below 95% correct at noise (> = never, within the levels):\n");
+    s += &format!("{:<10}", "encoder");
+    for (r, _) in &config.readers {
+        s += &format!(" {r:>8}");
+    }
+    s += "\n";
+    for e in &config.encoders {
+        s += &format!("{:<10}", e.name);
+        for (r, _) in &config.readers {
+            match breakdown(cells, &e.name, r) {
+                Some(b) => s += &format!(" {b:>8.2}"),
+                None => s += &format!(" {:>8}", format!(">{top:.1}")),
+            }
+        }
+        s += "\n";
+    }
+    s
+}
+
+fn curve(cells: &[Cell], encoder: &str, reader: &str) -> Vec<(f64, f64)> {
+    cells.iter().filter(|c| c.encoder == encoder && c.reader == reader).map(|c| (c.noise, 100.0 * c.fraction())).collect()
+}
+
+fn write_outputs(out: &Path, config: &EvalConfig, cells: &[Cell], secs: f64) -> Result<()> {
+    let write = |name: &str, text: String| -> Result<()> {
+        let p = out.join(name);
+        std::fs::write(&p, text).with_context(|| format!("cannot write {}", p.display()))
+    };
+    write("results.csv", evaluate::to_csv(cells))?;
+    let readers_desc: String = config
+        .readers
+        .iter()
+        .map(|(r, _)| format!("- `{r}`: {}\n", READERS.iter().find(|x| x.0 == r).map_or("", |x| x.1)))
+        .collect();
+    write(
+        "results.md",
+        format!(
+            "# Percent correct within one bit (+-2pi/K)\n\n{} trials per cell, seed {}, {:?} mode, occlusion {}, {:.1} s.\nNoise at C = 1: blur {} px, AWGN {}, range loss {}, pose {} m and {:.3} deg.\n\nReaders:\n{}\n{}\n```\n{}```\n",
+            config.trials,
+            config.seed,
+            config.mode,
+            config.occlusion,
+            secs,
+            config.noise.blur_px,
+            config.noise.awgn,
+            config.noise.range_loss,
+            config.noise.pose_m,
+            config.noise.pose_rad.to_degrees(),
+            readers_desc,
+            evaluate::to_markdown(cells),
+            breakdown_table(config, cells)
+        ),
+    )?;
+    let x_range = (config.levels.iter().copied().fold(f64::INFINITY, f64::min), config.levels.iter().copied().fold(0.0, f64::max).max(1e-3));
+    let x_range = if x_range.1 > x_range.0 { x_range } else { (x_range.0, x_range.0 + 1.0) };
+    let first = &config.readers[0].0;
+    let last = &config.readers[config.readers.len() - 1].0;
+    let mut series = Vec::new();
+    for (i, e) in config.encoders.iter().enumerate() {
+        series.push(Series { label: format!("{} ({first})", e.name), points: curve(cells, &e.name, first), colour: i, dashed: false });
+        if last != first {
+            series.push(Series { label: format!("{} ({last})", e.name), points: curve(cells, &e.name, last), colour: i, dashed: true });
+        }
+    }
+    let fig7 = Chart {
+        title: format!("Correct readings (within one bit) against noise: {first} and {last} readers"),
+        x_label: "noise coefficient".into(),
+        y_label: "% correct".into(),
+        x_range,
+        y_range: (0.0, 100.0),
+        series,
+    };
+    plot::save(&fig7, &out.join("fig7"))?;
+    // Every reader on the last encoder (the paper's best, two (10,2), by default).
+    let e = &config.encoders[config.encoders.len() - 1].name;
+    let series = config.readers.iter().enumerate().map(|(i, (r, _))| Series { label: r.clone(), points: curve(cells, e, r), colour: i, dashed: false }).collect();
+    let readers = Chart { title: format!("Readers on {e}"), x_label: "noise coefficient".into(), y_label: "% correct".into(), x_range, y_range: (0.0, 100.0), series };
+    plot::save(&readers, &out.join("readers"))?;
+    Ok(())
+}

@@ -1,0 +1,186 @@
+//! Line charts as SVG and PNG (plotters), for the evaluation's Fig. 7 and
+//! the HTML report. Text in PNGs is drawn with DejaVu Sans compiled into
+//! the binary (the `dejavu` crate), so no system font is needed.
+
+use crate::error::{Error, Result};
+use image::{ImageBuffer, Rgb};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::sync::Once;
+
+/// One curve.
+#[derive(Clone, Debug)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Points (x, y).
+    pub points: Vec<(f64, f64)>,
+    /// Colour index into the palette.
+    pub colour: usize,
+    /// Dashed (drawn as points joined by a thinner line).
+    pub dashed: bool,
+}
+
+/// A chart: title, axis labels, ranges and curves.
+#[derive(Clone, Debug)]
+pub struct Chart {
+    /// Title.
+    pub title: String,
+    /// x axis label.
+    pub x_label: String,
+    /// y axis label.
+    pub y_label: String,
+    /// x range.
+    pub x_range: (f64, f64),
+    /// y range.
+    pub y_range: (f64, f64),
+    /// Curves.
+    pub series: Vec<Series>,
+}
+
+/// Pixel size of the charts.
+pub const SIZE: (u32, u32) = (900, 600);
+
+const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The font is compiled in and valid; a failure would only lose the text.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
+    });
+}
+
+fn plot_err(e: impl std::fmt::Display) -> Error {
+    Error::InvalidParameter(format!("plotting failed: {e}"))
+}
+
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    register_font();
+    root.fill(&WHITE).map_err(plot_err)?;
+    let (x0, x1) = chart.x_range;
+    let (y0, y1) = chart.y_range;
+    let mut c = ChartBuilder::on(&root)
+        .caption(&chart.title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(plot_err)?;
+    c.configure_mesh()
+        .x_desc(chart.x_label.as_str())
+        .y_desc(chart.y_label.as_str())
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .draw()
+        .map_err(plot_err)?;
+    for s in &chart.series {
+        let colour = PALETTE[s.colour % PALETTE.len()];
+        let style = if s.dashed { colour.stroke_width(1) } else { colour.stroke_width(2) };
+        let points = s.points.clone();
+        let drawn = c.draw_series(LineSeries::new(points.clone(), style)).map_err(plot_err)?;
+        drawn.label(s.label.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+        if s.dashed {
+            c.draw_series(points.iter().map(|&p| Circle::new(p, 3, colour.filled()))).map_err(plot_err)?;
+        }
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .position(SeriesLabelPosition::LowerLeft)
+        .draw()
+        .map_err(plot_err)?;
+    root.present().map_err(plot_err)?;
+    Ok(())
+}
+
+/// The chart as an SVG document.
+///
+/// # Errors
+/// When plotters fails to draw.
+pub fn svg(chart: &Chart) -> Result<String> {
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
+        draw(root, chart)?;
+    }
+    Ok(out)
+}
+
+/// The chart as an RGB image.
+///
+/// # Errors
+/// When plotters fails to draw.
+pub fn rgb(chart: &Chart) -> Result<ImageBuffer<Rgb<u8>, Vec<u8>>> {
+    let mut buf = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
+        draw(root, chart)?;
+    }
+    ImageBuffer::from_raw(SIZE.0, SIZE.1, buf).ok_or_else(|| plot_err("buffer size"))
+}
+
+/// Writes `stem.svg` and `stem.png`.
+///
+/// # Errors
+/// When drawing or writing fails.
+pub fn save(chart: &Chart, stem: &std::path::Path) -> Result<()> {
+    let svg_path = stem.with_extension("svg");
+    std::fs::write(&svg_path, svg(chart)?).map_err(|e| Error::io(&svg_path, e))?;
+    let png_path = stem.with_extension("png");
+    rgb(chart)?.save(&png_path).map_err(|e| Error::Image { path: png_path.clone(), source: e })?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn chart() -> Chart {
+        Chart {
+            title: "test".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            x_range: (0.0, 1.0),
+            y_range: (0.0, 1.0),
+            series: vec![
+                Series { label: "rising".into(), points: vec![(0.0, 0.0), (1.0, 1.0)], colour: 0, dashed: false },
+                Series { label: "falling".into(), points: vec![(0.0, 1.0), (1.0, 0.0)], colour: 1, dashed: true },
+            ],
+        }
+    }
+
+    #[test]
+    fn svg_has_every_label_and_curve() {
+        let s = svg(&chart()).unwrap();
+        assert!(s.starts_with("<svg"));
+        assert!(s.contains("rising") && s.contains("falling") && s.contains("test"));
+        assert!(s.matches("<polyline").count() >= 2);
+    }
+
+    #[test]
+    fn png_draws_the_curves_and_text() {
+        let img = rgb(&chart()).unwrap();
+        let blue = img.pixels().filter(|p| p.0 == [31, 119, 180]).count();
+        let orange = img.pixels().filter(|p| p.0 == [255, 127, 14]).count();
+        assert!(blue > 500 && orange > 50, "blue {blue} orange {orange}");
+        // Text is drawn: dark anti-aliased pixels in the title area.
+        let dark = (0..SIZE.0).flat_map(|x| (0..30).map(move |y| (x, y))).filter(|&(x, y)| img.get_pixel(x, y).0[0] < 100).count();
+        assert!(dark > 20, "title pixels {dark}");
+    }
+}

@@ -1,0 +1,117 @@
+//! The accuracy evaluation: a small sweep keeps the paper's coarse ordering
+//! (the regression test of issue 4), draws are deterministic, and the
+//! command writes its files and refuses bad input.
+
+mod common;
+
+use codewheel::camera::Camera;
+use codewheel::evaluate::{run, Cell, Encoder, EvalConfig, Mode, DEFAULT_POSE_DEG, DEFAULT_POSE_M};
+use codewheel::pipeline::ReaderOptions;
+use codewheel::rig::Rig;
+use codewheel::sim::{scene::camera_pose, NoiseConfig, DEFAULT_SUPERSAMPLE};
+use common::{codewheel, fails, ok, root, s};
+
+const ENCODERS: [&str; 6] = ["10-1", "8-1", "10-2", "2x8-1", "3x8-1", "2x10-2"];
+
+fn config(trials: usize, levels: Vec<f64>, seed: u64) -> EvalConfig {
+    EvalConfig {
+        camera: Camera::load(root("calib/sim-640x480.yaml")).unwrap(),
+        camera_from_world: camera_pose(0.8, 0.0),
+        rig: Rig::load(root("fixtures/demo/rig.json")).unwrap(),
+        encoders: ENCODERS.iter().map(|e| Encoder::load(&root(&format!("fixtures/codebooks/{e}.json"))).unwrap()).collect(),
+        readers: vec![("paper".into(), ReaderOptions::PAPER), ("best".into(), ReaderOptions::BEST)],
+        levels,
+        noise: NoiseConfig { pose_m: DEFAULT_POSE_M, pose_rad: DEFAULT_POSE_DEG.to_radians(), ..NoiseConfig::paper(1.0) },
+        trials,
+        seed,
+        mode: Mode::Paper,
+        occlusion: 0.0,
+        supersample: DEFAULT_SUPERSAMPLE,
+    }
+}
+
+fn cell<'a>(cells: &'a [Cell], encoder: &str, reader: &str, noise: f64) -> &'a Cell {
+    cells.iter().find(|c| c.encoder == encoder && c.reader == reader && c.noise == noise).expect("cell")
+}
+
+#[test]
+fn small_sweep_keeps_the_coarse_ordering() {
+    let cells = run(&config(100, vec![0.0, 1.5], 7), &|| {}).unwrap();
+    assert_eq!(cells.len(), 6 * 2 * 2);
+    for e in ENCODERS {
+        for r in ["paper", "best"] {
+            let c = cell(&cells, e, r, 0.0);
+            assert!(c.fraction() >= 0.98, "{e} {r} at noise 0: {}", c.fraction());
+            assert!(c.median_error_bits < 0.5, "{e} {r}: median {}", c.median_error_bits);
+        }
+    }
+    // The paper's decoder at the highest level: two (10,2) well ahead of one (8,1).
+    let (two, one) = (cell(&cells, "2x10-2", "paper", 1.5), cell(&cells, "8-1", "paper", 1.5));
+    assert!(two.fraction() > one.fraction() + 0.1, "2x10-2 {} vs 8-1 {}", two.fraction(), one.fraction());
+    // Our reader is never worse than the paper's on the same draws.
+    for e in ENCODERS {
+        let (best, paper) = (cell(&cells, e, "best", 1.5), cell(&cells, e, "paper", 1.5));
+        assert!(best.correct >= paper.correct, "{e}: best {} < paper {}", best.correct, paper.correct);
+    }
+    assert!(cell(&cells, "2x10-2", "best", 1.5).fraction() >= 0.95);
+}
+
+#[test]
+fn sweeps_are_deterministic_for_a_seed() {
+    let mut c = config(12, vec![1.2], 3);
+    c.encoders.truncate(2);
+    let a = run(&c, &|| {}).unwrap();
+    let b = run(&c, &|| {}).unwrap();
+    assert_eq!(a, b);
+    c.seed = 4;
+    let d = run(&c, &|| {}).unwrap();
+    let errs = |x: &[Cell]| x.iter().map(|c| c.median_error_bits).collect::<Vec<_>>();
+    assert_ne!(errs(&a), errs(&d), "another seed should draw other poses");
+}
+
+#[test]
+fn pipeline_mode_detects_the_tag_and_reads() {
+    let mut c = config(6, vec![0.0], 5);
+    c.encoders = vec![Encoder::load(&root("fixtures/codebooks/2x10-2.json")).unwrap()];
+    c.mode = Mode::Pipeline;
+    let cells = run(&c, &|| {}).unwrap();
+    for cell in &cells {
+        assert!(cell.read >= 5, "{cell:?}");
+        assert!(cell.correct >= 5, "{cell:?}");
+    }
+}
+
+#[test]
+fn evaluate_writes_its_tables_and_charts() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ev");
+    let stdout = ok(&["evaluate", "--trials", "8", "--noise", "0,1", "--readers", "paper,blur", "--out", s(&out)]);
+    assert!(stdout.contains("below 95%"), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 6 * 2 * 2, "{csv}");
+    assert!(csv.lines().nth(1).unwrap().starts_with("10-1,paper,0.000,8,"));
+    let md = std::fs::read_to_string(out.join("results.md")).unwrap();
+    assert!(md.contains("| 2x10-2 | blur |"), "{md}");
+    for chart in ["fig7", "readers"] {
+        let svg = std::fs::read_to_string(out.join(format!("{chart}.svg"))).unwrap();
+        assert!(svg.contains("2x10-2") || svg.contains("blur"), "{chart}.svg lacks its curves");
+        let png = image::open(out.join(format!("{chart}.png"))).unwrap();
+        assert_eq!((png.width(), png.height()), codewheel::plot::SIZE);
+    }
+}
+
+#[test]
+fn evaluate_refuses_bad_input() {
+    let err = fails(&["evaluate", "--mode", "sideways", "--trials", "1"]);
+    assert!(err.contains("sideways"), "{err}");
+    let err = fails(&["evaluate", "--noise", "1:0:0.1", "--trials", "1"]);
+    assert!(err.contains("noise levels"), "{err}");
+    let err = fails(&["evaluate", "--readers", "magic", "--trials", "1"]);
+    assert!(err.contains("magic"), "{err}");
+    let err = fails(&["evaluate", "--encoders", "no/such.json", "--trials", "1"]);
+    assert!(err.contains("no/such.json"), "{err}");
+    let err = fails(&["evaluate", "--trials", "0"]);
+    assert!(err.contains("trials"), "{err}");
+    let help = codewheel(&["evaluate", "--help"]);
+    assert!(String::from_utf8_lossy(&help.stdout).contains("--occlusion"));
+}
