@@ -47,9 +47,9 @@ fn decode_stage(c: &mut Criterion) {
     let mut scratch = Scratch::default();
     let mut group = c.benchmark_group("decode one wheel (2x(10,2))");
     for (name, options) in [("paper reader: window + sampling + correlation", ReaderOptions::PAPER), ("best reader: window + sampling + correlation", ReaderOptions::BEST)] {
-        let mut decoder = options.decoder(wheel);
+        let mut state = options.wheel_state(wheel);
         group.bench_function(name, |b| {
-            b.iter(|| black_box(read_wheel(&camera, &pose, robot, wheel, &options.window, &mut decoder, 0.2, &frame.image, &mut scratch)))
+            b.iter(|| black_box(read_wheel(&camera, &pose, robot, wheel, &options.window, &mut state, 0.2, &frame.image, &mut scratch)))
         });
     }
     let mut decoder = Decoder::new(&wheel.codebook, 5);

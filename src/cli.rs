@@ -197,6 +197,10 @@ struct BuildArgs {
     /// Time limit per generated sequence and for phasing, in seconds.
     #[arg(long, default_value_t = 30.0)]
     time_limit: f64,
+    /// Draw each symbol of a 4-, 8-, ...-ary sequence as bits side by side
+    /// (q = 4: two binary strips); the codebook written is binary.
+    #[arg(long)]
+    as_bits: bool,
     /// Output codebook file.
     #[arg(long)]
     out: PathBuf,
@@ -448,6 +452,7 @@ fn codebook_build(a: BuildArgs) -> Result<()> {
     };
     let started = Instant::now();
     let (book, phasing) = Codebook::phased(sequences, window, Some(started + limit))?;
+    let (book, source) = if a.as_bits { (book.as_bit_strips()?, format!("{source} --as-bits")) } else { (book, source) };
     let book = book.with_source(source);
     eprintln!(
         "phased {} sequences in {:.3} s{}: phases {:?}, min distance {}, std dev {:.3}",

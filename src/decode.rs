@@ -92,7 +92,15 @@ pub struct Decoder {
     centred: Vec<f32>,
     sorted: Vec<f32>,
     blur_bits: f64,
+    /// Energy and count of the last decode's usable centred samples.
+    energy: f32,
+    used: usize,
 }
+
+/// Tempering of [`Decoder::log_likelihood`]: neighbouring samples share
+/// pixels (bilinear interpolation, blur), so they are not independent and
+/// the plain Gaussian likelihood would be overconfident by about this factor.
+pub const LIKELIHOOD_TEMPER: f32 = 0.5;
 
 /// A decoded window.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -164,7 +172,7 @@ impl Decoder {
                 (kernel, inv_norms)
             })
             .collect();
-        Decoder { per_bit, k, bits, options, templates, blurs, scores: vec![0.0; pk], blurred: Vec::new(), best: Vec::new(), padded: Vec::new(), centred: Vec::new(), sorted: Vec::new(), blur_bits: 0.0 }
+        Decoder { per_bit, k, bits, options, templates, blurs, scores: vec![0.0; pk], blurred: Vec::new(), best: Vec::new(), padded: Vec::new(), centred: Vec::new(), sorted: Vec::new(), blur_bits: 0.0, energy: 0.0, used: 0 }
     }
 
     /// Samples per strip (`p` times the window's bits).
@@ -216,6 +224,7 @@ impl Decoder {
                 0.0
             }
         }));
+        self.used = valid.iter().filter(|&&v| v).count();
         if self.options.ncc {
             let len = self.samples_per_strip();
             for (x, ok) in self.centred.chunks_mut(len).zip(valid.chunks(len)) {
@@ -227,6 +236,24 @@ impl Decoder {
                 x.iter_mut().zip(ok).filter(|(_, &v)| v).for_each(|(v, _)| *v -= mean);
             }
         }
+        self.energy = self.centred.iter().map(|v| v * v).sum();
+        Some(())
+    }
+
+    /// The last decode's scores as a log-likelihood over the shifts (NCC
+    /// only: its scores are projections on unit templates). With samples
+    /// `x = a t + noise`, the best score estimates the gain `a`, the rest of
+    /// the energy the noise variance `s2`, and `log p(x | b) = a score_b / s2`
+    /// up to a constant, tempered by [`LIKELIHOOD_TEMPER`]. `None` without NCC.
+    pub fn log_likelihood(&self, out: &mut Vec<f32>) -> Option<()> {
+        if !self.options.ncc || self.used < 2 {
+            return None;
+        }
+        let peak = self.scores.iter().copied().fold(f32::NEG_INFINITY, f32::max).max(0.0);
+        let s2 = ((self.energy - peak * peak) / self.used as f32).max(1e-6);
+        let scale = LIKELIHOOD_TEMPER * peak / s2;
+        out.clear();
+        out.extend(self.scores.iter().map(|s| scale * (s - peak)));
         Some(())
     }
 

@@ -60,6 +60,9 @@ pub enum Mode {
     Paper,
     /// Whole frames through tag detection and pose estimation.
     Pipeline,
+    /// Short videos (a robot driving, its wheels rolling), read like paper
+    /// mode frame after frame: for the temporal readers.
+    Video,
 }
 
 impl FromStr for Mode {
@@ -68,7 +71,8 @@ impl FromStr for Mode {
         match s {
             "paper" => Ok(Mode::Paper),
             "pipeline" => Ok(Mode::Pipeline),
-            _ => Err(Error::InvalidParameter(format!("mode {s:?} is not paper or pipeline"))),
+            "video" => Ok(Mode::Video),
+            _ => Err(Error::InvalidParameter(format!("mode {s:?} is not paper, pipeline or video"))),
         }
     }
 }
@@ -121,7 +125,14 @@ pub struct EvalConfig {
     pub occlusion: f64,
     /// Renderer samples per pixel side.
     pub supersample: u32,
+    /// Video mode: frames per trial, at 30 frames/s.
+    pub video_frames: usize,
+    /// Video mode: the robot's speed, m/s.
+    pub speed_m_s: f64,
 }
+
+/// Frame rate of video mode.
+pub const VIDEO_FPS: f64 = 30.0;
 
 /// The result of one encoder, reader and noise level.
 #[derive(Clone, Debug, PartialEq)]
@@ -166,9 +177,9 @@ pub fn wilson(k: usize, n: usize) -> (f64, f64) {
     ((centre - half).max(0.0), (centre + half).min(1.0))
 }
 
-/// One trial's draw: the scene and which wheel is read.
+/// One trial's draw: the scene (one frame, or a video's) and which wheel is read.
 struct Draw {
-    state: scene::FrameState,
+    frames: Vec<scene::FrameState>,
     wheel: usize,
 }
 
@@ -186,6 +197,9 @@ impl EvalConfig {
         }
         if self.rig.robots.is_empty() || self.rig.robots[0].wheels.is_empty() {
             return bad("the rig's first robot has no wheels".into());
+        }
+        if self.mode == Mode::Video && (self.video_frames == 0 || !(self.speed_m_s >= 0.0 && self.speed_m_s.is_finite())) {
+            return bad(format!("video mode needs at least one frame and a speed >= 0 (got {} frames, {} m/s)", self.video_frames, self.speed_m_s));
         }
         if !(0.0..=1.0).contains(&self.occlusion) {
             return bad(format!("occlusion {} must be a probability in [0, 1]", self.occlusion));
@@ -214,23 +228,29 @@ impl EvalConfig {
         let mut one = rig.clone();
         one.robots.truncate(1);
         for _ in 0..VISIBLE_TRIES {
-            let state = scene::random_frame(&self.camera, &self.camera_from_world, &one, &options, 0.0, &mut rng)?;
-            let pose: CameraFromTag = self.camera_from_world * state.robots[0].world_from_tag;
+            let frames = match self.mode {
+                Mode::Video => scene::trajectory(&self.camera, &self.camera_from_world, &one, &options, self.video_frames, VIDEO_FPS, self.speed_m_s, &mut rng)?,
+                _ => vec![scene::random_frame(&self.camera, &self.camera_from_world, &one, &options, 0.0, &mut rng)?],
+            };
             let w = &robot.wheels[wheel];
-            let window = crate::projection::reading_window(&self.camera, &pose, robot, w, 1);
-            if window.facing >= crate::projection::MIN_FACING_COS && window.valid_fraction() >= 0.99 {
-                return Ok(Draw { state, wheel });
+            let visible = frames.iter().all(|state| {
+                let pose: CameraFromTag = self.camera_from_world * state.robots[0].world_from_tag;
+                let window = crate::projection::reading_window(&self.camera, &pose, robot, w, 1);
+                window.facing >= crate::projection::MIN_FACING_COS && window.valid_fraction() >= 0.99
+            });
+            if visible {
+                return Ok(Draw { frames, wheel });
             }
         }
         Err(Error::InvalidParameter(format!("trial {t}: no pose with the wheel in full view in {VISIBLE_TRIES} draws")))
     }
 
     /// The image region (x0, y0, w, h) around the tread's top that every
-    /// reader of every encoder reads in trial `draw`.
-    fn crop(&self, draw: &Draw) -> (u32, u32, u32, u32) {
+    /// reader of every encoder reads in frame `state` of a trial on `wheel`.
+    fn crop(&self, state: &scene::FrameState, wheel: usize) -> (u32, u32, u32, u32) {
         let robot = &self.rig.robots[0];
-        let wheel = &robot.wheels[draw.wheel];
-        let pose: CameraFromTag = self.camera_from_world * draw.state.robots[0].world_from_tag;
+        let wheel = &robot.wheels[wheel];
+        let pose: CameraFromTag = self.camera_from_world * state.robots[0].world_from_tag;
         let bits = self
             .encoders
             .iter()
@@ -271,8 +291,8 @@ fn error_bits(reading: &crate::output::WheelReading, truth: f64, k: usize) -> Op
     reading.angle_rad.map(|a| angle_diff(a, truth).abs() * k as f64 / TAU)
 }
 
-/// Per level, per reader: the error in bits, if read.
-type TrialErrors = Vec<Vec<Option<f64>>>;
+/// Per level, per reader, per frame: the error in bits, if read.
+type TrialErrors = Vec<Vec<Vec<Option<f64>>>>;
 
 /// Runs the sweep; `progress` is called once per finished trial (of
 /// `encoders x trials`). Cells come encoder-major, then reader, then level.
@@ -300,14 +320,14 @@ pub fn run(config: &EvalConfig, progress: &(dyn Fn() + Sync)) -> Result<Vec<Cell
         let rows = &results[e * config.trials..(e + 1) * config.trials];
         for (r, (reader, _)) in config.readers.iter().enumerate() {
             for (l, &level) in config.levels.iter().enumerate() {
-                let errs: Vec<Option<f64>> = rows.iter().map(|row| row[l][r]).collect();
+                let errs: Vec<Option<f64>> = rows.iter().flat_map(|row| row[l][r].iter().copied()).collect();
                 let mut read: Vec<f64> = errs.iter().flatten().copied().collect();
                 read.sort_by(f64::total_cmp);
                 cells.push(Cell {
                     encoder: encoder.name.clone(),
                     reader: reader.clone(),
                     noise: level,
-                    trials: config.trials,
+                    trials: errs.len(),
                     read: read.len(),
                     correct: read.iter().filter(|&&b| b <= 1.0).count(),
                     median_error_bits: percentile(&read, 0.5),
@@ -318,47 +338,55 @@ pub fn run(config: &EvalConfig, progress: &(dyn Fn() + Sync)) -> Result<Vec<Cell
     Ok(cells)
 }
 
-/// Encoder `e` on trial `t`: every level, every reader.
+/// Encoder `e` on trial `t`: every level, every reader, every frame.
 fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, pipeline: &mut Option<Pipeline>) -> Result<TrialErrors> {
     let book = &config.encoders[e].book;
     let rig = config.rig_for(book);
     let robot = &rig.robots[0];
     let wheel = &robot.wheels[draw.wheel];
-    let truth = draw.state.robots[0].wheel_angles[draw.wheel];
-    let camera = match config.mode {
-        Mode::Paper => {
-            let (x0, y0, w, h) = config.crop(draw);
-            config.camera.crop(x0, y0, w, h)
-        }
-        Mode::Pipeline => config.camera.clone(),
-    };
     let sim_config = SimConfig { supersample: config.supersample, noise: NoiseConfig { coefficient: 0.0, ..config.noise.clone() }, exposure_s: 0.0 };
-    let mut sim = Simulator::new(camera.clone(), config.camera_from_world, rig.clone(), sim_config)?;
-    let clean = sim.render_clean(&draw.state).to_vec();
-    let true_pose: CameraFromTag = config.camera_from_world * draw.state.robots[0].world_from_tag;
-    let mut decoders: Vec<_> = config.readers.iter().map(|(_, o)| o.decoder(wheel)).collect();
+    let mut sim = Simulator::new(config.camera.clone(), config.camera_from_world, rig.clone(), sim_config)?;
+    // Each frame's camera (cropped to the tread in paper and video modes) and clean render.
+    let renders: Vec<(Camera, Vec<f32>)> = draw
+        .frames
+        .iter()
+        .map(|state| {
+            let camera = match config.mode {
+                Mode::Paper | Mode::Video => {
+                    let (x0, y0, w, h) = config.crop(state, draw.wheel);
+                    config.camera.crop(x0, y0, w, h)
+                }
+                Mode::Pipeline => config.camera.clone(),
+            };
+            sim.set_camera(camera.clone());
+            let clean = sim.render_clean(state).to_vec();
+            (camera, clean)
+        })
+        .collect();
     let mut scratch = Scratch::default();
     let mut out = Vec::with_capacity(config.levels.len());
     for (l, &level) in config.levels.iter().enumerate() {
-        let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(derive_seed(config.seed ^ NOISE_SALT, t), l));
+        let mut states: Vec<_> = config.readers.iter().map(|(_, o)| o.wheel_state(wheel)).collect();
+        let mut errors = vec![Vec::with_capacity(draw.frames.len()); config.readers.len()];
         let noise = NoiseConfig { coefficient: level, ..config.noise.clone() };
-        let pixels = noise::apply(&clean, camera.width, camera.height, &noise, &mut rng)?;
-        let image = GrayImage::from_raw(camera.width, camera.height, pixels).ok_or_else(|| Error::InvalidParameter("image buffer size mismatch".into()))?;
-        let pose = match config.mode {
-            Mode::Paper => Some(perturb_pose(&true_pose, &noise, &mut rng)),
-            Mode::Pipeline => detected_pose(&camera, &rig, &image, pipeline)?,
-        };
-        let row = config
-            .readers
-            .iter()
-            .zip(decoders.iter_mut())
-            .map(|((_, options), decoder)| {
-                let pose = pose?;
-                let (reading, _) = read_wheel(&camera, &pose, robot, wheel, &options.window, decoder, 0.0, &image, &mut scratch);
-                error_bits(&reading, truth, book.length())
-            })
-            .collect();
-        out.push(row);
+        for (f, (state, (camera, clean))) in draw.frames.iter().zip(&renders).enumerate() {
+            let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(derive_seed(derive_seed(config.seed ^ NOISE_SALT, t), l), f));
+            let pixels = noise::apply(clean, camera.width, camera.height, &noise, &mut rng)?;
+            let image = GrayImage::from_raw(camera.width, camera.height, pixels).ok_or_else(|| Error::InvalidParameter("image buffer size mismatch".into()))?;
+            let true_pose: CameraFromTag = config.camera_from_world * state.robots[0].world_from_tag;
+            let pose = match config.mode {
+                Mode::Paper | Mode::Video => Some(perturb_pose(&true_pose, &noise, &mut rng)),
+                Mode::Pipeline => detected_pose(camera, &rig, &image, pipeline)?,
+            };
+            let truth = state.robots[0].wheel_angles[draw.wheel];
+            for (((_, options), ws), errs) in config.readers.iter().zip(states.iter_mut()).zip(errors.iter_mut()) {
+                errs.push(pose.and_then(|pose| {
+                    let (reading, _) = read_wheel(camera, &pose, robot, wheel, &options.window, ws, 0.0, &image, &mut scratch);
+                    error_bits(&reading, truth, book.length())
+                }));
+            }
+        }
+        out.push(errors);
     }
     Ok(out)
 }
@@ -466,7 +494,8 @@ pub fn parse_levels(text: &str) -> Result<Vec<f64>> {
 
 /// The image region paper mode renders for a pose: exposed for tests.
 pub fn tread_box(config: &EvalConfig, t: usize) -> Result<(u32, u32, u32, u32)> {
-    Ok(config.crop(&config.draw(t)?))
+    let draw = config.draw(t)?;
+    Ok(config.crop(&draw.frames[0], draw.wheel))
 }
 
 #[cfg(test)]

@@ -32,11 +32,13 @@ pub struct EvaluateArgs {
     seed: u64,
     /// paper: the reader is given the true pose with pose noise, only the
     /// wheel's region is rendered (Section 6); pipeline: whole frames,
-    /// tag detection and pose included.
+    /// tag detection and pose included; video: short videos of a driving
+    /// robot read like paper mode, for the temporal reader (track).
     #[arg(long, default_value = "paper")]
     mode: String,
     /// Readers to compare, comma-separated (default: all, each adding one
-    /// improvement to the one before): paper, robust, ncc, wide, long, blur.
+    /// improvement to the one before): paper, robust, ncc, wide, long, blur,
+    /// and in video mode track.
     #[arg(long)]
     readers: Option<String>,
     /// Probability that a trial's wheel is partly hidden by an occluder the reader does not know about.
@@ -64,6 +66,12 @@ pub struct EvaluateArgs {
     /// Renderer samples per pixel side.
     #[arg(long, default_value_t = DEFAULT_SUPERSAMPLE)]
     supersample: u32,
+    /// Video mode: frames per trial (30 frames/s; every frame is counted).
+    #[arg(long, default_value_t = 10)]
+    frames: usize,
+    /// Video mode: the robot's speed, m/s (0.1: the wheels turn about 1.6 bits a frame).
+    #[arg(long, default_value_t = 0.1)]
+    speed: f64,
     /// Output directory: results.csv, results.md, fig7.svg/png, readers.svg/png.
     #[arg(long, default_value = "evaluation")]
     out: PathBuf,
@@ -79,9 +87,9 @@ fn tree_path(rel: &str) -> PathBuf {
     }
 }
 
-fn readers(spec: Option<&str>) -> Result<Vec<(String, ReaderOptions)>> {
+fn readers(spec: Option<&str>, mode: Mode) -> Result<Vec<(String, ReaderOptions)>> {
     match spec {
-        None => Ok(READERS.iter().map(|r| (r.0.to_string(), r.2)).collect()),
+        None => Ok(READERS.iter().filter(|r| mode == Mode::Video || !r.2.temporal).map(|r| (r.0.to_string(), r.2)).collect()),
         Some(s) => s
             .split(',')
             .map(|name| {
@@ -107,7 +115,7 @@ pub fn run(a: &EvaluateArgs) -> Result<()> {
         camera_from_world: camera_pose(a.camera_height, 0.0),
         rig,
         encoders,
-        readers: readers(a.readers.as_deref())?,
+        readers: readers(a.readers.as_deref(), mode)?,
         levels,
         noise: a.image_noise.noise(1.0, a.pose_m_max, a.pose_deg_max)?,
         trials: a.trials,
@@ -115,11 +123,16 @@ pub fn run(a: &EvaluateArgs) -> Result<()> {
         mode,
         occlusion: a.occlusion,
         supersample: a.supersample,
+        video_frames: a.frames,
+        speed_m_s: a.speed,
     };
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
     let total = (config.encoders.len() * config.trials) as u64;
     let bar = ProgressBar::new(total);
-    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} renders (encoder x trial), {per_sec}, eta {eta}").unwrap_or(ProgressStyle::default_bar()));
+    if mode == Mode::Video {
+        bar.set_message(format!("x {} frames", a.frames));
+    }
+    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} trials (encoder x trial) {msg}, {per_sec}, eta {eta}").unwrap_or(ProgressStyle::default_bar()));
     let started = Instant::now();
     let cells = evaluate::run(&config, &|| bar.inc(1))?;
     bar.finish_and_clear();

@@ -27,5 +27,6 @@ pub mod sampling;
 pub mod sequence;
 pub mod sim;
 pub mod source;
+pub mod tracking;
 
 pub use error::{Error, Result};

@@ -13,6 +13,8 @@ use crate::geometry::CameraFromTag;
 use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
 use crate::projection::{reading_window_with, Window, WindowOptions, MIN_FACING_COS};
 use crate::rig::{Rig, Robot, Wheel};
+use crate::tracking::AngleFilter;
+use std::f64::consts::TAU;
 use crate::sampling::sample;
 use image::GrayImage;
 use std::time::{Duration, Instant};
@@ -38,17 +40,37 @@ pub struct ReaderOptions {
     pub window: WindowOptions,
     /// Decoder options.
     pub decode: DecodeOptions,
+    /// Filter each wheel's angle over the frames of a video ([`AngleFilter`]);
+    /// needs NCC. Only for frames that follow one another.
+    pub temporal: bool,
+}
+
+/// Largest wheel movement between frames before its rate is known: 8 bits
+/// (about 0.3 rad; 9 rad/s at 30 frames/s).
+pub const TRACK_MAX_STEP_BITS: usize = 8;
+/// Largest change of movement between frames once the rate is known: 1 bit.
+pub const TRACK_MAX_ACCEL_BITS: usize = 1;
+
+/// What reading one wheel keeps between frames: its decoder and, with
+/// temporal filtering, its filter.
+#[derive(Clone, Debug)]
+pub struct WheelState {
+    /// The decoder.
+    pub decoder: Decoder,
+    /// The angle filter (temporal readers).
+    pub filter: Option<AngleFilter>,
 }
 
 /// The readers `codewheel evaluate` compares, each adding one thing to the
 /// one before: name, what it adds, options.
-pub const READERS: [(&str, &str, ReaderOptions); 6] = [
+pub const READERS: [(&str, &str, ReaderOptions); 7] = [
     ("paper", "the paper's decoder: n bits of the centre line, min-max normalisation, best whole shift", ReaderOptions::PAPER),
     ("robust", "+ percentile normalisation and parabolic peak refinement", ReaderOptions::with(WindowOptions::paper(DEFAULT_SAMPLES_PER_BIT), DecodeOptions { normalise: Normalise::Percentile, ncc: false, refine: true, blur_aware: false })),
     ("ncc", "+ normalised cross-correlation (centred samples, per-shift template norms)", ReaderOptions::with(WindowOptions::paper(DEFAULT_SAMPLES_PER_BIT), DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false })),
     ("wide", "+ seven sample lines across each strip, averaged", ReaderOptions::with(WindowOptions { per_bit: DEFAULT_SAMPLES_PER_BIT, bits: 0, lines: WIDE_LINES }, DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false })),
     ("long", "+ a window of 40 bits instead of n (3 samples a bit)", ReaderOptions::with(WindowOptions { per_bit: LONG_SAMPLES_PER_BIT, bits: LONG_WINDOW_BITS, lines: WIDE_LINES }, DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false })),
     ("blur", "+ blur-aware matching (the best of six blurred templates)", ReaderOptions::BEST),
+    ("track", "+ temporal filtering over a video's frames (forward HMM over the scores; videos only)", ReaderOptions { temporal: true, ..ReaderOptions::BEST }),
 ];
 
 impl ReaderOptions {
@@ -60,9 +82,9 @@ impl ReaderOptions {
         DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: true },
     );
 
-    /// A reader of `window` and `decode`.
+    /// A single-frame reader of `window` and `decode`.
     pub const fn with(window: WindowOptions, decode: DecodeOptions) -> Self {
-        ReaderOptions { window, decode }
+        ReaderOptions { window, decode, temporal: false }
     }
 
     /// The reader of [`READERS`] called `name`.
@@ -74,6 +96,13 @@ impl ReaderOptions {
     pub fn decoder(&self, wheel: &Wheel) -> Decoder {
         Decoder::with_options(&wheel.codebook, self.window.per_bit, self.window.bits_for(&wheel.codebook), self.decode)
     }
+
+    /// A fresh reading state for `wheel`.
+    pub fn wheel_state(&self, wheel: &Wheel) -> WheelState {
+        let p = self.window.per_bit.max(1);
+        let filter = (self.temporal && self.decode.ncc).then(|| AngleFilter::new(p * wheel.codebook.length(), p * TRACK_MAX_STEP_BITS, p * TRACK_MAX_ACCEL_BITS));
+        WheelState { decoder: self.decoder(wheel), filter }
+    }
 }
 
 /// Scratch buffers of [`read_wheel`].
@@ -81,25 +110,54 @@ impl ReaderOptions {
 pub struct Scratch {
     values: Vec<f32>,
     mask: Vec<bool>,
+    likelihood: Vec<f32>,
+    rolled: Vec<f32>,
 }
 
-/// Reads one wheel of `robot` posed at `pose` in `image` with `decoder`
-/// (made by [`ReaderOptions::decoder`] for this wheel): the part of the
-/// pipeline after the tag. Returns the reading and its window.
+/// Reads one wheel of `robot` posed at `pose` in `image` with its `state`
+/// (made by [`ReaderOptions::wheel_state`] for this wheel): the part of the
+/// pipeline after the tag. Returns the reading and its window. A wheel that
+/// cannot be read resets its filter.
 #[allow(clippy::too_many_arguments)]
-pub fn read_wheel(camera: &Camera, pose: &CameraFromTag, robot: &Robot, wheel: &Wheel, window: &WindowOptions, decoder: &mut Decoder, low_confidence: f64, image: &GrayImage, scratch: &mut Scratch) -> (WheelReading, Window) {
+pub fn read_wheel(camera: &Camera, pose: &CameraFromTag, robot: &Robot, wheel: &Wheel, window: &WindowOptions, state: &mut WheelState, low_confidence: f64, image: &GrayImage, scratch: &mut Scratch) -> (WheelReading, Window) {
     let mut window = reading_window_with(camera, pose, robot, wheel, window);
     if window.facing < MIN_FACING_COS {
+        if let Some(f) = state.filter.as_mut() {
+            f.reset();
+        }
         return (WheelReading::not_visible(&wheel.name), window);
     }
     sample(image, &mut window, &mut scratch.values, &mut scratch.mask);
     let usable = scratch.mask.iter().filter(|&&v| v).count() as f64 / scratch.mask.len().max(1) as f64;
-    let reading = match decoder.decode(&scratch.values, &scratch.mask) {
-        Some(d) if usable >= MIN_VALID_FRACTION => {
+    let decoder = &mut state.decoder;
+    let decoded = decoder.decode(&scratch.values, &scratch.mask).filter(|_| usable >= MIN_VALID_FRACTION);
+    let reading = match (decoded, state.filter.as_mut()) {
+        (None, filter) => {
+            if let Some(f) = filter {
+                f.reset();
+            }
+            WheelReading::not_visible(&wheel.name)
+        }
+        (Some(d), None) => {
             let status = if d.confidence < low_confidence { WheelStatus::LowConfidence } else { WheelStatus::Ok };
             WheelReading::with_angle(&wheel.name, status, decoder.angle(&d, window.alpha_start), d.confidence)
         }
-        _ => WheelReading::not_visible(&wheel.name),
+        (Some(d), Some(filter)) => {
+            // The scores over shifts rolled onto the wheel-angle grid:
+            // theta = 2 pi shift / (p K) - alpha_start.
+            let pk = decoder.scores().len();
+            decoder.log_likelihood(&mut scratch.likelihood).expect("temporal readers decode with NCC");
+            let exact = window.alpha_start * pk as f64 / TAU;
+            let offset = exact.round();
+            let off = (offset as i64).rem_euclid(pk as i64) as usize;
+            scratch.rolled.clear();
+            scratch.rolled.extend((0..pk).map(|i| scratch.likelihood[(i + off) % pk]));
+            let (bin, confidence) = filter.update(&scratch.rolled);
+            let theta = (TAU * (bin + offset - exact) / pk as f64).rem_euclid(TAU);
+            let confidence = confidence.max(d.confidence);
+            let status = if confidence < low_confidence { WheelStatus::LowConfidence } else { WheelStatus::Ok };
+            WheelReading::with_angle(&wheel.name, status, theta, confidence)
+        }
     };
     (reading, window)
 }
@@ -162,7 +220,7 @@ pub struct Pipeline {
     detector: TagDetector,
     roi_detector: TagDetector,
     /// Per robot, per wheel.
-    decoders: Vec<Vec<Decoder>>,
+    states: Vec<Vec<WheelState>>,
     scratch: Scratch,
     timing: Option<TimingHook>,
     keep_windows: bool,
@@ -216,9 +274,12 @@ impl Pipeline {
         }
         let detector = TagDetector::with_config(config.detector, config.apriltag)?;
         let roi_detector = TagDetector::with_config(config.detector, config.apriltag_roi)?;
-        let decoders = rig.robots.iter().map(|r| r.wheels.iter().map(|w| config.reader.decoder(w)).collect()).collect();
+        if config.reader.temporal && !config.reader.decode.ncc {
+            return Err(Error::InvalidParameter("temporal filtering needs the NCC decoder".into()));
+        }
+        let states = rig.robots.iter().map(|r| r.wheels.iter().map(|w| config.reader.wheel_state(w)).collect()).collect();
         let tracks = vec![None; rig.robots.len()];
-        Ok(Pipeline { camera, rig, config, detector, roi_detector, decoders, scratch: Scratch::default(), timing: None, keep_windows: false, windows: Vec::new(), tracks, since_full_scan: 0, crop: Vec::new() })
+        Ok(Pipeline { camera, rig, config, detector, roi_detector, states, scratch: Scratch::default(), timing: None, keep_windows: false, windows: Vec::new(), tracks, since_full_scan: 0, crop: Vec::new() })
     }
 
     /// Keeps each frame's reading windows (for annotated output).
@@ -371,8 +432,8 @@ impl Pipeline {
         let mut out = Vec::with_capacity(robot.wheels.len());
         for (wi, wheel) in robot.wheels.iter().enumerate() {
             let t = Instant::now();
-            let decoder = &mut self.decoders[k][wi];
-            let (reading, window) = read_wheel(&self.camera, pose, robot, wheel, &self.config.reader.window, decoder, self.config.low_confidence, image, &mut self.scratch);
+            let state = &mut self.states[k][wi];
+            let (reading, window) = read_wheel(&self.camera, pose, robot, wheel, &self.config.reader.window, state, self.config.low_confidence, image, &mut self.scratch);
             out.push(reading);
             if self.keep_windows {
                 self.windows.push((k, wi, window));

@@ -27,6 +27,8 @@ fn config(trials: usize, levels: Vec<f64>, seed: u64) -> EvalConfig {
         mode: Mode::Paper,
         occlusion: 0.0,
         supersample: DEFAULT_SUPERSAMPLE,
+        video_frames: 10,
+        speed_m_s: 0.1,
     }
 }
 
@@ -114,4 +116,19 @@ fn evaluate_refuses_bad_input() {
     assert!(err.contains("trials"), "{err}");
     let help = codewheel(&["evaluate", "--help"]);
     assert!(String::from_utf8_lossy(&help.stdout).contains("--occlusion"));
+}
+
+#[test]
+fn video_mode_tracks_the_wheels() {
+    let mut c = config(8, vec![0.0, 1.7], 9);
+    c.encoders = vec![Encoder::load(&root("fixtures/codebooks/2x10-2.json")).unwrap()];
+    c.mode = Mode::Video;
+    c.readers = vec![("best".into(), ReaderOptions::BEST), ("track".into(), ReaderOptions { temporal: true, ..ReaderOptions::BEST })];
+    let cells = run(&c, &|| {}).unwrap();
+    // Every frame of every trial is a reading.
+    assert!(cells.iter().all(|cell| cell.trials == 8 * 10), "{cells:?}");
+    assert!(cell(&cells, "2x10-2", "track", 0.0).fraction() >= 0.99);
+    // Near the breakdown, filtering over frames is no worse than reading each alone.
+    let (track, best) = (cell(&cells, "2x10-2", "track", 1.7), cell(&cells, "2x10-2", "best", 1.7));
+    assert!(track.correct + 2 >= best.correct, "track {} vs best {}", track.correct, best.correct);
 }

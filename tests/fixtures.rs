@@ -59,5 +59,5 @@ fn committed_codebooks_regenerate_identically() {
             assert_eq!(got, want, "{} differs when rebuilt with: {source}", path.display());
         }
     }
-    assert_eq!(seen, 6);
+    assert_eq!(seen, 7);
 }

@@ -118,6 +118,31 @@ impl Codebook {
         Ok((Codebook::new(stored, window, p.phases.clone())?, p))
     }
 
+    /// The binary codebook that draws each `2^b`-ary symbol as `b` bits
+    /// side by side (the paper's Section 7: q = 4 as two parallel bits):
+    /// strip `l` of sequence `i` carries bit `b - 1 - l` of its symbols, so
+    /// a q = 4 sequence becomes two binary strips, its high bit first. The
+    /// minimum distance is recounted in bits.
+    ///
+    /// # Errors
+    /// When the alphabet is not a power of two above 2.
+    pub fn as_bit_strips(&self) -> Result<Codebook> {
+        let q = u32::from(self.alphabet_size);
+        if q <= 2 || !q.is_power_of_two() {
+            return Err(Error::codebook("(built in memory)", format!("only alphabets of 4, 8, ... symbols split into bits (this one has {q})")));
+        }
+        let b = q.trailing_zeros() as usize;
+        let mut strips = Vec::new();
+        let mut phases = Vec::new();
+        for (s, &phase) in self.sequences.iter().zip(&self.phases) {
+            for l in 0..b {
+                strips.push(Sequence::new(2, s.symbols().iter().map(|&v| (v >> (b - 1 - l)) & 1).collect())?);
+                phases.push(phase);
+            }
+        }
+        Codebook::new(strips, self.window, phases)
+    }
+
     /// Records how the codebook was made (kept in the file's `source`).
     pub fn with_source(mut self, source: impl Into<String>) -> Self {
         self.source = Some(source.into());
@@ -346,6 +371,18 @@ mod tests {
         let a = random_sequence(2, 6, 40, 1).unwrap();
         let b = random_sequence(2, 6, 40, 2).unwrap();
         Codebook::phased(vec![a, b], 6, None).unwrap().0
+    }
+
+    #[test]
+    fn quaternary_symbols_split_into_two_strips() {
+        let q4 = Codebook::new(vec![Sequence::new(4, vec![0, 1, 2, 3, 3, 0, 2, 1]).unwrap()], 3, vec![0]).unwrap();
+        let bits = q4.as_bit_strips().unwrap();
+        assert_eq!((bits.alphabet_size(), bits.strips(), bits.window()), (2, 2, 3));
+        assert_eq!(bits.sequences()[0].symbols(), &[0, 0, 1, 1, 1, 0, 1, 0]);
+        assert_eq!(bits.sequences()[1].symbols(), &[0, 1, 0, 1, 1, 0, 0, 1]);
+        // Bits differ at least where symbols do.
+        assert!(bits.min_distance() >= q4.min_distance());
+        assert!(bits.as_bit_strips().is_err());
     }
 
     #[test]

@@ -98,6 +98,12 @@ impl Simulator {
         Ok(Simulator { camera, camera_from_world, rig, bitmaps, config, clean })
     }
 
+    /// Renders through `camera` from now on (same pose; e.g. a crop of the first).
+    pub fn set_camera(&mut self, camera: Camera) {
+        self.clean.resize(camera.width as usize * camera.height as usize, 0.0);
+        self.camera = camera;
+    }
+
     /// The camera.
     pub fn camera(&self) -> &Camera {
         &self.camera

@@ -1,0 +1,181 @@
+//! Temporal filtering of a wheel's angle over the frames of a video: a
+//! forward hidden-Markov filter over the decoder's shifts (issue 4, "past
+//! the paper"). The state is the wheel angle on the decoder's grid of `p K`
+//! bins; each frame's correlation scores become a log-likelihood over the
+//! bins ([`crate::decode::Decoder::log_likelihood`]); between frames the
+//! angle moves by the wheel's recent rate, give or take what the wheel can
+//! accelerate in a frame. The update is max-product (the forward pass of
+//! Viterbi), so the estimate of each frame uses only the frames before it
+//! and works live.
+//!
+//! When the frames are unrelated (a shuffled image set, a robot that was
+//! out of view for long) the motion model is wrong; [`AngleFilter::reset`]
+//! forgets, and the pipeline resets a wheel's filter whenever its robot is
+//! lost.
+
+/// Log-posterior values kept below the maximum: older evidence is capped
+/// here so that a filter locked on a wrong angle can still be pulled off it.
+const FLOOR: f32 = 40.0;
+
+/// A wheel-angle filter on a grid of `bins` bins a turn.
+#[derive(Clone, Debug)]
+pub struct AngleFilter {
+    bins: usize,
+    /// Largest movement between frames while the rate is unknown (bins).
+    max_step: usize,
+    /// Largest change of the per-frame movement between frames (bins).
+    max_accel: usize,
+    log_post: Vec<f32>,
+    prior: Vec<f32>,
+    last: Option<f64>,
+    rate: Option<f64>,
+}
+
+impl AngleFilter {
+    /// A filter of `bins` bins a turn allowing `max_step` bins of movement
+    /// between frames before the rate is known, and `max_accel` bins of
+    /// change of movement after.
+    pub fn new(bins: usize, max_step: usize, max_accel: usize) -> Self {
+        AngleFilter { bins: bins.max(1), max_step, max_accel, log_post: Vec::new(), prior: Vec::new(), last: None, rate: None }
+    }
+
+    /// Forgets everything (the next frame starts afresh).
+    pub fn reset(&mut self) {
+        self.log_post.clear();
+        self.last = None;
+        self.rate = None;
+    }
+
+    /// Whether the filter has evidence from earlier frames.
+    pub fn is_tracking(&self) -> bool {
+        !self.log_post.is_empty()
+    }
+
+    /// Adds one frame's log-likelihood over the bins (bin `i` is the angle
+    /// `2 pi i / bins`) and returns the filtered angle in bins, refined
+    /// between bins, with a confidence in `[0, 1]` (the posterior margin to
+    /// the best bin more than `bins / K`-ish away, scaled like the decoder's).
+    pub fn update(&mut self, log_likelihood: &[f32]) -> (f64, f64) {
+        let n = self.bins;
+        assert_eq!(log_likelihood.len(), n, "log-likelihood over {} bins, filter of {n}", log_likelihood.len());
+        if self.log_post.is_empty() {
+            self.log_post = log_likelihood.to_vec();
+        } else {
+            // Prediction: the best predecessor within the motion window.
+            let (centre, half) = match self.rate {
+                Some(r) => (r.round() as i64, self.max_accel as i64),
+                None => (0, self.max_step as i64),
+            };
+            self.prior.clear();
+            self.prior.extend((0..n as i64).map(|b| {
+                (centre - half..=centre + half).map(|d| self.log_post[(b - d).rem_euclid(n as i64) as usize]).fold(f32::NEG_INFINITY, f32::max)
+            }));
+            for ((p, prior), ll) in self.log_post.iter_mut().zip(&self.prior).zip(log_likelihood) {
+                *p = prior + ll;
+            }
+        }
+        let top = self.log_post.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        self.log_post.iter_mut().for_each(|v| *v = (*v - top).max(-FLOOR));
+        let (best, _) = self.log_post.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap_or((0, &0.0));
+        let (l, c, r) = (self.log_post[(best + n - 1) % n], self.log_post[best], self.log_post[(best + 1) % n]);
+        let denom = l - 2.0 * c + r;
+        let delta = if denom < 0.0 { f64::from((0.5 * (l - r) / denom).clamp(-0.5, 0.5)) } else { 0.0 };
+        let estimate = (best as f64 + delta).rem_euclid(n as f64);
+        // Confidence: how far below the peak the best distant bin lies, on a
+        // scale where 10 nats (e^-10) counts as certain.
+        let near = (n / 40).max(2);
+        let far = self
+            .log_post
+            .iter()
+            .enumerate()
+            .filter(|&(b, _)| {
+                let d = (b + n - best) % n;
+                d.min(n - d) > near
+            })
+            .map(|(_, &v)| v)
+            .fold(f32::NEG_INFINITY, f32::max);
+        let confidence = f64::from((-far / 10.0).clamp(0.0, 1.0));
+        if let Some(last) = self.last {
+            // The rate from steps the motion model allows; a jump (the
+            // evidence overruled the prediction) says nothing about it.
+            let step = (estimate - last + n as f64 / 2.0).rem_euclid(n as f64) - n as f64 / 2.0;
+            if step.abs() <= self.max_step as f64 {
+                self.rate = Some(match self.rate {
+                    Some(r) => 0.5 * r + 0.5 * step,
+                    None => step,
+                });
+            } else {
+                self.rate = None;
+            }
+        }
+        self.last = Some(estimate);
+        (estimate, confidence)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A peaked log-likelihood at `at` with a decoy at `decoy` (height `h`).
+    fn ll(n: usize, at: f64, decoy: Option<(usize, f32)>) -> Vec<f32> {
+        (0..n)
+            .map(|b| {
+                let d = (b as f64 - at + n as f64 / 2.0).rem_euclid(n as f64) - n as f64 / 2.0;
+                let mut v = (-d * d / 2.0) as f32 * 2.0;
+                if let Some((c, h)) = decoy {
+                    let e = b as i64 - c as i64;
+                    v = v.max(h - (e * e) as f32);
+                }
+                v
+            })
+            .collect()
+    }
+
+    #[test]
+    fn follows_a_turning_wheel_through_decoys() {
+        let n = 510;
+        let mut f = AngleFilter::new(n, 30, 4);
+        let mut angle = 100.0;
+        for frame in 0..40 {
+            angle = (angle + 4.5f64).rem_euclid(n as f64);
+            // Every third frame a decoy far away scores higher than the truth.
+            let decoy = (frame % 3 == 2).then_some((((angle as usize) + 200) % n, 6.0));
+            let (est, conf) = f.update(&ll(n, angle, decoy));
+            let err = (est - angle + n as f64 / 2.0).rem_euclid(n as f64) - n as f64 / 2.0;
+            if frame >= 2 {
+                assert!(err.abs() < 1.0, "frame {frame}: estimate {est} for {angle}");
+                assert!(conf > 0.5, "frame {frame}: confidence {conf}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_single_frame_is_its_own_likelihood_and_reset_forgets() {
+        let n = 100;
+        let mut f = AngleFilter::new(n, 10, 2);
+        let (est, _) = f.update(&ll(n, 42.3, None));
+        assert!((est - 42.3).abs() < 0.1, "{est}");
+        assert!(f.is_tracking());
+        f.reset();
+        assert!(!f.is_tracking());
+        // After a reset a far jump is taken at once.
+        let (est, _) = f.update(&ll(n, 90.0, None));
+        assert!((est - 90.0).abs() < 0.1, "{est}");
+    }
+
+    #[test]
+    fn a_wrong_lock_is_left_when_the_evidence_insists() {
+        let n = 200;
+        let mut f = AngleFilter::new(n, 5, 2);
+        for _ in 0..5 {
+            f.update(&ll(n, 50.0, None));
+        }
+        // The wheel was really elsewhere (a slip the model does not allow).
+        let mut last = 0.0;
+        for _ in 0..30 {
+            last = f.update(&ll(n, 150.0, None)).0;
+        }
+        assert!((last - 150.0).abs() < 1.0, "{last}");
+    }
+}
