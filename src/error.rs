@@ -55,6 +55,10 @@ pub enum Error {
         source: image::ImageError,
     },
 
+    /// Writing an MCAP recording failed.
+    #[error("{}: MCAP: {reason}", path.display())]
+    Mcap { path: PathBuf, reason: String },
+
     /// An OpenCV call failed.
     #[error("OpenCV: {0}")]
     OpenCv(#[from] opencv::Error),

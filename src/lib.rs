@@ -22,11 +22,14 @@ pub mod output;
 pub mod pipeline;
 pub mod plot;
 pub mod projection;
+pub mod recording;
+pub mod ros;
 pub mod rig;
 pub mod sampling;
 pub mod sequence;
 pub mod sim;
 pub mod source;
 pub mod tracking;
+pub mod unwrap;
 
 pub use error::{Error, Result};

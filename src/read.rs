@@ -8,6 +8,7 @@ use codewheel::compare::{compare, WheelScore};
 use codewheel::fiducial::{DetectorKind, TagDetector};
 use codewheel::geometry::CameraFromTag;
 use codewheel::output::{read_json_lines, FrameReadings, JsonLinesWriter, WheelStatus};
+use codewheel::recording::McapRecorder;
 use codewheel::pipeline::{detect_with_pose, Pipeline, PipelineConfig, ReaderOptions, DEFAULT_SAMPLES_PER_BIT, READERS};
 use codewheel::rig::Rig;
 use codewheel::source::{DeviceRequest, Input, Source};
@@ -67,6 +68,13 @@ pub struct ReadArgs {
     /// Truth to compare with at the end (the demo's by default with no INPUT).
     #[arg(long)]
     truth: Option<PathBuf>,
+    /// An MCAP recording too (ROS 2 JointState, PoseStamped per robot, the
+    /// readings as JSON, and with --annotate the annotated frames as JPEG).
+    #[arg(long)]
+    mcap: Option<PathBuf>,
+    /// Also send each frame's readings line as one UDP datagram to HOST:PORT.
+    #[arg(long, value_name = "HOST:PORT")]
+    udp: Option<String>,
 }
 
 /// Where the committed demo lives: the working directory, else the source tree.
@@ -105,7 +113,8 @@ impl Annotator {
         }
     }
 
-    fn draw(&mut self, image: &image::GrayImage, readings: &FrameReadings, pipe: &Pipeline) -> Result<()> {
+    /// Draws and writes one annotated frame; returns it (BGR).
+    fn draw(&mut self, image: &image::GrayImage, readings: &FrameReadings, pipe: &Pipeline) -> Result<Mat> {
         let grey = Mat::new_rows_cols_with_data(image.height() as i32, image.width() as i32, image.as_raw())?;
         let mut img = Mat::default();
         opencv::imgproc::cvt_color(&grey, &mut img, opencv::imgproc::COLOR_GRAY2BGR, 0)?;
@@ -151,7 +160,7 @@ impl Annotator {
             let path = dir.join(format!("frame_{:06}.png", readings.frame));
             opencv::imgcodecs::imwrite(&path, &img, &opencv::core::Vector::new())?;
         }
-        Ok(())
+        Ok(img)
     }
 
     fn finish(self) -> Result<PathBuf> {
@@ -223,6 +232,14 @@ pub fn run(a: ReadArgs) -> Result<()> {
         }
         None => None,
     };
+    let mut mcap = match &a.mcap {
+        Some(p) => Some(McapRecorder::create(p, annotator.is_some())?),
+        None => None,
+    };
+    let udp = match &a.udp {
+        Some(addr) => Some(udp_socket(addr)?),
+        None => None,
+    };
     let bar = if jsonl.is_some() && !live {
         let b = ProgressBar::new(source.len_hint().unwrap_or(0));
         b.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {per_sec}").unwrap_or(ProgressStyle::default_bar()));
@@ -233,16 +250,23 @@ pub fn run(a: ReadArgs) -> Result<()> {
     let started = Instant::now();
     let (mut frames, mut bad, mut ok, mut low, mut hidden) = (0u64, 0u64, 0u64, 0u64, 0u64);
     let mut all: Vec<FrameReadings> = Vec::new();
+    let mut udp_warned = false;
     let stdout = std::io::stdout();
     for frame in source.by_ref() {
         if a.max_frames.is_some_and(|m| frames >= m) {
             break;
         }
         frames += 1;
+        let mut jpeg = None;
         let readings = match frame.image.and_then(|img| pipe.process(frame.index, frame.time_s, &img).map(|r| (r, img))) {
             Ok((r, img)) => {
                 if let Some(an) = annotator.as_mut() {
-                    an.draw(&img, &r, &pipe)?;
+                    let drawn = an.draw(&img, &r, &pipe)?;
+                    if mcap.is_some() {
+                        let mut buf = opencv::core::Vector::<u8>::new();
+                        opencv::imgcodecs::imencode(".jpg", &drawn, &mut buf, &opencv::core::Vector::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, 85]))?;
+                        jpeg = Some(buf.to_vec());
+                    }
                 }
                 r
             }
@@ -272,6 +296,18 @@ pub fn run(a: ReadArgs) -> Result<()> {
         if let Some(c) = csv.as_mut() {
             csv_rows(c, &readings)?;
         }
+        if let Some(m) = mcap.as_mut() {
+            m.write_frame(&readings, jpeg.as_deref())?;
+        }
+        if let Some((socket, addr)) = &udp {
+            // A datagram nobody listens to is not an error; a failed send is said once.
+            if let Err(e) = socket.send_to(serde_json::to_string(&readings)?.as_bytes(), addr) {
+                if !udp_warned {
+                    bar.suspend(|| eprintln!("warning: UDP send to {addr} failed: {e}"));
+                    udp_warned = true;
+                }
+            }
+        }
         bar.inc(1);
         if truth_path.is_some() {
             all.push(readings);
@@ -281,6 +317,10 @@ pub fn run(a: ReadArgs) -> Result<()> {
     if let Some(an) = annotator {
         let t = an.finish()?;
         eprintln!("annotated frames: {}", t.display());
+    }
+    if let (Some(m), Some(p)) = (mcap, &a.mcap) {
+        m.finish()?;
+        eprintln!("MCAP recording: {}", p.display());
     }
     let secs = started.elapsed().as_secs_f64();
     eprintln!(
@@ -301,6 +341,19 @@ pub fn run(a: ReadArgs) -> Result<()> {
         print_scores(&scores, &tp);
     }
     Ok(())
+}
+
+/// A UDP socket for datagrams to `addr` (HOST:PORT), bound on the same address family.
+fn udp_socket(addr: &str) -> Result<(std::net::UdpSocket, std::net::SocketAddr)> {
+    use std::net::ToSocketAddrs;
+    let target = addr
+        .to_socket_addrs()
+        .with_context(|| format!("--udp {addr:?}: not a HOST:PORT address"))?
+        .next()
+        .with_context(|| format!("--udp {addr:?}: the host has no address"))?;
+    let local = if target.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" };
+    let socket = std::net::UdpSocket::bind(local).with_context(|| format!("cannot open a UDP socket for {addr}"))?;
+    Ok((socket, target))
 }
 
 fn wheel_bits(rig: &Rig, robot: &str, wheel: &str) -> usize {

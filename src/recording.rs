@@ -1,0 +1,168 @@
+//! MCAP recordings of readings for ROS 2 tools and Foxglove, without ROS:
+//! per frame, in time order,
+//! - `/codewheel/joint_states`: `sensor_msgs/msg/JointState` (CDR), a joint
+//!   per wheel read, named `<robot>/<wheel>`, position unwrapped across frames
+//!   ([`crate::unwrap`]) so a turning wheel counts its turns, velocity from
+//!   the frame before (NaN when there is none), stamped with the frame time;
+//! - `/codewheel/tags/<robot>`: the tag pose as `geometry_msgs/msg/PoseStamped`
+//!   in frame `camera`, one channel per robot;
+//! - `/codewheel/image_annotated` (when images are given):
+//!   `sensor_msgs/msg/CompressedImage`, JPEG;
+//! - `/codewheel/readings`: the frame's readings line (DESIGN.md's schema)
+//!   as `json`, with a JSON Schema attached.
+
+use crate::error::{Error, Result};
+use crate::output::FrameReadings;
+use crate::ros::{self, Time};
+use crate::unwrap::Unwrapper;
+use mcap::records::MessageHeader;
+use nalgebra::{UnitQuaternion, Vector3};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// Topic of the joint states.
+pub const JOINT_STATES: &str = "/codewheel/joint_states";
+/// Topic prefix of the tag poses (one channel per robot).
+pub const TAGS: &str = "/codewheel/tags";
+/// Topic of the annotated images.
+pub const IMAGE: &str = "/codewheel/image_annotated";
+/// Topic of the readings lines.
+pub const READINGS: &str = "/codewheel/readings";
+
+/// The JSON Schema of a readings line (DESIGN.md), attached to [`READINGS`].
+pub const READINGS_SCHEMA: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "codewheel readings line",
+  "type": "object",
+  "required": ["frame", "time_s", "robots"],
+  "properties": {
+    "frame": { "type": "integer", "minimum": 0 },
+    "time_s": { "type": "number" },
+    "error": { "type": "string" },
+    "robots": { "type": "array", "items": {
+      "type": "object",
+      "required": ["name", "tag_id", "rvec", "tvec", "reprojection_error_px", "wheels"],
+      "properties": {
+        "name": { "type": "string" },
+        "tag_id": { "type": "integer" },
+        "rvec": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3 },
+        "tvec": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3 },
+        "reprojection_error_px": { "type": "number" },
+        "wheels": { "type": "array", "items": {
+          "type": "object",
+          "required": ["name", "status", "confidence"],
+          "properties": {
+            "name": { "type": "string" },
+            "status": { "enum": ["ok", "low_confidence", "not_visible"] },
+            "angle_rad": { "type": ["number", "null"] },
+            "angle_deg": { "type": ["number", "null"] },
+            "confidence": { "type": "number" }
+          } } }
+      } } }
+  }
+}"#;
+
+/// Writes an MCAP file as frames are read.
+pub struct McapRecorder {
+    path: PathBuf,
+    writer: mcap::Writer<BufWriter<File>>,
+    joint_channel: u16,
+    pose_schema: u16,
+    tag_channels: BTreeMap<String, u16>,
+    image_channel: Option<u16>,
+    readings_channel: u16,
+    unwrappers: BTreeMap<String, Unwrapper>,
+    sequence: u32,
+    last_time: u64,
+}
+
+impl McapRecorder {
+    /// Creates `path`; `images` adds the annotated-image channel.
+    ///
+    /// # Errors
+    /// When the file cannot be created or the MCAP header cannot be written.
+    pub fn create(path: &Path, images: bool) -> Result<Self> {
+        let err = |e: mcap::McapError| Error::Mcap { path: path.into(), reason: e.to_string() };
+        let file = File::create(path).map_err(|e| Error::io(path, e))?;
+        let mut writer = mcap::WriteOptions::new().profile("ros2").create(BufWriter::new(file)).map_err(err)?;
+        let none = BTreeMap::new();
+        let joint_schema = writer.add_schema("sensor_msgs/msg/JointState", "ros2msg", ros::joint_state_schema().as_bytes()).map_err(err)?;
+        let joint_channel = writer.add_channel(joint_schema, JOINT_STATES, "cdr", &none).map_err(err)?;
+        let pose_schema = writer.add_schema("geometry_msgs/msg/PoseStamped", "ros2msg", ros::pose_stamped_schema().as_bytes()).map_err(err)?;
+        let image_channel = if images {
+            let s = writer.add_schema("sensor_msgs/msg/CompressedImage", "ros2msg", ros::compressed_image_schema().as_bytes()).map_err(err)?;
+            Some(writer.add_channel(s, IMAGE, "cdr", &none).map_err(err)?)
+        } else {
+            None
+        };
+        let readings_schema = writer.add_schema("codewheel/FrameReadings", "jsonschema", READINGS_SCHEMA.as_bytes()).map_err(err)?;
+        let readings_channel = writer.add_channel(readings_schema, READINGS, "json", &none).map_err(err)?;
+        Ok(McapRecorder { path: path.into(), writer, joint_channel, pose_schema, tag_channels: BTreeMap::new(), image_channel, readings_channel, unwrappers: BTreeMap::new(), sequence: 0, last_time: 0 })
+    }
+
+    fn err(&self, e: mcap::McapError) -> Error {
+        Error::Mcap { path: self.path.clone(), reason: e.to_string() }
+    }
+
+    fn write(&mut self, channel: u16, time: u64, data: &[u8]) -> Result<()> {
+        self.sequence += 1;
+        let header = MessageHeader { channel_id: channel, sequence: self.sequence, log_time: time, publish_time: time };
+        self.writer.write_to_known_channel(&header, data).map_err(|e| self.err(e))
+    }
+
+    /// Writes one frame's messages; `jpeg` is its annotated image. Frame
+    /// times that go backwards are held at the last time, so the file stays
+    /// in time order.
+    ///
+    /// # Errors
+    /// When writing fails.
+    pub fn write_frame(&mut self, frame: &FrameReadings, jpeg: Option<&[u8]>) -> Result<()> {
+        let stamp = Time::from_seconds(frame.time_s);
+        let time = stamp.nanos().max(self.last_time);
+        self.last_time = time;
+        let (mut names, mut positions, mut velocities) = (Vec::new(), Vec::new(), Vec::new());
+        for r in &frame.robots {
+            for w in &r.wheels {
+                let (crate::output::WheelStatus::Ok | crate::output::WheelStatus::LowConfidence, Some(a)) = (w.status, w.angle_rad) else { continue };
+                let name = format!("{}/{}", r.name, w.name);
+                let u = self.unwrappers.entry(name.clone()).or_default().push(frame.frame, frame.time_s, a);
+                names.push(name);
+                positions.push(u.position);
+                velocities.push(u.velocity.unwrap_or(f64::NAN));
+            }
+        }
+        if !names.is_empty() {
+            self.write(self.joint_channel, time, &ros::joint_state(stamp, "", &names, &positions, &velocities))?;
+        }
+        for r in &frame.robots {
+            let channel = match self.tag_channels.get(&r.name) {
+                Some(&c) => c,
+                None => {
+                    let topic = format!("{TAGS}/{}", r.name);
+                    let c = self.writer.add_channel(self.pose_schema, &topic, "cdr", &BTreeMap::new()).map_err(|e| self.err(e))?;
+                    self.tag_channels.insert(r.name.clone(), c);
+                    c
+                }
+            };
+            let q = UnitQuaternion::from_scaled_axis(Vector3::from(r.rvec));
+            let msg = ros::pose_stamped(stamp, "camera", r.tvec, [q.i, q.j, q.k, q.w]);
+            self.write(channel, time, &msg)?;
+        }
+        if let (Some(c), Some(data)) = (self.image_channel, jpeg) {
+            self.write(c, time, &ros::compressed_image(stamp, "camera", "jpeg", data))?;
+        }
+        let line = serde_json::to_vec(frame).map_err(|e| Error::Mcap { path: self.path.clone(), reason: e.to_string() })?;
+        self.write(self.readings_channel, time, &line)
+    }
+
+    /// Writes the summary and closes the file.
+    ///
+    /// # Errors
+    /// When writing fails.
+    pub fn finish(mut self) -> Result<()> {
+        self.writer.finish().map_err(|e| self.err(e))?;
+        Ok(())
+    }
+}

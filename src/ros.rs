@@ -1,0 +1,199 @@
+//! ROS 2 messages without ROS: the few message types codewheel publishes,
+//! serialised in CDR (little endian, the encapsulation ROS 2 and Foxglove
+//! read from MCAP files), and their `ros2msg` schema texts.
+//!
+//! CDR: a 4-byte encapsulation header (`00 01 00 00`, CDR little endian),
+//! then the fields in order, each aligned to its own size counted from the
+//! end of the header; strings as a `u32` length including the terminating
+//! NUL, the bytes, the NUL; sequences as a `u32` count and the elements.
+
+/// A ROS time stamp.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Time {
+    /// Seconds.
+    pub sec: i32,
+    /// Nanoseconds, `[0, 1e9)`.
+    pub nanosec: u32,
+}
+
+impl Time {
+    /// The stamp of `seconds` (negative clamps to 0).
+    pub fn from_seconds(seconds: f64) -> Self {
+        let ns = (seconds.max(0.0) * 1e9).round() as u64;
+        Time { sec: (ns / 1_000_000_000).min(i32::MAX as u64) as i32, nanosec: (ns % 1_000_000_000) as u32 }
+    }
+
+    /// Nanoseconds since the epoch of the stamps.
+    pub fn nanos(&self) -> u64 {
+        self.sec as u64 * 1_000_000_000 + u64::from(self.nanosec)
+    }
+}
+
+/// A CDR (little endian) writer.
+#[derive(Clone, Debug)]
+pub struct CdrWriter {
+    buf: Vec<u8>,
+}
+
+impl Default for CdrWriter {
+    fn default() -> Self {
+        CdrWriter { buf: vec![0x00, 0x01, 0x00, 0x00] }
+    }
+}
+
+impl CdrWriter {
+    /// An empty message (the encapsulation header only).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn align(&mut self, n: usize) {
+        let offset = self.buf.len() - 4;
+        let pad = (n - offset % n) % n;
+        self.buf.extend(std::iter::repeat_n(0u8, pad));
+    }
+
+    /// A `uint32`.
+    pub fn u32(&mut self, v: u32) -> &mut Self {
+        self.align(4);
+        self.buf.extend_from_slice(&v.to_le_bytes());
+        self
+    }
+
+    /// An `int32`.
+    pub fn i32(&mut self, v: i32) -> &mut Self {
+        self.align(4);
+        self.buf.extend_from_slice(&v.to_le_bytes());
+        self
+    }
+
+    /// A `float64`.
+    pub fn f64(&mut self, v: f64) -> &mut Self {
+        self.align(8);
+        self.buf.extend_from_slice(&v.to_le_bytes());
+        self
+    }
+
+    /// A `string`.
+    pub fn string(&mut self, s: &str) -> &mut Self {
+        self.u32(s.len() as u32 + 1);
+        self.buf.extend_from_slice(s.as_bytes());
+        self.buf.push(0);
+        self
+    }
+
+    /// A `float64[]`.
+    pub fn f64_seq(&mut self, v: &[f64]) -> &mut Self {
+        self.u32(v.len() as u32);
+        for &x in v {
+            self.f64(x);
+        }
+        self
+    }
+
+    /// A `string[]`.
+    pub fn string_seq(&mut self, v: &[String]) -> &mut Self {
+        self.u32(v.len() as u32);
+        for s in v {
+            self.string(s);
+        }
+        self
+    }
+
+    /// A `uint8[]`.
+    pub fn bytes(&mut self, v: &[u8]) -> &mut Self {
+        self.u32(v.len() as u32);
+        self.buf.extend_from_slice(v);
+        self
+    }
+
+    /// A `std_msgs/Header`.
+    pub fn header(&mut self, stamp: Time, frame_id: &str) -> &mut Self {
+        self.i32(stamp.sec).u32(stamp.nanosec).string(frame_id)
+    }
+
+    /// The serialised message.
+    pub fn finish(&mut self) -> Vec<u8> {
+        std::mem::take(&mut self.buf)
+    }
+}
+
+/// `sensor_msgs/msg/JointState` in CDR.
+pub fn joint_state(stamp: Time, frame_id: &str, names: &[String], positions: &[f64], velocities: &[f64]) -> Vec<u8> {
+    CdrWriter::new().header(stamp, frame_id).string_seq(names).f64_seq(positions).f64_seq(velocities).f64_seq(&[]).finish()
+}
+
+/// `geometry_msgs/msg/PoseStamped` in CDR: position and orientation (x, y, z, w).
+pub fn pose_stamped(stamp: Time, frame_id: &str, position: [f64; 3], orientation: [f64; 4]) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    w.header(stamp, frame_id);
+    for v in position.iter().chain(&orientation) {
+        w.f64(*v);
+    }
+    w.finish()
+}
+
+/// `sensor_msgs/msg/CompressedImage` in CDR.
+pub fn compressed_image(stamp: Time, frame_id: &str, format: &str, data: &[u8]) -> Vec<u8> {
+    CdrWriter::new().header(stamp, frame_id).string(format).bytes(data).finish()
+}
+
+const SEPARATOR: &str = "================================================================================\n";
+
+const HEADER_MSG: &str = "builtin_interfaces/Time stamp\nstring frame_id\n";
+const TIME_MSG: &str = "int32 sec\nuint32 nanosec\n";
+
+fn with_header(top: &str) -> String {
+    format!("{top}{SEPARATOR}MSG: std_msgs/Header\n{HEADER_MSG}{SEPARATOR}MSG: builtin_interfaces/Time\n{TIME_MSG}")
+}
+
+/// The `ros2msg` schema of `sensor_msgs/msg/JointState` (with its dependencies).
+pub fn joint_state_schema() -> String {
+    with_header("std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n")
+}
+
+/// The `ros2msg` schema of `geometry_msgs/msg/PoseStamped`.
+pub fn pose_stamped_schema() -> String {
+    format!(
+        "{}{SEPARATOR}MSG: geometry_msgs/Pose\ngeometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n{SEPARATOR}MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n{SEPARATOR}MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n",
+        with_header("std_msgs/Header header\ngeometry_msgs/Pose pose\n")
+    )
+}
+
+/// The `ros2msg` schema of `sensor_msgs/msg/CompressedImage`.
+pub fn compressed_image_schema() -> String {
+    with_header("std_msgs/Header header\nstring format\nuint8[] data\n")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cdr_aligns_from_the_end_of_the_header() {
+        let msg = CdrWriter::new().u32(7).f64(1.5).string("ab").finish();
+        assert_eq!(&msg[..4], &[0, 1, 0, 0]);
+        // u32 at 0, padding to 8, f64 at 8, string length at 16.
+        assert_eq!(&msg[4..8], &7u32.to_le_bytes());
+        assert_eq!(&msg[8..12], &[0, 0, 0, 0]);
+        assert_eq!(&msg[12..20], &1.5f64.to_le_bytes());
+        assert_eq!(&msg[20..24], &3u32.to_le_bytes());
+        assert_eq!(&msg[24..27], b"ab\0");
+    }
+
+    #[test]
+    fn stamps_split_seconds() {
+        let t = Time::from_seconds(12.25);
+        assert_eq!((t.sec, t.nanosec), (12, 250_000_000));
+        assert_eq!(t.nanos(), 12_250_000_000);
+        assert_eq!(Time::from_seconds(-1.0).nanos(), 0);
+    }
+
+    #[test]
+    fn schemas_name_their_dependencies() {
+        let s = joint_state_schema();
+        assert!(s.starts_with("std_msgs/Header header\n"));
+        assert!(s.contains("MSG: std_msgs/Header\n") && s.contains("MSG: builtin_interfaces/Time\n"));
+        assert!(pose_stamped_schema().contains("MSG: geometry_msgs/Quaternion\nfloat64 x"));
+    }
+}
