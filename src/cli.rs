@@ -55,8 +55,11 @@ enum Command {
     Evaluate(crate::evaluate_cmd::EvaluateArgs),
     /// Camera calibration from board images (not implemented yet: issue 5).
     Calibrate(Pending),
-    /// HTML report of readings (not implemented yet: issue 6).
-    Report(Pending),
+    /// A self-contained HTML report of readings: per wheel the unwrapped angle
+    /// and the confidence over time, status counts, and against a truth the error histogram.
+    ///
+    /// Example: codewheel report readings.jsonl --truth truth.jsonl --rig rig.json --out report.html
+    Report(crate::read::ReportArgs),
 }
 
 /// Arguments of a subcommand that is not there yet: any are accepted so the
@@ -295,7 +298,7 @@ impl Cli {
             Command::Compare(a) => crate::read::compare_cmd(a),
             Command::Evaluate(a) => crate::evaluate_cmd::run(&a),
             Command::Calibrate(_) => pending("calibrate", 5),
-            Command::Report(_) => pending("report", 6),
+            Command::Report(a) => crate::read::report_cmd(a),
         }
     }
 }

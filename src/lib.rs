@@ -23,6 +23,7 @@ pub mod pipeline;
 pub mod plot;
 pub mod projection;
 pub mod recording;
+pub mod report;
 pub mod ros;
 pub mod rig;
 pub mod sampling;
