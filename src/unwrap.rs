@@ -126,7 +126,7 @@ mod tests {
         // Backwards too.
         let mut u = Unwrapper::new();
         let r: Vec<_> = (0..100u64).map(|f| u.push(f, f as f64 * 0.1, -0.5 * f as f64)).collect();
-        assert!((r[99].position - (TAU - 49.5)).abs() < 1e-9, "{}", r[99].position);
+        assert!((r[99].position + 49.5).abs() < 1e-9, "{}", r[99].position);
         assert!(r[99].turns < 0);
     }
 
@@ -143,7 +143,7 @@ mod tests {
         // More than half a turn aliases backwards: the documented limit.
         let mut u = Unwrapper::new();
         u.push(0, 0.0, 0.0);
-        let r = u.push(1, 0.1, 0.6 * TAU);
+        let r = u.push(1, 0.1, 0.58 * TAU);
         assert!(r.position < 0.0 && r.maybe_aliased);
     }
 }
