@@ -234,20 +234,7 @@ impl Artwork {
             format!("<< /Length {} >>\nstream\n{content}endstream", content.len()),
             "<< /Type /Font /Subtype /Type1 /BaseFont /Helvetica >>".to_string(),
         ];
-        let mut out = b"%PDF-1.4\n".to_vec();
-        let mut offsets = Vec::new();
-        for (i, body) in objects.iter().enumerate() {
-            offsets.push(out.len());
-            out.extend_from_slice(format!("{} 0 obj\n{body}\nendobj\n", i + 1).as_bytes());
-        }
-        let xref = out.len();
-        let mut tail = format!("xref\n0 {}\n0000000000 65535 f \n", objects.len() + 1);
-        for o in offsets {
-            let _ = writeln!(tail, "{o:010} 00000 n ");
-        }
-        let _ = write!(tail, "trailer\n<< /Size {} /Root 1 0 R >>\nstartxref\n{xref}\n%%EOF\n", objects.len() + 1);
-        out.extend_from_slice(tail.as_bytes());
-        out
+        pdf_file(&objects.map(String::into_bytes))
     }
 
     /// The artwork rasterised at `dpi`: each pixel is the exact area average
@@ -329,6 +316,57 @@ impl Artwork {
             ))),
         }
     }
+}
+
+/// A PDF file of `objects` (numbered from 1; object 1 the catalogue), with
+/// its cross-reference table.
+pub(crate) fn pdf_file(objects: &[Vec<u8>]) -> Vec<u8> {
+    let mut out = b"%PDF-1.4\n".to_vec();
+    let mut offsets = Vec::new();
+    for (i, body) in objects.iter().enumerate() {
+        offsets.push(out.len());
+        out.extend_from_slice(format!("{} 0 obj\n", i + 1).as_bytes());
+        out.extend_from_slice(body);
+        out.extend_from_slice(b"\nendobj\n");
+    }
+    let xref = out.len();
+    let mut tail = format!("xref\n0 {}\n0000000000 65535 f \n", objects.len() + 1);
+    for o in offsets {
+        let _ = writeln!(tail, "{o:010} 00000 n ");
+    }
+    let _ = write!(tail, "trailer\n<< /Size {} /Root 1 0 R >>\nstartxref\n{xref}\n%%EOF\n", objects.len() + 1);
+    out.extend_from_slice(tail.as_bytes());
+    out
+}
+
+/// A one-page PDF of `image` at true scale: `width_m x height_m`, the image
+/// (grey, deflate-compressed) filling the page.
+pub fn image_pdf(image: &GrayImage, width_m: f64, height_m: f64) -> Vec<u8> {
+    use std::io::Write as _;
+    let pt = |v: f64| v / METRES_PER_INCH * 72.0;
+    let (w, h) = (pt(width_m), pt(height_m));
+    let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::best());
+    // Writing into a Vec cannot fail.
+    let _ = z.write_all(image.as_raw());
+    let data = z.finish().unwrap_or_default();
+    let content = format!("q {w:.3} 0 0 {h:.3} 0 0 cm /Im1 Do Q\n");
+    let mut image_obj = format!(
+        "<< /Type /XObject /Subtype /Image /Width {} /Height {} /ColorSpace /DeviceGray /BitsPerComponent 8 /Filter /FlateDecode /Length {} >>\nstream\n",
+        image.width(),
+        image.height(),
+        data.len()
+    )
+    .into_bytes();
+    image_obj.extend_from_slice(&data);
+    image_obj.extend_from_slice(b"\nendstream");
+    let objects = [
+        b"<< /Type /Catalog /Pages 2 0 R >>".to_vec(),
+        b"<< /Type /Pages /Kids [3 0 R] /Count 1 >>".to_vec(),
+        format!("<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {w:.3} {h:.3}] /Contents 4 0 R /Resources << /XObject << /Im1 5 0 R >> >> >>").into_bytes(),
+        format!("<< /Length {} >>\nstream\n{content}endstream", content.len()).into_bytes(),
+        image_obj,
+    ];
+    pdf_file(&objects)
 }
 
 fn q_max(book: &Codebook) -> u8 {

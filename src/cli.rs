@@ -53,21 +53,15 @@ enum Command {
     ///
     /// Example: codewheel evaluate --trials 300 --noise 0:1.5:0.1 --out evaluation
     Evaluate(crate::evaluate_cmd::EvaluateArgs),
-    /// Camera calibration from board images (not implemented yet: issue 5).
-    Calibrate(Pending),
+    /// Camera calibration from views of a chessboard or ChArUco board (ROS camera_info YAML).
+    ///
+    /// Example: codewheel calibrate --board chessboard:9x6:0.025 'views/*.png' --out calib/cam.yaml
+    Calibrate(crate::calibrate_cmd::CalibrateArgs),
     /// A self-contained HTML report of readings: per wheel the unwrapped angle
     /// and the confidence over time, status counts, and against a truth the error histogram.
     ///
     /// Example: codewheel report readings.jsonl --truth truth.jsonl --rig rig.json --out report.html
     Report(crate::read::ReportArgs),
-}
-
-/// Arguments of a subcommand that is not there yet: any are accepted so the
-/// message says what is missing rather than which flag is unknown.
-#[derive(Args, Debug)]
-struct Pending {
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
-    rest: Vec<String>,
 }
 
 pub use crate::simulate::SimulateArgs;
@@ -211,15 +205,20 @@ struct BuildArgs {
 
 #[derive(Args, Debug)]
 struct PrintArgs {
-    /// Codebook file.
+    /// Codebook file (a tread strip; needs --radius and --width).
+    #[arg(long, required_unless_present = "board", conflicts_with = "board")]
+    codebook: Option<PathBuf>,
+    /// A calibration board instead: chessboard:COLSxROWS:SQUARE_M (inner
+    /// corners) or charuco:COLSxROWS:SQUARE_M:MARKER_M, at true scale with a
+    /// white border of one square.
     #[arg(long)]
-    codebook: PathBuf,
+    board: Option<String>,
     /// Wheel radius in metres.
-    #[arg(long)]
-    radius: f64,
+    #[arg(long, required_unless_present = "board")]
+    radius: Option<f64>,
     /// Tread width in metres.
-    #[arg(long)]
-    width: f64,
+    #[arg(long, required_unless_present = "board")]
+    width: Option<f64>,
     /// Margin around the strip in metres (marks and caption live there).
     #[arg(long, default_value_t = DEFAULT_MARGIN_M)]
     margin: f64,
@@ -297,15 +296,12 @@ impl Cli {
             Command::Read(a) => crate::read::run(a),
             Command::Compare(a) => crate::read::compare_cmd(a),
             Command::Evaluate(a) => crate::evaluate_cmd::run(&a),
-            Command::Calibrate(_) => pending("calibrate", 5),
+            Command::Calibrate(a) => crate::calibrate_cmd::run(a),
             Command::Report(a) => crate::read::report_cmd(a),
         }
     }
 }
 
-fn pending(name: &str, issue: u32) -> Result<()> {
-    bail!("`codewheel {name}` is not implemented yet (planned in issue {issue}); see the README")
-}
 
 fn sequence_search(a: SearchArgs) -> Result<()> {
     let config = SearchConfig {
@@ -472,8 +468,18 @@ fn codebook_build(a: BuildArgs) -> Result<()> {
 }
 
 fn print(a: PrintArgs) -> Result<()> {
-    let book = Codebook::load(&a.codebook)?;
-    let config = ArtworkConfig { radius_m: a.radius, width_m: a.width, margin_m: a.margin, marks: !a.no_marks };
+    if let Some(spec) = &a.board {
+        let board: codewheel::calibration::Board = spec.parse()?;
+        for out in &a.out {
+            board.save_page(out, a.dpi)?;
+            let (w, h) = board.page_m();
+            println!("wrote {} ({:.0} x {:.0} mm; print at 100%, no fitting)", out.display(), w * 1e3, h * 1e3);
+        }
+        return Ok(());
+    }
+    let (Some(codebook), Some(radius), Some(width)) = (&a.codebook, a.radius, a.width) else { bail!("a tread strip needs --codebook, --radius and --width") };
+    let book = Codebook::load(codebook)?;
+    let config = ArtworkConfig { radius_m: radius, width_m: width, margin_m: a.margin, marks: !a.no_marks };
     let art = Artwork::new(&book, &config)?;
     for out in &a.out {
         art.save(out, a.dpi)?;

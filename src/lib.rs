@@ -10,6 +10,7 @@
 //! - [`artwork`]: printable tread strips (SVG, PDF, PNG).
 
 pub mod artwork;
+pub mod calibration;
 pub mod camera;
 pub mod codebook;
 pub mod compare;

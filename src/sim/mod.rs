@@ -8,6 +8,7 @@
 //! coordinate `s` at body angle `2 pi s / K - theta`, strip 0 at `x = -w/2`.
 
 mod render;
+pub mod board;
 pub mod noise;
 pub mod scene;
 

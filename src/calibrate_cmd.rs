@@ -1,0 +1,163 @@
+//! `codewheel calibrate`: a camera calibration from views of a board, or the
+//! conversion of an OpenCV FileStorage calibration to the ROS layout.
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use codewheel::calibration::{calibrate, Board, Corners, View, MIN_VIEWS};
+use codewheel::camera::Camera;
+use codewheel::source::{DeviceRequest, Input, Source};
+use std::path::PathBuf;
+
+/// Mean corner motion (pixels) between two frames under which a board counts as held steady.
+const STEADY_PX: f64 = 1.0;
+/// Least mean corner distance from every view already taken, as a fraction
+/// of the image diagonal, for a video frame to be a new view.
+const DISTINCT_FRACTION: f64 = 0.04;
+
+#[derive(Args, Debug)]
+pub struct CalibrateArgs {
+    /// Views: image files, directories or globs of images, videos, or a
+    /// V4L2 device (/dev/videoN). From videos and devices a frame is taken
+    /// when the board is held steady and seen from a new place.
+    inputs: Vec<String>,
+    /// The board: chessboard:COLSxROWS:SQUARE_M (inner corners) or
+    /// charuco:COLSxROWS:SQUARE_M:MARKER_M (squares; DICT_4X4_50).
+    #[arg(long)]
+    board: Option<String>,
+    /// Convert this OpenCV FileStorage calibration to the ROS layout instead.
+    #[arg(long, conflicts_with = "board")]
+    convert: Option<PathBuf>,
+    /// The calibration to write (ROS camera_info YAML).
+    #[arg(long)]
+    out: PathBuf,
+    /// camera_name in the file.
+    #[arg(long, default_value = "camera")]
+    name: String,
+    /// Estimate k3 too (by default it stays 0, the usual choice for lenses of moderate distortion).
+    #[arg(long)]
+    k3: bool,
+    /// Views to take from a video or device, at most.
+    #[arg(long, default_value_t = 30)]
+    max_views: usize,
+    /// V4L2: requested frame width.
+    #[arg(long)]
+    width: Option<u32>,
+    /// V4L2: requested frame height.
+    #[arg(long)]
+    height: Option<u32>,
+}
+
+fn mean_distance(a: &Corners, b: &Corners) -> f64 {
+    let mut sum = 0.0;
+    let mut n = 0;
+    for (i, p) in a {
+        if let Some((_, q)) = b.iter().find(|(j, _)| j == i) {
+            sum += ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
+            n += 1;
+        }
+    }
+    if n == 0 { f64::INFINITY } else { sum / n as f64 }
+}
+
+pub fn run(a: CalibrateArgs) -> Result<()> {
+    if let Some(src) = &a.convert {
+        if !a.inputs.is_empty() {
+            bail!("--convert takes no INPUT");
+        }
+        let camera = Camera::load(src)?;
+        camera.save(&a.out)?;
+        println!("wrote {} (from {})", a.out.display(), src.display());
+        return Ok(());
+    }
+    let Some(spec) = &a.board else { bail!("give --board SPEC and the views, or --convert FILE") };
+    let board: Board = spec.parse()?;
+    if a.inputs.is_empty() {
+        bail!("no views: give image files, a directory, a glob, a video or a device");
+    }
+    let mut views: Vec<View> = Vec::new();
+    let mut size: Option<(u32, u32, String)> = None;
+    let (mut looked, mut unreadable) = (0usize, 0usize);
+    for spec in &a.inputs {
+        let input = Input::resolve(spec)?;
+        let names: Option<Vec<String>> = match &input {
+            Input::Images(files) => Some(files.iter().map(|f| f.display().to_string()).collect()),
+            _ => None,
+        };
+        let stream = names.is_none();
+        let live = matches!(input, Input::Device(_));
+        let mut source = Source::open(&input, 30.0, DeviceRequest { width: a.width, height: a.height, fps: None })?;
+        let mut previous: Option<Corners> = None;
+        let mut taken = 0;
+        for frame in source.by_ref() {
+            let name = names.as_ref().and_then(|n| n.get(frame.index as usize).cloned()).unwrap_or_else(|| format!("{spec} frame {}", frame.index));
+            let image = match frame.image {
+                Ok(i) => i,
+                Err(e) => {
+                    eprintln!("warning: {name}: skipped: {e}");
+                    unreadable += 1;
+                    continue;
+                }
+            };
+            match &size {
+                None => size = Some((image.width(), image.height(), name.clone())),
+                Some((w, h, first)) if (*w, *h) != (image.width(), image.height()) => {
+                    bail!("mixed image sizes: {first} is {w}x{h}, {name} is {}x{}; one calibration is for one image size", image.width(), image.height())
+                }
+                _ => {}
+            }
+            looked += 1;
+            let Some(corners) = board.detect(&image)? else {
+                previous = None;
+                continue;
+            };
+            let take = if stream {
+                let diag = f64::from(image.width()).hypot(f64::from(image.height()));
+                let steady = previous.as_ref().is_some_and(|p| mean_distance(p, &corners) < STEADY_PX);
+                let distinct = views.iter().all(|v| mean_distance(&v.corners, &corners) > DISTINCT_FRACTION * diag);
+                steady && distinct
+            } else {
+                true
+            };
+            previous = Some(corners.clone());
+            if take {
+                taken += 1;
+                if live || stream {
+                    eprintln!("view {} taken ({name}, {} corners)", views.len() + 1, corners.len());
+                }
+                views.push(View { name, corners });
+                if stream && taken >= a.max_views {
+                    break;
+                }
+            }
+        }
+    }
+    let Some((width, height, _)) = size else { bail!("no image could be read from {} (unreadable: {unreadable})", a.inputs.join(" ")) };
+    if views.is_empty() {
+        bail!("no board ({spec}) found in any of the {looked} images or frames");
+    }
+    if views.len() < MIN_VIEWS {
+        bail!("the board ({spec}) was found in only {} of {looked} images or frames; a calibration needs at least {MIN_VIEWS}", views.len());
+    }
+    let cal = calibrate(&board, &views, width, height, !a.k3, &a.name)?;
+    let used = cal.views.iter().filter(|v| v.2).count();
+    println!("{} views with the board out of {looked} ({width}x{height}); {used} used, {} rejected as outliers", views.len(), views.len() - used);
+    for (name, err, u) in &cal.views {
+        println!("  {:>7.3} px  {}{}", err, name, if *u { "" } else { "  (rejected)" });
+    }
+    let c = &cal.camera;
+    println!("RMS reprojection error {:.3} px", cal.rms_px);
+    println!("fx {:.2} fy {:.2} cx {:.2} cy {:.2}, k1 {:.5} k2 {:.5} p1 {:.5} p2 {:.5} k3 {:.5}", c.fx, c.fy, c.cx, c.cy, c.dist[0], c.dist[1], c.dist[2], c.dist[3], c.dist[4]);
+    if !cal.uncovered.is_empty() {
+        eprintln!(
+            "warning: the board never reached the image's {} corner{}: distortion there is extrapolated; add views with the board near them",
+            cal.uncovered.join(", "),
+            if cal.uncovered.len() > 1 { "s" } else { "" }
+        );
+    }
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    c.save(&a.out)?;
+    println!("wrote {}", a.out.display());
+    Ok(())
+}

@@ -1,0 +1,398 @@
+//! Camera calibration from views of a board: a chessboard (OpenCV's
+//! `findChessboardCornersSB`, sub-pixel by construction) or a ChArUco board
+//! (OpenCV's aruco: markers, then the chessboard corners between them),
+//! `calibrateCamera` over every view, rejection of views whose reprojection
+//! error is an outlier, and a recalibration without them.
+//!
+//! Board specs (also for `codewheel print --board`):
+//! - `chessboard:COLSxROWS:SQUARE_M`: COLS x ROWS inner corners (OpenCV's
+//!   pattern size), squares of SQUARE_M metres; the board has COLS+1 x
+//!   ROWS+1 squares, the top-left one black;
+//! - `charuco:COLSxROWS:SQUARE_M:MARKER_M`: COLS x ROWS squares (OpenCV's
+//!   CharucoBoard), markers of MARKER_M metres from DICT_4X4_50.
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use opencv::core::{Mat, Point2f, Point3f, Ptr, Size, TermCriteria, Vector};
+use opencv::prelude::*;
+
+/// Fewest views with the board that a calibration accepts.
+pub const MIN_VIEWS: usize = 6;
+/// A view is rejected when its RMS reprojection error exceeds this many
+/// times the median of the views, and [`REJECT_FLOOR_PX`].
+pub const REJECT_FACTOR: f64 = 3.0;
+/// Errors under this (pixels) are never outliers.
+pub const REJECT_FLOOR_PX: f64 = 0.3;
+/// Fewest ChArUco corners for a view to count.
+pub const MIN_CHARUCO_CORNERS: usize = 8;
+
+/// Detected corners: (index into [`Board::object_points`], pixel).
+pub type Corners = Vec<(usize, [f64; 2])>;
+
+/// A calibration board.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Board {
+    /// Inner corners `cols x rows`, square edge in metres.
+    Chessboard {
+        /// Inner corners along x.
+        cols: usize,
+        /// Inner corners along y.
+        rows: usize,
+        /// Square edge (metres).
+        square: f64,
+    },
+    /// ChArUco: squares `cols x rows`, square and marker edges in metres (DICT_4X4_50).
+    Charuco {
+        /// Squares along x.
+        cols: usize,
+        /// Squares along y.
+        rows: usize,
+        /// Square edge (metres).
+        square: f64,
+        /// Marker edge (metres).
+        marker: f64,
+    },
+}
+
+impl std::str::FromStr for Board {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        let bad = |why: &str| Error::InvalidParameter(format!("board {s:?}: {why} (expected chessboard:COLSxROWS:SQUARE_M or charuco:COLSxROWS:SQUARE_M:MARKER_M)"));
+        let parts: Vec<&str> = s.split(':').collect();
+        let size = |t: &str| -> Result<(usize, usize)> {
+            let (c, r) = t.split_once(['x', 'X']).ok_or_else(|| bad("the size is not COLSxROWS"))?;
+            Ok((c.trim().parse().map_err(|_| bad("the columns are not a number"))?, r.trim().parse().map_err(|_| bad("the rows are not a number"))?))
+        };
+        let metres = |t: &str| -> Result<f64> { t.trim().parse::<f64>().ok().filter(|v| *v > 0.0 && v.is_finite()).ok_or_else(|| bad("a length is not a positive number of metres")) };
+        match parts.as_slice() {
+            ["chessboard", sz, sq] => {
+                let (cols, rows) = size(sz)?;
+                if cols < 2 || rows < 2 {
+                    return Err(bad("a chessboard needs at least 2 x 2 inner corners"));
+                }
+                Ok(Board::Chessboard { cols, rows, square: metres(sq)? })
+            }
+            ["charuco", sz, sq, mk] => {
+                let (cols, rows) = size(sz)?;
+                let (square, marker) = (metres(sq)?, metres(mk)?);
+                if cols < 3 || rows < 3 {
+                    return Err(bad("a ChArUco board needs at least 3 x 3 squares"));
+                }
+                if marker >= square {
+                    return Err(bad("the marker must be smaller than the square"));
+                }
+                if cols * rows / 2 > 50 {
+                    return Err(bad("DICT_4X4_50 has 50 markers: at most 100 squares"));
+                }
+                Ok(Board::Charuco { cols, rows, square, marker })
+            }
+            _ => Err(bad("unknown layout")),
+        }
+    }
+}
+
+impl Board {
+    /// The board's corner points (metres, board frame z = 0), in the order
+    /// (and, for ChArUco, with the ids) the detector reports them.
+    pub fn object_points(&self) -> Result<Vec<[f64; 3]>> {
+        match *self {
+            Board::Chessboard { cols, rows, square } => Ok((0..rows).flat_map(|r| (0..cols).map(move |c| [c as f64 * square, r as f64 * square, 0.0])).collect()),
+            Board::Charuco { .. } => {
+                let b = self.charuco()?;
+                Ok(b.chessboard_corners().iter().map(|p| [f64::from(p.x), f64::from(p.y), 0.0]).collect())
+            }
+        }
+    }
+
+    /// The printed extent (metres): every square.
+    pub fn size_m(&self) -> (f64, f64) {
+        match *self {
+            Board::Chessboard { cols, rows, square } => ((cols + 1) as f64 * square, (rows + 1) as f64 * square),
+            Board::Charuco { cols, rows, square, .. } => (cols as f64 * square, rows as f64 * square),
+        }
+    }
+
+    fn charuco(&self) -> Result<Ptr<opencv::aruco::CharucoBoard>> {
+        let Board::Charuco { cols, rows, square, marker } = *self else {
+            return Err(Error::InvalidParameter("not a ChArUco board".into()));
+        };
+        let dict = opencv::aruco::get_predefined_dictionary(opencv::aruco::PREDEFINED_DICTIONARY_NAME::DICT_4X4_50)?;
+        Ok(opencv::aruco::CharucoBoard::create(cols as i32, rows as i32, square as f32, marker as f32, &dict)?)
+    }
+
+    /// The board drawn by OpenCV at `px_per_m` (ChArUco), white outside; for
+    /// a chessboard the squares. Grey, row 0 at the board's y = 0.
+    pub fn draw(&self, px_per_m: f64) -> Result<image::GrayImage> {
+        let (w, h) = self.size_m();
+        let (wp, hp) = ((w * px_per_m).round().max(1.0) as u32, (h * px_per_m).round().max(1.0) as u32);
+        match *self {
+            Board::Chessboard { square, .. } => Ok(image::GrayImage::from_fn(wp, hp, |x, y| {
+                let (i, j) = (((f64::from(x) + 0.5) / px_per_m / square) as usize, ((f64::from(y) + 0.5) / px_per_m / square) as usize);
+                image::Luma([if (i + j) % 2 == 0 { 0 } else { 255 }])
+            })),
+            Board::Charuco { .. } => {
+                let mut b = self.charuco()?;
+                let mut img = Mat::default();
+                b.draw(Size::new(wp as i32, hp as i32), &mut img, 0, 1)?;
+                let data = img.data_typed::<u8>()?.to_vec();
+                image::GrayImage::from_raw(img.cols() as u32, img.rows() as u32, data).ok_or_else(|| Error::InvalidParameter("board drawing size".into()))
+            }
+        }
+    }
+
+    /// The printed page (metres): the board and a white quiet zone of one square around it.
+    pub fn page_m(&self) -> (f64, f64) {
+        let (w, h) = self.size_m();
+        let q = self.square();
+        (w + 2.0 * q, h + 2.0 * q)
+    }
+
+    fn square(&self) -> f64 {
+        match *self {
+            Board::Chessboard { square, .. } | Board::Charuco { square, .. } => square,
+        }
+    }
+
+    /// The page rasterised at `dpi`.
+    ///
+    /// # Errors
+    /// When `dpi` is unusable or OpenCV cannot draw the board.
+    pub fn page_image(&self, dpi: f64) -> Result<image::GrayImage> {
+        if !(dpi > 0.0 && dpi <= 2400.0) {
+            return Err(Error::InvalidParameter(format!("dpi {dpi} must be in (0, 2400]")));
+        }
+        let px_per_m = dpi / 0.0254;
+        let board = self.draw(px_per_m)?;
+        let (pw, ph) = self.page_m();
+        let (wp, hp) = ((pw * px_per_m).round() as u32, (ph * px_per_m).round() as u32);
+        let q = (self.square() * px_per_m).round() as i64;
+        let mut page = image::GrayImage::from_pixel(wp, hp, image::Luma([255]));
+        image::imageops::overlay(&mut page, &board, q, q);
+        Ok(page)
+    }
+
+    /// The page as SVG in millimetres (chessboards: their squares as rectangles).
+    ///
+    /// # Errors
+    /// For a ChArUco board (print it as PDF or PNG).
+    pub fn page_svg(&self) -> Result<String> {
+        let Board::Chessboard { cols, rows, square } = *self else {
+            return Err(Error::InvalidParameter("a ChArUco board prints as PDF or PNG, not SVG".into()));
+        };
+        let mm = |v: f64| v * 1e3;
+        let (pw, ph) = self.page_m();
+        let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{:.3}mm\" height=\"{:.3}mm\" viewBox=\"0 0 {:.4} {:.4}\">\n<rect x=\"0\" y=\"0\" width=\"{:.4}\" height=\"{:.4}\" fill=\"white\"/>\n<g shape-rendering=\"crispEdges\" fill=\"black\">\n", mm(pw), mm(ph), mm(pw), mm(ph), mm(pw), mm(ph));
+        for j in 0..=rows {
+            for i in 0..=cols {
+                if (i + j) % 2 == 0 {
+                    svg += &format!("<rect x=\"{:.4}\" y=\"{:.4}\" width=\"{:.4}\" height=\"{:.4}\"/>\n", mm((i + 1) as f64 * square), mm((j + 1) as f64 * square), mm(square), mm(square));
+                }
+            }
+        }
+        svg += "</g>\n</svg>\n";
+        Ok(svg)
+    }
+
+    /// Writes the page to `path` in the format its extension names (`.svg`
+    /// for chessboards, `.pdf`, `.png`; `dpi` for the raster ones).
+    ///
+    /// # Errors
+    /// On an unknown extension or a failed write.
+    pub fn save_page(&self, path: &std::path::Path, dpi: f64) -> Result<()> {
+        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        let write = |bytes: &[u8]| std::fs::write(path, bytes).map_err(|e| Error::io(path, e));
+        match ext.as_deref() {
+            Some("svg") => write(self.page_svg()?.as_bytes()),
+            Some("pdf") => {
+                let (pw, ph) = self.page_m();
+                write(&crate::artwork::image_pdf(&self.page_image(dpi)?, pw, ph))
+            }
+            Some("png") => self.page_image(dpi)?.save(path).map_err(|source| Error::Image { path: path.to_path_buf(), source }),
+            _ => Err(Error::InvalidParameter(format!("{}: unknown format (use .svg, .pdf or .png)", path.display()))),
+        }
+    }
+
+    /// Where the board's corners are in a grey `image`: (index into
+    /// [`Board::object_points`], pixel) pairs, `None` when the board is not
+    /// found (a ChArUco view needs [`MIN_CHARUCO_CORNERS`]).
+    pub fn detect(&self, image: &image::GrayImage) -> Result<Option<Corners>> {
+        let mat = Mat::new_rows_cols_with_data(image.height() as i32, image.width() as i32, image.as_raw())?;
+        match *self {
+            Board::Chessboard { cols, rows, .. } => {
+                let mut corners = Vector::<Point2f>::new();
+                let flags = opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE | opencv::calib3d::CALIB_CB_EXHAUSTIVE | opencv::calib3d::CALIB_CB_ACCURACY;
+                let found = opencv::calib3d::find_chessboard_corners_sb(&mat, Size::new(cols as i32, rows as i32), &mut corners, flags)?;
+                if !found || corners.len() != cols * rows {
+                    return Ok(None);
+                }
+                // Sub-pixel refinement on the image gradients: the SB detector's
+                // corners are off by up to tenths of a pixel on oblique views.
+                let win = (self.min_corner_spacing(&corners) * 0.4).clamp(2.0, 11.0) as i32;
+                let criteria = TermCriteria::new(opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS, 50, 1e-4)?;
+                opencv::imgproc::corner_sub_pix(&mat, &mut corners, Size::new(win, win), Size::new(-1, -1), criteria)?;
+                Ok(Some(corners.iter().enumerate().map(|(i, p)| (i, [f64::from(p.x), f64::from(p.y)])).collect()))
+            }
+            Board::Charuco { .. } => {
+                let board = self.charuco()?;
+                let dict = opencv::aruco::get_predefined_dictionary(opencv::aruco::PREDEFINED_DICTIONARY_NAME::DICT_4X4_50)?;
+                let mut marker_corners = Vector::<Vector<Point2f>>::new();
+                let mut marker_ids = Vector::<i32>::new();
+                let params = opencv::aruco::DetectorParameters::create()?;
+                let mut rejected = Vector::<Vector<Point2f>>::new();
+                opencv::aruco::detect_markers(&mat, &dict, &mut marker_corners, &mut marker_ids, &params, &mut rejected)?;
+                if marker_ids.is_empty() {
+                    return Ok(None);
+                }
+                let mut corners = Vector::<Point2f>::new();
+                let mut ids = Vector::<i32>::new();
+                opencv::aruco::interpolate_corners_charuco(&marker_corners, &marker_ids, &mat, &board, &mut corners, &mut ids, &opencv::core::no_array(), &opencv::core::no_array(), 2)?;
+                if (ids.len()) < MIN_CHARUCO_CORNERS {
+                    return Ok(None);
+                }
+                Ok(Some(ids.iter().zip(corners.iter()).map(|(id, p)| (id as usize, [f64::from(p.x), f64::from(p.y)])).collect()))
+            }
+        }
+    }
+}
+
+impl Board {
+    /// The least distance between neighbouring detected chessboard corners (pixels).
+    fn min_corner_spacing(&self, corners: &Vector<Point2f>) -> f64 {
+        let Board::Chessboard { cols, rows, .. } = *self else { return 10.0 };
+        let at = |r: usize, c: usize| corners.get(r * cols + c).map(|p| (f64::from(p.x), f64::from(p.y))).unwrap_or((0.0, 0.0));
+        let mut least = f64::INFINITY;
+        for r in 0..rows {
+            for c in 0..cols {
+                let (x, y) = at(r, c);
+                if c + 1 < cols {
+                    let (x2, y2) = at(r, c + 1);
+                    least = least.min((x2 - x).hypot(y2 - y));
+                }
+                if r + 1 < rows {
+                    let (x2, y2) = at(r + 1, c);
+                    least = least.min((x2 - x).hypot(y2 - y));
+                }
+            }
+        }
+        least
+    }
+}
+
+/// One view's detected corners.
+#[derive(Clone, Debug)]
+pub struct View {
+    /// Where it came from (a file name, a frame number).
+    pub name: String,
+    /// (object point index, pixel).
+    pub corners: Corners,
+}
+
+/// A calibration's outcome.
+#[derive(Clone, Debug)]
+pub struct Calibration {
+    /// The camera.
+    pub camera: Camera,
+    /// RMS reprojection error over the views used, pixels.
+    pub rms_px: f64,
+    /// Per view (in input order): its name, its RMS error in the first
+    /// calibration, whether it was used in the final one.
+    pub views: Vec<(String, f64, bool)>,
+    /// Image corners (top-left, top-right, bottom-right, bottom-left) that
+    /// no view's board reached (the outer ninth of the image on both axes).
+    pub uncovered: Vec<&'static str>,
+}
+
+/// Calibrates a `width x height` camera from `views` of `board`; `fix_k3`
+/// keeps k3 at 0 (the usual choice for lenses of moderate distortion).
+///
+/// # Errors
+/// Too few views, or an OpenCV failure.
+pub fn calibrate(board: &Board, views: &[View], width: u32, height: u32, fix_k3: bool, name: &str) -> Result<Calibration> {
+    if views.len() < MIN_VIEWS {
+        return Err(Error::InvalidParameter(format!("only {} views with the board found; a calibration needs at least {MIN_VIEWS}", views.len())));
+    }
+    let object = board.object_points()?;
+    let run = |use_view: &[bool]| -> Result<(Camera, f64, Vec<f64>)> {
+        let mut obj = Vector::<Vector<Point3f>>::new();
+        let mut img = Vector::<Vector<Point2f>>::new();
+        for (v, _) in views.iter().zip(use_view).filter(|(_, &u)| u) {
+            obj.push(v.corners.iter().map(|(i, _)| Point3f::new(object[*i][0] as f32, object[*i][1] as f32, 0.0)).collect());
+            img.push(v.corners.iter().map(|(_, p)| Point2f::new(p[0] as f32, p[1] as f32)).collect());
+        }
+        let mut k = Mat::default();
+        let mut dist = Mat::default();
+        let (mut rvecs, mut tvecs) = (Vector::<Mat>::new(), Vector::<Mat>::new());
+        let (mut sd_i, mut sd_e, mut per_view) = (Mat::default(), Mat::default(), Mat::default());
+        let flags = if fix_k3 { opencv::calib3d::CALIB_FIX_K3 } else { 0 };
+        let criteria = TermCriteria::new(opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS, 100, 1e-12)?;
+        let rms = opencv::calib3d::calibrate_camera_extended(&obj, &img, Size::new(width as i32, height as i32), &mut k, &mut dist, &mut rvecs, &mut tvecs, &mut sd_i, &mut sd_e, &mut per_view, flags, criteria)?;
+        let kv = |r: i32, c: i32| -> Result<f64> { Ok(*k.at_2d::<f64>(r, c)?) };
+        let d: Vec<f64> = dist.data_typed::<f64>()?.to_vec();
+        let dist5 = [d.first().copied().unwrap_or(0.0), d.get(1).copied().unwrap_or(0.0), d.get(2).copied().unwrap_or(0.0), d.get(3).copied().unwrap_or(0.0), d.get(4).copied().unwrap_or(0.0)];
+        let camera = Camera { width, height, name: name.to_string(), fx: kv(0, 0)?, fy: kv(1, 1)?, cx: kv(0, 2)?, cy: kv(1, 2)?, dist: dist5 };
+        let errs = per_view.data_typed::<f64>()?.to_vec();
+        Ok((camera, rms, errs))
+    };
+    let all = vec![true; views.len()];
+    let (mut camera, mut rms, first) = run(&all)?;
+    let mut sorted = first.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    let keep: Vec<bool> = first.iter().map(|&e| e <= (REJECT_FACTOR * median).max(REJECT_FLOOR_PX)).collect();
+    if keep.iter().any(|k| !k) && keep.iter().filter(|k| **k).count() >= MIN_VIEWS {
+        (camera, rms, _) = run(&keep)?;
+    }
+    let used: Vec<bool> = if keep.iter().filter(|k| **k).count() >= MIN_VIEWS { keep } else { all };
+    // Coverage: did any corner land in each outer corner region of the image?
+    let (w, h) = (f64::from(width), f64::from(height));
+    let region = |x: f64, y: f64| -> Option<usize> {
+        let (left, right, top, bottom) = (x < w / 9.0 * 2.0, x > w * 7.0 / 9.0, y < h / 9.0 * 2.0, y > h * 7.0 / 9.0);
+        match (left, right, top, bottom) {
+            (true, _, true, _) => Some(0),
+            (_, true, true, _) => Some(1),
+            (_, true, _, true) => Some(2),
+            (true, _, _, true) => Some(3),
+            _ => None,
+        }
+    };
+    let mut seen = [false; 4];
+    for v in views {
+        for (_, p) in &v.corners {
+            if let Some(r) = region(p[0], p[1]) {
+                seen[r] = true;
+            }
+        }
+    }
+    let names = ["top-left", "top-right", "bottom-right", "bottom-left"];
+    let uncovered = names.iter().zip(seen).filter(|(_, s)| !s).map(|(n, _)| *n).collect();
+    let views = views.iter().zip(first).zip(used).map(|((v, e), u)| (v.name.clone(), e, u)).collect();
+    Ok(Calibration { camera, rms_px: rms, views, uncovered })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn board_specs_parse_and_refuse() {
+        assert_eq!("chessboard:9x6:0.025".parse::<Board>().unwrap(), Board::Chessboard { cols: 9, rows: 6, square: 0.025 });
+        assert_eq!("charuco:5x7:0.04:0.03".parse::<Board>().unwrap(), Board::Charuco { cols: 5, rows: 7, square: 0.04, marker: 0.03 });
+        for bad in ["chessboard:9x6", "chessboard:9:0.025", "chessboard:1x6:0.025", "chessboard:9x6:-1", "charuco:5x7:0.04:0.05", "hexagon:3x3:1", "charuco:20x20:0.01:0.005"] {
+            let err = bad.parse::<Board>().unwrap_err().to_string();
+            assert!(err.contains(bad), "{bad}: {err}");
+        }
+        let b: Board = "chessboard:4x3:0.02".parse().unwrap();
+        let pts = b.object_points().unwrap();
+        assert_eq!(pts.len(), 12);
+        assert_eq!(pts[5], [0.02, 0.02, 0.0]);
+        assert_eq!(b.size_m(), (0.1, 0.08000000000000002));
+    }
+
+    #[test]
+    fn charuco_corners_come_from_opencv() {
+        let b: Board = "charuco:5x7:0.04:0.03".parse().unwrap();
+        assert_eq!(b.object_points().unwrap().len(), 4 * 6);
+        let img = b.draw(2000.0).unwrap();
+        assert_eq!((img.width(), img.height()), (400, 560));
+    }
+}
