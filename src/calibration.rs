@@ -385,7 +385,8 @@ mod tests {
         let pts = b.object_points().unwrap();
         assert_eq!(pts.len(), 12);
         assert_eq!(pts[5], [0.02, 0.02, 0.0]);
-        assert_eq!(b.size_m(), (0.1, 0.08000000000000002));
+        let (w, h) = b.size_m();
+        assert!((w - 0.1).abs() < 1e-12 && (h - 0.08).abs() < 1e-12, "{w} {h}");
     }
 
     #[test]
