@@ -235,6 +235,108 @@ pub struct TagPose {
     pub ambiguous: bool,
 }
 
+/// The tag's 8 x 8 bitmap (black border, 6 x 6 data) from OpenCV's
+/// DICT_APRILTAG_36h11, row 0 at the top as printed.
+///
+/// # Errors
+/// When OpenCV cannot draw the marker (an id outside the dictionary).
+pub fn tag_bitmap(id: i32) -> Result<Vec<u8>> {
+    let dict = opencv::aruco::get_predefined_dictionary(opencv::aruco::PREDEFINED_DICTIONARY_NAME::DICT_APRILTAG_36h11)?;
+    let mut img = Mat::default();
+    opencv::aruco::draw_marker(&dict, id, 8, &mut img, 1)?;
+    Ok(img.data_typed::<u8>()?.to_vec())
+}
+
+/// The points of a tag (tag frame, metres) where four of its 8 x 8 cells
+/// meet as a checkerboard cross (two black cells on one diagonal, two
+/// white on the other): corners the image pins down as sharply as the
+/// tag's outer corners, and many more of them.
+pub fn tag_junctions(bitmap: &[u8], tag_size: f64) -> Vec<[f64; 3]> {
+    let cell = |r: usize, c: usize| bitmap[r * 8 + c] > 127;
+    let mut out = Vec::new();
+    for j in 1..8 {
+        for i in 1..8 {
+            let (tl, tr, bl, br) = (cell(j - 1, i - 1), cell(j - 1, i), cell(j, i - 1), cell(j, i));
+            // Only crosses: an L corner (one or three white cells) moves
+            // inward under blur, and with L corners the reading got worse.
+            if tl == br && tr == bl && tl != tr {
+                out.push([-tag_size / 2.0 + i as f64 * tag_size / 8.0, tag_size / 2.0 - j as f64 * tag_size / 8.0, 0.0]);
+            }
+        }
+    }
+    out
+}
+
+/// Least cell size (pixels) at which [`refine_pose`] looks for junctions.
+pub const REFINE_MIN_CELL_PX: f64 = 4.0;
+
+/// Refines `initial` (from the four corners) with the tag's cross
+/// junctions ([`tag_junctions`]): each is found near where the pose puts it
+/// (`cornerSubPix`), and the pose is re-solved (Levenberg-Marquardt) over
+/// the corners and the junctions found. Four corners leave a small tag's
+/// tilt loose (0.1 px of corner error can tilt a 50-pixel tag by 5
+/// degrees); a dozen more points spread over the tag hold it. Returns
+/// `initial` unchanged when the tag is too small in the image or too few
+/// junctions are found.
+///
+/// # Errors
+/// When an OpenCV call fails.
+pub fn refine_pose(camera: &Camera, image: &image::GrayImage, junctions: &[[f64; 3]], corners: &[[f64; 2]; 4], tag_size: f64, initial: &TagPose) -> Result<TagPose> {
+    let edge = (0..4).map(|i| (corners[i][0] - corners[(i + 1) % 4][0]).hypot(corners[i][1] - corners[(i + 1) % 4][1])).fold(f64::INFINITY, f64::min);
+    let cell_px = edge / 8.0;
+    if cell_px < REFINE_MIN_CELL_PX || junctions.len() < 4 {
+        return Ok(*initial);
+    }
+    let (w, h) = (f64::from(image.width()), f64::from(image.height()));
+    let predicted: Vec<_> = junctions.iter().filter_map(|p| camera.project(&initial.pose.apply(&nalgebra::Point3::new(p[0], p[1], p[2])).coords).map(|q| (*p, q))).collect();
+    let margin = cell_px;
+    let inside: Vec<_> = predicted.into_iter().filter(|(_, q)| q.x > margin && q.y > margin && q.x < w - margin && q.y < h - margin).collect();
+    if inside.len() < 4 {
+        return Ok(*initial);
+    }
+    let mat = Mat::new_rows_cols_with_data(image.height() as i32, image.width() as i32, image.as_raw())?;
+    let mut found: Vector<opencv::core::Point2f> = inside.iter().map(|(_, q)| opencv::core::Point2f::new(q.x as f32, q.y as f32)).collect();
+    let win = (cell_px * 0.35).floor().max(2.0) as i32;
+    let criteria = opencv::core::TermCriteria::new(opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS, 30, 1e-3)?;
+    opencv::imgproc::corner_sub_pix(&mat, &mut found, opencv::core::Size::new(win, win), opencv::core::Size::new(-1, -1), criteria)?;
+    let half = tag_size / 2.0;
+    let mut object: Vec<Point3d> = [(-half, half), (half, half), (half, -half), (-half, -half)].iter().map(|&(x, y)| Point3d::new(x, y, 0.0)).collect();
+    let mut pixels: Vec<opencv::core::Point2d> = corners.iter().map(|c| opencv::core::Point2d::new(c[0], c[1])).collect();
+    for ((p, q), f) in inside.iter().zip(found.iter()) {
+        // A junction that wandered off was not one (blur, occlusion).
+        if (f64::from(f.x) - q.x).hypot(f64::from(f.y) - q.y) < 0.3 * cell_px {
+            object.push(Point3d::new(p[0], p[1], p[2]));
+            pixels.push(opencv::core::Point2d::new(f64::from(f.x), f64::from(f.y)));
+        }
+    }
+    if object.len() < 6 {
+        return Ok(*initial);
+    }
+    let (r, t) = initial.pose.rvec_tvec();
+    // 3 x 1 columns: OpenCV 4.6's solvePnPRefineLM reads and writes them by
+    // row and, given 1 x 3 rows, silently leaves them as they were.
+    let mut rvec = Mat::from_slice(&r)?.reshape(1, 3)?.try_clone()?;
+    let mut tvec = Mat::from_slice(&t)?.reshape(1, 3)?.try_clone()?;
+    let object: Vector<Point3d> = object.into_iter().collect();
+    let pixels: Vector<opencv::core::Point2d> = pixels.into_iter().collect();
+    let criteria = opencv::core::TermCriteria::new(opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS, 20, 1e-10)?;
+    opencv::calib3d::solve_pnp_refine_lm(&object, &pixels, &camera.k_mat()?, &camera.dist_mat()?, &mut rvec, &mut tvec, criteria)?;
+    let v = |m: &Mat| -> Result<[f64; 3]> {
+        let d = m.data_typed::<f64>()?;
+        Ok([d[0], d[1], d[2]])
+    };
+    let pose = CameraFromTag::from_rvec_tvec(v(&rvec)?, v(&tvec)?);
+    // The corners' reprojection error under the refined pose, as for the initial one.
+    let err = (corners
+        .iter()
+        .zip([(-half, half), (half, half), (half, -half), (-half, -half)])
+        .filter_map(|(c, (x, y))| camera.project(&pose.apply(&nalgebra::Point3::new(x, y, 0.0)).coords).map(|q| (q.x - c[0]).powi(2) + (q.y - c[1]).powi(2)))
+        .sum::<f64>()
+        / 4.0)
+        .sqrt();
+    Ok(TagPose { pose, reprojection_error_px: err, ambiguous: initial.ambiguous })
+}
+
 /// Pose of a tag of edge `tag_size` (metres) from its corners.
 ///
 /// # Errors

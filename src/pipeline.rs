@@ -8,7 +8,7 @@
 use crate::camera::Camera;
 use crate::decode::{DecodeOptions, Decoder, Normalise, LOW_CONFIDENCE};
 use crate::error::{Error, Result};
-use crate::fiducial::{tag_pose, ApriltagConfig, Detection, DetectorKind, TagDetector};
+use crate::fiducial::{refine_pose, tag_bitmap, tag_junctions, tag_pose, ApriltagConfig, Detection, DetectorKind, TagDetector};
 use crate::geometry::CameraFromTag;
 use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
 use crate::projection::{reading_window_with, Window, WindowOptions, MIN_FACING_COS};
@@ -178,6 +178,8 @@ pub struct PipelineConfig {
     /// Look for each tag near where it was in the last frame (videos);
     /// off, every frame is searched whole.
     pub tracking: bool,
+    /// Refine each tag's pose with its cross junctions ([`refine_pose`]).
+    pub refine_pose: bool,
 }
 
 impl Default for PipelineConfig {
@@ -194,6 +196,7 @@ impl Default for PipelineConfig {
             reader: ReaderOptions::BEST,
             low_confidence: LOW_CONFIDENCE,
             tracking: true,
+            refine_pose: true,
         }
     }
 }
@@ -221,6 +224,8 @@ pub struct Pipeline {
     roi_detector: TagDetector,
     /// Per robot, per wheel.
     states: Vec<Vec<WheelState>>,
+    /// Per robot: its tag's cross junctions (tag frame).
+    junctions: Vec<Vec<[f64; 3]>>,
     scratch: Scratch,
     timing: Option<TimingHook>,
     keep_windows: bool,
@@ -279,7 +284,8 @@ impl Pipeline {
         }
         let states = rig.robots.iter().map(|r| r.wheels.iter().map(|w| config.reader.wheel_state(w)).collect()).collect();
         let tracks = vec![None; rig.robots.len()];
-        Ok(Pipeline { camera, rig, config, detector, roi_detector, states, scratch: Scratch::default(), timing: None, keep_windows: false, windows: Vec::new(), tracks, since_full_scan: 0, crop: Vec::new() })
+        let junctions = rig.robots.iter().map(|r| tag_bitmap(r.tag_id).map(|b| tag_junctions(&b, r.tag_size))).collect::<Result<Vec<_>>>()?;
+        Ok(Pipeline { camera, rig, config, detector, roi_detector, states, junctions, scratch: Scratch::default(), timing: None, keep_windows: false, windows: Vec::new(), tracks, since_full_scan: 0, crop: Vec::new() })
     }
 
     /// Keeps each frame's reading windows (for annotated output).
@@ -335,7 +341,10 @@ impl Pipeline {
             let id = self.rig.robots[k].tag_id;
             let Some(det) = best_of(detections.iter(), id) else { continue };
             let t = Instant::now();
-            let pose = tag_pose(&self.camera, &det.corners, self.rig.robots[k].tag_size)?;
+            let mut pose = tag_pose(&self.camera, &det.corners, self.rig.robots[k].tag_size)?;
+            if self.config.refine_pose {
+                pose = refine_pose(&self.camera, image, &self.junctions[k], &det.corners, self.rig.robots[k].tag_size, &pose)?;
+            }
             self.time(Stage::Pose, t);
             let wheels = self.read_robot(k, &pose.pose, image);
             let (rvec, tvec) = pose.pose.rvec_tvec();

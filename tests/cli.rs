@@ -103,7 +103,7 @@ fn bad_flags_are_refused() {
     let err = fails(&["sequence", "table", "--n", "9..3"]);
     assert!(err.contains("--n"), "{err}");
     let err = fails(&["calibrate"]);
-    assert!(err.contains("not implemented yet"), "{err}");
+    assert!(err.contains("--out"), "{err}");
 }
 
 /// Prints a codebook, reads the PNG back and recovers every bit of every

@@ -134,3 +134,37 @@ fn moderate_noise_still_reads_most_wheels() {
     eprintln!("noise 0.5: {ok}/{n}");
     assert!(ok as f64 >= 0.9 * n as f64, "{ok}/{n}");
 }
+
+/// The tag's cross junctions hold its pose: on clean frames the refined
+/// pose is tilted less than the four-corner one, on average and at worst.
+#[test]
+fn junction_refinement_steadies_the_tag_pose() {
+    use codewheel::fiducial::{refine_pose, tag_bitmap, tag_junctions, tag_pose, ApriltagConfig, DetectorKind, TagDetector};
+    let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    let robot = &rig.robots[0];
+    let mut sim = Simulator::new(camera.clone(), camera_pose(0.8, 0.0), rig.clone(), SimConfig::default()).unwrap();
+    let mut det = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig { refine_edges: true, quad_sigma: 0.8, ..ApriltagConfig::default() }).unwrap();
+    let junctions = tag_junctions(&tag_bitmap(robot.tag_id).unwrap(), robot.tag_size);
+    assert!(junctions.len() >= 4, "{} junctions", junctions.len());
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let (mut plain, mut refined) = (Vec::new(), Vec::new());
+    for i in 0..40 {
+        let state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 0.0, &mut rng).unwrap();
+        let f = sim.render(i, &state, &mut rng).unwrap();
+        let truth = codewheel::geometry::CameraFromTag::from_rvec_tvec(f.truth.robots[0].rvec, f.truth.robots[0].tvec);
+        let found = det.detect(f.image.as_raw(), f.image.width(), f.image.height()).unwrap();
+        let Some(d) = found.iter().find(|d| d.id == robot.tag_id) else { continue };
+        let p0 = tag_pose(&camera, &d.corners, robot.tag_size).unwrap();
+        let p1 = refine_pose(&camera, &f.image, &junctions, &d.corners, robot.tag_size, &p0).unwrap();
+        let angle = |p: &codewheel::geometry::CameraFromTag| (p.rotation().inverse() * truth.rotation()).angle().to_degrees();
+        plain.push(angle(&p0.pose));
+        refined.push(angle(&p1.pose));
+    }
+    assert!(plain.len() >= 38);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    eprintln!("rotation error: four corners mean {:.2} max {:.2} deg; refined mean {:.2} max {:.2} deg", mean(&plain), max(&plain), mean(&refined), max(&refined));
+    assert!(mean(&refined) < 0.8 * mean(&plain), "refined {} against {}", mean(&refined), mean(&plain));
+    assert!(max(&refined) < max(&plain) && max(&refined) < 2.0, "worst {} against {}", max(&refined), max(&plain));
+}

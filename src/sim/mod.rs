@@ -23,8 +23,6 @@ use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
 use crate::rig::Rig;
 use image::GrayImage;
 use nalgebra::Point3;
-use opencv::core::Mat;
-use opencv::prelude::*;
 use rand::Rng;
 
 /// Default samples per pixel side: 4 x 4 = 16 samples, so a bit edge inside
@@ -70,17 +68,7 @@ pub struct Simulator {
     clean: Vec<f32>,
 }
 
-/// The tag's 8 x 8 bitmap (black border, 6 x 6 data) from OpenCV's
-/// DICT_APRILTAG_36h11, row 0 at the top as printed.
-///
-/// # Errors
-/// When OpenCV cannot draw the marker (an id outside the dictionary).
-pub fn tag_bitmap(id: i32) -> Result<Vec<u8>> {
-    let dict = opencv::aruco::get_predefined_dictionary(opencv::aruco::PREDEFINED_DICTIONARY_NAME::DICT_APRILTAG_36h11)?;
-    let mut img = Mat::default();
-    opencv::aruco::draw_marker(&dict, id, 8, &mut img, 1)?;
-    Ok(img.data_typed::<u8>()?.to_vec())
-}
+pub use crate::fiducial::tag_bitmap;
 
 impl Simulator {
     /// A simulator for `rig` seen by `camera` posed at `camera_from_world`.
