@@ -267,6 +267,10 @@ pub fn tag_junctions(bitmap: &[u8], tag_size: f64) -> Vec<[f64; 3]> {
     out
 }
 
+/// Largest RMS residual (pixels) of the points under a refined pose for
+/// [`refine_pose`] to keep it.
+pub const REFINE_MAX_RESIDUAL_PX: f64 = 0.2;
+
 /// Least cell size (pixels) at which [`refine_pose`] looks for junctions.
 pub const REFINE_MIN_CELL_PX: f64 = 4.0;
 
@@ -297,7 +301,7 @@ pub fn refine_pose(camera: &Camera, image: &image::GrayImage, junctions: &[[f64;
     let mat = Mat::new_rows_cols_with_data(image.height() as i32, image.width() as i32, image.as_raw())?;
     let mut found: Vector<opencv::core::Point2f> = inside.iter().map(|(_, q)| opencv::core::Point2f::new(q.x as f32, q.y as f32)).collect();
     let win = (cell_px * 0.35).floor().max(2.0) as i32;
-    let criteria = opencv::core::TermCriteria::new(opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS, 30, 1e-3)?;
+    let criteria = opencv::core::TermCriteria::new(opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS, 12, 1e-2)?;
     opencv::imgproc::corner_sub_pix(&mat, &mut found, opencv::core::Size::new(win, win), opencv::core::Size::new(-1, -1), criteria)?;
     let half = tag_size / 2.0;
     let mut object: Vec<Point3d> = [(-half, half), (half, half), (half, -half), (-half, -half)].iter().map(|&(x, y)| Point3d::new(x, y, 0.0)).collect();
@@ -319,13 +323,25 @@ pub fn refine_pose(camera: &Camera, image: &image::GrayImage, junctions: &[[f64;
     let mut tvec = Mat::from_slice(&t)?.reshape(1, 3)?.try_clone()?;
     let object: Vector<Point3d> = object.into_iter().collect();
     let pixels: Vector<opencv::core::Point2d> = pixels.into_iter().collect();
-    let criteria = opencv::core::TermCriteria::new(opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS, 20, 1e-10)?;
+    let criteria = opencv::core::TermCriteria::new(opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS, 4, 1e-8)?;
     opencv::calib3d::solve_pnp_refine_lm(&object, &pixels, &camera.k_mat()?, &camera.dist_mat()?, &mut rvec, &mut tvec, criteria)?;
     let v = |m: &Mat| -> Result<[f64; 3]> {
         let d = m.data_typed::<f64>()?;
         Ok([d[0], d[1], d[2]])
     };
     let pose = CameraFromTag::from_rvec_tvec(v(&rvec)?, v(&tvec)?);
+    // Every point's residual under the refined pose: junctions blurred or
+    // drowned in noise are found loosely, and then four corners do better.
+    let residual = (object
+        .iter()
+        .zip(pixels.iter())
+        .filter_map(|(o, p)| camera.project(&pose.apply(&nalgebra::Point3::new(o.x, o.y, o.z)).coords).map(|q| (q.x - p.x).powi(2) + (q.y - p.y).powi(2)))
+        .sum::<f64>()
+        / object.len() as f64)
+        .sqrt();
+    if residual > REFINE_MAX_RESIDUAL_PX {
+        return Ok(*initial);
+    }
     // The corners' reprojection error under the refined pose, as for the initial one.
     let err = (corners
         .iter()
