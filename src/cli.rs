@@ -30,7 +30,9 @@ enum Command {
     /// Parallel sequences: phasing into a codebook, validation.
     #[command(subcommand)]
     Codebook(CodebookCommand),
-    /// Printable true-scale tread strips (SVG, PDF, PNG) from a codebook.
+    /// Printable true-scale tread strips from a codebook, or calibration boards (SVG, PDF, PNG).
+    ///
+    /// Example: codewheel print --board chessboard:9x6:0.025 --out board.pdf
     Print(PrintArgs),
     /// Synthetic camera frames of robots with coded wheels, with noise and exact truth.
     ///

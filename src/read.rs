@@ -46,8 +46,10 @@ pub struct ReadArgs {
     /// Samples per bit p.
     #[arg(long, default_value_t = DEFAULT_SAMPLES_PER_BIT)]
     samples_per_bit: usize,
-    /// Wheel reader: blur (every improvement, the default), long, wide, ncc,
-    /// robust, or paper (the paper's decoder); see `codewheel evaluate`.
+    /// Wheel reader: blur (every single-frame improvement, the default),
+    /// track (blur filtered over the frames of a video or live stream; not
+    /// for unrelated images), long, wide, ncc, robust, or paper (the
+    /// paper's decoder); see `codewheel evaluate`.
     #[arg(long, default_value = "blur")]
     reader: String,
     /// Frames per second of an image sequence (for time stamps).
