@@ -23,11 +23,14 @@ build: deps
 	$(CARGO) build --release
 
 # The main job on the committed demo: read the demo video (fixtures/demo) and
-# compare with its truth, writing readings and an annotated video; then the
-# sequence side: validate the committed encoders and print the 2x(10,2) tread.
+# compare with its truth, writing readings, an annotated video, an MCAP
+# recording and an HTML report; then the sequence side: validate the
+# committed encoders and print the 2x(10,2) tread.
 demo: build
 	mkdir -p target/demo
-	./target/release/codewheel read --out target/demo/readings.jsonl --annotate target/demo/annotated.mp4
+	./target/release/codewheel read --out target/demo/readings.jsonl --annotate target/demo/annotated.mp4 --mcap target/demo/demo.mcap
+	./target/release/codewheel report target/demo/readings.jsonl --truth fixtures/demo/truth.jsonl \
+	    --rig fixtures/demo/rig.json --out target/demo/report.html
 	./target/release/codewheel codebook check fixtures/codebooks/*.json
 	./target/release/codewheel print --codebook fixtures/codebooks/2x10-2.json \
 	    --radius 0.055 --width 0.012 \
