@@ -13,6 +13,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use crate::read::tree_path;
+
 /// The paper's six encoders (Fig. 5), in its order.
 const PAPER_ENCODERS: [&str; 6] = ["10-1", "8-1", "10-2", "2x8-1", "3x8-1", "2x10-2"];
 
@@ -77,16 +79,6 @@ pub struct EvaluateArgs {
     out: PathBuf,
 }
 
-/// A file of the source tree: from the working directory, else beside the binary's sources.
-fn tree_path(rel: &str) -> PathBuf {
-    let here = PathBuf::from(rel);
-    if here.exists() {
-        here
-    } else {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
-    }
-}
-
 fn readers(spec: Option<&str>, mode: Mode) -> Result<Vec<(String, ReaderOptions)>> {
     match spec {
         None => Ok(READERS.iter().filter(|r| mode == Mode::Video || !r.2.temporal).map(|r| (r.0.to_string(), r.2)).collect()),
@@ -94,7 +86,7 @@ fn readers(spec: Option<&str>, mode: Mode) -> Result<Vec<(String, ReaderOptions)
             .split(',')
             .map(|name| {
                 let name = name.trim();
-                ReaderOptions::named(name).map(|o| (name.to_string(), o)).with_context(|| format!("unknown reader {name:?}: one of {}", READERS.map(|r| r.0).join(", ")))
+                Ok((name.to_string(), ReaderOptions::parse(name)?))
             })
             .collect(),
     }

@@ -92,6 +92,14 @@ impl ReaderOptions {
         READERS.iter().find(|r| r.0 == name).map(|r| r.2)
     }
 
+    /// The reader of [`READERS`] called `name`, or an error listing them.
+    ///
+    /// # Errors
+    /// When no reader has that name.
+    pub fn parse(name: &str) -> Result<Self> {
+        Self::named(name).ok_or_else(|| Error::InvalidParameter(format!("unknown reader {name:?}: one of {}", READERS.map(|r| r.0).join(", "))))
+    }
+
     /// A decoder for `wheel` with these options.
     pub fn decoder(&self, wheel: &Wheel) -> Decoder {
         Decoder::with_options(&wheel.codebook, self.window.per_bit, self.window.bits_for(&wheel.codebook), self.decode)

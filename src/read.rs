@@ -9,7 +9,7 @@ use codewheel::fiducial::{DetectorKind, TagDetector};
 use codewheel::geometry::CameraFromTag;
 use codewheel::output::{read_json_lines, FrameReadings, JsonLinesWriter, WheelStatus};
 use codewheel::recording::McapRecorder;
-use codewheel::pipeline::{detect_with_pose, Pipeline, PipelineConfig, ReaderOptions, DEFAULT_SAMPLES_PER_BIT, READERS};
+use codewheel::pipeline::{detect_with_pose, Pipeline, PipelineConfig, ReaderOptions, DEFAULT_SAMPLES_PER_BIT};
 use codewheel::rig::Rig;
 use codewheel::source::{DeviceRequest, Input, Source};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -79,8 +79,9 @@ pub struct ReadArgs {
     udp: Option<String>,
 }
 
-/// Where the committed demo lives: the working directory, else the source tree.
-fn demo_path(rel: &str) -> PathBuf {
+/// A file of the source tree (the committed demo, fixtures, calibrations):
+/// from the working directory, else beside the binary's sources.
+pub fn tree_path(rel: &str) -> PathBuf {
     let here = PathBuf::from(rel);
     if here.exists() {
         here
@@ -190,24 +191,24 @@ fn csv_rows(out: &mut impl Write, f: &FrameReadings) -> std::io::Result<()> {
 
 pub fn run(a: ReadArgs) -> Result<()> {
     let demo = a.input.is_none();
-    let input_spec = a.input.clone().unwrap_or_else(|| demo_path("fixtures/demo/demo.mp4").to_string_lossy().into_owned());
+    let input_spec = a.input.clone().unwrap_or_else(|| tree_path("fixtures/demo/demo.mp4").to_string_lossy().into_owned());
     let rig_path = match (&a.rig, demo) {
         (Some(r), _) => r.clone(),
-        (None, true) => demo_path("fixtures/demo/rig.json"),
+        (None, true) => tree_path("fixtures/demo/rig.json"),
         (None, false) => bail!("--rig is needed with an INPUT"),
     };
     let calib_path = match (&a.calib, demo) {
         (Some(c), _) => c.clone(),
-        (None, true) => demo_path("calib/sim-640x480.yaml"),
+        (None, true) => tree_path("calib/sim-640x480.yaml"),
         (None, false) => bail!("--calib is needed with an INPUT"),
     };
-    let truth_path = a.truth.clone().or_else(|| demo.then(|| demo_path("fixtures/demo/truth.jsonl")));
+    let truth_path = a.truth.clone().or_else(|| demo.then(|| tree_path("fixtures/demo/truth.jsonl")));
     if !(a.fps > 0.0 && a.fps.is_finite()) {
         bail!("--fps must be positive");
     }
     let camera = Camera::load(&calib_path)?;
     let rig = Rig::load(&rig_path)?;
-    let mut reader = ReaderOptions::named(&a.reader).with_context(|| format!("unknown --reader {:?}: one of {}", a.reader, READERS.map(|r| r.0).join(", ")))?;
+    let mut reader = ReaderOptions::parse(&a.reader).context("--reader")?;
     reader.window.per_bit = a.samples_per_bit;
     let config = PipelineConfig { detector: a.detector.parse::<DetectorKind>()?, reader, ..PipelineConfig::default() };
     let input = Input::resolve(&input_spec)?;
