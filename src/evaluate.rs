@@ -20,7 +20,6 @@ use crate::codebook::{derive_seed, Codebook};
 use crate::compare::{angle_diff, percentile};
 use crate::error::{Error, Result};
 use crate::geometry::{CameraFromTag, CameraFromWorld};
-use crate::output::WheelStatus;
 use crate::pipeline::{read_wheel, Pipeline, PipelineConfig, ReaderOptions, Scratch, LONG_WINDOW_BITS};
 use crate::rig::Rig;
 use crate::sim::noise::{self, perturb_pose};
@@ -285,10 +284,7 @@ impl EvalConfig {
 
 /// Error of a reading in bits, `None` when there is no angle.
 fn error_bits(reading: &crate::output::WheelReading, truth: f64, k: usize) -> Option<f64> {
-    if reading.status == WheelStatus::NotVisible {
-        return None;
-    }
-    reading.angle_rad.map(|a| angle_diff(a, truth).abs() * k as f64 / TAU)
+    reading.read_angle().map(|a| angle_diff(a, truth).abs() * k as f64 / TAU)
 }
 
 /// Per level, per reader, per frame: the error in bits, if read.

@@ -83,6 +83,12 @@ impl WheelReading {
         WheelReading { name: name.into(), status, angle_rad: Some(a), angle_deg: Some(a.to_degrees()), confidence }
     }
 
+    /// The angle, when the wheel was read (`ok` or `low_confidence`); a
+    /// `not_visible` wheel has none even where the simulator's truth records it.
+    pub fn read_angle(&self) -> Option<f64> {
+        self.angle_rad.filter(|_| self.status != WheelStatus::NotVisible)
+    }
+
     /// A wheel with no angle.
     pub fn not_visible(name: &str) -> Self {
         WheelReading { name: name.into(), status: WheelStatus::NotVisible, angle_rad: None, angle_deg: None, confidence: 0.0 }

@@ -125,7 +125,7 @@ impl McapRecorder {
         let (mut names, mut positions, mut velocities) = (Vec::new(), Vec::new(), Vec::new());
         for r in &frame.robots {
             for w in &r.wheels {
-                let (crate::output::WheelStatus::Ok | crate::output::WheelStatus::LowConfidence, Some(a)) = (w.status, w.angle_rad) else { continue };
+                let Some(a) = w.read_angle() else { continue };
                 let name = format!("{}/{}", r.name, w.name);
                 let u = self.unwrappers.entry(name.clone()).or_default().push(frame.frame, frame.time_s, a);
                 names.push(name);

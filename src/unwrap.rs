@@ -90,10 +90,7 @@ pub fn series(frames: &[FrameReadings]) -> BTreeMap<String, Vec<SeriesPoint>> {
         for r in &f.robots {
             for w in &r.wheels {
                 let key = format!("{}/{}", r.name, w.name);
-                let reading = match (w.status, w.angle_rad) {
-                    (WheelStatus::NotVisible, _) | (_, None) => None,
-                    (_, Some(a)) => Some((a, unwrappers.entry(key.clone()).or_default().push(f.frame, f.time_s, a))),
-                };
+                let reading = w.read_angle().map(|a| (a, unwrappers.entry(key.clone()).or_default().push(f.frame, f.time_s, a)));
                 out.entry(key).or_default().push(SeriesPoint { frame: f.frame, time_s: f.time_s, status: w.status, confidence: w.confidence, reading });
             }
         }
