@@ -247,6 +247,13 @@ pub fn tag_bitmap(id: i32) -> Result<Vec<u8>> {
     Ok(img.data_typed::<u8>()?.to_vec())
 }
 
+/// The outer corners of a tag of edge `tag_size` (tag frame, metres), in
+/// OpenCV order: top-left, top-right, bottom-right, bottom-left as printed.
+pub fn tag_corner_points(tag_size: f64) -> [nalgebra::Point3<f64>; 4] {
+    let h = tag_size / 2.0;
+    [(-h, h), (h, h), (h, -h), (-h, -h)].map(|(x, y)| nalgebra::Point3::new(x, y, 0.0))
+}
+
 /// The points of a tag (tag frame, metres) where four of its 8 x 8 cells
 /// meet as a checkerboard cross (two black cells on one diagonal, two
 /// white on the other): corners the image pins down as sharply as the
@@ -303,8 +310,7 @@ pub fn refine_pose(camera: &Camera, image: &image::GrayImage, junctions: &[[f64;
     let win = (cell_px * 0.35).floor().max(2.0) as i32;
     let criteria = opencv::core::TermCriteria::new(opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS, 12, 1e-2)?;
     opencv::imgproc::corner_sub_pix(&mat, &mut found, opencv::core::Size::new(win, win), opencv::core::Size::new(-1, -1), criteria)?;
-    let half = tag_size / 2.0;
-    let mut object: Vec<Point3d> = [(-half, half), (half, half), (half, -half), (-half, -half)].iter().map(|&(x, y)| Point3d::new(x, y, 0.0)).collect();
+    let mut object: Vec<Point3d> = tag_corner_points(tag_size).iter().map(|p| Point3d::new(p.x, p.y, p.z)).collect();
     let mut pixels: Vec<opencv::core::Point2d> = corners.iter().map(|c| opencv::core::Point2d::new(c[0], c[1])).collect();
     for ((p, q), f) in inside.iter().zip(found.iter()) {
         // A junction that wandered off was not one (blur, occlusion).
@@ -330,27 +336,20 @@ pub fn refine_pose(camera: &Camera, image: &image::GrayImage, junctions: &[[f64;
         Ok([d[0], d[1], d[2]])
     };
     let pose = CameraFromTag::from_rvec_tvec(v(&rvec)?, v(&tvec)?);
-    // Every point's residual under the refined pose: junctions blurred or
-    // drowned in noise are found loosely, and then four corners do better.
-    let residual = (object
+    // Every point's squared residual under the refined pose (the corners
+    // first): junctions blurred or drowned in noise are found loosely, and
+    // then four corners do better.
+    let squared: Vec<f64> = object
         .iter()
         .zip(pixels.iter())
-        .filter_map(|(o, p)| camera.project(&pose.apply(&nalgebra::Point3::new(o.x, o.y, o.z)).coords).map(|q| (q.x - p.x).powi(2) + (q.y - p.y).powi(2)))
-        .sum::<f64>()
-        / object.len() as f64)
-        .sqrt();
-    if residual > REFINE_MAX_RESIDUAL_PX {
+        .map(|(o, p)| camera.project(&pose.apply(&nalgebra::Point3::new(o.x, o.y, o.z)).coords).map_or(0.0, |q| (q.x - p.x).powi(2) + (q.y - p.y).powi(2)))
+        .collect();
+    let rms = |v: &[f64]| (v.iter().sum::<f64>() / v.len() as f64).sqrt();
+    if rms(&squared) > REFINE_MAX_RESIDUAL_PX {
         return Ok(*initial);
     }
-    // The corners' reprojection error under the refined pose, as for the initial one.
-    let err = (corners
-        .iter()
-        .zip([(-half, half), (half, half), (half, -half), (-half, -half)])
-        .filter_map(|(c, (x, y))| camera.project(&pose.apply(&nalgebra::Point3::new(x, y, 0.0)).coords).map(|q| (q.x - c[0]).powi(2) + (q.y - c[1]).powi(2)))
-        .sum::<f64>()
-        / 4.0)
-        .sqrt();
-    Ok(TagPose { pose, reprojection_error_px: err, ambiguous: initial.ambiguous })
+    // The corners' reprojection error, as reported for the initial pose.
+    Ok(TagPose { pose, reprojection_error_px: rms(&squared[..4]), ambiguous: initial.ambiguous })
 }
 
 /// Pose of a tag of edge `tag_size` (metres) from its corners.
@@ -358,8 +357,7 @@ pub fn refine_pose(camera: &Camera, image: &image::GrayImage, junctions: &[[f64;
 /// # Errors
 /// When OpenCV's solver fails or returns no solution.
 pub fn tag_pose(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64) -> Result<TagPose> {
-    let h = tag_size / 2.0;
-    let object: Vector<Point3d> = [(-h, h), (h, h), (h, -h), (-h, -h)].iter().map(|&(x, y)| Point3d::new(x, y, 0.0)).collect();
+    let object: Vector<Point3d> = tag_corner_points(tag_size).iter().map(|p| Point3d::new(p.x, p.y, p.z)).collect();
     let image: Vector<opencv::core::Point2d> = corners.iter().map(|c| opencv::core::Point2d::new(c[0], c[1])).collect();
     let mut rvecs: Vector<Mat> = Vector::new();
     let mut tvecs: Vector<Mat> = Vector::new();

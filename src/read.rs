@@ -5,7 +5,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::camera::Camera;
 use codewheel::compare::{compare, WheelScore};
-use codewheel::fiducial::{DetectorKind, TagDetector};
+use codewheel::fiducial::{tag_corner_points, DetectorKind, TagDetector};
 use codewheel::geometry::CameraFromTag;
 use codewheel::output::{read_json_lines, FrameReadings, JsonLinesWriter, WheelStatus};
 use codewheel::recording::McapRecorder;
@@ -128,8 +128,7 @@ impl Annotator {
             let pose = CameraFromTag::from_rvec_tvec(r.rvec, r.tvec);
             let s = robot.tag_size;
             let proj = |x: f64, y: f64, z: f64| camera.project(&pose.apply(&Point3::new(x, y, z)).coords);
-            let h = s / 2.0;
-            let corners: Vec<_> = [(-h, h), (h, h), (h, -h), (-h, -h)].iter().filter_map(|&(x, y)| proj(x, y, 0.0)).collect();
+            let corners: Vec<_> = tag_corner_points(s).iter().filter_map(|p| proj(p.x, p.y, p.z)).collect();
             for i in 0..corners.len() {
                 opencv::imgproc::line(&mut img, pt(&corners[i]), pt(&corners[(i + 1) % corners.len()]), Scalar::new(0.0, 255.0, 0.0, 0.0), 1, opencv::imgproc::LINE_AA, 0)?;
             }

@@ -22,7 +22,6 @@ use crate::geometry::{CameraFromTag, CameraFromWorld};
 use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
 use crate::rig::Rig;
 use image::GrayImage;
-use nalgebra::Point3;
 use rand::Rng;
 
 /// Default samples per pixel side: 4 x 4 = 16 samples, so a bit edge inside
@@ -139,9 +138,8 @@ impl Simulator {
                 let robot = &self.rig.robots[rs.robot];
                 let pose: CameraFromTag = *cfw * rs.world_from_tag;
                 let (rvec, tvec) = pose.rvec_tvec();
-                let h = robot.tag_size / 2.0;
-                let corners = [(-h, h), (h, h), (h, -h), (-h, -h)].map(|(x, y)| {
-                    let p = self.camera.project(&pose.apply(&Point3::new(x, y, 0.0)).coords).unwrap_or(nalgebra::Point2::new(f64::NAN, f64::NAN));
+                let corners = crate::fiducial::tag_corner_points(robot.tag_size).map(|c| {
+                    let p = self.camera.project(&pose.apply(&c).coords).unwrap_or(nalgebra::Point2::new(f64::NAN, f64::NAN));
                     [p.x, p.y]
                 });
                 let wheels = robot
