@@ -147,11 +147,43 @@ impl Board {
         (w + 2.0 * q, h + 2.0 * q)
     }
 
-    fn square(&self) -> f64 {
+    /// The square edge (metres).
+    pub fn square(&self) -> f64 {
         match *self {
             Board::Chessboard { square, .. } | Board::Charuco { square, .. } => square,
         }
     }
+
+    /// Board-frame coordinates (metres) of the top-left corner of
+    /// [`Board::draw`]'s drawing: a chessboard's corner points start at its
+    /// first inner corner, one square in; a ChArUco board's at the drawing's corner.
+    pub fn drawing_origin(&self) -> (f64, f64) {
+        match *self {
+            Board::Chessboard { square, .. } => (-square, -square),
+            Board::Charuco { .. } => (0.0, 0.0),
+        }
+    }
+    /// The least distance between neighbouring detected chessboard corners (pixels).
+    fn min_corner_spacing(&self, corners: &Vector<Point2f>) -> f64 {
+        let Board::Chessboard { cols, rows, .. } = *self else { return 10.0 };
+        let at = |r: usize, c: usize| corners.get(r * cols + c).map(|p| (f64::from(p.x), f64::from(p.y))).unwrap_or((0.0, 0.0));
+        let mut least = f64::INFINITY;
+        for r in 0..rows {
+            for c in 0..cols {
+                let (x, y) = at(r, c);
+                if c + 1 < cols {
+                    let (x2, y2) = at(r, c + 1);
+                    least = least.min((x2 - x).hypot(y2 - y));
+                }
+                if r + 1 < rows {
+                    let (x2, y2) = at(r + 1, c);
+                    least = least.min((x2 - x).hypot(y2 - y));
+                }
+            }
+        }
+        least
+    }
+
 
     /// The page rasterised at `dpi`.
     ///
@@ -252,29 +284,6 @@ impl Board {
                 Ok(Some(ids.iter().zip(corners.iter()).map(|(id, p)| (id as usize, [f64::from(p.x), f64::from(p.y)])).collect()))
             }
         }
-    }
-}
-
-impl Board {
-    /// The least distance between neighbouring detected chessboard corners (pixels).
-    fn min_corner_spacing(&self, corners: &Vector<Point2f>) -> f64 {
-        let Board::Chessboard { cols, rows, .. } = *self else { return 10.0 };
-        let at = |r: usize, c: usize| corners.get(r * cols + c).map(|p| (f64::from(p.x), f64::from(p.y))).unwrap_or((0.0, 0.0));
-        let mut least = f64::INFINITY;
-        for r in 0..rows {
-            for c in 0..cols {
-                let (x, y) = at(r, c);
-                if c + 1 < cols {
-                    let (x2, y2) = at(r, c + 1);
-                    least = least.min((x2 - x).hypot(y2 - y));
-                }
-                if r + 1 < rows {
-                    let (x2, y2) = at(r + 1, c);
-                    least = least.min((x2 - x).hypot(y2 - y));
-                }
-            }
-        }
-        least
     }
 }
 

@@ -30,12 +30,7 @@ impl BoardScene {
     /// When OpenCV cannot draw the board.
     pub fn new(board: &Board) -> Result<Self> {
         let texture = board.draw(TEXELS_PER_M)?;
-        let (origin, quiet) = match *board {
-            // Object points start at the first inner corner, one square in.
-            Board::Chessboard { square, .. } => ((-square, -square), square),
-            Board::Charuco { square, .. } => ((0.0, 0.0), square),
-        };
-        Ok(BoardScene { texture, origin, quiet })
+        Ok(BoardScene { texture, origin: board.drawing_origin(), quiet: board.square() })
     }
 
     fn reflectance(&self, x: f64, y: f64) -> f32 {
@@ -90,22 +85,16 @@ impl BoardScene {
 
 /// A random pose of `board` in front of `camera` with every corner point
 /// and the quiet zone's corners in the image (10 px from its edges): the
-/// board 0.3 to 0.8 m away, turned any way about its normal and tilted up
-/// 15 to 50 degrees (tilted views pin the focal length and principal point down), anywhere in the view. `None` after 500 draws.
+/// board 0.3 to 0.8 m away, turned any way about its normal and tilted 15
+/// to 50 degrees (tilted views pin the focal length and principal point
+/// down), anywhere in the view. `None` after 500 draws.
 pub fn random_pose(camera: &Camera, board: &Board, rng: &mut impl rand::Rng) -> Option<Isometry3<f64>> {
     use nalgebra::{Translation3, UnitQuaternion, Vector3};
     let (bw, bh) = board.size_m();
-    let centre = match *board {
-        Board::Chessboard { square, .. } => Vector3::new(bw / 2.0 - square, bh / 2.0 - square, 0.0),
-        Board::Charuco { .. } => Vector3::new(bw / 2.0, bh / 2.0, 0.0),
-    };
-    let q = match *board {
-        Board::Chessboard { square, .. } | Board::Charuco { square, .. } => square,
-    };
-    let outline = [(-q, -q), (bw + q, -q), (bw + q, bh + q), (-q, bh + q)].map(|(x, y)| Vector3::new(x, y, 0.0) + match *board {
-        Board::Chessboard { square, .. } => Vector3::new(-square, -square, 0.0),
-        Board::Charuco { .. } => Vector3::zeros(),
-    });
+    let (ox, oy) = board.drawing_origin();
+    let centre = Vector3::new(ox + bw / 2.0, oy + bh / 2.0, 0.0);
+    let q = board.square();
+    let outline = [(-q, -q), (bw + q, -q), (bw + q, bh + q), (-q, bh + q)].map(|(x, y)| Vector3::new(ox + x, oy + y, 0.0));
     for _ in 0..500 {
         let z = rng.gen_range(0.3..0.8);
         let (nx, ny) = (rng.gen_range(-0.4..0.4), rng.gen_range(-0.3..0.3));
