@@ -163,6 +163,7 @@ impl Board {
             Board::Charuco { .. } => (0.0, 0.0),
         }
     }
+
     /// The least distance between neighbouring detected chessboard corners (pixels).
     fn min_corner_spacing(&self, corners: &Vector<Point2f>) -> f64 {
         let Board::Chessboard { cols, rows, .. } = *self else { return 10.0 };
