@@ -207,9 +207,15 @@ impl EvalConfig {
     }
 
     /// The rig with every wheel carrying `book`, only the first robot.
-    fn rig_for(&self, book: &Arc<Codebook>) -> Rig {
+    /// The rig with only its first robot.
+    fn first_robot(&self) -> Rig {
         let mut rig = self.rig.clone();
         rig.robots.truncate(1);
+        rig
+    }
+
+    fn rig_for(&self, book: &Arc<Codebook>) -> Rig {
+        let mut rig = self.first_robot();
         for w in &mut rig.robots[0].wheels {
             w.codebook = Arc::clone(book);
         }
@@ -220,12 +226,10 @@ impl EvalConfig {
     /// wheel is drawn again until the renderer says it is visible.
     fn draw(&self, t: usize) -> Result<Draw> {
         let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(self.seed, t));
-        let rig = &self.rig;
-        let robot = &rig.robots[0];
+        let one = self.first_robot();
+        let robot = &one.robots[0];
         let wheel = t % robot.wheels.len();
         let options = SceneOptions { occlusion: self.occlusion, ..SceneOptions::default() };
-        let mut one = rig.clone();
-        one.robots.truncate(1);
         for _ in 0..VISIBLE_TRIES {
             let frames = match self.mode {
                 Mode::Video => scene::trajectory(&self.camera, &self.camera_from_world, &one, &options, self.video_frames, VIDEO_FPS, self.speed_m_s, &mut rng)?,
@@ -389,13 +393,11 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, pipeline: &mut Op
 
 /// The pose the full pipeline detects for the rig's first robot, if its tag is found.
 fn detected_pose(camera: &Camera, rig: &Rig, image: &GrayImage, pipeline: &mut Option<Pipeline>) -> Result<Option<CameraFromTag>> {
-    if pipeline.is_none() {
-        let config = PipelineConfig { tracking: false, ..PipelineConfig::default() };
-        *pipeline = Some(Pipeline::new(camera.clone(), rig.clone(), config)?);
-    }
-    let p = pipeline.as_mut().expect("set above");
-    let frame = p.process(0, 0.0, image)?;
-    Ok(frame.robots.iter().find(|r| r.tag_id == rig.robots[0].tag_id).map(|r| CameraFromTag::from_rvec_tvec(r.rvec, r.tvec)))
+    let p = match pipeline {
+        Some(p) => p,
+        None => pipeline.insert(Pipeline::new(camera.clone(), rig.clone(), PipelineConfig { tracking: false, ..PipelineConfig::default() })?),
+    };
+    Ok(p.robot_poses(0, image)?.into_iter().find(|(k, _)| *k == 0).map(|(_, pose)| pose.pose))
 }
 
 /// The noise coefficient at which `encoder` read by `reader` first falls
@@ -486,12 +488,6 @@ pub fn parse_levels(text: &str) -> Result<Vec<f64>> {
         return Err(bad());
     }
     Ok(levels)
-}
-
-/// The image region paper mode renders for a pose: exposed for tests.
-pub fn tread_box(config: &EvalConfig, t: usize) -> Result<(u32, u32, u32, u32)> {
-    let draw = config.draw(t)?;
-    Ok(config.crop(&draw.frames[0], draw.wheel))
 }
 
 #[cfg(test)]

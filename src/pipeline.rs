@@ -8,7 +8,7 @@
 use crate::camera::Camera;
 use crate::decode::{DecodeOptions, Decoder, Normalise, LOW_CONFIDENCE};
 use crate::error::{Error, Result};
-use crate::fiducial::{refine_pose, tag_bitmap, tag_junctions, tag_pose, ApriltagConfig, Detection, DetectorKind, TagDetector};
+use crate::fiducial::{refine_pose, tag_bitmap, tag_junctions, tag_pose, ApriltagConfig, Detection, DetectorKind, TagDetector, TagPose};
 use crate::geometry::CameraFromTag;
 use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
 use crate::projection::{reading_window_with, Window, WindowOptions, MIN_FACING_COS};
@@ -154,7 +154,12 @@ pub fn read_wheel(camera: &Camera, pose: &CameraFromTag, robot: &Robot, wheel: &
             // The scores over shifts rolled onto the wheel-angle grid:
             // theta = 2 pi shift / (p K) - alpha_start.
             let pk = decoder.scores().len();
-            decoder.log_likelihood(&mut scratch.likelihood).expect("temporal readers decode with NCC");
+            if decoder.log_likelihood(&mut scratch.likelihood).is_none() {
+                // Only NCC scores are likelihoods (the pipeline refuses temporal without NCC).
+                filter.reset();
+                let status = if d.confidence < low_confidence { WheelStatus::LowConfidence } else { WheelStatus::Ok };
+                return (WheelReading::with_angle(&wheel.name, status, decoder.angle(&d, window.alpha_start), d.confidence), window);
+            }
             let exact = window.alpha_start * pk as f64 / TAU;
             let offset = exact.round();
             let off = (offset as i64).rem_euclid(pk as i64) as usize;
@@ -331,34 +336,15 @@ impl Pipeline {
     /// # Errors
     /// When the frame's size differs from the calibration's, or a stage fails.
     pub fn process(&mut self, frame: u64, time_s: f64, image: &GrayImage) -> Result<FrameReadings> {
-        if (image.width(), image.height()) != (self.camera.width, self.camera.height) {
-            return Err(Error::InvalidParameter(format!(
-                "frame {frame} is {}x{}, the calibration is {}x{}",
-                image.width(),
-                image.height(),
-                self.camera.width,
-                self.camera.height
-            )));
-        }
         self.windows.clear();
-        let t = Instant::now();
-        let detections = self.detect_tags(image)?;
-        self.time(Stage::Detect, t);
-        let mut robots = Vec::new();
-        for k in 0..self.rig.robots.len() {
-            let id = self.rig.robots[k].tag_id;
-            let Some(det) = best_of(detections.iter(), id) else { continue };
-            let t = Instant::now();
-            let mut pose = tag_pose(&self.camera, &det.corners, self.rig.robots[k].tag_size)?;
-            if self.config.refine_pose {
-                pose = refine_pose(&self.camera, image, &self.junctions[k], &det.corners, self.rig.robots[k].tag_size, &pose)?;
-            }
-            self.time(Stage::Pose, t);
+        let poses = self.robot_poses(frame, image)?;
+        let mut robots = Vec::with_capacity(poses.len());
+        for (k, pose) in poses {
             let wheels = self.read_robot(k, &pose.pose, image);
             let (rvec, tvec) = pose.pose.rvec_tvec();
             robots.push(RobotReading {
                 name: self.rig.robots[k].name.clone(),
-                tag_id: id,
+                tag_id: self.rig.robots[k].tag_id,
                 rvec,
                 tvec,
                 reprojection_error_px: pose.reprojection_error_px,
@@ -369,6 +355,38 @@ impl Pipeline {
             });
         }
         Ok(FrameReadings { frame, time_s, robots, error: None })
+    }
+
+    /// The part of [`Pipeline::process`] before the wheels: the pose of
+    /// every robot (rig index) whose tag is seen in frame `frame`.
+    ///
+    /// # Errors
+    /// When the frame's size differs from the calibration's, or a stage fails.
+    pub fn robot_poses(&mut self, frame: u64, image: &GrayImage) -> Result<Vec<(usize, TagPose)>> {
+        if (image.width(), image.height()) != (self.camera.width, self.camera.height) {
+            return Err(Error::InvalidParameter(format!(
+                "frame {frame} is {}x{}, the calibration is {}x{}",
+                image.width(),
+                image.height(),
+                self.camera.width,
+                self.camera.height
+            )));
+        }
+        let t = Instant::now();
+        let detections = self.detect_tags(image)?;
+        self.time(Stage::Detect, t);
+        let mut poses = Vec::new();
+        for k in 0..self.rig.robots.len() {
+            let Some(det) = best_of(detections.iter(), self.rig.robots[k].tag_id) else { continue };
+            let t = Instant::now();
+            let mut pose = tag_pose(&self.camera, &det.corners, self.rig.robots[k].tag_size)?;
+            if self.config.refine_pose {
+                pose = refine_pose(&self.camera, image, &self.junctions[k], &det.corners, self.rig.robots[k].tag_size, &pose)?;
+            }
+            self.time(Stage::Pose, t);
+            poses.push((k, pose));
+        }
+        Ok(poses)
     }
 
     /// Tags of the rig in `image`. With tracking on, a robot seen in the
