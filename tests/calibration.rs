@@ -28,12 +28,17 @@ fn renders(camera: &Camera, board: &Board, n: usize, seed: u64) -> Vec<GrayImage
         .collect()
 }
 
+/// The views of `images` in which `board` is found.
+fn detect_views(board: &Board, images: &[GrayImage]) -> Vec<View> {
+    images.iter().enumerate().filter_map(|(i, img)| board.detect(img).unwrap().map(|corners| View { name: format!("view {i}"), corners })).collect()
+}
+
 #[test]
 fn twenty_chessboard_views_recover_the_camera() {
     let truth = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
     let board: Board = "chessboard:9x6:0.025".parse().unwrap();
     let images = renders(&truth, &board, 20, 12);
-    let views: Vec<View> = images.iter().enumerate().filter_map(|(i, img)| board.detect(img).unwrap().map(|corners| View { name: format!("view {i}"), corners })).collect();
+    let views = detect_views(&board, &images);
     assert!(views.len() >= 18, "the board is found in {} of 20 views", views.len());
     let cal = calibrate(&board, &views, truth.width, truth.height, true, "recovered").unwrap();
     let c = &cal.camera;
@@ -88,7 +93,7 @@ fn charuco_views_detect_and_calibrate() {
     let truth = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
     let board: Board = "charuco:7x5:0.035:0.026".parse().unwrap();
     let images = renders(&truth, &board, 12, 21);
-    let views: Vec<View> = images.iter().enumerate().filter_map(|(i, img)| board.detect(img).unwrap().map(|corners| View { name: format!("view {i}"), corners })).collect();
+    let views = detect_views(&board, &images);
     assert!(views.len() >= 10, "ChArUco found in {} of 12 views", views.len());
     let cal = calibrate(&board, &views, truth.width, truth.height, true, "charuco").unwrap();
     // Corner ids and object points agree (a wrong layout would give pixels of error).

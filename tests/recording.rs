@@ -7,7 +7,7 @@
 mod common;
 
 use codewheel::output::{read_json_lines, WheelStatus};
-use common::{fails, ok, root, s};
+use common::{fails, read_demo, s};
 use std::collections::BTreeMap;
 use std::f64::consts::TAU;
 
@@ -55,20 +55,7 @@ impl<'a> Cdr<'a> {
 fn mcap_recording_reads_back() {
     let dir = tempfile::tempdir().unwrap();
     let (mcap, jsonl, ann) = (dir.path().join("r.mcap"), dir.path().join("r.jsonl"), dir.path().join("ann"));
-    ok(&[
-        "read",
-        s(&root("fixtures/demo/demo.mp4")),
-        "--rig",
-        s(&root("fixtures/demo/rig.json")),
-        "--calib",
-        s(&root("calib/sim-640x480.yaml")),
-        "--out",
-        s(&jsonl),
-        "--mcap",
-        s(&mcap),
-        "--annotate",
-        s(&ann),
-    ]);
+    read_demo(&["--out", s(&jsonl), "--mcap", s(&mcap), "--annotate", s(&ann)]);
     let readings = read_json_lines(&jsonl).unwrap();
     assert_eq!(readings.len(), 60);
     let bytes = std::fs::read(&mcap).unwrap();
@@ -161,20 +148,7 @@ fn udp_sends_every_readings_line() {
     let addr = socket.local_addr().unwrap().to_string();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("r.jsonl");
-    ok(&[
-        "read",
-        s(&root("fixtures/demo/demo.mp4")),
-        "--rig",
-        s(&root("fixtures/demo/rig.json")),
-        "--calib",
-        s(&root("calib/sim-640x480.yaml")),
-        "--max-frames",
-        "5",
-        "--out",
-        s(&out),
-        "--udp",
-        &addr,
-    ]);
+    read_demo(&["--max-frames", "5", "--out", s(&out), "--udp", &addr]);
     let mut buf = [0u8; 65536];
     for i in 0..5u64 {
         let n = socket.recv(&mut buf).unwrap();

@@ -3,13 +3,13 @@
 
 mod common;
 
-use common::{fails, ok, root, s};
+use common::{fails, ok, read_demo, root, s};
 
 #[test]
 fn report_of_the_demo_has_every_wheel() {
     let dir = tempfile::tempdir().unwrap();
     let (jsonl, html) = (dir.path().join("r.jsonl"), dir.path().join("report.html"));
-    ok(&["read", s(&root("fixtures/demo/demo.mp4")), "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml")), "--out", s(&jsonl)]);
+    read_demo(&["--out", s(&jsonl)]);
     ok(&["report", s(&jsonl), "--truth", s(&root("fixtures/demo/truth.jsonl")), "--rig", s(&root("fixtures/demo/rig.json")), "--out", s(&html)]);
     let page = std::fs::read_to_string(&html).unwrap();
     for wheel in ["m3-1/left", "m3-1/right"] {

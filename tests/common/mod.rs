@@ -36,3 +36,12 @@ pub fn ok(args: &[&str]) -> String {
     assert!(out.status.success(), "{args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
+
+/// Runs `codewheel read` on the committed demo video with its rig and
+/// calibration, plus `extra` flags; must succeed; returns its stdout.
+pub fn read_demo(extra: &[&str]) -> String {
+    let (video, rig, calib) = (root("fixtures/demo/demo.mp4"), root("fixtures/demo/rig.json"), root("calib/sim-640x480.yaml"));
+    let mut args = vec!["read", s(&video), "--rig", s(&rig), "--calib", s(&calib)];
+    args.extend_from_slice(extra);
+    ok(&args)
+}
