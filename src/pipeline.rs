@@ -139,27 +139,14 @@ pub fn read_wheel(camera: &Camera, pose: &CameraFromTag, robot: &Robot, wheel: &
     let usable = scratch.mask.iter().filter(|&&v| v).count() as f64 / scratch.mask.len().max(1) as f64;
     let decoder = &mut state.decoder;
     let decoded = decoder.decode(&scratch.values, &scratch.mask).filter(|_| usable >= MIN_VALID_FRACTION);
+    let status = |confidence: f64| if confidence < low_confidence { WheelStatus::LowConfidence } else { WheelStatus::Ok };
     let reading = match (decoded, state.filter.as_mut()) {
-        (None, filter) => {
-            if let Some(f) = filter {
-                f.reset();
-            }
-            WheelReading::not_visible(&wheel.name)
-        }
-        (Some(d), None) => {
-            let status = if d.confidence < low_confidence { WheelStatus::LowConfidence } else { WheelStatus::Ok };
-            WheelReading::with_angle(&wheel.name, status, decoder.angle(&d, window.alpha_start), d.confidence)
-        }
-        (Some(d), Some(filter)) => {
+        // Only NCC scores are likelihoods (the pipeline refuses temporal
+        // readers without NCC); without one the filter cannot go on.
+        (Some(d), Some(filter)) if decoder.log_likelihood(&mut scratch.likelihood).is_some() => {
             // The scores over shifts rolled onto the wheel-angle grid:
             // theta = 2 pi shift / (p K) - alpha_start.
             let pk = decoder.scores().len();
-            if decoder.log_likelihood(&mut scratch.likelihood).is_none() {
-                // Only NCC scores are likelihoods (the pipeline refuses temporal without NCC).
-                filter.reset();
-                let status = if d.confidence < low_confidence { WheelStatus::LowConfidence } else { WheelStatus::Ok };
-                return (WheelReading::with_angle(&wheel.name, status, decoder.angle(&d, window.alpha_start), d.confidence), window);
-            }
             let exact = window.alpha_start * pk as f64 / TAU;
             let offset = exact.round();
             let off = (offset as i64).rem_euclid(pk as i64) as usize;
@@ -168,8 +155,16 @@ pub fn read_wheel(camera: &Camera, pose: &CameraFromTag, robot: &Robot, wheel: &
             let (bin, confidence) = filter.update(&scratch.rolled);
             let theta = (TAU * (bin + offset - exact) / pk as f64).rem_euclid(TAU);
             let confidence = confidence.max(d.confidence);
-            let status = if confidence < low_confidence { WheelStatus::LowConfidence } else { WheelStatus::Ok };
-            WheelReading::with_angle(&wheel.name, status, theta, confidence)
+            WheelReading::with_angle(&wheel.name, status(confidence), theta, confidence)
+        }
+        (decoded, filter) => {
+            if let Some(f) = filter {
+                f.reset();
+            }
+            match decoded {
+                Some(d) => WheelReading::with_angle(&wheel.name, status(d.confidence), decoder.angle(&d, window.alpha_start), d.confidence),
+                None => WheelReading::not_visible(&wheel.name),
+            }
         }
     };
     (reading, window)
