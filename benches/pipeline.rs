@@ -8,7 +8,7 @@
 
 use codewheel::camera::Camera;
 use codewheel::decode::{correlate_reference, Decoder};
-use codewheel::fiducial::{DetectorKind, TagDetector};
+use codewheel::fiducial::{ApriltagConfig, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST};
 use codewheel::pipeline::{Pipeline, PipelineConfig};
 use codewheel::pipeline::{read_wheel, ReaderOptions, Scratch};
 use codewheel::projection::{reading_window, reading_window_with};
@@ -73,15 +73,23 @@ fn detection(c: &mut Criterion) {
         eprintln!("skipped detection bench: {} is absent", dir.display());
         return;
     }
-    let photo = dir.join("34085369442_304b6bafd9_c.jpg");
-    let img = opencv::imgcodecs::imread(&photo, opencv::imgcodecs::IMREAD_GRAYSCALE).unwrap();
-    let (w, h) = (img.cols() as u32, img.rows() as u32);
-    let bytes = img.data_bytes().unwrap().to_vec();
-    let mut group = c.benchmark_group("detect a peer photo (25 tags)");
-    for (name, kind) in [("apriltag", DetectorKind::Apriltag), ("aruco (baseline)", DetectorKind::Aruco)] {
-        let mut det = TagDetector::new(kind).unwrap();
-        eprintln!("{name}: {} tags found", det.detect(&bytes, w, h).unwrap().len());
-        group.bench_function(name, |b| b.iter(|| black_box(det.detect(&bytes, w, h).unwrap().len())));
+    let mut photos = Vec::new();
+    for name in ["33369213973_9d9bb4cc96_c.jpg", "34085369442_304b6bafd9_c.jpg", "34139872896_defdb2f8d9_c.jpg"] {
+        let img = opencv::imgcodecs::imread(&dir.join(name), opencv::imgcodecs::IMREAD_GRAYSCALE).unwrap();
+        photos.push((img.data_bytes().unwrap().to_vec(), img.cols() as u32, img.rows() as u32));
+    }
+    // Each iteration detects all three photos: divide by 3 for a photo.
+    let mut group = c.benchmark_group("detect the 3 peer photos (47 tags)");
+    let reference = ApriltagConfig { min_contrast: MinContrast::Fixed(APRILTAG_MIN_CONTRAST), ..ApriltagConfig::default() };
+    for (name, kind, config) in [
+        ("apriltag, contrast floor auto (default)", DetectorKind::Apriltag, ApriltagConfig::default()),
+        ("apriltag, AprilTag's floor of 5", DetectorKind::Apriltag, reference),
+        ("aruco (baseline)", DetectorKind::Aruco, ApriltagConfig::default()),
+    ] {
+        let mut det = TagDetector::with_config(kind, config).unwrap();
+        let mut run = || photos.iter().map(|(bytes, w, h)| det.detect(bytes, *w, *h).unwrap().len()).sum::<usize>();
+        eprintln!("{name}: {} tags found", run());
+        group.bench_function(name, |b| b.iter(|| black_box(run())));
     }
     group.finish();
 }

@@ -45,10 +45,13 @@ void cw_apriltag_destroy(cw_detector *d) {
 }
 
 /* Detects tags in an 8-bit grey image; writes at most `max` detections to
- * `out` and returns how many there were (which may be more), or -1. */
+ * `out` and returns how many there were (which may be more), or -1.
+ * `min_white_black_diff` is the contrast floor of this image: pixels whose
+ * neighbourhood spans less are left out of the quad search. */
 int cw_apriltag_detect(cw_detector *d, const uint8_t *buf, int width, int height, int stride,
-                       cw_detection *out, int max) {
+                       int min_white_black_diff, cw_detection *out, int max) {
     if (!d || !buf) return -1;
+    d->td->qtp.min_white_black_diff = min_white_black_diff;
     image_u8_t im = {.width = width, .height = height, .stride = stride, .buf = (uint8_t *)buf};
     zarray_t *dets = apriltag_detector_detect(d->td, &im);
     if (!dets) return -1;

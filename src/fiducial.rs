@@ -77,13 +77,14 @@ struct CwDetector {
 extern "C" {
     fn cw_apriltag_create(nthreads: c_int, quad_decimate: f32, quad_sigma: f32, refine_edges: c_int, decode_sharpening: f64, max_hamming: c_int) -> *mut CwDetector;
     fn cw_apriltag_destroy(d: *mut CwDetector);
-    fn cw_apriltag_detect(d: *mut CwDetector, buf: *const u8, width: c_int, height: c_int, stride: c_int, out: *mut CwDetection, max: c_int) -> c_int;
+    fn cw_apriltag_detect(d: *mut CwDetector, buf: *const u8, width: c_int, height: c_int, stride: c_int, min_white_black_diff: c_int, out: *mut CwDetection, max: c_int) -> c_int;
 }
 
 /// The native detector: owns the C detector and a result buffer.
 struct Native {
     ptr: *mut CwDetector,
     buffer: Vec<CwDetection>,
+    min_contrast: MinContrast,
 }
 
 // The C detector is used from one thread at a time (behind &mut self).
@@ -99,6 +100,77 @@ impl Drop for Native {
 /// Most detections returned from one image.
 const MAX_DETECTIONS: usize = 512;
 
+/// AprilTag's own contrast floor (`min_white_black_diff`, grey levels).
+pub const APRILTAG_MIN_CONTRAST: u8 = 5;
+
+/// The fraction of a frame's range that `auto` puts the contrast floor at.
+pub const AUTO_CONTRAST_FRACTION: f32 = 0.25;
+
+/// The least black-to-white contrast the native detector looks for tags at
+/// (AprilTag's `min_white_black_diff`): where a pixel's neighbourhood spans
+/// less, it is left out of the quad search. AprilTag's floor of 5 grey
+/// levels makes every faint texture edge (sand, carpet, concrete) a quad
+/// candidate, and fitting quads to them is most of the time on a busy photo.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum MinContrast {
+    /// A fixed floor in grey levels.
+    Fixed(u8),
+    /// This fraction of the frame's own range (its 1st to 99th percentile),
+    /// and never under AprilTag's floor: a dim frame gets a lower floor.
+    Relative(f32),
+}
+
+impl MinContrast {
+    /// The floor for one 8-bit frame (`width` x `height`, no padding).
+    pub fn floor(self, pixels: &[u8], width: u32, height: u32) -> u8 {
+        match self {
+            MinContrast::Fixed(v) => v,
+            MinContrast::Relative(f) => {
+                let (lo, hi) = grey_range(pixels, width as usize, height as usize);
+                ((f * f32::from(hi.saturating_sub(lo))).round() as u8).max(APRILTAG_MIN_CONTRAST)
+            }
+        }
+    }
+}
+
+impl FromStr for MinContrast {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        if s == "auto" {
+            return Ok(MinContrast::Relative(AUTO_CONTRAST_FRACTION));
+        }
+        match s.parse::<u8>() {
+            Ok(v) if v >= 1 => Ok(MinContrast::Fixed(v)),
+            _ => Err(Error::InvalidParameter(format!("minimum contrast {s:?} is neither auto nor a grey level from 1 to 255"))),
+        }
+    }
+}
+
+/// The 1st and 99th percentile of a frame's grey levels, from every 4th
+/// pixel of every 4th row (a 640 x 480 frame: 19 200 pixels, a few µs).
+fn grey_range(pixels: &[u8], width: usize, height: usize) -> (u8, u8) {
+    let mut histogram = [0u32; 256];
+    let mut n = 0u32;
+    for row in pixels.chunks_exact(width.max(1)).take(height).step_by(4) {
+        for &v in row.iter().step_by(4) {
+            histogram[usize::from(v)] += 1;
+            n += 1;
+        }
+    }
+    let level = |fraction: f64| {
+        let target = (fraction * f64::from(n)).ceil() as u32;
+        let mut seen = 0;
+        for (v, &count) in histogram.iter().enumerate() {
+            seen += count;
+            if seen >= target.max(1) {
+                return v as u8;
+            }
+        }
+        255
+    };
+    (level(0.01), level(0.99))
+}
+
 /// Parameters of the native AprilTag detector (AprilTag's names and meanings).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ApriltagConfig {
@@ -112,17 +184,23 @@ pub struct ApriltagConfig {
     pub refine_edges: bool,
     /// Sharpening of the decoded bits.
     pub decode_sharpening: f64,
+    /// Contrast floor of the quad search.
+    pub min_contrast: MinContrast,
 }
 
 impl Default for ApriltagConfig {
-    /// The settings of AprilTag's reference detections of the peer photos:
-    /// full resolution (small tags) and no edge refinement, with two threads.
-    /// On those photos this finds all 47 tags; with `refine_edges` on, 46.
-    /// On the simulator's frames edge refinement brings the corners from
-    /// about 0.25 px to under 0.1 px of the truth, so the reading pipeline
-    /// turns it on (see `PipelineConfig`).
+    /// The settings of AprilTag's reference detections of the peer photos
+    /// (full resolution for small tags, no edge refinement; two threads),
+    /// with the contrast floor at a quarter of each frame's range instead
+    /// of AprilTag's 5 grey levels. On those photos this finds the same 47
+    /// tags at the same corners as AprilTag's floor, in half the time; a
+    /// tag with under a quarter of the frame's contrast (deep shadow in a
+    /// sunny scene) needs `MinContrast::Fixed(5)`. On the simulator's frames
+    /// edge refinement brings the corners from about 0.25 px to under 0.1 px
+    /// of the truth, so the reading pipeline turns it on (see
+    /// `PipelineConfig`).
     fn default() -> Self {
-        ApriltagConfig { nthreads: 2, quad_decimate: 1.0, quad_sigma: 0.0, refine_edges: false, decode_sharpening: 0.25 }
+        ApriltagConfig { nthreads: 2, quad_decimate: 1.0, quad_sigma: 0.0, refine_edges: false, decode_sharpening: 0.25, min_contrast: MinContrast::Relative(AUTO_CONTRAST_FRACTION) }
     }
 }
 
@@ -157,7 +235,7 @@ impl TagDetector {
                 if ptr.is_null() {
                     return Err(Error::InvalidParameter("AprilTag could not create its detector".into()));
                 }
-                Ok(TagDetector { kind, native: Some(Native { ptr, buffer: vec![CwDetection::default(); MAX_DETECTIONS] }), aruco: None })
+                Ok(TagDetector { kind, native: Some(Native { ptr, buffer: vec![CwDetection::default(); MAX_DETECTIONS], min_contrast: c.min_contrast }), aruco: None })
             }
             DetectorKind::Aruco => {
                 let dict = opencv::aruco::get_predefined_dictionary(opencv::aruco::PREDEFINED_DICTIONARY_NAME::DICT_APRILTAG_36h11)?;
@@ -173,6 +251,13 @@ impl TagDetector {
         self.kind
     }
 
+    /// Sets the contrast floor of the native detector's next searches.
+    pub fn set_min_contrast(&mut self, min_contrast: MinContrast) {
+        if let Some(native) = self.native.as_mut() {
+            native.min_contrast = min_contrast;
+        }
+    }
+
     /// Detects tags in an 8-bit grey image of `width x height` (row major, no padding).
     ///
     /// # Errors
@@ -184,8 +269,9 @@ impl TagDetector {
         if let Some(native) = self.native.as_mut() {
             // SAFETY: the buffer holds width*height bytes with stride = width;
             // `out` has MAX_DETECTIONS slots and the shim writes at most that many.
+            let floor = c_int::from(native.min_contrast.floor(pixels, width, height));
             let n = unsafe {
-                cw_apriltag_detect(native.ptr, pixels.as_ptr(), width as c_int, height as c_int, width as c_int, native.buffer.as_mut_ptr(), MAX_DETECTIONS as c_int)
+                cw_apriltag_detect(native.ptr, pixels.as_ptr(), width as c_int, height as c_int, width as c_int, floor, native.buffer.as_mut_ptr(), MAX_DETECTIONS as c_int)
             };
             if n < 0 {
                 return Err(Error::InvalidParameter("AprilTag detection failed".into()));

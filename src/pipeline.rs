@@ -8,7 +8,7 @@
 use crate::camera::Camera;
 use crate::decode::{DecodeOptions, Decoder, Normalise, LOW_CONFIDENCE};
 use crate::error::{Error, Result};
-use crate::fiducial::{refine_pose, tag_bitmap, tag_junctions, tag_pose, ApriltagConfig, Detection, DetectorKind, TagDetector, TagPose};
+use crate::fiducial::{refine_pose, tag_bitmap, tag_junctions, tag_pose, ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, TagPose, APRILTAG_MIN_CONTRAST};
 use crate::geometry::CameraFromTag;
 use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
 use crate::projection::{reading_window_with, Window, WindowOptions, MIN_FACING_COS};
@@ -410,6 +410,15 @@ impl Pipeline {
             }
         }
         let mut found = self.detector.detect(image.as_raw(), w, h)?;
+        let floor = MinContrast::Fixed(APRILTAG_MIN_CONTRAST);
+        if self.config.detector == DetectorKind::Apriltag && self.config.apriltag.min_contrast != floor && self.rig.robots.iter().any(|r| !found.iter().any(|d| d.id == r.tag_id)) {
+            // A rig tag is missing: it may be in shadow, under the frame's
+            // contrast floor. Look again at AprilTag's own floor.
+            self.detector.set_min_contrast(floor);
+            let again = self.detector.detect(image.as_raw(), w, h);
+            self.detector.set_min_contrast(self.config.apriltag.min_contrast);
+            found = again?;
+        }
         // The whole-frame search may run at reduced resolution: take each
         // rig tag's corners from a full-resolution search around it.
         for d in found.iter_mut() {

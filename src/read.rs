@@ -5,7 +5,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::camera::Camera;
 use codewheel::compare::{compare, WheelScore};
-use codewheel::fiducial::{tag_corner_points, DetectorKind, TagDetector};
+use codewheel::fiducial::{tag_corner_points, ApriltagConfig, DetectorKind, MinContrast, TagDetector};
 use codewheel::geometry::CameraFromTag;
 use codewheel::output::{read_json_lines, FrameReadings, JsonLinesWriter, WheelStatus};
 use codewheel::recording::McapRecorder;
@@ -395,6 +395,12 @@ pub struct DetectArgs {
     /// apriltag or aruco.
     #[arg(long, default_value = "apriltag")]
     detector: String,
+    /// Least tag contrast (grey levels) the apriltag detector looks for:
+    /// `auto` is a quarter of each image's range (1st to 99th percentile),
+    /// which skips faint texture and halves the time on busy photos; 5 is
+    /// AprilTag's own floor, for tags in deep shadow.
+    #[arg(long, default_value = "auto")]
+    min_contrast: String,
 }
 
 pub fn detect(a: DetectArgs) -> Result<()> {
@@ -407,7 +413,8 @@ pub fn detect(a: DetectArgs) -> Result<()> {
         }
     }
     let camera = a.calib.as_ref().map(Camera::load).transpose()?;
-    let mut det = TagDetector::new(a.detector.parse::<DetectorKind>()?)?;
+    let config = ApriltagConfig { min_contrast: a.min_contrast.parse::<MinContrast>()?, ..ApriltagConfig::default() };
+    let mut det = TagDetector::with_config(a.detector.parse::<DetectorKind>()?, config)?;
     let mut failed = 0;
     for path in &a.images {
         let name = path.to_string_lossy();

@@ -3,7 +3,8 @@
 //! message when absent).
 
 use codewheel::camera::Camera;
-use codewheel::fiducial::{tag_pose, ApriltagConfig, DetectorKind, TagDetector};
+use codewheel::fiducial::{tag_pose, ApriltagConfig, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, AUTO_CONTRAST_FRACTION};
+use codewheel::pipeline::{Pipeline, PipelineConfig};
 use codewheel::rig::Rig;
 use codewheel::sim::scene::{camera_pose, random_frame};
 use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator};
@@ -117,7 +118,8 @@ fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<(usize, usize, f6
 
 #[test]
 fn native_apriltag_matches_apriltag_on_the_peer_photos() {
-    // The default settings are those of the reference detections.
+    // The default settings are those of the reference detections, but for
+    // the contrast floor (auto), which must change nothing here.
     let results = run_peer(DetectorKind::Apriltag, ApriltagConfig::default());
     if results.is_empty() {
         return;
@@ -128,11 +130,92 @@ fn native_apriltag_matches_apriltag_on_the_peer_photos() {
     assert_eq!(found, 47, "{results:?}");
     let mut errs: Vec<f64> = results.iter().flat_map(|r| r.3.clone()).collect();
     errs.sort_by(f64::total_cmp);
-    // Same library, same settings: the corners agree to a thousandth of a
-    // pixel but for three tags (0.11-0.14 px), whose JPEG decoding differs.
+    // Same settings: the corners agree to a thousandth of a pixel but for
+    // three thin, oblique tags (0.11-0.14 px). Those differ between
+    // Debian's AprilTag 3.3.0 and the later AprilTag that made the
+    // reference: 3.3.0 gives the same three with AprilTag's own JPEG decoder.
     assert!(errs[errs.len() / 2] < 0.005, "median corner off by {:.4} px", errs[errs.len() / 2]);
     assert!(errs.iter().filter(|&&e| e < 0.1).count() >= 44, "{errs:?}");
     assert!(errs[errs.len() - 1] < 0.2, "worst corner off by {:.3} px", errs[errs.len() - 1]);
+}
+
+#[test]
+fn the_auto_contrast_floor_finds_the_same_peer_tags_at_the_same_corners_as_apriltags_floor() {
+    let auto = run_peer(DetectorKind::Apriltag, ApriltagConfig::default());
+    let reference = run_peer(DetectorKind::Apriltag, ApriltagConfig { min_contrast: MinContrast::Fixed(APRILTAG_MIN_CONTRAST), ..ApriltagConfig::default() });
+    if auto.is_empty() {
+        return;
+    }
+    for (a, r) in auto.iter().zip(&reference) {
+        assert_eq!(a.1, r.1);
+        for (ea, er) in a.3.iter().zip(&r.3) {
+            assert!((ea - er).abs() < 1e-9, "{ea} vs {er}");
+        }
+    }
+}
+
+/// A simulated frame (tilt 20 degrees, no noise) and its tag's truth corners.
+fn sim_frame(seed: u64) -> (image::GrayImage, [[f64; 2]; 4]) {
+    let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    let mut sim = Simulator::new(camera, camera_pose(0.8, 20f64.to_radians()), rig, SimConfig { noise: NoiseConfig::paper(0.0), ..SimConfig::default() }).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 0.0, &mut rng).unwrap();
+    let f = sim.render(0, &state, &mut rng).unwrap();
+    (f.image, f.truth.robots[0].tag_corners_px.unwrap())
+}
+
+/// `frame` with the tag and 40 px around it at `1 / dim` of the light.
+fn in_shadow(frame: &image::GrayImage, corners: &[[f64; 2]; 4], dim: u8) -> image::GrayImage {
+    let (x0, x1) = (corners.iter().map(|c| c[0]).fold(f64::INFINITY, f64::min) - 40.0, corners.iter().map(|c| c[0]).fold(0.0, f64::max) + 40.0);
+    let (y0, y1) = (corners.iter().map(|c| c[1]).fold(f64::INFINITY, f64::min) - 40.0, corners.iter().map(|c| c[1]).fold(0.0, f64::max) + 40.0);
+    image::GrayImage::from_fn(frame.width(), frame.height(), |x, y| {
+        let v = frame.get_pixel(x, y)[0];
+        let inside = (x0..x1).contains(&f64::from(x)) && (y0..y1).contains(&f64::from(y));
+        image::Luma([if inside { v / dim } else { v }])
+    })
+}
+
+#[test]
+fn the_pipeline_looks_again_at_apriltags_floor_for_a_rig_tag_in_shadow() {
+    let (frame, corners) = sim_frame(4);
+    let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    let mut pipe = Pipeline::new(camera, rig, PipelineConfig::default()).unwrap();
+    let poses = pipe.robot_poses(0, &in_shadow(&frame, &corners, 10)).unwrap();
+    assert_eq!(poses.len(), 1);
+}
+
+#[test]
+fn the_auto_contrast_floor_follows_a_dim_frame_and_misses_a_tag_in_deep_shadow() {
+    let (frame, corners) = sim_frame(4);
+    let count = |img: &image::GrayImage, min_contrast| TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig { min_contrast, ..ApriltagConfig::default() }).unwrap().detect(img.as_raw(), img.width(), img.height()).unwrap().len();
+    let auto = MinContrast::Relative(AUTO_CONTRAST_FRACTION);
+    let floor = MinContrast::Fixed(APRILTAG_MIN_CONTRAST);
+    assert_eq!(count(&frame, auto), 1);
+    // The whole frame at a tenth of its brightness: the tag's contrast is
+    // about 20 grey levels, under a fixed floor of 30, but the auto floor
+    // falls with the frame's range.
+    let dim = image::GrayImage::from_fn(frame.width(), frame.height(), |x, y| image::Luma([frame.get_pixel(x, y)[0] / 10]));
+    assert!(auto.floor(dim.as_raw(), dim.width(), dim.height()) < 10);
+    assert_eq!(count(&dim, auto), 1);
+    assert_eq!(count(&dim, MinContrast::Fixed(30)), 0);
+    // Only the tag and its surround in shadow (a tenth of the light): under
+    // a quarter of the frame's range, so auto misses it and AprilTag's own
+    // floor finds it. This is the trade the README states.
+    let shadow = in_shadow(&frame, &corners, 10);
+    assert_eq!(count(&shadow, auto), 0);
+    assert_eq!(count(&shadow, floor), 1);
+}
+
+#[test]
+fn min_contrast_parses_auto_and_grey_levels_and_names_a_bad_value() {
+    assert_eq!("auto".parse::<MinContrast>().unwrap(), MinContrast::Relative(AUTO_CONTRAST_FRACTION));
+    assert_eq!("12".parse::<MinContrast>().unwrap(), MinContrast::Fixed(12));
+    for bad in ["0", "256", "-3", "high"] {
+        let e = bad.parse::<MinContrast>().unwrap_err().to_string();
+        assert!(e.contains(bad) && e.contains("auto"), "{e}");
+    }
 }
 
 #[test]
