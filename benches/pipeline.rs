@@ -75,7 +75,7 @@ fn detection(c: &mut Criterion) {
     }
     let mut photos = Vec::new();
     for name in ["33369213973_9d9bb4cc96_c.jpg", "34085369442_304b6bafd9_c.jpg", "34139872896_defdb2f8d9_c.jpg"] {
-        let img = opencv::imgcodecs::imread(&dir.join(name).to_string_lossy(), opencv::imgcodecs::IMREAD_GRAYSCALE).unwrap();
+        let img = opencv::imgcodecs::imread(dir.join(name), opencv::imgcodecs::IMREAD_GRAYSCALE).unwrap();
         photos.push((img.data_bytes().unwrap().to_vec(), img.cols() as u32, img.rows() as u32));
     }
     // Each iteration detects all three photos: divide by 3 for a photo.
