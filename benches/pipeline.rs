@@ -63,6 +63,13 @@ fn decode_stage(c: &mut Criterion) {
     let (mut vb, mut mb) = (Vec::new(), Vec::new());
     sample(&frame.image, &mut wb, &mut vb, &mut mb);
     group.bench_function("correlation only (best: p = 3, 40 bits, six blurs)", |b| b.iter(|| black_box(best.decode(&vb, &mb))));
+    group.bench_function("window only (best: 40 bits, 7 lines)", |b| b.iter(|| black_box(reading_window_with(&camera, &pose, robot, wheel, &ReaderOptions::BEST.window))));
+    group.bench_function("sampling only (best)", |b| {
+        b.iter(|| {
+            sample(&frame.image, &mut wb, &mut vb, &mut mb);
+            black_box(vb.len())
+        })
+    });
     group.bench_function("reference correlation (baseline)", |b| b.iter(|| black_box(correlate_reference(&wheel.codebook, 5, &centred))));
     group.finish();
 }

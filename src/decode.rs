@@ -21,8 +21,9 @@
 //!   is the one the image has.
 //!
 //! The templates are stored twice over (`p K + p n` values a strip) so that
-//! each shift is one contiguous dot product; [`correlate_reference`] is the
-//! plain version the tests hold it to.
+//! every shift's run of the template is contiguous, and the scores of all
+//! shifts are summed a sample at a time (vectorised across the shifts);
+//! [`correlate_reference`] is the plain version the tests hold it to.
 
 use crate::codebook::Codebook;
 use std::f64::consts::TAU;
@@ -123,14 +124,56 @@ fn gaussian_kernel(sigma: f64) -> Vec<f32> {
     g.iter().map(|v| (v / sum) as f32).collect()
 }
 
-/// Cyclic convolution of `x` with a centred odd kernel into `out`
-/// (`padded` is scratch: `x` with `r` values wrapped on either side).
-fn convolve_cyclic(x: &[f32], kernel: &[f32], padded: &mut Vec<f32>, out: &mut Vec<f32>) {
-    let (n, r) = (x.len(), kernel.len() / 2);
+/// `x` with `r` values wrapped on either side, into `padded`.
+fn pad_cyclic(x: &[f32], r: usize, padded: &mut Vec<f32>) {
+    let n = x.len();
     padded.clear();
-    padded.extend((0..n + 2 * r).map(|i| x[(i + n - r % n) % n]));
+    if r <= n {
+        padded.extend_from_slice(&x[n - r..]);
+        padded.extend_from_slice(x);
+        padded.extend_from_slice(&x[..r]);
+    } else {
+        padded.extend((0..n + 2 * r).map(|i| x[(i + n - r % n) % n]));
+    }
+}
+
+/// Convolution of a signal padded by `pad` ([`pad_cyclic`]) with a centred
+/// odd kernel (radius at most `pad`) into `out`, `padded.len() - 2 pad`
+/// values: a sum over the taps of whole shifted rows, which vectorises.
+fn convolve_padded(padded: &[f32], pad: usize, kernel: &[f32], out: &mut Vec<f32>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx") {
+        // SAFETY: this CPU has AVX (checked just above).
+        return unsafe { convolve_padded_avx(padded, pad, kernel, out) };
+    }
+    convolve_padded_lanes(padded, pad, kernel, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn convolve_padded_avx(padded: &[f32], pad: usize, kernel: &[f32], out: &mut Vec<f32>) {
+    convolve_padded_lanes(padded, pad, kernel, out);
+}
+
+#[inline(always)]
+fn convolve_padded_lanes(padded: &[f32], pad: usize, kernel: &[f32], out: &mut Vec<f32>) {
+    let n = padded.len() - 2 * pad;
+    let start = pad - kernel.len() / 2;
     out.clear();
-    out.extend((0..n).map(|b| dot(kernel, &padded[b..b + kernel.len()])));
+    out.resize(n, 0.0);
+    for (t, &k) in kernel.iter().enumerate() {
+        for (o, &v) in out.iter_mut().zip(&padded[start + t..start + t + n]) {
+            *o += k * v;
+        }
+    }
+}
+
+/// Cyclic convolution of `x` with a centred odd kernel into `out`
+/// (`padded` is scratch).
+fn convolve_cyclic(x: &[f32], kernel: &[f32], padded: &mut Vec<f32>, out: &mut Vec<f32>) {
+    let r = kernel.len() / 2;
+    pad_cyclic(x, r, padded);
+    convolve_padded(padded, r, kernel, out);
 }
 
 impl Decoder {
@@ -200,12 +243,15 @@ impl Decoder {
         if self.sorted.len() < 2 {
             return None;
         }
-        self.sorted.sort_by(f32::total_cmp);
         let (lo, hi) = match self.options.normalise {
-            Normalise::MinMax => (self.sorted[0], self.sorted[self.sorted.len() - 1]),
+            Normalise::MinMax => self.sorted.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v))),
             Normalise::Percentile => {
-                let at = |q: f64| self.sorted[((self.sorted.len() - 1) as f64 * q).round() as usize];
-                (at(LOW_PERCENTILE), at(HIGH_PERCENTILE))
+                // The two order statistics, without sorting everything.
+                let at = |q: f64| ((self.sorted.len() - 1) as f64 * q).round() as usize;
+                let (i, j) = (at(LOW_PERCENTILE), at(HIGH_PERCENTILE));
+                let (_, &mut lo, upper) = self.sorted.select_nth_unstable_by(i, f32::total_cmp);
+                let hi = if j > i { *upper.select_nth_unstable_by(j - i - 1, f32::total_cmp).1 } else { lo };
+                (lo, hi)
             }
         };
         if hi - lo < MIN_CONTRAST {
@@ -266,10 +312,7 @@ impl Decoder {
         let pk = self.per_bit * self.k;
         self.scores.iter_mut().for_each(|s| *s = 0.0);
         for (l, tpl) in self.templates.iter().enumerate() {
-            let x = &self.centred[l * len..(l + 1) * len];
-            for (b, score) in self.scores.iter_mut().enumerate() {
-                *score += dot(x, &tpl[b..b + len]);
-            }
+            correlate_add(&self.centred[l * len..(l + 1) * len], tpl, &mut self.scores);
         }
         // Each blur's scores are the plain scores convolved along the shifts;
         // over the blurred template's norm (NCC, or the blur-aware choice
@@ -277,8 +320,10 @@ impl Decoder {
         self.blur_bits = 0.0;
         if self.blurs.len() > 1 {
             let mut best = (f32::NEG_INFINITY, 0usize);
+            let pad = self.blurs.iter().map(|(kernel, _)| kernel.len() / 2).max().unwrap_or(0);
+            pad_cyclic(&self.scores, pad, &mut self.padded);
             for (c, (kernel, inv_norms)) in self.blurs.iter().enumerate() {
-                convolve_cyclic(&self.scores, kernel, &mut self.padded, &mut self.blurred);
+                convolve_padded(&self.padded, pad, kernel, &mut self.blurred);
                 self.blurred.iter_mut().zip(inv_norms).for_each(|(s, n)| *s *= n);
                 let peak = self.blurred.iter().copied().fold(f32::NEG_INFINITY, f32::max);
                 if peak > best.0 {
@@ -306,21 +351,51 @@ impl Decoder {
     }
 }
 
-#[inline]
-fn dot(a: &[f32], b: &[f32]) -> f32 {
-    // Four accumulators so the compiler can vectorise the sum.
-    let mut acc = [0.0f32; 4];
-    let chunks = a.len() / 4;
-    for i in 0..chunks {
-        for k in 0..4 {
-            acc[k] += a[4 * i + k] * b[4 * i + k];
+/// `scores[b] += sum_j x[j] tpl[b + j]` for every shift `b`, as a sum over
+/// `j` of whole rows of shifts: each row is `x[j]` times a contiguous run of
+/// the template, which vectorises with no dependency between lanes (a dot
+/// product per shift is bound by its one accumulator's latency). Four
+/// samples a pass, so the scores are loaded and stored once per four
+/// products; masked (zero) samples are skipped.
+/// On x86-64 with AVX the same code is compiled for 8 lanes instead of 4
+/// and chosen at run time; without FMA each lane does the same arithmetic
+/// in the same order, so the scores are identical bit for bit.
+fn correlate_add(x: &[f32], tpl: &[f32], scores: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx") {
+        // SAFETY: this CPU has AVX (checked just above).
+        return unsafe { correlate_add_avx(x, tpl, scores) };
+    }
+    correlate_add_lanes(x, tpl, scores);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn correlate_add_avx(x: &[f32], tpl: &[f32], scores: &mut [f32]) {
+    correlate_add_lanes(x, tpl, scores);
+}
+
+#[inline(always)]
+fn correlate_add_lanes(x: &[f32], tpl: &[f32], scores: &mut [f32]) {
+    let pk = scores.len();
+    let mut j = 0;
+    while j + 4 <= x.len() {
+        let a = [x[j], x[j + 1], x[j + 2], x[j + 3]];
+        if a != [0.0; 4] {
+            let (t0, t1, t2, t3) = (&tpl[j..j + pk], &tpl[j + 1..j + 1 + pk], &tpl[j + 2..j + 2 + pk], &tpl[j + 3..j + 3 + pk]);
+            for ((((s, &u0), &u1), &u2), &u3) in scores.iter_mut().zip(t0).zip(t1).zip(t2).zip(t3) {
+                *s += a[0] * u0 + a[1] * u1 + a[2] * u2 + a[3] * u3;
+            }
+        }
+        j += 4;
+    }
+    for (jj, &a) in x.iter().enumerate().skip(j) {
+        if a != 0.0 {
+            for (s, &u) in scores.iter_mut().zip(&tpl[jj..jj + pk]) {
+                *s += a * u;
+            }
         }
     }
-    let mut s = acc[0] + acc[1] + acc[2] + acc[3];
-    for i in chunks * 4..a.len() {
-        s += a[i] * b[i];
-    }
-    s
 }
 
 /// The best shift (refined by a parabola through its neighbours when
@@ -328,11 +403,16 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
 /// samples) away, cyclically.
 fn peak(scores: &[f32], per_bit: usize, pk: usize, refine: bool) -> Decoded {
     let (best, &c1) = scores.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap_or((0, &0.0));
-    let far = |b: usize| {
-        let d = (b + pk - best) % pk;
-        d.min(pk - d) > per_bit
+    // The shifts more than one bit from the peak, cyclically: the run that
+    // starts one bit past it and ends one bit before it.
+    let (lo, hi) = (best + per_bit + 1, best + pk - per_bit);
+    let far: [&[f32]; 2] = match (lo < hi, hi <= pk, lo >= pk) {
+        (false, _, _) => [&[], &[]],
+        (true, true, _) => [&scores[lo..hi], &[]],
+        (true, false, true) => [&scores[lo - pk..hi - pk], &[]],
+        (true, false, false) => [&scores[lo..], &scores[..hi - pk]],
     };
-    let c2 = scores.iter().enumerate().filter(|&(b, _)| far(b)).map(|(_, &s)| s).fold(f32::NEG_INFINITY, f32::max);
+    let c2 = far.iter().flat_map(|s| s.iter()).copied().fold(f32::NEG_INFINITY, f32::max);
     let (l, r) = (scores[(best + pk - 1) % pk], scores[(best + 1) % pk]);
     let denom = l - 2.0 * c1 + r;
     let delta = if refine && denom < 0.0 { (0.5 * (l - r) / denom).clamp(-0.5, 0.5) } else { 0.0 };
@@ -452,7 +532,49 @@ mod tests {
         assert!((r.shift - 231.0).abs() <= 0.5, "{}", r.shift);
     }
 
+    #[test]
+    fn the_dispatched_kernels_equal_the_portable_ones_bit_for_bit() {
+        // On a CPU with AVX the dispatch takes the 8-lane build: the scores
+        // and blurs must not change by a bit (readings stay reproducible
+        // across machines).
+        let mut rng = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 40) as f32 / (1u64 << 24) as f32 - 0.5
+        };
+        let (pk, len) = (510, 123);
+        let tpl: Vec<f32> = (0..pk + len).map(|_| next()).collect();
+        let mut x: Vec<f32> = (0..len).map(|_| next()).collect();
+        x[7] = 0.0;
+        let (mut fast, mut plain) = (vec![0.0f32; pk], vec![0.0f32; pk]);
+        correlate_add(&x, &tpl, &mut fast);
+        correlate_add_lanes(&x, &tpl, &mut plain);
+        assert!(fast.iter().zip(&plain).all(|(a, b)| a.to_bits() == b.to_bits()));
+        let kernel = gaussian_kernel(2.7);
+        let mut padded = Vec::new();
+        pad_cyclic(&fast, kernel.len() / 2, &mut padded);
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        convolve_padded(&padded, kernel.len() / 2, &kernel, &mut a);
+        convolve_padded_lanes(&padded, kernel.len() / 2, &kernel, &mut b);
+        assert_eq!(a.len(), pk);
+        assert!(a.iter().zip(&b).all(|(u, v)| u.to_bits() == v.to_bits()));
+    }
+
     proptest! {
+        /// The margin is taken over exactly the shifts more than one bit
+        /// from the peak, cyclically, wherever the peak is.
+        #[test]
+        fn the_margin_skips_one_bit_either_side_of_the_peak(scores in prop::collection::vec(0.01f32..1.0, 30), per_bit in 1usize..5) {
+            let pk = scores.len();
+            let got = peak(&scores, per_bit, pk, false);
+            let best = (0..pk).max_by(|&a, &b| scores[a].total_cmp(&scores[b])).unwrap();
+            let c2 = (0..pk).filter(|&b| { let d = (b + pk - best) % pk; d.min(pk - d) > per_bit }).map(|b| scores[b]).fold(f32::NEG_INFINITY, f32::max);
+            let want = f64::from((scores[best] - c2.max(0.0)) / scores[best]).clamp(0.0, 1.0);
+            prop_assert!((got.confidence - want).abs() < 1e-12, "{} vs {}", got.confidence, want);
+        }
+
         /// The fast correlation equals the plain one on any centred input.
         #[test]
         fn fast_scores_equal_the_reference(values in prop::collection::vec(0.0f32..255.0, 100), mask in prop::collection::vec(prop::bool::weighted(0.9), 100)) {

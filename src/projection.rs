@@ -85,13 +85,11 @@ fn ray_box(o: &Point3<f64>, d: &Vector3<f64>, min: &Vector3<f64>, max: &Vector3<
 }
 
 /// Whether the ray from `o` towards `p` (tag frame) meets another wheel's
-/// cylinder before reaching `p` (a coarse test: the wheel's bounding box).
-fn hidden_by_wheel(o: &Point3<f64>, p: &Point3<f64>, others: &[&Wheel]) -> bool {
+/// cylinder before reaching `p` (a coarse test: the wheel's bounding box,
+/// given as `(min, max)`).
+fn hidden_by_wheel(o: &Point3<f64>, p: &Point3<f64>, others: &[(Vector3<f64>, Vector3<f64>)]) -> bool {
     let d = p - o;
-    others.iter().any(|w| {
-        let ext = w.half_extent();
-        ray_box(o, &d, &(w.center - ext), &(w.center + ext)).is_some_and(|t| t < 1.0 - 1e-6)
-    })
+    others.iter().any(|(min, max)| ray_box(o, &d, min, max).is_some_and(|t| t < 1.0 - 1e-6))
 }
 
 /// The paper's reading window of `wheel` on `robot` posed at `pose`: `n`
@@ -116,15 +114,28 @@ pub fn reading_window_with(camera: &Camera, pose: &CameraFromTag, robot: &Robot,
     let len = per_bit * n;
     let step = TAU / (k * per_bit as f64);
     let alpha_start = alpha_c - n as f64 / 2.0 * TAU / k;
-    let others: Vec<&Wheel> = robot.wheels.iter().filter(|w| !std::ptr::eq(*w, wheel)).collect();
+    let others: Vec<(Vector3<f64>, Vector3<f64>)> = robot
+        .wheels
+        .iter()
+        .filter(|w| !std::ptr::eq(*w, wheel))
+        .map(|w| {
+            let ext = w.half_extent();
+            (w.center - ext, w.center + ext)
+        })
+        .collect();
     let mut points = Vec::with_capacity(len * m * lines);
     let mut valid = Vec::with_capacity(len * m * lines);
     let (w, h) = (f64::from(camera.width), f64::from(camera.height));
     let strip_width = wheel.width / m as f64;
-    // One tread point: its pixel and whether it can be used.
-    let point = |alpha: f64, x: f64| {
-        let p = wheel.point(alpha, x);
-        let normal = alpha.cos() * wheel.up.into_inner() + alpha.sin() * wheel.forward.into_inner();
+    // One tread point at the body angle whose tread normal is `normal`
+    // (`cos alpha up + sin alpha forward`, shared by the points across the
+    // tread), `x` along the axle: its pixel and whether it can be used.
+    let radial = |alpha: f64| {
+        let (sin, cos) = alpha.sin_cos();
+        cos * wheel.up.into_inner() + sin * wheel.forward.into_inner()
+    };
+    let point = |normal: &Vector3<f64>, x: f64| {
+        let p = Point3::from(wheel.center + wheel.axle.into_inner() * x + wheel.radius * normal);
         let to_eye = eye - p;
         let cos = normal.dot(&to_eye) / to_eye.norm().max(1e-12);
         let px = camera.project(&pose.apply(&p).coords);
@@ -139,7 +150,7 @@ pub fn reading_window_with(camera: &Camera, pose: &CameraFromTag, robot: &Robot,
         if lines == 1 {
             // The paper's centre line: every sample projected exactly.
             for j in 0..len {
-                let (px, ok) = point(alpha_at(j as f64), centre);
+                let (px, ok) = point(&radial(alpha_at(j as f64)), centre);
                 points.push(px);
                 valid.push(ok);
             }
@@ -152,7 +163,13 @@ pub fn reading_window_with(camera: &Camera, pose: &CameraFromTag, robot: &Robot,
         // when the exact points around it are.
         let offset = |i: usize| ((i as f64 + 0.5) / lines as f64 - 0.5) * LINE_SPREAD * strip_width;
         let knots: Vec<usize> = (0..len).step_by(per_bit).chain(std::iter::once(len - 1)).collect();
-        let exact: Vec<[(Point2<f64>, bool); 2]> = knots.iter().map(|&j| [point(alpha_at(j as f64), centre + offset(0)), point(alpha_at(j as f64), centre + offset(lines - 1))]).collect();
+        let exact: Vec<[(Point2<f64>, bool); 2]> = knots
+            .iter()
+            .map(|&j| {
+                let normal = radial(alpha_at(j as f64));
+                [point(&normal, centre + offset(0)), point(&normal, centre + offset(lines - 1))]
+            })
+            .collect();
         let mut k = 0;
         for j in 0..len {
             while k + 2 < knots.len() && knots[k + 1] <= j {

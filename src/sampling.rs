@@ -13,20 +13,30 @@ const SATURATED: u8 = 255;
 /// the image or when one of the four pixels is saturated.
 #[inline]
 pub fn bilinear(img: &GrayImage, x: f64, y: f64) -> Option<f32> {
-    let (w, h) = (img.width() as usize, img.height() as usize);
+    bilinear_raw(img.as_raw(), img.width() as usize, img.height() as usize, x, y)
+}
+
+/// [`bilinear`] on a row-major buffer of `w x h` pixels.
+#[inline(always)]
+fn bilinear_raw(raw: &[u8], w: usize, h: usize, x: f64, y: f64) -> Option<f32> {
     if !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f64 && y <= (h - 1) as f64) {
         return None;
     }
-    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-    let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
-    let raw = img.as_raw();
-    let p = [raw[y0 * w + x0], raw[y0 * w + x1], raw[y1 * w + x0], raw[y1 * w + x1]];
-    if p.contains(&SATURATED) {
+    // Truncation is the floor here (both are at least 0). Through i32: a
+    // float to and from i32 is one instruction, where `floor` may be a call
+    // into libm and usize conversions take a dozen.
+    let (xi, yi) = (x as i32, y as i32);
+    let (fx, fy) = ((x - f64::from(xi)) as f32, (y - f64::from(yi)) as f32);
+    let (x0, y0) = (xi as usize, yi as usize);
+    let dx = usize::from(x0 + 1 < w);
+    let dy = if y0 + 1 < h { w } else { 0 };
+    let i = y0 * w + x0;
+    let (a, b, c, d) = (raw[i], raw[i + dx], raw[i + dy], raw[i + dy + dx]);
+    if a.max(b).max(c).max(d) == SATURATED {
         return None;
     }
-    let f = p.map(f32::from);
-    Some((f[0] * (1.0 - fx) + f[1] * fx) * (1.0 - fy) + (f[2] * (1.0 - fx) + f[3] * fx) * fy)
+    let (a, b, c, d) = (f32::from(a), f32::from(b), f32::from(c), f32::from(d));
+    Some((a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy)
 }
 
 /// Samples every point of `window` (clearing `window.valid` where a point
@@ -37,14 +47,19 @@ pub fn sample(img: &GrayImage, window: &mut Window, values: &mut Vec<f32>, mask:
     values.clear();
     mask.clear();
     let lines = window.lines.max(1);
+    let (raw, w, h) = (img.as_raw(), img.width() as usize, img.height() as usize);
     for (points, oks) in window.points.chunks(lines).zip(window.valid.chunks_mut(lines)) {
         let (mut sum, mut used) = (0.0f32, 0usize);
         for (p, ok) in points.iter().zip(oks.iter_mut()) {
-            let v = if *ok { bilinear(img, p.x, p.y) } else { None };
-            *ok = v.is_some();
-            if let Some(v) = v {
-                sum += v;
-                used += 1;
+            if !*ok {
+                continue;
+            }
+            match bilinear_raw(raw, w, h, p.x, p.y) {
+                Some(v) => {
+                    sum += v;
+                    used += 1;
+                }
+                None => *ok = false,
             }
         }
         let usable = 2 * used >= lines && used > 0;
