@@ -144,18 +144,24 @@ fn end_to_end(c: &mut Criterion) {
         eprintln!("per frame: detect {:.2} ms, pose {:.3} ms, wheels {:.3} ms", t[0] * 1e3 / 300.0, t[1] * 1e3 / 300.0, t[2] * 1e3 / 300.0);
     }
     pipe.set_timing(None);
-    group.bench_function("full pipeline", |b| {
-        b.iter(|| {
-            let src = Source::open(&input, 30.0, DeviceRequest::default()).unwrap();
-            let mut read = 0;
-            for f in src {
-                if let Ok(img) = f.image {
-                    read += pipe.process(f.index, f.time_s, &img).unwrap().robots.len();
+    for (name, depth) in [("full pipeline, frames decoded ahead on a second thread (as read does)", Some(4)), ("full pipeline, decoding on the same thread", None)] {
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let src = Source::open(&input, 30.0, DeviceRequest::default()).unwrap();
+                let frames: Box<dyn Iterator<Item = codewheel::source::Frame>> = match depth {
+                    Some(d) => Box::new(src.prefetch(d)),
+                    None => Box::new(src),
+                };
+                let mut read = 0;
+                for f in frames {
+                    if let Ok(img) = f.image {
+                        read += pipe.process(f.index, f.time_s, &img).unwrap().robots.len();
+                    }
                 }
-            }
-            black_box(read)
-        })
-    });
+                black_box(read)
+            })
+        });
+    }
     group.finish();
 }
 

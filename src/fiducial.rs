@@ -258,11 +258,20 @@ impl TagDetector {
         }
     }
 
-    /// Detects tags in an 8-bit grey image of `width x height` (row major, no padding).
+    /// Detects tags in an 8-bit grey image of `width x height` (row major,
+    /// no padding), in a fixed order: by id, then by the first corner from
+    /// top to bottom and left to right (the detectors' own order depends
+    /// on their segmentation).
     ///
     /// # Errors
     /// When the buffer does not match the size, or the detector fails.
     pub fn detect(&mut self, pixels: &[u8], width: u32, height: u32) -> Result<Vec<Detection>> {
+        let mut found = self.detect_unordered(pixels, width, height)?;
+        found.sort_by(|a, b| a.id.cmp(&b.id).then(a.corners[0][1].total_cmp(&b.corners[0][1])).then(a.corners[0][0].total_cmp(&b.corners[0][0])));
+        Ok(found)
+    }
+
+    fn detect_unordered(&mut self, pixels: &[u8], width: u32, height: u32) -> Result<Vec<Detection>> {
         if pixels.len() != width as usize * height as usize || width == 0 || height == 0 {
             return Err(Error::InvalidParameter(format!("image buffer of {} bytes is not {width}x{height}", pixels.len())));
         }

@@ -20,6 +20,9 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// Frames of a file decoded ahead of the pipeline.
+const PREFETCH_FRAMES: usize = 4;
+
 #[derive(Args, Debug)]
 pub struct ReadArgs {
     /// Image file, directory or glob of images, video file, or /dev/videoN.
@@ -43,6 +46,12 @@ pub struct ReadArgs {
     /// Tag detector: apriltag (native AprilTag 3) or aruco (OpenCV).
     #[arg(long, default_value = "apriltag")]
     detector: String,
+    /// Least tag contrast (grey levels) the apriltag detector looks for:
+    /// `auto` is a quarter of each frame's range, and a whole-frame search
+    /// that misses a rig tag looks again at AprilTag's own floor of 5; a
+    /// number fixes it.
+    #[arg(long, default_value = "auto")]
+    min_contrast: String,
     /// Samples per bit p.
     #[arg(long, default_value_t = DEFAULT_SAMPLES_PER_BIT)]
     samples_per_bit: usize,
@@ -209,10 +218,15 @@ pub fn run(a: ReadArgs) -> Result<()> {
     let rig = Rig::load(&rig_path)?;
     let mut reader = ReaderOptions::parse(&a.reader).context("--reader")?;
     reader.window.per_bit = a.samples_per_bit;
-    let config = PipelineConfig { detector: a.detector.parse::<DetectorKind>()?, reader, ..PipelineConfig::default() };
+    let mut config = PipelineConfig { detector: a.detector.parse::<DetectorKind>()?, reader, ..PipelineConfig::default() };
+    let min_contrast = a.min_contrast.parse::<MinContrast>().context("--min-contrast")?;
+    config.apriltag.min_contrast = min_contrast;
+    config.apriltag_roi.min_contrast = min_contrast;
     let input = Input::resolve(&input_spec)?;
     let live = matches!(input, Input::Device(_));
-    let mut source = Source::open(&input, a.fps, DeviceRequest { width: a.width, height: a.height, fps: a.device_fps })?;
+    // Frames are decoded on a thread of their own while the pipeline reads
+    // the one before; a live device keeps at most one frame waiting.
+    let mut source = Source::open(&input, a.fps, DeviceRequest { width: a.width, height: a.height, fps: a.device_fps })?.prefetch(if live { 1 } else { PREFETCH_FRAMES });
     let (w, h) = (camera.width, camera.height);
     let mut pipe = Pipeline::new(camera, rig, config)?;
     let mut annotator = match &a.annotate {
@@ -413,7 +427,7 @@ pub fn detect(a: DetectArgs) -> Result<()> {
         }
     }
     let camera = a.calib.as_ref().map(Camera::load).transpose()?;
-    let config = ApriltagConfig { min_contrast: a.min_contrast.parse::<MinContrast>()?, ..ApriltagConfig::default() };
+    let config = ApriltagConfig { min_contrast: a.min_contrast.parse::<MinContrast>().context("--min-contrast")?, ..ApriltagConfig::default() };
     let mut det = TagDetector::with_config(a.detector.parse::<DetectorKind>()?, config)?;
     let mut failed = 0;
     for path in &a.images {

@@ -243,6 +243,64 @@ impl Iterator for Source {
     }
 }
 
+/// A source read ahead on a thread of its own: the next frames are decoded
+/// while the caller processes this one, so on two cores a video is read at
+/// nearly the rate OpenCV decodes it. At most `depth` frames wait, so memory
+/// stays flat; dropping it stops the thread.
+pub struct Prefetch {
+    frames: Option<std::sync::mpsc::Receiver<Frame>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    fps: f64,
+    len_hint: Option<u64>,
+}
+
+impl Source {
+    /// This source read ahead by up to `depth` frames ([`Prefetch`]).
+    pub fn prefetch(self, depth: usize) -> Prefetch {
+        let (fps, len_hint) = (self.fps(), self.len_hint());
+        let (tx, rx) = std::sync::mpsc::sync_channel(depth.max(1));
+        let thread = std::thread::spawn(move || {
+            for frame in self {
+                // The receiver is gone: nobody wants more frames.
+                if tx.send(frame).is_err() {
+                    break;
+                }
+            }
+        });
+        Prefetch { frames: Some(rx), thread: Some(thread), fps, len_hint }
+    }
+}
+
+impl Prefetch {
+    /// Frames per second used for times.
+    pub fn fps(&self) -> f64 {
+        self.fps
+    }
+
+    /// Number of frames when known.
+    pub fn len_hint(&self) -> Option<u64> {
+        self.len_hint
+    }
+}
+
+impl Iterator for Prefetch {
+    type Item = Frame;
+    fn next(&mut self) -> Option<Frame> {
+        self.frames.as_ref()?.recv().ok()
+    }
+}
+
+impl Drop for Prefetch {
+    fn drop(&mut self) {
+        // Disconnect first: a reader blocked on a full queue then returns.
+        self.frames = None;
+        if let Some(t) = self.thread.take() {
+            // A panic in the reader thread has already been reported on stderr.
+            let _ = t.join();
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -265,5 +323,33 @@ mod tests {
         assert_eq!(Input::resolve("/dev/video7").unwrap(), Input::Device("/dev/video7".into()));
         let err = Source::open(&Input::Device("/dev/video97".into()), 30.0, DeviceRequest::default()).err().unwrap();
         assert!(err.to_string().contains("/dev/video97"));
+    }
+
+    #[test]
+    fn read_ahead_frames_come_in_order_with_the_bad_ones_and_stop_when_dropped() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut files = Vec::new();
+        for i in 0..12u8 {
+            let p = dir.path().join(format!("f{i}.png"));
+            if i == 5 {
+                std::fs::write(&p, b"not a png").unwrap();
+            } else {
+                image::GrayImage::from_pixel(8, 6, image::Luma([i * 10])).save(&p).unwrap();
+            }
+            files.push(p);
+        }
+        let input = Input::Images(files);
+        let plain: Vec<(u64, Option<u8>)> = Source::open(&input, 10.0, DeviceRequest::default()).unwrap().map(|f| (f.index, f.image.ok().map(|im| im.get_pixel(0, 0)[0]))).collect();
+        let ahead = Source::open(&input, 10.0, DeviceRequest::default()).unwrap().prefetch(2);
+        assert_eq!(ahead.len_hint(), Some(12));
+        let read: Vec<(u64, Option<u8>)> = ahead.map(|f| (f.index, f.image.ok().map(|im| im.get_pixel(0, 0)[0]))).collect();
+        assert_eq!(read, plain);
+        assert_eq!(read[5], (5, None));
+        // Taking two frames and dropping the rest joins the reader thread
+        // (blocked on its full queue) instead of hanging.
+        let mut early = Source::open(&input, 10.0, DeviceRequest::default()).unwrap().prefetch(1);
+        assert_eq!(early.next().map(|f| f.index), Some(0));
+        assert_eq!(early.next().map(|f| f.index), Some(1));
+        drop(early);
     }
 }

@@ -106,6 +106,11 @@ fn bad_inputs_fail_clearly() {
     assert!(err.contains("/nonexistent/run.mp4"), "{err}");
     let err = fails(&["read", "x.mp4"]);
     assert!(err.contains("--rig"), "{err}");
+    // A contrast floor that is no grey level.
+    let mut v = base(s(&root("fixtures/demo/demo.mp4")), &rig, &calib);
+    v.extend(["--min-contrast".into(), "0".into()]);
+    let err = run(v);
+    assert!(err.contains("--min-contrast") && err.contains("\"0\""), "{err}");
 }
 
 #[test]
@@ -126,4 +131,11 @@ fn detect_prints_the_schema_on_the_peer_photos() {
     assert!(err.contains("--calib"), "{err}");
     let err = fails(&["detect", "/nonexistent.png"]);
     assert!(err.contains("/nonexistent.png"), "{err}");
+    // AprilTag's own floor finds the same ten tags.
+    let o = codewheel(&["detect", s(&photo), "--json", "--min-contrast", "5"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let floor: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(floor["tags"], v["tags"]);
+    let err = fails(&["detect", s(&photo), "--min-contrast", "high"]);
+    assert!(err.contains("--min-contrast") && err.contains("high"), "{err}");
 }
