@@ -411,7 +411,7 @@ pub struct DetectArgs {
     detector: String,
     /// Least tag contrast (grey levels) the apriltag detector looks for:
     /// `auto` is a quarter of each image's range (1st to 99th percentile),
-    /// which skips faint texture and halves the time on busy photos; 5 is
+    /// which skips faint texture (1.7x faster on busy photos); 5 is
     /// AprilTag's own floor, for tags in deep shadow.
     #[arg(long, default_value = "auto")]
     min_contrast: String,

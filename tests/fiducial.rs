@@ -131,9 +131,10 @@ fn native_apriltag_matches_apriltag_on_the_peer_photos() {
     let mut errs: Vec<f64> = results.iter().flat_map(|r| r.3.clone()).collect();
     errs.sort_by(f64::total_cmp);
     // Same settings: the corners agree to a thousandth of a pixel but for
-    // three thin, oblique tags (0.11-0.14 px). Those differ between
-    // Debian's AprilTag 3.3.0 and the later AprilTag that made the
-    // reference: 3.3.0 gives the same three with AprilTag's own JPEG decoder.
+    // three thin, oblique tags (0.11-0.14 px): one from the JPEG decoder
+    // (OpenCV's against AprilTag's pjpeg), two from the AprilTag version
+    // (Debian's 3.3.0 gives them with pjpeg's pixels too; a later AprilTag
+    // made the reference).
     assert!(errs[errs.len() / 2] < 0.005, "median corner off by {:.4} px", errs[errs.len() / 2]);
     assert!(errs.iter().filter(|&&e| e < 0.1).count() >= 44, "{errs:?}");
     assert!(errs[errs.len() - 1] < 0.2, "worst corner off by {:.3} px", errs[errs.len() - 1]);
