@@ -193,7 +193,7 @@ impl Default for ApriltagConfig {
     /// (full resolution for small tags, no edge refinement; two threads),
     /// with the contrast floor at a quarter of each frame's range instead
     /// of AprilTag's 5 grey levels. On those photos this finds the same 47
-    /// tags at the same corners as AprilTag's floor, in half the time; a
+    /// tags at the same corners as AprilTag's floor, 1.7x faster; a
     /// tag with under a quarter of the frame's contrast (deep shadow in a
     /// sunny scene) needs `MinContrast::Fixed(5)`. On the simulator's frames
     /// edge refinement brings the corners from about 0.25 px to under 0.1 px
