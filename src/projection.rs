@@ -127,15 +127,11 @@ pub fn reading_window_with(camera: &Camera, pose: &CameraFromTag, robot: &Robot,
     let mut valid = Vec::with_capacity(len * m * lines);
     let (w, h) = (f64::from(camera.width), f64::from(camera.height));
     let strip_width = wheel.width / m as f64;
-    // One tread point at the body angle whose tread normal is `normal`
-    // (`cos alpha up + sin alpha forward`, shared by the points across the
-    // tread), `x` along the axle: its pixel and whether it can be used.
-    let radial = |alpha: f64| {
-        let (sin, cos) = alpha.sin_cos();
-        cos * wheel.up.into_inner() + sin * wheel.forward.into_inner()
-    };
+    // One tread point where the tread normal is `normal` (shared by the
+    // points across the tread), `x` along the axle: its pixel and whether
+    // it can be used.
     let point = |normal: &Vector3<f64>, x: f64| {
-        let p = Point3::from(wheel.center + wheel.axle.into_inner() * x + wheel.radius * normal);
+        let p = wheel.point_on(normal, x);
         let to_eye = eye - p;
         let cos = normal.dot(&to_eye) / to_eye.norm().max(1e-12);
         let px = camera.project(&pose.apply(&p).coords);
@@ -150,7 +146,7 @@ pub fn reading_window_with(camera: &Camera, pose: &CameraFromTag, robot: &Robot,
         if lines == 1 {
             // The paper's centre line: every sample projected exactly.
             for j in 0..len {
-                let (px, ok) = point(&radial(alpha_at(j as f64)), centre);
+                let (px, ok) = point(&wheel.normal(alpha_at(j as f64)), centre);
                 points.push(px);
                 valid.push(ok);
             }
@@ -166,7 +162,7 @@ pub fn reading_window_with(camera: &Camera, pose: &CameraFromTag, robot: &Robot,
         let exact: Vec<[(Point2<f64>, bool); 2]> = knots
             .iter()
             .map(|&j| {
-                let normal = radial(alpha_at(j as f64));
+                let normal = wheel.normal(alpha_at(j as f64));
                 [point(&normal, centre + offset(0)), point(&normal, centre + offset(lines - 1))]
             })
             .collect();

@@ -91,9 +91,21 @@ impl Wheel {
     /// Tread point at body angle `alpha` (radians) and axial offset `x` (metres).
     #[inline]
     pub fn point(&self, alpha: f64, x: f64) -> Point3<f64> {
-        Point3::from(
-            self.center + self.axle.into_inner() * x + self.radius * (alpha.cos() * self.up.into_inner() + alpha.sin() * self.forward.into_inner()),
-        )
+        self.point_on(&self.normal(alpha), x)
+    }
+
+    /// Outward tread normal at body angle `alpha`: `cos alpha up + sin alpha forward`.
+    #[inline]
+    pub fn normal(&self, alpha: f64) -> Vector3<f64> {
+        let (sin, cos) = alpha.sin_cos();
+        cos * self.up.into_inner() + sin * self.forward.into_inner()
+    }
+
+    /// Tread point where the normal is `normal` ([`Wheel::normal`]), at
+    /// axial offset `x`: the points across the tread share one normal.
+    #[inline]
+    pub fn point_on(&self, normal: &Vector3<f64>, x: f64) -> Point3<f64> {
+        Point3::from(self.center + self.axle.into_inner() * x + self.radius * normal)
     }
 
     /// Body angle at which code coordinate `s` (bits) sits when the wheel angle is `theta`.
