@@ -252,26 +252,32 @@ pub struct Prefetch {
     thread: Option<std::thread::JoinHandle<()>>,
     fps: f64,
     len_hint: Option<u64>,
+    next_index: u64,
 }
 
 impl Source {
     /// This source read ahead by up to `depth` frames ([`Prefetch`]).
     pub fn prefetch(self, depth: usize) -> Prefetch {
         let (fps, len_hint) = (self.fps(), self.len_hint());
+        Prefetch::new(self, fps, len_hint, depth)
+    }
+}
+
+impl Prefetch {
+    /// `frames` read ahead on a thread of their own by up to `depth`.
+    pub fn new(frames: impl Iterator<Item = Frame> + Send + 'static, fps: f64, len_hint: Option<u64>, depth: usize) -> Prefetch {
         let (tx, rx) = std::sync::mpsc::sync_channel(depth.max(1));
         let thread = std::thread::spawn(move || {
-            for frame in self {
+            for frame in frames {
                 // The receiver is gone: nobody wants more frames.
                 if tx.send(frame).is_err() {
                     break;
                 }
             }
         });
-        Prefetch { frames: Some(rx), thread: Some(thread), fps, len_hint }
+        Prefetch { frames: Some(rx), thread: Some(thread), fps, len_hint, next_index: 0 }
     }
-}
 
-impl Prefetch {
     /// Frames per second used for times.
     pub fn fps(&self) -> f64 {
         self.fps
@@ -286,7 +292,19 @@ impl Prefetch {
 impl Iterator for Prefetch {
     type Item = Frame;
     fn next(&mut self) -> Option<Frame> {
-        self.frames.as_ref()?.recv().ok()
+        if let Ok(frame) = self.frames.as_ref()?.recv() {
+            self.next_index = frame.index + 1;
+            return Some(frame);
+        }
+        // The reader is done: at the end of the source, or because it
+        // panicked, which is said as an error for the frame it was reading.
+        self.frames = None;
+        let panicked = self.thread.take().is_some_and(|t| t.join().is_err());
+        panicked.then(|| Frame {
+            index: self.next_index,
+            time_s: self.next_index as f64 / self.fps,
+            image: Err(Error::InvalidParameter(format!("frame {}: the frame reader stopped unexpectedly; the frames before it were read", self.next_index))),
+        })
     }
 }
 
@@ -351,5 +369,19 @@ mod tests {
         assert_eq!(early.next().map(|f| f.index), Some(0));
         assert_eq!(early.next().map(|f| f.index), Some(1));
         drop(early);
+    }
+
+    #[test]
+    fn a_reader_that_panics_ends_with_an_error_frame_after_the_frames_it_read() {
+        let frames = (0..5u64).map(|i| {
+            assert!(i < 2, "a decoder bug");
+            Frame { index: i, time_s: i as f64, image: Ok(GrayImage::new(2, 2)) }
+        });
+        let got: Vec<Frame> = Prefetch::new(frames, 1.0, None, 2).collect();
+        assert_eq!(got.len(), 3);
+        assert!(got[0].image.is_ok() && got[1].image.is_ok());
+        assert_eq!(got[2].index, 2);
+        let e = got[2].image.as_ref().err().unwrap().to_string();
+        assert!(e.contains("frame 2") && e.contains("stopped"), "{e}");
     }
 }
