@@ -251,13 +251,6 @@ impl TagDetector {
         self.kind
     }
 
-    /// Sets the contrast floor of the native detector's next searches.
-    pub fn set_min_contrast(&mut self, min_contrast: MinContrast) {
-        if let Some(native) = self.native.as_mut() {
-            native.min_contrast = min_contrast;
-        }
-    }
-
     /// Detects tags in an 8-bit grey image of `width x height` (row major,
     /// no padding), in a fixed order: by id, then by the first corner from
     /// top to bottom and left to right (the detectors' own order depends
@@ -266,19 +259,29 @@ impl TagDetector {
     /// # Errors
     /// When the buffer does not match the size, or the detector fails.
     pub fn detect(&mut self, pixels: &[u8], width: u32, height: u32) -> Result<Vec<Detection>> {
-        let mut found = self.detect_unordered(pixels, width, height)?;
+        let min_contrast = self.native.as_ref().map_or(MinContrast::Fixed(APRILTAG_MIN_CONTRAST), |n| n.min_contrast);
+        self.detect_with_min_contrast(pixels, width, height, min_contrast)
+    }
+
+    /// [`TagDetector::detect`] with this contrast floor instead of the
+    /// configured one (the native detector; aruco has none).
+    ///
+    /// # Errors
+    /// When the buffer does not match the size, or the detector fails.
+    pub fn detect_with_min_contrast(&mut self, pixels: &[u8], width: u32, height: u32, min_contrast: MinContrast) -> Result<Vec<Detection>> {
+        let mut found = self.detect_unordered(pixels, width, height, min_contrast)?;
         found.sort_by(|a, b| a.id.cmp(&b.id).then(a.corners[0][1].total_cmp(&b.corners[0][1])).then(a.corners[0][0].total_cmp(&b.corners[0][0])));
         Ok(found)
     }
 
-    fn detect_unordered(&mut self, pixels: &[u8], width: u32, height: u32) -> Result<Vec<Detection>> {
+    fn detect_unordered(&mut self, pixels: &[u8], width: u32, height: u32, min_contrast: MinContrast) -> Result<Vec<Detection>> {
         if pixels.len() != width as usize * height as usize || width == 0 || height == 0 {
             return Err(Error::InvalidParameter(format!("image buffer of {} bytes is not {width}x{height}", pixels.len())));
         }
         if let Some(native) = self.native.as_mut() {
             // SAFETY: the buffer holds width*height bytes with stride = width;
             // `out` has MAX_DETECTIONS slots and the shim writes at most that many.
-            let floor = c_int::from(native.min_contrast.floor(pixels, width, height));
+            let floor = c_int::from(min_contrast.floor(pixels, width, height));
             let n = unsafe {
                 cw_apriltag_detect(native.ptr, pixels.as_ptr(), width as c_int, height as c_int, width as c_int, floor, native.buffer.as_mut_ptr(), MAX_DETECTIONS as c_int)
             };

@@ -414,10 +414,7 @@ impl Pipeline {
         if self.config.detector == DetectorKind::Apriltag && self.config.apriltag.min_contrast != floor && self.rig.robots.iter().any(|r| !found.iter().any(|d| d.id == r.tag_id)) {
             // A rig tag is missing: it may be in shadow, under the frame's
             // contrast floor. Look again at AprilTag's own floor.
-            self.detector.set_min_contrast(floor);
-            let again = self.detector.detect(image.as_raw(), w, h);
-            self.detector.set_min_contrast(self.config.apriltag.min_contrast);
-            found = again?;
+            found = self.detector.detect_with_min_contrast(image.as_raw(), w, h, floor)?;
         }
         // The whole-frame search may run at reduced resolution: take each
         // rig tag's corners from a full-resolution search around it.
