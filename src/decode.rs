@@ -91,7 +91,8 @@ pub struct Decoder {
     best: Vec<f32>,
     padded: Vec<f32>,
     centred: Vec<f32>,
-    sorted: Vec<f32>,
+    /// Scratch: the usable samples, reordered by the percentile selection.
+    usable: Vec<f32>,
     blur_bits: f64,
     /// Energy and count of the last decode's usable centred samples.
     energy: f32,
@@ -215,7 +216,7 @@ impl Decoder {
                 (kernel, inv_norms)
             })
             .collect();
-        Decoder { per_bit, k, bits, options, templates, blurs, scores: vec![0.0; pk], blurred: Vec::new(), best: Vec::new(), padded: Vec::new(), centred: Vec::new(), sorted: Vec::new(), blur_bits: 0.0, energy: 0.0, used: 0 }
+        Decoder { per_bit, k, bits, options, templates, blurs, scores: vec![0.0; pk], blurred: Vec::new(), best: Vec::new(), padded: Vec::new(), centred: Vec::new(), usable: Vec::new(), blur_bits: 0.0, energy: 0.0, used: 0 }
     }
 
     /// Samples per strip (`p` times the window's bits).
@@ -238,18 +239,18 @@ impl Decoder {
     /// mean is taken off instead); masked samples become 0. `None` when
     /// there is no contrast.
     fn centre(&mut self, values: &[f32], valid: &[bool]) -> Option<()> {
-        self.sorted.clear();
-        self.sorted.extend(values.iter().zip(valid).filter(|(_, &ok)| ok).map(|(&v, _)| v));
-        if self.sorted.len() < 2 {
+        self.usable.clear();
+        self.usable.extend(values.iter().zip(valid).filter(|(_, &ok)| ok).map(|(&v, _)| v));
+        if self.usable.len() < 2 {
             return None;
         }
         let (lo, hi) = match self.options.normalise {
-            Normalise::MinMax => self.sorted.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v))),
+            Normalise::MinMax => self.usable.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v))),
             Normalise::Percentile => {
                 // The two order statistics, without sorting everything.
-                let at = |q: f64| ((self.sorted.len() - 1) as f64 * q).round() as usize;
+                let at = |q: f64| ((self.usable.len() - 1) as f64 * q).round() as usize;
                 let (i, j) = (at(LOW_PERCENTILE), at(HIGH_PERCENTILE));
-                let (_, &mut lo, upper) = self.sorted.select_nth_unstable_by(i, f32::total_cmp);
+                let (_, &mut lo, upper) = self.usable.select_nth_unstable_by(i, f32::total_cmp);
                 let hi = if j > i { *upper.select_nth_unstable_by(j - i - 1, f32::total_cmp).1 } else { lo };
                 (lo, hi)
             }
