@@ -2,7 +2,7 @@
 //! - one wheel's decode stage (window projection, sampling, correlation)
 //!   against the plain reference correlation;
 //! - tag detection on AprilTag's test photos: native AprilTag 3 against
-//!   OpenCV aruco (skipped when `../shared/peer-data/apriltag` is absent);
+//!   OpenCV aruco, on AprilTag's test photos (`fixtures/apriltag-photos`);
 //! - the whole pipeline on a 300-frame 640x480 video with one robot, two
 //!   wheels, against OpenCV decoding the same video and nothing else.
 
@@ -75,11 +75,7 @@ fn decode_stage(c: &mut Criterion) {
 }
 
 fn detection(c: &mut Criterion) {
-    let dir = root("../shared/peer-data/apriltag");
-    if !dir.is_dir() {
-        eprintln!("skipped detection bench: {} is absent", dir.display());
-        return;
-    }
+    let dir = root("fixtures/apriltag-photos");
     let mut photos = Vec::new();
     for name in ["33369213973_9d9bb4cc96_c.jpg", "34085369442_304b6bafd9_c.jpg", "34139872896_defdb2f8d9_c.jpg"] {
         let img = opencv::imgcodecs::imread(dir.join(name), opencv::imgcodecs::IMREAD_GRAYSCALE).unwrap();

@@ -72,3 +72,39 @@ int cw_apriltag_detect(cw_detector *d, const uint8_t *buf, int width, int height
     apriltag_detections_destroy(dets);
     return n;
 }
+
+/* The number of tags in the 36h11 family (valid ids are 0 .. n-1). */
+int cw_tag36h11_count(void) {
+    apriltag_family_t *tf = tag36h11_create();
+    if (!tf) return -1;
+    int n = (int)tf->ncodes;
+    tag36h11_destroy(tf);
+    return n;
+}
+
+/* Draws tag36h11 `id` as AprilTag itself does (apriltag_to_image: the image
+ * that AprilRobotics/apriltag-imgs holds, row 0 at the top as printed,
+ * 0 black, 255 white, its white ring included) into `out`, row major.
+ * Returns the image's side in pixels (10 for 36h11), or -1 when `id` is not
+ * in the family or the side squared exceeds `max`. */
+int cw_tag36h11_image(int id, uint8_t *out, int max) {
+    apriltag_family_t *tf = tag36h11_create();
+    if (!tf) return -1;
+    if (id < 0 || (uint32_t)id >= tf->ncodes) {
+        tag36h11_destroy(tf);
+        return -1;
+    }
+    image_u8_t *im = apriltag_to_image(tf, id);
+    tag36h11_destroy(tf);
+    if (!im) return -1;
+    int side = im->width;
+    int ok = im->height == side && side * side <= max;
+    if (ok)
+        for (int y = 0; y < side; y++)
+            for (int x = 0; x < side; x++) out[y * side + x] = im->buf[y * im->stride + x];
+    /* libapriltag does not export image_u8_destroy; it frees exactly these
+     * two blocks, both from calloc (common/image_u8.c). */
+    free(im->buf);
+    free(im);
+    return ok ? side : -1;
+}

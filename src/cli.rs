@@ -30,10 +30,15 @@ enum Command {
     /// Parallel sequences: phasing into a codebook, validation.
     #[command(subcommand)]
     Codebook(CodebookCommand),
-    /// Printable true-scale tread strips from a codebook, or calibration boards (SVG, PDF, PNG).
+    /// Printable true-scale tread strips from a codebook, AprilTags, or calibration boards (SVG, PDF, PNG).
     ///
-    /// Example: codewheel print --board chessboard:9x6:0.025 --out board.pdf
+    /// Examples: codewheel print --codebook fixtures/codebooks/2x10-2.json --radius 0.055 --width 0.012 --out tread.pdf
+    ///           codewheel print --tag 0 --size 0.05 --out tag0.pdf
+    ///           codewheel print --board chessboard:9x6:0.025 --out board.pdf
     Print(PrintArgs),
+    /// Rig files: convert a rig written for the old, turned tag frame.
+    #[command(subcommand)]
+    Rig(RigCommand),
     /// Synthetic camera frames of robots with coded wheels, with noise and exact truth.
     ///
     /// Example: codewheel simulate --rig fixtures/demo/rig.json --calib calib/sim-640x480.yaml --frames 20 --seed 1 --noise 0.3 --out /tmp/sim
@@ -67,6 +72,26 @@ enum Command {
 }
 
 pub use crate::simulate::SimulateArgs;
+
+#[derive(Subcommand, Debug)]
+enum RigCommand {
+    /// Rewrites a rig made before codewheel 0.2 for the tag frame of AprilTag's own images.
+    ///
+    /// Before 0.2 the tag frame was turned by 180 degrees about z against the
+    /// printed tag (x to the printed left, y to the printed bottom). The
+    /// same wheels in today's frame have x -> -x and y -> -y in `center`,
+    /// `axle` and `up`, and a `body` box mirrored the same way. Every other
+    /// field is kept as it was.
+    ///
+    /// Example: codewheel rig convert-frame old-rig.json --out rig.json
+    ConvertFrame {
+        /// The rig written for the old frame (JSON, or YAML by extension).
+        input: PathBuf,
+        /// Where to write the converted rig (JSON, or YAML by extension); not the input.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
 
 #[derive(Subcommand, Debug)]
 enum SequenceCommand {
@@ -208,18 +233,27 @@ struct BuildArgs {
 #[derive(Args, Debug)]
 struct PrintArgs {
     /// Codebook file (a tread strip; needs --radius and --width).
-    #[arg(long, required_unless_present = "board", conflicts_with = "board")]
+    #[arg(long, required_unless_present_any = ["board", "tag"], conflicts_with_all = ["board", "tag"])]
     codebook: Option<PathBuf>,
+    /// An AprilTag instead: the tag36h11 id (0-586), drawn from AprilTag's own
+    /// image with its white ring; needs --size. The margin gives the id, the
+    /// size and the tag frame (origin at the centre, x right, y up) that rig
+    /// files are written in.
+    #[arg(long, conflicts_with = "board", requires = "size")]
+    tag: Option<i32>,
+    /// The tag's size in metres: the edge of its outer black square (a rig's `tag_size`).
+    #[arg(long, requires = "tag")]
+    size: Option<f64>,
     /// A calibration board instead: chessboard:COLSxROWS:SQUARE_M (inner
     /// corners) or charuco:COLSxROWS:SQUARE_M:MARKER_M, at true scale with a
     /// white border of one square.
     #[arg(long)]
     board: Option<String>,
     /// Wheel radius in metres.
-    #[arg(long, required_unless_present = "board")]
+    #[arg(long, required_unless_present_any = ["board", "tag"])]
     radius: Option<f64>,
     /// Tread width in metres.
-    #[arg(long, required_unless_present = "board")]
+    #[arg(long, required_unless_present_any = ["board", "tag"])]
     width: Option<f64>,
     /// Margin around the strip in metres (marks and caption live there).
     #[arg(long, default_value_t = DEFAULT_MARGIN_M)]
@@ -233,6 +267,25 @@ struct PrintArgs {
     /// Output files; the extension picks the format (.svg, .pdf, .png). Repeatable.
     #[arg(long, required = true)]
     out: Vec<PathBuf>,
+}
+
+/// Refuses an output path that names one of the inputs (after resolving
+/// links and `..`; an output that does not exist yet is resolved by its folder).
+pub(crate) fn refuse_overwrite(inputs: &[&Path], outputs: &[&Path]) -> Result<()> {
+    let resolve = |p: &Path| -> Option<PathBuf> {
+        if let Ok(c) = p.canonicalize() {
+            return Some(c);
+        }
+        let parent = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        Some(parent.canonicalize().ok()?.join(p.file_name()?))
+    };
+    for out in outputs {
+        let Some(o) = resolve(out) else { continue };
+        if let Some(i) = inputs.iter().find(|i| resolve(i).as_ref() == Some(&o)) {
+            bail!("{}: the output would overwrite the input {}", out.display(), i.display());
+        }
+    }
+    Ok(())
 }
 
 fn seconds(t: f64) -> Result<Duration> {
@@ -293,6 +346,12 @@ impl Cli {
                 Ok(())
             }
             Command::Print(a) => print(a),
+            Command::Rig(RigCommand::ConvertFrame { input, out }) => {
+                refuse_overwrite(&[&input], &[&out])?;
+                codewheel::rig::convert_old_tag_frame(&input, &out)?;
+                println!("wrote {} (the wheels of {} in the tag frame of AprilTag's own images)", out.display(), input.display());
+                Ok(())
+            }
             Command::Simulate(a) => crate::simulate::run(a),
             Command::Detect(a) => crate::read::detect(a),
             Command::Read(a) => crate::read::run(a),
@@ -470,6 +529,15 @@ fn codebook_build(a: BuildArgs) -> Result<()> {
 }
 
 fn print(a: PrintArgs) -> Result<()> {
+    if let (Some(id), Some(size)) = (a.tag, a.size) {
+        let art = codewheel::artwork::TagArtwork::new(id, size)?;
+        let (w, h) = art.page_size_m();
+        for out in &a.out {
+            art.save(out, a.dpi)?;
+            println!("wrote {} (tag {id}, {:.1} mm; page {:.0} x {:.0} mm; print at 100%, no fitting)", out.display(), size * 1e3, w * 1e3, h * 1e3);
+        }
+        return Ok(());
+    }
     if let Some(spec) = &a.board {
         let board: codewheel::calibration::Board = spec.parse()?;
         for out in &a.out {

@@ -6,9 +6,10 @@
 //! - `aruco`: OpenCV 4.6's aruco module with `DICT_APRILTAG_36h11`, default
 //!   parameters (the baseline).
 //!
-//! Corners come out in DESIGN.md's convention whatever the detector: pixel
-//! (0,0) is the centre of the top-left pixel, and the order is OpenCV's (the
-//! tag's top-left, top-right, bottom-right, bottom-left as printed). The pose
+//! Corners come out in one convention whatever the detector
+//! (`docs/design.md`): pixel (0,0) is the centre of the top-left pixel, and
+//! the order is the tag's top-left, top-right, bottom-right, bottom-left as
+//! printed, "as printed" meaning AprilTag's own tag images ([`tag_image`]). The pose
 //! is `solvePnPGeneric` with `SOLVEPNP_IPPE_SQUARE` (not 4.6's
 //! estimatePoseSingleMarkers, which passes the flag into the wrong argument);
 //! both solutions are kept and the one with the smaller reprojection error
@@ -51,7 +52,7 @@ impl FromStr for DetectorKind {
 pub struct Detection {
     /// Tag id.
     pub id: i32,
-    /// Corners (pixels, DESIGN.md convention, OpenCV order).
+    /// Corners (pixels; the printed top-left, top-right, bottom-right, bottom-left).
     pub corners: [[f64; 2]; 4],
     /// Bits corrected (AprilTag; 0 for aruco).
     pub hamming: i32,
@@ -78,6 +79,8 @@ extern "C" {
     fn cw_apriltag_create(nthreads: c_int, quad_decimate: f32, quad_sigma: f32, refine_edges: c_int, decode_sharpening: f64, max_hamming: c_int) -> *mut CwDetector;
     fn cw_apriltag_destroy(d: *mut CwDetector);
     fn cw_apriltag_detect(d: *mut CwDetector, buf: *const u8, width: c_int, height: c_int, stride: c_int, min_white_black_diff: c_int, out: *mut CwDetection, max: c_int) -> c_int;
+    fn cw_tag36h11_count() -> c_int;
+    fn cw_tag36h11_image(id: c_int, out: *mut u8, max: c_int) -> c_int;
 }
 
 /// The native detector: owns the C detector and a result buffer.
@@ -300,27 +303,35 @@ impl TagDetector {
             .iter()
             .zip(corners.iter())
             .map(|(id, c)| {
-                let mut out = [[0.0; 2]; 4];
+                let mut theirs = [[0.0; 2]; 4];
                 for (k, p) in c.iter().take(4).enumerate() {
-                    out[k] = [f64::from(p.x), f64::from(p.y)];
+                    theirs[k] = [f64::from(p.x), f64::from(p.y)];
                 }
-                Detection { id, corners: out, hamming: 0, margin: 0.0 }
+                Detection { id, corners: ARUCO_ORDER.map(|k| theirs[k]), hamming: 0, margin: 0.0 }
             })
             .collect())
     }
 }
 
 /// AprilTag's corners to ours: (0,0) moves from the top-left pixel's outer
-/// corner to its centre, and the order from AprilTag's (top-right first,
-/// counter-clockwise as printed) to OpenCV's (top-left first, clockwise).
+/// corner to its centre, and the order from AprilTag's (the printed
+/// bottom-left first, then bottom-right, top-right, top-left) to ours (the
+/// printed top-left first, then top-right, bottom-right, bottom-left).
 fn from_apriltag(d: &CwDetection) -> Detection {
     let p = |k: usize| [d.corners[k][0] - 0.5, d.corners[k][1] - 0.5];
-    Detection { id: d.id, corners: [p(APRILTAG_ORDER[0]), p(APRILTAG_ORDER[1]), p(APRILTAG_ORDER[2]), p(APRILTAG_ORDER[3])], hamming: d.hamming, margin: f64::from(d.decision_margin) }
+    Detection { id: d.id, corners: APRILTAG_ORDER.map(p), hamming: d.hamming, margin: f64::from(d.decision_margin) }
 }
 
-/// Index into AprilTag's corners of our corners 0..4 (checked against the
-/// simulator's truth in the tests).
-const APRILTAG_ORDER: [usize; 4] = [1, 0, 3, 2];
+/// Index into AprilTag's corners of our corners 0..4. AprilTag documents
+/// its order (`lb-rb-rt-lt` in its Python binding; AprilRobotics/apriltag
+/// issue 21), and the tests check it on AprilTag's own tag images.
+const APRILTAG_ORDER: [usize; 4] = [3, 2, 1, 0];
+
+/// Index into aruco's corners of our corners 0..4. OpenCV 4.6's
+/// `DICT_APRILTAG_36h11` holds every tag turned by 180 degrees against
+/// AprilTag's own images, so aruco's first corner is the printed
+/// bottom-right of a real tag: ours are two places on.
+const ARUCO_ORDER: [usize; 4] = [2, 3, 0, 1];
 
 /// A tag pose with its quality.
 #[derive(Clone, Copy, Debug)]
@@ -333,20 +344,47 @@ pub struct TagPose {
     pub ambiguous: bool,
 }
 
-/// The tag's 8 x 8 bitmap (black border, 6 x 6 data) from OpenCV's
-/// DICT_APRILTAG_36h11, row 0 at the top as printed.
+/// Side in pixels of AprilTag's own image of a tag36h11 tag: the 8 x 8 tag
+/// (black border and 6 x 6 data cells) inside a white ring of one cell.
+pub const TAG_IMAGE_SIDE: u32 = 10;
+
+/// The number of tags in AprilTag's tag36h11 family (ids `0..count`).
+pub fn tag36h11_count() -> u32 {
+    // SAFETY: no arguments; the shim creates and frees its own family.
+    let n = unsafe { cw_tag36h11_count() };
+    u32::try_from(n).unwrap_or(0)
+}
+
+/// AprilTag's own image of tag36h11 `id` (libapriltag's `apriltag_to_image`,
+/// the same as the AprilRobotics/apriltag-imgs PNGs people print):
+/// [`TAG_IMAGE_SIDE`] pixels a side, row 0 at the top as printed, 0 black,
+/// 255 white, the white ring included.
 ///
 /// # Errors
-/// When OpenCV cannot draw the marker (an id outside the dictionary).
+/// When `id` is not in the family.
+pub fn tag_image(id: i32) -> Result<image::GrayImage> {
+    let side = TAG_IMAGE_SIDE as usize;
+    let mut pixels = vec![0u8; side * side];
+    // SAFETY: `pixels` holds `max` bytes; the shim writes at most that many.
+    let n = unsafe { cw_tag36h11_image(id, pixels.as_mut_ptr(), pixels.len() as c_int) };
+    if n != TAG_IMAGE_SIDE as c_int {
+        return Err(Error::InvalidParameter(format!("tag id {id} is not in tag36h11 (ids 0 to {})", tag36h11_count().saturating_sub(1))));
+    }
+    image::GrayImage::from_raw(TAG_IMAGE_SIDE, TAG_IMAGE_SIDE, pixels).ok_or_else(|| Error::InvalidParameter("tag image buffer size mismatch".into()))
+}
+
+/// The tag's 8 x 8 bitmap (black border, 6 x 6 data; 0 black, 255 white),
+/// row 0 at the top as printed: [`tag_image`] without its white ring.
+///
+/// # Errors
+/// When `id` is not in the family.
 pub fn tag_bitmap(id: i32) -> Result<Vec<u8>> {
-    let dict = opencv::aruco::get_predefined_dictionary(opencv::aruco::PREDEFINED_DICTIONARY_NAME::DICT_APRILTAG_36h11)?;
-    let mut img = Mat::default();
-    opencv::aruco::draw_marker(&dict, id, 8, &mut img, 1)?;
-    Ok(img.data_typed::<u8>()?.to_vec())
+    let image = tag_image(id)?;
+    Ok((1..9).flat_map(|y| (1..9).map(move |x| (x, y))).map(|(x, y)| image.get_pixel(x, y)[0]).collect())
 }
 
 /// The outer corners of a tag of edge `tag_size` (tag frame, metres), in
-/// OpenCV order: top-left, top-right, bottom-right, bottom-left as printed.
+/// order of the printed tag: top-left, top-right, bottom-right, bottom-left.
 pub fn tag_corner_points(tag_size: f64) -> [nalgebra::Point3<f64>; 4] {
     let h = tag_size / 2.0;
     [(-h, h), (h, h), (h, -h), (-h, -h)].map(|(x, y)| nalgebra::Point3::new(x, y, 0.0))
@@ -408,24 +446,25 @@ pub fn refine_pose(camera: &Camera, image: &image::GrayImage, junctions: &[[f64;
     let win = (cell_px * 0.35).floor().max(2.0) as i32;
     let criteria = opencv::core::TermCriteria::new(opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS, 12, 1e-2)?;
     opencv::imgproc::corner_sub_pix(&mat, &mut found, opencv::core::Size::new(win, win), opencv::core::Size::new(-1, -1), criteria)?;
-    let mut object: Vec<Point3d> = tag_corner_points(tag_size).iter().map(|p| Point3d::new(p.x, p.y, p.z)).collect();
+    let frame = SolverFrame::for_corners(corners);
+    let mut points: Vec<[f64; 3]> = tag_corner_points(tag_size).iter().map(|p| [p.x, p.y, p.z]).collect();
     let mut pixels: Vec<opencv::core::Point2d> = corners.iter().map(|c| opencv::core::Point2d::new(c[0], c[1])).collect();
     for ((p, q), f) in inside.iter().zip(found.iter()) {
         // A junction that wandered off was not one (blur, occlusion).
         if (f64::from(f.x) - q.x).hypot(f64::from(f.y) - q.y) < 0.3 * cell_px {
-            object.push(Point3d::new(p[0], p[1], p[2]));
+            points.push(*p);
             pixels.push(opencv::core::Point2d::new(f64::from(f.x), f64::from(f.y)));
         }
     }
-    if object.len() < 6 {
+    if points.len() < 6 {
         return Ok(*initial);
     }
-    let (r, t) = initial.pose.rvec_tvec();
+    let (r, t) = frame.vectors(&initial.pose);
     // 3 x 1 columns: OpenCV 4.6's solvePnPRefineLM reads and writes them by
     // row and, given 1 x 3 rows, silently leaves them as they were.
     let mut rvec = Mat::from_slice(&r)?.reshape(1, 3)?.try_clone()?;
     let mut tvec = Mat::from_slice(&t)?.reshape(1, 3)?.try_clone()?;
-    let object: Vector<Point3d> = object.into_iter().collect();
+    let object: Vector<Point3d> = points.iter().map(|p| frame.point(p)).collect();
     let pixels: Vector<opencv::core::Point2d> = pixels.into_iter().collect();
     let criteria = opencv::core::TermCriteria::new(opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS, 4, 1e-8)?;
     opencv::calib3d::solve_pnp_refine_lm(&object, &pixels, &camera.k_mat()?, &camera.dist_mat()?, &mut rvec, &mut tvec, criteria)?;
@@ -433,14 +472,14 @@ pub fn refine_pose(camera: &Camera, image: &image::GrayImage, junctions: &[[f64;
         let d = m.data_typed::<f64>()?;
         Ok([d[0], d[1], d[2]])
     };
-    let pose = CameraFromTag::from_rvec_tvec(v(&rvec)?, v(&tvec)?);
+    let pose = frame.tag_pose(v(&rvec)?, v(&tvec)?);
     // Every point's squared residual under the refined pose (the corners
     // first): junctions blurred or drowned in noise are found loosely, and
     // then four corners do better.
-    let squared: Vec<f64> = object
+    let squared: Vec<f64> = points
         .iter()
         .zip(pixels.iter())
-        .map(|(o, p)| camera.project(&pose.apply(&nalgebra::Point3::new(o.x, o.y, o.z)).coords).map_or(0.0, |q| (q.x - p.x).powi(2) + (q.y - p.y).powi(2)))
+        .map(|(o, p)| camera.project(&pose.apply(&nalgebra::Point3::new(o[0], o[1], o[2])).coords).map_or(0.0, |q| (q.x - p.x).powi(2) + (q.y - p.y).powi(2)))
         .collect();
     let rms = |v: &[f64]| (v.iter().sum::<f64>() / v.len() as f64).sqrt();
     if rms(&squared) > REFINE_MAX_RESIDUAL_PX {
@@ -450,13 +489,66 @@ pub fn refine_pose(camera: &Camera, image: &image::GrayImage, junctions: &[[f64;
     Ok(TagPose { pose, reprojection_error_px: rms(&squared[..4]), ambiguous: initial.ambiguous })
 }
 
+/// The frame a tag's pose is solved in: the tag frame turned so that the
+/// camera sees the solver frame near rotation 0 (facing the camera, its x
+/// within 45 degrees of the image's right). OpenCV 4.6's IPPE turns its
+/// rotation into a vector by dividing by the sine of the angle, which fails
+/// at exactly 180 degrees, and in the tag frame itself that is every tag
+/// seen exactly face-on (its z points at the camera, against the camera's
+/// z). A seen tag's rotation in the solver frame stays far from 180 degrees.
+struct SolverFrame {
+    /// Rotation from the tag frame to the solver frame.
+    solver_from_tag: nalgebra::UnitQuaternion<f64>,
+    /// For each of IPPE_SQUARE's corners, (-s/2, s/2), (s/2, s/2), (s/2, -s/2),
+    /// (-s/2, -s/2) in the solver frame, the index of that corner in ours.
+    order: [usize; 4],
+}
+
+impl SolverFrame {
+    /// The solver frame for a tag with these corners (pixels, our order).
+    fn for_corners(corners: &[[f64; 2]; 4]) -> Self {
+        // The image direction of the tag's +x: the top and bottom edges, left to right.
+        let dx = (corners[1][0] - corners[0][0]) + (corners[2][0] - corners[3][0]);
+        let dy = (corners[1][1] - corners[0][1]) + (corners[2][1] - corners[3][1]);
+        let quarter = ((dy.atan2(dx) / std::f64::consts::FRAC_PI_2).round() as i64).rem_euclid(4);
+        // Face-on, the camera sees the tag at Rz(angle) Rx(180 degrees).
+        let flip = nalgebra::UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(0.0, 1.0, 0.0, 0.0));
+        let solver_from_tag = nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), quarter as f64 * std::f64::consts::FRAC_PI_2) * flip;
+        let square = tag_corner_points(1.0);
+        let order = square.map(|layout| (0..4).min_by(|&a, &b| ((solver_from_tag * square[a]) - layout).norm().total_cmp(&((solver_from_tag * square[b]) - layout).norm())).unwrap_or(0));
+        SolverFrame { solver_from_tag, order }
+    }
+
+    /// A tag-frame point in the solver frame.
+    fn point(&self, p: &[f64; 3]) -> Point3d {
+        let q = self.solver_from_tag * nalgebra::Point3::new(p[0], p[1], p[2]);
+        Point3d::new(q.x, q.y, q.z)
+    }
+
+    /// The tag's pose from the solver frame's rotation and translation vectors.
+    fn tag_pose(&self, rvec: [f64; 3], tvec: [f64; 3]) -> CameraFromTag {
+        let rot = nalgebra::UnitQuaternion::from_scaled_axis(nalgebra::Vector3::from(rvec)) * self.solver_from_tag;
+        CameraFromTag::from_isometry(nalgebra::Isometry3::from_parts(nalgebra::Translation3::from(nalgebra::Vector3::from(tvec)), rot))
+    }
+
+    /// The solver frame's rotation and translation vectors of a tag pose.
+    fn vectors(&self, pose: &CameraFromTag) -> ([f64; 3], [f64; 3]) {
+        let iso = pose.isometry();
+        let r = (iso.rotation * self.solver_from_tag.inverse()).scaled_axis();
+        let t = iso.translation.vector;
+        ([r.x, r.y, r.z], [t.x, t.y, t.z])
+    }
+}
+
 /// Pose of a tag of edge `tag_size` (metres) from its corners.
 ///
 /// # Errors
 /// When OpenCV's solver fails or returns no solution.
 pub fn tag_pose(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64) -> Result<TagPose> {
+    // IPPE_SQUARE's corner layout is the solver frame's.
+    let frame = SolverFrame::for_corners(corners);
     let object: Vector<Point3d> = tag_corner_points(tag_size).iter().map(|p| Point3d::new(p.x, p.y, p.z)).collect();
-    let image: Vector<opencv::core::Point2d> = corners.iter().map(|c| opencv::core::Point2d::new(c[0], c[1])).collect();
+    let image: Vector<opencv::core::Point2d> = frame.order.iter().map(|&k| opencv::core::Point2d::new(corners[k][0], corners[k][1])).collect();
     let mut rvecs: Vector<Mat> = Vector::new();
     let mut tvecs: Vector<Mat> = Vector::new();
     let mut errors = Mat::default();
@@ -478,8 +570,6 @@ pub fn tag_pose(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64) -> Resu
     if n < 1 || rvecs.is_empty() {
         return Err(Error::InvalidParameter("solvePnP found no pose".into()));
     }
-    let errs: Vec<f64> = (0..n as usize).map(|i| errors.at::<f64>(i as i32).copied().unwrap_or(f64::INFINITY)).collect();
-    let best = (0..errs.len()).min_by(|&a, &b| errs[a].total_cmp(&errs[b])).unwrap_or(0);
     let vec3 = |m: &Mat| -> Result<[f64; 3]> {
         let mut m64 = Mat::default();
         m.convert_to(&mut m64, opencv::core::CV_64F, 1.0, 0.0)?;
@@ -489,7 +579,19 @@ pub fn tag_pose(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64) -> Resu
         }
         Ok([d[0], d[1], d[2]])
     };
-    let pose = CameraFromTag::from_rvec_tvec(vec3(&rvecs.get(best)?)?, vec3(&tvecs.get(best)?)?);
+    let mut solutions = Vec::new();
+    for i in 0..(n as usize).min(rvecs.len()).min(tvecs.len()) {
+        let (r, t) = (vec3(&rvecs.get(i)?)?, vec3(&tvecs.get(i)?)?);
+        let e = errors.at::<f64>(i as i32).copied().unwrap_or(f64::INFINITY);
+        let e = if r.iter().chain(&t).all(|v| v.is_finite()) && e.is_finite() { e } else { f64::INFINITY };
+        solutions.push((r, t, e));
+    }
+    let errs: Vec<f64> = solutions.iter().map(|s| s.2).collect();
+    let best = (0..errs.len()).min_by(|&a, &b| errs[a].total_cmp(&errs[b])).unwrap_or(0);
+    if !errs.get(best).is_some_and(|e| e.is_finite()) {
+        return Err(Error::InvalidParameter("solvePnP found no finite pose".into()));
+    }
+    let pose = frame.tag_pose(solutions[best].0, solutions[best].1);
     let other = errs.iter().enumerate().filter(|&(i, _)| i != best).map(|(_, &e)| e).fold(f64::INFINITY, f64::min);
     let ambiguous = other.is_finite() && errs[best] / other.max(1e-12) > AMBIGUITY_RATIO;
     Ok(TagPose { pose, reprojection_error_px: errs[best], ambiguous })

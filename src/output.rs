@@ -49,7 +49,7 @@ pub struct RobotReading {
     pub tvec: [f64; 3],
     /// RMS reprojection error of the tag corners (pixels).
     pub reprojection_error_px: f64,
-    /// Tag corners in pixels, OpenCV order (truth files only).
+    /// Tag corners in pixels, in the order top-left, top-right, bottom-right, bottom-left of the printed tag (truth files only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tag_corners_px: Option<[[f64; 2]; 4]>,
     /// The pose a paper-mode reader is given (truth with pose noise; truth files only).

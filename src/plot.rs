@@ -54,7 +54,8 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
-fn register_font() {
+/// Makes the compiled-in DejaVu Sans plotters' "sans-serif" (once).
+pub(crate) fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The font is compiled in and valid; a failure would only lose the text.

@@ -1,5 +1,5 @@
 //! The rig: which robots exist, their tags, and where each wheel sits in the
-//! tag (robot) frame, with its codebook (DESIGN.md `codewheel-rig/1`). The
+//! tag (robot) frame, with its codebook (`docs/design.md`, `codewheel-rig/2`). The
 //! tread point at body angle `alpha` and axial offset `x` is
 //! `P(alpha, x) = c + x a + R (cos(alpha) u + sin(alpha) f)`, `f = u x a`;
 //! code coordinate `s` sits at `alpha = 2 pi s / K - theta`.
@@ -18,8 +18,12 @@ use std::f64::consts::TAU;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// The `format` tag of rig files.
-pub const FORMAT: &str = "codewheel-rig/1";
+/// The `format` tag of rig files: wheels in the tag frame of AprilTag's own
+/// tag images (x to the printed right, y to the printed top).
+pub const FORMAT: &str = "codewheel-rig/2";
+/// The `format` tag of rig files written for the tag frame before 0.2,
+/// turned by 180 degrees about z (see [`convert_old_tag_frame`]).
+pub const OLD_FRAME_FORMAT: &str = "codewheel-rig/1";
 /// Gap between a default body and the inner face of a wheel.
 const BODY_CLEARANCE_M: f64 = 0.003;
 /// Outer edge of a tag36h11 with its white border, relative to the tag size
@@ -203,6 +207,13 @@ impl Rig {
         } else {
             serde_json::from_str(&text).map_err(|e| bad(format!("malformed JSON: {e}")))?
         };
+        if file.format == OLD_FRAME_FORMAT {
+            return Err(bad(format!(
+                "format {OLD_FRAME_FORMAT:?} puts the wheels in the old tag frame, turned by 180 degrees against the printed tag; \
+                 `codewheel rig convert-frame {} --out NEW.json` rewrites it for {FORMAT:?} (x -> -x, y -> -y)",
+                path.display()
+            )));
+        }
         if file.format != FORMAT {
             return Err(bad(format!("format is {:?}, expected {FORMAT:?}", file.format)));
         }
@@ -279,6 +290,91 @@ impl Rig {
     pub fn robot_by_tag(&self, id: i32) -> Option<&Robot> {
         self.robots.iter().find(|r| r.tag_id == id)
     }
+}
+
+/// Rewrites the rig at `input`, written for the tag frame before 0.2
+/// ([`OLD_FRAME_FORMAT`]), as a rig in today's frame at `output` (JSON, or
+/// YAML by the extension `.yaml`/`.yml`). The old frame is today's turned
+/// by 180 degrees about z, so every point and direction of the tag frame
+/// goes from `(x, y, z)` to `(-x, -y, z)`: each wheel's `center`, `axle`
+/// and `up`, and a `body` box (whose corners swap in x and y). Codebook
+/// paths are rewritten to resolve from the output's folder; every other
+/// field is kept.
+///
+/// # Errors
+/// When the input is not an old-frame rig, a value is malformed, the
+/// output cannot be written, or the converted rig does not load.
+pub fn convert_old_tag_frame(input: &Path, output: &Path) -> Result<()> {
+    let bad = |r: String| Error::rig(input, r);
+    let text = std::fs::read_to_string(input).map_err(|e| Error::io(input, e))?;
+    let is_yaml = |p: &Path| matches!(p.extension().and_then(|e| e.to_str()), Some("yaml" | "yml"));
+    let mut v: serde_json::Value = if is_yaml(input) {
+        serde_yaml_ng::from_str(&text).map_err(|e| bad(format!("malformed YAML: {e}")))?
+    } else {
+        serde_json::from_str(&text).map_err(|e| bad(format!("malformed JSON: {e}")))?
+    };
+    match v.get("format").and_then(|f| f.as_str()) {
+        Some(OLD_FRAME_FORMAT) => {}
+        Some(FORMAT) => return Err(bad(format!("is already {FORMAT:?}, in the tag frame of AprilTag's own images"))),
+        other => return Err(bad(format!("format is {other:?}, expected {OLD_FRAME_FORMAT:?}"))),
+    }
+    v["format"] = FORMAT.into();
+    let turn = |w: &mut serde_json::Value, key: &str, what: &str| -> Result<()> {
+        let a = w.get_mut(key).and_then(|a| a.as_array_mut()).filter(|a| a.len() == 3).ok_or_else(|| bad(format!("{what}: {key} is not a list of 3 numbers")))?;
+        for c in a.iter_mut().take(2) {
+            let x = c.as_f64().ok_or_else(|| bad(format!("{what}: {key} is not a list of 3 numbers")))?;
+            *c = (-x).into();
+        }
+        Ok(())
+    };
+    let from = input.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let to = output.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let robots = v.get_mut("robots").and_then(|r| r.as_array_mut()).ok_or_else(|| bad("no robots list".into()))?;
+    for (i, r) in robots.iter_mut().enumerate() {
+        let robot = r.get("name").and_then(|n| n.as_str()).map_or(format!("robot {i}"), |n| format!("robot {n:?}"));
+        if let Some(body) = r.get_mut("body") {
+            let corner = |b: &serde_json::Value, k: &str| -> Option<[f64; 3]> {
+                let a = b.get(k)?.as_array()?;
+                Some([a.first()?.as_f64()?, a.get(1)?.as_f64()?, a.get(2)?.as_f64()?])
+            };
+            let (Some(lo), Some(hi)) = (corner(body, "min"), corner(body, "max")) else { return Err(bad(format!("{robot}: body needs min and max of 3 numbers"))) };
+            body["min"] = serde_json::json!([-hi[0], -hi[1], lo[2]]);
+            body["max"] = serde_json::json!([-lo[0], -lo[1], hi[2]]);
+        }
+        let wheels = r.get_mut("wheels").and_then(|w| w.as_array_mut()).ok_or_else(|| bad(format!("{robot}: no wheels list")))?;
+        for (j, w) in wheels.iter_mut().enumerate() {
+            let what = w.get("name").and_then(|n| n.as_str()).map_or(format!("{robot} wheel {j}"), |n| format!("{robot} wheel {n:?}"));
+            for key in ["center", "axle", "up"] {
+                turn(w, key, &what)?;
+            }
+            if let Some(book) = w.get("codebook").and_then(|c| c.as_str()) {
+                w["codebook"] = relative_to(&from.join(book), to).to_string_lossy().into_owned().into();
+            }
+        }
+    }
+    let text = if is_yaml(output) {
+        serde_yaml_ng::to_string(&v).map_err(|e| Error::rig(output, format!("cannot write YAML: {e}")))?
+    } else {
+        serde_json::to_string_pretty(&v).map_err(|e| Error::rig(output, format!("cannot write JSON: {e}")))? + "\n"
+    };
+    std::fs::write(output, text).map_err(|e| Error::io(output, e))?;
+    Rig::load(output).map(|_| ())
+}
+
+/// `path` as seen from the folder `base`: relative when both resolve
+/// (`..` where needed), else `path` itself made absolute when it can be.
+fn relative_to(path: &Path, base: &Path) -> PathBuf {
+    let (Ok(p), Ok(b)) = (path.canonicalize(), base.canonicalize()) else { return path.to_path_buf() };
+    let (pc, bc): (Vec<_>, Vec<_>) = (p.components().collect(), b.components().collect());
+    let common = pc.iter().zip(&bc).take_while(|(a, b)| a == b).count();
+    let mut out = PathBuf::new();
+    for _ in common..bc.len() {
+        out.push("..");
+    }
+    for c in &pc[common..] {
+        out.push(c);
+    }
+    out
 }
 
 /// A box under the tag: from the tag plane down to the ground, covering the

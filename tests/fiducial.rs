@@ -1,6 +1,6 @@
 //! Tag detection and pose on the simulator's frames (exact truth) and on
-//! AprilTag's own test photos (`../shared/peer-data/apriltag/`, skipped with a
-//! message when absent).
+//! AprilTag's own test photos with AprilTag's own detections of them
+//! (`fixtures/apriltag-photos/`, CC BY-SA 2.0, see its SOURCE.md).
 
 use codewheel::camera::Camera;
 use codewheel::fiducial::{tag_pose, ApriltagConfig, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, AUTO_CONTRAST_FRACTION};
@@ -73,19 +73,10 @@ fn peer_truth(path: &Path) -> Vec<(i32, Vec<[f64; 2]>)> {
         .collect()
 }
 
-fn peer_dir() -> Option<PathBuf> {
-    let dir = root("../shared/peer-data/apriltag");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: {} is absent (AprilTag's test photos live in the shared folder)", dir.display());
-        None
-    }
-}
 
 /// Per photo: (expected tags, found, worst corner error of the found ones).
 fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<(usize, usize, f64, Vec<f64>)> {
-    let Some(dir) = peer_dir() else { return Vec::new() };
+    let dir = root("fixtures/apriltag-photos");
     let mut photos: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "jpg")).collect();
     photos.sort();
     assert_eq!(photos.len(), 3);
@@ -105,8 +96,10 @@ fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<(usize, usize, f6
                 // The detection of this tag: same id, nearest centre, within a few pixels.
                 let m = found.iter().filter(|d| d.id == *id).min_by(|a, b| dist(centre(&a.corners), tc).total_cmp(&dist(centre(&b.corners), tc)));
                 if let Some(d) = m.filter(|d| dist(centre(&d.corners), tc) < 5.0) {
-                    // Order-insensitive: AprilTag lists corners in its own order.
-                    let worst = corners.iter().map(|c| d.corners.iter().map(|&p| dist(p, *c)).fold(f64::INFINITY, f64::min)).fold(0.0, f64::max);
+                    // AprilTag lists the corners from the printed bottom-left,
+                    // counter-clockwise in the image; ours start at the printed
+                    // top-left and go clockwise: ours[k] is AprilTag's [3 - k].
+                    let worst = (0..4).map(|k| dist(d.corners[k], corners[3 - k])).fold(0.0, f64::max);
                     errors.push(worst);
                 }
             }
@@ -121,9 +114,6 @@ fn native_apriltag_matches_apriltag_on_the_peer_photos() {
     // The default settings are those of the reference detections, but for
     // the contrast floor (auto), which must change nothing here.
     let results = run_peer(DetectorKind::Apriltag, ApriltagConfig::default());
-    if results.is_empty() {
-        return;
-    }
     let expected: usize = results.iter().map(|r| r.0).sum();
     let found: usize = results.iter().map(|r| r.1).sum();
     assert_eq!(expected, 47);
@@ -144,9 +134,6 @@ fn native_apriltag_matches_apriltag_on_the_peer_photos() {
 fn the_auto_contrast_floor_finds_the_same_peer_tags_at_the_same_corners_as_apriltags_floor() {
     let auto = run_peer(DetectorKind::Apriltag, ApriltagConfig::default());
     let reference = run_peer(DetectorKind::Apriltag, ApriltagConfig { min_contrast: MinContrast::Fixed(APRILTAG_MIN_CONTRAST), ..ApriltagConfig::default() });
-    if auto.is_empty() {
-        return;
-    }
     for (a, r) in auto.iter().zip(&reference) {
         assert_eq!(a.1, r.1);
         for (ea, er) in a.3.iter().zip(&r.3) {
@@ -222,9 +209,6 @@ fn min_contrast_parses_auto_and_grey_levels_and_names_a_bad_value() {
 #[test]
 fn aruco_baseline_finds_part_of_the_peer_tags() {
     let results = run_peer(DetectorKind::Aruco, ApriltagConfig::default());
-    if results.is_empty() {
-        return;
-    }
     let found: usize = results.iter().map(|r| r.1).sum();
     // The shared notes measured about 20 of 47 with default parameters.
     assert!((12..=30).contains(&found), "aruco found {found}");

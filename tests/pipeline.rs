@@ -70,7 +70,7 @@ fn rig_file(dir: &Path) -> PathBuf {
         serde_json::json!({ "name": name, "center": [0.0, y, -0.03], "axle": [0.0, 1.0, 0.0], "up": [0.0, 0.0, 1.0],
             "radius": 0.055, "width": 0.012, "codebook": books.join(book) })
     };
-    let v = serde_json::json!({ "format": "codewheel-rig/1", "tag_family": "tag36h11", "robots": [
+    let v = serde_json::json!({ "format": "codewheel-rig/2", "tag_family": "tag36h11", "robots": [
         { "name": "a", "tag_id": 0, "tag_size": 0.05, "wheels": [wheel("left", 0.06, "2x10-2.json"), wheel("right", -0.06, "2x10-2.json")] },
         { "name": "b", "tag_id": 5, "tag_size": 0.05, "wheels": [wheel("left", 0.06, "3x8-1.json"), wheel("right", -0.06, "10-2.json")] } ] });
     let p = dir.join("two.json");

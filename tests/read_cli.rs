@@ -115,11 +115,7 @@ fn bad_inputs_fail_clearly() {
 
 #[test]
 fn detect_prints_the_schema_on_the_peer_photos() {
-    let dir = root("../shared/peer-data/apriltag");
-    if !dir.is_dir() {
-        eprintln!("skipped: {} is absent", dir.display());
-        return;
-    }
+    let dir = root("fixtures/apriltag-photos");
     let photo = dir.join("34139872896_defdb2f8d9_c.jpg");
     let o = codewheel(&["detect", s(&photo), "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

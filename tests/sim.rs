@@ -64,7 +64,11 @@ fn aruco_finds_the_rendered_tag_at_the_truth_corners() {
             let robot = &f.truth.robots[0];
             assert_eq!(ids.to_vec(), vec![robot.tag_id], "tilt {tilt}, frame {}", f.truth.frame);
             let truth = robot.tag_corners_px.unwrap();
-            for (c, t) in corners.get(0).unwrap().iter().zip(truth) {
+            // OpenCV 4.6's dictionary holds the tag turned by 180 degrees
+            // against AprilTag's image, which the simulator paints: its
+            // corner k is the printed corner k + 2.
+            for (k, c) in corners.get(0).unwrap().iter().enumerate() {
+                let t = truth[(k + 2) % 4];
                 let err = ((f64::from(c.x) - 0.5 - t[0]).powi(2) + (f64::from(c.y) - 0.5 - t[1]).powi(2)).sqrt();
                 assert!(err < 0.5, "tilt {tilt}, frame {}: corner off by {err:.3} px", f.truth.frame);
             }

@@ -1,4 +1,4 @@
-//! Printable tread strips: the codebook's sequences laid out at true scale,
+//! Printable artwork: tread strips here, tags in [`tag`]. Tread strips: the codebook's sequences laid out at true scale,
 //! to be printed and wrapped around a wheel (DESIGN.md, "Printable artwork").
 //!
 //! The strip is `2 pi R` long and `w` wide; code coordinate `s = 0` is at its
@@ -8,6 +8,10 @@
 //! both ends (where `s = 0` meets `s = K` on the wheel) and, when the margin
 //! is wide enough, a caption. Three back ends draw the same layout: SVG and
 //! PDF as vector art, PNG rasterised with exact area coverage.
+
+pub mod tag;
+
+pub use tag::TagArtwork;
 
 use crate::codebook::Codebook;
 use crate::error::{Error, Result};
