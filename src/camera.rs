@@ -1,5 +1,5 @@
 //! The camera model: OpenCV's pinhole with plumb_bob distortion
-//! (k1 k2 p1 p2 k3), loaded from the ROS camera_info YAML of DESIGN.md or an
+//! (k1 k2 p1 p2 k3), loaded from the ROS camera_info YAML of docs/design.md or an
 //! OpenCV FileStorage file. Pixel (0,0) is the centre of the top-left pixel;
 //! the camera frame has x right, y down, z forward. Used by the simulator to
 //! cast rays and by the reader to project tread sample points.

@@ -15,7 +15,7 @@ pub enum Error {
     #[error("invalid sequence: {0}")]
     InvalidSequence(String),
 
-    /// A codebook file or value breaks one of the rules of DESIGN.md.
+    /// A codebook file or value breaks one of the rules of docs/design.md.
     #[error("invalid codebook {}: {reason}", path.display())]
     InvalidCodebook { path: PathBuf, reason: String },
 

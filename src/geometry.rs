@@ -7,7 +7,7 @@ use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vecto
 use std::marker::PhantomData;
 use std::ops::Mul;
 
-/// The camera frame: x right, y down, z forward (DESIGN.md).
+/// The camera frame: x right, y down, z forward (docs/design.md).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CameraFrame;
 /// The tag frame = robot frame: origin at the tag centre, x right, y up as

@@ -1,4 +1,4 @@
-//! Readings in the JSON Lines schema of DESIGN.md: one line per frame, also
+//! Readings in the JSON Lines schema of docs/design.md: one line per frame, also
 //! for frames with no tag. The simulator writes its truth in the same schema
 //! (each robot with `tag_corners_px` added), so two files compare line by line.
 
@@ -26,7 +26,7 @@ pub struct WheelReading {
     pub name: String,
     /// Status.
     pub status: WheelStatus,
-    /// Wheel angle in `[0, 2 pi)` radians (DESIGN.md convention); absent when not visible.
+    /// Wheel angle in `[0, 2 pi)` radians (docs/design.md convention); absent when not visible.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub angle_rad: Option<f64>,
     /// The same in degrees.

@@ -1,7 +1,7 @@
 //! The reading pipeline: one frame in, one readings line out. Tags are
 //! detected and posed ([`crate::fiducial`]), each wheel's reading window is
 //! projected ([`crate::projection`]), sampled ([`crate::sampling`]) and
-//! decoded ([`crate::decode`]) into the wheel angle of DESIGN.md. The
+//! decoded ([`crate::decode`]) into the wheel angle of docs/design.md. The
 //! [`Pipeline`] owns its configuration, detector, decoders and buffers,
 //! allocated once; [`Pipeline::process`] runs the stages once per frame.
 

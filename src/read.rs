@@ -403,7 +403,7 @@ pub struct DetectArgs {
     /// Tag size in metres (the outer black square).
     #[arg(long)]
     tag_size: Option<f64>,
-    /// One JSON line per image (DESIGN.md's tag-detection schema).
+    /// One JSON line per image (docs/design.md's tag-detection schema).
     #[arg(long)]
     json: bool,
     /// apriltag or aruco.

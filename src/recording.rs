@@ -8,7 +8,7 @@
 //!   in frame `camera`, one channel per robot;
 //! - `/codewheel/image_annotated` (when images are given):
 //!   `sensor_msgs/msg/CompressedImage`, JPEG;
-//! - `/codewheel/readings`: the frame's readings line (DESIGN.md's schema)
+//! - `/codewheel/readings`: the frame's readings line (docs/design.md's schema)
 //!   as `json`, with a JSON Schema attached.
 
 use crate::error::{Error, Result};
@@ -31,7 +31,7 @@ pub const IMAGE: &str = "/codewheel/image_annotated";
 /// Topic of the readings lines.
 pub const READINGS: &str = "/codewheel/readings";
 
-/// The JSON Schema of a readings line (DESIGN.md), attached to [`READINGS`].
+/// The JSON Schema of a readings line (docs/design.md), attached to [`READINGS`].
 pub const READINGS_SCHEMA: &str = r#"{
   "$schema": "https://json-schema.org/draft/2020-12/schema",
   "title": "codewheel readings line",

@@ -107,7 +107,7 @@ fn bad_flags_are_refused() {
 }
 
 /// Prints a codebook, reads the PNG back and recovers every bit of every
-/// strip at the centres of the bits (artwork layout of DESIGN.md).
+/// strip at the centres of the bits (artwork layout of docs/design.md).
 #[test]
 fn printed_png_gives_back_the_sequences() {
     let dir = tempfile::tempdir().unwrap();

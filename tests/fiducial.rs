@@ -59,7 +59,7 @@ fn both_detectors_find_simulated_tags_at_the_truth_corners_in_order() {
 }
 
 /// AprilTag's own detections of the peer photos: `id, (x y) x 4`, AprilTag's
-/// pixel convention (shifted here by -0.5 to DESIGN.md's).
+/// pixel convention (shifted here by -0.5 to docs/design.md's).
 fn peer_truth(path: &Path) -> Vec<(i32, Vec<[f64; 2]>)> {
     std::fs::read_to_string(path)
         .unwrap()

@@ -55,7 +55,7 @@ fn aruco_finds_the_rendered_tag_at_the_truth_corners() {
             let mut params = opencv::aruco::DetectorParameters::create().unwrap();
             // CORNER_REFINE_APRILTAG: the refinement that gets within half a
             // pixel; its corners use AprilTag's convention (pixel centres at
-            // +0.5, see DESIGN.md), hence the -0.5 below.
+            // +0.5, see docs/design.md), hence the -0.5 below.
             params.set_corner_refinement_method(3);
             let mut corners: Vector<Vector<Point2f>> = Vector::new();
             let mut ids: Vector<i32> = Vector::new();

@@ -1,5 +1,5 @@
 //! Printable artwork: tread strips here, tags in [`tag`]. Tread strips: the codebook's sequences laid out at true scale,
-//! to be printed and wrapped around a wheel (DESIGN.md, "Printable artwork").
+//! to be printed and wrapped around a wheel (docs/design.md, "Artwork").
 //!
 //! The strip is `2 pi R` long and `w` wide; code coordinate `s = 0` is at its
 //! left end and grows to the right; strip 0 (sequence 0) is at the top edge.

@@ -1,6 +1,6 @@
 //! Codebooks: the `m` parallel sequences printed side by side on a wheel's
 //! tread, phased (the paper, Section 4), with their distance claims, and the
-//! codebook file of DESIGN.md (`codewheel-codebook/1`).
+//! codebook file of docs/design.md (`codewheel-codebook/1`).
 //!
 //! Loading validates everything and refuses a bad file with a message that
 //! names the file and the rule it breaks; the decoder downstream can then
@@ -20,7 +20,7 @@ pub use phasing::{phase, Phasing};
 /// The `format` tag of codebook files.
 pub const FORMAT: &str = "codewheel-codebook/1";
 
-/// The codebook file as stored (DESIGN.md), plus an optional `source`
+/// The codebook file as stored (docs/design.md), plus an optional `source`
 /// naming how it was made (an extension, documented in the README).
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -221,7 +221,7 @@ impl Codebook {
         Ok(Codebook { source: file.source, ..book })
     }
 
-    /// The codebook as pretty-printed JSON (DESIGN.md layout).
+    /// The codebook as pretty-printed JSON (docs/design.md layout).
     pub fn to_json(&self) -> String {
         let file = CodebookFile {
             format: FORMAT.into(),

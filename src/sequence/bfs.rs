@@ -3,7 +3,7 @@
 //! grows every path whose vertices are pairwise at distance `>= d`, from each
 //! start vertex in turn, with the set `U` of earlier starts closing paths off.
 //!
-//! One correction, as DESIGN.md notes: the printed test `HAMMINGDIST(x, P) >= d`
+//! One correction, as docs/design.md notes: the printed test `HAMMINGDIST(x, P) >= d`
 //! can never pass for the closing edge back to the start (the start is at
 //! distance 0 from the path), so no cycle would ever be reported. The edge
 //! back to the start is allowed; every other vertex of the path is already at

@@ -32,7 +32,7 @@ use std::fmt;
 pub const MAX_ALPHABET: u8 = 10;
 
 /// A cyclic sequence of symbols `0..q`; index `i` is the symbol of bit `i`
-/// (code coordinate `s` in `[i, i+1)`, DESIGN.md). Symbol 1 is white, 0 black.
+/// (code coordinate `s` in `[i, i+1)`, docs/design.md). Symbol 1 is white, 0 black.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub struct Sequence {
     alphabet_size: u8,
@@ -107,7 +107,7 @@ impl Sequence {
     }
 
     /// The sequence shifted by `phase`: `out[i] = self[(i + phase) mod K]`
-    /// (the stored form of a phased codebook sequence, DESIGN.md).
+    /// (the stored form of a phased codebook sequence, docs/design.md).
     pub fn rotated(&self, phase: usize) -> Sequence {
         let k = self.len();
         let symbols = (0..k).map(|i| self.symbols[(i + phase) % k]).collect();

@@ -4,7 +4,7 @@
 //! noise of [`noise`], and gives the exact truth in the readings schema.
 //!
 //! Frames: [`scene`]. Geometry and shading: [`render`] (private). The same
-//! conventions as everywhere (DESIGN.md): wheel angle `theta`, code
+//! conventions as everywhere (docs/design.md): wheel angle `theta`, code
 //! coordinate `s` at body angle `2 pi s / K - theta`, strip 0 at `x = -w/2`.
 
 mod render;
