@@ -59,6 +59,26 @@ pub enum Error {
     #[error("{}: MCAP: {reason}", path.display())]
     Mcap { path: PathBuf, reason: String },
 
+    /// A tag detector could not be created or failed on a frame.
+    #[error("tag detector: {0}")]
+    Detector(String),
+
+    /// A frame the pipeline cannot read for its size.
+    #[error("frame of {width}x{height}: {reason}")]
+    FrameSize { width: u32, height: u32, reason: String },
+
+    /// A tag's pose could not be solved.
+    #[error("tag pose: {0}")]
+    Pose(String),
+
+    /// A frame source (file, device, stream) failed.
+    #[error("{input}: {reason}")]
+    Source { input: String, reason: String },
+
+    /// A line of a readings file is malformed.
+    #[error("{}: line {line}: {reason}", path.display())]
+    Readings { path: PathBuf, line: usize, reason: String },
+
     /// An OpenCV call failed.
     #[error("OpenCV: {0}")]
     OpenCv(#[from] opencv::Error),

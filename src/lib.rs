@@ -9,29 +9,22 @@
 //! - [`codebook`]: parallel sequences, their phasing (Section 4) and the codebook file;
 //! - [`artwork`]: printable tread strips (SVG, PDF, PNG).
 
+pub mod analysis;
 pub mod artwork;
 pub mod calibration;
 pub mod camera;
 pub mod codebook;
-pub mod compare;
 pub mod decode;
 pub mod error;
-pub mod evaluate;
 pub mod fiducial;
 pub mod geometry;
 pub mod output;
 pub mod pipeline;
-pub mod plot;
 pub mod projection;
-pub mod recording;
-pub mod report;
-pub mod ros;
 pub mod rig;
 pub mod sampling;
 pub mod sequence;
 pub mod sim;
 pub mod source;
-pub mod tracking;
-pub mod unwrap;
 
 pub use error::{Error, Result};

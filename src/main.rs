@@ -1,10 +1,6 @@
 //! The `codewheel` binary: parses the command line and hands it to [`cli`].
 
-mod calibrate_cmd;
 mod cli;
-mod evaluate_cmd;
-mod read;
-mod simulate;
 
 use clap::Parser;
 use std::process::ExitCode;

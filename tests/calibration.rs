@@ -58,7 +58,7 @@ fn twenty_chessboard_views_recover_the_camera() {
 /// Fraction of wheels within one bit on 60 random frames rendered by
 /// `truth` and read through `reader`.
 fn accuracy(truth: &Camera, reader: &Camera) -> f64 {
-    use codewheel::compare::angle_diff;
+    use codewheel::analysis::compare::angle_diff;
     use codewheel::pipeline::{Pipeline, PipelineConfig};
     use codewheel::rig::Rig;
     use codewheel::sim::{scene, SceneOptions, SimConfig, Simulator};

@@ -5,7 +5,7 @@
 mod common;
 
 use codewheel::camera::Camera;
-use codewheel::evaluate::{run, Cell, Encoder, EvalConfig, Mode, DEFAULT_POSE_DEG, DEFAULT_POSE_M};
+use codewheel::analysis::evaluate::{run, Cell, Encoder, EvalConfig, Mode, DEFAULT_POSE_DEG, DEFAULT_POSE_M};
 use codewheel::pipeline::ReaderOptions;
 use codewheel::rig::Rig;
 use codewheel::sim::{scene::camera_pose, NoiseConfig, DEFAULT_SUPERSAMPLE};
@@ -98,7 +98,7 @@ fn evaluate_writes_its_tables_and_charts() {
         let svg = std::fs::read_to_string(out.join(format!("{chart}.svg"))).unwrap();
         assert!(svg.contains("2x10-2") || svg.contains("blur"), "{chart}.svg lacks its curves");
         let png = image::open(out.join(format!("{chart}.png"))).unwrap();
-        assert_eq!((png.width(), png.height()), codewheel::plot::SIZE);
+        assert_eq!((png.width(), png.height()), codewheel::analysis::plot::SIZE);
     }
 }
 

@@ -23,7 +23,7 @@ fn the_demo_reads_and_scores_itself() {
     let readings = codewheel::output::read_json_lines(&out).unwrap();
     assert_eq!(readings.len(), 60);
     let truth = codewheel::output::read_json_lines(root("fixtures/demo/truth.jsonl")).unwrap();
-    let scores = codewheel::compare::compare(&truth, &readings, |_, _| 170, 1.0);
+    let scores = codewheel::analysis::compare::compare(&truth, &readings, |_, _| 170, 1.0);
     let all = scores.last().unwrap();
     assert!(all.fraction_correct >= 0.98, "{all:?}");
     assert!(all.median_error_bits < 0.2, "{all:?}");
@@ -59,7 +59,7 @@ fn image_directories_read_and_a_bad_frame_is_skipped() {
     assert!(readings[1].error.is_some() && readings[2].error.is_some());
     let truth = codewheel::output::read_json_lines(frames.join("truth.jsonl")).unwrap();
     for i in [0usize, 3] {
-        let scores = codewheel::compare::compare(&truth[i..=i], &readings[i..=i], |_, _| 170, 1.0);
+        let scores = codewheel::analysis::compare::compare(&truth[i..=i], &readings[i..=i], |_, _| 170, 1.0);
         assert_eq!(scores.last().unwrap().fraction_correct, 1.0, "frame {i}");
     }
 }

@@ -213,7 +213,7 @@ impl TagArtwork {
     fn draw_text(&self, img: &mut GrayImage, px: f64) -> Result<()> {
         use plotters::prelude::*;
         use plotters::style::text_anchor::{HPos, Pos, VPos};
-        crate::plot::register_font();
+        crate::analysis::plot::register_font();
         let (w, h) = img.dimensions();
         let mut rgb = vec![255u8; w as usize * h as usize * 3];
         {

@@ -2,6 +2,11 @@
 //! turned into a validated library configuration before any work starts.
 //! Only the binary uses this module (and `anyhow`).
 
+mod calibrate;
+mod evaluate;
+mod read;
+mod simulate;
+
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use codewheel::artwork::{Artwork, ArtworkConfig, DEFAULT_DPI, DEFAULT_MARGIN_M};
@@ -46,32 +51,32 @@ enum Command {
     /// AprilTag 36h11 detection: ids, corners, pose.
     ///
     /// Example: codewheel detect photo.jpg --calib calib/sim-640x480.yaml --tag-size 0.05 --json
-    Detect(crate::read::DetectArgs),
+    Detect(read::DetectArgs),
     /// The reading pipeline: frames -> tag pose -> tread samples -> wheel angles (JSON Lines).
     ///
     /// With no INPUT it reads the committed demo and compares with its truth.
     /// Example: codewheel read run.mp4 --rig rig.json --calib calib/cam.yaml --out readings.jsonl
-    Read(crate::read::ReadArgs),
+    Read(read::ReadArgs),
     /// Fraction of readings within a tolerance of the truth, median and p95 error.
     ///
     /// Example: codewheel compare truth.jsonl readings.jsonl --rig rig.json
-    Compare(crate::read::CompareArgs),
+    Compare(read::CompareArgs),
     /// Accuracy against noise, the paper's Fig. 7: encoders x readers x noise levels.
     ///
     /// Example: codewheel evaluate --trials 300 --noise 0:1.5:0.1 --out evaluation
-    Evaluate(crate::evaluate_cmd::EvaluateArgs),
+    Evaluate(evaluate::EvaluateArgs),
     /// Camera calibration from views of a chessboard or ChArUco board (ROS camera_info YAML).
     ///
     /// Example: codewheel calibrate --board chessboard:9x6:0.025 'views/*.png' --out calib/cam.yaml
-    Calibrate(crate::calibrate_cmd::CalibrateArgs),
+    Calibrate(calibrate::CalibrateArgs),
     /// A self-contained HTML report of readings: per wheel the unwrapped angle
     /// and the confidence over time, status counts, and against a truth the error histogram.
     ///
     /// Example: codewheel report readings.jsonl --truth truth.jsonl --rig rig.json --out report.html
-    Report(crate::read::ReportArgs),
+    Report(read::ReportArgs),
 }
 
-pub use crate::simulate::SimulateArgs;
+pub use simulate::SimulateArgs;
 
 #[derive(Subcommand, Debug)]
 enum RigCommand {
@@ -352,13 +357,13 @@ impl Cli {
                 println!("wrote {} (the wheels of {} in the tag frame of AprilTag's own images)", out.display(), input.display());
                 Ok(())
             }
-            Command::Simulate(a) => crate::simulate::run(a),
-            Command::Detect(a) => crate::read::detect(a),
-            Command::Read(a) => crate::read::run(a),
-            Command::Compare(a) => crate::read::compare_cmd(a),
-            Command::Evaluate(a) => crate::evaluate_cmd::run(&a),
-            Command::Calibrate(a) => crate::calibrate_cmd::run(a),
-            Command::Report(a) => crate::read::report_cmd(a),
+            Command::Simulate(a) => simulate::run(a),
+            Command::Detect(a) => read::detect(a),
+            Command::Read(a) => read::run(a),
+            Command::Compare(a) => read::compare_cmd(a),
+            Command::Evaluate(a) => evaluate::run(&a),
+            Command::Calibrate(a) => calibrate::run(a),
+            Command::Report(a) => read::report_cmd(a),
         }
     }
 }

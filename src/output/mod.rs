@@ -2,6 +2,10 @@
 //! for frames with no tag. The simulator writes its truth in the same schema
 //! (each robot with `tag_corners_px` added), so two files compare line by line.
 
+pub mod mcap;
+pub mod ros;
+pub mod unwrap;
+
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::io::Write;

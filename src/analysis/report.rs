@@ -1,14 +1,14 @@
 //! A self-contained HTML report of a readings file: per wheel, the
 //! unwrapped angle over time, the confidence over time, the status counts,
 //! the frames where unwrapping may have aliased, and against a truth file
-//! the error histogram. Charts are inline SVG from [`crate::plot`]; the page
+//! the error histogram. Charts are inline SVG from [`crate::analysis::plot`]; the page
 //! needs nothing from the network.
 
-use crate::compare::angle_diff;
+use crate::analysis::compare::angle_diff;
 use crate::error::Result;
 use crate::output::{FrameReadings, WheelStatus};
-use crate::plot::{self, Chart, Series};
-use crate::unwrap::series;
+use crate::analysis::plot::{self, Chart, Series};
+use crate::output::unwrap::series;
 use std::collections::HashMap;
 use std::f64::consts::TAU;
 
@@ -118,7 +118,7 @@ pub fn html(title: &str, frames: &[FrameReadings], truth: Option<&[FrameReadings
                 read.len(),
                 correct,
                 100.0 * correct as f64 / errors.len().max(1) as f64,
-                crate::compare::percentile(&sorted, 0.5)
+                crate::analysis::compare::percentile(&sorted, 0.5)
             );
             let bins = (2.0 * HIST_RANGE_BITS / BIN_BITS).round() as usize;
             let mut hist = vec![0usize; bins];

@@ -4,11 +4,11 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::camera::Camera;
-use codewheel::compare::{compare, WheelScore};
+use codewheel::analysis::compare::{compare, WheelScore};
 use codewheel::fiducial::{tag_corner_points, ApriltagConfig, DetectorKind, MinContrast, TagDetector};
 use codewheel::geometry::CameraFromTag;
 use codewheel::output::{read_json_lines, FrameReadings, JsonLinesWriter, WheelStatus};
-use codewheel::recording::McapRecorder;
+use codewheel::output::mcap::McapRecorder;
 use codewheel::pipeline::{detect_with_pose, Pipeline, PipelineConfig, ReaderOptions, DEFAULT_SAMPLES_PER_BIT};
 use codewheel::rig::Rig;
 use codewheel::source::{DeviceRequest, Input, Source};
@@ -542,7 +542,7 @@ pub fn report_cmd(a: ReportArgs) -> Result<()> {
     let truth = a.truth.as_ref().map(read_json_lines).transpose()?;
     let rig = a.rig.as_ref().map(Rig::load).transpose()?;
     let title = format!("codewheel report: {}", a.readings.display());
-    let page = codewheel::report::html(&title, &readings, truth.as_deref(), |r, w| rig.as_ref().map_or(170, |rig| wheel_bits(rig, r, w)))?;
+    let page = codewheel::analysis::report::html(&title, &readings, truth.as_deref(), |r, w| rig.as_ref().map_or(170, |rig| wheel_bits(rig, r, w)))?;
     std::fs::write(&a.out, page).with_context(|| format!("cannot write {}", a.out.display()))?;
     println!("wrote {}", a.out.display());
     Ok(())

@@ -2,7 +2,7 @@
 //! per frame, in time order,
 //! - `/codewheel/joint_states`: `sensor_msgs/msg/JointState` (CDR), a joint
 //!   per wheel read, named `<robot>/<wheel>`, position unwrapped across frames
-//!   ([`crate::unwrap`]) so a turning wheel counts its turns, velocity from
+//!   ([`crate::output::unwrap`]) so a turning wheel counts its turns, velocity from
 //!   the frame before (NaN when there is none), stamped with the frame time;
 //! - `/codewheel/tags/<robot>`: the tag pose as `geometry_msgs/msg/PoseStamped`
 //!   in frame `camera`, one channel per robot;
@@ -13,8 +13,8 @@
 
 use crate::error::{Error, Result};
 use crate::output::FrameReadings;
-use crate::ros::{self, Time};
-use crate::unwrap::Unwrapper;
+use crate::output::ros::{self, Time};
+use crate::output::unwrap::Unwrapper;
 use mcap::records::MessageHeader;
 use nalgebra::{UnitQuaternion, Vector3};
 use std::collections::BTreeMap;

@@ -17,7 +17,7 @@
 
 use crate::camera::Camera;
 use crate::codebook::{derive_seed, Codebook};
-use crate::compare::{angle_diff, percentile};
+use crate::analysis::compare::{angle_diff, percentile};
 use crate::error::{Error, Result};
 use crate::geometry::{CameraFromTag, CameraFromWorld};
 use crate::pipeline::{read_wheel, Pipeline, PipelineConfig, ReaderOptions, Scratch, LONG_WINDOW_BITS};

@@ -4,16 +4,16 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::camera::Camera;
-use codewheel::evaluate::{self, breakdown, Cell, Encoder, EvalConfig, Mode};
+use codewheel::analysis::evaluate::{self, breakdown, Cell, Encoder, EvalConfig, Mode};
 use codewheel::pipeline::{ReaderOptions, READERS};
-use codewheel::plot::{self, Chart, Series};
+use codewheel::analysis::plot::{self, Chart, Series};
 use codewheel::rig::Rig;
 use codewheel::sim::{scene::camera_pose, DEFAULT_SUPERSAMPLE};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use crate::read::tree_path;
+use super::read::tree_path;
 
 /// The paper's six encoders (Fig. 5), in its order.
 const PAPER_ENCODERS: [&str; 6] = ["10-1", "8-1", "10-2", "2x8-1", "3x8-1", "2x10-2"];
@@ -56,7 +56,7 @@ pub struct EvaluateArgs {
     #[arg(long, default_value_t = 0.8)]
     camera_height: f64,
     #[command(flatten)]
-    image_noise: crate::simulate::ImageNoiseArgs,
+    image_noise: super::simulate::ImageNoiseArgs,
     /// Pose noise at C = 1 given to the paper-mode reader: translation
     /// sigma, metres ("minor", as in the paper; see the README for why it
     /// is smaller than `simulate`'s).

@@ -25,6 +25,8 @@
 //! shifts are summed a sample at a time (vectorised across the shifts);
 //! [`correlate_reference`] is the plain version the tests hold it to.
 
+pub mod temporal;
+
 use crate::codebook::Codebook;
 use std::f64::consts::TAU;
 

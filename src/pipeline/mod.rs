@@ -8,12 +8,13 @@
 use crate::camera::Camera;
 use crate::decode::{DecodeOptions, Decoder, Normalise, LOW_CONFIDENCE};
 use crate::error::{Error, Result};
-use crate::fiducial::{refine_pose, tag_bitmap, tag_junctions, tag_pose, ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, TagPose, APRILTAG_MIN_CONTRAST};
+use crate::fiducial::tracker::best_of;
+use crate::fiducial::{refine_pose, tag_bitmap, tag_junctions, tag_pose, ApriltagConfig, Detection, DetectorKind, TagDetector, TagPose, TagTracker};
 use crate::geometry::CameraFromTag;
 use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
 use crate::projection::{reading_window_with, Window, WindowOptions, MIN_FACING_COS};
 use crate::rig::{Rig, Robot, Wheel};
-use crate::tracking::AngleFilter;
+use crate::decode::temporal::AngleFilter;
 use std::f64::consts::TAU;
 use crate::sampling::sample;
 use image::GrayImage;
@@ -228,8 +229,7 @@ pub struct Pipeline {
     camera: Camera,
     rig: Rig,
     config: PipelineConfig,
-    detector: TagDetector,
-    roi_detector: TagDetector,
+    tags: TagTracker,
     /// Per robot, per wheel.
     states: Vec<Vec<WheelState>>,
     /// Per robot: its tag's cross junctions (tag frame).
@@ -238,39 +238,6 @@ pub struct Pipeline {
     timing: Option<TimingHook>,
     keep_windows: bool,
     windows: Vec<(usize, usize, Window)>,
-    /// Per robot: its tag's corners in the last frame, if seen.
-    tracks: Vec<Option<[[f64; 2]; 4]>>,
-    since_full_scan: u32,
-    crop: Vec<u8>,
-}
-
-/// One tag per robot: the most confident detection of `id`.
-fn best_of<'a>(detections: impl Iterator<Item = &'a Detection>, id: i32) -> Option<&'a Detection> {
-    detections.filter(|d| d.id == id).max_by(|a, b| a.margin.total_cmp(&b.margin))
-}
-
-/// Least distance (pixels) between a tag's corners and the edge of the
-/// region it was found in: the white border must be inside.
-const ROI_EDGE_PX: f64 = 4.0;
-
-/// Frames between whole-frame tag searches while every robot is tracked.
-pub const FULL_SCAN_EVERY: u32 = 90;
-
-/// The search region around a tag's last corners: the corners' box grown by
-/// 0.35 tag widths each way (room for the white border, 0.125, and motion,
-/// while leaving out most of the wheels, whose code looks like tag cells),
-/// clipped to the image.
-fn roi(corners: &[[f64; 2]; 4], w: u32, h: u32) -> (u32, u32, u32, u32) {
-    let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-    for c in corners {
-        x0 = x0.min(c[0]);
-        y0 = y0.min(c[1]);
-        x1 = x1.max(c[0]);
-        y1 = y1.max(c[1]);
-    }
-    let grow = 0.35 * (x1 - x0).max(y1 - y0).max(16.0);
-    let clamp = |v: f64, hi: u32| v.round().clamp(0.0, f64::from(hi)) as u32;
-    (clamp(x0 - grow, w), clamp(y0 - grow, h), clamp(x1 + grow, w).max(clamp(x0 - grow, w) + 1), clamp(y1 + grow, h).max(clamp(y0 - grow, h) + 1))
 }
 
 impl Pipeline {
@@ -285,15 +252,13 @@ impl Pipeline {
         if !(1..=9).contains(&config.reader.window.lines) {
             return Err(Error::InvalidParameter(format!("sample lines {} must be in 1..=9", config.reader.window.lines)));
         }
-        let detector = TagDetector::with_config(config.detector, config.apriltag)?;
-        let roi_detector = TagDetector::with_config(config.detector, config.apriltag_roi)?;
+        let tags = TagTracker::new(config.detector, config.apriltag, config.apriltag_roi, rig.robots.iter().map(|r| r.tag_id).collect(), config.tracking)?;
         if config.reader.temporal && !config.reader.decode.ncc {
             return Err(Error::InvalidParameter("temporal filtering needs the NCC decoder".into()));
         }
         let states = rig.robots.iter().map(|r| r.wheels.iter().map(|w| config.reader.wheel_state(w)).collect()).collect();
-        let tracks = vec![None; rig.robots.len()];
         let junctions = rig.robots.iter().map(|r| tag_bitmap(r.tag_id).map(|b| tag_junctions(&b, r.tag_size))).collect::<Result<Vec<_>>>()?;
-        Ok(Pipeline { camera, rig, config, detector, roi_detector, states, junctions, scratch: Scratch::default(), timing: None, keep_windows: false, windows: Vec::new(), tracks, since_full_scan: 0, crop: Vec::new() })
+        Ok(Pipeline { camera, rig, config, tags, states, junctions, scratch: Scratch::default(), timing: None, keep_windows: false, windows: Vec::new() })
     }
 
     /// Keeps each frame's reading windows (for annotated output).
@@ -359,16 +324,10 @@ impl Pipeline {
     /// When the frame's size differs from the calibration's, or a stage fails.
     pub fn robot_poses(&mut self, frame: u64, image: &GrayImage) -> Result<Vec<(usize, TagPose)>> {
         if (image.width(), image.height()) != (self.camera.width, self.camera.height) {
-            return Err(Error::InvalidParameter(format!(
-                "frame {frame} is {}x{}, the calibration is {}x{}",
-                image.width(),
-                image.height(),
-                self.camera.width,
-                self.camera.height
-            )));
+            return Err(Error::FrameSize { width: image.width(), height: image.height(), reason: format!("frame {frame} does not match the calibration's {}x{}", self.camera.width, self.camera.height) });
         }
         let t = Instant::now();
-        let detections = self.detect_tags(image)?;
+        let detections = self.tags.detect(image)?;
         self.time(Stage::Detect, t);
         let mut poses = Vec::new();
         for k in 0..self.rig.robots.len() {
@@ -382,83 +341,6 @@ impl Pipeline {
             poses.push((k, pose));
         }
         Ok(poses)
-    }
-
-    /// Tags of the rig in `image`. With tracking on, a robot seen in the
-    /// last frame is looked for only in a region around its last corners;
-    /// the whole frame is searched when one is lost, when a robot has not
-    /// been seen, and every [`FULL_SCAN_EVERY`] frames (to find newcomers).
-    fn detect_tags(&mut self, image: &GrayImage) -> Result<Vec<Detection>> {
-        let (w, h) = (image.width(), image.height());
-        let tracked = self.config.tracking && self.since_full_scan < FULL_SCAN_EVERY && self.tracks.iter().all(Option::is_some);
-        if tracked {
-            let mut found = Vec::new();
-            for k in 0..self.tracks.len() {
-                let Some(corners) = self.tracks[k] else { break };
-                match self.detect_near(image, &corners, self.rig.robots[k].tag_id)? {
-                    Some(d) => found.push(d),
-                    None => {
-                        found.clear();
-                        break;
-                    }
-                }
-            }
-            if found.len() == self.tracks.len() {
-                self.since_full_scan += 1;
-                self.update_tracks(&found);
-                return Ok(found);
-            }
-        }
-        let mut found = self.detector.detect(image.as_raw(), w, h)?;
-        let floor = MinContrast::Fixed(APRILTAG_MIN_CONTRAST);
-        if self.config.detector == DetectorKind::Apriltag && self.config.apriltag.min_contrast != floor && self.rig.robots.iter().any(|r| !found.iter().any(|d| d.id == r.tag_id)) {
-            // A rig tag is missing: it may be in shadow, under the frame's
-            // contrast floor. Look again at AprilTag's own floor.
-            found = self.detector.detect_with_min_contrast(image.as_raw(), w, h, floor)?;
-        }
-        // The whole-frame search may run at reduced resolution: take each
-        // rig tag's corners from a full-resolution search around it.
-        for d in found.iter_mut() {
-            if self.rig.robot_by_tag(d.id).is_some() {
-                if let Some(fine) = self.detect_near(image, &d.corners, d.id)? {
-                    *d = fine;
-                }
-            }
-        }
-        self.since_full_scan = 0;
-        self.update_tracks(&found);
-        Ok(found)
-    }
-
-    /// The tag `id` searched for in the region around `corners` only.
-    fn detect_near(&mut self, image: &GrayImage, corners: &[[f64; 2]; 4], id: i32) -> Result<Option<Detection>> {
-        let w = image.width();
-        let (x0, y0, x1, y1) = roi(corners, w, image.height());
-        self.crop.clear();
-        for y in y0..y1 {
-            let row = (y * w) as usize;
-            self.crop.extend_from_slice(&image.as_raw()[row + x0 as usize..row + x1 as usize]);
-        }
-        let (cw, ch) = (x1 - x0, y1 - y0);
-        let hits = self.roi_detector.detect(&self.crop, cw, ch)?;
-        // A tag cut by the region's edge gets extrapolated corners: only
-        // tags well inside the region count (else the whole frame is searched).
-        let inside = |d: &Detection| {
-            d.corners.iter().all(|c| c[0] >= ROI_EDGE_PX && c[1] >= ROI_EDGE_PX && c[0] <= f64::from(cw) - 1.0 - ROI_EDGE_PX && c[1] <= f64::from(ch) - 1.0 - ROI_EDGE_PX)
-        };
-        Ok(best_of(hits.iter().filter(|d| inside(d)), id).cloned().map(|mut d| {
-            for c in &mut d.corners {
-                c[0] += f64::from(x0);
-                c[1] += f64::from(y0);
-            }
-            d
-        }))
-    }
-
-    fn update_tracks(&mut self, found: &[Detection]) {
-        for (k, robot) in self.rig.robots.iter().enumerate() {
-            self.tracks[k] = best_of(found.iter(), robot.tag_id).map(|d| d.corners);
-        }
     }
 
     /// Reads the wheels of robot `k` (rig order) posed at `pose`: the part of

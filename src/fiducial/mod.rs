@@ -1,0 +1,142 @@
+//! AprilTag 36h11 detection and tag pose: the first stage of the reading
+//! pipeline. Two detectors, selectable (`--detector`):
+//!
+//! - `apriltag` (default): the native AprilTag 3 library through a small C
+//!   shim ([`apriltag`]); the reference detector;
+//! - `aruco`: OpenCV 4.6's aruco module with `DICT_APRILTAG_36h11`, default
+//!   parameters ([`aruco`]; the baseline).
+//!
+//! Corners come out in one convention whatever the detector
+//! (`docs/design.md`): pixel (0,0) is the centre of the top-left pixel, and
+//! the order is the tag's top-left, top-right, bottom-right, bottom-left as
+//! printed, "as printed" meaning AprilTag's own tag images ([`tag_image`]).
+//! The pose: [`pose`]. Following tags from frame to frame: [`tracker`].
+
+pub mod apriltag;
+pub mod aruco;
+pub mod pose;
+pub mod tracker;
+
+pub use apriltag::{tag36h11_count, tag_bitmap, tag_image, ApriltagConfig, MinContrast, APRILTAG_MIN_CONTRAST, AUTO_CONTRAST_FRACTION, TAG_IMAGE_SIDE};
+pub use pose::{refine_pose, tag_corner_points, tag_junctions, tag_pose, TagPose, AMBIGUITY_RATIO, REFINE_MAX_RESIDUAL_PX, REFINE_MIN_CELL_PX};
+pub use tracker::TagTracker;
+
+use crate::error::{Error, Result};
+use std::str::FromStr;
+
+/// Which detector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DetectorKind {
+    /// Native AprilTag 3.
+    Apriltag,
+    /// OpenCV aruco, default parameters.
+    Aruco,
+}
+
+impl FromStr for DetectorKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "apriltag" => Ok(DetectorKind::Apriltag),
+            "aruco" => Ok(DetectorKind::Aruco),
+            _ => Err(Error::InvalidParameter(format!("unknown detector {s:?} (apriltag or aruco)"))),
+        }
+    }
+}
+
+/// One detected tag.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Detection {
+    /// Tag id.
+    pub id: i32,
+    /// Corners (pixels; the printed top-left, top-right, bottom-right, bottom-left).
+    pub corners: [[f64; 2]; 4],
+    /// Bits corrected (AprilTag; 0 for aruco).
+    pub hamming: i32,
+    /// AprilTag's decision margin (0 for aruco).
+    pub margin: f64,
+}
+
+/// A detector's back end.
+enum Backend {
+    Native(apriltag::Native),
+    Aruco(aruco::Aruco),
+}
+
+/// A tag detector, configured once and reused frame after frame.
+pub struct TagDetector {
+    backend: Backend,
+}
+
+impl TagDetector {
+    /// A detector of `kind` (the native one with [`ApriltagConfig::default`]).
+    ///
+    /// # Errors
+    /// When the underlying library cannot create its detector.
+    pub fn new(kind: DetectorKind) -> Result<Self> {
+        Self::with_config(kind, ApriltagConfig::default())
+    }
+
+    /// A detector of `kind`; `config` applies to the native one.
+    ///
+    /// # Errors
+    /// When the underlying library cannot create its detector.
+    pub fn with_config(kind: DetectorKind, config: ApriltagConfig) -> Result<Self> {
+        let backend = match kind {
+            DetectorKind::Apriltag => Backend::Native(apriltag::Native::new(config)?),
+            DetectorKind::Aruco => Backend::Aruco(aruco::Aruco::new()?),
+        };
+        Ok(TagDetector { backend })
+    }
+
+    /// The detector's kind.
+    pub fn kind(&self) -> DetectorKind {
+        match self.backend {
+            Backend::Native(_) => DetectorKind::Apriltag,
+            Backend::Aruco(_) => DetectorKind::Aruco,
+        }
+    }
+
+    /// Detects tags in an 8-bit grey image of `width x height` (row major,
+    /// no padding), in a fixed order: by id, then by the first corner from
+    /// top to bottom and left to right (the detectors' own order depends
+    /// on their segmentation).
+    ///
+    /// # Errors
+    /// When the buffer does not match the size, the image is smaller than
+    /// [`MIN_IMAGE_SIDE`], or the detector fails.
+    pub fn detect(&mut self, pixels: &[u8], width: u32, height: u32) -> Result<Vec<Detection>> {
+        let min_contrast = match &self.backend {
+            Backend::Native(n) => n.min_contrast(),
+            Backend::Aruco(_) => MinContrast::Fixed(APRILTAG_MIN_CONTRAST),
+        };
+        self.detect_with_min_contrast(pixels, width, height, min_contrast)
+    }
+
+    /// [`TagDetector::detect`] with this contrast floor instead of the
+    /// configured one (the native detector; aruco has none).
+    ///
+    /// # Errors
+    /// When the buffer does not match the size, the image is smaller than
+    /// [`MIN_IMAGE_SIDE`], or the detector fails.
+    pub fn detect_with_min_contrast(&mut self, pixels: &[u8], width: u32, height: u32, min_contrast: MinContrast) -> Result<Vec<Detection>> {
+        if pixels.len() != width as usize * height as usize || width == 0 || height == 0 {
+            return Err(Error::Detector(format!("image buffer of {} bytes is not {width}x{height}", pixels.len())));
+        }
+        if width < MIN_IMAGE_SIDE || height < MIN_IMAGE_SIDE {
+            // No tag fits, and libapriltag's quad search reads past very short images.
+            return Err(Error::FrameSize { width, height, reason: format!("the tag detector needs at least {MIN_IMAGE_SIDE} x {MIN_IMAGE_SIDE} pixels") });
+        }
+        let mut found = match &mut self.backend {
+            Backend::Native(n) => n.detect(pixels, width, height, min_contrast)?,
+            Backend::Aruco(a) => a.detect(pixels, width, height)?,
+        };
+        found.sort_by(|a, b| a.id.cmp(&b.id).then(a.corners[0][1].total_cmp(&b.corners[0][1])).then(a.corners[0][0].total_cmp(&b.corners[0][0])));
+        Ok(found)
+    }
+}
+
+/// Least image side the detectors look at (pixels): a tag36h11 tag of 10
+/// cells (its white ring included) at 2 pixels a cell, the least AprilTag
+/// decodes.
+pub const MIN_IMAGE_SIDE: u32 = 20;

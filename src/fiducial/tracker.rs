@@ -1,0 +1,152 @@
+//! Following a video's tags from frame to frame: each tag of the rig is
+//! looked for in a small region around its last corners (full resolution,
+//! edge refinement), and the whole frame is searched (possibly at reduced
+//! resolution, each tag then refined in its region) when a tag is lost,
+//! when one has not been seen, and every [`FULL_SCAN_EVERY`] frames.
+
+use super::{ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST};
+use crate::error::Result;
+use image::GrayImage;
+
+/// One tag per robot: the most confident detection of `id`.
+pub fn best_of<'a>(detections: impl Iterator<Item = &'a Detection>, id: i32) -> Option<&'a Detection> {
+    detections.filter(|d| d.id == id).max_by(|a, b| a.margin.total_cmp(&b.margin))
+}
+
+/// Least distance (pixels) between a tag's corners and the edge of the
+/// region it was found in: the white border must be inside.
+const ROI_EDGE_PX: f64 = 4.0;
+
+/// Frames between whole-frame tag searches while every robot is tracked.
+pub const FULL_SCAN_EVERY: u32 = 90;
+
+/// The search region around a tag's last corners: the corners' box grown by
+/// 0.35 tag widths each way (room for the white border, 0.125, and motion,
+/// while leaving out most of the wheels, whose code looks like tag cells),
+/// clipped to the image.
+fn roi(corners: &[[f64; 2]; 4], w: u32, h: u32) -> (u32, u32, u32, u32) {
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for c in corners {
+        x0 = x0.min(c[0]);
+        y0 = y0.min(c[1]);
+        x1 = x1.max(c[0]);
+        y1 = y1.max(c[1]);
+    }
+    let grow = 0.35 * (x1 - x0).max(y1 - y0).max(16.0);
+    let clamp = |v: f64, hi: u32| v.round().clamp(0.0, f64::from(hi)) as u32;
+    (clamp(x0 - grow, w), clamp(y0 - grow, h), clamp(x1 + grow, w).max(clamp(x0 - grow, w) + 1), clamp(y1 + grow, h).max(clamp(y0 - grow, h) + 1))
+}
+
+/// The rig's tags followed over a video's frames.
+pub struct TagTracker {
+    /// Whole-frame searches.
+    detector: TagDetector,
+    /// Searches around tracked tags.
+    roi_detector: TagDetector,
+    /// The whole-frame detector's contrast floor.
+    min_contrast: MinContrast,
+    /// The rig's tag ids, one per robot.
+    tag_ids: Vec<i32>,
+    /// Look near the last corners; off, every frame is searched whole.
+    tracking: bool,
+    /// Per robot: its tag's corners in the last frame, if seen.
+    tracks: Vec<Option<[[f64; 2]; 4]>>,
+    since_full_scan: u32,
+    crop: Vec<u8>,
+}
+
+impl TagTracker {
+    /// A tracker of the tags `tag_ids` (one per robot), with `kind` detectors:
+    /// `whole` for whole frames, `region` around tracked tags.
+    ///
+    /// # Errors
+    /// When a detector cannot be created.
+    pub fn new(kind: DetectorKind, whole: ApriltagConfig, region: ApriltagConfig, tag_ids: Vec<i32>, tracking: bool) -> Result<Self> {
+        let detector = TagDetector::with_config(kind, whole)?;
+        let roi_detector = TagDetector::with_config(kind, region)?;
+        let tracks = vec![None; tag_ids.len()];
+        Ok(TagTracker { detector, roi_detector, min_contrast: whole.min_contrast, tag_ids, tracking, tracks, since_full_scan: 0, crop: Vec::new() })
+    }
+
+    /// Forgets every track: the next frame is searched whole.
+    pub fn reset(&mut self) {
+        self.tracks.iter_mut().for_each(|t| *t = None);
+    }
+
+    /// Tags of the rig in `image`, the video's next frame. With tracking on, a robot seen in the
+    /// last frame is looked for only in a region around its last corners;
+    /// the whole frame is searched when one is lost, when a robot has not
+    /// been seen, and every [`FULL_SCAN_EVERY`] frames (to find newcomers).
+    pub fn detect(&mut self, image: &GrayImage) -> Result<Vec<Detection>> {
+        let (w, h) = (image.width(), image.height());
+        let tracked = self.tracking && self.since_full_scan < FULL_SCAN_EVERY && self.tracks.iter().all(Option::is_some);
+        if tracked {
+            let mut found = Vec::new();
+            for k in 0..self.tracks.len() {
+                let Some(corners) = self.tracks[k] else { break };
+                match self.detect_near(image, &corners, self.tag_ids[k])? {
+                    Some(d) => found.push(d),
+                    None => {
+                        found.clear();
+                        break;
+                    }
+                }
+            }
+            if found.len() == self.tracks.len() {
+                self.since_full_scan += 1;
+                self.update_tracks(&found);
+                return Ok(found);
+            }
+        }
+        let mut found = self.detector.detect(image.as_raw(), w, h)?;
+        let floor = MinContrast::Fixed(APRILTAG_MIN_CONTRAST);
+        if self.detector.kind() == DetectorKind::Apriltag && self.min_contrast != floor && self.tag_ids.iter().any(|&id| !found.iter().any(|d| d.id == id)) {
+            // A rig tag is missing: it may be in shadow, under the frame's
+            // contrast floor. Look again at AprilTag's own floor.
+            found = self.detector.detect_with_min_contrast(image.as_raw(), w, h, floor)?;
+        }
+        // The whole-frame search may run at reduced resolution: take each
+        // rig tag's corners from a full-resolution search around it.
+        for d in found.iter_mut() {
+            if self.tag_ids.contains(&d.id) {
+                if let Some(fine) = self.detect_near(image, &d.corners, d.id)? {
+                    *d = fine;
+                }
+            }
+        }
+        self.since_full_scan = 0;
+        self.update_tracks(&found);
+        Ok(found)
+    }
+
+    /// The tag `id` searched for in the region around `corners` only.
+    fn detect_near(&mut self, image: &GrayImage, corners: &[[f64; 2]; 4], id: i32) -> Result<Option<Detection>> {
+        let w = image.width();
+        let (x0, y0, x1, y1) = roi(corners, w, image.height());
+        self.crop.clear();
+        for y in y0..y1 {
+            let row = (y * w) as usize;
+            self.crop.extend_from_slice(&image.as_raw()[row + x0 as usize..row + x1 as usize]);
+        }
+        let (cw, ch) = (x1 - x0, y1 - y0);
+        let hits = self.roi_detector.detect(&self.crop, cw, ch)?;
+        // A tag cut by the region's edge gets extrapolated corners: only
+        // tags well inside the region count (else the whole frame is searched).
+        let inside = |d: &Detection| {
+            d.corners.iter().all(|c| c[0] >= ROI_EDGE_PX && c[1] >= ROI_EDGE_PX && c[0] <= f64::from(cw) - 1.0 - ROI_EDGE_PX && c[1] <= f64::from(ch) - 1.0 - ROI_EDGE_PX)
+        };
+        Ok(best_of(hits.iter().filter(|d| inside(d)), id).cloned().map(|mut d| {
+            for c in &mut d.corners {
+                c[0] += f64::from(x0);
+                c[1] += f64::from(y0);
+            }
+            d
+        }))
+    }
+
+    fn update_tracks(&mut self, found: &[Detection]) {
+        for (k, &id) in self.tag_ids.iter().enumerate() {
+            self.tracks[k] = best_of(found.iter(), id).map(|d| d.corners);
+        }
+    }
+}
