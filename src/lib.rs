@@ -21,6 +21,7 @@ pub mod geometry;
 pub mod output;
 pub mod pipeline;
 pub mod projection;
+pub mod read;
 pub mod rig;
 pub mod sampling;
 pub mod sequence;

@@ -10,9 +10,8 @@ use codewheel::sim::noise::{DEFAULT_AWGN, DEFAULT_BLUR_PX, DEFAULT_POSE_M, DEFAU
 use codewheel::sim::scene::{camera_pose, load_scene, random_frame, trajectory};
 use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator, DEFAULT_SUPERSAMPLE};
 use indicatif::{ProgressBar, ProgressStyle};
-use opencv::core::{Mat, Size};
-use opencv::prelude::*;
-use opencv::videoio::VideoWriter;
+use opencv::core::Mat;
+use codewheel::output::video::VideoFile;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
@@ -37,7 +36,7 @@ pub struct SimulateArgs {
     /// Output directory for frame_NNNNNN.png and truth.jsonl.
     #[arg(long)]
     out: PathBuf,
-    /// Also write the frames as a video (OpenCV VideoWriter; .mp4 or .avi).
+    /// Also write the frames as a video (OpenCV VideoWriter; .mp4, .avi or .mkv).
     #[arg(long)]
     video: Option<PathBuf>,
     /// Leave out the PNG frames (with --video).
@@ -164,7 +163,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     let mut truth = JsonLinesWriter::create(a.out.join("truth.jsonl"))?;
     let (w, h) = (camera.width, camera.height);
     let mut video = match &a.video {
-        Some(path) => Some(open_video(path, a.fps, w, h)?),
+        Some(path) => Some(VideoFile::create(path, a.fps, w, h).context("--video")?),
         None => None,
     };
     let mut sim = Simulator::new(camera, cfw, rig, config)?;
@@ -187,7 +186,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     }
     bar.finish_and_clear();
     if let Some(mut writer) = video {
-        writer.release()?;
+        writer.finish()?;
     }
     eprintln!(
         "wrote {} frames{} and truth.jsonl to {}",
@@ -196,19 +195,4 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         a.out.display()
     );
     Ok(())
-}
-
-fn open_video(path: &Path, fps: f64, w: u32, h: u32) -> Result<VideoWriter> {
-    let fourcc = match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
-        Some("mp4") => VideoWriter::fourcc('m', 'p', '4', 'v')?,
-        Some("avi") => VideoWriter::fourcc('M', 'J', 'P', 'G')?,
-        Some("mkv") => VideoWriter::fourcc('X', 'V', 'I', 'D')?,
-        _ => bail!("{}: unknown video format (use .mp4, .avi or .mkv)", path.display()),
-    };
-    let name = path.to_str().with_context(|| format!("{}: not a UTF-8 path", path.display()))?;
-    let writer = VideoWriter::new(name, fourcc, fps, Size::new(w as i32, h as i32), true)?;
-    if !writer.is_opened()? {
-        bail!("{}: OpenCV cannot open a video writer there", path.display());
-    }
-    Ok(writer)
 }

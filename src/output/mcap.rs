@@ -166,3 +166,26 @@ impl McapRecorder {
         Ok(())
     }
 }
+
+impl super::Sink for McapRecorder {
+    fn wants_annotation(&self) -> bool {
+        self.image_channel.is_some()
+    }
+
+    fn write(&mut self, frame: &super::SinkFrame<'_>, _warn: &mut dyn FnMut(&str)) -> Result<()> {
+        let jpeg = match frame.annotated {
+            Some(img) if self.image_channel.is_some() => {
+                let mut buf = opencv::core::Vector::<u8>::new();
+                opencv::imgcodecs::imencode(".jpg", img, &mut buf, &opencv::core::Vector::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, 85]))?;
+                Some(buf.as_slice().to_vec())
+            }
+            _ => None,
+        };
+        self.write_frame(frame.readings, jpeg.as_deref())
+    }
+
+    fn finish(&mut self) -> Result<Option<String>> {
+        self.writer.finish().map_err(|e| self.err(e))?;
+        Ok(Some(format!("MCAP recording: {}", self.path.display())))
+    }
+}

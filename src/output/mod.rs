@@ -2,14 +2,20 @@
 //! for frames with no tag. The simulator writes its truth in the same schema
 //! (each robot with `tag_corners_px` added), so two files compare line by line.
 
+pub mod annotate;
+pub mod csv;
+pub mod jsonl;
 pub mod mcap;
 pub mod ros;
+pub mod udp;
 pub mod unwrap;
+pub mod video;
 
-use crate::error::{Error, Result};
+pub use jsonl::{read_json_lines, JsonLinesWriter};
+
+use crate::error::Result;
+use crate::pipeline::Pipeline;
 use serde::{Deserialize, Serialize};
-use std::io::Write;
-use std::path::{Path, PathBuf};
 
 /// What became of one wheel in one frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -99,46 +105,65 @@ impl WheelReading {
     }
 }
 
-/// Writes frames as JSON Lines, flushing every line so an interrupted run
-/// keeps what it wrote.
-pub struct JsonLinesWriter {
-    path: PathBuf,
-    out: std::io::BufWriter<std::fs::File>,
+
+/// A wheel of the rig, named by its robot and its own name (the rig allows
+/// either to hold a `/`, so the pair is kept apart; it prints as `robot/wheel`).
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+pub struct WheelKey {
+    /// Robot name.
+    pub robot: String,
+    /// Wheel name within the robot.
+    pub wheel: String,
 }
 
-impl JsonLinesWriter {
-    /// Creates (truncates) `path`.
-    ///
-    /// # Errors
-    /// When the file cannot be created.
-    pub fn create(path: impl AsRef<Path>) -> Result<Self> {
-        let path = path.as_ref().to_path_buf();
-        let file = std::fs::File::create(&path).map_err(|e| Error::io(&path, e))?;
-        Ok(JsonLinesWriter { path, out: std::io::BufWriter::new(file) })
-    }
-
-    /// Appends one frame.
-    ///
-    /// # Errors
-    /// When writing fails.
-    pub fn write(&mut self, frame: &FrameReadings) -> Result<()> {
-        let line = serde_json::to_string(frame).map_err(|e| Error::Json { path: self.path.clone(), source: e })?;
-        writeln!(self.out, "{line}").and_then(|_| self.out.flush()).map_err(|e| Error::io(&self.path, e))
+impl WheelKey {
+    /// The key of `wheel` on `robot`.
+    pub fn new(robot: &str, wheel: &str) -> Self {
+        WheelKey { robot: robot.into(), wheel: wheel.into() }
     }
 }
 
-/// Reads a JSON Lines file of frames.
-///
-/// # Errors
-/// When the file cannot be read or a line is not a frame (the error names the line).
-pub fn read_json_lines(path: impl AsRef<Path>) -> Result<Vec<FrameReadings>> {
-    let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    text.lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(i, l)| {
-            serde_json::from_str(l).map_err(|e| Error::InvalidParameter(format!("{}: line {}: {e}", path.display(), i + 1)))
-        })
-        .collect()
+impl std::fmt::Display for WheelKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.robot, self.wheel)
+    }
+}
+
+/// What every sink is given for one frame.
+pub struct SinkFrame<'a> {
+    /// The frame's readings line.
+    pub readings: &'a FrameReadings,
+    /// The frame's image, when it could be read.
+    pub image: Option<&'a image::GrayImage>,
+    /// The pipeline that read it (its camera, rig and last reading windows).
+    pub pipeline: &'a Pipeline,
+    /// The annotated frame (BGR), drawn once when a sink asks for it
+    /// ([`Sink::wants_annotation`]) and the frame was read.
+    pub annotated: Option<&'a opencv::core::Mat>,
+}
+
+/// Where readings go: a file, a stream, a socket. The reading loop
+/// ([`crate::read::run`]) hands every sink every frame, in order.
+pub trait Sink {
+    /// Whether this sink needs [`SinkFrame::annotated`] (the pipeline then
+    /// keeps its reading windows and the frame is drawn once for all).
+    fn wants_annotation(&self) -> bool {
+        false
+    }
+
+    /// Takes one frame; `warn` reports what is worth saying but no reason
+    /// to stop (a lost datagram).
+    ///
+    /// # Errors
+    /// When the output fails; the reading loop then stops.
+    fn write(&mut self, frame: &SinkFrame<'_>, warn: &mut dyn FnMut(&str)) -> Result<()>;
+
+    /// Ends the output (closes a video, writes an index); returns what to
+    /// tell the user, if anything.
+    ///
+    /// # Errors
+    /// When the output cannot be completed.
+    fn finish(&mut self) -> Result<Option<String>> {
+        Ok(None)
+    }
 }

@@ -1,0 +1,37 @@
+//! `codewheel report`: a self-contained HTML page of a readings file.
+
+use super::read::wheel_bits;
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use codewheel::output::read_json_lines;
+use codewheel::rig::Rig;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// Readings (codewheel read's output, JSON Lines).
+    readings: PathBuf,
+    /// Truth to compare with (the simulator's truth.jsonl): adds the error histograms.
+    #[arg(long)]
+    truth: Option<PathBuf>,
+    /// Rig, for each wheel's K (default: K = 170 for every wheel).
+    #[arg(long)]
+    rig: Option<PathBuf>,
+    /// The HTML page to write (self-contained: charts inline as SVG).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub fn run(a: ReportArgs) -> Result<()> {
+    let readings = read_json_lines(&a.readings)?;
+    if readings.is_empty() {
+        bail!("{}: no readings lines", a.readings.display());
+    }
+    let truth = a.truth.as_ref().map(read_json_lines).transpose()?;
+    let rig = a.rig.as_ref().map(Rig::load).transpose()?;
+    let title = format!("codewheel report: {}", a.readings.display());
+    let page = codewheel::analysis::report::html(&title, &readings, truth.as_deref(), |r, w| rig.as_ref().map_or(170, |rig| wheel_bits(rig, r, w)))?;
+    std::fs::write(&a.out, page).with_context(|| format!("cannot write {}", a.out.display()))?;
+    println!("wrote {}", a.out.display());
+    Ok(())
+}

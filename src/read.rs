@@ -1,0 +1,125 @@
+//! The reading loop: frames from a source through the [`Pipeline`] into
+//! every [`Sink`], with the counts a summary gives. The `codewheel read`
+//! command is this loop with sinks chosen by its flags; a Rust program calls
+//! it the same way (`examples/read_video.rs`).
+//!
+//! A frame that cannot be read (undecodable, the wrong size) is reported
+//! through [`Progress::warn`], written to every sink as a readings line with
+//! an `error` and no robots, and skipped: every reading already made is
+//! kept. A failing sink stops the loop, after every sink has been finished.
+
+use crate::error::Result;
+use crate::output::{FrameReadings, Sink, SinkFrame, WheelStatus};
+use crate::pipeline::Pipeline;
+use crate::source::Frame;
+use std::time::{Duration, Instant};
+
+/// What the loop reports as it goes.
+pub trait Progress {
+    /// A frame was read (or skipped) and written to every sink.
+    fn frame(&mut self, _readings: &FrameReadings) {}
+    /// Something the user should know that does not stop the run.
+    fn warn(&mut self, message: &str) {
+        eprintln!("warning: {message}");
+    }
+}
+
+/// Progress that says nothing but the warnings, on stderr.
+pub struct Quiet;
+
+impl Progress for Quiet {}
+
+/// Loop settings.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ReadOptions {
+    /// Stop after this many frames.
+    pub max_frames: Option<u64>,
+}
+
+/// What a run did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Summary {
+    /// Frames taken from the source.
+    pub frames: u64,
+    /// Of those, skipped with an error.
+    pub skipped: u64,
+    /// Wheel readings `ok`.
+    pub ok: u64,
+    /// Wheel readings `low_confidence`.
+    pub low_confidence: u64,
+    /// Wheel readings `not_visible`.
+    pub not_visible: u64,
+    /// Wall time of the loop.
+    pub elapsed: Duration,
+    /// What the sinks said when they finished (where their output is).
+    pub notes: Vec<String>,
+}
+
+impl Summary {
+    /// Frames per second of the loop.
+    pub fn frames_per_second(&self) -> f64 {
+        self.frames as f64 / self.elapsed.as_secs_f64().max(1e-9)
+    }
+}
+
+/// Reads `frames` with `pipeline` into `sinks`, in order.
+///
+/// # Errors
+/// When a sink fails (the others are finished first) or the annotated frame
+/// cannot be drawn. A frame that cannot be read is not an error.
+pub fn run(frames: impl Iterator<Item = Frame>, pipeline: &mut Pipeline, sinks: &mut [Box<dyn Sink + '_>], options: ReadOptions, progress: &mut dyn Progress) -> Result<Summary> {
+    let annotate = sinks.iter().any(|s| s.wants_annotation());
+    if annotate {
+        pipeline.keep_windows(true);
+    }
+    let started = Instant::now();
+    let mut summary = Summary::default();
+    let result = (|| -> Result<()> {
+        for frame in frames {
+            if options.max_frames.is_some_and(|m| summary.frames >= m) {
+                break;
+            }
+            summary.frames += 1;
+            let read = frame.image.and_then(|img| pipeline.process(frame.index, frame.time_s, &img).map(|r| (r, img)));
+            let (readings, image) = match read {
+                Ok((r, img)) => (r, Some(img)),
+                Err(e) => {
+                    summary.skipped += 1;
+                    progress.warn(&format!("frame {} skipped: {e}", frame.index));
+                    (FrameReadings { frame: frame.index, time_s: frame.time_s, robots: Vec::new(), error: Some(e.to_string()) }, None)
+                }
+            };
+            for w in readings.robots.iter().flat_map(|r| &r.wheels) {
+                match w.status {
+                    WheelStatus::Ok => summary.ok += 1,
+                    WheelStatus::LowConfidence => summary.low_confidence += 1,
+                    WheelStatus::NotVisible => summary.not_visible += 1,
+                }
+            }
+            let annotated = match (&image, annotate) {
+                (Some(img), true) => Some(crate::output::annotate::draw(img, &readings, pipeline)?),
+                _ => None,
+            };
+            let sink_frame = SinkFrame { readings: &readings, image: image.as_ref(), pipeline, annotated: annotated.as_ref() };
+            let mut warn = |m: &str| progress.warn(m);
+            for sink in sinks.iter_mut() {
+                sink.write(&sink_frame, &mut warn)?;
+            }
+            progress.frame(&readings);
+        }
+        Ok(())
+    })();
+    summary.elapsed = started.elapsed();
+    let mut first_error = result.err();
+    for sink in sinks.iter_mut() {
+        match sink.finish() {
+            Ok(Some(note)) => summary.notes.push(note),
+            Ok(None) => {}
+            Err(e) => first_error = first_error.or(Some(e)),
+        }
+    }
+    match first_error {
+        Some(e) => Err(e),
+        None => Ok(summary),
+    }
+}
