@@ -64,6 +64,21 @@ impl Summary {
 
 /// Reads `frames` with `pipeline` into `sinks`, in order.
 ///
+/// ```
+/// use codewheel::{camera::Camera, output::Sink, pipeline::{Pipeline, PipelineConfig}, rig::Rig};
+/// use codewheel::read::{run, Quiet, ReadOptions};
+/// use codewheel::source::{DeviceRequest, Input, Source};
+///
+/// let mut pipeline = Pipeline::new(Camera::load("calib/sim-640x480.yaml")?, Rig::load("fixtures/demo/rig.json")?, PipelineConfig::default())?;
+/// let source = Source::open(&Input::resolve("fixtures/demo/demo.mp4")?, 30.0, DeviceRequest::default())?;
+/// let out = std::env::temp_dir().join("codewheel-doc-readings.jsonl");
+/// let mut sinks: Vec<Box<dyn Sink>> = vec![Box::new(codewheel::output::JsonLinesWriter::create(&out)?)];
+/// let summary = run(source, &mut pipeline, &mut sinks, ReadOptions { max_frames: Some(5) }, &mut Quiet)?;
+/// assert_eq!((summary.frames, summary.ok), (5, 10));
+/// assert_eq!(std::fs::read_to_string(&out)?.lines().count(), 5);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+///
 /// # Errors
 /// When a sink fails (the others are finished first) or the annotated frame
 /// cannot be drawn. A frame that cannot be read is not an error.
