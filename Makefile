@@ -1,6 +1,6 @@
 # codewheel: set-up and the two commands of the README.
 #   make demo   build and run the main job on the committed demo
-#   make test   build and run every test
+#   make test   format and lint checks, the API docs, then every test
 # Both install the Debian packages the build needs when they are missing.
 
 APT_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config libapriltag-dev
@@ -37,8 +37,11 @@ demo: build
 	    --out target/demo/2x10-2.svg --out target/demo/2x10-2.pdf --out target/demo/2x10-2.png
 
 test: deps
-	$(CARGO) test --release
+	@command -v rustup >/dev/null 2>&1 && rustup component add rustfmt clippy >/dev/null 2>&1 || true
+	$(CARGO) fmt --check
 	$(CARGO) clippy --release --all-targets -- -D warnings
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --release --no-deps
+	$(CARGO) test --release
 
 bench: deps
 	$(CARGO) bench

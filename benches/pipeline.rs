@@ -9,8 +9,8 @@
 use codewheel::camera::Camera;
 use codewheel::decode::{correlate_reference, Decoder};
 use codewheel::fiducial::{ApriltagConfig, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST};
-use codewheel::pipeline::{Pipeline, PipelineConfig};
 use codewheel::pipeline::{read_wheel, ReaderOptions, Scratch};
+use codewheel::pipeline::{Pipeline, PipelineConfig};
 use codewheel::projection::{reading_window, reading_window_with};
 use codewheel::rig::Rig;
 use codewheel::sampling::sample;
@@ -46,7 +46,10 @@ fn decode_stage(c: &mut Criterion) {
     let wheel = &robot.wheels[0];
     let mut scratch = Scratch::default();
     let mut group = c.benchmark_group("decode one wheel (2x(10,2))");
-    for (name, options) in [("paper reader: window + sampling + correlation", ReaderOptions::PAPER), ("best reader: window + sampling + correlation", ReaderOptions::BEST)] {
+    for (name, options) in [
+        ("paper reader: window + sampling + correlation", ReaderOptions::PAPER),
+        ("best reader: window + sampling + correlation", ReaderOptions::BEST),
+    ] {
         let mut state = options.wheel_state(wheel);
         group.bench_function(name, |b| {
             b.iter(|| black_box(read_wheel(&camera, &pose, robot, wheel, &options.window, &mut state, 0.2, &frame.image, &mut scratch)))
@@ -63,7 +66,9 @@ fn decode_stage(c: &mut Criterion) {
     let (mut vb, mut mb) = (Vec::new(), Vec::new());
     sample(&frame.image, &mut wb, &mut vb, &mut mb);
     group.bench_function("correlation only (best: p = 3, 40 bits, six blurs)", |b| b.iter(|| black_box(best.decode(&vb, &mb))));
-    group.bench_function("window only (best: 40 bits, 7 lines)", |b| b.iter(|| black_box(reading_window_with(&camera, &pose, robot, wheel, &ReaderOptions::BEST.window))));
+    group.bench_function("window only (best: 40 bits, 7 lines)", |b| {
+        b.iter(|| black_box(reading_window_with(&camera, &pose, robot, wheel, &ReaderOptions::BEST.window)))
+    });
     group.bench_function("sampling only (best)", |b| {
         b.iter(|| {
             sample(&frame.image, &mut wb, &mut vb, &mut mb);
@@ -140,7 +145,10 @@ fn end_to_end(c: &mut Criterion) {
         eprintln!("per frame: detect {:.2} ms, pose {:.3} ms, wheels {:.3} ms", t[0] * 1e3 / 300.0, t[1] * 1e3 / 300.0, t[2] * 1e3 / 300.0);
     }
     pipe.set_timing(None);
-    for (name, depth) in [("full pipeline, frames decoded ahead on a second thread (as read does)", Some(4)), ("full pipeline, decoding on the same thread", None)] {
+    for (name, depth) in [
+        ("full pipeline, frames decoded ahead on a second thread (as read does)", Some(4)),
+        ("full pipeline, decoding on the same thread", None),
+    ] {
         group.bench_function(name, |b| {
             b.iter(|| {
                 let src = Source::open(&input, 30.0, DeviceRequest::default()).unwrap();

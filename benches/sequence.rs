@@ -63,9 +63,7 @@ fn search(c: &mut Criterion) {
         group.sample_size(10).measurement_time(Duration::from_secs(4));
         group.bench_function("exact", |b| b.iter(|| black_box(longest(&g, d))));
         group.bench_function("plain_dfs", |b| b.iter(|| black_box(plain_dfs(&g, d))));
-        group.bench_function("bfs", |b| {
-            b.iter(|| black_box(bfs(&g, d, None, None, DEFAULT_MAX_PATHS).map(|o| o.paths).unwrap_or(0)))
-        });
+        group.bench_function("bfs", |b| b.iter(|| black_box(bfs(&g, d, None, None, DEFAULT_MAX_PATHS).map(|o| o.paths).unwrap_or(0))));
         group.finish();
     }
 }
@@ -99,9 +97,7 @@ fn phasing(c: &mut Criterion) {
     let mut group = c.benchmark_group("phase 2 x K=170");
     group.sample_size(10);
     group.bench_function(BenchmarkId::new("exhaustive", "ours"), |bch| bch.iter(|| black_box(phase(&seqs, 10, None))));
-    group.bench_function(BenchmarkId::new("exhaustive", "brute_force"), |bch| {
-        bch.iter(|| black_box(brute_force_phase(&a, &b, 10)))
-    });
+    group.bench_function(BenchmarkId::new("exhaustive", "brute_force"), |bch| bch.iter(|| black_box(brute_force_phase(&a, &b, 10))));
     group.finish();
     let three: Vec<Sequence> = [1u64, 2, 3].iter().map(|&s| random_sequence(2, 8, 170, s).unwrap()).collect();
     let mut group = c.benchmark_group("phase 3 x K=170");

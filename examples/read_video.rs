@@ -25,8 +25,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let source = Source::open(&Input::resolve(video)?, 30.0, DeviceRequest::default())?;
     let out = Path::new(out);
     std::fs::create_dir_all(out)?;
-    let mut sinks: Vec<Box<dyn Sink>> = vec![Box::new(JsonLinesWriter::create(out.join("readings.jsonl"))?), Box::new(McapRecorder::create(&out.join("run.mcap"), false)?)];
+    let mut sinks: Vec<Box<dyn Sink>> =
+        vec![Box::new(JsonLinesWriter::create(out.join("readings.jsonl"))?), Box::new(McapRecorder::create(&out.join("run.mcap"), false)?)];
     let summary = run(source, &mut pipeline, &mut sinks, ReadOptions::default(), &mut Quiet)?;
-    println!("{} frames, {} wheel readings ok, {:.0} frames/s; wrote {}", summary.frames, summary.ok, summary.frames_per_second(), out.display());
+    println!(
+        "{} frames, {} wheel readings ok, {:.0} frames/s; wrote {}",
+        summary.frames,
+        summary.ok,
+        summary.frames_per_second(),
+        out.display()
+    );
     Ok(())
 }

@@ -95,11 +95,7 @@ impl Camera {
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let camera = if text.trim_start().starts_with("%YAML") {
-            Self::from_opencv(path)?
-        } else {
-            Self::from_ros_yaml(&text, path)?
-        };
+        let camera = if text.trim_start().starts_with("%YAML") { Self::from_opencv(path)? } else { Self::from_ros_yaml(&text, path)? };
         camera.validate().map_err(|reason| Error::calibration(path, reason))?;
         Ok(camera)
     }
@@ -246,10 +242,7 @@ impl Camera {
         let [k1, k2, p1, p2, k3] = self.dist;
         let r2 = x * x + y * y;
         let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-        (
-            x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
-            y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
-        )
+        (x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x), y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y)
     }
 
     /// Inverse of [`Camera::distort`] by fixed-point iteration.
@@ -333,8 +326,7 @@ mod tests {
         let zero = Mat::from_slice_2d(&[[0.0f64, 0.0, 0.0]]).unwrap();
         let mut img: Vector<Point2d> = Vector::new();
         let mut jac = Mat::default();
-        opencv::calib3d::project_points(&obj, &zero, &zero, &c.k_mat().unwrap(), &c.dist_mat().unwrap(), &mut img, &mut jac, 0.0)
-            .unwrap();
+        opencv::calib3d::project_points(&obj, &zero, &zero, &c.k_mat().unwrap(), &c.dist_mat().unwrap(), &mut img, &mut jac, 0.0).unwrap();
         for (p, q) in pts.iter().zip(img.iter()) {
             let ours = c.project(p).unwrap();
             assert!((ours.x - q.x).abs() < 1e-9 && (ours.y - q.y).abs() < 1e-9, "{ours:?} vs {q:?}");

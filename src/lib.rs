@@ -2,12 +2,34 @@
 //!
 //! Each wheel carries error-tolerant cyclic sequences printed around its
 //! tread (Wolfe and Chirikjian, "Error-Tolerant Cyclic Sequences for
-//! Vision-Based Absolute Encoders"). This library holds every stage; the
-//! `codewheel` binary is a thin command line over it.
+//! Vision-Based Absolute Encoders", "the paper"); an AprilTag on each robot
+//! gives the pose from which each tread is found in the image, sampled and
+//! decoded. This library holds every stage; the `codewheel` binary is a thin
+//! command line over it. Conventions and file formats: `docs/design.md`.
 //!
-//! - [`sequence`]: `(n, d)`-sequences and their search (the paper's Sections 2-3);
-//! - [`codebook`]: parallel sequences, their phasing (Section 4) and the codebook file;
-//! - [`artwork`]: printable tread strips (SVG, PDF, PNG).
+//! ```text
+//! source ──frames──> pipeline ─────────────────────────────────> read::run ──> output sinks
+//!   files, video,      fiducial  detect + pose (+ tracker)          the loop     JSON Lines, CSV,
+//!   V4L2 device        projection  tread window in the image                      annotated video,
+//!                      sampling    samples along and across strips               MCAP, UDP
+//!                      decode      correlation -> angle (+ temporal)
+//!
+//! sequence, codebook ──> artwork (treads, tags, boards)     sim ──> frames + truth ──> analysis
+//! ```
+//!
+//! | the paper | modules |
+//! |---|---|
+//! | Section 2, (n,d)-sequences | [`sequence`] |
+//! | Section 3, Algorithm 1 and the search | [`sequence::bfs`], [`sequence::exact`], [`sequence::search`](mod@sequence::search) |
+//! | Table 1 | [`sequence::table`] |
+//! | Section 4, parallel sequences and phasing (Eq. 1) | [`codebook`] |
+//! | Section 5, sampling and correlation decoding | [`projection`], [`sampling`], [`decode`] |
+//! | Section 6, the imaging simulation | [`sim`] |
+//! | Fig. 7, accuracy against noise | [`analysis::evaluate`] |
+//!
+//! Past the paper: the tag and its pose ([`fiducial`]), the reading
+//! [`pipeline`] and its loop ([`read`]), camera [`calibration`], the outputs
+//! ([`output`]) and the printable [`artwork`].
 
 pub mod analysis;
 pub mod artwork;

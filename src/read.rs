@@ -82,7 +82,13 @@ impl Summary {
 /// # Errors
 /// When a sink fails (the others are finished first) or the annotated frame
 /// cannot be drawn. A frame that cannot be read is not an error.
-pub fn run(frames: impl Iterator<Item = Frame>, pipeline: &mut Pipeline, sinks: &mut [Box<dyn Sink + '_>], options: ReadOptions, progress: &mut dyn Progress) -> Result<Summary> {
+pub fn run(
+    frames: impl Iterator<Item = Frame>,
+    pipeline: &mut Pipeline,
+    sinks: &mut [Box<dyn Sink + '_>],
+    options: ReadOptions,
+    progress: &mut dyn Progress,
+) -> Result<Summary> {
     let annotate = sinks.iter().any(|s| s.wants_annotation());
     if annotate {
         pipeline.keep_windows(true);

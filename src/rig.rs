@@ -320,7 +320,11 @@ pub fn convert_old_tag_frame(input: &Path, output: &Path) -> Result<()> {
     }
     v["format"] = FORMAT.into();
     let turn = |w: &mut serde_json::Value, key: &str, what: &str| -> Result<()> {
-        let a = w.get_mut(key).and_then(|a| a.as_array_mut()).filter(|a| a.len() == 3).ok_or_else(|| bad(format!("{what}: {key} is not a list of 3 numbers")))?;
+        let a = w
+            .get_mut(key)
+            .and_then(|a| a.as_array_mut())
+            .filter(|a| a.len() == 3)
+            .ok_or_else(|| bad(format!("{what}: {key} is not a list of 3 numbers")))?;
         for c in a.iter_mut().take(2) {
             let x = c.as_f64().ok_or_else(|| bad(format!("{what}: {key} is not a list of 3 numbers")))?;
             *c = (-x).into();
@@ -337,7 +341,9 @@ pub fn convert_old_tag_frame(input: &Path, output: &Path) -> Result<()> {
                 let a = b.get(k)?.as_array()?;
                 Some([a.first()?.as_f64()?, a.get(1)?.as_f64()?, a.get(2)?.as_f64()?])
             };
-            let (Some(lo), Some(hi)) = (corner(body, "min"), corner(body, "max")) else { return Err(bad(format!("{robot}: body needs min and max of 3 numbers"))) };
+            let (Some(lo), Some(hi)) = (corner(body, "min"), corner(body, "max")) else {
+                return Err(bad(format!("{robot}: body needs min and max of 3 numbers")));
+            };
             body["min"] = serde_json::json!([-hi[0], -hi[1], lo[2]]);
             body["max"] = serde_json::json!([-lo[0], -lo[1], hi[2]]);
         }

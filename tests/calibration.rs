@@ -30,7 +30,11 @@ fn renders(camera: &Camera, board: &Board, n: usize, seed: u64) -> Vec<GrayImage
 
 /// The views of `images` in which `board` is found.
 fn detect_views(board: &Board, images: &[GrayImage]) -> Vec<View> {
-    images.iter().enumerate().filter_map(|(i, img)| board.detect(img).unwrap().map(|corners| View { name: format!("view {i}"), corners })).collect()
+    images
+        .iter()
+        .enumerate()
+        .filter_map(|(i, img)| board.detect(img).unwrap().map(|corners| View { name: format!("view {i}"), corners }))
+        .collect()
 }
 
 #[test]
@@ -64,7 +68,8 @@ fn accuracy(truth: &Camera, reader: &Camera) -> f64 {
     use codewheel::sim::{scene, SceneOptions, SimConfig, Simulator};
     let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
     let cfw = scene::camera_pose(0.8, 0.0);
-    let mut sim = Simulator::new(truth.clone(), cfw, rig.clone(), SimConfig { noise: NoiseConfig::paper(0.3), ..SimConfig::default() }).unwrap();
+    let mut sim =
+        Simulator::new(truth.clone(), cfw, rig.clone(), SimConfig { noise: NoiseConfig::paper(0.3), ..SimConfig::default() }).unwrap();
     let mut pipe = Pipeline::new(reader.clone(), rig.clone(), PipelineConfig { tracking: false, ..PipelineConfig::default() }).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let (mut good, mut total) = (0, 0);

@@ -8,13 +8,9 @@ use common::*;
 use codewheel::codebook::Codebook;
 use std::path::Path;
 
-
-
-
 fn fixture(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/codebooks").join(name)
 }
-
 
 #[test]
 fn search_writes_a_valid_codebook() {
@@ -118,8 +114,23 @@ fn printed_png_gives_back_the_sequences() {
         let pdf = dir.path().join(format!("{name}.pdf"));
         let (radius, width, margin, dpi) = (0.055, 0.012, 0.006, 300.0);
         ok(&[
-            "print", "--codebook", s(&fixture(&format!("{name}.json"))), "--radius", "0.055", "--width", "0.012",
-            "--margin", "0.006", "--dpi", "300", "--out", s(&png), "--out", s(&svg), "--out", s(&pdf),
+            "print",
+            "--codebook",
+            s(&fixture(&format!("{name}.json"))),
+            "--radius",
+            "0.055",
+            "--width",
+            "0.012",
+            "--margin",
+            "0.006",
+            "--dpi",
+            "300",
+            "--out",
+            s(&png),
+            "--out",
+            s(&svg),
+            "--out",
+            s(&pdf),
         ]);
         let img = image::open(&png).unwrap().to_luma8();
         let px = dpi / 0.0254;

@@ -4,8 +4,8 @@
 
 mod common;
 
-use codewheel::camera::Camera;
 use codewheel::analysis::evaluate::{run, Cell, Encoder, EvalConfig, Mode, DEFAULT_POSE_DEG, DEFAULT_POSE_M};
+use codewheel::camera::Camera;
 use codewheel::pipeline::ReaderOptions;
 use codewheel::rig::Rig;
 use codewheel::sim::{scene::camera_pose, NoiseConfig, DEFAULT_SUPERSAMPLE};

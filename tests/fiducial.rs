@@ -3,7 +3,9 @@
 //! (`fixtures/apriltag-photos/`, CC BY-SA 2.0, see its SOURCE.md).
 
 use codewheel::camera::Camera;
-use codewheel::fiducial::{tag_pose, ApriltagConfig, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, AUTO_CONTRAST_FRACTION};
+use codewheel::fiducial::{
+    tag_pose, ApriltagConfig, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, AUTO_CONTRAST_FRACTION,
+};
 use codewheel::pipeline::{Pipeline, PipelineConfig};
 use codewheel::rig::Rig;
 use codewheel::sim::scene::{camera_pose, random_frame};
@@ -25,7 +27,13 @@ fn both_detectors_find_simulated_tags_at_the_truth_corners_in_order() {
     let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
     let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
     for tilt in [0.0f64, 30.0] {
-        let mut sim = Simulator::new(camera.clone(), camera_pose(0.8, tilt.to_radians()), rig.clone(), SimConfig { noise: NoiseConfig::paper(0.0), ..SimConfig::default() }).unwrap();
+        let mut sim = Simulator::new(
+            camera.clone(),
+            camera_pose(0.8, tilt.to_radians()),
+            rig.clone(),
+            SimConfig { noise: NoiseConfig::paper(0.0), ..SimConfig::default() },
+        )
+        .unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(21);
         for i in 0..5 {
             let state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 0.0, &mut rng).unwrap();
@@ -73,11 +81,11 @@ fn peer_truth(path: &Path) -> Vec<(i32, Vec<[f64; 2]>)> {
         .collect()
 }
 
-
 /// Per photo: (expected tags, found, worst corner error of the found ones).
 fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<(usize, usize, f64, Vec<f64>)> {
     let dir = root("fixtures/apriltag-photos");
-    let mut photos: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "jpg")).collect();
+    let mut photos: Vec<PathBuf> =
+        std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "jpg")).collect();
     photos.sort();
     assert_eq!(photos.len(), 3);
     let mut det = TagDetector::with_config(kind, config).unwrap();
@@ -94,7 +102,10 @@ fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<(usize, usize, f6
                 let centre = |c: &[[f64; 2]]| [c.iter().map(|p| p[0]).sum::<f64>() / 4.0, c.iter().map(|p| p[1]).sum::<f64>() / 4.0];
                 let tc = centre(corners);
                 // The detection of this tag: same id, nearest centre, within a few pixels.
-                let m = found.iter().filter(|d| d.id == *id).min_by(|a, b| dist(centre(&a.corners), tc).total_cmp(&dist(centre(&b.corners), tc)));
+                let m = found
+                    .iter()
+                    .filter(|d| d.id == *id)
+                    .min_by(|a, b| dist(centre(&a.corners), tc).total_cmp(&dist(centre(&b.corners), tc)));
                 if let Some(d) = m.filter(|d| dist(centre(&d.corners), tc) < 5.0) {
                     // AprilTag lists the corners from the printed bottom-left,
                     // counter-clockwise in the image; ours start at the printed
@@ -133,7 +144,10 @@ fn native_apriltag_matches_apriltag_on_the_peer_photos() {
 #[test]
 fn the_auto_contrast_floor_finds_the_same_peer_tags_at_the_same_corners_as_apriltags_floor() {
     let auto = run_peer(DetectorKind::Apriltag, ApriltagConfig::default());
-    let reference = run_peer(DetectorKind::Apriltag, ApriltagConfig { min_contrast: MinContrast::Fixed(APRILTAG_MIN_CONTRAST), ..ApriltagConfig::default() });
+    let reference = run_peer(
+        DetectorKind::Apriltag,
+        ApriltagConfig { min_contrast: MinContrast::Fixed(APRILTAG_MIN_CONTRAST), ..ApriltagConfig::default() },
+    );
     for (a, r) in auto.iter().zip(&reference) {
         assert_eq!(a.1, r.1);
         for (ea, er) in a.3.iter().zip(&r.3) {
@@ -146,7 +160,13 @@ fn the_auto_contrast_floor_finds_the_same_peer_tags_at_the_same_corners_as_april
 fn sim_frame(seed: u64) -> (image::GrayImage, [[f64; 2]; 4]) {
     let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
     let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
-    let mut sim = Simulator::new(camera, camera_pose(0.8, 20f64.to_radians()), rig, SimConfig { noise: NoiseConfig::paper(0.0), ..SimConfig::default() }).unwrap();
+    let mut sim = Simulator::new(
+        camera,
+        camera_pose(0.8, 20f64.to_radians()),
+        rig,
+        SimConfig { noise: NoiseConfig::paper(0.0), ..SimConfig::default() },
+    )
+    .unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 0.0, &mut rng).unwrap();
     let f = sim.render(0, &state, &mut rng).unwrap();
@@ -155,8 +175,10 @@ fn sim_frame(seed: u64) -> (image::GrayImage, [[f64; 2]; 4]) {
 
 /// `frame` with the tag and 40 px around it at `1 / dim` of the light.
 fn in_shadow(frame: &image::GrayImage, corners: &[[f64; 2]; 4], dim: u8) -> image::GrayImage {
-    let (x0, x1) = (corners.iter().map(|c| c[0]).fold(f64::INFINITY, f64::min) - 40.0, corners.iter().map(|c| c[0]).fold(0.0, f64::max) + 40.0);
-    let (y0, y1) = (corners.iter().map(|c| c[1]).fold(f64::INFINITY, f64::min) - 40.0, corners.iter().map(|c| c[1]).fold(0.0, f64::max) + 40.0);
+    let (x0, x1) =
+        (corners.iter().map(|c| c[0]).fold(f64::INFINITY, f64::min) - 40.0, corners.iter().map(|c| c[0]).fold(0.0, f64::max) + 40.0);
+    let (y0, y1) =
+        (corners.iter().map(|c| c[1]).fold(f64::INFINITY, f64::min) - 40.0, corners.iter().map(|c| c[1]).fold(0.0, f64::max) + 40.0);
     image::GrayImage::from_fn(frame.width(), frame.height(), |x, y| {
         let v = frame.get_pixel(x, y)[0];
         let inside = (x0..x1).contains(&f64::from(x)) && (y0..y1).contains(&f64::from(y));
@@ -177,7 +199,13 @@ fn the_pipeline_looks_again_at_apriltags_floor_for_a_rig_tag_in_shadow() {
 #[test]
 fn the_auto_contrast_floor_follows_a_dim_frame_and_misses_a_tag_in_deep_shadow() {
     let (frame, corners) = sim_frame(4);
-    let count = |img: &image::GrayImage, min_contrast| TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig { min_contrast, ..ApriltagConfig::default() }).unwrap().detect(img.as_raw(), img.width(), img.height()).unwrap().len();
+    let count = |img: &image::GrayImage, min_contrast| {
+        TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig { min_contrast, ..ApriltagConfig::default() })
+            .unwrap()
+            .detect(img.as_raw(), img.width(), img.height())
+            .unwrap()
+            .len()
+    };
     let auto = MinContrast::Relative(AUTO_CONTRAST_FRACTION);
     let floor = MinContrast::Fixed(APRILTAG_MIN_CONTRAST);
     assert_eq!(count(&frame, auto), 1);

@@ -46,12 +46,7 @@ fn committed_codebooks_regenerate_identically() {
         let args = split(&source);
         assert_eq!(args[0], "codewheel", "{source}");
         let out = if regenerate { path.clone() } else { tmp.path().join(path.file_name().unwrap()) };
-        let status = Command::new(env!("CARGO_BIN_EXE_codewheel"))
-            .args(&args[1..])
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
+        let status = Command::new(env!("CARGO_BIN_EXE_codewheel")).args(&args[1..]).arg("--out").arg(&out).output().unwrap();
         assert!(status.status.success(), "{source}: {}", String::from_utf8_lossy(&status.stderr));
         if !regenerate {
             let want = std::fs::read_to_string(&path).unwrap();

@@ -24,7 +24,13 @@ fn wrap(d: f64) -> f64 {
 pub fn accuracy(noise: f64, tilt_deg: f64, frames: u64, seed: u64) -> (usize, usize, Vec<f64>) {
     let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
     let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
-    let mut sim = Simulator::new(camera.clone(), camera_pose(0.8, tilt_deg.to_radians()), rig.clone(), SimConfig { noise: NoiseConfig::paper(noise), ..SimConfig::default() }).unwrap();
+    let mut sim = Simulator::new(
+        camera.clone(),
+        camera_pose(0.8, tilt_deg.to_radians()),
+        rig.clone(),
+        SimConfig { noise: NoiseConfig::paper(noise), ..SimConfig::default() },
+    )
+    .unwrap();
     let mut pipe = Pipeline::new(camera, rig.clone(), PipelineConfig::default()).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let k = rig.robots[0].wheels[0].codebook.length() as f64;
@@ -43,7 +49,14 @@ pub fn accuracy(noise: f64, tilt_deg: f64, frames: u64, seed: u64) -> (usize, us
                 let e = wrap(a - tw.angle_rad.unwrap()).abs() * k / TAU;
                 errs.push(e);
                 if e > 1.0 && std::env::var_os("SHOW").is_some() {
-                    eprintln!("frame {i} {} {}: error {e:.2} bits, status {:?} conf {:.2}, truth {:.3}", truth.name, tw.name, gw.status, gw.confidence, tw.angle_rad.unwrap());
+                    eprintln!(
+                        "frame {i} {} {}: error {e:.2} bits, status {:?} conf {:.2}, truth {:.3}",
+                        truth.name,
+                        tw.name,
+                        gw.status,
+                        gw.confidence,
+                        tw.angle_rad.unwrap()
+                    );
                 }
                 if e <= 1.0 {
                     ok += 1;
@@ -81,7 +94,13 @@ fn rig_file(dir: &Path) -> PathBuf {
 /// (wheels compared, correct within one bit, reported ok, reported ok and correct).
 fn run(rig: &Rig, noise: f64, occlusion: f64, frames: u64, seed: u64) -> (usize, usize, usize, usize) {
     let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
-    let mut sim = Simulator::new(camera.clone(), camera_pose(0.8, 0.0), rig.clone(), SimConfig { noise: NoiseConfig::paper(noise), ..SimConfig::default() }).unwrap();
+    let mut sim = Simulator::new(
+        camera.clone(),
+        camera_pose(0.8, 0.0),
+        rig.clone(),
+        SimConfig { noise: NoiseConfig::paper(noise), ..SimConfig::default() },
+    )
+    .unwrap();
     let mut pipe = Pipeline::new(camera, rig.clone(), PipelineConfig::default()).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let options = SceneOptions { occlusion, ..SceneOptions::default() };
@@ -144,7 +163,11 @@ fn junction_refinement_steadies_the_tag_pose() {
     let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
     let robot = &rig.robots[0];
     let mut sim = Simulator::new(camera.clone(), camera_pose(0.8, 0.0), rig.clone(), SimConfig::default()).unwrap();
-    let mut det = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig { refine_edges: true, quad_sigma: 0.8, ..ApriltagConfig::default() }).unwrap();
+    let mut det = TagDetector::with_config(
+        DetectorKind::Apriltag,
+        ApriltagConfig { refine_edges: true, quad_sigma: 0.8, ..ApriltagConfig::default() },
+    )
+    .unwrap();
     let junctions = tag_junctions(&tag_bitmap(robot.tag_id).unwrap(), robot.tag_size);
     assert!(junctions.len() >= 4, "{} junctions", junctions.len());
     let mut rng = ChaCha8Rng::seed_from_u64(8);
@@ -164,7 +187,13 @@ fn junction_refinement_steadies_the_tag_pose() {
     assert!(plain.len() >= 38);
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
-    eprintln!("rotation error: four corners mean {:.2} max {:.2} deg; refined mean {:.2} max {:.2} deg", mean(&plain), max(&plain), mean(&refined), max(&refined));
+    eprintln!(
+        "rotation error: four corners mean {:.2} max {:.2} deg; refined mean {:.2} max {:.2} deg",
+        mean(&plain),
+        max(&plain),
+        mean(&refined),
+        max(&refined)
+    );
     assert!(mean(&refined) < 0.8 * mean(&plain), "refined {} against {}", mean(&refined), mean(&plain));
     assert!(max(&refined) < max(&plain) && max(&refined) < 2.0, "worst {} against {}", max(&refined), max(&plain));
 }

@@ -7,10 +7,6 @@ use common::*;
 
 use std::path::Path;
 
-
-
-
-
 #[test]
 fn the_demo_reads_and_scores_itself() {
     let dir = tempfile::tempdir().unwrap();
@@ -41,15 +37,33 @@ fn image_directories_read_and_a_bad_frame_is_skipped() {
     let dir = tempfile::tempdir().unwrap();
     let frames = dir.path().join("frames");
     let o = codewheel(&[
-        "simulate", "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml")),
-        "--frames", "4", "--seed", "8", "--out", s(&frames),
+        "simulate",
+        "--rig",
+        s(&root("fixtures/demo/rig.json")),
+        "--calib",
+        s(&root("calib/sim-640x480.yaml")),
+        "--frames",
+        "4",
+        "--seed",
+        "8",
+        "--out",
+        s(&frames),
     ]);
     assert!(o.status.success());
     // A corrupt frame in the middle, and one of the wrong size.
     std::fs::write(frames.join("frame_000001.png"), b"not a png").unwrap();
     image::GrayImage::new(320, 240).save(frames.join("frame_000002.png")).unwrap();
     let out = dir.path().join("r.jsonl");
-    let o = codewheel(&["read", s(&frames), "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml")), "--out", s(&out)]);
+    let o = codewheel(&[
+        "read",
+        s(&frames),
+        "--rig",
+        s(&root("fixtures/demo/rig.json")),
+        "--calib",
+        s(&root("calib/sim-640x480.yaml")),
+        "--out",
+        s(&out),
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("frame 1 skipped") && err.contains("frame_000001.png"), "{err}");
@@ -70,7 +84,16 @@ fn bad_inputs_fail_clearly() {
     let rig = root("fixtures/demo/rig.json");
     let calib = root("calib/sim-640x480.yaml");
     let base = |input: &str, rig: &Path, calib: &Path| -> Vec<String> {
-        vec!["read".into(), input.into(), "--rig".into(), s(rig).into(), "--calib".into(), s(calib).into(), "--out".into(), s(&dir.path().join("o.jsonl")).into()]
+        vec![
+            "read".into(),
+            input.into(),
+            "--rig".into(),
+            s(rig).into(),
+            "--calib".into(),
+            s(calib).into(),
+            "--out".into(),
+            s(&dir.path().join("o.jsonl")).into(),
+        ]
     };
     let run = |v: Vec<String>| fails(&v.iter().map(String::as_str).collect::<Vec<_>>());
     // A truncated video: cut the demo to its first 10 kB.
@@ -95,7 +118,15 @@ fn bad_inputs_fail_clearly() {
     assert!(err.contains("gone.json"), "{err}");
     // A calibration whose camera matrix is 3x4.
     let bad_calib = dir.path().join("cam.yaml");
-    std::fs::write(&bad_calib, std::fs::read_to_string(&calib).unwrap().replacen("cols: 3\n  data: [700.0, 0.0, 319.5, 0.0, 700.0, 239.5, 0.0, 0.0, 1.0]", "cols: 4\n  data: [700.0, 0.0, 319.5, 0.0, 700.0, 239.5, 0.0, 0.0, 1.0]", 1)).unwrap();
+    std::fs::write(
+        &bad_calib,
+        std::fs::read_to_string(&calib).unwrap().replacen(
+            "cols: 3\n  data: [700.0, 0.0, 319.5, 0.0, 700.0, 239.5, 0.0, 0.0, 1.0]",
+            "cols: 4\n  data: [700.0, 0.0, 319.5, 0.0, 700.0, 239.5, 0.0, 0.0, 1.0]",
+            1,
+        ),
+    )
+    .unwrap();
     let err = run(base(s(&root("fixtures/demo/demo.mp4")), &rig, &bad_calib));
     assert!(err.contains("cam.yaml") && err.contains("3x3"), "{err}");
     // A device that does not exist.

@@ -10,7 +10,16 @@ fn report_of_the_demo_has_every_wheel() {
     let dir = tempfile::tempdir().unwrap();
     let (jsonl, html) = (dir.path().join("r.jsonl"), dir.path().join("report.html"));
     read_demo(&["--out", s(&jsonl)]);
-    ok(&["report", s(&jsonl), "--truth", s(&root("fixtures/demo/truth.jsonl")), "--rig", s(&root("fixtures/demo/rig.json")), "--out", s(&html)]);
+    ok(&[
+        "report",
+        s(&jsonl),
+        "--truth",
+        s(&root("fixtures/demo/truth.jsonl")),
+        "--rig",
+        s(&root("fixtures/demo/rig.json")),
+        "--out",
+        s(&html),
+    ]);
     let page = std::fs::read_to_string(&html).unwrap();
     for wheel in ["m3-1/left", "m3-1/right"] {
         assert!(page.contains(&format!("<section id=\"{wheel}\">")), "{wheel} missing");

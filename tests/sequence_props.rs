@@ -111,7 +111,24 @@ fn score(seqs: &[Sequence], n: usize, phases: &[usize]) -> (u32, u64) {
 /// The longest sequence: exact and Algorithm 1 agree on every instance both finish.
 #[test]
 fn exact_agrees_with_bfs_on_the_longest() {
-    let instances = [(2u8, 3usize, 2u32), (2, 4, 2), (2, 5, 2), (2, 6, 2), (2, 6, 3), (2, 7, 2), (2, 7, 3), (2, 7, 4), (2, 8, 3), (2, 8, 4), (2, 9, 3), (2, 9, 4), (3, 3, 2), (3, 4, 2), (3, 4, 3), (4, 3, 2)];
+    let instances = [
+        (2u8, 3usize, 2u32),
+        (2, 4, 2),
+        (2, 5, 2),
+        (2, 6, 2),
+        (2, 6, 3),
+        (2, 7, 2),
+        (2, 7, 3),
+        (2, 7, 4),
+        (2, 8, 3),
+        (2, 8, 4),
+        (2, 9, 3),
+        (2, 9, 4),
+        (3, 3, 2),
+        (3, 4, 2),
+        (3, 4, 3),
+        (4, 3, 2),
+    ];
     for (q, n, d) in instances {
         let g = DeBruijn::new(q, n).unwrap();
         let b = bfs(&g, d, None, None, DEFAULT_MAX_PATHS).unwrap();

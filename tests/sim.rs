@@ -119,7 +119,13 @@ fn tread_bits_at_the_truth_angle_match_the_codebook() {
                         let px = sim.camera().project(&p.coords).unwrap();
                         let v = bilinear(&f.image, px.x, px.y);
                         let want = book.sequences()[l].symbols()[bit];
-                        assert_eq!(u8::from(v > 118.0), want, "tilt {tilt} frame {} wheel {} strip {l} bit {bit}: {v:.0}", f.truth.frame, wheel.name);
+                        assert_eq!(
+                            u8::from(v > 118.0),
+                            want,
+                            "tilt {tilt} frame {} wheel {} strip {l} bit {bit}: {v:.0}",
+                            f.truth.frame,
+                            wheel.name
+                        );
                         checked += 1;
                     }
                 }

@@ -9,16 +9,28 @@ use opencv::prelude::*;
 use opencv::videoio::{VideoCapture, CAP_ANY, CAP_PROP_FRAME_COUNT};
 use std::path::Path;
 
-
-
-
 #[test]
 fn frames_video_and_truth_agree() {
     let dir = tempfile::tempdir().unwrap();
     let video = dir.path().join("sim.avi");
     let out = codewheel(&[
-        "simulate", "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml")),
-        "--frames", "5", "--seed", "3", "--noise", "0.5", "--scene", "trajectory", "--video", s(&video), "--out", s(dir.path()),
+        "simulate",
+        "--rig",
+        s(&root("fixtures/demo/rig.json")),
+        "--calib",
+        s(&root("calib/sim-640x480.yaml")),
+        "--frames",
+        "5",
+        "--seed",
+        "3",
+        "--noise",
+        "0.5",
+        "--scene",
+        "trajectory",
+        "--video",
+        s(&video),
+        "--out",
+        s(dir.path()),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let truth = codewheel::output::read_json_lines(dir.path().join("truth.jsonl")).unwrap();
@@ -43,9 +55,32 @@ fn committed_demo_truth_regenerates() {
     let dir = tempfile::tempdir().unwrap();
     let video = dir.path().join("demo.mp4");
     let out = codewheel(&[
-        "simulate", "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml")),
-        "--frames", "60", "--fps", "30", "--seed", "1", "--noise", "0.3", "--awgn-max", "0", "--scene", "trajectory",
-        "--speed", "0.15", "--motion-blur", "0.2", "--video", s(&video), "--no-png", "--out", s(dir.path()),
+        "simulate",
+        "--rig",
+        s(&root("fixtures/demo/rig.json")),
+        "--calib",
+        s(&root("calib/sim-640x480.yaml")),
+        "--frames",
+        "60",
+        "--fps",
+        "30",
+        "--seed",
+        "1",
+        "--noise",
+        "0.3",
+        "--awgn-max",
+        "0",
+        "--scene",
+        "trajectory",
+        "--speed",
+        "0.15",
+        "--motion-blur",
+        "0.2",
+        "--video",
+        s(&video),
+        "--no-png",
+        "--out",
+        s(dir.path()),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let want = std::fs::read_to_string(root("fixtures/demo/truth.jsonl")).unwrap();
@@ -61,13 +96,24 @@ fn committed_demo_truth_regenerates() {
     assert!(cap.read(&mut frame).unwrap());
 }
 
-
 #[test]
 fn bad_inputs_are_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
     let calib = root("calib/sim-640x480.yaml");
     let rig = root("fixtures/demo/rig.json");
-    let base = |rig: &Path, calib: &Path| vec!["simulate".to_string(), "--rig".into(), s(rig).into(), "--calib".into(), s(calib).into(), "--frames".into(), "1".into(), "--out".into(), s(dir.path()).into()];
+    let base = |rig: &Path, calib: &Path| {
+        vec![
+            "simulate".to_string(),
+            "--rig".into(),
+            s(rig).into(),
+            "--calib".into(),
+            s(calib).into(),
+            "--frames".into(),
+            "1".into(),
+            "--out".into(),
+            s(dir.path()).into(),
+        ]
+    };
     let run = |v: Vec<String>| fails(&v.iter().map(String::as_str).collect::<Vec<_>>());
     let err = run(base(Path::new("/nonexistent/rig.json"), &calib));
     assert!(err.contains("/nonexistent/rig.json"), "{err}");

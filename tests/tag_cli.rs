@@ -23,7 +23,8 @@ fn a_printed_tag_reads_back_with_its_printed_top_left_as_corner_0() {
     let tags = v["tags"].as_array().unwrap();
     assert_eq!(tags.len(), 1, "{v}");
     assert_eq!(tags[0]["id"], 4);
-    let c: Vec<[f64; 2]> = tags[0]["corners"].as_array().unwrap().iter().map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()]).collect();
+    let c: Vec<[f64; 2]> =
+        tags[0]["corners"].as_array().unwrap().iter().map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()]).collect();
     let edge = (c[1][0] - c[0][0]).hypot(c[1][1] - c[0][1]);
     assert!((edge - 0.04 / 0.0254 * 300.0).abs() < 2.0, "edge {edge} px");
     assert!(c[0][0] < c[1][0] && c[0][1] < c[3][1], "corner 0 is not the printed top-left: {c:?}");

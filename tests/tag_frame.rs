@@ -110,7 +110,13 @@ fn official_tags_read_with_the_printed_top_left_as_corner_0_in_every_quarter_tur
                 let at = (211 - 3 * k + 7 * id as u32, 111 + quarter * 5);
                 paste(&mut canvas, &tag, at);
                 let want = corners.map(|[x, y]| [x + f64::from(at.0), y + f64::from(at.1)]);
-                aruco += usize::from(require_printed_order(&canvas, id, &want, 0.5, &format!("tag {id}, {k} px a cell, {} degrees", quarter * 90)));
+                aruco += usize::from(require_printed_order(
+                    &canvas,
+                    id,
+                    &want,
+                    0.5,
+                    &format!("tag {id}, {k} px a cell, {} degrees", quarter * 90),
+                ));
             }
         }
     }
@@ -129,7 +135,9 @@ fn apply(h: &[f64; 9], [x, y]: [f64; 2]) -> [f64; 2] {
 /// `tag` warped onto a grey 640 x 480 canvas by the homography that sends
 /// its printed corners `from` to `to`; returns the canvas and the homography.
 fn warped(tag: &GrayImage, from: &[[f64; 2]; 4], to: &[[f64; 2]; 4]) -> (GrayImage, [f64; 9]) {
-    let pts = |p: &[[f64; 2]; 4]| opencv::core::Vector::<opencv::core::Point2f>::from_iter(p.iter().map(|q| opencv::core::Point2f::new(q[0] as f32, q[1] as f32)));
+    let pts = |p: &[[f64; 2]; 4]| {
+        opencv::core::Vector::<opencv::core::Point2f>::from_iter(p.iter().map(|q| opencv::core::Point2f::new(q[0] as f32, q[1] as f32)))
+    };
     let h = opencv::imgproc::get_perspective_transform(&pts(from), &pts(to), opencv::core::DECOMP_LU).unwrap();
     let mut hv = [0.0; 9];
     for (i, v) in hv.iter_mut().enumerate() {
@@ -137,7 +145,16 @@ fn warped(tag: &GrayImage, from: &[[f64; 2]; 4], to: &[[f64; 2]; 4]) -> (GrayIma
     }
     let src = Mat::new_rows_cols_with_data(tag.height() as i32, tag.width() as i32, tag.as_raw()).unwrap();
     let mut dst = Mat::default();
-    opencv::imgproc::warp_perspective(&src, &mut dst, &h, Size::new(640, 480), opencv::imgproc::INTER_LINEAR, BORDER_CONSTANT, Scalar::all(f64::from(GREY))).unwrap();
+    opencv::imgproc::warp_perspective(
+        &src,
+        &mut dst,
+        &h,
+        Size::new(640, 480),
+        opencv::imgproc::INTER_LINEAR,
+        BORDER_CONSTANT,
+        Scalar::all(f64::from(GREY)),
+    )
+    .unwrap();
     let canvas = GrayImage::from_raw(640, 480, dst.data_bytes().unwrap().to_vec()).unwrap();
     (canvas, hv)
 }
@@ -190,8 +207,18 @@ fn the_pose_of_an_official_tag_has_x_to_the_printed_right_and_y_to_the_printed_t
         let right = mid(want[1], want[2]);
         let top = mid(want[0], want[1]);
         let centre = mid(want[0], want[2]);
-        assert!(dist(project(size / 2.0, 0.0), right) < 0.5, "{} degrees: +x at {:?}, printed right at {right:?}", quarter * 90, project(size / 2.0, 0.0));
-        assert!(dist(project(0.0, size / 2.0), top) < 0.5, "{} degrees: +y at {:?}, printed top at {top:?}", quarter * 90, project(0.0, size / 2.0));
+        assert!(
+            dist(project(size / 2.0, 0.0), right) < 0.5,
+            "{} degrees: +x at {:?}, printed right at {right:?}",
+            quarter * 90,
+            project(size / 2.0, 0.0)
+        );
+        assert!(
+            dist(project(0.0, size / 2.0), top) < 0.5,
+            "{} degrees: +y at {:?}, printed top at {top:?}",
+            quarter * 90,
+            project(0.0, size / 2.0)
+        );
         assert!(dist(project(0.0, 0.0), centre) < 0.5);
         // z out of the printed face, towards the camera.
         let z = pose.rotation() * nalgebra::Vector3::z();
@@ -219,7 +246,15 @@ fn still(world_from_tag: codewheel::geometry::WorldFromTag, angles: Vec<f64>) ->
     let n = angles.len();
     codewheel::sim::FrameState {
         time_s: 0.0,
-        robots: vec![codewheel::sim::RobotState { robot: 0, world_from_tag, wheel_angles: angles, velocity: nalgebra::Vector3::zeros(), yaw_rate: 0.0, wheel_rates: vec![0.0; n], occluders: Vec::new() }],
+        robots: vec![codewheel::sim::RobotState {
+            robot: 0,
+            world_from_tag,
+            wheel_angles: angles,
+            velocity: nalgebra::Vector3::zeros(),
+            yaw_rate: 0.0,
+            wheel_rates: vec![0.0; n],
+            occluders: Vec::new(),
+        }],
     }
 }
 
@@ -259,7 +294,13 @@ fn a_robot_with_wheels_off_the_tag_axis_reads_each_wheel_by_name() {
     let dir = tempfile::tempdir().unwrap();
     let rig = asymmetric_rig(dir.path());
     let camera = Camera::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/sim-640x480.yaml")).unwrap();
-    let mut sim = Simulator::new(camera.clone(), camera_pose(0.8, 0.25), rig.clone(), SimConfig { noise: NoiseConfig::paper(0.2), ..SimConfig::default() }).unwrap();
+    let mut sim = Simulator::new(
+        camera.clone(),
+        camera_pose(0.8, 0.25),
+        rig.clone(),
+        SimConfig { noise: NoiseConfig::paper(0.2), ..SimConfig::default() },
+    )
+    .unwrap();
     let mut pipe = Pipeline::new(camera, rig.clone(), PipelineConfig::default()).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
     let mut read = [0usize; 2];
@@ -275,7 +316,8 @@ fn a_robot_with_wheels_off_the_tag_axis_reads_each_wheel_by_name() {
             }
             let reading = robot.wheels.iter().find(|w| w.name == wheel.name).unwrap();
             let kk = wheel.codebook.length() as f64;
-            let d = (reading.angle_rad.unwrap() - truth.angle_rad.unwrap() + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+            let d = (reading.angle_rad.unwrap() - truth.angle_rad.unwrap() + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
             let bits = d.abs() * kk / std::f64::consts::TAU;
             assert!(bits <= 1.0, "frame {frame} wheel {}: {bits:.2} bits off", wheel.name);
             read[k] += 1;

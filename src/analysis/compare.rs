@@ -48,7 +48,12 @@ pub fn percentile(sorted: &[f64], q: f64) -> f64 {
 /// Compares `readings` with `truth`; `bits_of(robot, wheel)` gives each
 /// wheel's `K` (for the tolerance and the errors in bits), `tolerance_bits`
 /// the tolerance. The last score is `all`.
-pub fn compare(truth: &[FrameReadings], readings: &[FrameReadings], bits_of: impl Fn(&str, &str) -> usize, tolerance_bits: f64) -> Vec<WheelScore> {
+pub fn compare(
+    truth: &[FrameReadings],
+    readings: &[FrameReadings],
+    bits_of: impl Fn(&str, &str) -> usize,
+    tolerance_bits: f64,
+) -> Vec<WheelScore> {
     let by_frame: HashMap<u64, &FrameReadings> = readings.iter().map(|f| (f.frame, f)).collect();
     // Per wheel: one entry per compared frame, the error (bits, degrees) if read.
     let mut per: Vec<(String, Vec<Option<ErrorPair>>)> = Vec::new();
@@ -58,13 +63,12 @@ pub fn compare(truth: &[FrameReadings], readings: &[FrameReadings], bits_of: imp
             let rr = rf.and_then(|f| f.robots.iter().find(|r| r.name == tr.name));
             for tw in tr.wheels.iter().filter(|w| w.status == WheelStatus::Ok) {
                 let k = bits_of(&tr.name, &tw.name) as f64;
-                let err = rr
-                    .and_then(|r| r.wheels.iter().find(|w| w.name == tw.name))
-                    .and_then(|w| w.angle_rad.zip(tw.angle_rad))
-                    .map(|(a, b)| {
+                let err = rr.and_then(|r| r.wheels.iter().find(|w| w.name == tw.name)).and_then(|w| w.angle_rad.zip(tw.angle_rad)).map(
+                    |(a, b)| {
                         let e = angle_diff(a, b).abs();
                         (e * k / TAU, e.to_degrees())
-                    });
+                    },
+                );
                 let name = format!("{}/{}", tr.name, tw.name);
                 match per.iter_mut().find(|(n, _)| *n == name) {
                     Some((_, v)) => v.push(err),
@@ -125,7 +129,11 @@ mod tests {
         let k = 170;
         let bit = TAU / k as f64;
         let truth: Vec<_> = (0..4).map(|i| frame(i, 0.01, WheelStatus::Ok)).collect();
-        let read = vec![frame(0, 0.01 + 0.5 * bit, WheelStatus::Ok), frame(1, TAU - 0.3 * bit + 0.01, WheelStatus::Ok), frame(2, 0.01 + 3.0 * bit, WheelStatus::Ok)];
+        let read = vec![
+            frame(0, 0.01 + 0.5 * bit, WheelStatus::Ok),
+            frame(1, TAU - 0.3 * bit + 0.01, WheelStatus::Ok),
+            frame(2, 0.01 + 3.0 * bit, WheelStatus::Ok),
+        ];
         let s = compare(&truth, &read, |_, _| k, 1.0);
         let all = s.last().unwrap();
         assert_eq!((all.compared, all.read, all.correct), (4, 3, 2));

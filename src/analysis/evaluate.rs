@@ -15,9 +15,9 @@
 //! Several readers ([`crate::pipeline::READERS`]) read the same images, so
 //! each improvement over the paper's decoder is its own curve.
 
+use crate::analysis::compare::{angle_diff, percentile};
 use crate::camera::Camera;
 use crate::codebook::{derive_seed, Codebook};
-use crate::analysis::compare::{angle_diff, percentile};
 use crate::error::{Error, Result};
 use crate::geometry::{CameraFromTag, CameraFromWorld};
 use crate::pipeline::{read_wheel, Pipeline, PipelineConfig, ReaderOptions, Scratch, LONG_WINDOW_BITS};
@@ -198,7 +198,10 @@ impl EvalConfig {
             return bad("the rig's first robot has no wheels".into());
         }
         if self.mode == Mode::Video && (self.video_frames == 0 || !(self.speed_m_s >= 0.0 && self.speed_m_s.is_finite())) {
-            return bad(format!("video mode needs at least one frame and a speed >= 0 (got {} frames, {} m/s)", self.video_frames, self.speed_m_s));
+            return bad(format!(
+                "video mode needs at least one frame and a speed >= 0 (got {} frames, {} m/s)",
+                self.video_frames, self.speed_m_s
+            ));
         }
         if !(0.0..=1.0).contains(&self.occlusion) {
             return bad(format!("occlusion {} must be a probability in [0, 1]", self.occlusion));
@@ -232,7 +235,16 @@ impl EvalConfig {
         let options = SceneOptions { occlusion: self.occlusion, ..SceneOptions::default() };
         for _ in 0..VISIBLE_TRIES {
             let frames = match self.mode {
-                Mode::Video => scene::trajectory(&self.camera, &self.camera_from_world, &one, &options, self.video_frames, VIDEO_FPS, self.speed_m_s, &mut rng)?,
+                Mode::Video => scene::trajectory(
+                    &self.camera,
+                    &self.camera_from_world,
+                    &one,
+                    &options,
+                    self.video_frames,
+                    VIDEO_FPS,
+                    self.speed_m_s,
+                    &mut rng,
+                )?,
                 _ => vec![scene::random_frame(&self.camera, &self.camera_from_world, &one, &options, 0.0, &mut rng)?],
             };
             let w = &robot.wheels[wheel];
@@ -344,7 +356,8 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, pipeline: &mut Op
     let rig = config.rig_for(book);
     let robot = &rig.robots[0];
     let wheel = &robot.wheels[draw.wheel];
-    let sim_config = SimConfig { supersample: config.supersample, noise: NoiseConfig { coefficient: 0.0, ..config.noise.clone() }, exposure_s: 0.0 };
+    let sim_config =
+        SimConfig { supersample: config.supersample, noise: NoiseConfig { coefficient: 0.0, ..config.noise.clone() }, exposure_s: 0.0 };
     let mut sim = Simulator::new(config.camera.clone(), config.camera_from_world, rig.clone(), sim_config)?;
     // Each frame's camera (cropped to the tread in paper and video modes) and clean render.
     let renders: Vec<(Camera, Vec<f32>)> = draw
@@ -372,7 +385,8 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, pipeline: &mut Op
         for (f, (state, (camera, clean))) in draw.frames.iter().zip(&renders).enumerate() {
             let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(derive_seed(derive_seed(config.seed ^ NOISE_SALT, t), l), f));
             let pixels = noise::apply(clean, camera.width, camera.height, &noise, &mut rng)?;
-            let image = GrayImage::from_raw(camera.width, camera.height, pixels).ok_or_else(|| Error::InvalidParameter("image buffer size mismatch".into()))?;
+            let image = GrayImage::from_raw(camera.width, camera.height, pixels)
+                .ok_or_else(|| Error::InvalidParameter("image buffer size mismatch".into()))?;
             let true_pose: CameraFromTag = config.camera_from_world * state.robots[0].world_from_tag;
             let pose = match config.mode {
                 Mode::Paper | Mode::Video => Some(perturb_pose(&true_pose, &noise, &mut rng)),
@@ -395,7 +409,9 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, pipeline: &mut Op
 fn detected_pose(camera: &Camera, rig: &Rig, image: &GrayImage, pipeline: &mut Option<Pipeline>) -> Result<Option<CameraFromTag>> {
     let p = match pipeline {
         Some(p) => p,
-        None => pipeline.insert(Pipeline::new(camera.clone(), rig.clone(), PipelineConfig { tracking: false, ..PipelineConfig::default() })?),
+        None => {
+            pipeline.insert(Pipeline::new(camera.clone(), rig.clone(), PipelineConfig { tracking: false, ..PipelineConfig::default() })?)
+        }
     };
     Ok(p.robot_poses(0, image)?.into_iter().find(|(k, _)| *k == 0).map(|(_, pose)| pose.pose))
 }
@@ -425,7 +441,19 @@ pub fn to_csv(cells: &[Cell]) -> String {
     let mut s = String::from("encoder,reader,noise,trials,read,correct,fraction,ci_low,ci_high,median_error_bits\n");
     for c in cells {
         let (lo, hi) = c.interval();
-        s += &format!("{},{},{:.3},{},{},{},{:.4},{:.4},{:.4},{:.4}\n", c.encoder, c.reader, c.noise, c.trials, c.read, c.correct, c.fraction(), lo, hi, c.median_error_bits);
+        s += &format!(
+            "{},{},{:.3},{},{},{},{:.4},{:.4},{:.4},{:.4}\n",
+            c.encoder,
+            c.reader,
+            c.noise,
+            c.trials,
+            c.read,
+            c.correct,
+            c.fraction(),
+            lo,
+            hi,
+            c.median_error_bits
+        );
     }
     s
 }

@@ -5,10 +5,10 @@
 //! needs nothing from the network.
 
 use crate::analysis::compare::angle_diff;
-use crate::error::Result;
-use crate::output::{FrameReadings, WheelStatus};
 use crate::analysis::plot::{self, Chart, Series};
+use crate::error::Result;
 use crate::output::unwrap::series;
+use crate::output::{FrameReadings, WheelStatus};
 use std::collections::HashMap;
 use std::f64::consts::TAU;
 
@@ -38,14 +38,22 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
 ///
 /// # Errors
 /// When a chart cannot be drawn.
-pub fn html(title: &str, frames: &[FrameReadings], truth: Option<&[FrameReadings]>, bits_of: impl Fn(&str, &str) -> usize) -> Result<String> {
+pub fn html(
+    title: &str,
+    frames: &[FrameReadings],
+    truth: Option<&[FrameReadings]>,
+    bits_of: impl Fn(&str, &str) -> usize,
+) -> Result<String> {
     let all = series(frames);
     let truth_by: HashMap<(u64, String), f64> = truth
         .into_iter()
         .flatten()
         .flat_map(|f| {
             f.robots.iter().flat_map(move |r| {
-                r.wheels.iter().filter(|w| w.status == WheelStatus::Ok).filter_map(move |w| w.angle_rad.map(|a| ((f.frame, format!("{}/{}", r.name, w.name)), a)))
+                r.wheels
+                    .iter()
+                    .filter(|w| w.status == WheelStatus::Ok)
+                    .filter_map(move |w| w.angle_rad.map(|a| ((f.frame, format!("{}/{}", r.name, w.name)), a)))
             })
         })
         .collect();

@@ -73,20 +73,14 @@ impl Artwork {
     pub fn new(book: &Codebook, config: &ArtworkConfig) -> Result<Self> {
         let ArtworkConfig { radius_m, width_m, margin_m, marks } = *config;
         if !(radius_m > 0.0 && radius_m.is_finite() && width_m > 0.0 && width_m.is_finite()) {
-            return Err(Error::InvalidParameter(format!(
-                "radius {radius_m} m and width {width_m} m must be positive"
-            )));
+            return Err(Error::InvalidParameter(format!("radius {radius_m} m and width {width_m} m must be positive")));
         }
         if !(margin_m >= 0.0 && margin_m.is_finite()) {
             return Err(Error::InvalidParameter(format!("margin {margin_m} m must not be negative")));
         }
         let length = 2.0 * PI * radius_m;
         let top = (q_max(book) as f64).max(1.0);
-        let rows = book
-            .sequences()
-            .iter()
-            .map(|s| s.symbols().iter().map(|&v| f64::from(v) / top).collect())
-            .collect();
+        let rows = book.sequences().iter().map(|s| s.symbols().iter().map(|&v| f64::from(v) / top).collect()).collect();
         let (x0, y0) = (margin_m, margin_m);
         let mut rect_marks = Vec::new();
         if marks && margin_m > 0.0 {
@@ -188,7 +182,8 @@ impl Artwork {
         }
         let _ = writeln!(s, "</g>");
         for r in &self.marks {
-            let _ = writeln!(s, r#"<rect x="{:.4}" y="{:.4}" width="{:.4}" height="{:.4}" fill="black"/>"#, mm(r.x), mm(r.y), mm(r.w), mm(r.h));
+            let _ =
+                writeln!(s, r#"<rect x="{:.4}" y="{:.4}" width="{:.4}" height="{:.4}" fill="black"/>"#, mm(r.x), mm(r.y), mm(r.w), mm(r.h));
         }
         if let Some(text) = &self.caption {
             let _ = writeln!(
@@ -232,9 +227,7 @@ impl Artwork {
         let objects = [
             "<< /Type /Catalog /Pages 2 0 R >>".to_string(),
             "<< /Type /Pages /Kids [3 0 R] /Count 1 >>".to_string(),
-            format!(
-                "<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {w:.3} {h:.3}] /Contents 4 0 R /Resources << /Font << /F1 5 0 R >> >> >>"
-            ),
+            format!("<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {w:.3} {h:.3}] /Contents 4 0 R /Resources << /Font << /F1 5 0 R >> >> >>"),
             format!("<< /Length {} >>\nstream\n{content}endstream", content.len()),
             "<< /Type /Font /Subtype /Type1 /BaseFont /Helvetica >>".to_string(),
         ];
@@ -314,10 +307,7 @@ impl Artwork {
                 let img = self.to_png(dpi)?;
                 img.save(path).map_err(|source| Error::Image { path: path.to_path_buf(), source })
             }
-            _ => Err(Error::InvalidParameter(format!(
-                "{}: unknown artwork format (use .svg, .pdf or .png)",
-                path.display()
-            ))),
+            _ => Err(Error::InvalidParameter(format!("{}: unknown artwork format (use .svg, .pdf or .png)", path.display()))),
         }
     }
 }
@@ -366,7 +356,8 @@ pub fn image_pdf(image: &GrayImage, width_m: f64, height_m: f64) -> Vec<u8> {
     let objects = [
         b"<< /Type /Catalog /Pages 2 0 R >>".to_vec(),
         b"<< /Type /Pages /Kids [3 0 R] /Count 1 >>".to_vec(),
-        format!("<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {w:.3} {h:.3}] /Contents 4 0 R /Resources << /XObject << /Im1 5 0 R >> >> >>").into_bytes(),
+        format!("<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {w:.3} {h:.3}] /Contents 4 0 R /Resources << /XObject << /Im1 5 0 R >> >> >>")
+            .into_bytes(),
         format!("<< /Length {} >>\nstream\n{content}endstream", content.len()).into_bytes(),
         image_obj,
     ];

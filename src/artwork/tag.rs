@@ -99,9 +99,24 @@ impl TagArtwork {
         shapes.push(Shape::Text { x: ox + ARROW_M + 0.0008, y: oy + TEXT_M * 0.35, size: TEXT_M, text: "x".into() });
         shapes.push(Shape::Text { x: ox - TEXT_M * 0.3, y: oy - ARROW_M - 0.0008, size: TEXT_M, text: "y".into() });
         let tx = ox + ARROW_M + 0.004;
-        shapes.push(Shape::Text { x: tx, y: band + TEXT_M * 1.5, size: TEXT_M, text: format!("AprilTag tag36h11 id {id}, size {:.1} mm (outer black square)", size_m * 1e3) });
-        shapes.push(Shape::Text { x: tx, y: band + TEXT_M * 3.3, size: TEXT_M * 0.85, text: "tag frame: origin at the centre (ticks), x right, y up, z out of the page".into() });
-        shapes.push(Shape::Text { x: tx, y: band + TEXT_M * 4.9, size: TEXT_M * 0.85, text: "print at 100% (no fitting); measure the black square".into() });
+        shapes.push(Shape::Text {
+            x: tx,
+            y: band + TEXT_M * 1.5,
+            size: TEXT_M,
+            text: format!("AprilTag tag36h11 id {id}, size {:.1} mm (outer black square)", size_m * 1e3),
+        });
+        shapes.push(Shape::Text {
+            x: tx,
+            y: band + TEXT_M * 3.3,
+            size: TEXT_M * 0.85,
+            text: "tag frame: origin at the centre (ticks), x right, y up, z out of the page".into(),
+        });
+        shapes.push(Shape::Text {
+            x: tx,
+            y: band + TEXT_M * 4.9,
+            size: TEXT_M * 0.85,
+            text: "print at 100% (no fitting); measure the black square".into(),
+        });
         Ok(TagArtwork { page_w, page_h, shapes })
     }
 
@@ -122,13 +137,36 @@ impl TagArtwork {
             match shape {
                 Shape::Rect { x, y, w, h, g } => {
                     let v = (g * 255.0).round() as u8;
-                    let _ = writeln!(s, r#"<rect x="{:.4}" y="{:.4}" width="{:.4}" height="{:.4}" fill="rgb({v},{v},{v})"/>"#, mm(*x), mm(*y), mm(*w), mm(*h));
+                    let _ = writeln!(
+                        s,
+                        r#"<rect x="{:.4}" y="{:.4}" width="{:.4}" height="{:.4}" fill="rgb({v},{v},{v})"/>"#,
+                        mm(*x),
+                        mm(*y),
+                        mm(*w),
+                        mm(*h)
+                    );
                 }
                 Shape::Triangle(p) => {
-                    let _ = writeln!(s, r#"<polygon points="{:.4},{:.4} {:.4},{:.4} {:.4},{:.4}" fill="black"/>"#, mm(p[0].0), mm(p[0].1), mm(p[1].0), mm(p[1].1), mm(p[2].0), mm(p[2].1));
+                    let _ = writeln!(
+                        s,
+                        r#"<polygon points="{:.4},{:.4} {:.4},{:.4} {:.4},{:.4}" fill="black"/>"#,
+                        mm(p[0].0),
+                        mm(p[0].1),
+                        mm(p[1].0),
+                        mm(p[1].1),
+                        mm(p[2].0),
+                        mm(p[2].1)
+                    );
                 }
                 Shape::Text { x, y, size, text } => {
-                    let _ = writeln!(s, r#"<text x="{:.4}" y="{:.4}" font-family="Helvetica, Arial, sans-serif" font-size="{:.3}">{}</text>"#, mm(*x), mm(*y), mm(*size), xml_escape(text));
+                    let _ = writeln!(
+                        s,
+                        r#"<text x="{:.4}" y="{:.4}" font-family="Helvetica, Arial, sans-serif" font-size="{:.3}">{}</text>"#,
+                        mm(*x),
+                        mm(*y),
+                        mm(*size),
+                        xml_escape(text)
+                    );
                 }
             }
         }
@@ -147,7 +185,16 @@ impl TagArtwork {
                     let _ = writeln!(c, "{g:.3} g {:.3} {:.3} {:.3} {:.3} re f", pt(*x), h - pt(y + rh), pt(*rw), pt(*rh));
                 }
                 Shape::Triangle(p) => {
-                    let _ = writeln!(c, "0 g {:.3} {:.3} m {:.3} {:.3} l {:.3} {:.3} l h f", pt(p[0].0), h - pt(p[0].1), pt(p[1].0), h - pt(p[1].1), pt(p[2].0), h - pt(p[2].1));
+                    let _ = writeln!(
+                        c,
+                        "0 g {:.3} {:.3} m {:.3} {:.3} l {:.3} {:.3} l h f",
+                        pt(p[0].0),
+                        h - pt(p[0].1),
+                        pt(p[1].0),
+                        h - pt(p[1].1),
+                        pt(p[2].0),
+                        h - pt(p[2].1)
+                    );
                 }
                 Shape::Text { x, y, size, text } => {
                     let _ = writeln!(c, "0 g BT /F1 {:.2} Tf {:.3} {:.3} Td ({}) Tj ET", pt(*size), pt(*x), h - pt(*y), pdf_escape(text));
@@ -183,7 +230,8 @@ impl TagArtwork {
                     let (x0, x1, y0, y1) = (x * px, (x + w) * px, y * px, (y + h) * px);
                     for yy in (y0.floor().max(0.0) as u32)..(y1.ceil() as u32).min(hp) {
                         for xx in (x0.floor().max(0.0) as u32)..(x1.ceil() as u32).min(wp) {
-                            let a = overlap(f64::from(xx), f64::from(xx) + 1.0, x0, x1) * overlap(f64::from(yy), f64::from(yy) + 1.0, y0, y1);
+                            let a =
+                                overlap(f64::from(xx), f64::from(xx) + 1.0, x0, x1) * overlap(f64::from(yy), f64::from(yy) + 1.0, y0, y1);
                             let i = yy as usize * wp as usize + xx as usize;
                             ink[i] = (ink[i] + a * (1.0 - g)).min(1.0);
                         }
@@ -191,11 +239,21 @@ impl TagArtwork {
                 }
                 Shape::Triangle(p) => {
                     let q = p.map(|(x, y)| (x * px, y * px));
-                    let (lo_x, hi_x) = (q.iter().map(|v| v.0).fold(f64::INFINITY, f64::min), q.iter().map(|v| v.0).fold(f64::NEG_INFINITY, f64::max));
-                    let (lo_y, hi_y) = (q.iter().map(|v| v.1).fold(f64::INFINITY, f64::min), q.iter().map(|v| v.1).fold(f64::NEG_INFINITY, f64::max));
+                    let (lo_x, hi_x) =
+                        (q.iter().map(|v| v.0).fold(f64::INFINITY, f64::min), q.iter().map(|v| v.0).fold(f64::NEG_INFINITY, f64::max));
+                    let (lo_y, hi_y) =
+                        (q.iter().map(|v| v.1).fold(f64::INFINITY, f64::min), q.iter().map(|v| v.1).fold(f64::NEG_INFINITY, f64::max));
                     for yy in (lo_y.floor().max(0.0) as u32)..(hi_y.ceil() as u32).min(hp) {
                         for xx in (lo_x.floor().max(0.0) as u32)..(hi_x.ceil() as u32).min(wp) {
-                            let hits = (0..16).filter(|k| inside(&q, f64::from(xx) + (f64::from(k % 4) + 0.5) / 4.0, f64::from(yy) + (f64::from(k / 4) + 0.5) / 4.0)).count();
+                            let hits = (0..16)
+                                .filter(|k| {
+                                    inside(
+                                        &q,
+                                        f64::from(xx) + (f64::from(k % 4) + 0.5) / 4.0,
+                                        f64::from(yy) + (f64::from(k / 4) + 0.5) / 4.0,
+                                    )
+                                })
+                                .count();
                             let i = yy as usize * wp as usize + xx as usize;
                             ink[i] = (ink[i] + hits as f64 / 16.0).min(1.0);
                         }
@@ -222,8 +280,12 @@ impl TagArtwork {
                 if let Shape::Text { x, y, size, text } = shape {
                     // The font size is the em; Helvetica's and DejaVu's caps are about 0.72 of it.
                     let style = ("sans-serif", size * px).into_font().color(&BLACK).pos(Pos::new(HPos::Left, VPos::Bottom));
-                    root.draw(&plotters::element::Text::new(text.as_str(), ((x * px).round() as i32, (y * px + size * px * 0.2).round() as i32), style))
-                        .map_err(|e| Error::InvalidParameter(format!("drawing the tag's caption failed: {e}")))?;
+                    root.draw(&plotters::element::Text::new(
+                        text.as_str(),
+                        ((x * px).round() as i32, (y * px + size * px * 0.2).round() as i32),
+                        style,
+                    ))
+                    .map_err(|e| Error::InvalidParameter(format!("drawing the tag's caption failed: {e}")))?;
                 }
             }
             root.present().map_err(|e| Error::InvalidParameter(format!("drawing the tag's caption failed: {e}")))?;

@@ -57,13 +57,26 @@ pub enum Board {
 impl std::str::FromStr for Board {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        let bad = |why: &str| Error::InvalidParameter(format!("board {s:?}: {why} (expected chessboard:COLSxROWS:SQUARE_M or charuco:COLSxROWS:SQUARE_M:MARKER_M)"));
+        let bad = |why: &str| {
+            Error::InvalidParameter(format!(
+                "board {s:?}: {why} (expected chessboard:COLSxROWS:SQUARE_M or charuco:COLSxROWS:SQUARE_M:MARKER_M)"
+            ))
+        };
         let parts: Vec<&str> = s.split(':').collect();
         let size = |t: &str| -> Result<(usize, usize)> {
             let (c, r) = t.split_once(['x', 'X']).ok_or_else(|| bad("the size is not COLSxROWS"))?;
-            Ok((c.trim().parse().map_err(|_| bad("the columns are not a number"))?, r.trim().parse().map_err(|_| bad("the rows are not a number"))?))
+            Ok((
+                c.trim().parse().map_err(|_| bad("the columns are not a number"))?,
+                r.trim().parse().map_err(|_| bad("the rows are not a number"))?,
+            ))
         };
-        let metres = |t: &str| -> Result<f64> { t.trim().parse::<f64>().ok().filter(|v| *v > 0.0 && v.is_finite()).ok_or_else(|| bad("a length is not a positive number of metres")) };
+        let metres = |t: &str| -> Result<f64> {
+            t.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| *v > 0.0 && v.is_finite())
+                .ok_or_else(|| bad("a length is not a positive number of metres"))
+        };
         match parts.as_slice() {
             ["chessboard", sz, sq] => {
                 let (cols, rows) = size(sz)?;
@@ -96,7 +109,9 @@ impl Board {
     /// (and, for ChArUco, with the ids) the detector reports them.
     pub fn object_points(&self) -> Result<Vec<[f64; 3]>> {
         match *self {
-            Board::Chessboard { cols, rows, square } => Ok((0..rows).flat_map(|r| (0..cols).map(move |c| [c as f64 * square, r as f64 * square, 0.0])).collect()),
+            Board::Chessboard { cols, rows, square } => {
+                Ok((0..rows).flat_map(|r| (0..cols).map(move |c| [c as f64 * square, r as f64 * square, 0.0])).collect())
+            }
             Board::Charuco { .. } => {
                 let b = self.charuco()?;
                 Ok(b.chessboard_corners().iter().map(|p| [f64::from(p.x), f64::from(p.y), 0.0]).collect())
@@ -135,7 +150,8 @@ impl Board {
                 let mut img = Mat::default();
                 b.draw(Size::new(wp as i32, hp as i32), &mut img, 0, 1)?;
                 let data = img.data_typed::<u8>()?.to_vec();
-                image::GrayImage::from_raw(img.cols() as u32, img.rows() as u32, data).ok_or_else(|| Error::InvalidParameter("board drawing size".into()))
+                image::GrayImage::from_raw(img.cols() as u32, img.rows() as u32, data)
+                    .ok_or_else(|| Error::InvalidParameter("board drawing size".into()))
             }
         }
     }
@@ -185,7 +201,6 @@ impl Board {
         least
     }
 
-
     /// The page rasterised at `dpi`.
     ///
     /// # Errors
@@ -218,7 +233,13 @@ impl Board {
         for j in 0..=rows {
             for i in 0..=cols {
                 if (i + j) % 2 == 0 {
-                    svg += &format!("<rect x=\"{:.4}\" y=\"{:.4}\" width=\"{:.4}\" height=\"{:.4}\"/>\n", mm((i + 1) as f64 * square), mm((j + 1) as f64 * square), mm(square), mm(square));
+                    svg += &format!(
+                        "<rect x=\"{:.4}\" y=\"{:.4}\" width=\"{:.4}\" height=\"{:.4}\"/>\n",
+                        mm((i + 1) as f64 * square),
+                        mm((j + 1) as f64 * square),
+                        mm(square),
+                        mm(square)
+                    );
                 }
             }
         }
@@ -253,7 +274,8 @@ impl Board {
         match *self {
             Board::Chessboard { cols, rows, .. } => {
                 let mut corners = Vector::<Point2f>::new();
-                let flags = opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE | opencv::calib3d::CALIB_CB_EXHAUSTIVE | opencv::calib3d::CALIB_CB_ACCURACY;
+                let flags =
+                    opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE | opencv::calib3d::CALIB_CB_EXHAUSTIVE | opencv::calib3d::CALIB_CB_ACCURACY;
                 let found = opencv::calib3d::find_chessboard_corners_sb(&mat, Size::new(cols as i32, rows as i32), &mut corners, flags)?;
                 if !found || corners.len() != cols * rows {
                     return Ok(None);
@@ -278,7 +300,17 @@ impl Board {
                 }
                 let mut corners = Vector::<Point2f>::new();
                 let mut ids = Vector::<i32>::new();
-                opencv::aruco::interpolate_corners_charuco(&marker_corners, &marker_ids, &mat, &board, &mut corners, &mut ids, &opencv::core::no_array(), &opencv::core::no_array(), 2)?;
+                opencv::aruco::interpolate_corners_charuco(
+                    &marker_corners,
+                    &marker_ids,
+                    &mat,
+                    &board,
+                    &mut corners,
+                    &mut ids,
+                    &opencv::core::no_array(),
+                    &opencv::core::no_array(),
+                    2,
+                )?;
                 if (ids.len()) < MIN_CHARUCO_CORNERS {
                     return Ok(None);
                 }
@@ -319,7 +351,10 @@ pub struct Calibration {
 /// Too few views, or an OpenCV failure.
 pub fn calibrate(board: &Board, views: &[View], width: u32, height: u32, fix_k3: bool, name: &str) -> Result<Calibration> {
     if views.len() < MIN_VIEWS {
-        return Err(Error::InvalidParameter(format!("only {} views with the board found; a calibration needs at least {MIN_VIEWS}", views.len())));
+        return Err(Error::InvalidParameter(format!(
+            "only {} views with the board found; a calibration needs at least {MIN_VIEWS}",
+            views.len()
+        )));
     }
     let object = board.object_points()?;
     let run = |use_view: &[bool]| -> Result<(Camera, f64, Vec<f64>)> {
@@ -335,11 +370,31 @@ pub fn calibrate(board: &Board, views: &[View], width: u32, height: u32, fix_k3:
         let (mut sd_i, mut sd_e, mut per_view) = (Mat::default(), Mat::default(), Mat::default());
         let flags = if fix_k3 { opencv::calib3d::CALIB_FIX_K3 } else { 0 };
         let criteria = TermCriteria::new(opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS, 100, 1e-12)?;
-        let rms = opencv::calib3d::calibrate_camera_extended(&obj, &img, Size::new(width as i32, height as i32), &mut k, &mut dist, &mut rvecs, &mut tvecs, &mut sd_i, &mut sd_e, &mut per_view, flags, criteria)?;
+        let rms = opencv::calib3d::calibrate_camera_extended(
+            &obj,
+            &img,
+            Size::new(width as i32, height as i32),
+            &mut k,
+            &mut dist,
+            &mut rvecs,
+            &mut tvecs,
+            &mut sd_i,
+            &mut sd_e,
+            &mut per_view,
+            flags,
+            criteria,
+        )?;
         let kv = |r: i32, c: i32| -> Result<f64> { Ok(*k.at_2d::<f64>(r, c)?) };
         let d: Vec<f64> = dist.data_typed::<f64>()?.to_vec();
-        let dist5 = [d.first().copied().unwrap_or(0.0), d.get(1).copied().unwrap_or(0.0), d.get(2).copied().unwrap_or(0.0), d.get(3).copied().unwrap_or(0.0), d.get(4).copied().unwrap_or(0.0)];
-        let camera = Camera { width, height, name: name.to_string(), fx: kv(0, 0)?, fy: kv(1, 1)?, cx: kv(0, 2)?, cy: kv(1, 2)?, dist: dist5 };
+        let dist5 = [
+            d.first().copied().unwrap_or(0.0),
+            d.get(1).copied().unwrap_or(0.0),
+            d.get(2).copied().unwrap_or(0.0),
+            d.get(3).copied().unwrap_or(0.0),
+            d.get(4).copied().unwrap_or(0.0),
+        ];
+        let camera =
+            Camera { width, height, name: name.to_string(), fx: kv(0, 0)?, fy: kv(1, 1)?, cx: kv(0, 2)?, cy: kv(1, 2)?, dist: dist5 };
         let errs = per_view.data_typed::<f64>()?.to_vec();
         Ok((camera, rms, errs))
     };
@@ -387,7 +442,15 @@ mod tests {
     fn board_specs_parse_and_refuse() {
         assert_eq!("chessboard:9x6:0.025".parse::<Board>().unwrap(), Board::Chessboard { cols: 9, rows: 6, square: 0.025 });
         assert_eq!("charuco:5x7:0.04:0.03".parse::<Board>().unwrap(), Board::Charuco { cols: 5, rows: 7, square: 0.04, marker: 0.03 });
-        for bad in ["chessboard:9x6", "chessboard:9:0.025", "chessboard:1x6:0.025", "chessboard:9x6:-1", "charuco:5x7:0.04:0.05", "hexagon:3x3:1", "charuco:20x20:0.01:0.005"] {
+        for bad in [
+            "chessboard:9x6",
+            "chessboard:9:0.025",
+            "chessboard:1x6:0.025",
+            "chessboard:9x6:-1",
+            "charuco:5x7:0.04:0.05",
+            "hexagon:3x3:1",
+            "charuco:20x20:0.01:0.005",
+        ] {
             let err = bad.parse::<Board>().unwrap_err().to_string();
             assert!(err.contains(bad), "{bad}: {err}");
         }

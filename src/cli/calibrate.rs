@@ -56,7 +56,11 @@ fn mean_distance(a: &Corners, b: &Corners) -> f64 {
             n += 1;
         }
     }
-    if n == 0 { f64::INFINITY } else { sum / n as f64 }
+    if n == 0 {
+        f64::INFINITY
+    } else {
+        sum / n as f64
+    }
 }
 
 pub fn run(a: CalibrateArgs) -> Result<()> {
@@ -89,7 +93,10 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         let mut previous: Option<Corners> = None;
         let mut taken = 0;
         for frame in source.by_ref() {
-            let name = names.as_ref().and_then(|n| n.get(frame.index as usize).cloned()).unwrap_or_else(|| format!("{spec} frame {}", frame.index));
+            let name = names
+                .as_ref()
+                .and_then(|n| n.get(frame.index as usize).cloned())
+                .unwrap_or_else(|| format!("{spec} frame {}", frame.index));
             let image = match frame.image {
                 Ok(i) => i,
                 Err(e) => {
@@ -101,7 +108,11 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
             match &size {
                 None => size = Some((image.width(), image.height(), name.clone())),
                 Some((w, h, first)) if (*w, *h) != (image.width(), image.height()) => {
-                    bail!("mixed image sizes: {first} is {w}x{h}, {name} is {}x{}; one calibration is for one image size", image.width(), image.height())
+                    bail!(
+                        "mixed image sizes: {first} is {w}x{h}, {name} is {}x{}; one calibration is for one image size",
+                        image.width(),
+                        image.height()
+                    )
                 }
                 _ => {}
             }
@@ -136,17 +147,27 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         bail!("no board ({spec}) found in any of the {looked} images or frames");
     }
     if views.len() < MIN_VIEWS {
-        bail!("the board ({spec}) was found in only {} of {looked} images or frames; a calibration needs at least {MIN_VIEWS}", views.len());
+        bail!(
+            "the board ({spec}) was found in only {} of {looked} images or frames; a calibration needs at least {MIN_VIEWS}",
+            views.len()
+        );
     }
     let cal = calibrate(&board, &views, width, height, !a.k3, &a.name)?;
     let used = cal.views.iter().filter(|v| v.2).count();
-    println!("{} views with the board out of {looked} ({width}x{height}); {used} used, {} rejected as outliers", views.len(), views.len() - used);
+    println!(
+        "{} views with the board out of {looked} ({width}x{height}); {used} used, {} rejected as outliers",
+        views.len(),
+        views.len() - used
+    );
     for (name, err, u) in &cal.views {
         println!("  {:>7.3} px  {}{}", err, name, if *u { "" } else { "  (rejected)" });
     }
     let c = &cal.camera;
     println!("RMS reprojection error {:.3} px", cal.rms_px);
-    println!("fx {:.2} fy {:.2} cx {:.2} cy {:.2}, k1 {:.5} k2 {:.5} p1 {:.5} p2 {:.5} k3 {:.5}", c.fx, c.fy, c.cx, c.cy, c.dist[0], c.dist[1], c.dist[2], c.dist[3], c.dist[4]);
+    println!(
+        "fx {:.2} fy {:.2} cx {:.2} cy {:.2}, k1 {:.5} k2 {:.5} p1 {:.5} p2 {:.5} k3 {:.5}",
+        c.fx, c.fy, c.cx, c.cy, c.dist[0], c.dist[1], c.dist[2], c.dist[3], c.dist[4]
+    );
     if !cal.uncovered.is_empty() {
         eprintln!(
             "warning: the board never reached the image's {} corner{}: distortion there is extrapolated; add views with the board near them",

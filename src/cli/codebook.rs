@@ -62,21 +62,21 @@ pub fn run(command: CodebookCommand) -> Result<()> {
     match command {
         CodebookCommand::Build(a) => codebook_build(a),
         CodebookCommand::Check { files } => {
-                for f in &files {
-                    let b = Codebook::load(f)?;
-                    println!(
-                        "{}: ok: {} x K={} over {} symbols, window {}, min distance {} (per sequence {:?})",
-                        f.display(),
-                        b.strips(),
-                        b.length(),
-                        b.alphabet_size(),
-                        b.window(),
-                        b.min_distance(),
-                        b.per_sequence_min_distance()
-                    );
-                }
-                Ok(())
+            for f in &files {
+                let b = Codebook::load(f)?;
+                println!(
+                    "{}: ok: {} x K={} over {} symbols, window {}, min distance {} (per sequence {:?})",
+                    f.display(),
+                    b.strips(),
+                    b.length(),
+                    b.alphabet_size(),
+                    b.window(),
+                    b.min_distance(),
+                    b.per_sequence_min_distance()
+                );
             }
+            Ok(())
+        }
     }
 }
 
@@ -147,4 +147,3 @@ fn codebook_build(a: BuildArgs) -> Result<()> {
     println!("wrote {}", a.out.display());
     Ok(())
 }
-

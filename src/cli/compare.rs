@@ -38,9 +38,16 @@ pub fn run(a: CompareArgs) -> Result<()> {
     } else {
         println!("{:<16} {:>8} {:>8} {:>9} {:>12} {:>10}", "wheel", "compared", "read", "correct", "median bit", "p95 bit");
         for s in &scores {
-            println!("{:<16} {:>8} {:>8} {:>8.2}% {:>12.3} {:>10.3}", s.name, s.compared, s.read, 100.0 * s.fraction_correct, s.median_error_bits, s.p95_error_bits);
+            println!(
+                "{:<16} {:>8} {:>8} {:>8.2}% {:>12.3} {:>10.3}",
+                s.name,
+                s.compared,
+                s.read,
+                100.0 * s.fraction_correct,
+                s.median_error_bits,
+                s.p95_error_bits
+            );
         }
     }
     Ok(())
 }
-

@@ -45,7 +45,8 @@ pub fn run(a: DetectArgs) -> Result<()> {
         }
     }
     let camera = a.calib.as_ref().map(Camera::load).transpose()?;
-    let config = ApriltagConfig { min_contrast: a.min_contrast.parse::<MinContrast>().context("--min-contrast")?, ..ApriltagConfig::default() };
+    let config =
+        ApriltagConfig { min_contrast: a.min_contrast.parse::<MinContrast>().context("--min-contrast")?, ..ApriltagConfig::default() };
     let mut det = TagDetector::with_config(a.detector.parse::<DetectorKind>()?, config)?;
     let mut failed = 0;
     for path in &a.images {
@@ -84,8 +85,22 @@ pub fn run(a: DetectArgs) -> Result<()> {
                 println!("{name}: {} tags in {ms:.1} ms", found.len());
                 for (d, pose) in &found {
                     let c = d.corners;
-                    let extra = pose.map(|p| format!("  t = [{:.3} {:.3} {:.3}] m, {:.2} px{}", p.pose.translation().x, p.pose.translation().y, p.pose.translation().z, p.reprojection_error_px, if p.ambiguous { ", ambiguous" } else { "" })).unwrap_or_default();
-                    println!("  id {:>3}  ({:.1}, {:.1}) ({:.1}, {:.1}) ({:.1}, {:.1}) ({:.1}, {:.1}){extra}", d.id, c[0][0], c[0][1], c[1][0], c[1][1], c[2][0], c[2][1], c[3][0], c[3][1]);
+                    let extra = pose
+                        .map(|p| {
+                            format!(
+                                "  t = [{:.3} {:.3} {:.3}] m, {:.2} px{}",
+                                p.pose.translation().x,
+                                p.pose.translation().y,
+                                p.pose.translation().z,
+                                p.reprojection_error_px,
+                                if p.ambiguous { ", ambiguous" } else { "" }
+                            )
+                        })
+                        .unwrap_or_default();
+                    println!(
+                        "  id {:>3}  ({:.1}, {:.1}) ({:.1}, {:.1}) ({:.1}, {:.1}) ({:.1}, {:.1}){extra}",
+                        d.id, c[0][0], c[0][1], c[1][0], c[1][1], c[2][0], c[2][1], c[3][0], c[3][1]
+                    );
                 }
             }
             Ok(())
@@ -100,4 +115,3 @@ pub fn run(a: DetectArgs) -> Result<()> {
     }
     Ok(())
 }
-

@@ -3,10 +3,10 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use codewheel::camera::Camera;
 use codewheel::analysis::evaluate::{self, breakdown, Cell, Encoder, EvalConfig, Mode};
-use codewheel::pipeline::{ReaderOptions, READERS};
 use codewheel::analysis::plot::{self, Chart, Series};
+use codewheel::camera::Camera;
+use codewheel::pipeline::{ReaderOptions, READERS};
 use codewheel::rig::Rig;
 use codewheel::sim::{scene::camera_pose, DEFAULT_SUPERSAMPLE};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -95,7 +95,11 @@ fn readers(spec: Option<&str>, mode: Mode) -> Result<Vec<(String, ReaderOptions)
 pub fn run(a: &EvaluateArgs) -> Result<()> {
     let mode: Mode = a.mode.parse()?;
     let levels = evaluate::parse_levels(&a.noise)?;
-    let encoder_paths: Vec<PathBuf> = if a.encoders.is_empty() { PAPER_ENCODERS.iter().map(|e| tree_path(&format!("fixtures/codebooks/{e}.json"))).collect() } else { a.encoders.clone() };
+    let encoder_paths: Vec<PathBuf> = if a.encoders.is_empty() {
+        PAPER_ENCODERS.iter().map(|e| tree_path(&format!("fixtures/codebooks/{e}.json"))).collect()
+    } else {
+        a.encoders.clone()
+    };
     let encoders = encoder_paths.iter().map(|p| Encoder::load(p)).collect::<codewheel::error::Result<Vec<_>>>()?;
     if !(a.camera_height > 0.0 && a.camera_height.is_finite()) {
         bail!("--camera-height {} must be positive", a.camera_height);
@@ -124,7 +128,10 @@ pub fn run(a: &EvaluateArgs) -> Result<()> {
     if mode == Mode::Video {
         bar.set_message(format!("x {} frames", a.frames));
     }
-    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} trials (encoder x trial) {msg}, {per_sec}, eta {eta}").unwrap_or(ProgressStyle::default_bar()));
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} trials (encoder x trial) {msg}, {per_sec}, eta {eta}")
+            .unwrap_or(ProgressStyle::default_bar()),
+    );
     let started = Instant::now();
     let cells = evaluate::run(&config, &|| bar.inc(1))?;
     bar.finish_and_clear();
@@ -176,11 +183,8 @@ fn write_outputs(out: &Path, config: &EvalConfig, cells: &[Cell], secs: f64) -> 
         std::fs::write(&p, text).with_context(|| format!("cannot write {}", p.display()))
     };
     write("results.csv", evaluate::to_csv(cells))?;
-    let readers_desc: String = config
-        .readers
-        .iter()
-        .map(|(r, _)| format!("- `{r}`: {}\n", READERS.iter().find(|x| x.0 == r).map_or("", |x| x.1)))
-        .collect();
+    let readers_desc: String =
+        config.readers.iter().map(|(r, _)| format!("- `{r}`: {}\n", READERS.iter().find(|x| x.0 == r).map_or("", |x| x.1))).collect();
     write(
         "results.md",
         format!(
@@ -200,7 +204,8 @@ fn write_outputs(out: &Path, config: &EvalConfig, cells: &[Cell], secs: f64) -> 
             breakdown_table(config, cells)
         ),
     )?;
-    let x_range = (config.levels.iter().copied().fold(f64::INFINITY, f64::min), config.levels.iter().copied().fold(0.0, f64::max).max(1e-3));
+    let x_range =
+        (config.levels.iter().copied().fold(f64::INFINITY, f64::min), config.levels.iter().copied().fold(0.0, f64::max).max(1e-3));
     let x_range = if x_range.1 > x_range.0 { x_range } else { (x_range.0, x_range.0 + 1.0) };
     let first = &config.readers[0].0;
     let last = &config.readers[config.readers.len() - 1].0;
@@ -222,8 +227,20 @@ fn write_outputs(out: &Path, config: &EvalConfig, cells: &[Cell], secs: f64) -> 
     plot::save(&fig7, &out.join("fig7"))?;
     // Every reader on the last encoder (the paper's best, two (10,2), by default).
     let e = &config.encoders[config.encoders.len() - 1].name;
-    let series = config.readers.iter().enumerate().map(|(i, (r, _))| Series { label: r.clone(), points: curve(cells, e, r), colour: i, dashed: false }).collect();
-    let readers = Chart { title: format!("Readers on {e}"), x_label: "noise coefficient".into(), y_label: "% correct".into(), x_range, y_range: (0.0, 100.0), series };
+    let series = config
+        .readers
+        .iter()
+        .enumerate()
+        .map(|(i, (r, _))| Series { label: r.clone(), points: curve(cells, e, r), colour: i, dashed: false })
+        .collect();
+    let readers = Chart {
+        title: format!("Readers on {e}"),
+        x_label: "noise coefficient".into(),
+        y_label: "% correct".into(),
+        x_range,
+        y_range: (0.0, 100.0),
+        series,
+    };
     plot::save(&readers, &out.join("readers"))?;
     Ok(())
 }

@@ -51,7 +51,13 @@ pub fn run(a: PrintArgs) -> Result<()> {
         let (w, h) = art.page_size_m();
         for out in &a.out {
             art.save(out, a.dpi)?;
-            println!("wrote {} (tag {id}, {:.1} mm; page {:.0} x {:.0} mm; print at 100%, no fitting)", out.display(), size * 1e3, w * 1e3, h * 1e3);
+            println!(
+                "wrote {} (tag {id}, {:.1} mm; page {:.0} x {:.0} mm; print at 100%, no fitting)",
+                out.display(),
+                size * 1e3,
+                w * 1e3,
+                h * 1e3
+            );
         }
         return Ok(());
     }
@@ -64,7 +70,9 @@ pub fn run(a: PrintArgs) -> Result<()> {
         }
         return Ok(());
     }
-    let (Some(codebook), Some(radius), Some(width)) = (&a.codebook, a.radius, a.width) else { bail!("a tread strip needs --codebook, --radius and --width") };
+    let (Some(codebook), Some(radius), Some(width)) = (&a.codebook, a.radius, a.width) else {
+        bail!("a tread strip needs --codebook, --radius and --width")
+    };
     let book = Codebook::load(codebook)?;
     let config = ArtworkConfig { radius_m: radius, width_m: width, margin_m: a.margin, marks: !a.no_marks };
     let art = Artwork::new(&book, &config)?;
@@ -74,4 +82,3 @@ pub fn run(a: PrintArgs) -> Result<()> {
     }
     Ok(())
 }
-

@@ -3,16 +3,16 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use codewheel::camera::Camera;
 use codewheel::analysis::compare::{compare, WheelScore};
+use codewheel::camera::Camera;
 use codewheel::fiducial::{DetectorKind, MinContrast};
 use codewheel::output::annotate::AnnotatedOutput;
 use codewheel::output::csv::CsvWriter;
 use codewheel::output::mcap::McapRecorder;
 use codewheel::output::udp::UdpSender;
 use codewheel::output::{read_json_lines, FrameReadings, JsonLinesWriter, Sink, SinkFrame};
-use codewheel::read::{Progress, ReadOptions};
 use codewheel::pipeline::{Pipeline, PipelineConfig, ReaderOptions, DEFAULT_SAMPLES_PER_BIT};
+use codewheel::read::{Progress, ReadOptions};
 use codewheel::rig::Rig;
 use codewheel::source::{DeviceRequest, Input, Source};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -126,7 +126,11 @@ pub fn run(a: ReadArgs) -> Result<()> {
     let live = matches!(input, Input::Device(_));
     // Frames are decoded on a thread of their own while the pipeline reads
     // the one before; a live device keeps at most one frame waiting.
-    let source = Source::open(&input, a.fps, DeviceRequest { width: a.width, height: a.height, fps: a.device_fps })?.prefetch(if live { 1 } else { PREFETCH_FRAMES });
+    let source = Source::open(&input, a.fps, DeviceRequest { width: a.width, height: a.height, fps: a.device_fps })?.prefetch(if live {
+        1
+    } else {
+        PREFETCH_FRAMES
+    });
     let (w, h) = (camera.width, camera.height);
     let mut pipe = Pipeline::new(camera, rig, config)?;
     let mut collected = Collect::default();
@@ -245,4 +249,3 @@ fn print_scores(scores: &[WheelScore], truth: &Path) {
         );
     }
 }
-

@@ -30,7 +30,9 @@ pub fn run(a: ReportArgs) -> Result<()> {
     let truth = a.truth.as_ref().map(read_json_lines).transpose()?;
     let rig = a.rig.as_ref().map(Rig::load).transpose()?;
     let title = format!("codewheel report: {}", a.readings.display());
-    let page = codewheel::analysis::report::html(&title, &readings, truth.as_deref(), |r, w| rig.as_ref().map_or(170, |rig| wheel_bits(rig, r, w)))?;
+    let page = codewheel::analysis::report::html(&title, &readings, truth.as_deref(), |r, w| {
+        rig.as_ref().map_or(170, |rig| wheel_bits(rig, r, w))
+    })?;
     std::fs::write(&a.out, page).with_context(|| format!("cannot write {}", a.out.display()))?;
     println!("wrote {}", a.out.display());
     Ok(())

@@ -104,16 +104,16 @@ pub fn run(command: SequenceCommand) -> Result<()> {
         SequenceCommand::Search(a) => sequence_search(a),
         SequenceCommand::Table(a) => sequence_table(a),
         SequenceCommand::Random(a) => {
-                let seq = random_sequence(a.alphabet, a.n, a.length, a.seed)?;
-                let delta = seq.delta(a.n).unwrap_or(0);
-                eprintln!("({},{delta})-sequence of length {}, seed {}", a.n, seq.len(), a.seed);
-                println!("{seq}");
-                if let Some(out) = a.out {
-                    let source = format!("codewheel sequence random --n {} --length {} --seed {}", a.n, a.length, a.seed);
-                    Codebook::new(vec![seq], a.n, vec![0])?.with_source(source).save(&out)?;
-                }
-                Ok(())
+            let seq = random_sequence(a.alphabet, a.n, a.length, a.seed)?;
+            let delta = seq.delta(a.n).unwrap_or(0);
+            eprintln!("({},{delta})-sequence of length {}, seed {}", a.n, seq.len(), a.seed);
+            println!("{seq}");
+            if let Some(out) = a.out {
+                let source = format!("codewheel sequence random --n {} --length {} --seed {}", a.n, a.length, a.seed);
+                Codebook::new(vec![seq], a.n, vec![0])?.with_source(source).save(&out)?;
             }
+            Ok(())
+        }
     }
 }
 

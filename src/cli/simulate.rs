@@ -4,6 +4,7 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::camera::Camera;
+use codewheel::output::video::VideoFile;
 use codewheel::output::JsonLinesWriter;
 use codewheel::rig::Rig;
 use codewheel::sim::noise::{DEFAULT_AWGN, DEFAULT_BLUR_PX, DEFAULT_POSE_M, DEFAULT_RANGE_LOSS};
@@ -11,7 +12,6 @@ use codewheel::sim::scene::{camera_pose, load_scene, random_frame, trajectory};
 use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator, DEFAULT_SUPERSAMPLE};
 use indicatif::{ProgressBar, ProgressStyle};
 use opencv::core::Mat;
-use codewheel::output::video::VideoFile;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
@@ -100,7 +100,14 @@ impl ImageNoiseArgs {
     /// Checks the values and gives the noise at `coefficient` with these
     /// maxima, `pose_m` / `pose_deg` of pose noise, and nothing else.
     pub fn noise(&self, coefficient: f64, pose_m: f64, pose_deg: f64) -> Result<NoiseConfig> {
-        for (v, what) in [(coefficient, "--noise"), (self.blur_max, "--blur-max"), (self.awgn_max, "--awgn-max"), (self.range_loss_max, "--range-loss-max"), (pose_m, "--pose-m-max"), (pose_deg, "--pose-deg-max")] {
+        for (v, what) in [
+            (coefficient, "--noise"),
+            (self.blur_max, "--blur-max"),
+            (self.awgn_max, "--awgn-max"),
+            (self.range_loss_max, "--range-loss-max"),
+            (pose_m, "--pose-m-max"),
+            (pose_deg, "--pose-deg-max"),
+        ] {
             non_negative(v, what)?;
         }
         Ok(NoiseConfig {
@@ -133,7 +140,13 @@ fn non_negative(v: f64, what: &str) -> Result<()> {
 pub fn run(a: SimulateArgs) -> Result<()> {
     positive(a.fps, "--fps")?;
     positive(a.camera_height, "--camera-height")?;
-    for (v, what) in [(a.noise, "--noise"), (a.motion_blur, "--motion-blur"), (a.lighting, "--lighting"), (a.occlusion, "--occlusion"), (a.speed, "--speed")] {
+    for (v, what) in [
+        (a.noise, "--noise"),
+        (a.motion_blur, "--motion-blur"),
+        (a.lighting, "--lighting"),
+        (a.occlusion, "--occlusion"),
+        (a.speed, "--speed"),
+    ] {
         non_negative(v, what)?;
     }
     if a.occlusion > 1.0 || a.motion_blur > 1.0 {
@@ -168,7 +181,9 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     };
     let mut sim = Simulator::new(camera, cfw, rig, config)?;
     let bar = ProgressBar::new(frames.len() as u64);
-    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {per_sec}, eta {eta}").unwrap_or(ProgressStyle::default_bar()));
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {per_sec}, eta {eta}").unwrap_or(ProgressStyle::default_bar()),
+    );
     for (i, state) in frames.iter().enumerate() {
         let frame = sim.render(i as u64, state, &mut rng)?;
         if !a.no_png {

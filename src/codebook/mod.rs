@@ -108,10 +108,7 @@ impl Codebook {
     /// As [`Codebook::new`].
     pub fn phased(originals: Vec<Sequence>, window: usize, deadline: Option<Instant>) -> Result<(Self, Phasing)> {
         if let Some(bad) = originals.iter().find(|s| s.len() != originals[0].len()) {
-            return Err(Error::codebook(
-                "(built in memory)",
-                format!("sequences have lengths {} and {}", originals[0].len(), bad.len()),
-            ));
+            return Err(Error::codebook("(built in memory)", format!("sequences have lengths {} and {}", originals[0].len(), bad.len())));
         }
         let p = phase(&originals, window, deadline);
         let stored = originals.iter().zip(&p.phases).map(|(s, &t)| s.rotated(t)).collect();
@@ -129,7 +126,10 @@ impl Codebook {
     pub fn as_bit_strips(&self) -> Result<Codebook> {
         let q = u32::from(self.alphabet_size);
         if q <= 2 || !q.is_power_of_two() {
-            return Err(Error::codebook("(built in memory)", format!("only alphabets of 4, 8, ... symbols split into bits (this one has {q})")));
+            return Err(Error::codebook(
+                "(built in memory)",
+                format!("only alphabets of 4, 8, ... symbols split into bits (this one has {q})"),
+            ));
         }
         let b = q.trailing_zeros() as usize;
         let mut strips = Vec::new();
@@ -167,8 +167,7 @@ impl Codebook {
     /// repeated windows or a distance claim that the sequences do not bear out.
     pub fn from_json(text: &str, path: &Path) -> Result<Self> {
         let bad = |reason: String| Error::codebook(path, reason);
-        let file: CodebookFile =
-            serde_json::from_str(text).map_err(|source| Error::Json { path: PathBuf::from(path), source })?;
+        let file: CodebookFile = serde_json::from_str(text).map_err(|source| Error::Json { path: PathBuf::from(path), source })?;
         if file.format != FORMAT {
             return Err(bad(format!("format is {:?}, expected {FORMAT:?}", file.format)));
         }
@@ -181,11 +180,7 @@ impl Codebook {
         let mut stored = Vec::with_capacity(file.sequences.len());
         for (l, text) in file.sequences.iter().enumerate() {
             if text.chars().count() != file.length {
-                return Err(bad(format!(
-                    "sequence {l} has {} symbols but length says {}",
-                    text.chars().count(),
-                    file.length
-                )));
+                return Err(bad(format!("sequence {l} has {} symbols but length says {}", text.chars().count(), file.length)));
             }
             let s = Sequence::parse(file.alphabet_size, text).map_err(|e| bad(format!("sequence {l}: {e}")))?;
             stored.push(s);
@@ -208,10 +203,7 @@ impl Codebook {
             other => other,
         })?;
         if file.min_distance != book.min_distance {
-            return Err(bad(format!(
-                "min_distance claims {} but the sequences give {}",
-                file.min_distance, book.min_distance
-            )));
+            return Err(bad(format!("min_distance claims {} but the sequences give {}", file.min_distance, book.min_distance)));
         }
         for (l, (&claim, &real)) in file.per_sequence_min_distance.iter().zip(&book.per_sequence_min_distance).enumerate() {
             if claim != real {

@@ -211,14 +211,34 @@ impl Decoder {
                     for (b, e) in energy.iter_mut().enumerate() {
                         let w = &twice[b..b + len.min(pk)];
                         let mean = w.iter().sum::<f32>() / w.len() as f32;
-                        *e += if options.ncc { w.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() } else { w.iter().map(|v| v * v).sum::<f32>() };
+                        *e += if options.ncc {
+                            w.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>()
+                        } else {
+                            w.iter().map(|v| v * v).sum::<f32>()
+                        };
                     }
                 }
                 let inv_norms = energy.iter().map(|&e| if e > 0.0 { e.sqrt().recip() } else { 0.0 }).collect();
                 (kernel, inv_norms)
             })
             .collect();
-        Decoder { per_bit, k, bits, options, templates, blurs, scores: vec![0.0; pk], blurred: Vec::new(), best: Vec::new(), padded: Vec::new(), centred: Vec::new(), usable: Vec::new(), blur_bits: 0.0, energy: 0.0, used: 0 }
+        Decoder {
+            per_bit,
+            k,
+            bits,
+            options,
+            templates,
+            blurs,
+            scores: vec![0.0; pk],
+            blurred: Vec::new(),
+            best: Vec::new(),
+            padded: Vec::new(),
+            centred: Vec::new(),
+            usable: Vec::new(),
+            blur_bits: 0.0,
+            energy: 0.0,
+            used: 0,
+        }
     }
 
     /// Samples per strip (`p` times the window's bits).
@@ -434,7 +454,9 @@ pub fn correlate_reference(book: &Codebook, per_bit: usize, centred: &[f64]) -> 
             book.sequences()
                 .iter()
                 .enumerate()
-                .map(|(l, s)| (0..len).map(|j| centred[l * len + j] * (f64::from(s.symbols()[((b + j) / per_bit) % k]) / top - 0.5)).sum::<f64>())
+                .map(|(l, s)| {
+                    (0..len).map(|j| centred[l * len + j] * (f64::from(s.symbols()[((b + j) / per_bit) % k]) / top - 0.5)).sum::<f64>()
+                })
                 .sum()
         })
         .collect()
@@ -455,10 +477,16 @@ mod tests {
         let k = book.length() as f64;
         book.sequences()
             .iter()
-            .flat_map(|s| (0..p * n).map(move |j| {
-                let c = (s0 + (j as f64 + 0.5) / p as f64).rem_euclid(k);
-                if s.symbols()[c as usize] == 1 { 220.0 } else { 30.0 }
-            }))
+            .flat_map(|s| {
+                (0..p * n).map(move |j| {
+                    let c = (s0 + (j as f64 + 0.5) / p as f64).rem_euclid(k);
+                    if s.symbols()[c as usize] == 1 {
+                        220.0
+                    } else {
+                        30.0
+                    }
+                })
+            })
             .collect()
     }
 
@@ -506,7 +534,12 @@ mod tests {
     #[test]
     fn every_option_decodes_clean_windows_and_blur_aware_finds_the_blur() {
         let b = book();
-        for options in [DecodeOptions::PAPER, DecodeOptions::default(), DecodeOptions { ncc: true, ..DecodeOptions::default() }, DecodeOptions { ncc: true, blur_aware: true, ..DecodeOptions::default() }] {
+        for options in [
+            DecodeOptions::PAPER,
+            DecodeOptions::default(),
+            DecodeOptions { ncc: true, ..DecodeOptions::default() },
+            DecodeOptions { ncc: true, blur_aware: true, ..DecodeOptions::default() },
+        ] {
             for bits in [10, 40] {
                 let mut d = Decoder::with_options(&b, 3, bits, options);
                 for s0 in [0.0, 41.3, 168.0] {

@@ -68,7 +68,9 @@ impl AngleFilter {
             };
             self.prior.clear();
             self.prior.extend((0..n as i64).map(|b| {
-                (centre - half..=centre + half).map(|d| self.log_post[(b - d).rem_euclid(n as i64) as usize]).fold(f32::NEG_INFINITY, f32::max)
+                (centre - half..=centre + half)
+                    .map(|d| self.log_post[(b - d).rem_euclid(n as i64) as usize])
+                    .fold(f32::NEG_INFINITY, f32::max)
             }));
             for ((p, prior), ll) in self.log_post.iter_mut().zip(&self.prior).zip(log_likelihood) {
                 *p = prior + ll;

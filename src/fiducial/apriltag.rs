@@ -23,9 +23,25 @@ struct CwDetector {
 }
 
 extern "C" {
-    fn cw_apriltag_create(nthreads: c_int, quad_decimate: f32, quad_sigma: f32, refine_edges: c_int, decode_sharpening: f64, max_hamming: c_int) -> *mut CwDetector;
+    fn cw_apriltag_create(
+        nthreads: c_int,
+        quad_decimate: f32,
+        quad_sigma: f32,
+        refine_edges: c_int,
+        decode_sharpening: f64,
+        max_hamming: c_int,
+    ) -> *mut CwDetector;
     fn cw_apriltag_destroy(d: *mut CwDetector);
-    fn cw_apriltag_detect(d: *mut CwDetector, buf: *const u8, width: c_int, height: c_int, stride: c_int, min_white_black_diff: c_int, out: *mut CwDetection, max: c_int) -> c_int;
+    fn cw_apriltag_detect(
+        d: *mut CwDetector,
+        buf: *const u8,
+        width: c_int,
+        height: c_int,
+        stride: c_int,
+        min_white_black_diff: c_int,
+        out: *mut CwDetection,
+        max: c_int,
+    ) -> c_int;
     fn cw_tag36h11_count() -> c_int;
     fn cw_tag36h11_image(id: c_int, out: *mut u8, max: c_int) -> c_int;
 }
@@ -150,7 +166,14 @@ impl Default for ApriltagConfig {
     /// of the truth, so the reading pipeline turns it on (see
     /// `PipelineConfig`).
     fn default() -> Self {
-        ApriltagConfig { nthreads: 2, quad_decimate: 1.0, quad_sigma: 0.0, refine_edges: false, decode_sharpening: 0.25, min_contrast: MinContrast::Relative(AUTO_CONTRAST_FRACTION) }
+        ApriltagConfig {
+            nthreads: 2,
+            quad_decimate: 1.0,
+            quad_sigma: 0.0,
+            refine_edges: false,
+            decode_sharpening: 0.25,
+            min_contrast: MinContrast::Relative(AUTO_CONTRAST_FRACTION),
+        }
     }
 }
 
@@ -194,7 +217,8 @@ pub fn tag_image(id: i32) -> Result<image::GrayImage> {
     if n != TAG_IMAGE_SIDE as c_int {
         return Err(Error::InvalidParameter(format!("tag id {id} is not in tag36h11 (ids 0 to {})", tag36h11_count().saturating_sub(1))));
     }
-    image::GrayImage::from_raw(TAG_IMAGE_SIDE, TAG_IMAGE_SIDE, pixels).ok_or_else(|| Error::InvalidParameter("tag image buffer size mismatch".into()))
+    image::GrayImage::from_raw(TAG_IMAGE_SIDE, TAG_IMAGE_SIDE, pixels)
+        .ok_or_else(|| Error::InvalidParameter("tag image buffer size mismatch".into()))
 }
 
 /// The tag's 8 x 8 bitmap (black border, 6 x 6 data; 0 black, 255 white),
@@ -207,13 +231,21 @@ pub fn tag_bitmap(id: i32) -> Result<Vec<u8>> {
     Ok((1..9).flat_map(|y| (1..9).map(move |x| (x, y))).map(|(x, y)| image.get_pixel(x, y)[0]).collect())
 }
 
-
 impl Native {
     /// A native detector with `config`.
     pub(super) fn new(config: ApriltagConfig) -> Result<Self> {
         let c = config;
         // SAFETY: plain values in; a null pointer is checked below.
-        let ptr = unsafe { cw_apriltag_create(c.nthreads.clamp(1, 64) as c_int, c.quad_decimate, c.quad_sigma, c_int::from(c.refine_edges), c.decode_sharpening, 2) };
+        let ptr = unsafe {
+            cw_apriltag_create(
+                c.nthreads.clamp(1, 64) as c_int,
+                c.quad_decimate,
+                c.quad_sigma,
+                c_int::from(c.refine_edges),
+                c.decode_sharpening,
+                2,
+            )
+        };
         if ptr.is_null() {
             return Err(Error::Detector("AprilTag could not create its detector".into()));
         }
@@ -230,7 +262,18 @@ impl Native {
         let floor = c_int::from(min_contrast.floor(pixels, width, height));
         // SAFETY: the buffer holds width*height bytes with stride = width;
         // `out` has MAX_DETECTIONS slots and the shim writes at most that many.
-        let n = unsafe { cw_apriltag_detect(self.ptr, pixels.as_ptr(), width as c_int, height as c_int, width as c_int, floor, self.buffer.as_mut_ptr(), MAX_DETECTIONS as c_int) };
+        let n = unsafe {
+            cw_apriltag_detect(
+                self.ptr,
+                pixels.as_ptr(),
+                width as c_int,
+                height as c_int,
+                width as c_int,
+                floor,
+                self.buffer.as_mut_ptr(),
+                MAX_DETECTIONS as c_int,
+            )
+        };
         if n < 0 {
             return Err(Error::Detector("AprilTag detection failed".into()));
         }

@@ -17,8 +17,12 @@ pub mod aruco;
 pub mod pose;
 pub mod tracker;
 
-pub use apriltag::{tag36h11_count, tag_bitmap, tag_image, ApriltagConfig, MinContrast, APRILTAG_MIN_CONTRAST, AUTO_CONTRAST_FRACTION, TAG_IMAGE_SIDE};
-pub use pose::{refine_pose, tag_corner_points, tag_junctions, tag_pose, TagPose, AMBIGUITY_RATIO, REFINE_MAX_RESIDUAL_PX, REFINE_MIN_CELL_PX};
+pub use apriltag::{
+    tag36h11_count, tag_bitmap, tag_image, ApriltagConfig, MinContrast, APRILTAG_MIN_CONTRAST, AUTO_CONTRAST_FRACTION, TAG_IMAGE_SIDE,
+};
+pub use pose::{
+    refine_pose, tag_corner_points, tag_junctions, tag_pose, TagPose, AMBIGUITY_RATIO, REFINE_MAX_RESIDUAL_PX, REFINE_MIN_CELL_PX,
+};
 pub use tracker::TagTracker;
 
 use crate::error::{Error, Result};
@@ -119,19 +123,31 @@ impl TagDetector {
     /// # Errors
     /// When the buffer does not match the size, the image is smaller than
     /// [`MIN_IMAGE_SIDE`], or the detector fails.
-    pub fn detect_with_min_contrast(&mut self, pixels: &[u8], width: u32, height: u32, min_contrast: MinContrast) -> Result<Vec<Detection>> {
+    pub fn detect_with_min_contrast(
+        &mut self,
+        pixels: &[u8],
+        width: u32,
+        height: u32,
+        min_contrast: MinContrast,
+    ) -> Result<Vec<Detection>> {
         if pixels.len() != width as usize * height as usize || width == 0 || height == 0 {
             return Err(Error::Detector(format!("image buffer of {} bytes is not {width}x{height}", pixels.len())));
         }
         if width < MIN_IMAGE_SIDE || height < MIN_IMAGE_SIDE {
             // No tag fits, and libapriltag's quad search reads past very short images.
-            return Err(Error::FrameSize { width, height, reason: format!("the tag detector needs at least {MIN_IMAGE_SIDE} x {MIN_IMAGE_SIDE} pixels") });
+            return Err(Error::FrameSize {
+                width,
+                height,
+                reason: format!("the tag detector needs at least {MIN_IMAGE_SIDE} x {MIN_IMAGE_SIDE} pixels"),
+            });
         }
         let mut found = match &mut self.backend {
             Backend::Native(n) => n.detect(pixels, width, height, min_contrast)?,
             Backend::Aruco(a) => a.detect(pixels, width, height)?,
         };
-        found.sort_by(|a, b| a.id.cmp(&b.id).then(a.corners[0][1].total_cmp(&b.corners[0][1])).then(a.corners[0][0].total_cmp(&b.corners[0][0])));
+        found.sort_by(|a, b| {
+            a.id.cmp(&b.id).then(a.corners[0][1].total_cmp(&b.corners[0][1])).then(a.corners[0][0].total_cmp(&b.corners[0][0]))
+        });
         Ok(found)
     }
 }

@@ -70,16 +70,29 @@ pub const REFINE_MIN_CELL_PX: f64 = 4.0;
 ///
 /// # Errors
 /// When an OpenCV call fails.
-pub fn refine_pose(camera: &Camera, image: &image::GrayImage, junctions: &[[f64; 3]], corners: &[[f64; 2]; 4], tag_size: f64, initial: &TagPose) -> Result<TagPose> {
-    let edge = (0..4).map(|i| (corners[i][0] - corners[(i + 1) % 4][0]).hypot(corners[i][1] - corners[(i + 1) % 4][1])).fold(f64::INFINITY, f64::min);
+pub fn refine_pose(
+    camera: &Camera,
+    image: &image::GrayImage,
+    junctions: &[[f64; 3]],
+    corners: &[[f64; 2]; 4],
+    tag_size: f64,
+    initial: &TagPose,
+) -> Result<TagPose> {
+    let edge = (0..4)
+        .map(|i| (corners[i][0] - corners[(i + 1) % 4][0]).hypot(corners[i][1] - corners[(i + 1) % 4][1]))
+        .fold(f64::INFINITY, f64::min);
     let cell_px = edge / 8.0;
     if cell_px < REFINE_MIN_CELL_PX || junctions.len() < 4 {
         return Ok(*initial);
     }
     let (w, h) = (f64::from(image.width()), f64::from(image.height()));
-    let predicted: Vec<_> = junctions.iter().filter_map(|p| camera.project(&initial.pose.apply(&nalgebra::Point3::new(p[0], p[1], p[2])).coords).map(|q| (*p, q))).collect();
+    let predicted: Vec<_> = junctions
+        .iter()
+        .filter_map(|p| camera.project(&initial.pose.apply(&nalgebra::Point3::new(p[0], p[1], p[2])).coords).map(|q| (*p, q)))
+        .collect();
     let margin = cell_px;
-    let inside: Vec<_> = predicted.into_iter().filter(|(_, q)| q.x > margin && q.y > margin && q.x < w - margin && q.y < h - margin).collect();
+    let inside: Vec<_> =
+        predicted.into_iter().filter(|(_, q)| q.x > margin && q.y > margin && q.x < w - margin && q.y < h - margin).collect();
     if inside.len() < 4 {
         return Ok(*initial);
     }
@@ -121,7 +134,11 @@ pub fn refine_pose(camera: &Camera, image: &image::GrayImage, junctions: &[[f64;
     let squared: Vec<f64> = points
         .iter()
         .zip(pixels.iter())
-        .map(|(o, p)| camera.project(&pose.apply(&nalgebra::Point3::new(o[0], o[1], o[2])).coords).map_or(0.0, |q| (q.x - p.x).powi(2) + (q.y - p.y).powi(2)))
+        .map(|(o, p)| {
+            camera
+                .project(&pose.apply(&nalgebra::Point3::new(o[0], o[1], o[2])).coords)
+                .map_or(0.0, |q| (q.x - p.x).powi(2) + (q.y - p.y).powi(2))
+        })
         .collect();
     let rms = |v: &[f64]| (v.iter().sum::<f64>() / v.len() as f64).sqrt();
     if rms(&squared) > REFINE_MAX_RESIDUAL_PX {
@@ -155,9 +172,16 @@ impl SolverFrame {
         let quarter = ((dy.atan2(dx) / std::f64::consts::FRAC_PI_2).round() as i64).rem_euclid(4);
         // Face-on, the camera sees the tag at Rz(angle) Rx(180 degrees).
         let flip = nalgebra::UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(0.0, 1.0, 0.0, 0.0));
-        let solver_from_tag = nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), quarter as f64 * std::f64::consts::FRAC_PI_2) * flip;
+        let solver_from_tag =
+            nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), quarter as f64 * std::f64::consts::FRAC_PI_2) * flip;
         let square = tag_corner_points(1.0);
-        let order = square.map(|layout| (0..4).min_by(|&a, &b| ((solver_from_tag * square[a]) - layout).norm().total_cmp(&((solver_from_tag * square[b]) - layout).norm())).unwrap_or(0));
+        let order = square.map(|layout| {
+            (0..4)
+                .min_by(|&a, &b| {
+                    ((solver_from_tag * square[a]) - layout).norm().total_cmp(&((solver_from_tag * square[b]) - layout).norm())
+                })
+                .unwrap_or(0)
+        });
         SolverFrame { solver_from_tag, order }
     }
 
@@ -190,7 +214,8 @@ pub fn tag_pose(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64) -> Resu
     // IPPE_SQUARE's corner layout is the solver frame's.
     let frame = SolverFrame::for_corners(corners);
     let object: Vector<Point3d> = tag_corner_points(tag_size).iter().map(|p| Point3d::new(p.x, p.y, p.z)).collect();
-    let image: Vector<opencv::core::Point2d> = frame.order.iter().map(|&k| opencv::core::Point2d::new(corners[k][0], corners[k][1])).collect();
+    let image: Vector<opencv::core::Point2d> =
+        frame.order.iter().map(|&k| opencv::core::Point2d::new(corners[k][0], corners[k][1])).collect();
     let mut rvecs: Vector<Mat> = Vector::new();
     let mut tvecs: Vector<Mat> = Vector::new();
     let mut errors = Mat::default();

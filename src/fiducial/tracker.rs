@@ -34,7 +34,12 @@ fn roi(corners: &[[f64; 2]; 4], w: u32, h: u32) -> (u32, u32, u32, u32) {
     }
     let grow = 0.35 * (x1 - x0).max(y1 - y0).max(16.0);
     let clamp = |v: f64, hi: u32| v.round().clamp(0.0, f64::from(hi)) as u32;
-    (clamp(x0 - grow, w), clamp(y0 - grow, h), clamp(x1 + grow, w).max(clamp(x0 - grow, w) + 1), clamp(y1 + grow, h).max(clamp(y0 - grow, h) + 1))
+    (
+        clamp(x0 - grow, w),
+        clamp(y0 - grow, h),
+        clamp(x1 + grow, w).max(clamp(x0 - grow, w) + 1),
+        clamp(y1 + grow, h).max(clamp(y0 - grow, h) + 1),
+    )
 }
 
 /// The rig's tags followed over a video's frames.
@@ -65,7 +70,16 @@ impl TagTracker {
         let detector = TagDetector::with_config(kind, whole)?;
         let roi_detector = TagDetector::with_config(kind, region)?;
         let tracks = vec![None; tag_ids.len()];
-        Ok(TagTracker { detector, roi_detector, min_contrast: whole.min_contrast, tag_ids, tracking, tracks, since_full_scan: 0, crop: Vec::new() })
+        Ok(TagTracker {
+            detector,
+            roi_detector,
+            min_contrast: whole.min_contrast,
+            tag_ids,
+            tracking,
+            tracks,
+            since_full_scan: 0,
+            crop: Vec::new(),
+        })
     }
 
     /// Forgets every track: the next frame is searched whole.
@@ -100,7 +114,10 @@ impl TagTracker {
         }
         let mut found = self.detector.detect(image.as_raw(), w, h)?;
         let floor = MinContrast::Fixed(APRILTAG_MIN_CONTRAST);
-        if self.detector.kind() == DetectorKind::Apriltag && self.min_contrast != floor && self.tag_ids.iter().any(|&id| !found.iter().any(|d| d.id == id)) {
+        if self.detector.kind() == DetectorKind::Apriltag
+            && self.min_contrast != floor
+            && self.tag_ids.iter().any(|&id| !found.iter().any(|d| d.id == id))
+        {
             // A rig tag is missing: it may be in shadow, under the frame's
             // contrast floor. Look again at AprilTag's own floor.
             found = self.detector.detect_with_min_contrast(image.as_raw(), w, h, floor)?;
@@ -133,7 +150,12 @@ impl TagTracker {
         // A tag cut by the region's edge gets extrapolated corners: only
         // tags well inside the region count (else the whole frame is searched).
         let inside = |d: &Detection| {
-            d.corners.iter().all(|c| c[0] >= ROI_EDGE_PX && c[1] >= ROI_EDGE_PX && c[0] <= f64::from(cw) - 1.0 - ROI_EDGE_PX && c[1] <= f64::from(ch) - 1.0 - ROI_EDGE_PX)
+            d.corners.iter().all(|c| {
+                c[0] >= ROI_EDGE_PX
+                    && c[1] >= ROI_EDGE_PX
+                    && c[0] <= f64::from(cw) - 1.0 - ROI_EDGE_PX
+                    && c[1] <= f64::from(ch) - 1.0 - ROI_EDGE_PX
+            })
         };
         Ok(best_of(hits.iter().filter(|d| inside(d)), id).cloned().map(|mut d| {
             for c in &mut d.corners {

@@ -31,12 +31,30 @@ pub fn draw(image: &image::GrayImage, readings: &FrameReadings, pipe: &Pipeline)
         let proj = |x: f64, y: f64, z: f64| camera.project(&pose.apply(&Point3::new(x, y, z)).coords);
         let corners: Vec<_> = tag_corner_points(s).iter().filter_map(|p| proj(p.x, p.y, p.z)).collect();
         for i in 0..corners.len() {
-            opencv::imgproc::line(&mut img, pt(&corners[i]), pt(&corners[(i + 1) % corners.len()]), Scalar::new(0.0, 255.0, 0.0, 0.0), 1, opencv::imgproc::LINE_AA, 0)?;
+            opencv::imgproc::line(
+                &mut img,
+                pt(&corners[i]),
+                pt(&corners[(i + 1) % corners.len()]),
+                Scalar::new(0.0, 255.0, 0.0, 0.0),
+                1,
+                opencv::imgproc::LINE_AA,
+                0,
+            )?;
         }
         if let Some(o) = proj(0.0, 0.0, 0.0) {
-            for (axis, colour) in [((s, 0.0, 0.0), (0.0, 0.0, 255.0)), ((0.0, s, 0.0), (0.0, 255.0, 0.0)), ((0.0, 0.0, s), (255.0, 0.0, 0.0))] {
+            for (axis, colour) in
+                [((s, 0.0, 0.0), (0.0, 0.0, 255.0)), ((0.0, s, 0.0), (0.0, 255.0, 0.0)), ((0.0, 0.0, s), (255.0, 0.0, 0.0))]
+            {
                 if let Some(e) = proj(axis.0, axis.1, axis.2) {
-                    opencv::imgproc::line(&mut img, pt(&o), pt(&e), Scalar::new(colour.0, colour.1, colour.2, 0.0), 2, opencv::imgproc::LINE_AA, 0)?;
+                    opencv::imgproc::line(
+                        &mut img,
+                        pt(&o),
+                        pt(&e),
+                        Scalar::new(colour.0, colour.1, colour.2, 0.0),
+                        2,
+                        opencv::imgproc::LINE_AA,
+                        0,
+                    )?;
                 }
             }
         }
@@ -46,7 +64,17 @@ pub fn draw(image: &image::GrayImage, readings: &FrameReadings, pipe: &Pipeline)
                 None => format!("{} not visible", w.name),
             };
             let anchor = corners.first().map(pt).unwrap_or(Point::new(5, 15));
-            opencv::imgproc::put_text(&mut img, &text, Point::new(anchor.x, anchor.y - 8 - 14 * i as i32), opencv::imgproc::FONT_HERSHEY_SIMPLEX, 0.4, Scalar::new(0.0, 255.0, 255.0, 0.0), 1, opencv::imgproc::LINE_AA, false)?;
+            opencv::imgproc::put_text(
+                &mut img,
+                &text,
+                Point::new(anchor.x, anchor.y - 8 - 14 * i as i32),
+                opencv::imgproc::FONT_HERSHEY_SIMPLEX,
+                0.4,
+                Scalar::new(0.0, 255.0, 255.0, 0.0),
+                1,
+                opencv::imgproc::LINE_AA,
+                false,
+            )?;
         }
     }
     for (_, _, window) in pipe.windows() {

@@ -40,7 +40,17 @@ impl CsvWriter {
         for r in &f.robots {
             for w in &r.wheels {
                 let status = serde_json::to_value(w.status).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default();
-                let row = [f.frame.to_string(), format!("{:.6}", f.time_s), r.name.clone(), r.tag_id.to_string(), w.name.clone(), status, number(w.angle_rad), number(w.angle_deg), format!("{:.4}", w.confidence)];
+                let row = [
+                    f.frame.to_string(),
+                    format!("{:.6}", f.time_s),
+                    r.name.clone(),
+                    r.tag_id.to_string(),
+                    w.name.clone(),
+                    status,
+                    number(w.angle_rad),
+                    number(w.angle_deg),
+                    format!("{:.4}", w.confidence),
+                ];
                 self.out.write_record(&row).map_err(|e| self.error(e))?;
             }
         }

@@ -50,9 +50,7 @@ pub fn read_json_lines(path: impl AsRef<Path>) -> Result<Vec<FrameReadings>> {
     text.lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(i, l)| {
-            serde_json::from_str(l).map_err(|e| Error::Readings { path: path.to_path_buf(), line: i + 1, reason: e.to_string() })
-        })
+        .map(|(i, l)| serde_json::from_str(l).map_err(|e| Error::Readings { path: path.to_path_buf(), line: i + 1, reason: e.to_string() }))
         .collect()
 }
 

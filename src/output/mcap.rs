@@ -12,9 +12,9 @@
 //!   as `json`, with a JSON Schema attached.
 
 use crate::error::{Error, Result};
-use crate::output::FrameReadings;
 use crate::output::ros::{self, Time};
 use crate::output::unwrap::Unwrapper;
+use crate::output::FrameReadings;
 use mcap::records::MessageHeader;
 use nalgebra::{UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
@@ -90,16 +90,29 @@ impl McapRecorder {
         let none = BTreeMap::new();
         let joint_schema = writer.add_schema("sensor_msgs/msg/JointState", "ros2msg", ros::joint_state_schema().as_bytes()).map_err(err)?;
         let joint_channel = writer.add_channel(joint_schema, JOINT_STATES, "cdr", &none).map_err(err)?;
-        let pose_schema = writer.add_schema("geometry_msgs/msg/PoseStamped", "ros2msg", ros::pose_stamped_schema().as_bytes()).map_err(err)?;
+        let pose_schema =
+            writer.add_schema("geometry_msgs/msg/PoseStamped", "ros2msg", ros::pose_stamped_schema().as_bytes()).map_err(err)?;
         let image_channel = if images {
-            let s = writer.add_schema("sensor_msgs/msg/CompressedImage", "ros2msg", ros::compressed_image_schema().as_bytes()).map_err(err)?;
+            let s =
+                writer.add_schema("sensor_msgs/msg/CompressedImage", "ros2msg", ros::compressed_image_schema().as_bytes()).map_err(err)?;
             Some(writer.add_channel(s, IMAGE, "cdr", &none).map_err(err)?)
         } else {
             None
         };
         let readings_schema = writer.add_schema("codewheel/FrameReadings", "jsonschema", READINGS_SCHEMA.as_bytes()).map_err(err)?;
         let readings_channel = writer.add_channel(readings_schema, READINGS, "json", &none).map_err(err)?;
-        Ok(McapRecorder { path: path.into(), writer, joint_channel, pose_schema, tag_channels: BTreeMap::new(), image_channel, readings_channel, unwrappers: BTreeMap::new(), sequence: 0, last_time: 0 })
+        Ok(McapRecorder {
+            path: path.into(),
+            writer,
+            joint_channel,
+            pose_schema,
+            tag_channels: BTreeMap::new(),
+            image_channel,
+            readings_channel,
+            unwrappers: BTreeMap::new(),
+            sequence: 0,
+            last_time: 0,
+        })
     }
 
     fn err(&self, e: mcap::McapError) -> Error {
@@ -176,7 +189,12 @@ impl super::Sink for McapRecorder {
         let jpeg = match frame.annotated {
             Some(img) if self.image_channel.is_some() => {
                 let mut buf = opencv::core::Vector::<u8>::new();
-                opencv::imgcodecs::imencode(".jpg", img, &mut buf, &opencv::core::Vector::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, 85]))?;
+                opencv::imgcodecs::imencode(
+                    ".jpg",
+                    img,
+                    &mut buf,
+                    &opencv::core::Vector::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, 85]),
+                )?;
                 Some(buf.as_slice().to_vec())
             }
             _ => None,

@@ -105,7 +105,6 @@ impl WheelReading {
     }
 }
 
-
 /// A wheel of the rig, named by its robot and its own name (the rig allows
 /// either to hold a `/`, so the pair is kept apart; it prints as `robot/wheel`).
 #[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]

@@ -20,7 +20,11 @@ impl UdpSender {
     /// When the address does not resolve or no socket can be opened.
     pub fn new(addr: &str) -> Result<Self> {
         let bad = |reason: String| Error::InvalidParameter(format!("UDP {addr:?}: {reason}"));
-        let target = addr.to_socket_addrs().map_err(|e| bad(format!("not a HOST:PORT address ({e})")))?.next().ok_or_else(|| bad("the host has no address".into()))?;
+        let target = addr
+            .to_socket_addrs()
+            .map_err(|e| bad(format!("not a HOST:PORT address ({e})")))?
+            .next()
+            .ok_or_else(|| bad("the host has no address".into()))?;
         let local = if target.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" };
         let socket = UdpSocket::bind(local).map_err(|e| bad(format!("cannot open a UDP socket ({e})")))?;
         Ok(UdpSender { socket, target, warned: false })

@@ -91,7 +91,13 @@ pub fn series(frames: &[FrameReadings]) -> BTreeMap<String, Vec<SeriesPoint>> {
             for w in &r.wheels {
                 let key = format!("{}/{}", r.name, w.name);
                 let reading = w.read_angle().map(|a| (a, unwrappers.entry(key.clone()).or_default().push(f.frame, f.time_s, a)));
-                out.entry(key).or_default().push(SeriesPoint { frame: f.frame, time_s: f.time_s, status: w.status, confidence: w.confidence, reading });
+                out.entry(key).or_default().push(SeriesPoint {
+                    frame: f.frame,
+                    time_s: f.time_s,
+                    status: w.status,
+                    confidence: w.confidence,
+                    reading,
+                });
             }
         }
     }

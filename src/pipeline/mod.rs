@@ -6,18 +6,20 @@
 //! allocated once; [`Pipeline::process`] runs the stages once per frame.
 
 use crate::camera::Camera;
+use crate::decode::temporal::AngleFilter;
 use crate::decode::{DecodeOptions, Decoder, Normalise, LOW_CONFIDENCE};
 use crate::error::{Error, Result};
 use crate::fiducial::tracker::best_of;
-use crate::fiducial::{refine_pose, tag_bitmap, tag_junctions, tag_pose, ApriltagConfig, Detection, DetectorKind, TagDetector, TagPose, TagTracker};
+use crate::fiducial::{
+    refine_pose, tag_bitmap, tag_junctions, tag_pose, ApriltagConfig, Detection, DetectorKind, TagDetector, TagPose, TagTracker,
+};
 use crate::geometry::CameraFromTag;
 use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
 use crate::projection::{reading_window_with, Window, WindowOptions, MIN_FACING_COS};
 use crate::rig::{Rig, Robot, Wheel};
-use crate::decode::temporal::AngleFilter;
-use std::f64::consts::TAU;
 use crate::sampling::sample;
 use image::GrayImage;
+use std::f64::consts::TAU;
 use std::time::{Duration, Instant};
 
 /// Default samples per bit (the paper's `p`).
@@ -66,12 +68,44 @@ pub struct WheelState {
 /// one before: name, what it adds, options.
 pub const READERS: [(&str, &str, ReaderOptions); 7] = [
     ("paper", "the paper's decoder: n bits of the centre line, min-max normalisation, best whole shift", ReaderOptions::PAPER),
-    ("robust", "+ percentile normalisation and parabolic peak refinement", ReaderOptions::with(WindowOptions::paper(DEFAULT_SAMPLES_PER_BIT), DecodeOptions { normalise: Normalise::Percentile, ncc: false, refine: true, blur_aware: false })),
-    ("ncc", "+ normalised cross-correlation (centred samples, per-shift template norms)", ReaderOptions::with(WindowOptions::paper(DEFAULT_SAMPLES_PER_BIT), DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false })),
-    ("wide", "+ seven sample lines across each strip, averaged", ReaderOptions::with(WindowOptions { per_bit: DEFAULT_SAMPLES_PER_BIT, bits: 0, lines: WIDE_LINES }, DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false })),
-    ("long", "+ a window of 40 bits instead of n (3 samples a bit)", ReaderOptions::with(WindowOptions { per_bit: LONG_SAMPLES_PER_BIT, bits: LONG_WINDOW_BITS, lines: WIDE_LINES }, DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false })),
+    (
+        "robust",
+        "+ percentile normalisation and parabolic peak refinement",
+        ReaderOptions::with(
+            WindowOptions::paper(DEFAULT_SAMPLES_PER_BIT),
+            DecodeOptions { normalise: Normalise::Percentile, ncc: false, refine: true, blur_aware: false },
+        ),
+    ),
+    (
+        "ncc",
+        "+ normalised cross-correlation (centred samples, per-shift template norms)",
+        ReaderOptions::with(
+            WindowOptions::paper(DEFAULT_SAMPLES_PER_BIT),
+            DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false },
+        ),
+    ),
+    (
+        "wide",
+        "+ seven sample lines across each strip, averaged",
+        ReaderOptions::with(
+            WindowOptions { per_bit: DEFAULT_SAMPLES_PER_BIT, bits: 0, lines: WIDE_LINES },
+            DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false },
+        ),
+    ),
+    (
+        "long",
+        "+ a window of 40 bits instead of n (3 samples a bit)",
+        ReaderOptions::with(
+            WindowOptions { per_bit: LONG_SAMPLES_PER_BIT, bits: LONG_WINDOW_BITS, lines: WIDE_LINES },
+            DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false },
+        ),
+    ),
     ("blur", "+ blur-aware matching (the best of six blurred templates)", ReaderOptions::BEST),
-    ("track", "+ temporal filtering over a video's frames (forward HMM over the scores; videos only)", ReaderOptions { temporal: true, ..ReaderOptions::BEST }),
+    (
+        "track",
+        "+ temporal filtering over a video's frames (forward HMM over the scores; videos only)",
+        ReaderOptions { temporal: true, ..ReaderOptions::BEST },
+    ),
 ];
 
 impl ReaderOptions {
@@ -98,7 +132,8 @@ impl ReaderOptions {
     /// # Errors
     /// When no reader has that name.
     pub fn parse(name: &str) -> Result<Self> {
-        Self::named(name).ok_or_else(|| Error::InvalidParameter(format!("unknown reader {name:?}: one of {}", READERS.map(|r| r.0).join(", "))))
+        Self::named(name)
+            .ok_or_else(|| Error::InvalidParameter(format!("unknown reader {name:?}: one of {}", READERS.map(|r| r.0).join(", "))))
     }
 
     /// A decoder for `wheel` with these options.
@@ -109,7 +144,8 @@ impl ReaderOptions {
     /// A fresh reading state for `wheel`.
     pub fn wheel_state(&self, wheel: &Wheel) -> WheelState {
         let p = self.window.per_bit.max(1);
-        let filter = (self.temporal && self.decode.ncc).then(|| AngleFilter::new(p * wheel.codebook.length(), p * TRACK_MAX_STEP_BITS, p * TRACK_MAX_ACCEL_BITS));
+        let filter = (self.temporal && self.decode.ncc)
+            .then(|| AngleFilter::new(p * wheel.codebook.length(), p * TRACK_MAX_STEP_BITS, p * TRACK_MAX_ACCEL_BITS));
         WheelState { decoder: self.decoder(wheel), filter }
     }
 }
@@ -128,7 +164,17 @@ pub struct Scratch {
 /// pipeline after the tag. Returns the reading and its window. A wheel that
 /// cannot be read resets its filter.
 #[allow(clippy::too_many_arguments)]
-pub fn read_wheel(camera: &Camera, pose: &CameraFromTag, robot: &Robot, wheel: &Wheel, window: &WindowOptions, state: &mut WheelState, low_confidence: f64, image: &GrayImage, scratch: &mut Scratch) -> (WheelReading, Window) {
+pub fn read_wheel(
+    camera: &Camera,
+    pose: &CameraFromTag,
+    robot: &Robot,
+    wheel: &Wheel,
+    window: &WindowOptions,
+    state: &mut WheelState,
+    low_confidence: f64,
+    image: &GrayImage,
+    scratch: &mut Scratch,
+) -> (WheelReading, Window) {
     let mut window = reading_window_with(camera, pose, robot, wheel, window);
     if window.facing < MIN_FACING_COS {
         if let Some(f) = state.filter.as_mut() {
@@ -252,13 +298,31 @@ impl Pipeline {
         if !(1..=9).contains(&config.reader.window.lines) {
             return Err(Error::InvalidParameter(format!("sample lines {} must be in 1..=9", config.reader.window.lines)));
         }
-        let tags = TagTracker::new(config.detector, config.apriltag, config.apriltag_roi, rig.robots.iter().map(|r| r.tag_id).collect(), config.tracking)?;
+        let tags = TagTracker::new(
+            config.detector,
+            config.apriltag,
+            config.apriltag_roi,
+            rig.robots.iter().map(|r| r.tag_id).collect(),
+            config.tracking,
+        )?;
         if config.reader.temporal && !config.reader.decode.ncc {
             return Err(Error::InvalidParameter("temporal filtering needs the NCC decoder".into()));
         }
         let states = rig.robots.iter().map(|r| r.wheels.iter().map(|w| config.reader.wheel_state(w)).collect()).collect();
-        let junctions = rig.robots.iter().map(|r| tag_bitmap(r.tag_id).map(|b| tag_junctions(&b, r.tag_size))).collect::<Result<Vec<_>>>()?;
-        Ok(Pipeline { camera, rig, config, tags, states, junctions, scratch: Scratch::default(), timing: None, keep_windows: false, windows: Vec::new() })
+        let junctions =
+            rig.robots.iter().map(|r| tag_bitmap(r.tag_id).map(|b| tag_junctions(&b, r.tag_size))).collect::<Result<Vec<_>>>()?;
+        Ok(Pipeline {
+            camera,
+            rig,
+            config,
+            tags,
+            states,
+            junctions,
+            scratch: Scratch::default(),
+            timing: None,
+            keep_windows: false,
+            windows: Vec::new(),
+        })
     }
 
     /// Keeps each frame's reading windows (for annotated output).
@@ -324,7 +388,11 @@ impl Pipeline {
     /// When the frame's size differs from the calibration's, or a stage fails.
     pub fn robot_poses(&mut self, frame: u64, image: &GrayImage) -> Result<Vec<(usize, TagPose)>> {
         if (image.width(), image.height()) != (self.camera.width, self.camera.height) {
-            return Err(Error::FrameSize { width: image.width(), height: image.height(), reason: format!("frame {frame} does not match the calibration's {}x{}", self.camera.width, self.camera.height) });
+            return Err(Error::FrameSize {
+                width: image.width(),
+                height: image.height(),
+                reason: format!("frame {frame} does not match the calibration's {}x{}", self.camera.width, self.camera.height),
+            });
         }
         let t = Instant::now();
         let detections = self.tags.detect(image)?;
@@ -351,7 +419,17 @@ impl Pipeline {
         for (wi, wheel) in robot.wheels.iter().enumerate() {
             let t = Instant::now();
             let state = &mut self.states[k][wi];
-            let (reading, window) = read_wheel(&self.camera, pose, robot, wheel, &self.config.reader.window, state, self.config.low_confidence, image, &mut self.scratch);
+            let (reading, window) = read_wheel(
+                &self.camera,
+                pose,
+                robot,
+                wheel,
+                &self.config.reader.window,
+                state,
+                self.config.low_confidence,
+                image,
+                &mut self.scratch,
+            );
             out.push(reading);
             if self.keep_windows {
                 self.windows.push((k, wi, window));
@@ -365,7 +443,12 @@ impl Pipeline {
 }
 
 /// Detections of one image with their poses (for `codewheel detect`).
-pub fn detect_with_pose(detector: &mut TagDetector, image: &GrayImage, camera: Option<&Camera>, tag_size: Option<f64>) -> Result<Vec<(Detection, Option<crate::fiducial::TagPose>)>> {
+pub fn detect_with_pose(
+    detector: &mut TagDetector,
+    image: &GrayImage,
+    camera: Option<&Camera>,
+    tag_size: Option<f64>,
+) -> Result<Vec<(Detection, Option<crate::fiducial::TagPose>)>> {
     let found = detector.detect(image.as_raw(), image.width(), image.height())?;
     found
         .into_iter()

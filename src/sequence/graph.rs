@@ -191,9 +191,8 @@ impl Balls {
     /// # Errors
     /// When the lists would exceed 64 million entries.
     pub fn new(graph: &DeBruijn, radius: u32) -> Result<Self> {
-        let per_vertex: u64 = (0..=radius.min(graph.n as u32))
-            .map(|r| binomial(graph.n as u64, u64::from(r)) * (u64::from(graph.q) - 1).pow(r))
-            .sum();
+        let per_vertex: u64 =
+            (0..=radius.min(graph.n as u32)).map(|r| binomial(graph.n as u64, u64::from(r)) * (u64::from(graph.q) - 1).pow(r)).sum();
         let total = per_vertex * graph.vertex_count() as u64;
         if total > 64_000_000 {
             return Err(Error::InvalidParameter(format!(

@@ -48,14 +48,7 @@ fn luby(i: u64) -> u64 {
 ///
 /// # Errors
 /// On invalid `d` or a graph too large for the search's arrays.
-pub fn heuristic(
-    g: &DeBruijn,
-    d: u32,
-    goal: Goal,
-    seed: u64,
-    deadline: Option<Instant>,
-    max_restarts: u64,
-) -> Result<HeuristicOutcome> {
+pub fn heuristic(g: &DeBruijn, d: u32, goal: Goal, seed: u64, deadline: Option<Instant>, max_restarts: u64) -> Result<HeuristicOutcome> {
     let mut engine = Engine::new(g, d)?;
     engine.set_deadline(deadline);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -85,15 +78,10 @@ pub fn heuristic(
 pub fn random_sequence(q: u8, n: usize, length: usize, seed: u64) -> Result<Sequence> {
     let g = DeBruijn::new(q, n)?;
     if length < n || length > g.vertex_count() {
-        return Err(Error::InvalidParameter(format!(
-            "length {length} must be between n = {n} and q^n = {}",
-            g.vertex_count()
-        )));
+        return Err(Error::InvalidParameter(format!("length {length} must be between n = {n} and q^n = {}", g.vertex_count())));
     }
     let out = heuristic(&g, 1, Goal::Length(length), seed, None, 10_000)?;
-    out.sequence.ok_or_else(|| {
-        Error::NotFound(format!("no ({n},1)-sequence of length {length} found in {} restarts", out.restarts))
-    })
+    out.sequence.ok_or_else(|| Error::NotFound(format!("no ({n},1)-sequence of length {length} found in {} restarts", out.restarts)))
 }
 
 #[cfg(test)]

@@ -11,7 +11,7 @@
 //! - [`exact`]: a depth-first branch and bound that proves maxima;
 //! - [`lfsr`]: sequences of linear recurrences (m-sequences and their kin);
 //! - [`heuristic`]: randomised depth-first search for entries too large to prove;
-//! - [`search`]: the front door that runs one method or the best of them;
+//! - [`search`](mod@search): the front door that runs one method or the best of them;
 //! - [`table`]: the paper's Table 1, recomputed.
 
 pub mod bfs;
@@ -47,17 +47,13 @@ impl Sequence {
     /// symbol is not below the alphabet size.
     pub fn new(alphabet_size: u8, symbols: Vec<u8>) -> Result<Self> {
         if !(2..=MAX_ALPHABET).contains(&alphabet_size) {
-            return Err(Error::InvalidParameter(format!(
-                "alphabet size {alphabet_size} is outside 2..={MAX_ALPHABET}"
-            )));
+            return Err(Error::InvalidParameter(format!("alphabet size {alphabet_size} is outside 2..={MAX_ALPHABET}")));
         }
         if symbols.is_empty() {
             return Err(Error::InvalidSequence("the sequence is empty".into()));
         }
         if let Some((i, &s)) = symbols.iter().enumerate().find(|(_, &s)| s >= alphabet_size) {
-            return Err(Error::InvalidSequence(format!(
-                "symbol {s} at position {i} is outside the alphabet 0..{alphabet_size}"
-            )));
+            return Err(Error::InvalidSequence(format!("symbol {s} at position {i} is outside the alphabet 0..{alphabet_size}")));
         }
         Ok(Sequence { alphabet_size, symbols })
     }
@@ -72,9 +68,9 @@ impl Sequence {
             .chars()
             .enumerate()
             .map(|(i, c)| {
-                c.to_digit(10).map(|v| v as u8).ok_or_else(|| {
-                    Error::InvalidSequence(format!("character {c:?} at position {i} is not a digit"))
-                })
+                c.to_digit(10)
+                    .map(|v| v as u8)
+                    .ok_or_else(|| Error::InvalidSequence(format!("character {c:?} at position {i} is not a digit")))
             })
             .collect::<Result<Vec<u8>>>()?;
         Sequence::new(alphabet_size, symbols)
@@ -190,11 +186,7 @@ impl Windows {
         let bits = bits_per_symbol(seq.alphabet_size);
         let k = seq.len();
         let packed = (n > 0 && n as u32 * bits <= 64).then(|| {
-            let words = (0..k)
-                .map(|i| {
-                    (0..n).fold(0u64, |w, j| (w << bits) | u64::from(seq.symbols[(i + j) % k]))
-                })
-                .collect();
+            let words = (0..k).map(|i| (0..n).fold(0u64, |w, j| (w << bits) | u64::from(seq.symbols[(i + j) % k]))).collect();
             Packed { words, bits, low: low_bits_mask(n, bits) }
         });
         Windows { packed, symbols: seq.symbols.clone(), n }
@@ -217,8 +209,7 @@ impl Windows {
             Some(p) => nonzero_fields(p.words[i] ^ p.words[j], p.bits, p.low),
             None => {
                 let k = self.symbols.len();
-                (0..self.n).filter(|&t| self.symbols[(i + t) % k] != self.symbols[(j + t) % k]).count()
-                    as u32
+                (0..self.n).filter(|&t| self.symbols[(i + t) % k] != self.symbols[(j + t) % k]).count() as u32
             }
         }
     }

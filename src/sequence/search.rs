@@ -84,15 +84,7 @@ pub struct SearchConfig {
 impl SearchConfig {
     /// The longest binary `(n, d)`-sequence with `auto` and the default limit.
     pub fn longest(window: usize, min_distance: u32) -> Self {
-        SearchConfig {
-            alphabet_size: 2,
-            window,
-            min_distance,
-            length: None,
-            method: Method::Auto,
-            time_limit: DEFAULT_TIME_LIMIT,
-            seed: 0,
-        }
+        SearchConfig { alphabet_size: 2, window, min_distance, length: None, method: Method::Auto, time_limit: DEFAULT_TIME_LIMIT, seed: 0 }
     }
 }
 
@@ -151,9 +143,7 @@ pub fn search(config: &SearchConfig) -> Result<SearchResult> {
     let bound = upper_bound(q, n, d);
     if let Some(k) = config.length {
         if k < n || k > bound {
-            return Err(Error::InvalidParameter(format!(
-                "length {k} must be between n = {n} and the Singleton bound q^(n-d+1) = {bound}"
-            )));
+            return Err(Error::InvalidParameter(format!("length {k} must be between n = {n} and the Singleton bound q^(n-d+1) = {bound}")));
         }
     }
     let goal = config.length.map_or(Goal::Longest { known: 0 }, Goal::Length);

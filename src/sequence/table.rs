@@ -28,29 +28,15 @@ pub struct Cell {
 
 /// Computes the cells for windows `ns` and distances `ds` over `q` symbols,
 /// each with `time_limit`; `progress` is called after every cell.
-pub fn table(
-    q: u8,
-    ns: &[usize],
-    ds: &[u32],
-    time_limit: Duration,
-    seed: u64,
-    mut progress: impl FnMut(&Cell),
-) -> Vec<Cell> {
+pub fn table(q: u8, ns: &[usize], ds: &[u32], time_limit: Duration, seed: u64, mut progress: impl FnMut(&Cell)) -> Vec<Cell> {
     let mut cells = Vec::new();
     for &n in ns {
         for &d in ds {
             if d as usize > n {
                 continue;
             }
-            let config = SearchConfig {
-                alphabet_size: q,
-                window: n,
-                min_distance: d,
-                length: None,
-                method: Method::Auto,
-                time_limit,
-                seed,
-            };
+            let config =
+                SearchConfig { alphabet_size: q, window: n, min_distance: d, length: None, method: Method::Auto, time_limit, seed };
             let cell = match search(&config) {
                 Ok(r) => Cell {
                     n,

@@ -104,13 +104,17 @@ pub fn random_pose(camera: &Camera, board: &Board, rng: &mut impl rand::Rng) -> 
         // The board frame (x right, y down the drawing, z into it) starts
         // aligned with the camera's, so the camera sees the printed face
         // unmirrored; then spun about its normal and tilted.
-        let tilted = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(tilt_dir.cos(), tilt_dir.sin(), 0.0)), tilt);
+        let tilted =
+            UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(tilt_dir.cos(), tilt_dir.sin(), 0.0)), tilt);
         let rotation = tilted * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), spin);
         let translation = Vector3::new(nx * z, ny * z, z) - rotation * centre;
         let pose = Isometry3::from_parts(Translation3::from(translation), rotation);
         let inside = |p: Vector3<f64>| {
             let c = pose * Point3::from(p);
-            c.z > 0.05 && camera.project(&c.coords).is_some_and(|q| q.x >= 10.0 && q.y >= 10.0 && q.x <= f64::from(camera.width) - 11.0 && q.y <= f64::from(camera.height) - 11.0)
+            c.z > 0.05
+                && camera.project(&c.coords).is_some_and(|q| {
+                    q.x >= 10.0 && q.y >= 10.0 && q.x <= f64::from(camera.width) - 11.0 && q.y <= f64::from(camera.height) - 11.0
+                })
         };
         if outline.iter().all(|p| inside(*p)) {
             return Some(pose);

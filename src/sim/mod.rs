@@ -3,13 +3,13 @@
 //! codebooks on the tread — by ray casting with supersampling, adds the
 //! noise of [`noise`], and gives the exact truth in the readings schema.
 //!
-//! Frames: [`scene`]. Geometry and shading: [`render`] (private). The same
+//! Frames: [`scene`]. Geometry and shading: `render` (private). The same
 //! conventions as everywhere (docs/design.md): wheel angle `theta`, code
 //! coordinate `s` at body angle `2 pi s / K - theta`, strip 0 at `x = -w/2`.
 
-mod render;
 pub mod board;
 pub mod noise;
+mod render;
 pub mod scene;
 
 pub use noise::NoiseConfig;
@@ -113,8 +113,8 @@ impl Simulator {
         self.render_clean(state);
         let c = &self.camera;
         let pixels = noise::apply(&self.clean, c.width, c.height, &self.config.noise, rng)?;
-        let image = GrayImage::from_raw(c.width, c.height, pixels)
-            .ok_or_else(|| Error::InvalidParameter("image buffer size mismatch".into()))?;
+        let image =
+            GrayImage::from_raw(c.width, c.height, pixels).ok_or_else(|| Error::InvalidParameter("image buffer size mismatch".into()))?;
         let (truth, reader_poses) = self.truth(index, state, rng);
         Ok(SimFrame { image, truth, reader_poses })
     }
@@ -123,7 +123,16 @@ impl Simulator {
     /// With [`noise::apply`] this is [`Simulator::render`]'s image; apart, one
     /// clean render serves many noise levels (the evaluation).
     pub fn render_clean(&mut self, state: &FrameState) -> &[f32] {
-        render::render(&self.camera, &self.camera_from_world, &self.rig, &self.bitmaps, state, self.config.supersample, self.config.exposure_s, &mut self.clean);
+        render::render(
+            &self.camera,
+            &self.camera_from_world,
+            &self.rig,
+            &self.bitmaps,
+            state,
+            self.config.supersample,
+            self.config.exposure_s,
+            &mut self.clean,
+        );
         &self.clean
     }
 
@@ -151,7 +160,11 @@ impl Simulator {
                         if render::visible(&self.camera, cfw, &self.rig, state, rs.robot, &p, &w.up.into_inner()) {
                             WheelReading::with_angle(&w.name, WheelStatus::Ok, theta, 1.0)
                         } else {
-                            WheelReading { angle_rad: Some(theta.rem_euclid(std::f64::consts::TAU)), angle_deg: Some(theta.rem_euclid(std::f64::consts::TAU).to_degrees()), ..WheelReading::not_visible(&w.name) }
+                            WheelReading {
+                                angle_rad: Some(theta.rem_euclid(std::f64::consts::TAU)),
+                                angle_deg: Some(theta.rem_euclid(std::f64::consts::TAU).to_degrees()),
+                                ..WheelReading::not_visible(&w.name)
+                            }
                         }
                     })
                     .collect();

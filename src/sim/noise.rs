@@ -83,7 +83,10 @@ pub fn perturb_pose(pose: &CameraFromTag, noise: &NoiseConfig, rng: &mut impl Rn
     let dt = Vector3::from_fn(|_, _| gaussian(rng) * sigma_t);
     let dr = Vector3::from_fn(|_, _| gaussian(rng) * sigma_r);
     let iso = pose.isometry();
-    CameraFromTag::from_isometry(Isometry3::from_parts((iso.translation.vector + dt).into(), iso.rotation * UnitQuaternion::from_scaled_axis(dr)))
+    CameraFromTag::from_isometry(Isometry3::from_parts(
+        (iso.translation.vector + dt).into(),
+        iso.rotation * UnitQuaternion::from_scaled_axis(dr),
+    ))
 }
 
 /// Applies the image noise to a clean image (`[0, 1]`, row major) and

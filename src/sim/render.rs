@@ -6,7 +6,7 @@
 
 use super::scene::{FrameState, RobotState};
 use crate::camera::Camera;
-use crate::geometry::{CameraFromWorld, Transform, WorldFrame, TagFrame};
+use crate::geometry::{CameraFromWorld, TagFrame, Transform, WorldFrame};
 use crate::rig::{Rig, Robot, TAG_WHITE_BORDER};
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
@@ -89,9 +89,8 @@ pub(super) fn render(
     // per-pixel look at the horizon.
     let sees_ground = |x: u32, y: u32| world_from_camera.apply_vector(&camera.ray(f64::from(x), f64::from(y))).z < 0.0;
     let (wc, hc) = (camera.width - 1, camera.height - 1);
-    let all_ground = [(0, 0), (wc, 0), (0, hc), (wc, hc), (wc / 2, 0), (wc / 2, hc), (0, hc / 2), (wc, hc / 2)]
-        .iter()
-        .all(|&(x, y)| sees_ground(x, y));
+    let all_ground =
+        [(0, 0), (wc, 0), (0, hc), (wc, hc), (wc / 2, 0), (wc / 2, hc), (0, hc / 2), (wc, hc / 2)].iter().all(|&(x, y)| sees_ground(x, y));
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         let y = y as u32;
         for (x, px) in row.iter_mut().enumerate() {
@@ -155,11 +154,7 @@ fn hit_robot(o: &Point3<f64>, d: &Vector3<f64>, view: &RobotView, inst: &Instant
     };
     if let Some((t, axis)) = hit_box(o, d, &robot.body.min, &robot.body.max) {
         let p = o + d * t;
-        let v = if axis == 2 && p.z > robot.body.max.z - 1e-7 {
-            tag_top(robot, view.bitmap, p.x, p.y)
-        } else {
-            reflectance::BODY_SIDE
-        };
+        let v = if axis == 2 && p.z > robot.body.max.z - 1e-7 { tag_top(robot, view.bitmap, p.x, p.y) } else { reflectance::BODY_SIDE };
         take(t, v, &mut best);
     }
     for (k, wheel) in robot.wheels.iter().enumerate() {
@@ -308,7 +303,15 @@ fn pixel_bbox(camera: &Camera, cfw: &CameraFromWorld, robot: &Robot, state: &Rob
 /// camera at the frame time: in the image, facing the camera along the
 /// tread normal `normal_tag`, and not hidden by any body or wheel
 /// (occluders do not count: they hide, but the truth stays defined).
-pub(super) fn visible(camera: &Camera, cfw: &CameraFromWorld, rig: &Rig, frame: &FrameState, robot: usize, p_tag: &Point3<f64>, normal_tag: &Vector3<f64>) -> bool {
+pub(super) fn visible(
+    camera: &Camera,
+    cfw: &CameraFromWorld,
+    rig: &Rig,
+    frame: &FrameState,
+    robot: usize,
+    p_tag: &Point3<f64>,
+    normal_tag: &Vector3<f64>,
+) -> bool {
     let Some(state) = frame.robots.iter().find(|s| s.robot == robot) else { return false };
     let world_from_tag = state.world_from_tag;
     let p_world = world_from_tag.apply(p_tag);

@@ -91,9 +91,12 @@ pub fn in_view(camera: &Camera, cfw: &CameraFromWorld, rig: &Rig, robot: usize, 
     let r = &rig.robots[robot];
     outline(rig, robot).iter().all(|p| {
         let _ = r;
-        camera
-            .project(&cfw.apply(&pose.apply(p)).coords)
-            .is_some_and(|q| q.x >= BORDER_PX && q.y >= BORDER_PX && q.x <= f64::from(camera.width) - 1.0 - BORDER_PX && q.y <= f64::from(camera.height) - 1.0 - BORDER_PX)
+        camera.project(&cfw.apply(&pose.apply(p)).coords).is_some_and(|q| {
+            q.x >= BORDER_PX
+                && q.y >= BORDER_PX
+                && q.x <= f64::from(camera.width) - 1.0 - BORDER_PX
+                && q.y <= f64::from(camera.height) - 1.0 - BORDER_PX
+        })
     })
 }
 
@@ -106,7 +109,9 @@ fn outline(rig: &Rig, robot: usize) -> Vec<Point3<f64>> {
         hi = hi.sup(&(w.center + Vector3::repeat(w.radius)));
     }
     (0..8)
-        .map(|c| Point3::new(if c & 1 == 0 { lo.x } else { hi.x }, if c & 2 == 0 { lo.y } else { hi.y }, if c & 4 == 0 { lo.z } else { hi.z }))
+        .map(|c| {
+            Point3::new(if c & 1 == 0 { lo.x } else { hi.x }, if c & 2 == 0 { lo.y } else { hi.y }, if c & 4 == 0 { lo.z } else { hi.z })
+        })
         .collect()
 }
 
@@ -121,7 +126,9 @@ fn ground_box(camera: &Camera, cfw: &CameraFromWorld) -> (f64, f64, f64, f64) {
     let wfc = cfw.inverse();
     let o = wfc.apply(&Point3::origin());
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for (u, v) in [(0.0, 0.0), (f64::from(camera.width), 0.0), (0.0, f64::from(camera.height)), (f64::from(camera.width), f64::from(camera.height))] {
+    for (u, v) in
+        [(0.0, 0.0), (f64::from(camera.width), 0.0), (0.0, f64::from(camera.height)), (f64::from(camera.width), f64::from(camera.height))]
+    {
         let d = wfc.apply_vector(&camera.ray(u, v));
         let t = if d.z < -1e-6 { -o.z / d.z } else { 10.0 };
         let p = o + d * t.min(10.0);
@@ -178,7 +185,14 @@ fn occluders(rig: &Rig, robot: usize, p: f64, rng: &mut impl Rng) -> Vec<Sphere>
 ///
 /// # Errors
 /// When the robots cannot be fitted into the view.
-pub fn random_frame(camera: &Camera, cfw: &CameraFromWorld, rig: &Rig, options: &SceneOptions, time_s: f64, rng: &mut impl Rng) -> Result<FrameState> {
+pub fn random_frame(
+    camera: &Camera,
+    cfw: &CameraFromWorld,
+    rig: &Rig,
+    options: &SceneOptions,
+    time_s: f64,
+    rng: &mut impl Rng,
+) -> Result<FrameState> {
     let (x0, x1, y0, y1) = ground_box(camera, cfw);
     let mut robots: Vec<RobotState> = Vec::new();
     let mut placed: Vec<(f64, f64, f64)> = Vec::new();
@@ -276,9 +290,11 @@ pub fn trajectory(
                 break;
             }
         }
-        circles.push(found.ok_or_else(|| {
-            Error::InvalidParameter(format!("cannot fit a trajectory for robot {:?} into the view", rig.robots[k].name))
-        })?);
+        circles.push(
+            found.ok_or_else(|| {
+                Error::InvalidParameter(format!("cannot fit a trajectory for robot {:?} into the view", rig.robots[k].name))
+            })?,
+        );
     }
     let occl: Vec<Vec<Sphere>> = (0..rig.robots.len()).map(|k| occluders(rig, k, options.occlusion, rng)).collect();
     Ok((0..frames)
@@ -364,7 +380,11 @@ pub fn load_scene(path: &Path, rig: &Rig) -> Result<Vec<FrameState>> {
                 .robots
                 .iter()
                 .map(|r| {
-                    let k = rig.robots.iter().position(|x| x.name == r.name).ok_or_else(|| bad(format!("frame {f}: no robot {:?} in the rig", r.name)))?;
+                    let k = rig
+                        .robots
+                        .iter()
+                        .position(|x| x.name == r.name)
+                        .ok_or_else(|| bad(format!("frame {f}: no robot {:?} in the rig", r.name)))?;
                     let wheels = &rig.robots[k].wheels;
                     if let Some(name) = r.wheels.keys().find(|n| !wheels.iter().any(|w| &w.name == *n)) {
                         return Err(bad(format!("frame {f}: robot {:?} has no wheel {name:?}", r.name)));

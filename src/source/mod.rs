@@ -179,7 +179,10 @@ impl Source {
                 if !path.exists() {
                     return Err(Error::InvalidParameter(format!("{name}: no such device")));
                 }
-                let index: i32 = name.trim_start_matches("/dev/video").parse().map_err(|_| Error::InvalidParameter(format!("{name}: not a /dev/videoN device")))?;
+                let index: i32 = name
+                    .trim_start_matches("/dev/video")
+                    .parse()
+                    .map_err(|_| Error::InvalidParameter(format!("{name}: not a /dev/videoN device")))?;
                 let mut cap = VideoCapture::new(index, CAP_V4L2)?;
                 if !cap.is_opened()? {
                     return Err(Error::InvalidParameter(format!("{name}: the V4L2 device cannot be opened")));
@@ -303,7 +306,10 @@ impl Iterator for Prefetch {
         panicked.then(|| Frame {
             index: self.next_index,
             time_s: self.next_index as f64 / self.fps,
-            image: Err(Error::InvalidParameter(format!("frame {}: the frame reader stopped unexpectedly; the frames before it were read", self.next_index))),
+            image: Err(Error::InvalidParameter(format!(
+                "frame {}: the frame reader stopped unexpectedly; the frames before it were read",
+                self.next_index
+            ))),
         })
     }
 }
@@ -357,7 +363,10 @@ mod tests {
             files.push(p);
         }
         let input = Input::Images(files);
-        let plain: Vec<(u64, Option<u8>)> = Source::open(&input, 10.0, DeviceRequest::default()).unwrap().map(|f| (f.index, f.image.ok().map(|im| im.get_pixel(0, 0)[0]))).collect();
+        let plain: Vec<(u64, Option<u8>)> = Source::open(&input, 10.0, DeviceRequest::default())
+            .unwrap()
+            .map(|f| (f.index, f.image.ok().map(|im| im.get_pixel(0, 0)[0])))
+            .collect();
         let ahead = Source::open(&input, 10.0, DeviceRequest::default()).unwrap().prefetch(2);
         assert_eq!(ahead.len_hint(), Some(12));
         let read: Vec<(u64, Option<u8>)> = ahead.map(|f| (f.index, f.image.ok().map(|im| im.get_pixel(0, 0)[0]))).collect();
