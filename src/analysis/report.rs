@@ -4,13 +4,12 @@
 //! the error histogram. Charts are inline SVG from [`crate::analysis::plot`]; the page
 //! needs nothing from the network.
 
-use crate::analysis::compare::angle_diff;
+use crate::analysis::compare::{wheel_errors, FrameError};
 use crate::analysis::plot::{self, Chart, Series};
 use crate::error::Result;
 use crate::output::unwrap::series;
-use crate::output::{FrameReadings, WheelStatus};
+use crate::output::{FrameReadings, WheelKey, WheelStatus};
 use std::collections::HashMap;
-use std::f64::consts::TAU;
 
 /// Width of a histogram bin, bits.
 const BIN_BITS: f64 = 0.1;
@@ -45,18 +44,9 @@ pub fn html(
     bits_of: impl Fn(&str, &str) -> usize,
 ) -> Result<String> {
     let all = series(frames);
-    let truth_by: HashMap<(u64, String), f64> = truth
-        .into_iter()
-        .flatten()
-        .flat_map(|f| {
-            f.robots.iter().flat_map(move |r| {
-                r.wheels
-                    .iter()
-                    .filter(|w| w.status == WheelStatus::Ok)
-                    .filter_map(move |w| w.angle_rad.map(|a| ((f.frame, format!("{}/{}", r.name, w.name)), a)))
-            })
-        })
-        .collect();
+    // Against the truth: the same scoring as `codewheel compare`.
+    let errors_of: HashMap<WheelKey, Vec<FrameError>> =
+        truth.map(|t| wheel_errors(t, frames, &bits_of)).unwrap_or_default().into_iter().collect();
     let skipped = frames.iter().filter(|f| f.error.is_some()).count();
     let (t0, t1) = range(frames.iter().map(|f| f.time_s));
     let mut body = format!(
@@ -70,15 +60,13 @@ pub fn html(
         if truth.is_some() { " Compared with a truth file: a reading is correct within one bit (2 pi / K)." } else { "" }
     );
     for key in all.keys() {
-        body += &format!("<li><a href=\"#{0}\">{0}</a></li>\n", escape(key));
+        body += &format!("<li><a href=\"#{0}\">{0}</a></li>\n", escape(&key.to_string()));
     }
     body += "</ul>\n";
     for (key, points) in &all {
-        let (robot, wheel) = key.split_once('/').unwrap_or((key.as_str(), ""));
-        let k = bits_of(robot, wheel).max(1) as f64;
         let count = |s: WheelStatus| points.iter().filter(|p| p.status == s).count();
         let aliased: Vec<u64> = points.iter().filter(|p| p.reading.is_some_and(|(_, u)| u.maybe_aliased)).map(|p| p.frame).collect();
-        body += &format!("<section id=\"{0}\">\n<h2>{0}</h2>\n", escape(key));
+        body += &format!("<section id=\"{0}\">\n<h2>{0}</h2>\n", escape(&key.to_string()));
         body += &format!(
             "<table><tr><th>frames with the robot</th><th>ok</th><th>low confidence</th><th>not visible</th><th>turns (last - first)</th><th>steps that may have aliased</th></tr>\n<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr></table>\n",
             points.len(),
@@ -112,10 +100,7 @@ pub fn html(
         };
         body += &plot::svg(&chart)?;
         if truth.is_some() {
-            let errors: Vec<Option<f64>> = points
-                .iter()
-                .filter_map(|p| truth_by.get(&(p.frame, key.clone())).map(|t| p.reading.map(|(a, _)| angle_diff(a, *t) * k / TAU)))
-                .collect();
+            let errors: Vec<Option<f64>> = errors_of.get(key).map(|v| v.iter().map(|e| e.bits).collect()).unwrap_or_default();
             let read: Vec<f64> = errors.iter().flatten().copied().collect();
             let correct = read.iter().filter(|e| e.abs() <= 1.0).count();
             let mut sorted: Vec<f64> = read.iter().map(|e| e.abs()).collect();

@@ -73,7 +73,7 @@ pub struct McapRecorder {
     tag_channels: BTreeMap<String, u16>,
     image_channel: Option<u16>,
     readings_channel: u16,
-    unwrappers: BTreeMap<String, Unwrapper>,
+    unwrappers: BTreeMap<super::WheelKey, Unwrapper>,
     sequence: u32,
     last_time: u64,
 }
@@ -139,9 +139,10 @@ impl McapRecorder {
         for r in &frame.robots {
             for w in &r.wheels {
                 let Some(a) = w.read_angle() else { continue };
-                let name = format!("{}/{}", r.name, w.name);
-                let u = self.unwrappers.entry(name.clone()).or_default().push(frame.frame, frame.time_s, a);
-                names.push(name);
+                let key = super::WheelKey::new(&r.name, &w.name);
+                // The joint's name in JointState: `robot/wheel`.
+                names.push(key.to_string());
+                let u = self.unwrappers.entry(key).or_default().push(frame.frame, frame.time_s, a);
                 positions.push(u.position);
                 velocities.push(u.velocity.unwrap_or(f64::NAN));
             }

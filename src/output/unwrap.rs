@@ -9,7 +9,7 @@
 //! across frames where the wheel was not read, are flagged as possibly
 //! aliased.
 
-use crate::output::{FrameReadings, WheelStatus};
+use crate::output::{FrameReadings, WheelKey, WheelStatus};
 use std::collections::BTreeMap;
 use std::f64::consts::{PI, TAU};
 
@@ -81,15 +81,15 @@ pub struct SeriesPoint {
     pub reading: Option<(f64, Unwrapped)>,
 }
 
-/// Every wheel's series over `frames`, keyed by `robot/wheel`: a point per
+/// Every wheel's series over `frames`, keyed by its robot and name: a point per
 /// frame in which the wheel's robot was seen.
-pub fn series(frames: &[FrameReadings]) -> BTreeMap<String, Vec<SeriesPoint>> {
-    let mut out: BTreeMap<String, Vec<SeriesPoint>> = BTreeMap::new();
-    let mut unwrappers: BTreeMap<String, Unwrapper> = BTreeMap::new();
+pub fn series(frames: &[FrameReadings]) -> BTreeMap<WheelKey, Vec<SeriesPoint>> {
+    let mut out: BTreeMap<WheelKey, Vec<SeriesPoint>> = BTreeMap::new();
+    let mut unwrappers: BTreeMap<WheelKey, Unwrapper> = BTreeMap::new();
     for f in frames {
         for r in &f.robots {
             for w in &r.wheels {
-                let key = format!("{}/{}", r.name, w.name);
+                let key = WheelKey::new(&r.name, &w.name);
                 let reading = w.read_angle().map(|a| (a, unwrappers.entry(key.clone()).or_default().push(f.frame, f.time_s, a)));
                 out.entry(key).or_default().push(SeriesPoint {
                     frame: f.frame,
