@@ -327,10 +327,13 @@ impl Decoder {
     }
 
     /// Decodes a window: `values` strip-major (`p bits` a strip), `valid` the mask.
-    /// `None` when the samples carry no contrast.
+    /// `None` when the samples carry no contrast, or when `values` and
+    /// `valid` do not hold the decoder's window (`p bits` samples a strip).
     pub fn decode(&mut self, values: &[f32], valid: &[bool]) -> Option<Decoded> {
         let len = self.samples_per_strip();
-        debug_assert_eq!(values.len(), len * self.templates.len());
+        if values.len() != len * self.templates.len() || valid.len() != values.len() {
+            return None;
+        }
         self.centre(values, valid)?;
         let pk = self.per_bit * self.k;
         self.scores.iter_mut().for_each(|s| *s = 0.0);

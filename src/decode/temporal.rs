@@ -55,9 +55,13 @@ impl AngleFilter {
     /// `2 pi i / bins`) and returns the filtered angle in bins, refined
     /// between bins, with a confidence in `[0, 1]` (the posterior margin to
     /// the best bin more than `bins / K`-ish away, scaled like the decoder's).
-    pub fn update(&mut self, log_likelihood: &[f32]) -> (f64, f64) {
+    /// `None`, the filter unchanged, when `log_likelihood` does not hold one
+    /// value a bin.
+    pub fn update(&mut self, log_likelihood: &[f32]) -> Option<(f64, f64)> {
         let n = self.bins;
-        assert_eq!(log_likelihood.len(), n, "log-likelihood over {} bins, filter of {n}", log_likelihood.len());
+        if log_likelihood.len() != n {
+            return None;
+        }
         if self.log_post.is_empty() {
             self.log_post = log_likelihood.to_vec();
         } else {
@@ -111,7 +115,7 @@ impl AngleFilter {
             }
         }
         self.last = Some(estimate);
-        (estimate, confidence)
+        Some((estimate, confidence))
     }
 }
 
@@ -135,6 +139,13 @@ mod tests {
     }
 
     #[test]
+    fn a_likelihood_of_the_wrong_length_is_refused_and_changes_nothing() {
+        let mut f = AngleFilter::new(850, 8, 1);
+        assert!(f.update(&[0.0; 10]).is_none());
+        assert!(!f.is_tracking());
+    }
+
+    #[test]
     fn follows_a_turning_wheel_through_decoys() {
         let n = 510;
         let mut f = AngleFilter::new(n, 30, 4);
@@ -143,7 +154,7 @@ mod tests {
             angle = (angle + 4.5f64).rem_euclid(n as f64);
             // Every third frame a decoy far away scores higher than the truth.
             let decoy = (frame % 3 == 2).then_some((((angle as usize) + 200) % n, 6.0));
-            let (est, conf) = f.update(&ll(n, angle, decoy));
+            let (est, conf) = f.update(&ll(n, angle, decoy)).unwrap();
             let err = (est - angle + n as f64 / 2.0).rem_euclid(n as f64) - n as f64 / 2.0;
             if frame >= 2 {
                 assert!(err.abs() < 1.0, "frame {frame}: estimate {est} for {angle}");
@@ -156,13 +167,13 @@ mod tests {
     fn a_single_frame_is_its_own_likelihood_and_reset_forgets() {
         let n = 100;
         let mut f = AngleFilter::new(n, 10, 2);
-        let (est, _) = f.update(&ll(n, 42.3, None));
+        let (est, _) = f.update(&ll(n, 42.3, None)).unwrap();
         assert!((est - 42.3).abs() < 0.1, "{est}");
         assert!(f.is_tracking());
         f.reset();
         assert!(!f.is_tracking());
         // After a reset a far jump is taken at once.
-        let (est, _) = f.update(&ll(n, 90.0, None));
+        let (est, _) = f.update(&ll(n, 90.0, None)).unwrap();
         assert!((est - 90.0).abs() < 0.1, "{est}");
     }
 
@@ -176,7 +187,7 @@ mod tests {
         // The wheel was really elsewhere (a slip the model does not allow).
         let mut last = 0.0;
         for _ in 0..30 {
-            last = f.update(&ll(n, 150.0, None)).0;
+            last = f.update(&ll(n, 150.0, None)).unwrap().0;
         }
         assert!((last - 150.0).abs() < 1.0, "{last}");
     }

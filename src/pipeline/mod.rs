@@ -199,7 +199,13 @@ pub fn read_wheel(
             let off = (offset as i64).rem_euclid(pk as i64) as usize;
             scratch.rolled.clear();
             scratch.rolled.extend((0..pk).map(|i| scratch.likelihood[(i + off) % pk]));
-            let (bin, confidence) = filter.update(&scratch.rolled);
+            let Some((bin, confidence)) = filter.update(&scratch.rolled) else {
+                filter.reset();
+                return (
+                    WheelReading::with_angle(&wheel.name, status(d.confidence), decoder.angle(&d, window.alpha_start), d.confidence),
+                    window,
+                );
+            };
             let theta = (TAU * (bin + offset - exact) / pk as f64).rem_euclid(TAU);
             let confidence = confidence.max(d.confidence);
             WheelReading::with_angle(&wheel.name, status(confidence), theta, confidence)
@@ -364,7 +370,7 @@ impl Pipeline {
         let poses = self.robot_poses(frame, image)?;
         let mut robots = Vec::with_capacity(poses.len());
         for (k, pose) in poses {
-            let wheels = self.read_robot(k, &pose.pose, image);
+            let Some(wheels) = self.read_robot(k, &pose.pose, image) else { continue };
             let (rvec, tvec) = pose.pose.rvec_tvec();
             robots.push(RobotReading {
                 name: self.rig.robots[k].name.clone(),
@@ -413,8 +419,9 @@ impl Pipeline {
 
     /// Reads the wheels of robot `k` (rig order) posed at `pose`: the part of
     /// the pipeline after the tag (the paper's evaluation gives the pose).
-    pub fn read_robot(&mut self, k: usize, pose: &CameraFromTag, image: &GrayImage) -> Vec<WheelReading> {
-        let robot = &self.rig.robots[k];
+    /// `None` when the rig has no robot `k`.
+    pub fn read_robot(&mut self, k: usize, pose: &CameraFromTag, image: &GrayImage) -> Option<Vec<WheelReading>> {
+        let robot = self.rig.robots.get(k)?;
         let mut out = Vec::with_capacity(robot.wheels.len());
         for (wi, wheel) in robot.wheels.iter().enumerate() {
             let t = Instant::now();
@@ -438,7 +445,7 @@ impl Pipeline {
                 hook(Stage::Wheel, t.elapsed());
             }
         }
-        out
+        Some(out)
     }
 }
 
