@@ -29,6 +29,16 @@ fn a_printed_tag_reads_back_with_its_printed_top_left_as_corner_0() {
     assert!((edge - 0.04 / 0.0254 * 300.0).abs() < 2.0, "edge {edge} px");
     assert!(c[0][0] < c[1][0] && c[0][1] < c[3][1], "corner 0 is not the printed top-left: {c:?}");
     assert!((c[1][1] - c[0][1]).abs() < 1.0 && (c[2][0] - c[1][0]).abs() < 1.0, "{c:?}");
+    // Where the page puts the black square's top-left corner: the ring (10
+    // cells of 5 mm) centred on a 100 mm page, 8 mm from the top, one cell in.
+    let px = 300.0 / 0.0254;
+    let truth = [(0.025 + 0.005) * px - 0.5, (0.008 + 0.005) * px - 0.5];
+    let off = |c: &[f64; 2]| (c[0] - truth[0]).hypot(c[1] - truth[1]);
+    assert!(off(&c[0]) < 0.3, "corner 0 at {:?}, the page puts it at {truth:?}", c[0]);
+    // AprilTag's reference settings (no edge refinement) land further off.
+    let v: serde_json::Value = serde_json::from_str(&ok(&["detect", s(&png), "--json", "--no-refine-edges"])).unwrap();
+    let p = &v["tags"][0]["corners"][0];
+    assert!(off(&[p[0].as_f64().unwrap(), p[1].as_f64().unwrap()]) > off(&c[0]));
     // Bad ids and sizes, and a size without a tag.
     let err = fails(&["print", "--tag", "587", "--size", "0.05", "--out", s(&svg)]);
     assert!(err.contains("587") && err.contains("586"), "{err}");

@@ -303,13 +303,28 @@ impl Artwork {
         match ext.as_deref() {
             Some("svg") => write(self.to_svg().as_bytes()),
             Some("pdf") => write(&self.to_pdf()),
-            Some("png") => {
-                let img = self.to_png(dpi)?;
-                img.save(path).map_err(|source| Error::Image { path: path.to_path_buf(), source })
-            }
+            Some("png") => save_page_png(path, &self.to_png(dpi)?, dpi),
             _ => Err(Error::InvalidParameter(format!("{}: unknown artwork format (use .svg, .pdf or .png)", path.display()))),
         }
     }
+}
+
+/// Writes a grey page as PNG with its resolution (`pHYs`, pixels a metre),
+/// so that image and print tools size it true at 100%.
+///
+/// # Errors
+/// When the file cannot be written.
+pub fn save_page_png(path: &Path, image: &GrayImage, dpi: f64) -> Result<()> {
+    let bad = |e: png::EncodingError| Error::io(path, std::io::Error::other(e));
+    let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), image.width(), image.height());
+    encoder.set_color(png::ColorType::Grayscale);
+    encoder.set_depth(png::BitDepth::Eight);
+    let per_metre = (dpi / METRES_PER_INCH).round() as u32;
+    encoder.set_pixel_dims(Some(png::PixelDimensions { xppu: per_metre, yppu: per_metre, unit: png::Unit::Meter }));
+    let mut writer = encoder.write_header().map_err(bad)?;
+    writer.write_image_data(image.as_raw()).map_err(bad)?;
+    writer.finish().map_err(bad)
 }
 
 /// A PDF file of `objects` (numbered from 1; object 1 the catalogue), with

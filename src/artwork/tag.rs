@@ -39,8 +39,8 @@ const MIN_PAGE_W_M: f64 = 0.1;
 /// One thing drawn on the page (metres, origin top-left, y down).
 #[derive(Clone, Debug)]
 enum Shape {
-    /// A filled rectangle of grey `g` (0 black, 1 white).
-    Rect { x: f64, y: f64, w: f64, h: f64, g: f64 },
+    /// A filled black rectangle.
+    Rect { x: f64, y: f64, w: f64, h: f64 },
     /// A filled black triangle.
     Triangle([(f64, f64); 3]),
     /// Black text with its baseline's left end at `(x, y)`.
@@ -77,7 +77,7 @@ impl TagArtwork {
         // The tag, one rectangle per black cell (the ring and white cells are the paper).
         for (x, y, p) in image.enumerate_pixels() {
             if p[0] < 128 {
-                shapes.push(Shape::Rect { x: x0 + f64::from(x) * cell, y: y0 + f64::from(y) * cell, w: cell, h: cell, g: 0.0 });
+                shapes.push(Shape::Rect { x: x0 + f64::from(x) * cell, y: y0 + f64::from(y) * cell, w: cell, h: cell });
             }
         }
         // Ticks on the centre lines, outside the ring.
@@ -85,16 +85,16 @@ impl TagArtwork {
         let (near, far) = (ring / 2.0 + TICK_GAP_M, ring / 2.0 + TICK_GAP_M + TICK_LEN_M);
         for side in [-1.0, 1.0] {
             let (a, b) = if side < 0.0 { (-far, -near) } else { (near, far) };
-            shapes.push(Shape::Rect { x: cx - LINE_M / 2.0, y: cy + a, w: LINE_M, h: b - a, g: 0.0 });
-            shapes.push(Shape::Rect { x: cx + a, y: cy - LINE_M / 2.0, w: b - a, h: LINE_M, g: 0.0 });
+            shapes.push(Shape::Rect { x: cx - LINE_M / 2.0, y: cy + a, w: LINE_M, h: b - a });
+            shapes.push(Shape::Rect { x: cx + a, y: cy - LINE_M / 2.0, w: b - a, h: LINE_M });
         }
         // The caption band: the frame's axes, then two lines of text.
         let band = y0 + ring + TICK_GAP_M + TICK_LEN_M + 0.002;
         let (ox, oy) = (x0.min(MARGIN_M) + 0.002, band + ARROW_M + 0.001);
         let head = 0.0018;
-        shapes.push(Shape::Rect { x: ox - LINE_M / 2.0, y: oy - LINE_M / 2.0, w: ARROW_M - head, h: LINE_M, g: 0.0 });
+        shapes.push(Shape::Rect { x: ox - LINE_M / 2.0, y: oy - LINE_M / 2.0, w: ARROW_M - head, h: LINE_M });
         shapes.push(Shape::Triangle([(ox + ARROW_M, oy), (ox + ARROW_M - head, oy - head / 2.5), (ox + ARROW_M - head, oy + head / 2.5)]));
-        shapes.push(Shape::Rect { x: ox - LINE_M / 2.0, y: oy - ARROW_M + head, w: LINE_M, h: ARROW_M - head + LINE_M / 2.0, g: 0.0 });
+        shapes.push(Shape::Rect { x: ox - LINE_M / 2.0, y: oy - ARROW_M + head, w: LINE_M, h: ARROW_M - head + LINE_M / 2.0 });
         shapes.push(Shape::Triangle([(ox, oy - ARROW_M), (ox - head / 2.5, oy - ARROW_M + head), (ox + head / 2.5, oy - ARROW_M + head)]));
         shapes.push(Shape::Text { x: ox + ARROW_M + 0.0008, y: oy + TEXT_M * 0.35, size: TEXT_M, text: "x".into() });
         shapes.push(Shape::Text { x: ox - TEXT_M * 0.3, y: oy - ARROW_M - 0.0008, size: TEXT_M, text: "y".into() });
@@ -135,11 +135,10 @@ impl TagArtwork {
         let _ = writeln!(s, r#"<g shape-rendering="crispEdges">"#);
         for shape in &self.shapes {
             match shape {
-                Shape::Rect { x, y, w, h, g } => {
-                    let v = (g * 255.0).round() as u8;
+                Shape::Rect { x, y, w, h } => {
                     let _ = writeln!(
                         s,
-                        r#"<rect x="{:.4}" y="{:.4}" width="{:.4}" height="{:.4}" fill="rgb({v},{v},{v})"/>"#,
+                        r#"<rect x="{:.4}" y="{:.4}" width="{:.4}" height="{:.4}" fill="black"/>"#,
                         mm(*x),
                         mm(*y),
                         mm(*w),
@@ -178,12 +177,18 @@ impl TagArtwork {
     pub fn to_pdf(&self) -> Vec<u8> {
         let pt = |v: f64| v / METRES_PER_INCH * 72.0;
         let (w, h) = (pt(self.page_w), pt(self.page_h));
-        let mut c = String::new();
+        // The rectangles (all black) as one path filled once: renderers that
+        // anti-alias each fill apart would show hairlines between cells.
+        let mut c = String::from("0 g\n");
+        for shape in &self.shapes {
+            if let Shape::Rect { x, y, w: rw, h: rh, .. } = shape {
+                let _ = writeln!(c, "{:.3} {:.3} {:.3} {:.3} re", pt(*x), h - pt(y + rh), pt(*rw), pt(*rh));
+            }
+        }
+        c.push_str("f\n");
         for shape in &self.shapes {
             match shape {
-                Shape::Rect { x, y, w: rw, h: rh, g } => {
-                    let _ = writeln!(c, "{g:.3} g {:.3} {:.3} {:.3} {:.3} re f", pt(*x), h - pt(y + rh), pt(*rw), pt(*rh));
-                }
+                Shape::Rect { .. } => {}
                 Shape::Triangle(p) => {
                     let _ = writeln!(
                         c,
@@ -226,14 +231,14 @@ impl TagArtwork {
         let overlap = |a0: f64, a1: f64, b0: f64, b1: f64| (a1.min(b1) - a0.max(b0)).max(0.0);
         for shape in &self.shapes {
             match shape {
-                Shape::Rect { x, y, w, h, g } => {
+                Shape::Rect { x, y, w, h } => {
                     let (x0, x1, y0, y1) = (x * px, (x + w) * px, y * px, (y + h) * px);
                     for yy in (y0.floor().max(0.0) as u32)..(y1.ceil() as u32).min(hp) {
                         for xx in (x0.floor().max(0.0) as u32)..(x1.ceil() as u32).min(wp) {
                             let a =
                                 overlap(f64::from(xx), f64::from(xx) + 1.0, x0, x1) * overlap(f64::from(yy), f64::from(yy) + 1.0, y0, y1);
                             let i = yy as usize * wp as usize + xx as usize;
-                            ink[i] = (ink[i] + a * (1.0 - g)).min(1.0);
+                            ink[i] = (ink[i] + a).min(1.0);
                         }
                     }
                 }
@@ -307,7 +312,7 @@ impl TagArtwork {
         match ext.as_deref() {
             Some("svg") => write(self.to_svg().as_bytes()),
             Some("pdf") => write(&self.to_pdf()),
-            Some("png") => self.to_png(dpi)?.save(path).map_err(|source| Error::Image { path: path.to_path_buf(), source }),
+            Some("png") => super::save_page_png(path, &self.to_png(dpi)?, dpi),
             _ => Err(Error::InvalidParameter(format!("{}: unknown format (use .svg, .pdf or .png)", path.display()))),
         }
     }

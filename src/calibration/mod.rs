@@ -261,7 +261,7 @@ impl Board {
                 let (pw, ph) = self.page_m();
                 write(&crate::artwork::image_pdf(&self.page_image(dpi)?, pw, ph))
             }
-            Some("png") => self.page_image(dpi)?.save(path).map_err(|source| Error::Image { path: path.to_path_buf(), source }),
+            Some("png") => crate::artwork::save_page_png(path, &self.page_image(dpi)?, dpi),
             _ => Err(Error::InvalidParameter(format!("{}: unknown format (use .svg, .pdf or .png)", path.display()))),
         }
     }

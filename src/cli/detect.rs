@@ -33,6 +33,11 @@ pub struct DetectArgs {
     /// AprilTag's own floor, for tags in deep shadow.
     #[arg(long, default_value = "auto")]
     min_contrast: String,
+    /// Leave AprilTag's edge refinement off (AprilTag's reference settings;
+    /// by default the quad edges are snapped to the image's gradients, which
+    /// puts corners about twice as close to the truth).
+    #[arg(long)]
+    no_refine_edges: bool,
 }
 
 pub fn run(a: DetectArgs) -> Result<()> {
@@ -45,8 +50,11 @@ pub fn run(a: DetectArgs) -> Result<()> {
         }
     }
     let camera = a.calib.as_ref().map(Camera::load).transpose()?;
-    let config =
-        ApriltagConfig { min_contrast: a.min_contrast.parse::<MinContrast>().context("--min-contrast")?, ..ApriltagConfig::default() };
+    let config = ApriltagConfig {
+        min_contrast: a.min_contrast.parse::<MinContrast>().context("--min-contrast")?,
+        refine_edges: !a.no_refine_edges,
+        ..ApriltagConfig::default()
+    };
     let mut det = TagDetector::with_config(a.detector.parse::<DetectorKind>()?, config)?;
     let mut failed = 0;
     for path in &a.images {

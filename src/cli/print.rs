@@ -52,7 +52,7 @@ pub fn run(a: PrintArgs) -> Result<()> {
         for out in &a.out {
             art.save(out, a.dpi)?;
             println!(
-                "wrote {} (tag {id}, {:.1} mm; page {:.0} x {:.0} mm; print at 100%, no fitting)",
+                "wrote {} (tag {id}, {:.1} mm; page {:.1} x {:.1} mm; print at 100%, no fitting)",
                 out.display(),
                 size * 1e3,
                 w * 1e3,
