@@ -224,14 +224,7 @@ impl Artwork {
                 pdf_escape(text)
             );
         }
-        let objects = [
-            "<< /Type /Catalog /Pages 2 0 R >>".to_string(),
-            "<< /Type /Pages /Kids [3 0 R] /Count 1 >>".to_string(),
-            format!("<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {w:.3} {h:.3}] /Contents 4 0 R /Resources << /Font << /F1 5 0 R >> >> >>"),
-            format!("<< /Length {} >>\nstream\n{content}endstream", content.len()),
-            "<< /Type /Font /Subtype /Type1 /BaseFont /Helvetica >>".to_string(),
-        ];
-        pdf_file(&objects.map(String::into_bytes))
+        vector_pdf(w, h, &content)
     }
 
     /// The artwork rasterised at `dpi`: each pixel is the exact area average
@@ -298,14 +291,30 @@ impl Artwork {
     /// # Errors
     /// On an unknown extension or a failed write.
     pub fn save(&self, path: &Path, dpi: f64) -> Result<()> {
-        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-        let write = |bytes: &[u8]| std::fs::write(path, bytes).map_err(|e| Error::io(path, e));
-        match ext.as_deref() {
-            Some("svg") => write(self.to_svg().as_bytes()),
-            Some("pdf") => write(&self.to_pdf()),
-            Some("png") => save_page_png(path, &self.to_png(dpi)?, dpi),
-            _ => Err(Error::InvalidParameter(format!("{}: unknown artwork format (use .svg, .pdf or .png)", path.display()))),
-        }
+        save_page(path, dpi, || Ok(self.to_svg()), || Ok(self.to_pdf()), || self.to_png(dpi))
+    }
+}
+
+/// Writes a page to `path` in the format its extension names: `.svg`,
+/// `.pdf`, or `.png` at `dpi` (with its resolution), drawn by the matching
+/// closure.
+///
+/// # Errors
+/// On an unknown extension, a page that cannot be drawn, or a failed write.
+pub(crate) fn save_page(
+    path: &Path,
+    dpi: f64,
+    svg: impl FnOnce() -> Result<String>,
+    pdf: impl FnOnce() -> Result<Vec<u8>>,
+    png: impl FnOnce() -> Result<GrayImage>,
+) -> Result<()> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let write = |bytes: &[u8]| std::fs::write(path, bytes).map_err(|e| Error::io(path, e));
+    match ext.as_deref() {
+        Some("svg") => write(svg()?.as_bytes()),
+        Some("pdf") => write(&pdf()?),
+        Some("png") => save_page_png(path, &png()?, dpi),
+        _ => Err(Error::InvalidParameter(format!("{}: unknown format (use .svg, .pdf or .png)", path.display()))),
     }
 }
 
@@ -325,6 +334,19 @@ pub fn save_page_png(path: &Path, image: &GrayImage, dpi: f64) -> Result<()> {
     let mut writer = encoder.write_header().map_err(bad)?;
     writer.write_image_data(image.as_raw()).map_err(bad)?;
     writer.finish().map_err(bad)
+}
+
+/// A one-page PDF of `w x h` points whose page is drawn by `content` (PDF
+/// operators; `/F1` is Helvetica).
+pub(crate) fn vector_pdf(w: f64, h: f64, content: &str) -> Vec<u8> {
+    let objects = [
+        "<< /Type /Catalog /Pages 2 0 R >>".to_string(),
+        "<< /Type /Pages /Kids [3 0 R] /Count 1 >>".to_string(),
+        format!("<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {w:.3} {h:.3}] /Contents 4 0 R /Resources << /Font << /F1 5 0 R >> >> >>"),
+        format!("<< /Length {} >>\nstream\n{content}endstream", content.len()),
+        "<< /Type /Font /Subtype /Type1 /BaseFont /Helvetica >>".to_string(),
+    ];
+    pdf_file(&objects.map(String::into_bytes))
 }
 
 /// A PDF file of `objects` (numbered from 1; object 1 the catalogue), with

@@ -10,7 +10,7 @@
 //! PNG rasterised with exact area coverage (the caption's text with the
 //! compiled-in DejaVu font).
 
-use super::{pdf_escape, pdf_file, xml_escape, METRES_PER_INCH};
+use super::{pdf_escape, xml_escape, METRES_PER_INCH};
 use crate::error::{Error, Result};
 use crate::fiducial::{tag_image, TAG_IMAGE_SIDE};
 use image::{GrayImage, Luma};
@@ -206,14 +206,7 @@ impl TagArtwork {
                 }
             }
         }
-        let objects = [
-            "<< /Type /Catalog /Pages 2 0 R >>".to_string(),
-            "<< /Type /Pages /Kids [3 0 R] /Count 1 >>".to_string(),
-            format!("<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {w:.3} {h:.3}] /Contents 4 0 R /Resources << /Font << /F1 5 0 R >> >> >>"),
-            format!("<< /Length {} >>\nstream\n{c}endstream", c.len()),
-            "<< /Type /Font /Subtype /Type1 /BaseFont /Helvetica >>".to_string(),
-        ];
-        pdf_file(&objects.map(String::into_bytes))
+        super::vector_pdf(w, h, &c)
     }
 
     /// The page rasterised at `dpi`: rectangles with exact area coverage,
@@ -307,14 +300,7 @@ impl TagArtwork {
     /// # Errors
     /// On an unknown extension or a failed write.
     pub fn save(&self, path: &Path, dpi: f64) -> Result<()> {
-        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-        let write = |bytes: &[u8]| std::fs::write(path, bytes).map_err(|e| Error::io(path, e));
-        match ext.as_deref() {
-            Some("svg") => write(self.to_svg().as_bytes()),
-            Some("pdf") => write(&self.to_pdf()),
-            Some("png") => super::save_page_png(path, &self.to_png(dpi)?, dpi),
-            _ => Err(Error::InvalidParameter(format!("{}: unknown format (use .svg, .pdf or .png)", path.display()))),
-        }
+        super::save_page(path, dpi, || Ok(self.to_svg()), || Ok(self.to_pdf()), || self.to_png(dpi))
     }
 }
 

@@ -253,17 +253,14 @@ impl Board {
     /// # Errors
     /// On an unknown extension or a failed write.
     pub fn save_page(&self, path: &std::path::Path, dpi: f64) -> Result<()> {
-        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-        let write = |bytes: &[u8]| std::fs::write(path, bytes).map_err(|e| Error::io(path, e));
-        match ext.as_deref() {
-            Some("svg") => write(self.page_svg()?.as_bytes()),
-            Some("pdf") => {
-                let (pw, ph) = self.page_m();
-                write(&crate::artwork::image_pdf(&self.page_image(dpi)?, pw, ph))
-            }
-            Some("png") => crate::artwork::save_page_png(path, &self.page_image(dpi)?, dpi),
-            _ => Err(Error::InvalidParameter(format!("{}: unknown format (use .svg, .pdf or .png)", path.display()))),
-        }
+        let (pw, ph) = self.page_m();
+        crate::artwork::save_page(
+            path,
+            dpi,
+            || self.page_svg(),
+            || Ok(crate::artwork::image_pdf(&self.page_image(dpi)?, pw, ph)),
+            || self.page_image(dpi),
+        )
     }
 
     /// Where the board's corners are in a grey `image`: (index into
