@@ -333,12 +333,22 @@ pub struct Calibration {
     pub camera: Camera,
     /// RMS reprojection error over the views used, pixels.
     pub rms_px: f64,
-    /// Per view (in input order): its name, its RMS error in the first
-    /// calibration, whether it was used in the final one.
-    pub views: Vec<(String, f64, bool)>,
+    /// Per view, in input order: how it fitted.
+    pub views: Vec<ViewFit>,
     /// Image corners (top-left, top-right, bottom-right, bottom-left) that
     /// no view's board reached (the outer ninth of the image on both axes).
     pub uncovered: Vec<&'static str>,
+}
+
+/// How one view fitted the calibration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ViewFit {
+    /// The view's name (its file, or its frame).
+    pub name: String,
+    /// Its RMS reprojection error in the first calibration, pixels.
+    pub rms_px: f64,
+    /// Whether it was kept for the final calibration.
+    pub used: bool,
 }
 
 /// Calibrates a `width x height` camera from `views` of `board`; `fix_k3`
@@ -427,7 +437,7 @@ pub fn calibrate(board: &Board, views: &[View], width: u32, height: u32, fix_k3:
     }
     let names = ["top-left", "top-right", "bottom-right", "bottom-left"];
     let uncovered = names.iter().zip(seen).filter(|(_, s)| !s).map(|(n, _)| *n).collect();
-    let views = views.iter().zip(first).zip(used).map(|((v, e), u)| (v.name.clone(), e, u)).collect();
+    let views = views.iter().zip(first).zip(used).map(|((v, e), u)| ViewFit { name: v.name.clone(), rms_px: e, used: u }).collect();
     Ok(Calibration { camera, rms_px: rms, views, uncovered })
 }
 

@@ -153,13 +153,13 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         );
     }
     let cal = calibrate(&board, &views, width, height, !a.k3, &a.name)?;
-    let used = cal.views.iter().filter(|v| v.2).count();
+    let used = cal.views.iter().filter(|v| v.used).count();
     println!(
         "{} views with the board out of {looked} ({width}x{height}); {used} used, {} rejected as outliers",
         views.len(),
         views.len() - used
     );
-    for (name, err, u) in &cal.views {
+    for codewheel::calibration::ViewFit { name, rms_px: err, used: u } in &cal.views {
         println!("  {:>7.3} px  {}{}", err, name, if *u { "" } else { "  (rejected)" });
     }
     let c = &cal.camera;

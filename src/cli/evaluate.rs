@@ -81,7 +81,9 @@ pub struct EvaluateArgs {
 
 fn readers(spec: Option<&str>, mode: Mode) -> Result<Vec<(String, ReaderOptions)>> {
     match spec {
-        None => Ok(READERS.iter().filter(|r| mode == Mode::Video || !r.2.temporal).map(|r| (r.0.to_string(), r.2)).collect()),
+        None => {
+            Ok(READERS.iter().filter(|r| mode == Mode::Video || !r.options.temporal).map(|r| (r.name.to_string(), r.options)).collect())
+        }
         Some(s) => s
             .split(',')
             .map(|name| {
@@ -184,7 +186,7 @@ fn write_outputs(out: &Path, config: &EvalConfig, cells: &[Cell], secs: f64) -> 
     };
     write("results.csv", evaluate::to_csv(cells))?;
     let readers_desc: String =
-        config.readers.iter().map(|(r, _)| format!("- `{r}`: {}\n", READERS.iter().find(|x| x.0 == r).map_or("", |x| x.1))).collect();
+        config.readers.iter().map(|(r, _)| format!("- `{r}`: {}\n", READERS.iter().find(|x| x.name == r).map_or("", |x| x.adds))).collect();
     write(
         "results.md",
         format!(

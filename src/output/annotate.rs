@@ -77,7 +77,7 @@ pub fn draw(image: &image::GrayImage, readings: &FrameReadings, pipe: &Pipeline)
             )?;
         }
     }
-    for (_, _, window) in pipe.windows() {
+    for window in pipe.windows().iter().map(|w| &w.window) {
         for (p, ok) in window.points.iter().zip(&window.valid) {
             if p.x.is_finite() && p.y.is_finite() {
                 let colour = if *ok { Scalar::new(0.0, 220.0, 255.0, 0.0) } else { Scalar::new(0.0, 0.0, 255.0, 0.0) };

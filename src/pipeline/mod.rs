@@ -64,11 +64,37 @@ pub struct WheelState {
     pub filter: Option<AngleFilter>,
 }
 
+/// One wheel's reading window in the last frame.
+#[derive(Clone, Debug)]
+pub struct WheelWindow {
+    /// The robot (rig order).
+    pub robot: usize,
+    /// The wheel (the robot's order).
+    pub wheel: usize,
+    /// Its sample points and mask.
+    pub window: Window,
+}
+
+/// A named reader.
+#[derive(Clone, Copy, Debug)]
+pub struct Reader {
+    /// The name `--reader` takes.
+    pub name: &'static str,
+    /// What it adds to the reader before it.
+    pub adds: &'static str,
+    /// Its window and decoder.
+    pub options: ReaderOptions,
+}
+
+const fn reader(name: &'static str, adds: &'static str, options: ReaderOptions) -> Reader {
+    Reader { name, adds, options }
+}
+
 /// The readers `codewheel evaluate` compares, each adding one thing to the
-/// one before: name, what it adds, options.
-pub const READERS: [(&str, &str, ReaderOptions); 7] = [
-    ("paper", "the paper's decoder: n bits of the centre line, min-max normalisation, best whole shift", ReaderOptions::PAPER),
-    (
+/// one before.
+pub const READERS: [Reader; 7] = [
+    reader("paper", "the paper's decoder: n bits of the centre line, min-max normalisation, best whole shift", ReaderOptions::PAPER),
+    reader(
         "robust",
         "+ percentile normalisation and parabolic peak refinement",
         ReaderOptions::with(
@@ -76,7 +102,7 @@ pub const READERS: [(&str, &str, ReaderOptions); 7] = [
             DecodeOptions { normalise: Normalise::Percentile, ncc: false, refine: true, blur_aware: false },
         ),
     ),
-    (
+    reader(
         "ncc",
         "+ normalised cross-correlation (centred samples, per-shift template norms)",
         ReaderOptions::with(
@@ -84,7 +110,7 @@ pub const READERS: [(&str, &str, ReaderOptions); 7] = [
             DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false },
         ),
     ),
-    (
+    reader(
         "wide",
         "+ seven sample lines across each strip, averaged",
         ReaderOptions::with(
@@ -92,7 +118,7 @@ pub const READERS: [(&str, &str, ReaderOptions); 7] = [
             DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false },
         ),
     ),
-    (
+    reader(
         "long",
         "+ a window of 40 bits instead of n (3 samples a bit)",
         ReaderOptions::with(
@@ -100,8 +126,8 @@ pub const READERS: [(&str, &str, ReaderOptions); 7] = [
             DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false },
         ),
     ),
-    ("blur", "+ blur-aware matching (the best of six blurred templates)", ReaderOptions::BEST),
-    (
+    reader("blur", "+ blur-aware matching (the best of six blurred templates)", ReaderOptions::BEST),
+    reader(
         "track",
         "+ temporal filtering over a video's frames (forward HMM over the scores; videos only)",
         ReaderOptions { temporal: true, ..ReaderOptions::BEST },
@@ -124,7 +150,7 @@ impl ReaderOptions {
 
     /// The reader of [`READERS`] called `name`.
     pub fn named(name: &str) -> Option<Self> {
-        READERS.iter().find(|r| r.0 == name).map(|r| r.2)
+        READERS.iter().find(|r| r.name == name).map(|r| r.options)
     }
 
     /// The reader of [`READERS`] called `name`, or an error listing them.
@@ -133,7 +159,7 @@ impl ReaderOptions {
     /// When no reader has that name.
     pub fn parse(name: &str) -> Result<Self> {
         Self::named(name)
-            .ok_or_else(|| Error::InvalidParameter(format!("unknown reader {name:?}: one of {}", READERS.map(|r| r.0).join(", "))))
+            .ok_or_else(|| Error::InvalidParameter(format!("unknown reader {name:?}: one of {}", READERS.map(|r| r.name).join(", "))))
     }
 
     /// A decoder for `wheel` with these options.
@@ -289,7 +315,7 @@ pub struct Pipeline {
     scratch: Scratch,
     timing: Option<TimingHook>,
     keep_windows: bool,
-    windows: Vec<(usize, usize, Window)>,
+    windows: Vec<WheelWindow>,
 }
 
 impl Pipeline {
@@ -336,8 +362,8 @@ impl Pipeline {
         self.keep_windows = keep;
     }
 
-    /// The last frame's reading windows: (robot, wheel, window), when kept.
-    pub fn windows(&self) -> &[(usize, usize, Window)] {
+    /// The last frame's reading windows, when kept.
+    pub fn windows(&self) -> &[WheelWindow] {
         &self.windows
     }
 
@@ -439,7 +465,7 @@ impl Pipeline {
             );
             out.push(reading);
             if self.keep_windows {
-                self.windows.push((k, wi, window));
+                self.windows.push(WheelWindow { robot: k, wheel: wi, window });
             }
             if let Some(hook) = self.timing.as_mut() {
                 hook(Stage::Wheel, t.elapsed());
