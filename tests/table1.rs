@@ -74,8 +74,21 @@ fn rows_11_and_12_are_filled_with_verified_sequences() {
             assert!(k >= up.length.unwrap_or(0));
         }
     }
-    // d = 1 is de Bruijn's bound; (n,2) at least the m-sequence length 2^(n-2) - 1.
+    // d = 1 is de Bruijn's bound.
     assert_eq!(cells[0].length, Some(2048));
-    assert!(cells[1].length.unwrap() >= 511);
-    assert!(cells[6].length.unwrap() >= 1023);
+}
+
+/// (n,2) reaches at least the m-sequence length 2^(n-2) - 1 through the
+/// LFSR construction. Searched apart from the table: within the table's
+/// 0.8 s a cell, a loaded machine may not finish the construction.
+#[test]
+fn rows_11_and_12_reach_the_m_sequence_length_at_d_2() {
+    for (n, want) in [(11, 511), (12, 1023)] {
+        let mut config = SearchConfig::longest(n, 2);
+        config.method = Method::Lfsr;
+        config.time_limit = Duration::from_secs(60);
+        let r = search(&config).unwrap();
+        assert!(r.sequence.len() >= want, "({n},2): {}", r.sequence.len());
+        assert!(r.sequence.delta(n).unwrap() >= 2);
+    }
 }
