@@ -231,8 +231,9 @@ impl Rig {
             if !names.insert(r.name.clone()) {
                 return Err(bad(format!("robot name {:?} appears twice", r.name)));
             }
-            if !(0..587).contains(&r.tag_id) || !ids.insert(r.tag_id) {
-                return Err(bad(format!("robot {:?}: tag_id {} is outside 0..587 or used twice", r.name, r.tag_id)));
+            let family = crate::fiducial::tag36h11_count();
+            if !u32::try_from(r.tag_id).is_ok_and(|id| id < family) || !ids.insert(r.tag_id) {
+                return Err(bad(format!("robot {:?}: tag_id {} is outside 0..{family} or used twice", r.name, r.tag_id)));
             }
             if !(r.tag_size > 0.0 && r.tag_size.is_finite()) {
                 return Err(bad(format!("robot {:?}: tag_size {} must be positive", r.name, r.tag_size)));

@@ -36,19 +36,7 @@ fn the_demo_reads_and_scores_itself() {
 fn image_directories_read_and_a_bad_frame_is_skipped() {
     let dir = tempfile::tempdir().unwrap();
     let frames = dir.path().join("frames");
-    let o = codewheel(&[
-        "simulate",
-        "--rig",
-        s(&root("fixtures/demo/rig.json")),
-        "--calib",
-        s(&root("calib/sim-640x480.yaml")),
-        "--frames",
-        "4",
-        "--seed",
-        "8",
-        "--out",
-        s(&frames),
-    ]);
+    let o = simulate_demo(&["--frames", "4", "--seed", "8", "--out", s(&frames)]);
     assert!(o.status.success());
     // A corrupt frame in the middle, and one of the wrong size.
     std::fs::write(frames.join("frame_000001.png"), b"not a png").unwrap();
@@ -165,4 +153,28 @@ fn detect_prints_the_schema_on_the_peer_photos() {
     assert_eq!(floor["tags"], v["tags"]);
     let err = fails(&["detect", s(&photo), "--min-contrast", "high"]);
     assert!(err.contains("--min-contrast") && err.contains("high"), "{err}");
+}
+
+#[test]
+fn no_output_may_overwrite_an_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let rig = dir.path().join("rig.json");
+    let text = std::fs::read_to_string(root("fixtures/demo/rig.json"))
+        .unwrap()
+        .replace("../codebooks/", &format!("{}/", root("fixtures/codebooks").display()));
+    std::fs::write(&rig, &text).unwrap();
+    let video = root("fixtures/demo/demo.mp4");
+    let calib = root("calib/sim-640x480.yaml");
+    for flag in ["--out", "--csv", "--mcap"] {
+        let err = fails(&["read", s(&video), "--rig", s(&rig), "--calib", s(&calib), flag, s(&rig)]);
+        assert!(err.contains("overwrite") && err.contains("rig.json"), "{flag}: {err}");
+    }
+    assert_eq!(std::fs::read_to_string(&rig).unwrap(), text, "the rig was written over");
+    let book = dir.path().join("book.json");
+    std::fs::copy(root("fixtures/codebooks/10-2.json"), &book).unwrap();
+    let err = fails(&["print", "--codebook", s(&book), "--radius", "0.05", "--width", "0.01", "--out", s(&book)]);
+    assert!(err.contains("overwrite"), "{err}");
+    let err = fails(&["report", s(&rig), "--out", s(&rig)]);
+    assert!(err.contains("overwrite"), "{err}");
+    assert_eq!(std::fs::read_to_string(&rig).unwrap(), text);
 }

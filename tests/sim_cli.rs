@@ -13,12 +13,7 @@ use std::path::Path;
 fn frames_video_and_truth_agree() {
     let dir = tempfile::tempdir().unwrap();
     let video = dir.path().join("sim.avi");
-    let out = codewheel(&[
-        "simulate",
-        "--rig",
-        s(&root("fixtures/demo/rig.json")),
-        "--calib",
-        s(&root("calib/sim-640x480.yaml")),
+    let out = simulate_demo(&[
         "--frames",
         "5",
         "--seed",
@@ -54,12 +49,7 @@ fn frames_video_and_truth_agree() {
 fn committed_demo_truth_regenerates() {
     let dir = tempfile::tempdir().unwrap();
     let video = dir.path().join("demo.mp4");
-    let out = codewheel(&[
-        "simulate",
-        "--rig",
-        s(&root("fixtures/demo/rig.json")),
-        "--calib",
-        s(&root("calib/sim-640x480.yaml")),
+    let out = simulate_demo(&[
         "--frames",
         "60",
         "--fps",

@@ -33,6 +33,10 @@ const BAND_M: f64 = 0.016;
 const TEXT_M: f64 = 0.0026;
 /// Length of the tag-frame arrows drawn in the caption band.
 const ARROW_M: f64 = 0.009;
+/// Largest side of a tag page's PNG (pixels): a 60 cm tag at about 500 dpi.
+/// The raster, its coverage and its caption layer take about 12 bytes a
+/// pixel, so this keeps a page under 3 GB.
+const MAX_PNG_SIDE_PX: f64 = 16000.0;
 /// The page is at least this wide so that the caption fits beside a small tag.
 const MIN_PAGE_W_M: f64 = 0.1;
 
@@ -219,7 +223,14 @@ impl TagArtwork {
             return Err(Error::InvalidParameter(format!("dpi {dpi} must be in (0, 2400]")));
         }
         let px = dpi / METRES_PER_INCH;
-        let (wp, hp) = ((self.page_w * px).ceil() as u32, (self.page_h * px).ceil() as u32);
+        let (wf, hf) = ((self.page_w * px).ceil(), (self.page_h * px).ceil());
+        if wf.max(hf) > MAX_PNG_SIDE_PX {
+            let most = (MAX_PNG_SIDE_PX / self.page_w.max(self.page_h) * METRES_PER_INCH).floor();
+            return Err(Error::InvalidParameter(format!(
+                "{wf}x{hf} pixels at {dpi} dpi is too large for a PNG (at most {MAX_PNG_SIDE_PX} a side: {most} dpi or less for this page)"
+            )));
+        }
+        let (wp, hp) = (wf as u32, hf as u32);
         let mut ink = vec![0.0f64; wp as usize * hp as usize];
         let overlap = |a0: f64, a1: f64, b0: f64, b1: f64| (a1.min(b1) - a0.max(b0)).max(0.0);
         for shape in &self.shapes {
@@ -337,6 +348,13 @@ mod tests {
         assert!(svg.contains(&format!("width=\"{:.3}mm\"", w * 1e3)) && svg.contains("id 7, size 50.0 mm"));
         let pdf = art.to_pdf();
         assert!(pdf.starts_with(b"%PDF-1.4") && String::from_utf8_lossy(&pdf).contains("x right, y up"));
+    }
+
+    #[test]
+    fn a_page_too_large_for_a_png_is_refused_with_the_dpi_that_fits() {
+        let e = TagArtwork::new(0, MAX_TAG_SIZE_M).unwrap().to_png(2400.0).unwrap_err().to_string();
+        assert!(e.contains("2400") && e.contains("dpi or less"), "{e}");
+        assert!(TagArtwork::new(0, 0.05).unwrap().to_png(600.0).is_ok());
     }
 
     #[test]

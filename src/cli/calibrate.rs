@@ -6,7 +6,7 @@ use clap::Args;
 use codewheel::calibration::{calibrate, Board, Corners, View, MIN_VIEWS};
 use codewheel::camera::Camera;
 use codewheel::source::{DeviceRequest, Input, Source};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Mean corner motion (pixels) between two frames under which a board counts as held steady.
 const STEADY_PX: f64 = 1.0;
@@ -64,6 +64,8 @@ fn mean_distance(a: &Corners, b: &Corners) -> f64 {
 }
 
 pub fn run(a: CalibrateArgs) -> Result<()> {
+    let inputs: Vec<&Path> = a.inputs.iter().map(Path::new).chain(a.convert.as_deref()).collect();
+    super::refuse_overwrite(&inputs, &[&a.out])?;
     if let Some(src) = &a.convert {
         if !a.inputs.is_empty() {
             bail!("--convert takes no INPUT");

@@ -46,6 +46,8 @@ pub struct PrintArgs {
 }
 
 pub fn run(a: PrintArgs) -> Result<()> {
+    let outputs: Vec<&std::path::Path> = a.out.iter().map(PathBuf::as_path).collect();
+    super::refuse_overwrite(&a.codebook.iter().map(PathBuf::as_path).collect::<Vec<_>>(), &outputs)?;
     if let (Some(id), Some(size)) = (a.tag, a.size) {
         let art = codewheel::artwork::TagArtwork::new(id, size)?;
         let (w, h) = art.page_size_m();

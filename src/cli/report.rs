@@ -23,6 +23,9 @@ pub struct ReportArgs {
 }
 
 pub fn run(a: ReportArgs) -> Result<()> {
+    let inputs: Vec<&std::path::Path> =
+        [Some(&a.readings), a.truth.as_ref(), a.rig.as_ref()].into_iter().flatten().map(PathBuf::as_path).collect();
+    super::refuse_overwrite(&inputs, &[&a.out])?;
     let readings = read_json_lines(&a.readings)?;
     if readings.is_empty() {
         bail!("{}: no readings lines", a.readings.display());

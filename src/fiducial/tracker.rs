@@ -4,7 +4,7 @@
 //! resolution, each tag then refined in its region) when a tag is lost,
 //! when one has not been seen, and every [`FULL_SCAN_EVERY`] frames.
 
-use super::{ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST};
+use super::{ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, MIN_IMAGE_SIDE};
 use crate::error::Result;
 use image::GrayImage;
 
@@ -82,11 +82,6 @@ impl TagTracker {
         })
     }
 
-    /// Forgets every track: the next frame is searched whole.
-    pub fn reset(&mut self) {
-        self.tracks.iter_mut().for_each(|t| *t = None);
-    }
-
     /// Tags of the rig in `image`, the video's next frame. With tracking on, a robot seen in the
     /// last frame is looked for only in a region around its last corners;
     /// the whole frame is searched when one is lost, when a robot has not
@@ -146,6 +141,12 @@ impl TagTracker {
             self.crop.extend_from_slice(&image.as_raw()[row + x0 as usize..row + x1 as usize]);
         }
         let (cw, ch) = (x1 - x0, y1 - y0);
+        // A region cut down by the image's edge below what the detector
+        // takes holds no whole tag: not found here (the caller searches the
+        // whole frame, or keeps the whole-frame corners).
+        if cw < MIN_IMAGE_SIDE || ch < MIN_IMAGE_SIDE {
+            return Ok(None);
+        }
         let hits = self.roi_detector.detect(&self.crop, cw, ch)?;
         // A tag cut by the region's edge gets extrapolated corners: only
         // tags well inside the region count (else the whole frame is searched).

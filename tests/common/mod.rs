@@ -45,3 +45,12 @@ pub fn read_demo(extra: &[&str]) -> String {
     args.extend_from_slice(extra);
     ok(&args)
 }
+
+/// Runs `codewheel simulate` with the demo's rig and the simulator's
+/// calibration, plus `extra` flags; returns its output.
+pub fn simulate_demo(extra: &[&str]) -> Output {
+    let (rig, calib) = (root("fixtures/demo/rig.json"), root("calib/sim-640x480.yaml"));
+    let mut args = vec!["simulate", "--rig", s(&rig), "--calib", s(&calib)];
+    args.extend_from_slice(extra);
+    codewheel(&args)
+}
