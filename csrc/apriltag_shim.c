@@ -108,3 +108,43 @@ int cw_tag36h11_image(int id, uint8_t *out, int max) {
     free(im);
     return ok ? side : -1;
 }
+
+/* AprilTag's own pose estimate (estimate_tag_pose: the homography, then
+ * orthogonal iteration, and the better of the two minima), as a baseline.
+ * `corners` are AprilTag's p[0..3] on an undistorted pinhole image, `h`
+ * the row-major homography from tag coordinates (-1..1, AprilTag's
+ * (-1,1) -> p[0], (1,1) -> p[1], (1,-1) -> p[2], (-1,-1) -> p[3]) to
+ * pixels. Writes AprilTag's tag frame (x right, y down, z into the tag):
+ * `r` row-major, `t` in metres. Returns the object-space error, or -1.
+ * libapriltag exports neither matd_create nor matd_destroy; a matd_t is
+ * one calloc block (its data a flexible array), so it is made and freed
+ * here as such. */
+#include <apriltag/apriltag_pose.h>
+double cw_estimate_tag_pose(const double corners[4][2], const double h[9], double tagsize,
+                            double fx, double fy, double cx, double cy, double r[9], double t[3]) {
+    matd_t *hm = calloc(1, sizeof(matd_t) + 9 * sizeof(double));
+    if (!hm) return -1;
+    hm->nrows = 3;
+    hm->ncols = 3;
+    for (int i = 0; i < 9; i++) hm->data[i] = h[i];
+    apriltag_detection_t det = {0};
+    det.H = hm;
+    for (int k = 0; k < 4; k++) {
+        det.p[k][0] = corners[k][0];
+        det.p[k][1] = corners[k][1];
+    }
+    apriltag_detection_info_t info = {.det = &det, .tagsize = tagsize, .fx = fx, .fy = fy, .cx = cx, .cy = cy};
+    apriltag_pose_t pose = {0};
+    double err = estimate_tag_pose(&info, &pose);
+    free(hm);
+    if (!pose.R || !pose.t) {
+        free(pose.R);
+        free(pose.t);
+        return -1;
+    }
+    for (int i = 0; i < 9; i++) r[i] = pose.R->data[i];
+    for (int i = 0; i < 3; i++) t[i] = pose.t->data[i];
+    free(pose.R);
+    free(pose.t);
+    return err;
+}

@@ -150,6 +150,7 @@ mod tests {
                 tag_corners_px: None,
                 reader_rvec: None,
                 reader_tvec: None,
+                tag_fit: None,
                 wheels: vec![WheelReading::with_angle("w", status, angle, 1.0)],
             }],
             error: None,

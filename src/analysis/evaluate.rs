@@ -20,7 +20,10 @@ use crate::camera::Camera;
 use crate::codebook::{derive_seed, Codebook};
 use crate::error::{Error, Result};
 use crate::geometry::{CameraFromTag, CameraFromWorld};
-use crate::pipeline::{read_wheel, Pipeline, PipelineConfig, ReaderOptions, Scratch, LONG_WINDOW_BITS};
+use crate::fiducial::tracker::best_of;
+use crate::fiducial::{Floor, PoseEstimator, PoseMethod, TagTracker, DEFAULT_TILT_SIGMA_DEG};
+use crate::output::WheelStatus;
+use crate::pipeline::{read_wheel, PipelineConfig, ReaderOptions, Scratch, LONG_WINDOW_BITS};
 use crate::rig::Rig;
 use crate::sim::noise::{self, perturb_pose};
 use crate::sim::{scene, NoiseConfig, SceneOptions, SimConfig, Simulator};
@@ -110,6 +113,10 @@ pub struct EvalConfig {
     pub encoders: Vec<Encoder>,
     /// Readers: name and options.
     pub readers: Vec<(String, ReaderOptions)>,
+    /// Pipeline mode: the pose methods compared (each read by every reader).
+    pub poses: Vec<PoseMethod>,
+    /// Confidence below which a reading is `low_confidence` (its `ok` precision is counted).
+    pub low_confidence: f64,
     /// Noise coefficients.
     pub levels: Vec<f64>,
     /// The noise sources at coefficient 1 (the coefficient field is ignored).
@@ -138,6 +145,8 @@ pub const VIDEO_FPS: f64 = 30.0;
 pub struct Cell {
     /// Encoder name.
     pub encoder: String,
+    /// Pose method (pipeline mode), or `given` (the true pose with pose noise).
+    pub pose: String,
     /// Reader name.
     pub reader: String,
     /// Noise coefficient.
@@ -150,6 +159,16 @@ pub struct Cell {
     pub correct: usize,
     /// Median absolute error of the readings, bits (NaN when none).
     pub median_error_bits: f64,
+    /// Readings reported `ok` (confidence at least the threshold).
+    pub ok: usize,
+    /// Of those, the ones within one bit.
+    pub ok_correct: usize,
+    /// Frames whose tag was found (pipeline mode; all, otherwise).
+    pub found: usize,
+    /// Rotation error of the pose, degrees: median and 95th percentile (NaN outside pipeline mode).
+    pub rotation_deg: (f64, f64),
+    /// Translation error of the pose, millimetres: median and 95th percentile.
+    pub translation_mm: (f64, f64),
 }
 
 impl Cell {
@@ -161,6 +180,15 @@ impl Cell {
     /// Wilson 95% interval of the fraction correct.
     pub fn interval(&self) -> (f64, f64) {
         wilson(self.correct, self.trials)
+    }
+
+    /// Fraction of the `ok` readings within one bit (1 when none is `ok`).
+    pub fn ok_precision(&self) -> f64 {
+        if self.ok == 0 {
+            1.0
+        } else {
+            self.ok_correct as f64 / self.ok as f64
+        }
     }
 }
 
@@ -190,6 +218,9 @@ impl EvalConfig {
         }
         if self.trials == 0 {
             return bad("trials must be at least 1".into());
+        }
+        if self.mode == Mode::Pipeline && self.poses.is_empty() {
+            return bad("pipeline mode needs at least one pose method".into());
         }
         if let Some(c) = self.levels.iter().find(|c| !(c.is_finite() && **c >= 0.0)) {
             return bad(format!("noise level {c} must be >= 0"));
@@ -303,11 +334,55 @@ fn error_bits(reading: &crate::output::WheelReading, truth: f64, k: usize) -> Op
     reading.read_angle().map(|a| angle_diff(a, truth).abs() * k as f64 / TAU)
 }
 
-/// Per level, per reader, per frame: the error in bits, if read.
-type TrialErrors = Vec<Vec<Vec<Option<f64>>>>;
+/// One frame read with one pose: the pose's error (degrees, millimetres)
+/// when the tag was found, and per reader the error in bits and whether
+/// it was reported `ok`, when read.
+struct FrameResult {
+    pose_error: Option<(f64, f64)>,
+    readings: Vec<Option<(f64, bool)>>,
+}
+
+/// Per level, per pose, per frame.
+type TrialResults = Vec<Vec<Vec<FrameResult>>>;
+
+/// What a worker thread keeps between pipeline-mode trials: the tag
+/// search and one estimator per pose method.
+struct Worker {
+    tags: TagTracker,
+    estimators: Vec<PoseEstimator>,
+}
+
+impl EvalConfig {
+    /// The pose methods' names: pipeline mode's, or `given`.
+    fn pose_names(&self) -> Vec<String> {
+        match self.mode {
+            Mode::Pipeline => self.poses.iter().map(|m| m.name().to_string()).collect(),
+            Mode::Paper | Mode::Video => vec!["given".into()],
+        }
+    }
+
+    fn worker(&self) -> Result<Worker> {
+        let defaults = PipelineConfig::default();
+        let robot = &self.rig.robots[0];
+        let tags = TagTracker::new(defaults.detector, defaults.apriltag, defaults.apriltag_roi, vec![robot.tag_id], false)?;
+        // The floor of the floor prior: the simulator's ground, as a user
+        // gives it (`read --floor`).
+        let up = self.camera_from_world.isometry().rotation * nalgebra::Vector3::z();
+        let estimators = self
+            .poses
+            .iter()
+            .map(|&m| {
+                let mut e = PoseEstimator::new(m, &[(robot.tag_id, robot.tag_size)])?;
+                e.set_floor(Floor::Given(up), DEFAULT_TILT_SIGMA_DEG)?;
+                Ok(e)
+            })
+            .collect::<Result<_>>()?;
+        Ok(Worker { tags, estimators })
+    }
+}
 
 /// Runs the sweep; `progress` is called once per finished trial (of
-/// `encoders x trials`). Cells come encoder-major, then reader, then level.
+/// `encoders x trials`). Cells come encoder-major, then pose, reader and level.
 ///
 /// # Errors
 /// When the settings are unusable, a trial's wheel is never in view, or an
@@ -316,42 +391,57 @@ pub fn run(config: &EvalConfig, progress: &(dyn Fn() + Sync)) -> Result<Vec<Cell
     config.validate()?;
     let draws: Vec<Draw> = (0..config.trials).into_par_iter().map(|t| config.draw(t)).collect::<Result<_>>()?;
     let jobs: Vec<(usize, usize)> = (0..config.encoders.len()).flat_map(|e| (0..config.trials).map(move |t| (e, t))).collect();
-    let results: Vec<TrialErrors> = jobs
+    let results: Vec<TrialResults> = jobs
         .par_iter()
         .map_init(
-            || None::<Pipeline>,
-            |pipeline, &(e, t)| {
-                let r = trial(config, e, t, &draws[t], pipeline);
+            || None::<Worker>,
+            |worker, &(e, t)| {
+                let r = trial(config, e, t, &draws[t], worker);
                 progress();
                 r
             },
         )
         .collect::<Result<_>>()?;
+    let quantiles = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        (percentile(&v, 0.5), percentile(&v, 0.95))
+    };
     let mut cells = Vec::new();
     for (e, encoder) in config.encoders.iter().enumerate() {
         let rows = &results[e * config.trials..(e + 1) * config.trials];
-        for (r, (reader, _)) in config.readers.iter().enumerate() {
-            for (l, &level) in config.levels.iter().enumerate() {
-                let errs: Vec<Option<f64>> = rows.iter().flat_map(|row| row[l][r].iter().copied()).collect();
-                let mut read: Vec<f64> = errs.iter().flatten().copied().collect();
-                read.sort_by(f64::total_cmp);
-                cells.push(Cell {
-                    encoder: encoder.name.clone(),
-                    reader: reader.clone(),
-                    noise: level,
-                    trials: errs.len(),
-                    read: read.len(),
-                    correct: read.iter().filter(|&&b| b <= 1.0).count(),
-                    median_error_bits: percentile(&read, 0.5),
-                });
+        for (p, pose) in config.pose_names().iter().enumerate() {
+            for (r, (reader, _)) in config.readers.iter().enumerate() {
+                for (l, &level) in config.levels.iter().enumerate() {
+                    let frames: Vec<&FrameResult> = rows.iter().flat_map(|row| row[l][p].iter()).collect();
+                    let readings: Vec<(f64, bool)> = frames.iter().filter_map(|f| f.readings[r]).collect();
+                    let mut read: Vec<f64> = readings.iter().map(|x| x.0).collect();
+                    read.sort_by(f64::total_cmp);
+                    let errors: Vec<(f64, f64)> = frames.iter().filter_map(|f| f.pose_error).collect();
+                    let given = config.mode != Mode::Pipeline;
+                    cells.push(Cell {
+                        encoder: encoder.name.clone(),
+                        pose: pose.clone(),
+                        reader: reader.clone(),
+                        noise: level,
+                        trials: frames.len(),
+                        read: read.len(),
+                        correct: read.iter().filter(|&&b| b <= 1.0).count(),
+                        median_error_bits: percentile(&read, 0.5),
+                        ok: readings.iter().filter(|x| x.1).count(),
+                        ok_correct: readings.iter().filter(|x| x.1 && x.0 <= 1.0).count(),
+                        found: if given { frames.len() } else { errors.len() },
+                        rotation_deg: quantiles(errors.iter().map(|x| x.0).collect()),
+                        translation_mm: quantiles(errors.iter().map(|x| x.1).collect()),
+                    });
+                }
             }
         }
     }
     Ok(cells)
 }
 
-/// Encoder `e` on trial `t`: every level, every reader, every frame.
-fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, pipeline: &mut Option<Pipeline>) -> Result<TrialErrors> {
+/// Encoder `e` on trial `t`: every level, every pose, every frame.
+fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, worker: &mut Option<Worker>) -> Result<TrialResults> {
     let book = &config.encoders[e].book;
     let rig = config.rig_for(book);
     let robot = &rig.robots[0];
@@ -376,11 +466,16 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, pipeline: &mut Op
             (camera, clean)
         })
         .collect();
+    if config.mode == Mode::Pipeline && worker.is_none() {
+        *worker = Some(config.worker()?);
+    }
+    let n_poses = config.pose_names().len();
     let mut scratch = Scratch::default();
     let mut out = Vec::with_capacity(config.levels.len());
     for (l, &level) in config.levels.iter().enumerate() {
-        let mut states: Vec<_> = config.readers.iter().map(|(_, o)| o.wheel_state(wheel)).collect();
-        let mut errors = vec![Vec::with_capacity(draw.frames.len()); config.readers.len()];
+        // Per pose, per reader: the reading state over the trial's frames.
+        let mut states: Vec<Vec<_>> = (0..n_poses).map(|_| config.readers.iter().map(|(_, o)| o.wheel_state(wheel)).collect()).collect();
+        let mut results: Vec<Vec<FrameResult>> = (0..n_poses).map(|_| Vec::with_capacity(draw.frames.len())).collect();
         let noise = NoiseConfig { coefficient: level, ..config.noise.clone() };
         for (f, (state, (camera, clean))) in draw.frames.iter().zip(&renders).enumerate() {
             let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(derive_seed(derive_seed(config.seed ^ NOISE_SALT, t), l), f));
@@ -388,40 +483,57 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, pipeline: &mut Op
             let image = GrayImage::from_raw(camera.width, camera.height, pixels)
                 .ok_or_else(|| Error::InvalidParameter("image buffer size mismatch".into()))?;
             let true_pose: CameraFromTag = config.camera_from_world * state.robots[0].world_from_tag;
-            let pose = match config.mode {
-                Mode::Paper | Mode::Video => Some(perturb_pose(&true_pose, &noise, &mut rng)),
-                Mode::Pipeline => detected_pose(camera, &rig, &image, pipeline)?,
+            let poses: Vec<Option<CameraFromTag>> = match (config.mode, worker.as_mut()) {
+                (Mode::Pipeline, Some(w)) => {
+                    let detections = w.tags.detect(&image)?;
+                    match best_of(detections.iter(), robot.tag_id) {
+                        Some(det) => w
+                            .estimators
+                            .iter_mut()
+                            .map(|est| Ok(est.estimate(0, camera, &image, &det.corners).ok().map(|p| p.pose)))
+                            .collect::<Result<_>>()?,
+                        None => vec![None; n_poses],
+                    }
+                }
+                _ => vec![Some(perturb_pose(&true_pose, &noise, &mut rng))],
             };
             let truth = state.robots[0].wheel_angles[draw.wheel];
-            for (((_, options), ws), errs) in config.readers.iter().zip(states.iter_mut()).zip(errors.iter_mut()) {
-                errs.push(pose.and_then(|pose| {
-                    let (reading, _) = read_wheel(camera, &pose, robot, wheel, &options.window, ws, 0.0, &image, &mut scratch);
-                    error_bits(&reading, truth, book.length())
-                }));
+            for ((pose, states), results) in poses.iter().zip(states.iter_mut()).zip(results.iter_mut()) {
+                let pose_error = (config.mode == Mode::Pipeline)
+                    .then_some(*pose)
+                    .flatten()
+                    .map(|p| (pose_rotation_error_deg(&p, &true_pose), 1000.0 * (p.translation() - true_pose.translation()).norm()));
+                let readings = config
+                    .readers
+                    .iter()
+                    .zip(states.iter_mut())
+                    .map(|((_, options), ws)| {
+                        pose.and_then(|pose| {
+                            let (reading, _) =
+                                read_wheel(camera, &pose, robot, wheel, &options.window, ws, config.low_confidence, &image, &mut scratch);
+                            error_bits(&reading, truth, book.length()).map(|b| (b, reading.status == WheelStatus::Ok))
+                        })
+                    })
+                    .collect();
+                results.push(FrameResult { pose_error, readings });
             }
         }
-        out.push(errors);
+        out.push(results);
     }
     Ok(out)
 }
 
-/// The pose the full pipeline detects for the rig's first robot, if its tag is found.
-fn detected_pose(camera: &Camera, rig: &Rig, image: &GrayImage, pipeline: &mut Option<Pipeline>) -> Result<Option<CameraFromTag>> {
-    let p = match pipeline {
-        Some(p) => p,
-        None => {
-            pipeline.insert(Pipeline::new(camera.clone(), rig.clone(), PipelineConfig { tracking: false, ..PipelineConfig::default() })?)
-        }
-    };
-    Ok(p.robot_poses(0, image)?.into_iter().find(|(k, _)| *k == 0).map(|(_, pose)| pose.pose))
+/// The angle (degrees) of the rotation between two poses.
+pub fn pose_rotation_error_deg(a: &CameraFromTag, b: &CameraFromTag) -> f64 {
+    a.isometry().rotation.angle_to(&b.isometry().rotation).to_degrees()
 }
 
 /// The noise coefficient at which `encoder` read by `reader` first falls
 /// below [`BREAKDOWN_FRACTION`] correct, interpolated linearly between the
 /// levels around the crossing; `None` when it never falls below (within
 /// the levels), `Some(first level)` when it starts below.
-pub fn breakdown(cells: &[Cell], encoder: &str, reader: &str) -> Option<f64> {
-    let mut curve: Vec<&Cell> = cells.iter().filter(|c| c.encoder == encoder && c.reader == reader).collect();
+pub fn breakdown(cells: &[Cell], encoder: &str, pose: &str, reader: &str) -> Option<f64> {
+    let mut curve: Vec<&Cell> = cells.iter().filter(|c| c.encoder == encoder && c.pose == pose && c.reader == reader).collect();
     curve.sort_by(|a, b| a.noise.total_cmp(&b.noise));
     let mut prev: Option<&Cell> = None;
     for c in curve {
@@ -438,12 +550,16 @@ pub fn breakdown(cells: &[Cell], encoder: &str, reader: &str) -> Option<f64> {
 
 /// `results.csv`: a row per cell.
 pub fn to_csv(cells: &[Cell]) -> String {
-    let mut s = String::from("encoder,reader,noise,trials,read,correct,fraction,ci_low,ci_high,median_error_bits\n");
+    let mut s = String::from(
+        "encoder,pose,reader,noise,trials,read,correct,fraction,ci_low,ci_high,median_error_bits,ok,ok_correct,ok_precision,found,\
+         rotation_median_deg,rotation_p95_deg,translation_median_mm,translation_p95_mm\n",
+    );
     for c in cells {
         let (lo, hi) = c.interval();
         s += &format!(
-            "{},{},{:.3},{},{},{},{:.4},{:.4},{:.4},{:.4}\n",
+            "{},{},{},{:.3},{},{},{},{:.4},{:.4},{:.4},{:.4},{},{},{:.4},{},{:.3},{:.3},{:.3},{:.3}\n",
             c.encoder,
+            c.pose,
             c.reader,
             c.noise,
             c.trials,
@@ -452,43 +568,102 @@ pub fn to_csv(cells: &[Cell]) -> String {
             c.fraction(),
             lo,
             hi,
-            c.median_error_bits
+            c.median_error_bits,
+            c.ok,
+            c.ok_correct,
+            c.ok_precision(),
+            c.found,
+            c.rotation_deg.0,
+            c.rotation_deg.1,
+            c.translation_mm.0,
+            c.translation_mm.1,
         );
     }
     s
 }
 
-/// A Markdown table: a row per encoder and reader, a column per level (percent correct),
-/// and the breakdown point.
+/// The distinct values of `key` over `cells`, in order of appearance.
+fn distinct<T: PartialEq + Clone>(cells: &[Cell], key: impl Fn(&Cell) -> T) -> Vec<T> {
+    let mut out: Vec<T> = Vec::new();
+    for c in cells {
+        let k = key(c);
+        if !out.contains(&k) {
+            out.push(k);
+        }
+    }
+    out
+}
+
+/// A Markdown table: a row per encoder, pose and reader, a column per
+/// level (percent correct), and the breakdown point; then, when `ok`
+/// precision or pose errors were measured, their tables.
 pub fn to_markdown(cells: &[Cell]) -> String {
     let mut levels: Vec<f64> = cells.iter().map(|c| c.noise).collect();
     levels.sort_by(f64::total_cmp);
     levels.dedup();
-    let mut keys: Vec<(String, String)> = Vec::new();
-    for c in cells {
-        let key = (c.encoder.clone(), c.reader.clone());
-        if !keys.contains(&key) {
-            keys.push(key);
+    let keys = distinct(cells, |c| (c.encoder.clone(), c.pose.clone(), c.reader.clone()));
+    let header = |first: &str| {
+        let mut s = format!("| encoder | pose | reader |{first}");
+        for l in &levels {
+            s += &format!(" {l:.1} |");
         }
-    }
-    let mut s = String::from("| encoder | reader |");
-    for l in &levels {
-        s += &format!(" {l:.1} |");
-    }
-    s += " below 95% at |\n|---|---|";
+        s
+    };
+    let find = |e: &str, p: &str, r: &str, l: f64| cells.iter().find(|c| c.encoder == e && c.pose == p && c.reader == r && c.noise == l);
+    let mut s = header("");
+    s += " below 95% at |\n|---|---|---|";
     s += &"---:|".repeat(levels.len() + 1);
     s += "\n";
-    for (e, r) in &keys {
-        s += &format!("| {e} | {r} |");
-        for l in &levels {
-            match cells.iter().find(|c| &c.encoder == e && &c.reader == r && c.noise == *l) {
+    for (e, p, r) in &keys {
+        s += &format!("| {e} | {p} | {r} |");
+        for &l in &levels {
+            match find(e, p, r, l) {
                 Some(c) => s += &format!(" {:.1} |", 100.0 * c.fraction()),
                 None => s += " |",
             }
         }
-        match breakdown(cells, e, r) {
+        match breakdown(cells, e, p, r) {
             Some(b) => s += &format!(" {b:.2} |\n"),
             None => s += &format!(" > {:.1} |\n", levels.last().copied().unwrap_or(0.0)),
+        }
+    }
+    s += "\nPrecision of `ok` (percent of the readings reported ok that are within one bit; ok / read):\n\n";
+    s += &header("");
+    s += "\n|---|---|---|";
+    s += &"---:|".repeat(levels.len());
+    s += "\n";
+    for (e, p, r) in &keys {
+        s += &format!("| {e} | {p} | {r} |");
+        for &l in &levels {
+            match find(e, p, r, l) {
+                Some(c) => s += &format!(" {:.1} ({}/{}) |", 100.0 * c.ok_precision(), c.ok, c.read),
+                None => s += " |",
+            }
+        }
+        s += "\n";
+    }
+    if cells.iter().any(|c| c.rotation_deg.0.is_finite()) {
+        s += "\nPose error: rotation median / p95 (degrees), translation median (mm), tags found:\n\n| pose |";
+        for l in &levels {
+            s += &format!(" {l:.1} |");
+        }
+        s += "\n|---|";
+        s += &"---:|".repeat(levels.len());
+        s += "\n";
+        for p in distinct(cells, |c| c.pose.clone()) {
+            s += &format!("| {p} |");
+            for &l in &levels {
+                match cells.iter().find(|c| c.pose == p && c.noise == l) {
+                    Some(c) => {
+                        s += &format!(
+                            " {:.2} / {:.2}, {:.1} mm, {}/{} |",
+                            c.rotation_deg.0, c.rotation_deg.1, c.translation_mm.0, c.found, c.trials
+                        )
+                    }
+                    None => s += " |",
+                }
+            }
+            s += "\n";
         }
     }
     s
@@ -545,15 +720,29 @@ mod tests {
     }
 
     fn cell(noise: f64, correct: usize) -> Cell {
-        Cell { encoder: "e".into(), reader: "r".into(), noise, trials: 100, read: 100, correct, median_error_bits: 0.1 }
+        Cell {
+            encoder: "e".into(),
+            pose: "p".into(),
+            reader: "r".into(),
+            noise,
+            trials: 100,
+            read: 100,
+            correct,
+            median_error_bits: 0.1,
+            ok: 0,
+            ok_correct: 0,
+            found: 100,
+            rotation_deg: (f64::NAN, f64::NAN),
+            translation_mm: (f64::NAN, f64::NAN),
+        }
     }
 
     #[test]
     fn breakdown_interpolates_the_crossing() {
         let cells = vec![cell(0.0, 100), cell(0.5, 99), cell(1.0, 91)];
-        let b = breakdown(&cells, "e", "r").unwrap();
+        let b = breakdown(&cells, "e", "p", "r").unwrap();
         assert!((b - 0.75).abs() < 1e-9, "{b}");
-        assert_eq!(breakdown(&cells[..2], "e", "r"), None);
-        assert_eq!(breakdown(&[cell(0.0, 10)], "e", "r"), Some(0.0));
+        assert_eq!(breakdown(&cells[..2], "e", "p", "r"), None);
+        assert_eq!(breakdown(&[cell(0.0, 10)], "e", "p", "r"), Some(0.0));
     }
 }

@@ -43,6 +43,15 @@ pub struct EvaluateArgs {
     /// and in video mode track.
     #[arg(long)]
     readers: Option<String>,
+    /// Pipeline mode: the pose methods to compare, comma-separated: corners
+    /// (IPPE on the four corners), junctions (+ the tag's cross junctions),
+    /// photometric (+ the whole tag aligned to the image), apriltag
+    /// (AprilTag's own estimate_tag_pose, a baseline).
+    #[arg(long, default_value = "junctions,photometric")]
+    poses: String,
+    /// Confidence below which a reading counts as low_confidence (for the ok precision).
+    #[arg(long, default_value_t = codewheel::decode::LOW_CONFIDENCE)]
+    low_confidence: f64,
     /// Probability that a trial's wheel is partly hidden by an occluder the reader does not know about.
     #[arg(long, default_value_t = 0.0)]
     occlusion: f64,
@@ -114,6 +123,8 @@ pub fn run(a: &EvaluateArgs) -> Result<()> {
         rig,
         encoders,
         readers: readers(a.readers.as_deref(), mode)?,
+        poses: a.poses.split(',').map(|p| p.trim().parse()).collect::<codewheel::error::Result<_>>()?,
+        low_confidence: a.low_confidence,
         levels,
         noise: a.image_noise.noise(1.0, a.pose_m_max, a.pose_deg_max)?,
         trials: a.trials,
@@ -153,30 +164,40 @@ pub fn run(a: &EvaluateArgs) -> Result<()> {
     Ok(())
 }
 
-/// Per encoder, the noise level where each reader falls below 95%.
+/// Per encoder and pose, the noise level where each reader falls below 95%.
 fn breakdown_table(config: &EvalConfig, cells: &[Cell]) -> String {
     let top = config.levels.iter().copied().fold(0.0, f64::max);
     let mut s = String::from("below 95% correct at noise (> = never, within the levels):\n");
-    s += &format!("{:<10}", "encoder");
+    s += &format!("{:<10} {:<12}", "encoder", "pose");
     for (r, _) in &config.readers {
         s += &format!(" {r:>8}");
     }
     s += "\n";
-    for e in &config.encoders {
-        s += &format!("{:<10}", e.name);
-        for (r, _) in &config.readers {
-            match breakdown(cells, &e.name, r) {
-                Some(b) => s += &format!(" {b:>8.2}"),
-                None => s += &format!(" {:>8}", format!(">{top:.1}")),
-            }
+    let mut poses: Vec<&str> = Vec::new();
+    for c in cells {
+        if !poses.contains(&c.pose.as_str()) {
+            poses.push(&c.pose);
         }
-        s += "\n";
+    }
+    for e in &config.encoders {
+        for p in &poses {
+            s += &format!("{:<10} {p:<12}", e.name);
+            for (r, _) in &config.readers {
+                match breakdown(cells, &e.name, p, r) {
+                    Some(b) => s += &format!(" {b:>8.2}"),
+                    None => s += &format!(" {:>8}", format!(">{top:.1}")),
+                }
+            }
+            s += "\n";
+        }
     }
     s
 }
 
+/// The curve of one encoder and reader, with the last pose method (the best, by default).
 fn curve(cells: &[Cell], encoder: &str, reader: &str) -> Vec<(f64, f64)> {
-    cells.iter().filter(|c| c.encoder == encoder && c.reader == reader).map(|c| (c.noise, 100.0 * c.fraction())).collect()
+    let pose = cells.iter().rev().find(|c| c.encoder == encoder).map(|c| c.pose.clone()).unwrap_or_default();
+    cells.iter().filter(|c| c.encoder == encoder && c.reader == reader && c.pose == pose).map(|c| (c.noise, 100.0 * c.fraction())).collect()
 }
 
 fn write_outputs(out: &Path, config: &EvalConfig, cells: &[Cell], secs: f64) -> Result<()> {

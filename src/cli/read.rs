@@ -5,7 +5,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::analysis::compare::{compare, WheelScore};
 use codewheel::camera::Camera;
-use codewheel::fiducial::{DetectorKind, MinContrast};
+use codewheel::fiducial::{DetectorKind, Floor, MinContrast, PoseMethod};
 use codewheel::output::annotate::AnnotatedOutput;
 use codewheel::output::csv::CsvWriter;
 use codewheel::output::mcap::McapRecorder;
@@ -53,12 +53,27 @@ pub struct ReadArgs {
     /// Samples per bit p.
     #[arg(long, default_value_t = DEFAULT_SAMPLES_PER_BIT)]
     samples_per_bit: usize,
-    /// Wheel reader: blur (every single-frame improvement, the default),
-    /// track (blur filtered over the frames of a video or live stream; not
-    /// for unrelated images), long, wide, ncc, robust, or paper (the
-    /// paper's decoder); see `codewheel evaluate`.
-    #[arg(long, default_value = "blur")]
-    reader: String,
+    /// Wheel reader: track (blur filtered over the frames; the default for
+    /// a video file or a device), blur (every single-frame improvement; the
+    /// default for images, which need not follow one another), long, wide,
+    /// ncc, robust, or paper (the paper's decoder); see `codewheel evaluate`.
+    #[arg(long)]
+    reader: Option<String>,
+    /// Tag pose: floor (the default: the whole tag aligned to the image,
+    /// its tilt held softly to the floor once the floor is known),
+    /// photometric (the alignment without the floor), junctions (the
+    /// corners and the tag's cross junctions), corners (IPPE on the four
+    /// corners), or apriltag (AprilTag's own estimate_tag_pose).
+    #[arg(long, default_value = "floor")]
+    pose: String,
+    /// The floor for --pose floor: `auto` (estimated from the tags' own
+    /// confident poses) or the floor's up direction in the camera frame,
+    /// X,Y,Z (0,0,-1 for a camera looking straight down).
+    #[arg(long, default_value = "auto", value_name = "auto|X,Y,Z")]
+    floor: String,
+    /// How far the tags tilt about the floor's normal (robot wobble), degrees.
+    #[arg(long, default_value_t = codewheel::fiducial::DEFAULT_TILT_SIGMA_DEG)]
+    tilt_sigma: f64,
     /// Frames per second of an image sequence (for time stamps).
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
@@ -116,9 +131,20 @@ pub fn run(a: ReadArgs) -> Result<()> {
     }
     let camera = Camera::load(&calib_path)?;
     let rig = Rig::load(&rig_path)?;
-    let mut reader = ReaderOptions::parse(&a.reader).context("--reader")?;
+    let input = Input::resolve(&input_spec)?;
+    let live = matches!(input, Input::Device(_));
+    // Frames of a video or a stream follow one another; images need not.
+    let reader_name = a.reader.clone().unwrap_or_else(|| if matches!(input, Input::Images(_)) { "blur" } else { "track" }.to_string());
+    let mut reader = ReaderOptions::parse(&reader_name).context("--reader")?;
     reader.window.per_bit = a.samples_per_bit;
-    let mut config = PipelineConfig { detector: a.detector.parse::<DetectorKind>()?, reader, ..PipelineConfig::default() };
+    let mut config = PipelineConfig {
+        detector: a.detector.parse::<DetectorKind>()?,
+        reader,
+        pose: a.pose.parse::<PoseMethod>().context("--pose")?,
+        floor: parse_floor(&a.floor)?,
+        tilt_sigma_deg: a.tilt_sigma,
+        ..PipelineConfig::default()
+    };
     let min_contrast = a.min_contrast.parse::<MinContrast>().context("--min-contrast")?;
     config.apriltag.min_contrast = min_contrast;
     config.apriltag_roi.min_contrast = min_contrast;
@@ -128,8 +154,6 @@ pub fn run(a: ReadArgs) -> Result<()> {
         .collect();
     let outputs: Vec<&Path> = [&a.out, &a.csv, &a.mcap, &a.annotate].into_iter().flatten().map(PathBuf::as_path).collect();
     super::refuse_overwrite(&inputs, &outputs)?;
-    let input = Input::resolve(&input_spec)?;
-    let live = matches!(input, Input::Device(_));
     // Frames are decoded on a thread of their own while the pipeline reads
     // the one before; a live device keeps at most one frame waiting.
     let source = Source::open(&input, a.fps, DeviceRequest { width: a.width, height: a.height, fps: a.device_fps })?.prefetch(if live {
@@ -180,6 +204,16 @@ pub fn run(a: ReadArgs) -> Result<()> {
         summary.not_visible,
         summary.skipped
     );
+    let floor = match (pipe.config().pose, pipe.floor_prior()) {
+        (PoseMethod::Floor, Some(f)) => {
+            let n = f.normal;
+            let how = if matches!(pipe.config().floor, Floor::Auto) { "estimated" } else { "given" };
+            format!(", floor {how} ({:.3}, {:.3}, {:.3})", n.x, n.y, n.z)
+        }
+        (PoseMethod::Floor, None) => ", floor not found (too few confident poses, or they disagree)".into(),
+        _ => String::new(),
+    };
+    eprintln!("reader {reader_name}, pose {}{floor}", pipe.config().pose);
     if summary.frames == 0 {
         bail!("{input_spec}: no frames");
     }
@@ -233,6 +267,20 @@ impl Progress for Bar {
     }
     fn warn(&mut self, message: &str) {
         self.bar.suspend(|| eprintln!("warning: {message}"));
+    }
+}
+
+/// `--floor`: `auto` or X,Y,Z.
+fn parse_floor(text: &str) -> Result<Floor> {
+    if text == "auto" {
+        return Ok(Floor::Auto);
+    }
+    let v: Vec<f64> = text.split(',').map(|p| p.trim().parse::<f64>()).collect::<std::result::Result<_, _>>().map_err(|_| {
+        anyhow::anyhow!("--floor {text:?}: expected auto or the floor's up direction in the camera frame as X,Y,Z (e.g. 0,0,-1)")
+    })?;
+    match v[..] {
+        [x, y, z] => Ok(Floor::Given(nalgebra::Vector3::new(x, y, z))),
+        _ => bail!("--floor {text:?}: expected three numbers X,Y,Z"),
     }
 }
 

@@ -44,6 +44,27 @@ extern "C" {
     ) -> c_int;
     fn cw_tag36h11_count() -> c_int;
     fn cw_tag36h11_image(id: c_int, out: *mut u8, max: c_int) -> c_int;
+    fn cw_estimate_tag_pose(
+        corners: *const [f64; 2],
+        h: *const f64,
+        tagsize: f64,
+        fx: f64,
+        fy: f64,
+        cx: f64,
+        cy: f64,
+        r: *mut f64,
+        t: *mut f64,
+    ) -> f64;
+}
+
+/// libapriltag's `estimate_tag_pose` on AprilTag's corners `p` (undistorted
+/// pixels) with their homography `h` (row-major) from tag coordinates:
+/// writes AprilTag's rotation (row-major) and translation, returns the
+/// object-space error (negative when it found none).
+pub(super) fn estimate_tag_pose(p: &[[f64; 2]; 4], h: &[f64; 9], tag_size: f64, k: [f64; 4], r: &mut [f64; 9], t: &mut [f64; 3]) -> f64 {
+    // SAFETY: the shim reads 4 x 2 and 9 doubles and writes 9 and 3, all
+    // of which the arrays hold; it keeps no pointer.
+    unsafe { cw_estimate_tag_pose(p.as_ptr(), h.as_ptr(), tag_size, k[0], k[1], k[2], k[3], r.as_mut_ptr(), t.as_mut_ptr()) }
 }
 
 /// The native detector: owns the C detector and a result buffer.

@@ -14,14 +14,18 @@
 
 pub mod apriltag;
 pub mod aruco;
+pub mod estimator;
+pub mod photometric;
 pub mod pose;
 pub mod tracker;
 
 pub use apriltag::{
     tag36h11_count, tag_bitmap, tag_image, ApriltagConfig, MinContrast, APRILTAG_MIN_CONTRAST, AUTO_CONTRAST_FRACTION, TAG_IMAGE_SIDE,
 };
+pub use estimator::{Floor, PoseEstimator, PoseMethod, DEFAULT_TILT_SIGMA_DEG, POSE_METHODS};
+pub use photometric::{AlignOptions, Aligner, FloorPrior, PhotometricFit, TagTemplate};
 pub use pose::{
-    refine_pose, tag_corner_points, tag_junctions, tag_pose, TagPose, AMBIGUITY_RATIO, REFINE_MAX_RESIDUAL_PX, REFINE_MIN_CELL_PX,
+    apriltag_tag_pose, refine_pose, reprojection_error, tag_corner_points, tag_junctions, tag_pose, tag_pose_solutions, TagPose, AMBIGUITY_RATIO, REFINE_MAX_RESIDUAL_PX, REFINE_MIN_CELL_PX,
 };
 pub use tracker::TagTracker;
 

@@ -23,6 +23,8 @@ pub struct TagPose {
     pub reprojection_error_px: f64,
     /// Whether the other IPPE solution is nearly as good.
     pub ambiguous: bool,
+    /// The photometric alignment, when the pose came from one.
+    pub fit: Option<super::photometric::PhotometricFit>,
 }
 
 /// The outer corners of a tag of edge `tag_size` (tag frame, metres), in
@@ -145,7 +147,7 @@ pub fn refine_pose(
         return Ok(*initial);
     }
     // The corners' reprojection error, as reported for the initial pose.
-    Ok(TagPose { pose, reprojection_error_px: rms(&squared[..4]), ambiguous: initial.ambiguous })
+    Ok(TagPose { pose, reprojection_error_px: rms(&squared[..4]), ambiguous: initial.ambiguous, fit: None })
 }
 
 /// The frame a tag's pose is solved in: the tag frame turned so that the
@@ -206,11 +208,24 @@ impl SolverFrame {
     }
 }
 
-/// Pose of a tag of edge `tag_size` (metres) from its corners.
+/// Pose of a tag of edge `tag_size` (metres) from its corners: the better
+/// of IPPE's two solutions.
 ///
 /// # Errors
 /// When OpenCV's solver fails or returns no solution.
 pub fn tag_pose(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64) -> Result<TagPose> {
+    let solutions = tag_pose_solutions(camera, corners, tag_size)?;
+    let (pose, err) = solutions[0];
+    let ambiguous = solutions.get(1).is_some_and(|&(_, other)| err / other.max(1e-12) > AMBIGUITY_RATIO);
+    Ok(TagPose { pose, reprojection_error_px: err, ambiguous, fit: None })
+}
+
+/// Both of IPPE's poses of a tag from its corners, each with its RMS
+/// reprojection error (pixels), the better first; non-finite ones left out.
+///
+/// # Errors
+/// When OpenCV's solver fails or returns no finite solution.
+pub fn tag_pose_solutions(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64) -> Result<Vec<(CameraFromTag, f64)>> {
     // IPPE_SQUARE's corner layout is the solver frame's.
     let frame = SolverFrame::for_corners(corners);
     let object: Vector<Point3d> = tag_corner_points(tag_size).iter().map(|p| Point3d::new(p.x, p.y, p.z)).collect();
@@ -250,16 +265,69 @@ pub fn tag_pose(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64) -> Resu
     for i in 0..(n as usize).min(rvecs.len()).min(tvecs.len()) {
         let (r, t) = (vec3(&rvecs.get(i)?)?, vec3(&tvecs.get(i)?)?);
         let e = errors.at::<f64>(i as i32).copied().unwrap_or(f64::INFINITY);
-        let e = if r.iter().chain(&t).all(|v| v.is_finite()) && e.is_finite() { e } else { f64::INFINITY };
-        solutions.push((r, t, e));
+        if r.iter().chain(&t).all(|v| v.is_finite()) && e.is_finite() {
+            solutions.push((frame.tag_pose(r, t), e));
+        }
     }
-    let errs: Vec<f64> = solutions.iter().map(|s| s.2).collect();
-    let best = (0..errs.len()).min_by(|&a, &b| errs[a].total_cmp(&errs[b])).unwrap_or(0);
-    if !errs.get(best).is_some_and(|e| e.is_finite()) {
+    if solutions.is_empty() {
         return Err(Error::Pose("solvePnP found no finite pose".into()));
     }
-    let pose = frame.tag_pose(solutions[best].0, solutions[best].1);
-    let other = errs.iter().enumerate().filter(|&(i, _)| i != best).map(|(_, &e)| e).fold(f64::INFINITY, f64::min);
-    let ambiguous = other.is_finite() && errs[best] / other.max(1e-12) > AMBIGUITY_RATIO;
-    Ok(TagPose { pose, reprojection_error_px: errs[best], ambiguous })
+    solutions.sort_by(|a, b| a.1.total_cmp(&b.1));
+    Ok(solutions)
+}
+
+/// RMS distance (pixels) between the corners and where `pose` puts them.
+pub fn reprojection_error(camera: &Camera, pose: &CameraFromTag, corners: &[[f64; 2]; 4], tag_size: f64) -> f64 {
+    let sum: f64 = tag_corner_points(tag_size)
+        .iter()
+        .zip(corners)
+        .map(|(p, c)| camera.project(&pose.apply(p).coords).map_or(f64::INFINITY, |q| (q.x - c[0]).powi(2) + (q.y - c[1]).powi(2)))
+        .sum();
+    (sum / 4.0).sqrt()
+}
+
+/// AprilTag's own pose estimate of a tag from its corners (libapriltag's
+/// `estimate_tag_pose`: the homography, orthogonal iteration, and the
+/// better of the two minima), the baseline ours is compared with. The
+/// corners are undistorted first (AprilTag assumes a pinhole camera) and
+/// the result turned into our tag frame (AprilTag's has y down and z into
+/// the tag: ours is it turned by 180 degrees about x).
+///
+/// # Errors
+/// When the corners are degenerate or libapriltag finds no pose.
+pub fn apriltag_tag_pose(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64) -> Result<TagPose> {
+    // AprilTag's p[k] is our corner 3 - k.
+    let p: [[f64; 2]; 4] = std::array::from_fn(|k| {
+        let c = corners[3 - k];
+        let (x, y) = camera.undistort((c[0] - camera.cx) / camera.fx, (c[1] - camera.cy) / camera.fy);
+        [camera.fx * x + camera.cx, camera.fy * y + camera.cy]
+    });
+    let tag = [[-1.0, 1.0], [1.0, 1.0], [1.0, -1.0], [-1.0, -1.0]];
+    let h = homography(&tag, &p).ok_or_else(|| Error::Pose("degenerate tag corners".into()))?;
+    let (mut r, mut t) = ([0.0; 9], [0.0; 3]);
+    let err = super::apriltag::estimate_tag_pose(&p, &h, tag_size, [camera.fx, camera.fy, camera.cx, camera.cy], &mut r, &mut t);
+    if !(err >= 0.0) || !r.iter().chain(&t).all(|v| v.is_finite()) {
+        return Err(Error::Pose("AprilTag's estimator found no pose".into()));
+    }
+    let at = nalgebra::Matrix3::from_row_slice(&r);
+    let ours = at * nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, -1.0, -1.0));
+    let rot = nalgebra::Rotation3::from_matrix(&ours);
+    let pose = CameraFromTag::from_rotation(rot, nalgebra::Vector3::from(t));
+    Ok(TagPose { pose, reprojection_error_px: reprojection_error(camera, &pose, corners, tag_size), ambiguous: false, fit: None })
+}
+
+/// The homography (row-major, `h[8] = 1`) taking each `from` point to its `to` point (direct linear transform).
+fn homography(from: &[[f64; 2]; 4], to: &[[f64; 2]; 4]) -> Option<[f64; 9]> {
+    let mut a = nalgebra::SMatrix::<f64, 8, 8>::zeros();
+    let mut b = nalgebra::SVector::<f64, 8>::zeros();
+    for i in 0..4 {
+        let ([x, y], [u, v]) = (from[i], to[i]);
+        let r = 2 * i;
+        a.row_mut(r).copy_from_slice(&[x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y]);
+        a.row_mut(r + 1).copy_from_slice(&[0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y]);
+        b[r] = u;
+        b[r + 1] = v;
+    }
+    let h = a.lu().solve(&b)?;
+    Some([h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0])
 }

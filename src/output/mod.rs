@@ -68,6 +68,11 @@ pub struct RobotReading {
     /// Translation of that pose.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reader_tvec: Option<[f64; 3]>,
+    /// How well the tag's pattern fits the image at this pose: the
+    /// correlation of the photometric alignment (1 = a perfect match; the
+    /// `photometric` and `floor` pose methods).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tag_fit: Option<f64>,
     /// Wheels.
     pub wheels: Vec<WheelReading>,
 }

@@ -11,7 +11,8 @@ use crate::decode::{DecodeOptions, Decoder, Normalise, LOW_CONFIDENCE};
 use crate::error::{Error, Result};
 use crate::fiducial::tracker::best_of;
 use crate::fiducial::{
-    refine_pose, tag_bitmap, tag_junctions, tag_pose, ApriltagConfig, Detection, DetectorKind, TagDetector, TagPose, TagTracker,
+    tag_pose, ApriltagConfig, Detection, DetectorKind, Floor, PoseEstimator, PoseMethod, TagDetector, TagPose, TagTracker,
+    DEFAULT_TILT_SIGMA_DEG,
 };
 use crate::geometry::CameraFromTag;
 use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
@@ -265,8 +266,12 @@ pub struct PipelineConfig {
     /// Look for each tag near where it was in the last frame (videos);
     /// off, every frame is searched whole.
     pub tracking: bool,
-    /// Refine each tag's pose with its cross junctions ([`refine_pose`]).
-    pub refine_pose: bool,
+    /// How each tag's pose is found ([`PoseMethod`]).
+    pub pose: PoseMethod,
+    /// Where the floor of [`PoseMethod::Floor`] comes from.
+    pub floor: Floor,
+    /// The spread of the tags' tilt about the floor's normal, degrees.
+    pub tilt_sigma_deg: f64,
 }
 
 impl Default for PipelineConfig {
@@ -283,7 +288,9 @@ impl Default for PipelineConfig {
             reader: ReaderOptions::BEST,
             low_confidence: LOW_CONFIDENCE,
             tracking: true,
-            refine_pose: true,
+            pose: PoseMethod::Floor,
+            floor: Floor::Auto,
+            tilt_sigma_deg: DEFAULT_TILT_SIGMA_DEG,
         }
     }
 }
@@ -310,8 +317,8 @@ pub struct Pipeline {
     tags: TagTracker,
     /// Per robot, per wheel.
     states: Vec<Vec<WheelState>>,
-    /// Per robot: its tag's cross junctions (tag frame).
-    junctions: Vec<Vec<[f64; 3]>>,
+    /// The tags' poses (robots in rig order).
+    poses: PoseEstimator,
     scratch: Scratch,
     timing: Option<TimingHook>,
     keep_windows: bool,
@@ -341,15 +348,16 @@ impl Pipeline {
             return Err(Error::InvalidParameter("temporal filtering needs the NCC decoder".into()));
         }
         let states = rig.robots.iter().map(|r| r.wheels.iter().map(|w| config.reader.wheel_state(w)).collect()).collect();
-        let junctions =
-            rig.robots.iter().map(|r| tag_bitmap(r.tag_id).map(|b| tag_junctions(&b, r.tag_size))).collect::<Result<Vec<_>>>()?;
+        let tags_of: Vec<(i32, f64)> = rig.robots.iter().map(|r| (r.tag_id, r.tag_size)).collect();
+        let mut poses = PoseEstimator::new(config.pose, &tags_of)?;
+        poses.set_floor(config.floor, config.tilt_sigma_deg)?;
         Ok(Pipeline {
             camera,
             rig,
             config,
             tags,
             states,
-            junctions,
+            poses,
             scratch: Scratch::default(),
             timing: None,
             keep_windows: false,
@@ -386,6 +394,14 @@ impl Pipeline {
     pub fn rig(&self) -> &Rig {
         &self.rig
     }
+    /// The settings.
+    pub fn config(&self) -> &PipelineConfig {
+        &self.config
+    }
+    /// The floor prior in use now (the automatic floor once it is known).
+    pub fn floor_prior(&self) -> Option<crate::fiducial::FloorPrior> {
+        self.poses.floor_prior()
+    }
 
     /// Reads one frame: every robot of the rig whose tag is seen.
     ///
@@ -407,6 +423,7 @@ impl Pipeline {
                 tag_corners_px: None,
                 reader_rvec: None,
                 reader_tvec: None,
+                tag_fit: pose.fit.map(|f| (f.ncc * 1e4).round() / 1e4),
                 wheels,
             });
         }
@@ -433,10 +450,7 @@ impl Pipeline {
         for k in 0..self.rig.robots.len() {
             let Some(det) = best_of(detections.iter(), self.rig.robots[k].tag_id) else { continue };
             let t = Instant::now();
-            let mut pose = tag_pose(&self.camera, &det.corners, self.rig.robots[k].tag_size)?;
-            if self.config.refine_pose {
-                pose = refine_pose(&self.camera, image, &self.junctions[k], &det.corners, self.rig.robots[k].tag_size, &pose)?;
-            }
+            let pose = self.poses.estimate(k, &self.camera, image, &det.corners)?;
             self.time(Stage::Pose, t);
             poses.push((k, pose));
         }

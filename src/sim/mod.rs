@@ -181,6 +181,7 @@ impl Simulator {
                     tag_corners_px: Some(corners),
                     reader_rvec: noisy.then_some(rr),
                     reader_tvec: noisy.then_some(rt),
+                    tag_fit: None,
                     wheels,
                 }
             })

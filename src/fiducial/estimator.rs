@@ -1,0 +1,252 @@
+//! The tag pose by one of several methods ([`PoseMethod`]), each the one
+//! before it plus one thing, with AprilTag's own estimator beside them as
+//! the outside baseline.
+
+use super::photometric::{AlignOptions, Aligner, FloorPrior, TagTemplate};
+use super::pose::{apriltag_tag_pose, refine_pose, reprojection_error, tag_junctions, tag_pose_solutions, TagPose, AMBIGUITY_RATIO};
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::geometry::CameraFromTag;
+use image::GrayImage;
+use nalgebra::Vector3;
+use std::collections::VecDeque;
+use std::str::FromStr;
+
+/// How a tag's pose is found from its detection.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PoseMethod {
+    /// The better of IPPE's two solutions for the four corners.
+    Corners,
+    /// + the tag's cross junctions found near where the pose puts them, and
+    /// the pose re-solved over corners and junctions ([`refine_pose`]).
+    Junctions,
+    /// + the whole tag aligned to the image from both IPPE starts
+    /// ([`super::photometric`]), kept when it fits the pixels better.
+    Photometric,
+    /// + the floor prior: the tag's tilt held softly to the floor
+    /// ([`FloorPrior`]), once the floor is known ([`Floor`]).
+    Floor,
+    /// AprilTag 3's `estimate_tag_pose` on the same corners (a baseline).
+    Apriltag,
+}
+
+/// Every method, in the order each adds to the one before (the baseline last).
+pub const POSE_METHODS: [PoseMethod; 5] =
+    [PoseMethod::Corners, PoseMethod::Junctions, PoseMethod::Photometric, PoseMethod::Floor, PoseMethod::Apriltag];
+
+impl PoseMethod {
+    /// The name `--pose` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            PoseMethod::Corners => "corners",
+            PoseMethod::Junctions => "junctions",
+            PoseMethod::Photometric => "photometric",
+            PoseMethod::Floor => "floor",
+            PoseMethod::Apriltag => "apriltag",
+        }
+    }
+}
+
+impl FromStr for PoseMethod {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        POSE_METHODS.into_iter().find(|m| m.name() == s).ok_or_else(|| {
+            Error::InvalidParameter(format!("unknown pose method {s:?}: one of {}", POSE_METHODS.map(PoseMethod::name).join(", ")))
+        })
+    }
+}
+
+impl std::fmt::Display for PoseMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Where the floor comes from (for [`PoseMethod::Floor`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Floor {
+    /// Estimated from the tags' own confident poses: the median of their z
+    /// axes, used once [`FLOOR_MIN_POSES`] agree within [`FLOOR_MAX_SPREAD_DEG`].
+    Auto,
+    /// Given: the floor's up direction in the camera frame.
+    Given(Vector3<f64>),
+}
+
+/// Default spread of the tags' tilt about the floor's normal, degrees (the
+/// simulator's robots tilt by up to 4).
+pub const DEFAULT_TILT_SIGMA_DEG: f64 = 3.0;
+/// Poses the automatic floor needs before it is used.
+pub const FLOOR_MIN_POSES: usize = 10;
+/// Largest median angle (degrees) between the poses and the estimated
+/// floor for it to be used: a tag mounted at a slant sweeps a cone as the
+/// robot turns, and then there is no floor prior.
+pub const FLOOR_MAX_SPREAD_DEG: f64 = 5.0;
+/// Least photometric fit of a pose the automatic floor learns from.
+pub const FLOOR_MIN_NCC: f64 = 0.7;
+/// Poses the automatic floor remembers.
+const FLOOR_WINDOW: usize = 300;
+
+/// The floor as the poses have it.
+#[derive(Clone, Debug, Default)]
+struct FloorEstimate {
+    normals: VecDeque<Vector3<f64>>,
+    current: Option<Vector3<f64>>,
+}
+
+impl FloorEstimate {
+    fn add(&mut self, z: Vector3<f64>) {
+        if self.normals.len() == FLOOR_WINDOW {
+            self.normals.pop_front();
+        }
+        self.normals.push_back(z);
+        self.current = None;
+        if self.normals.len() < FLOOR_MIN_POSES {
+            return;
+        }
+        let median = |f: fn(&Vector3<f64>) -> f64| {
+            let mut v: Vec<f64> = self.normals.iter().map(f).collect();
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let n = Vector3::new(median(|v| v.x), median(|v| v.y), median(|v| v.z));
+        let Some(n) = n.try_normalize(1e-9) else { return };
+        let mut angles: Vec<f64> = self.normals.iter().map(|z| z.angle(&n).to_degrees()).collect();
+        angles.sort_by(f64::total_cmp);
+        if angles[angles.len() / 2] <= FLOOR_MAX_SPREAD_DEG {
+            self.current = Some(n);
+        }
+    }
+}
+
+/// One tag the estimator knows.
+struct Known {
+    size: f64,
+    junctions: Vec<[f64; 3]>,
+    template: TagTemplate,
+}
+
+/// Poses of a fixed list of tags by one method, with the buffers kept between frames.
+pub struct PoseEstimator {
+    method: PoseMethod,
+    tags: Vec<Known>,
+    aligner: Aligner,
+    floor: Floor,
+    tilt_sigma_rad: f64,
+    estimate: FloorEstimate,
+}
+
+impl PoseEstimator {
+    /// An estimator of the tags `(id, edge in metres)`, indexed as given.
+    ///
+    /// # Errors
+    /// When an id is not in tag36h11.
+    pub fn new(method: PoseMethod, tags: &[(i32, f64)]) -> Result<Self> {
+        let tags = tags
+            .iter()
+            .map(|&(id, size)| {
+                Ok(Known { size, junctions: tag_junctions(&super::tag_bitmap(id)?, size), template: TagTemplate::new(id, size)? })
+            })
+            .collect::<Result<_>>()?;
+        Ok(PoseEstimator {
+            method,
+            tags,
+            aligner: Aligner::new(),
+            floor: Floor::Auto,
+            tilt_sigma_rad: DEFAULT_TILT_SIGMA_DEG.to_radians(),
+            estimate: FloorEstimate::default(),
+        })
+    }
+
+    /// Sets where the floor comes from and the tilt's spread about it (degrees).
+    ///
+    /// # Errors
+    /// When the spread is not positive or a given normal is zero or not finite.
+    pub fn set_floor(&mut self, floor: Floor, tilt_sigma_deg: f64) -> Result<()> {
+        if !(tilt_sigma_deg > 0.0 && tilt_sigma_deg.is_finite()) {
+            return Err(Error::InvalidParameter(format!("tilt spread {tilt_sigma_deg} degrees must be positive")));
+        }
+        if let Floor::Given(n) = floor {
+            if !(n.iter().all(|v| v.is_finite()) && n.norm() > 1e-9) {
+                return Err(Error::InvalidParameter(format!("floor normal {:?} must be a non-zero direction", n.as_slice())));
+            }
+        }
+        self.floor = floor;
+        self.tilt_sigma_rad = tilt_sigma_deg.to_radians();
+        Ok(())
+    }
+
+    /// The floor prior in use now, if any.
+    pub fn floor_prior(&self) -> Option<FloorPrior> {
+        if self.method != PoseMethod::Floor {
+            return None;
+        }
+        let normal = match self.floor {
+            Floor::Given(n) => Some(n.normalize()),
+            Floor::Auto => self.estimate.current,
+        }?;
+        Some(FloorPrior { normal, sigma_rad: self.tilt_sigma_rad })
+    }
+
+    /// The method.
+    pub fn method(&self) -> PoseMethod {
+        self.method
+    }
+
+    /// The pose of tag `k` (the order given to [`PoseEstimator::new`]) with these corners in `image`.
+    ///
+    /// # Errors
+    /// When the solver finds no pose or an OpenCV call fails.
+    ///
+    /// # Panics
+    /// When `k` is not one of the estimator's tags.
+    pub fn estimate(&mut self, k: usize, camera: &Camera, image: &GrayImage, corners: &[[f64; 2]; 4]) -> Result<TagPose> {
+        let tag = &self.tags[k];
+        if self.method == PoseMethod::Apriltag {
+            return apriltag_tag_pose(camera, corners, tag.size);
+        }
+        let solutions = tag_pose_solutions(camera, corners, tag.size)?;
+        let (pose, err) = solutions[0];
+        let ambiguous = solutions.get(1).is_some_and(|&(_, other)| err / other.max(1e-12) > AMBIGUITY_RATIO);
+        let corner_pose = TagPose { pose, reprojection_error_px: err, ambiguous, fit: None };
+        if self.method == PoseMethod::Corners {
+            return Ok(corner_pose);
+        }
+        let refined = refine_pose(camera, image, &tag.junctions, corners, tag.size, &corner_pose)?;
+        if self.method == PoseMethod::Junctions {
+            return Ok(refined);
+        }
+        let mut starts = vec![refined.pose];
+        starts.extend(solutions.iter().map(|s| s.0));
+        let options = AlignOptions { floor: self.floor_prior(), ..AlignOptions::FRAME };
+        let pose = self.align(k, camera, image, corners, &refined, &starts, &options);
+        if self.method == PoseMethod::Floor && self.floor == Floor::Auto && pose.fit.is_some_and(|f| f.ncc >= FLOOR_MIN_NCC) {
+            self.estimate.add(pose.pose.isometry().rotation * Vector3::z());
+        }
+        Ok(pose)
+    }
+
+    /// `start` refined by aligning tag `k` from `starts`, kept only when it fits the pixels better than `start`.
+    #[allow(clippy::too_many_arguments)]
+    fn align(
+        &mut self,
+        k: usize,
+        camera: &Camera,
+        image: &GrayImage,
+        corners: &[[f64; 2]; 4],
+        start: &TagPose,
+        starts: &[CameraFromTag],
+        options: &AlignOptions,
+    ) -> TagPose {
+        let tag = &self.tags[k];
+        let Some(fit) = self.aligner.align(camera, image, &tag.template, starts, options) else { return *start };
+        match self.aligner.cost_at(camera, image, &start.pose, fit.huber_scale) {
+            Some(c) if c < fit.cost => *start,
+            _ => TagPose {
+                pose: fit.pose,
+                reprojection_error_px: reprojection_error(camera, &fit.pose, corners, tag.size),
+                ambiguous: start.ambiguous,
+                fit: Some(fit),
+            },
+        }
+    }
+}

@@ -1,0 +1,579 @@
+//! Whole-tag photometric alignment: the tag's pose refined by matching its
+//! known pattern, all 8 x 8 cells and most of the white ring, to the image.
+//!
+//! Four corners pin a small tag loosely: a tenth of a pixel of corner error
+//! tilts a 50-pixel tag by degrees, and under blur and noise the corners are
+//! off by more. The alignment instead makes every pixel of the tag vote. A
+//! grid of points on the tag (about one per pixel) is projected through the
+//! camera model; at each the image is compared with the tag's pattern
+//! blurred by the estimated blur (the pattern is a union of squares, so the
+//! blurred pattern is a sum of products of Gaussian CDFs, exactly), scaled
+//! by a gain and an offset (the print's contrast and the lighting). The six
+//! pose parameters and the two photometric ones are found by
+//! Levenberg-Marquardt on the Huber-weighted residuals, with the image
+//! gradient at each point chained through the projection.
+//!
+//! The blur is picked from [`BLUR_CANDIDATES_PX`] by the fit itself, and the
+//! start from each of the given poses (both IPPE solutions of the corners:
+//! the flip a small or frontal tag allows) is fitted a little and the best
+//! kept. The fit is reported ([`PhotometricFit::ncc`]) and a caller keeps
+//! the result only when it fits the pixels better than where it started.
+
+use crate::camera::Camera;
+use crate::geometry::CameraFromTag;
+use image::GrayImage;
+use nalgebra::{Isometry3, Matrix3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
+
+/// The tag's cells from its centre to the edge of the sampled square: the
+/// white ring ends 5 cells out, and its outer 0.4 cells, which the surface
+/// around the tag blurs into, are left out.
+pub const SAMPLE_HALF_CELLS: f64 = 4.6;
+/// Least and largest grid points per side (the grid is about one point a pixel in between).
+const MIN_GRID: usize = 20;
+/// See [`MIN_GRID`].
+pub const MAX_GRID: usize = 48;
+/// The blurs (Gaussian sigma, pixels, the pixel's own area included) the fit picks from.
+pub const BLUR_CANDIDATES_PX: [f64; 6] = [0.5, 0.75, 1.0, 1.35, 1.8, 2.4];
+/// The blur of the first iterations, before the blur is picked.
+const START_BLUR_PX: f64 = 1.35;
+/// Least tag cell (pixels) the alignment works on.
+pub const MIN_CELL_PX: f64 = 2.0;
+/// Huber threshold in robust standard deviations.
+const HUBER_K: f64 = 1.5;
+
+/// How far an alignment goes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AlignOptions {
+    /// Iterations for each start before the best start is picked.
+    pub start_iterations: usize,
+    /// Iterations after the blur is picked.
+    pub iterations: usize,
+    /// Pick the blur from [`BLUR_CANDIDATES_PX`] (else keep `blur_px`).
+    pub estimate_blur: bool,
+    /// The blur to start from (pixels).
+    pub blur_px: f64,
+    /// The floor, when known: the tag's tilt held softly to it.
+    pub floor: Option<FloorPrior>,
+}
+
+impl AlignOptions {
+    /// Single frames: every start fitted, the blur estimated, up to 12 iterations, no floor.
+    pub const FRAME: AlignOptions =
+        AlignOptions { start_iterations: 4, iterations: 12, estimate_blur: true, blur_px: START_BLUR_PX, floor: None };
+}
+
+/// Robots drive on a flat floor: a tag mounted face up has its z axis
+/// along the floor's normal, give or take the robot's wobble. The prior
+/// adds `|z x n|^2 / (2 sigma^2)` to the fit's negative log-likelihood
+/// (the photometric residuals counted as independent only once per blur
+/// area), which removes the planar flip and holds the tilt a small tag
+/// leaves loose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FloorPrior {
+    /// The floor's up direction in the camera frame (unit).
+    pub normal: Vector3<f64>,
+    /// The spread of the tags' tilt about it, radians.
+    pub sigma_rad: f64,
+}
+
+/// A tag's pattern: its 10 x 10 reflectance (AprilTag's own image, white
+/// ring included) and its size.
+#[derive(Clone, Debug)]
+pub struct TagTemplate {
+    /// Row-major, row 0 at the top as printed (+y of the tag frame), 0 black, 1 white.
+    cells: [f64; 100],
+    /// Edge of the black square, metres.
+    tag_size: f64,
+}
+
+impl TagTemplate {
+    /// The template of tag `id` of edge `tag_size` (metres).
+    ///
+    /// # Errors
+    /// When `id` is not in tag36h11.
+    pub fn new(id: i32, tag_size: f64) -> crate::error::Result<Self> {
+        let image = super::tag_image(id)?;
+        let mut cells = [0.0; 100];
+        for (c, p) in cells.iter_mut().zip(image.as_raw()) {
+            *c = f64::from(*p) / 255.0;
+        }
+        Ok(TagTemplate { cells, tag_size })
+    }
+
+    /// Edge of the black square, metres.
+    pub fn tag_size(&self) -> f64 {
+        self.tag_size
+    }
+}
+
+/// The result of an alignment.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PhotometricFit {
+    /// The pose.
+    pub pose: CameraFromTag,
+    /// Correlation of the image with the blurred pattern over the tag (1 = a perfect match).
+    pub ncc: f64,
+    /// Robust standard deviation of the residuals, grey levels.
+    pub sigma: f64,
+    /// The robust cost (mean Huber loss over the points, in units of the start's residual scale).
+    pub cost: f64,
+    /// The blur picked, pixels.
+    pub blur_px: f64,
+    /// The tag's contrast: grey levels from black to white.
+    pub contrast: f64,
+    /// Points used.
+    pub points: usize,
+    /// The Huber scale `cost` is measured in (grey levels).
+    pub huber_scale: f64,
+}
+
+/// Error function, Abramowitz and Stegun 7.1.26 (absolute error under 1.5e-7).
+fn erf(x: f64) -> f64 {
+    let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
+    let y = 1.0
+        - (((((1.061_405_429 * t - 1.453_152_027) * t) + 1.421_413_741) * t - 0.284_496_736) * t + 0.254_829_592) * t * (-x * x).exp();
+    y.copysign(x)
+}
+
+/// Fraction of a unit Gaussian of sigma `s` centred at `x` that falls in `[a, b]`.
+fn cover(x: f64, a: f64, b: f64, s: f64) -> f64 {
+    let k = std::f64::consts::FRAC_1_SQRT_2 / s;
+    0.5 * (erf((b - x) * k) - erf((a - x) * k))
+}
+
+/// Bilinear grey value at `(x, y)` (pixel-centre convention) and its
+/// gradient, `None` outside the image (a pixel in from its edge). Saturated pixels are used as
+/// they are (white paper often clips).
+#[inline(always)]
+fn sample(raw: &[u8], w: usize, h: usize, x: f64, y: f64) -> Option<(f64, f64, f64)> {
+    if !(x >= 1.0 && y >= 1.0 && x < (w - 2) as f64 && y < (h - 2) as f64) {
+        return None;
+    }
+    let (xi, yi) = (x as usize, y as usize);
+    let (fx, fy) = (x - xi as f64, y - yi as f64);
+    let i = yi * w + xi;
+    let p = |k: usize| f64::from(raw[k]);
+    // The 4 x 4 pixels around the point: the value from the middle 2 x 2,
+    // the gradient from central differences interpolated alike (smooth
+    // across pixel edges, where the bilinear surface's own is not).
+    let (a, b, c, d) = (p(i), p(i + 1), p(i + w), p(i + w + 1));
+    let top = a + (b - a) * fx;
+    let bottom = c + (d - c) * fx;
+    let value = top + (bottom - top) * fy;
+    let gxa = 0.5 * (b - p(i - 1));
+    let gxb = 0.5 * (p(i + 2) - a);
+    let gxc = 0.5 * (d - p(i + w - 1));
+    let gxd = 0.5 * (p(i + w + 2) - c);
+    let gya = 0.5 * (c - p(i - w));
+    let gyb = 0.5 * (d - p(i - w + 1));
+    let gyc = 0.5 * (p(i + 2 * w) - a);
+    let gyd = 0.5 * (p(i + 2 * w + 1) - b);
+    let lerp = |a: f64, b: f64, c: f64, d: f64| {
+        let t = a + (b - a) * fx;
+        t + (c + (d - c) * fx - t) * fy
+    };
+    Some((value, lerp(gxa, gxb, gxc, gxd), lerp(gya, gyb, gyc, gyd)))
+}
+
+/// [`sample`]'s value only.
+#[inline(always)]
+fn value(raw: &[u8], w: usize, h: usize, x: f64, y: f64) -> Option<f64> {
+    if !(x >= 0.0 && y >= 0.0 && x < (w - 1) as f64 && y < (h - 1) as f64) {
+        return None;
+    }
+    let (xi, yi) = (x as usize, y as usize);
+    let (fx, fy) = (x - xi as f64, y - yi as f64);
+    let i = yi * w + xi;
+    let (a, b, c, d) = (f64::from(raw[i]), f64::from(raw[i + 1]), f64::from(raw[i + w]), f64::from(raw[i + w + 1]));
+    let top = a + (b - a) * fx;
+    Some(top + (c + (d - c) * fx - top) * fy)
+}
+
+/// Aligns tags to images; holds its buffers between calls.
+#[derive(Default)]
+pub struct Aligner {
+    /// The grid's coordinates along each axis (metres, ascending).
+    axis: Vec<f64>,
+    /// Grid points on the tag (tag frame, z = 0), row by row from the top.
+    grid: Vec<[f64; 2]>,
+    /// The blurred pattern at each grid point.
+    pattern: Vec<f64>,
+    residuals: Vec<f64>,
+    scratch: Vec<f64>,
+    /// The floor's normal and the prior's weight per squared grey level of residual scale.
+    floor: Option<(Vector3<f64>, f64)>,
+}
+
+/// One evaluation of the fit at a pose.
+struct Eval {
+    /// Normal equations (pose 6, gain, offset).
+    h: SMatrix<f64, 8, 8>,
+    g: SVector<f64, 8>,
+    /// Sum of Huber losses.
+    cost: f64,
+    points: usize,
+}
+
+impl Aligner {
+    /// A new aligner.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The tag's size in pixels under `pose` (mean edge), `None` when a corner is behind the camera.
+    fn tag_px(camera: &Camera, pose: &CameraFromTag, tag_size: f64) -> Option<f64> {
+        let c = super::tag_corner_points(tag_size);
+        let p: Vec<_> = c.iter().map(|x| camera.project(&pose.apply(x).coords)).collect::<Option<_>>()?;
+        Some((0..4).map(|i| (p[i] - p[(i + 1) % 4]).norm()).sum::<f64>() / 4.0)
+    }
+
+    /// Lays the grid for a tag of `tag_px` pixels.
+    fn lay_grid(&mut self, tag: &TagTemplate, tag_px: f64) {
+        let half = SAMPLE_HALF_CELLS * tag.tag_size / 8.0;
+        let n = ((tag_px * SAMPLE_HALF_CELLS / 4.0).round() as usize).clamp(MIN_GRID, MAX_GRID);
+        self.axis.clear();
+        self.axis.extend((0..n).map(|i| -half + (i as f64 + 0.5) * 2.0 * half / n as f64));
+        self.grid.clear();
+        for &y in self.axis.iter().rev() {
+            for &x in &self.axis {
+                self.grid.push([x, y]);
+            }
+        }
+    }
+
+    /// The pattern at every grid point blurred by `sigma_m` (metres on the
+    /// tag). The grid is a product of one axis with itself and the pattern a
+    /// sum of squares, so the blur is separable: per column, each cell
+    /// row's blurred sum across the columns; per point, a sum over rows.
+    fn blur_pattern(&mut self, tag: &TagTemplate, sigma_m: f64) {
+        let cell = tag.tag_size / 8.0;
+        let s = sigma_m.max(1e-6 * cell);
+        let n = self.axis.len();
+        // Weights of the 10 cell columns at each x (cells left to right), and
+        // of the 10 cell rows at each y (rows top to bottom; the grid's rows
+        // run from the top, y = axis reversed).
+        let wx: Vec<[f64; 10]> =
+            self.axis.iter().map(|&x| std::array::from_fn(|c| cover(x, (c as f64 - 5.0) * cell, (c as f64 - 4.0) * cell, s))).collect();
+        let wy: Vec<[f64; 10]> = self
+            .axis
+            .iter()
+            .rev()
+            .map(|&y| std::array::from_fn(|r| cover(y, (4.0 - r as f64) * cell, (5.0 - r as f64) * cell, s)))
+            .collect();
+        // Per column j and cell row r: sum over cell columns of reflectance x weight.
+        let rows: Vec<[f64; 10]> = wx.iter().map(|w| std::array::from_fn(|r| (0..10).map(|c| tag.cells[r * 10 + c] * w[c]).sum())).collect();
+        let wxs: Vec<f64> = wx.iter().map(|w| w.iter().sum()).collect();
+        self.pattern.clear();
+        for wyi in &wy {
+            let wys: f64 = wyi.iter().sum();
+            for j in 0..n {
+                let sum: f64 = (0..10).map(|r| wyi[r] * rows[j][r]).sum();
+                let weight = wys * wxs[j];
+                // Outside the ring's outer edge the surface is unknown: the
+                // pattern is the mean of what the blur sees inside it.
+                self.pattern.push(if weight > 1e-9 { sum / weight } else { 1.0 });
+            }
+        }
+    }
+
+    /// Gain and offset fitting the image to the pattern at `pose` (least
+    /// squares), the residuals' robust scale, and the mean Huber cost (floor
+    /// prior included) in Huber scale `scale` (the robust scale when `None`).
+    fn photometry(&mut self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag, scale: Option<f64>) -> Option<Photometry> {
+        let (raw, w, h) = (image.as_raw(), image.width() as usize, image.height() as usize);
+        let (rot, t) = rotation_translation(pose);
+        let (mut n, mut st, mut si, mut stt, mut sti) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+        self.residuals.clear();
+        self.scratch.clear();
+        for (p, &tp) in self.grid.iter().zip(&self.pattern) {
+            let Some(u) = camera.project(&(rot * Vector3::new(p[0], p[1], 0.0) + t)) else { continue };
+            let Some(v) = value(raw, w, h, u.x, u.y) else { continue };
+            n += 1.0;
+            st += tp;
+            si += v;
+            stt += tp * tp;
+            sti += tp * v;
+            self.residuals.push(v);
+            self.scratch.push(tp);
+        }
+        let var = stt - st * st / n.max(1.0);
+        if n < 16.0 || var <= 1e-9 {
+            return None;
+        }
+        let gain = (sti - st * si / n) / var;
+        let offset = (si - gain * st) / n;
+        for (r, t) in self.residuals.iter_mut().zip(&self.scratch) {
+            *r = (*r - gain * t - offset).abs();
+        }
+        let loss = |scale: f64, residuals: &[f64]| {
+            let k = HUBER_K * scale;
+            residuals.iter().map(|&a| if a <= k { 0.5 * a * a } else { k * (a - 0.5 * k) }).sum::<f64>()
+        };
+        let given = scale.map(|s| loss(s, &self.residuals));
+        let robust = robust_scale(&mut self.residuals);
+        let scale = scale.unwrap_or(robust);
+        let cost = given.unwrap_or_else(|| loss(scale, &self.residuals));
+        Some(Photometry { gain, offset, scale: robust, cost: (cost + self.prior_cost(pose, scale)) / n })
+    }
+
+    /// The normal equations and mean cost at `pose` with photometry `(gain, offset)` and Huber scale `scale`.
+    fn evaluate(&self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag, gain: f64, offset: f64, scale: f64) -> Eval {
+        let (raw, w, h) = (image.as_raw(), image.width() as usize, image.height() as usize);
+        let (rot, t) = rotation_translation(pose);
+        let k = HUBER_K * scale;
+        let mut e = Eval { h: SMatrix::zeros(), g: SVector::zeros(), cost: 0.0, points: 0 };
+        for (p, &tp) in self.grid.iter().zip(&self.pattern) {
+            let y = rot * Vector3::new(p[0], p[1], 0.0);
+            let xc = y + t;
+            let Some(u) = camera.project(&xc) else { continue };
+            let Some((v, gx, gy)) = sample(raw, w, h, u.x, u.y) else { continue };
+            let r = v - gain * tp - offset;
+            let a = r.abs();
+            let (weight, loss) = if a <= k { (1.0, 0.5 * r * r) } else { (k / a, k * (a - 0.5 * k)) };
+            // d pixel / d camera point (pinhole; the distortion's own
+            // derivative is left out: it changes the step, not the optimum).
+            let iz = 1.0 / xc.z;
+            let (gu, gv) = (gx * camera.fx * iz, gy * camera.fy * iz);
+            // d value / d camera point.
+            let dp = Vector3::new(gu, gv, -(gu * xc.x + gv * xc.y) * iz);
+            // A rotation w about the tag centre moves the point by w x y.
+            let dw = y.cross(&dp);
+            let j = SVector::<f64, 8>::from([dw.x, dw.y, dw.z, dp.x, dp.y, dp.z, -tp, -1.0]);
+            e.h.syger(weight, &j, &j, 1.0);
+            e.g += j * (weight * r);
+            e.cost += loss;
+            e.points += 1;
+        }
+        e.h.fill_upper_triangle_with_lower_triangle();
+        if let Some((n, w)) = self.floor {
+            let wp = w * scale * scale;
+            let z = rot * Vector3::z();
+            let a = z.cross(&n);
+            // a(w) = (z + w x z) x n: d a / d w = z n^T - (n . z) I.
+            let j = z * n.transpose() - Matrix3::identity() * n.dot(&z);
+            let jt = j.transpose();
+            let hp = jt * j * wp;
+            let gp = jt * a * wp;
+            for r in 0..3 {
+                e.g[r] += gp[r];
+                for c in 0..3 {
+                    e.h[(r, c)] += hp[(r, c)];
+                }
+            }
+            e.cost += 0.5 * wp * a.norm_squared();
+        }
+        e.cost /= e.points.max(1) as f64;
+        e
+    }
+
+    /// The floor prior's cost at `pose` (grey-level units of Huber scale `scale`).
+    fn prior_cost(&self, pose: &CameraFromTag, scale: f64) -> f64 {
+        self.floor.map_or(0.0, |(n, w)| 0.5 * w * scale * scale * (pose.isometry().rotation * Vector3::z()).cross(&n).norm_squared())
+    }
+
+    /// Up to `iterations` Levenberg-Marquardt steps from `state`, one pass over the grid each.
+    fn iterate(&self, camera: &Camera, image: &GrayImage, state: &mut State, iterations: usize) {
+        let mut lambda = 1e-3;
+        let mut e = self.evaluate(camera, image, &state.pose, state.gain, state.offset, state.scale);
+        if e.points < 16 {
+            return;
+        }
+        state.cost = e.cost;
+        for _ in 0..iterations {
+            let mut a = e.h;
+            for i in 0..8 {
+                a[(i, i)] += lambda * e.h[(i, i)].max(1e-12);
+            }
+            let Some(chol) = a.cholesky() else {
+                lambda *= 10.0;
+                continue;
+            };
+            let d = chol.solve(&(-e.g));
+            let pose = apply_step(&state.pose, &d);
+            let (gain, offset) = (state.gain + d[6], state.offset + d[7]);
+            let next = self.evaluate(camera, image, &pose, gain, offset, state.scale);
+            if next.points >= 16 && next.cost <= state.cost {
+                // Converged: the step turns the tag by under 0.003 degrees and moves it by under a micrometre.
+                let small = Vector3::new(d[0], d[1], d[2]).norm() < 5e-5 && Vector3::new(d[3], d[4], d[5]).norm() < 1e-6;
+                *state = State { pose, gain, offset, cost: next.cost, ..*state };
+                e = next;
+                lambda = (lambda / 3.0).max(1e-7);
+                if small {
+                    return;
+                }
+            } else {
+                lambda *= 10.0;
+                if lambda > 1e4 {
+                    return;
+                }
+            }
+        }
+    }
+
+    /// Aligns tag `tag` to `image` from each pose of `starts` (the corners'
+    /// IPPE solutions, or a prediction), returning the best fit. `None`
+    /// when the tag is too small, behind the camera or mostly outside the image.
+    pub fn align(
+        &mut self,
+        camera: &Camera,
+        image: &GrayImage,
+        tag: &TagTemplate,
+        starts: &[CameraFromTag],
+        options: &AlignOptions,
+    ) -> Option<PhotometricFit> {
+        let first = starts.first()?;
+        let tag_px = Self::tag_px(camera, first, tag.tag_size)?;
+        if tag_px / 8.0 < MIN_CELL_PX {
+            return None;
+        }
+        let px_per_m = tag_px / tag.tag_size;
+        self.lay_grid(tag, tag_px);
+        // Grid points per blur area: the residuals within one are not independent.
+        let n = (self.grid.len() as f64).sqrt();
+        let spacing_px = tag_px * 2.0 * SAMPLE_HALF_CELLS / 8.0 / n;
+        let per_area = 1.0 + std::f64::consts::TAU * (options.blur_px / spacing_px).powi(2);
+        self.floor = options.floor.filter(|f| f.sigma_rad > 0.0).map(|f| (f.normal.normalize(), per_area / (f.sigma_rad * f.sigma_rad)));
+        let mut blur = options.blur_px;
+        self.blur_pattern(tag, blur / px_per_m);
+        // Each start fitted a little, all in the first start's Huber scale; the best goes on.
+        let mut best: Option<State> = None;
+        let mut scale = None;
+        for (i, start) in starts.iter().enumerate() {
+            // A start next to an earlier one ends in the same place.
+            let near = |a: &CameraFromTag, b: &CameraFromTag| {
+                a.isometry().rotation.angle_to(&b.isometry().rotation) < 0.5f64.to_radians()
+                    && (a.translation() - b.translation()).norm() < 1e-3 * tag.tag_size
+            };
+            if starts[..i].iter().any(|s| near(s, start)) {
+                continue;
+            }
+            let Some(ph) = self.photometry(camera, image, start, scale) else { continue };
+            let s = *scale.get_or_insert(ph.scale);
+            let mut state = State { pose: *start, gain: ph.gain, offset: ph.offset, scale: s, cost: ph.cost };
+            self.iterate(camera, image, &mut state, options.start_iterations);
+            if best.as_ref().is_none_or(|b| state.cost < b.cost) {
+                best = Some(state);
+            }
+        }
+        let mut state = best?;
+        if options.estimate_blur {
+            let mut pick = (f64::INFINITY, blur);
+            for &b in &BLUR_CANDIDATES_PX {
+                self.blur_pattern(tag, b / px_per_m);
+                let Some(ph) = self.photometry(camera, image, &state.pose, Some(state.scale)) else { continue };
+                if ph.cost < pick.0 {
+                    pick = (ph.cost, b);
+                }
+            }
+            blur = pick.1;
+            self.blur_pattern(tag, blur / px_per_m);
+            let ph = self.photometry(camera, image, &state.pose, Some(state.scale))?;
+            state = State { gain: ph.gain, offset: ph.offset, cost: ph.cost, ..state };
+        }
+        self.iterate(camera, image, &mut state, options.iterations);
+        let (ncc, points) = self.correlation(camera, image, &state.pose);
+        let sigma = self.photometry(camera, image, &state.pose, Some(state.scale)).map_or(f64::NAN, |p| p.scale);
+        Some(PhotometricFit {
+            pose: state.pose,
+            ncc,
+            sigma,
+            cost: state.cost,
+            blur_px: blur,
+            contrast: state.gain,
+            points,
+            huber_scale: state.scale,
+        })
+    }
+
+    /// The fit of `pose` alone, with the pattern as last blurred: the mean
+    /// Huber cost (floor prior included) in scale `scale`, gain and offset fitted.
+    pub fn cost_at(&mut self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag, scale: f64) -> Option<f64> {
+        self.photometry(camera, image, pose, Some(scale)).map(|p| p.cost)
+    }
+
+    /// Pearson correlation of image and pattern at `pose`, and the points used.
+    fn correlation(&self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag) -> (f64, usize) {
+        let (raw, w, h) = (image.as_raw(), image.width() as usize, image.height() as usize);
+        let (mut n, mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0usize, 0.0, 0.0, 0.0, 0.0, 0.0);
+        for (p, &t) in self.grid.iter().zip(&self.pattern) {
+            let Some(u) = camera.project(&pose.apply(&nalgebra::Point3::new(p[0], p[1], 0.0)).coords) else { continue };
+            let Some(v) = value(raw, w, h, u.x, u.y) else { continue };
+            n += 1;
+            sx += t;
+            sy += v;
+            sxx += t * t;
+            syy += v * v;
+            sxy += t * v;
+        }
+        let nf = n.max(1) as f64;
+        let cov = sxy - sx * sy / nf;
+        let den = ((sxx - sx * sx / nf) * (syy - sy * sy / nf)).sqrt();
+        (if den > 1e-12 { cov / den } else { 0.0 }, n)
+    }
+}
+
+/// The photometry at a pose.
+struct Photometry {
+    gain: f64,
+    offset: f64,
+    /// Robust standard deviation of the residuals.
+    scale: f64,
+    /// Mean Huber cost, floor prior included.
+    cost: f64,
+}
+
+/// The pose's rotation matrix and translation.
+fn rotation_translation(pose: &CameraFromTag) -> (nalgebra::Matrix3<f64>, Vector3<f64>) {
+    let iso = pose.isometry();
+    (*iso.rotation.to_rotation_matrix().matrix(), iso.translation.vector)
+}
+
+/// The fit's state between iterations.
+#[derive(Clone, Copy)]
+struct State {
+    pose: CameraFromTag,
+    gain: f64,
+    offset: f64,
+    /// Huber scale (grey levels), fixed for one start.
+    scale: f64,
+    /// Mean Huber loss.
+    cost: f64,
+}
+
+/// Robust standard deviation of absolute residuals (1.4826 x median), at least one grey level.
+fn robust_scale(abs: &mut [f64]) -> f64 {
+    if abs.is_empty() {
+        return 1.0;
+    }
+    let mid = abs.len() / 2;
+    let (_, m, _) = abs.select_nth_unstable_by(mid, f64::total_cmp);
+    (1.4826 * *m).max(1.0)
+}
+
+/// The pose moved by step `d`: a rotation `d[0..3]` about the tag's centre
+/// (camera axes) and a translation `d[3..6]`.
+fn apply_step(pose: &CameraFromTag, d: &SVector<f64, 8>) -> CameraFromTag {
+    let iso = pose.isometry();
+    let w = Vector3::new(d[0], d[1], d[2]);
+    let rot = UnitQuaternion::from_scaled_axis(w) * iso.rotation;
+    let t = iso.translation.vector + Vector3::new(d[3], d[4], d[5]);
+    CameraFromTag::from_isometry(Isometry3::from_parts(Translation3::from(t), rot))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn erf_matches_known_values() {
+        for (x, v) in [(0.0, 0.0), (0.5, 0.520_499_877_8), (1.0, 0.842_700_792_9), (2.0, 0.995_322_265), (-1.0, -0.842_700_792_9)] {
+            assert!((erf(x) - v).abs() < 2e-7, "erf({x}) = {} not {v}", erf(x));
+        }
+    }
+
+    #[test]
+    fn cover_of_the_whole_line_is_one_and_of_half_is_half() {
+        assert!((cover(0.3, -100.0, 100.0, 0.7) - 1.0).abs() < 1e-9);
+        assert!((cover(0.0, 0.0, 100.0, 0.7) - 0.5).abs() < 1e-9);
+    }
+}
