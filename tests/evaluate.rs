@@ -6,6 +6,8 @@ mod common;
 
 use codewheel::analysis::evaluate::{run, Cell, Encoder, EvalConfig, Mode, DEFAULT_POSE_DEG, DEFAULT_POSE_M};
 use codewheel::camera::Camera;
+use codewheel::decode::LOW_CONFIDENCE;
+use codewheel::fiducial::PoseMethod;
 use codewheel::pipeline::ReaderOptions;
 use codewheel::rig::Rig;
 use codewheel::sim::{scene::camera_pose, NoiseConfig, DEFAULT_SUPERSAMPLE};
@@ -20,6 +22,8 @@ fn config(trials: usize, levels: Vec<f64>, seed: u64) -> EvalConfig {
         rig: Rig::load(root("fixtures/demo/rig.json")).unwrap(),
         encoders: ENCODERS.iter().map(|e| Encoder::load(&root(&format!("fixtures/codebooks/{e}.json"))).unwrap()).collect(),
         readers: vec![("paper".into(), ReaderOptions::PAPER), ("best".into(), ReaderOptions::BEST)],
+        poses: vec![PoseMethod::Floor],
+        low_confidence: LOW_CONFIDENCE,
         levels,
         noise: NoiseConfig { pose_m: DEFAULT_POSE_M, pose_rad: DEFAULT_POSE_DEG.to_radians(), ..NoiseConfig::paper(1.0) },
         trials,
@@ -80,7 +84,31 @@ fn pipeline_mode_detects_the_tag_and_reads() {
     for cell in &cells {
         assert!(cell.read >= 5, "{cell:?}");
         assert!(cell.correct >= 5, "{cell:?}");
+        assert_eq!(cell.found, 6, "{cell:?}");
+        assert!(cell.rotation_deg.unwrap().0 < 1.0 && cell.translation_mm.unwrap().0 < 1.0, "a clean pose: {cell:?}");
     }
+}
+
+/// The pose methods on noisy single frames (the pose wall of issue 14): the
+/// whole-tag alignment with the floor prior is more accurate than the
+/// corners and junctions, has no flip outliers, and beats AprilTag's own
+/// estimator on the same detections.
+#[test]
+fn pipeline_mode_compares_pose_methods_on_noisy_frames() {
+    let mut c = config(30, vec![1.0], 11);
+    c.encoders = vec![Encoder::load(&root("fixtures/codebooks/2x10-2.json")).unwrap()];
+    c.readers = vec![("best".into(), ReaderOptions::BEST)];
+    c.mode = Mode::Pipeline;
+    c.poses = vec![PoseMethod::Junctions, PoseMethod::Floor, PoseMethod::Apriltag];
+    let cells = run(&c, &|| {}).unwrap();
+    let pose = |name: &str| cells.iter().find(|x| x.pose == name).expect("cell");
+    let (old, new, apriltag) = (pose("junctions"), pose("floor"), pose("apriltag"));
+    assert_eq!(new.found, 30, "{new:?}");
+    let rot = |c: &Cell| c.rotation_deg.expect("poses");
+    assert!(rot(new).0 < rot(old).0, "median: floor {:?} vs junctions {:?}", rot(new), rot(old));
+    assert!(rot(new).1 < 4.0, "p95 {:?}: a flip got through", rot(new));
+    assert!(rot(new).0 < rot(apriltag).0, "floor {:?} vs AprilTag {:?}", rot(new), rot(apriltag));
+    assert!(new.correct >= old.correct, "wheels: floor {} vs junctions {}", new.correct, old.correct);
 }
 
 #[test]
@@ -91,9 +119,10 @@ fn evaluate_writes_its_tables_and_charts() {
     assert!(stdout.contains("below 95%"), "{stdout}");
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 6 * 2 * 2, "{csv}");
-    assert!(csv.lines().nth(1).unwrap().starts_with("10-1,paper,0.000,8,"));
+    assert!(csv.lines().nth(1).unwrap().starts_with("10-1,given,paper,0.000,8,"));
     let md = std::fs::read_to_string(out.join("results.md")).unwrap();
-    assert!(md.contains("| 2x10-2 | blur |"), "{md}");
+    assert!(md.contains("| 2x10-2 | given | blur |"), "{md}");
+    assert!(md.contains("Precision of `ok`"), "{md}");
     for chart in ["fig7", "readers"] {
         let svg = std::fs::read_to_string(out.join(format!("{chart}.svg"))).unwrap();
         assert!(svg.contains("2x10-2") || svg.contains("blur"), "{chart}.svg lacks its curves");
@@ -112,6 +141,8 @@ fn evaluate_refuses_bad_input() {
     assert!(err.contains("magic"), "{err}");
     let err = fails(&["evaluate", "--encoders", "no/such.json", "--trials", "1"]);
     assert!(err.contains("no/such.json"), "{err}");
+    let err = fails(&["evaluate", "--mode", "pipeline", "--poses", "guess", "--trials", "1"]);
+    assert!(err.contains("guess") && err.contains("photometric"), "{err}");
     let err = fails(&["evaluate", "--trials", "0"]);
     assert!(err.contains("trials"), "{err}");
     let help = codewheel(&["evaluate", "--help"]);

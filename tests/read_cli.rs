@@ -16,6 +16,9 @@ fn the_demo_reads_and_scores_itself() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("60 frames"), "{err}");
+    // A video: frames follow one another, so the temporal reader and the
+    // floor found from the tags' own poses.
+    assert!(err.contains("reader track, pose floor, floor estimated"), "{err}");
     let readings = codewheel::output::read_json_lines(&out).unwrap();
     assert_eq!(readings.len(), 60);
     let truth = codewheel::output::read_json_lines(root("fixtures/demo/truth.jsonl")).unwrap();
@@ -56,6 +59,8 @@ fn image_directories_read_and_a_bad_frame_is_skipped() {
     assert!(o.status.success(), "{err}");
     assert!(err.contains("frame 1 skipped") && err.contains("frame_000001.png"), "{err}");
     assert!(err.contains("frame 2 skipped") && err.contains("320x240"), "{err}");
+    // Images need not follow one another: read one by one.
+    assert!(err.contains("reader blur, pose floor"), "{err}");
     let readings = codewheel::output::read_json_lines(&out).unwrap();
     assert_eq!(readings.len(), 4);
     assert!(readings[1].error.is_some() && readings[2].error.is_some());
@@ -125,6 +130,15 @@ fn bad_inputs_fail_clearly() {
     assert!(err.contains("/nonexistent/run.mp4"), "{err}");
     let err = fails(&["read", "x.mp4"]);
     assert!(err.contains("--rig"), "{err}");
+    // A pose method, a floor and a tilt spread that make no sense.
+    for (flag, value, says) in
+        [("--pose", "guess", "floor"), ("--floor", "down", "X,Y,Z"), ("--floor", "0,0,0", "non-zero"), ("--tilt-sigma", "0", "positive")]
+    {
+        let mut v = base(s(&root("fixtures/demo/demo.mp4")), &rig, &calib);
+        v.extend([flag.into(), value.into()]);
+        let err = run(v);
+        assert!(err.contains(says), "{flag} {value}: {err}");
+    }
     // A contrast floor that is no grey level.
     let mut v = base(s(&root("fixtures/demo/demo.mp4")), &rig, &calib);
     v.extend(["--min-contrast".into(), "0".into()]);

@@ -19,9 +19,9 @@ use crate::analysis::compare::{angle_diff, percentile};
 use crate::camera::Camera;
 use crate::codebook::{derive_seed, Codebook};
 use crate::error::{Error, Result};
-use crate::geometry::{CameraFromTag, CameraFromWorld};
 use crate::fiducial::tracker::best_of;
 use crate::fiducial::{Floor, PoseEstimator, PoseMethod, TagTracker, DEFAULT_TILT_SIGMA_DEG};
+use crate::geometry::{CameraFromTag, CameraFromWorld};
 use crate::output::WheelStatus;
 use crate::pipeline::{read_wheel, PipelineConfig, ReaderOptions, Scratch, LONG_WINDOW_BITS};
 use crate::rig::Rig;
@@ -165,10 +165,11 @@ pub struct Cell {
     pub ok_correct: usize,
     /// Frames whose tag was found (pipeline mode; all, otherwise).
     pub found: usize,
-    /// Rotation error of the pose, degrees: median and 95th percentile (NaN outside pipeline mode).
-    pub rotation_deg: (f64, f64),
+    /// Rotation error of the pose, degrees: median and 95th percentile
+    /// (pipeline mode, when a tag was found).
+    pub rotation_deg: Option<(f64, f64)>,
     /// Translation error of the pose, millimetres: median and 95th percentile.
-    pub translation_mm: (f64, f64),
+    pub translation_mm: Option<(f64, f64)>,
 }
 
 impl Cell {
@@ -404,7 +405,7 @@ pub fn run(config: &EvalConfig, progress: &(dyn Fn() + Sync)) -> Result<Vec<Cell
         .collect::<Result<_>>()?;
     let quantiles = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
-        (percentile(&v, 0.5), percentile(&v, 0.95))
+        (!v.is_empty()).then(|| (percentile(&v, 0.5), percentile(&v, 0.95)))
     };
     let mut cells = Vec::new();
     for (e, encoder) in config.encoders.iter().enumerate() {
@@ -573,10 +574,10 @@ pub fn to_csv(cells: &[Cell]) -> String {
             c.ok_correct,
             c.ok_precision(),
             c.found,
-            c.rotation_deg.0,
-            c.rotation_deg.1,
-            c.translation_mm.0,
-            c.translation_mm.1,
+            c.rotation_deg.map_or(f64::NAN, |r| r.0),
+            c.rotation_deg.map_or(f64::NAN, |r| r.1),
+            c.translation_mm.map_or(f64::NAN, |r| r.0),
+            c.translation_mm.map_or(f64::NAN, |r| r.1),
         );
     }
     s
@@ -642,7 +643,7 @@ pub fn to_markdown(cells: &[Cell]) -> String {
         }
         s += "\n";
     }
-    if cells.iter().any(|c| c.rotation_deg.0.is_finite()) {
+    if cells.iter().any(|c| c.rotation_deg.is_some()) {
         s += "\nPose error: rotation median / p95 (degrees), translation median (mm), tags found:\n\n| pose |";
         for l in &levels {
             s += &format!(" {l:.1} |");
@@ -654,12 +655,10 @@ pub fn to_markdown(cells: &[Cell]) -> String {
             s += &format!("| {p} |");
             for &l in &levels {
                 match cells.iter().find(|c| c.pose == p && c.noise == l) {
-                    Some(c) => {
-                        s += &format!(
-                            " {:.2} / {:.2}, {:.1} mm, {}/{} |",
-                            c.rotation_deg.0, c.rotation_deg.1, c.translation_mm.0, c.found, c.trials
-                        )
+                    Some(Cell { rotation_deg: Some(r), translation_mm: Some(t), found, trials, .. }) => {
+                        s += &format!(" {:.2} / {:.2}, {:.1} mm, {found}/{trials} |", r.0, r.1, t.0)
                     }
+                    Some(c) => s += &format!(" none found, 0/{} |", c.trials),
                     None => s += " |",
                 }
             }
@@ -732,8 +731,8 @@ mod tests {
             ok: 0,
             ok_correct: 0,
             found: 100,
-            rotation_deg: (f64::NAN, f64::NAN),
-            translation_mm: (f64::NAN, f64::NAN),
+            rotation_deg: None,
+            translation_mm: None,
         }
     }
 

@@ -48,6 +48,9 @@ pub struct SimulateArgs {
     /// "random" (each frame drawn anew), "trajectory" (robots drive circles), or a scene file.
     #[arg(long, default_value = "random")]
     scene: String,
+    /// Trajectories: the largest tilt of the robots' wobble as they drive, degrees (0 = flat).
+    #[arg(long, default_value_t = 0.0)]
+    wobble: f64,
     /// Robot speed on a trajectory, m/s.
     #[arg(long, default_value_t = 0.1)]
     speed: f64,
@@ -163,7 +166,10 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     let cfw = camera_pose(a.camera_height, a.camera_tilt.to_radians());
     let noise = NoiseConfig { lighting: a.lighting, jpeg_quality: a.jpeg, ..a.image_noise.noise(a.noise, a.pose_m_max, a.pose_deg_max)? };
     let config = SimConfig { supersample: a.supersample, noise, exposure_s: a.motion_blur / a.fps };
-    let options = SceneOptions { occlusion: a.occlusion, ..SceneOptions::default() };
+    if !(0.0..=20.0).contains(&a.wobble) {
+        bail!("--wobble {} must be in 0..=20 degrees", a.wobble);
+    }
+    let options = SceneOptions { occlusion: a.occlusion, wobble: a.wobble.to_radians(), ..SceneOptions::default() };
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
     let frames = match a.scene.as_str() {
         "random" => (0..a.frames)

@@ -17,14 +17,14 @@ use std::str::FromStr;
 pub enum PoseMethod {
     /// The better of IPPE's two solutions for the four corners.
     Corners,
-    /// + the tag's cross junctions found near where the pose puts them, and
-    /// the pose re-solved over corners and junctions ([`refine_pose`]).
+    /// Corners plus the tag's cross junctions found near where the pose
+    /// puts them, the pose re-solved over all of them ([`refine_pose`]).
     Junctions,
-    /// + the whole tag aligned to the image from both IPPE starts
-    /// ([`super::photometric`]), kept when it fits the pixels better.
+    /// Junctions, then the whole tag aligned to the image from both IPPE
+    /// starts ([`super::photometric`]), kept when it fits the pixels better.
     Photometric,
-    /// + the floor prior: the tag's tilt held softly to the floor
-    /// ([`FloorPrior`]), once the floor is known ([`Floor`]).
+    /// The photometric alignment with the floor prior: the tag's tilt held
+    /// softly to the floor ([`FloorPrior`]), once the floor is known ([`Floor`]).
     Floor,
     /// AprilTag 3's `estimate_tag_pose` on the same corners (a baseline).
     Apriltag,
@@ -133,6 +133,31 @@ pub struct PoseEstimator {
     floor: Floor,
     tilt_sigma_rad: f64,
     estimate: FloorEstimate,
+    /// Frames follow one another: each tag's last fit seeds the next.
+    temporal: bool,
+    /// Per tag: its last fit, if the frame before had one.
+    previous: Vec<Option<Previous>>,
+}
+
+/// A tag's fit in the frame before.
+#[derive(Clone, Copy, Debug)]
+struct Previous {
+    pose: CameraFromTag,
+    blur_px: f64,
+    /// Frames since every start and the blur were last searched.
+    since_full: u32,
+}
+
+/// Frames between full alignments (every IPPE start, the blur estimated) while a tag is followed.
+pub const FULL_ALIGN_EVERY: u32 = 30;
+/// Least ratio of IPPE's two corner errors for the second solution to be a start of the alignment.
+pub const FLIP_START_RATIO: f64 = 0.25;
+/// Rotation (degrees) from the last frame's pose within which a start counts as the same pose.
+const SAME_POSE_DEG: f64 = 5.0;
+
+/// The angle between two poses' rotations, degrees.
+fn rotation_deg(a: &CameraFromTag, b: &CameraFromTag) -> f64 {
+    a.isometry().rotation.angle_to(&b.isometry().rotation).to_degrees()
 }
 
 impl PoseEstimator {
@@ -141,12 +166,13 @@ impl PoseEstimator {
     /// # Errors
     /// When an id is not in tag36h11.
     pub fn new(method: PoseMethod, tags: &[(i32, f64)]) -> Result<Self> {
-        let tags = tags
+        let tags: Vec<Known> = tags
             .iter()
             .map(|&(id, size)| {
                 Ok(Known { size, junctions: tag_junctions(&super::tag_bitmap(id)?, size), template: TagTemplate::new(id, size)? })
             })
             .collect::<Result<_>>()?;
+        let n = tags.len();
         Ok(PoseEstimator {
             method,
             tags,
@@ -154,7 +180,17 @@ impl PoseEstimator {
             floor: Floor::Auto,
             tilt_sigma_rad: DEFAULT_TILT_SIGMA_DEG.to_radians(),
             estimate: FloorEstimate::default(),
+            temporal: false,
+            previous: vec![None; n],
         })
+    }
+
+    /// Frames follow one another (a video, a stream): each tag's last fit
+    /// seeds the next frame's, which then tries fewer starts, keeps the
+    /// blur and stops sooner, with a full alignment every [`FULL_ALIGN_EVERY`] frames.
+    pub fn set_temporal(&mut self, temporal: bool) {
+        self.temporal = temporal;
+        self.previous.iter_mut().for_each(|p| *p = None);
     }
 
     /// Sets where the floor comes from and the tilt's spread about it (degrees).
@@ -215,10 +251,45 @@ impl PoseEstimator {
         if self.method == PoseMethod::Junctions {
             return Ok(refined);
         }
+        let floor = self.floor_prior();
         let mut starts = vec![refined.pose];
-        starts.extend(solutions.iter().map(|s| s.0));
-        let options = AlignOptions { floor: self.floor_prior(), ..AlignOptions::FRAME };
+        let mut options = AlignOptions { floor, ..AlignOptions::FRAME };
+        match self.previous[k].filter(|p| self.temporal && p.since_full < FULL_ALIGN_EVERY) {
+            Some(prev) => {
+                // Followed: the last pose picks between the flips.
+                if rotation_deg(&refined.pose, &prev.pose) > SAME_POSE_DEG {
+                    starts.extend(solutions.iter().map(|s| s.0).filter(|p| rotation_deg(p, &prev.pose) <= SAME_POSE_DEG));
+                    let iso = prev.pose.isometry();
+                    starts.push(CameraFromTag::from_isometry(nalgebra::Isometry3::from_parts(
+                        refined.pose.isometry().translation,
+                        iso.rotation,
+                    )));
+                }
+                options = AlignOptions { estimate_blur: false, blur_px: prev.blur_px, start_iterations: 5, iterations: 0, floor };
+            }
+            None => {
+                // IPPE's other solution when the corners cannot tell them
+                // apart, and not when the floor rules it out.
+                let plausible = |p: &CameraFromTag| {
+                    floor.is_none_or(|f| {
+                        (p.isometry().rotation * Vector3::z()).angle(&f.normal) <= (4.0 * f.sigma_rad).max(10f64.to_radians())
+                    })
+                };
+                starts.extend(
+                    solutions
+                        .iter()
+                        .enumerate()
+                        .filter(|&(i, s)| i == 0 || (err / s.1.max(1e-12) > FLIP_START_RATIO && plausible(&s.0)))
+                        .map(|(_, s)| s.0),
+                );
+            }
+        }
         let pose = self.align(k, camera, image, corners, &refined, &starts, &options);
+        self.previous[k] = pose.fit.map(|f| Previous {
+            pose: f.pose,
+            blur_px: f.blur_px,
+            since_full: self.previous[k].filter(|_| !options.estimate_blur).map_or(0, |p| p.since_full + 1),
+        });
         if self.method == PoseMethod::Floor && self.floor == Floor::Auto && pose.fit.is_some_and(|f| f.ncc >= FLOOR_MIN_NCC) {
             self.estimate.add(pose.pose.isometry().rotation * Vector3::z());
         }
@@ -239,8 +310,8 @@ impl PoseEstimator {
     ) -> TagPose {
         let tag = &self.tags[k];
         let Some(fit) = self.aligner.align(camera, image, &tag.template, starts, options) else { return *start };
-        match self.aligner.cost_at(camera, image, &start.pose, fit.huber_scale) {
-            Some(c) if c < fit.cost => *start,
+        match fit.start_cost {
+            c if c < fit.cost => *start,
             _ => TagPose {
                 pose: fit.pose,
                 reprojection_error_px: reprojection_error(camera, &fit.pose, corners, tag.size),

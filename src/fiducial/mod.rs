@@ -25,7 +25,8 @@ pub use apriltag::{
 pub use estimator::{Floor, PoseEstimator, PoseMethod, DEFAULT_TILT_SIGMA_DEG, POSE_METHODS};
 pub use photometric::{AlignOptions, Aligner, FloorPrior, PhotometricFit, TagTemplate};
 pub use pose::{
-    apriltag_tag_pose, refine_pose, reprojection_error, tag_corner_points, tag_junctions, tag_pose, tag_pose_solutions, TagPose, AMBIGUITY_RATIO, REFINE_MAX_RESIDUAL_PX, REFINE_MIN_CELL_PX,
+    apriltag_tag_pose, refine_pose, reprojection_error, tag_corner_points, tag_junctions, tag_pose, tag_pose_solutions, TagPose,
+    AMBIGUITY_RATIO, REFINE_MAX_RESIDUAL_PX, REFINE_MIN_CELL_PX,
 };
 pub use tracker::TagTracker;
 

@@ -57,9 +57,9 @@ pub struct AlignOptions {
 }
 
 impl AlignOptions {
-    /// Single frames: every start fitted, the blur estimated, up to 12 iterations, no floor.
+    /// Single frames: every start fitted, the blur estimated, up to 10 iterations after it, no floor.
     pub const FRAME: AlignOptions =
-        AlignOptions { start_iterations: 4, iterations: 12, estimate_blur: true, blur_px: START_BLUR_PX, floor: None };
+        AlignOptions { start_iterations: 3, iterations: 10, estimate_blur: true, blur_px: START_BLUR_PX, floor: None };
 }
 
 /// Robots drive on a flat floor: a tag mounted face up has its z axis
@@ -117,6 +117,8 @@ pub struct PhotometricFit {
     pub sigma: f64,
     /// The robust cost (mean Huber loss over the points, in units of the start's residual scale).
     pub cost: f64,
+    /// The same cost at the first start.
+    pub start_cost: f64,
     /// The blur picked, pixels.
     pub blur_px: f64,
     /// The tag's contrast: grey levels from black to white.
@@ -130,8 +132,8 @@ pub struct PhotometricFit {
 /// Error function, Abramowitz and Stegun 7.1.26 (absolute error under 1.5e-7).
 fn erf(x: f64) -> f64 {
     let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
-    let y = 1.0
-        - (((((1.061_405_429 * t - 1.453_152_027) * t) + 1.421_413_741) * t - 0.284_496_736) * t + 0.254_829_592) * t * (-x * x).exp();
+    let y =
+        1.0 - (((((1.061_405_429 * t - 1.453_152_027) * t) + 1.421_413_741) * t - 0.284_496_736) * t + 0.254_829_592) * t * (-x * x).exp();
     y.copysign(x)
 }
 
@@ -261,7 +263,8 @@ impl Aligner {
             .map(|&y| std::array::from_fn(|r| cover(y, (4.0 - r as f64) * cell, (5.0 - r as f64) * cell, s)))
             .collect();
         // Per column j and cell row r: sum over cell columns of reflectance x weight.
-        let rows: Vec<[f64; 10]> = wx.iter().map(|w| std::array::from_fn(|r| (0..10).map(|c| tag.cells[r * 10 + c] * w[c]).sum())).collect();
+        let rows: Vec<[f64; 10]> =
+            wx.iter().map(|w| std::array::from_fn(|r| (0..10).map(|c| tag.cells[r * 10 + c] * w[c]).sum())).collect();
         let wxs: Vec<f64> = wx.iter().map(|w| w.iter().sum()).collect();
         self.pattern.clear();
         for wyi in &wy {
@@ -282,7 +285,7 @@ impl Aligner {
     fn photometry(&mut self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag, scale: Option<f64>) -> Option<Photometry> {
         let (raw, w, h) = (image.as_raw(), image.width() as usize, image.height() as usize);
         let (rot, t) = rotation_translation(pose);
-        let (mut n, mut st, mut si, mut stt, mut sti) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+        let (mut n, mut st, mut si, mut stt, mut sti, mut sii) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
         self.residuals.clear();
         self.scratch.clear();
         for (p, &tp) in self.grid.iter().zip(&self.pattern) {
@@ -293,6 +296,7 @@ impl Aligner {
             si += v;
             stt += tp * tp;
             sti += tp * v;
+            sii += v * v;
             self.residuals.push(v);
             self.scratch.push(tp);
         }
@@ -300,7 +304,10 @@ impl Aligner {
         if n < 16.0 || var <= 1e-9 {
             return None;
         }
-        let gain = (sti - st * si / n) / var;
+        let cov = sti - st * si / n;
+        let gain = cov / var;
+        let vi = sii - si * si / n;
+        let ncc = if vi > 1e-12 { cov / (var * vi).sqrt() } else { 0.0 };
         let offset = (si - gain * st) / n;
         for (r, t) in self.residuals.iter_mut().zip(&self.scratch) {
             *r = (*r - gain * t - offset).abs();
@@ -313,7 +320,7 @@ impl Aligner {
         let robust = robust_scale(&mut self.residuals);
         let scale = scale.unwrap_or(robust);
         let cost = given.unwrap_or_else(|| loss(scale, &self.residuals));
-        Some(Photometry { gain, offset, scale: robust, cost: (cost + self.prior_cost(pose, scale)) / n })
+        Some(Photometry { gain, offset, scale: robust, cost: (cost + self.prior_cost(pose, scale)) / n, ncc, points: n as usize })
     }
 
     /// The normal equations and mean cost at `pose` with photometry `(gain, offset)` and Huber scale `scale`.
@@ -322,6 +329,7 @@ impl Aligner {
         let (rot, t) = rotation_translation(pose);
         let k = HUBER_K * scale;
         let mut e = Eval { h: SMatrix::zeros(), g: SVector::zeros(), cost: 0.0, points: 0 };
+        let (mut hs, mut g) = ([0.0f64; 36], [0.0f64; 8]);
         for (p, &tp) in self.grid.iter().zip(&self.pattern) {
             let y = rot * Vector3::new(p[0], p[1], 0.0);
             let xc = y + t;
@@ -338,13 +346,29 @@ impl Aligner {
             let dp = Vector3::new(gu, gv, -(gu * xc.x + gv * xc.y) * iz);
             // A rotation w about the tag centre moves the point by w x y.
             let dw = y.cross(&dp);
-            let j = SVector::<f64, 8>::from([dw.x, dw.y, dw.z, dp.x, dp.y, dp.z, -tp, -1.0]);
-            e.h.syger(weight, &j, &j, 1.0);
-            e.g += j * (weight * r);
+            let j = [dw.x, dw.y, dw.z, dp.x, dp.y, dp.z, -tp, -1.0];
+            // The upper triangle only, in a flat array (the hot loop).
+            let mut m = 0;
+            for a in 0..8 {
+                let wa = weight * j[a];
+                g[a] += wa * r;
+                for &jb in &j[a..] {
+                    hs[m] += wa * jb;
+                    m += 1;
+                }
+            }
             e.cost += loss;
             e.points += 1;
         }
-        e.h.fill_upper_triangle_with_lower_triangle();
+        e.g = SVector::from(g);
+        let mut m = 0;
+        for a in 0..8 {
+            for b in a..8 {
+                e.h[(a, b)] = hs[m];
+                e.h[(b, a)] = hs[m];
+                m += 1;
+            }
+        }
         if let Some((n, w)) = self.floor {
             let wp = w * scale * scale;
             let z = rot * Vector3::z();
@@ -393,8 +417,8 @@ impl Aligner {
             let (gain, offset) = (state.gain + d[6], state.offset + d[7]);
             let next = self.evaluate(camera, image, &pose, gain, offset, state.scale);
             if next.points >= 16 && next.cost <= state.cost {
-                // Converged: the step turns the tag by under 0.003 degrees and moves it by under a micrometre.
-                let small = Vector3::new(d[0], d[1], d[2]).norm() < 5e-5 && Vector3::new(d[3], d[4], d[5]).norm() < 1e-6;
+                // Converged: the step turns the tag by under 0.01 degrees and moves it by under 5 micrometres.
+                let small = Vector3::new(d[0], d[1], d[2]).norm() < 2e-4 && Vector3::new(d[3], d[4], d[5]).norm() < 5e-6;
                 *state = State { pose, gain, offset, cost: next.cost, ..*state };
                 e = next;
                 lambda = (lambda / 3.0).max(1e-7);
@@ -438,6 +462,7 @@ impl Aligner {
         // Each start fitted a little, all in the first start's Huber scale; the best goes on.
         let mut best: Option<State> = None;
         let mut scale = None;
+        let mut start_cost = None;
         for (i, start) in starts.iter().enumerate() {
             // A start next to an earlier one ends in the same place.
             let near = |a: &CameraFromTag, b: &CameraFromTag| {
@@ -449,6 +474,9 @@ impl Aligner {
             }
             let Some(ph) = self.photometry(camera, image, start, scale) else { continue };
             let s = *scale.get_or_insert(ph.scale);
+            if i == 0 {
+                start_cost = Some(ph.cost);
+            }
             let mut state = State { pose: *start, gain: ph.gain, offset: ph.offset, scale: s, cost: ph.cost };
             self.iterate(camera, image, &mut state, options.start_iterations);
             if best.as_ref().is_none_or(|b| state.cost < b.cost) {
@@ -470,17 +498,24 @@ impl Aligner {
             let ph = self.photometry(camera, image, &state.pose, Some(state.scale))?;
             state = State { gain: ph.gain, offset: ph.offset, cost: ph.cost, ..state };
         }
-        self.iterate(camera, image, &mut state, options.iterations);
-        let (ncc, points) = self.correlation(camera, image, &state.pose);
-        let sigma = self.photometry(camera, image, &state.pose, Some(state.scale)).map_or(f64::NAN, |p| p.scale);
+        if options.iterations > 0 {
+            self.iterate(camera, image, &mut state, options.iterations);
+        }
+        let end = self.photometry(camera, image, &state.pose, Some(state.scale))?;
+        // The first start's cost in the end's blur and scale, for the caller's test.
+        let start_cost = match start_cost {
+            Some(c) if blur == options.blur_px => c,
+            _ => self.photometry(camera, image, first, Some(state.scale)).map_or(f64::INFINITY, |p| p.cost),
+        };
         Some(PhotometricFit {
             pose: state.pose,
-            ncc,
-            sigma,
+            ncc: end.ncc,
+            sigma: end.scale,
+            start_cost,
+            points: end.points,
             cost: state.cost,
             blur_px: blur,
             contrast: state.gain,
-            points,
             huber_scale: state.scale,
         })
     }
@@ -489,26 +524,6 @@ impl Aligner {
     /// Huber cost (floor prior included) in scale `scale`, gain and offset fitted.
     pub fn cost_at(&mut self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag, scale: f64) -> Option<f64> {
         self.photometry(camera, image, pose, Some(scale)).map(|p| p.cost)
-    }
-
-    /// Pearson correlation of image and pattern at `pose`, and the points used.
-    fn correlation(&self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag) -> (f64, usize) {
-        let (raw, w, h) = (image.as_raw(), image.width() as usize, image.height() as usize);
-        let (mut n, mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0usize, 0.0, 0.0, 0.0, 0.0, 0.0);
-        for (p, &t) in self.grid.iter().zip(&self.pattern) {
-            let Some(u) = camera.project(&pose.apply(&nalgebra::Point3::new(p[0], p[1], 0.0)).coords) else { continue };
-            let Some(v) = value(raw, w, h, u.x, u.y) else { continue };
-            n += 1;
-            sx += t;
-            sy += v;
-            sxx += t * t;
-            syy += v * v;
-            sxy += t * v;
-        }
-        let nf = n.max(1) as f64;
-        let cov = sxy - sx * sy / nf;
-        let den = ((sxx - sx * sx / nf) * (syy - sy * sy / nf)).sqrt();
-        (if den > 1e-12 { cov / den } else { 0.0 }, n)
     }
 }
 
@@ -520,6 +535,10 @@ struct Photometry {
     scale: f64,
     /// Mean Huber cost, floor prior included.
     cost: f64,
+    /// Correlation of image and pattern.
+    ncc: f64,
+    /// Points inside the image.
+    points: usize,
 }
 
 /// The pose's rotation matrix and translation.

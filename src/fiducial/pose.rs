@@ -306,7 +306,7 @@ pub fn apriltag_tag_pose(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64
     let h = homography(&tag, &p).ok_or_else(|| Error::Pose("degenerate tag corners".into()))?;
     let (mut r, mut t) = ([0.0; 9], [0.0; 3]);
     let err = super::apriltag::estimate_tag_pose(&p, &h, tag_size, [camera.fx, camera.fy, camera.cx, camera.cy], &mut r, &mut t);
-    if !(err >= 0.0) || !r.iter().chain(&t).all(|v| v.is_finite()) {
+    if err.is_nan() || err < 0.0 || !r.iter().chain(&t).all(|v| v.is_finite()) {
         return Err(Error::Pose("AprilTag's estimator found no pose".into()));
     }
     let at = nalgebra::Matrix3::from_row_slice(&r);

@@ -351,6 +351,8 @@ impl Pipeline {
         let tags_of: Vec<(i32, f64)> = rig.robots.iter().map(|r| (r.tag_id, r.tag_size)).collect();
         let mut poses = PoseEstimator::new(config.pose, &tags_of)?;
         poses.set_floor(config.floor, config.tilt_sigma_deg)?;
+        // The temporal readers are for frames that follow one another; so is the pose's.
+        poses.set_temporal(config.reader.temporal);
         Ok(Pipeline {
             camera,
             rig,

@@ -157,11 +157,15 @@ pub struct SceneOptions {
     pub occlusion: f64,
     /// Largest tilt (radians).
     pub max_tilt: f64,
+    /// Trajectories: the largest tilt of the robots' wobble as they drive
+    /// (radians; 0 = driving flat). Each robot rocks with its own amplitude
+    /// (half to all of this), period (1 to 3 s) and slowly turning direction.
+    pub wobble: f64,
 }
 
 impl Default for SceneOptions {
     fn default() -> Self {
-        SceneOptions { occlusion: 0.0, max_tilt: MAX_TILT_RAD }
+        SceneOptions { occlusion: 0.0, max_tilt: MAX_TILT_RAD, wobble: 0.0 }
     }
 }
 
@@ -297,6 +301,24 @@ pub fn trajectory(
         );
     }
     let occl: Vec<Vec<Sphere>> = (0..rig.robots.len()).map(|k| occluders(rig, k, options.occlusion, rng)).collect();
+    // Per robot: wobble amplitude, angular rate and phase, and the rate and
+    // phase of its direction (drawn only with a wobble, so that flat drives
+    // keep their draws).
+    let wobbles: Vec<[f64; 5]> = (0..rig.robots.len())
+        .map(|_| {
+            if options.wobble > 0.0 {
+                [
+                    rng.gen_range(0.5..=1.0) * options.wobble,
+                    TAU / rng.gen_range(1.0..3.0),
+                    rng.gen_range(0.0..TAU),
+                    rng.gen_range(-0.5..0.5),
+                    rng.gen_range(0.0..TAU),
+                ]
+            } else {
+                [0.0; 5]
+            }
+        })
+        .collect();
     Ok((0..frames)
         .map(|f| {
             let t = f as f64 / fps;
@@ -307,7 +329,10 @@ pub fn trajectory(
                     let phi = c.phi0 + c.omega * t;
                     // Heading along the direction of travel.
                     let yaw = phi + c.omega.signum() * TAU / 4.0;
-                    let pose = standing_pose(rig, k, c.cx + c.rho * phi.cos(), c.cy + c.rho * phi.sin(), yaw, 0.0, 0.0);
+                    let [amp, rate, phase, dir_rate, dir_phase] = wobbles[k];
+                    let tilt = amp * (rate * t + phase).sin();
+                    let pose =
+                        standing_pose(rig, k, c.cx + c.rho * phi.cos(), c.cy + c.rho * phi.sin(), yaw, tilt, dir_phase + dir_rate * t);
                     let v = c.rho * c.omega * Vector3::new(-phi.sin(), phi.cos(), 0.0);
                     // Rolling without slip: theta' = (v_wheel . (a x z)) / R in the tag frame.
                     let v_tag = pose.inverse().apply_vector(&v);

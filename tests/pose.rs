@@ -1,0 +1,190 @@
+//! The tag's pose by each method: AprilTag's own estimator (an outside
+//! implementation) agrees with the simulator's truth and with ours on
+//! AprilTag's test photos, so both use one tag frame; the whole-tag
+//! alignment converges from a pose degrees off and never fits worse than it
+//! started; the floor prior removes the planar flip; the automatic floor
+//! is found from a drive's own poses.
+
+use codewheel::analysis::evaluate::pose_rotation_error_deg;
+use codewheel::camera::Camera;
+use codewheel::fiducial::{
+    apriltag_tag_pose, tag_pose, AlignOptions, Aligner, ApriltagConfig, DetectorKind, Floor, FloorPrior, PoseEstimator, PoseMethod,
+    TagDetector, TagTemplate,
+};
+use codewheel::geometry::CameraFromTag;
+use codewheel::pipeline::{Pipeline, PipelineConfig, ReaderOptions};
+use codewheel::rig::Rig;
+use codewheel::sim::scene::{camera_pose, random_frame, trajectory};
+use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator};
+use nalgebra::{UnitQuaternion, Vector3};
+use opencv::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::path::PathBuf;
+
+fn root(p: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+/// The demo's first robot alone, seen by the simulator's camera from 0.8 m, at noise `noise`.
+fn simulator(noise: f64) -> Simulator {
+    let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let mut rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    rig.robots.truncate(1);
+    Simulator::new(camera, camera_pose(0.8, 0.0), rig, SimConfig { noise: NoiseConfig::paper(noise), ..SimConfig::default() }).unwrap()
+}
+
+/// Frame `seed` of `sim`: the image, the tag's corners as detected, and the true pose.
+fn frame(sim: &mut Simulator, seed: u64) -> (image::GrayImage, [[f64; 2]; 4], CameraFromTag) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 0.0, &mut rng).unwrap();
+    let f = sim.render(seed, &state, &mut rng).unwrap();
+    let mut det = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig::default()).unwrap();
+    let found = det.detect(f.image.as_raw(), f.image.width(), f.image.height()).unwrap();
+    let id = sim.rig().robots[0].tag_id;
+    let d = found.iter().find(|d| d.id == id).expect("the tag is found");
+    (f.image.clone(), d.corners, *sim.camera_from_world() * state.robots[0].world_from_tag)
+}
+
+#[test]
+fn apriltags_own_estimator_agrees_with_the_truth_in_our_tag_frame() {
+    let mut sim = simulator(0.0);
+    let size = sim.rig().robots[0].tag_size;
+    for seed in 0..6 {
+        let (_, corners, truth) = frame(&mut sim, seed);
+        let camera = sim.camera().clone();
+        let theirs = apriltag_tag_pose(&camera, &corners, size).unwrap();
+        let ours = tag_pose(&camera, &corners, size).unwrap();
+        // A wrong frame conversion is off by 180 degrees, not by a few.
+        let e = pose_rotation_error_deg(&theirs.pose, &truth);
+        assert!(e < 5.0, "seed {seed}: AprilTag's pose {e:.2} degrees from the truth");
+        assert!((theirs.pose.translation() - truth.translation()).norm() < 0.003, "seed {seed}");
+        assert!(theirs.reprojection_error_px < 0.5, "seed {seed}: {}", theirs.reprojection_error_px);
+        assert!(pose_rotation_error_deg(&theirs.pose, &ours.pose) < 5.0, "seed {seed}");
+    }
+}
+
+#[test]
+fn apriltags_estimator_and_ours_agree_on_apriltags_photos() {
+    let dir = root("fixtures/apriltag-photos");
+    let mut photos: Vec<PathBuf> =
+        std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "jpg")).collect();
+    photos.sort();
+    let mut det = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig::default()).unwrap();
+    let (mut compared, mut agree) = (0, 0);
+    for photo in &photos {
+        let img = opencv::imgcodecs::imread(photo.to_str().unwrap(), opencv::imgcodecs::IMREAD_GRAYSCALE).unwrap();
+        let (w, h) = (img.cols() as u32, img.rows() as u32);
+        // The photos' calibration is unknown: a pinhole of about 60 degrees across.
+        let camera = Camera::centred(w, h, f64::from(w), [0.0; 5]);
+        for d in det.detect(img.data_bytes().unwrap(), w, h).unwrap() {
+            let (Ok(theirs), Ok(ours)) = (apriltag_tag_pose(&camera, &d.corners, 0.1), tag_pose(&camera, &d.corners, 0.1)) else {
+                continue;
+            };
+            // The tag faces the camera in both: its z axis points back at the lens.
+            for p in [&theirs.pose, &ours.pose] {
+                let z = p.isometry().rotation * Vector3::z();
+                assert!(z.dot(&p.translation()) < 0.0, "{}: tag {} faces away", photo.display(), d.id);
+            }
+            let e = pose_rotation_error_deg(&theirs.pose, &ours.pose);
+            // A frame turned by half a turn about any axis would put every tag
+            // near 180 degrees apart; the planar flip of a small tag, tens.
+            assert!(e < 120.0, "{}: tag {} poses {e:.1} degrees apart", photo.display(), d.id);
+            // About the tag's normal (the image-plane turn) the flip cannot
+            // move them: the x axes' directions in the image agree.
+            let x_dir = |p: &CameraFromTag| {
+                let x = p.isometry().rotation * Vector3::x();
+                x.y.atan2(x.x)
+            };
+            let d_x = (x_dir(&theirs.pose) - x_dir(&ours.pose)).rem_euclid(std::f64::consts::TAU);
+            assert!(d_x.min(std::f64::consts::TAU - d_x) < 0.6, "{}: tag {} x axes {d_x:.2} rad apart", photo.display(), d.id);
+            agree += usize::from(e < 10.0);
+            compared += 1;
+        }
+    }
+    assert!(agree * 10 >= compared * 7, "{agree} of {compared} tags within 10 degrees");
+    assert!(compared >= 20, "only {compared} tags compared");
+}
+
+#[test]
+fn the_alignment_converges_from_a_pose_degrees_off() {
+    let mut sim = simulator(0.0);
+    let (id, size) = (sim.rig().robots[0].tag_id, sim.rig().robots[0].tag_size);
+    let template = TagTemplate::new(id, size).unwrap();
+    let mut aligner = Aligner::new();
+    for seed in 0..5 {
+        let (image, _, truth) = frame(&mut sim, seed);
+        // 3 degrees about a tilted axis and 2 mm off.
+        let iso = truth.isometry();
+        let turn = UnitQuaternion::from_scaled_axis(Vector3::new(1.0, 0.5, 0.2).normalize() * 3f64.to_radians());
+        let start = CameraFromTag::from_isometry(nalgebra::Isometry3::from_parts(
+            (iso.translation.vector + Vector3::new(0.002, -0.001, 0.0)).into(),
+            turn * iso.rotation,
+        ));
+        let fit = aligner.align(sim.camera(), &image, &template, &[start], &AlignOptions::FRAME).expect("a fit");
+        assert!(fit.cost <= fit.start_cost, "seed {seed}: the fit got worse");
+        let e = pose_rotation_error_deg(&fit.pose, &truth);
+        assert!(e < 1.0, "seed {seed}: {e:.2} degrees from the truth after aligning");
+        assert!((fit.pose.translation() - truth.translation()).norm() < 0.001, "seed {seed}");
+        assert!(fit.ncc > 0.95, "seed {seed}: a clean frame fits, ncc {}", fit.ncc);
+    }
+}
+
+#[test]
+fn the_floor_prior_removes_the_flip_on_noisy_frames() {
+    let mut sim = simulator(1.0);
+    let (id, size) = (sim.rig().robots[0].tag_id, sim.rig().robots[0].tag_size);
+    let up = sim.camera_from_world().isometry().rotation * Vector3::z();
+    let mut plain = PoseEstimator::new(PoseMethod::Photometric, &[(id, size)]).unwrap();
+    let mut floor = PoseEstimator::new(PoseMethod::Floor, &[(id, size)]).unwrap();
+    floor.set_floor(Floor::Given(up), 3.0).unwrap();
+    assert_eq!(floor.floor_prior().map(|f| f.normal), Some(up));
+    let (mut worst_plain, mut worst_floor) = (0.0f64, 0.0f64);
+    for seed in 0..24 {
+        let (image, corners, truth) = frame(&mut sim, seed);
+        let camera = sim.camera().clone();
+        worst_plain = worst_plain.max(pose_rotation_error_deg(&plain.estimate(0, &camera, &image, &corners).unwrap().pose, &truth));
+        worst_floor = worst_floor.max(pose_rotation_error_deg(&floor.estimate(0, &camera, &image, &corners).unwrap().pose, &truth));
+    }
+    assert!(worst_floor < 5.0, "with the floor the worst frame is {worst_floor:.1} degrees off");
+    assert!(worst_plain > worst_floor, "without it {worst_plain:.1}, with it {worst_floor:.1}");
+}
+
+#[test]
+fn the_automatic_floor_is_found_from_a_drive() {
+    let sim_camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    let cfw = camera_pose(0.8, 10f64.to_radians());
+    let mut sim =
+        Simulator::new(sim_camera.clone(), cfw, rig.clone(), SimConfig { noise: NoiseConfig::paper(0.5), ..SimConfig::default() }).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let frames = trajectory(&sim_camera, &cfw, &rig, &SceneOptions::default(), 24, 30.0, 0.2, &mut rng).unwrap();
+    let config = PipelineConfig { reader: ReaderOptions { temporal: true, ..ReaderOptions::BEST }, ..PipelineConfig::default() };
+    assert_eq!(config.pose, PoseMethod::Floor);
+    let mut pipe = Pipeline::new(sim_camera, rig, config).unwrap();
+    let mut known_at = None;
+    for (i, state) in frames.iter().enumerate() {
+        let f = sim.render(i as u64, state, &mut rng).unwrap();
+        let out = pipe.process(i as u64, state.time_s, &f.image).unwrap();
+        assert!(out.robots.iter().all(|r| r.tag_fit.is_some_and(|v| v > 0.7)), "frame {i}: {:?}", out.robots);
+        if known_at.is_none() && pipe.floor_prior().is_some() {
+            known_at = Some(i);
+        }
+    }
+    let FloorPrior { normal, .. } = pipe.floor_prior().expect("the floor is known after a drive");
+    let up = cfw.isometry().rotation * Vector3::z();
+    assert!(normal.angle(&up).to_degrees() < 1.5, "floor {normal:?} vs {up:?}");
+    assert!(known_at.is_some_and(|i| i < 12), "known from frame {known_at:?}");
+}
+
+#[test]
+fn a_given_floor_must_be_a_direction_and_the_spread_positive() {
+    let mut e = PoseEstimator::new(PoseMethod::Floor, &[(0, 0.05)]).unwrap();
+    assert!(e.set_floor(Floor::Given(Vector3::zeros()), 3.0).is_err());
+    assert!(e.set_floor(Floor::Given(Vector3::new(f64::NAN, 0.0, 1.0)), 3.0).is_err());
+    assert!(e.set_floor(Floor::Auto, 0.0).is_err());
+    assert!(e.set_floor(Floor::Auto, 3.0).is_ok());
+    assert!(e.floor_prior().is_none(), "no floor before any pose");
+    let err = "sideways".parse::<PoseMethod>().unwrap_err().to_string();
+    assert!(err.contains("sideways") && err.contains("floor") && err.contains("apriltag"), "{err}");
+}
