@@ -29,7 +29,7 @@ use nalgebra::{Isometry3, Matrix3, SMatrix, SVector, Translation3, UnitQuaternio
 /// around the tag blurs into, are left out.
 pub const SAMPLE_HALF_CELLS: f64 = 4.6;
 /// Least and largest grid points per side (the grid is about one point a pixel in between).
-const MIN_GRID: usize = 20;
+pub const MIN_GRID: usize = 20;
 /// See [`MIN_GRID`].
 pub const MAX_GRID: usize = 48;
 /// The blurs (Gaussian sigma, pixels, the pixel's own area included) the fit picks from.
