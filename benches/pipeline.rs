@@ -3,12 +3,17 @@
 //!   against the plain reference correlation;
 //! - tag detection on AprilTag's test photos: native AprilTag 3 against
 //!   OpenCV aruco, on AprilTag's test photos (`fixtures/apriltag-photos`);
+//! - the tag's pose, per tag on noisy frames (noise 1.0): each pose method
+//!   against the junction pose it replaces, and AprilTag's own estimator;
 //! - the whole pipeline on a 300-frame 640x480 video with one robot, two
-//!   wheels, against OpenCV decoding the same video and nothing else.
+//!   wheels, read as `read` reads a video (the temporal reader and pose),
+//!   against OpenCV decoding the same video and nothing else.
 
 use codewheel::camera::Camera;
 use codewheel::decode::{correlate_reference, Decoder};
-use codewheel::fiducial::{ApriltagConfig, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST};
+use codewheel::fiducial::{
+    ApriltagConfig, DetectorKind, Floor, MinContrast, PoseEstimator, PoseMethod, TagDetector, APRILTAG_MIN_CONTRAST, DEFAULT_TILT_SIGMA_DEG,
+};
 use codewheel::pipeline::{read_wheel, ReaderOptions, Scratch};
 use codewheel::pipeline::{Pipeline, PipelineConfig};
 use codewheel::projection::{reading_window, reading_window_with};
@@ -102,6 +107,49 @@ fn detection(c: &mut Criterion) {
     group.finish();
 }
 
+fn pose_stage(c: &mut Criterion) {
+    let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let mut rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    rig.robots.truncate(1);
+    let config = SimConfig { noise: NoiseConfig::paper(1.0), ..SimConfig::default() };
+    let mut sim = Simulator::new(camera.clone(), camera_pose(0.8, 0.0), rig.clone(), config).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let states = trajectory(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 30, 30.0, 0.2, &mut rng).unwrap();
+    let mut det = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig::default()).unwrap();
+    let (id, size) = (rig.robots[0].tag_id, rig.robots[0].tag_size);
+    let frames: Vec<_> = states
+        .iter()
+        .enumerate()
+        .filter_map(|(i, s)| {
+            let f = sim.render(i as u64, s, &mut rng).unwrap();
+            let d = det.detect(f.image.as_raw(), 640, 480).unwrap().into_iter().find(|d| d.id == id)?;
+            Some((f.image, d.corners))
+        })
+        .collect();
+    let up = sim.camera_from_world().isometry().rotation * nalgebra::Vector3::z();
+    let mut group = c.benchmark_group(format!("tag pose, {} frames of a 50 px tag at noise 1.0", frames.len()));
+    for (name, method, temporal) in [
+        ("junctions (baseline: the pose before the alignment)", PoseMethod::Junctions, false),
+        ("corners only", PoseMethod::Corners, false),
+        ("photometric, each frame alone", PoseMethod::Photometric, false),
+        ("floor, each frame alone", PoseMethod::Floor, false),
+        ("floor, frames followed (as read does on a video)", PoseMethod::Floor, true),
+        ("AprilTag's estimate_tag_pose", PoseMethod::Apriltag, false),
+    ] {
+        let mut est = PoseEstimator::new(method, &[(id, size)]).unwrap();
+        est.set_floor(Floor::Given(up), DEFAULT_TILT_SIGMA_DEG).unwrap();
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                est.set_temporal(temporal);
+                for (image, corners) in &frames {
+                    black_box(est.estimate(0, &camera, image, corners).unwrap());
+                }
+            })
+        });
+    }
+    group.finish();
+}
+
 fn end_to_end(c: &mut Criterion) {
     let (camera, rig, mut sim) = setup();
     let dir = tempfile::tempdir().unwrap();
@@ -127,7 +175,9 @@ fn end_to_end(c: &mut Criterion) {
             black_box(src.filter(|f| f.image.is_ok()).count())
         })
     });
-    let mut pipe = Pipeline::new(camera, rig, PipelineConfig::default()).unwrap();
+    // As `read` reads a video: the temporal reader, and with it the followed pose.
+    let track = ReaderOptions::named("track").unwrap();
+    let mut pipe = Pipeline::new(camera, rig, PipelineConfig { reader: track, ..PipelineConfig::default() }).unwrap();
     // One pass with the timing hook, to say where the time goes.
     let totals = std::sync::Arc::new(std::sync::Mutex::new([0f64; 3]));
     let sink = totals.clone();
@@ -169,5 +219,5 @@ fn end_to_end(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, decode_stage, detection, end_to_end);
+criterion_group!(benches, decode_stage, detection, pose_stage, end_to_end);
 criterion_main!(benches);

@@ -58,7 +58,18 @@ pub struct TagTracker {
     tracks: Vec<Option<[[f64; 2]; 4]>>,
     since_full_scan: u32,
     crop: Vec<u8>,
+    /// The whole-frame settings, for the noisy-frame search.
+    whole: ApriltagConfig,
+    /// The whole-frame search with more blur ([`NOISY_QUAD_SIGMA`]), made when first needed.
+    noisy: Option<TagDetector>,
 }
+
+/// Blur (pixels of the decimated image) of the whole-frame search that
+/// runs again when a rig tag was not found: on the simulator's frames at
+/// noise 1.4 it finds 37 tags of 40 where 0.8 finds 3, and it is faster on
+/// noise (fewer quads); it is not the first search because it blurs tags
+/// under about 30 pixels away at half resolution.
+pub const NOISY_QUAD_SIGMA: f32 = 1.6;
 
 impl TagTracker {
     /// A tracker of the tags `tag_ids` (one per robot), with `kind` detectors:
@@ -79,6 +90,8 @@ impl TagTracker {
             tracks,
             since_full_scan: 0,
             crop: Vec::new(),
+            whole,
+            noisy: None,
         })
     }
 
@@ -116,6 +129,24 @@ impl TagTracker {
             // A rig tag is missing: it may be in shadow, under the frame's
             // contrast floor. Look again at AprilTag's own floor.
             found = self.detector.detect_with_min_contrast(image.as_raw(), w, h, floor)?;
+        }
+        if self.detector.kind() == DetectorKind::Apriltag
+            && self.whole.quad_sigma < NOISY_QUAD_SIGMA
+            && self.tag_ids.iter().any(|&id| !found.iter().any(|d| d.id == id))
+        {
+            // Still missing: a noisy frame splits the tag's edges into
+            // fragments; a stronger blur before the quad search joins them.
+            let noisy = match self.noisy.as_mut() {
+                Some(d) => d,
+                None => self
+                    .noisy
+                    .insert(TagDetector::with_config(self.detector.kind(), ApriltagConfig { quad_sigma: NOISY_QUAD_SIGMA, ..self.whole })?),
+            };
+            for d in noisy.detect(image.as_raw(), w, h)? {
+                if !found.iter().any(|f| f.id == d.id) {
+                    found.push(d);
+                }
+            }
         }
         // The whole-frame search may run at reduced resolution: take each
         // rig tag's corners from a full-resolution search around it.
