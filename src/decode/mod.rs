@@ -114,6 +114,10 @@ pub struct Decoded {
     /// Confidence in `[0, 1]`: `(c1 - c2) / c1` with `c2` the best score more
     /// than one bit from the peak.
     pub confidence: f64,
+    /// NCC decoders: the correlation of the samples with the template at
+    /// the peak, over all strips (1 = a perfect match, about 0 for noise
+    /// alone); NaN for the others.
+    pub fit: f64,
 }
 
 /// A normalised Gaussian kernel of `sigma` samples, `2 r + 1` taps.
@@ -362,7 +366,15 @@ impl Decoder {
         } else if self.options.ncc {
             self.scores.iter_mut().zip(&self.blurs[0].1).for_each(|(s, n)| *s *= n);
         }
-        Some(peak(&self.scores, self.per_bit, pk, self.options.refine))
+        let mut d = peak(&self.scores, self.per_bit, pk, self.options.refine);
+        // The scores are sums over strips of (samples . template) / |template|:
+        // over |samples| and the strips' root they are a correlation.
+        d.fit = if self.options.ncc && self.energy > 0.0 {
+            d.fit / (f64::from(self.energy) * self.templates.len() as f64).sqrt()
+        } else {
+            f64::NAN
+        };
+        Some(d)
     }
 
     /// Wheel angle (radians, `[0, 2 pi)`) of a decoded shift for a window
@@ -443,7 +455,7 @@ fn peak(scores: &[f32], per_bit: usize, pk: usize, refine: bool) -> Decoded {
     let denom = l - 2.0 * c1 + r;
     let delta = if refine && denom < 0.0 { (0.5 * (l - r) / denom).clamp(-0.5, 0.5) } else { 0.0 };
     let confidence = if c1 > 0.0 && c2.is_finite() { f64::from((c1 - c2.max(0.0)) / c1).clamp(0.0, 1.0) } else { 0.0 };
-    Decoded { shift: (best as f64 + f64::from(delta)).rem_euclid(pk as f64), confidence }
+    Decoded { shift: (best as f64 + f64::from(delta)).rem_euclid(pk as f64), confidence, fit: f64::from(c1) }
 }
 
 /// The paper's summed cross-correlation written plainly (f64, index modulo

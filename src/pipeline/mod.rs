@@ -27,6 +27,16 @@ use std::time::{Duration, Instant};
 pub const DEFAULT_SAMPLES_PER_BIT: usize = 5;
 /// Least fraction of usable samples for a wheel to be read at all.
 pub const MIN_VALID_FRACTION: f64 = 0.5;
+/// Least correlation of a wheel's samples with its code at the decoded
+/// shift ([`crate::decode::Decoded::fit`]) for an NCC reading to be `ok`.
+/// The margin alone ([`LOW_CONFIDENCE`]) lets noise through: past the
+/// decoder's breakdown a wrong peak can stand well clear of the others while
+/// matching the samples no better than chance. Calibrated in paper mode on
+/// two (10,2) sequences, noise 1.0 to 2.6, 200 trials a level: with 0.35
+/// every `ok` reading was within one bit at every level (0.25 let 82% and
+/// then 0% through past C = 1.8), and at C = 1.6, the breakdown, 179 of the
+/// 197 correct readings stay `ok`.
+pub const MIN_FIT: f64 = 0.35;
 /// Bits per strip of the long window (about 42 degrees either side of the
 /// reading point on a wheel of K = 170, where the tread is still
 /// foreshortened by less than 0.75), when the codebook's `n` is shorter.
@@ -213,7 +223,9 @@ pub fn read_wheel(
     let usable = scratch.mask.iter().filter(|&&v| v).count() as f64 / scratch.mask.len().max(1) as f64;
     let decoder = &mut state.decoder;
     let decoded = decoder.decode(&scratch.values, &scratch.mask).filter(|_| usable >= MIN_VALID_FRACTION);
-    let status = |confidence: f64| if confidence < low_confidence { WheelStatus::LowConfidence } else { WheelStatus::Ok };
+    // `ok` needs the margin and, for NCC decoders, a match that noise alone does not make.
+    let fit_ok = decoded.is_none_or(|d| d.fit.is_nan() || d.fit >= MIN_FIT);
+    let status = |confidence: f64| if confidence < low_confidence || !fit_ok { WheelStatus::LowConfidence } else { WheelStatus::Ok };
     let reading = match (decoded, state.filter.as_mut()) {
         // Only NCC scores are likelihoods (the pipeline refuses temporal
         // readers without NCC); without one the filter cannot go on.
