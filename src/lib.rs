@@ -27,7 +27,9 @@
 //! | Section 6, the imaging simulation | [`sim`] |
 //! | Fig. 7, accuracy against noise | [`analysis::evaluate`] |
 //!
-//! Past the paper: the tag and its pose ([`fiducial`]), the reading
+//! Past the paper: the tag and its pose ([`fiducial`]: the corners, the
+//! whole tag aligned to the image in [`fiducial::photometric`], the floor
+//! prior and the pose methods in [`fiducial::estimator`]), the reading
 //! [`pipeline`] and its loop ([`read`]), camera [`calibration`], the outputs
 //! ([`output`]) and the printable [`artwork`].
 

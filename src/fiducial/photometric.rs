@@ -284,6 +284,9 @@ impl Aligner {
     /// prior included) in Huber scale `scale` (the robust scale when `None`).
     fn photometry(&mut self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag, scale: Option<f64>) -> Option<Photometry> {
         let (raw, w, h) = (image.as_raw(), image.width() as usize, image.height() as usize);
+        if w < 4 || h < 4 {
+            return None;
+        }
         let (rot, t) = rotation_translation(pose);
         let (mut n, mut st, mut si, mut stt, mut sti, mut sii) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
         self.residuals.clear();
@@ -446,6 +449,10 @@ impl Aligner {
         options: &AlignOptions,
     ) -> Option<PhotometricFit> {
         let first = starts.first()?;
+        // The gradient needs a pixel each side of a 2 x 2 neighbourhood.
+        if image.width() < 4 || image.height() < 4 {
+            return None;
+        }
         let tag_px = Self::tag_px(camera, first, tag.tag_size)?;
         if tag_px / 8.0 < MIN_CELL_PX {
             return None;
