@@ -163,3 +163,29 @@ fn check_pdf_xref(pdf: &[u8]) {
         assert!(text[*off..].starts_with(&format!("{} 0 obj", i + 1)), "object {}", i + 1);
     }
 }
+
+/// Issue 15, crashes 1, 2 and 4: a time limit too long for a `Duration`, a
+/// full standard output and a noise range of astronomically many levels are
+/// clear errors with exit code 1, not panics.
+#[test]
+fn absurd_limits_and_a_full_stdout_are_errors_not_panics() {
+    for cmd in [&["sequence", "search", "--n", "8", "--d", "2", "--time-limit", "1e20"][..], &["sequence", "table", "--time-limit", "1e20"]]
+    {
+        let err = fails(cmd);
+        assert!(err.contains("too long"), "{cmd:?}: {err}");
+    }
+    for noise in ["0:1e300:1e-300", "0:1:1e-12"] {
+        let err = fails(&["evaluate", "--noise", noise, "--trials", "1"]);
+        assert!(err.contains("levels"), "{noise}: {err}");
+    }
+    let full = std::fs::OpenOptions::new().write(true).open("/dev/full").expect("/dev/full");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_codewheel"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["sequence", "random", "--n", "8", "--length", "200", "--seed", "1"])
+        .stdout(full)
+        .output()
+        .expect("run codewheel");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("standard output") && !err.contains("panicked"), "{err}");
+}

@@ -668,7 +668,11 @@ pub fn to_markdown(cells: &[Cell]) -> String {
     s
 }
 
-/// Parses `A:B:STEP` (inclusive of B up to rounding) or a comma-separated list.
+/// Most noise levels one sweep takes.
+pub const MAX_LEVELS: usize = 1000;
+
+/// Parses `A:B:STEP` (inclusive of B up to rounding) or a comma-separated
+/// list, at most [`MAX_LEVELS`] levels.
 ///
 /// # Errors
 /// When the text is neither, or the step is not positive.
@@ -681,12 +685,18 @@ pub fn parse_levels(text: &str) -> Result<Vec<f64>> {
         if !(step > 0.0 && a.is_finite() && b.is_finite() && b >= a) {
             return Err(bad());
         }
-        let n = ((b - a) / step + 1e-9).floor() as usize;
+        let count = ((b - a) / step + 1e-9).floor();
+        if count.is_nan() || count >= MAX_LEVELS as f64 {
+            return Err(Error::InvalidParameter(format!(
+                "noise levels {text:?}: {count} levels, at most {MAX_LEVELS} (a larger step, or fewer levels)"
+            )));
+        }
+        let n = count as usize;
         (0..=n).map(|i| ((a + i as f64 * step) * 1e9).round() / 1e9).collect()
     } else {
         text.split(',').map(|p| p.trim().parse::<f64>()).collect::<std::result::Result<Vec<_>, _>>().map_err(|_| bad())?
     };
-    if levels.is_empty() || levels.iter().any(|c| !(c.is_finite() && *c >= 0.0)) {
+    if levels.is_empty() || levels.len() > MAX_LEVELS || levels.iter().any(|c| !(c.is_finite() && *c >= 0.0)) {
         return Err(bad());
     }
     Ok(levels)

@@ -72,7 +72,7 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         }
         let camera = Camera::load(src)?;
         camera.save(&a.out)?;
-        println!("wrote {} (from {})", a.out.display(), src.display());
+        outln!("wrote {} (from {})", a.out.display(), src.display());
         return Ok(());
     }
     let Some(spec) = &a.board else { bail!("give --board SPEC and the views, or --convert FILE") };
@@ -156,19 +156,27 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     }
     let cal = calibrate(&board, &views, width, height, !a.k3, &a.name)?;
     let used = cal.views.iter().filter(|v| v.used).count();
-    println!(
+    outln!(
         "{} views with the board out of {looked} ({width}x{height}); {used} used, {} rejected as outliers",
         views.len(),
         views.len() - used
     );
     for codewheel::calibration::ViewFit { name, rms_px: err, used: u } in &cal.views {
-        println!("  {:>7.3} px  {}{}", err, name, if *u { "" } else { "  (rejected)" });
+        outln!("  {:>7.3} px  {}{}", err, name, if *u { "" } else { "  (rejected)" });
     }
     let c = &cal.camera;
-    println!("RMS reprojection error {:.3} px", cal.rms_px);
-    println!(
+    outln!("RMS reprojection error {:.3} px", cal.rms_px);
+    outln!(
         "fx {:.2} fy {:.2} cx {:.2} cy {:.2}, k1 {:.5} k2 {:.5} p1 {:.5} p2 {:.5} k3 {:.5}",
-        c.fx, c.fy, c.cx, c.cy, c.dist[0], c.dist[1], c.dist[2], c.dist[3], c.dist[4]
+        c.fx,
+        c.fy,
+        c.cx,
+        c.cy,
+        c.dist[0],
+        c.dist[1],
+        c.dist[2],
+        c.dist[3],
+        c.dist[4]
     );
     if !cal.uncovered.is_empty() {
         eprintln!(
@@ -181,6 +189,6 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
     c.save(&a.out)?;
-    println!("wrote {}", a.out.display());
+    outln!("wrote {}", a.out.display());
     Ok(())
 }

@@ -64,7 +64,7 @@ pub fn run(command: CodebookCommand) -> Result<()> {
         CodebookCommand::Check { files } => {
             for f in &files {
                 let b = Codebook::load(f)?;
-                println!(
+                outln!(
                     "{}: ok: {} x K={} over {} symbols, window {}, min distance {} (per sequence {:?})",
                     f.display(),
                     b.strips(),
@@ -144,6 +144,6 @@ fn codebook_build(a: BuildArgs) -> Result<()> {
         phasing.std_dev
     );
     book.save(&a.out)?;
-    println!("wrote {}", a.out.display());
+    outln!("wrote {}", a.out.display());
     Ok(())
 }

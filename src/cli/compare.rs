@@ -34,11 +34,11 @@ pub fn run(a: CompareArgs) -> Result<()> {
     let rig = a.rig.as_ref().map(Rig::load).transpose()?;
     let scores = compare(&truth, &readings, |r, w| rig.as_ref().map_or(170, |rig| wheel_bits(rig, r, w)), a.tolerance_bits);
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&scores)?);
+        outln!("{}", serde_json::to_string_pretty(&scores)?);
     } else {
-        println!("{:<16} {:>8} {:>8} {:>9} {:>12} {:>10}", "wheel", "compared", "read", "correct", "median bit", "p95 bit");
+        outln!("{:<16} {:>8} {:>8} {:>9} {:>12} {:>10}", "wheel", "compared", "read", "correct", "median bit", "p95 bit");
         for s in &scores {
-            println!(
+            outln!(
                 "{:<16} {:>8} {:>8} {:>8.2}% {:>12.3} {:>10.3}",
                 s.name,
                 s.compared,

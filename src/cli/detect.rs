@@ -88,9 +88,9 @@ pub fn run(a: DetectArgs) -> Result<()> {
                         v
                     })
                     .collect();
-                println!("{}", serde_json::json!({ "image": name, "width": img.width(), "height": img.height(), "tags": tags }));
+                outln!("{}", serde_json::json!({ "image": name, "width": img.width(), "height": img.height(), "tags": tags }));
             } else {
-                println!("{name}: {} tags in {ms:.1} ms", found.len());
+                outln!("{name}: {} tags in {ms:.1} ms", found.len());
                 for (d, pose) in &found {
                     let c = d.corners;
                     let extra = pose
@@ -105,9 +105,17 @@ pub fn run(a: DetectArgs) -> Result<()> {
                             )
                         })
                         .unwrap_or_default();
-                    println!(
+                    outln!(
                         "  id {:>3}  ({:.1}, {:.1}) ({:.1}, {:.1}) ({:.1}, {:.1}) ({:.1}, {:.1}){extra}",
-                        d.id, c[0][0], c[0][1], c[1][0], c[1][1], c[2][0], c[2][1], c[3][0], c[3][1]
+                        d.id,
+                        c[0][0],
+                        c[0][1],
+                        c[1][0],
+                        c[1][1],
+                        c[2][0],
+                        c[2][1],
+                        c[3][0],
+                        c[3][1]
                     );
                 }
             }

@@ -150,7 +150,7 @@ pub fn run(a: &EvaluateArgs) -> Result<()> {
     bar.finish_and_clear();
     let secs = started.elapsed().as_secs_f64();
     write_outputs(&a.out, &config, &cells, secs)?;
-    println!(
+    outln!(
         "{} encoders x {} readers x {} levels x {} trials ({} mode) in {:.1} s",
         config.encoders.len(),
         config.readers.len(),
@@ -159,8 +159,8 @@ pub fn run(a: &EvaluateArgs) -> Result<()> {
         a.mode,
         secs
     );
-    println!("{}", breakdown_table(&config, &cells));
-    println!("wrote {}/results.csv, results.md, fig7.svg/png, readers.svg/png", a.out.display());
+    outln!("{}", breakdown_table(&config, &cells));
+    outln!("wrote {}/results.csv, results.md, fig7.svg/png, readers.svg/png", a.out.display());
     Ok(())
 }
 

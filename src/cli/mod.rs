@@ -2,6 +2,15 @@
 //! turned into a validated library configuration before any work starts.
 //! Only the binary uses this module (and `anyhow`).
 
+/// `println!` that returns an error from the enclosing function when
+/// standard output is closed or full (`print ... | head`, `> /dev/full`)
+/// instead of panicking.
+macro_rules! outln {
+    ($($arg:tt)*) => {
+        $crate::cli::write_line(format_args!($($arg)*))?
+    };
+}
+
 mod calibrate;
 mod codebook;
 mod compare;
@@ -15,6 +24,19 @@ mod sequence;
 mod simulate;
 
 use anyhow::{bail, Result};
+
+/// Writes one line to standard output and flushes it.
+///
+/// # Errors
+/// When standard output is closed or cannot take the line.
+pub fn write_line(args: std::fmt::Arguments<'_>) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_fmt(args)
+        .and_then(|()| out.write_all(b"\n"))
+        .and_then(|()| out.flush())
+        .map_err(|e| anyhow::anyhow!("cannot write to standard output: {e}"))
+}
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 

@@ -53,7 +53,7 @@ pub fn run(a: PrintArgs) -> Result<()> {
         let (w, h) = art.page_size_m();
         for out in &a.out {
             art.save(out, a.dpi)?;
-            println!(
+            outln!(
                 "wrote {} (tag {id}, {:.1} mm; page {:.1} x {:.1} mm; print at 100%, no fitting)",
                 out.display(),
                 size * 1e3,
@@ -68,7 +68,7 @@ pub fn run(a: PrintArgs) -> Result<()> {
         for out in &a.out {
             board.save_page(out, a.dpi)?;
             let (w, h) = board.page_m();
-            println!("wrote {} ({:.0} x {:.0} mm; print at 100%, no fitting)", out.display(), w * 1e3, h * 1e3);
+            outln!("wrote {} ({:.0} x {:.0} mm; print at 100%, no fitting)", out.display(), w * 1e3, h * 1e3);
         }
         return Ok(());
     }
@@ -80,7 +80,7 @@ pub fn run(a: PrintArgs) -> Result<()> {
     let art = Artwork::new(&book, &config)?;
     for out in &a.out {
         art.save(out, a.dpi)?;
-        println!("wrote {}", out.display());
+        outln!("wrote {}", out.display());
     }
     Ok(())
 }

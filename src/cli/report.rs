@@ -37,6 +37,6 @@ pub fn run(a: ReportArgs) -> Result<()> {
         rig.as_ref().map_or(170, |rig| wheel_bits(rig, r, w))
     })?;
     std::fs::write(&a.out, page).with_context(|| format!("cannot write {}", a.out.display()))?;
-    println!("wrote {}", a.out.display());
+    outln!("wrote {}", a.out.display());
     Ok(())
 }

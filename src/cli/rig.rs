@@ -31,7 +31,7 @@ pub fn run(command: RigCommand) -> Result<()> {
         RigCommand::ConvertFrame { input, out } => {
             refuse_overwrite(&[&input], &[&out])?;
             codewheel::rig::convert_old_tag_frame(&input, &out)?;
-            println!("wrote {} (the wheels of {} in the tag frame of AprilTag's own images)", out.display(), input.display());
+            outln!("wrote {} (the wheels of {} in the tag frame of AprilTag's own images)", out.display(), input.display());
             Ok(())
         }
     }

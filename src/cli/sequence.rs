@@ -107,7 +107,7 @@ pub fn run(command: SequenceCommand) -> Result<()> {
             let seq = random_sequence(a.alphabet, a.n, a.length, a.seed)?;
             let delta = seq.delta(a.n).unwrap_or(0);
             eprintln!("({},{delta})-sequence of length {}, seed {}", a.n, seq.len(), a.seed);
-            println!("{seq}");
+            outln!("{seq}");
             if let Some(out) = a.out {
                 let source = format!("codewheel sequence random --n {} --length {} --seed {}", a.n, a.length, a.seed);
                 Codebook::new(vec![seq], a.n, vec![0])?.with_source(source).save(&out)?;
@@ -121,7 +121,7 @@ pub(super) fn seconds(t: f64) -> Result<Duration> {
     if !(t > 0.0 && t.is_finite()) {
         bail!("time limit {t} s must be a positive number of seconds");
     }
-    Ok(Duration::from_secs_f64(t))
+    Duration::try_from_secs_f64(t).map_err(|_| anyhow::anyhow!("time limit {t} s is too long (at most about 5.8e11 years)"))
 }
 
 /// Parses "3..12" (inclusive), "9" or "8,10".
@@ -161,9 +161,9 @@ fn sequence_search(a: SearchArgs) -> Result<()> {
             "proven_optimal": r.proven_optimal, "upper_bound": r.upper_bound,
             "seconds": r.elapsed.as_secs_f64(), "sequence": r.sequence.to_string(),
         });
-        println!("{v}");
+        outln!("{v}");
     } else {
-        println!(
+        outln!(
             "({},{})-sequence of length {} (delta {}) by {} in {:.3} s{}",
             a.n,
             a.d,
@@ -179,7 +179,7 @@ fn sequence_search(a: SearchArgs) -> Result<()> {
                 String::new()
             }
         );
-        println!("{}", r.sequence);
+        outln!("{}", r.sequence);
     }
     if let Some(out) = a.out {
         let source = format!(
@@ -228,9 +228,9 @@ fn sequence_table(a: TableArgs) -> Result<()> {
         }
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&cells)?);
+        outln!("{}", serde_json::to_string_pretty(&cells)?);
     } else {
-        print!("{}", markdown(&cells, &ns, &ds));
+        outln!("{}", markdown(&cells, &ns, &ds).trim_end());
     }
     Ok(())
 }
