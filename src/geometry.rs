@@ -90,6 +90,11 @@ impl<To, From> Transform<To, From> {
         self.iso.transform_vector(v)
     }
 
+    /// The angle (radians) of the rotation between this transform's rotation and `other`'s.
+    pub fn rotation_angle_to(&self, other: &Self) -> f64 {
+        self.iso.rotation.angle_to(&other.iso.rotation)
+    }
+
     /// The inverse transform.
     pub fn inverse(&self) -> Transform<From, To> {
         Transform::from_isometry(self.iso.inverse())

@@ -526,7 +526,7 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, worker: &mut Opti
 
 /// The angle (degrees) of the rotation between two poses.
 pub fn pose_rotation_error_deg(a: &CameraFromTag, b: &CameraFromTag) -> f64 {
-    a.isometry().rotation.angle_to(&b.isometry().rotation).to_degrees()
+    a.rotation_angle_to(b).to_degrees()
 }
 
 /// The noise coefficient at which `encoder` read by `reader` first falls
@@ -584,7 +584,7 @@ pub fn to_csv(cells: &[Cell]) -> String {
 }
 
 /// The distinct values of `key` over `cells`, in order of appearance.
-fn distinct<T: PartialEq + Clone>(cells: &[Cell], key: impl Fn(&Cell) -> T) -> Vec<T> {
+pub fn distinct<T: PartialEq + Clone>(cells: &[Cell], key: impl Fn(&Cell) -> T) -> Vec<T> {
     let mut out: Vec<T> = Vec::new();
     for c in cells {
         let k = key(c);

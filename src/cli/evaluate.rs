@@ -173,12 +173,7 @@ fn breakdown_table(config: &EvalConfig, cells: &[Cell]) -> String {
         s += &format!(" {r:>8}");
     }
     s += "\n";
-    let mut poses: Vec<&str> = Vec::new();
-    for c in cells {
-        if !poses.contains(&c.pose.as_str()) {
-            poses.push(&c.pose);
-        }
-    }
+    let poses = evaluate::distinct(cells, |c| c.pose.clone());
     for e in &config.encoders {
         for p in &poses {
             s += &format!("{:<10} {p:<12}", e.name);

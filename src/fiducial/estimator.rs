@@ -3,7 +3,7 @@
 //! the outside baseline.
 
 use super::photometric::{AlignOptions, Aligner, FloorPrior, TagTemplate};
-use super::pose::{apriltag_tag_pose, refine_pose, reprojection_error, tag_junctions, tag_pose_solutions, TagPose, AMBIGUITY_RATIO};
+use super::pose::{apriltag_tag_pose, best_solution, refine_pose, reprojection_error, tag_junctions, tag_pose_solutions, TagPose};
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::geometry::CameraFromTag;
@@ -155,11 +155,6 @@ pub const FLIP_START_RATIO: f64 = 0.25;
 /// Rotation (degrees) from the last frame's pose within which a start counts as the same pose.
 const SAME_POSE_DEG: f64 = 5.0;
 
-/// The angle between two poses' rotations, degrees.
-fn rotation_deg(a: &CameraFromTag, b: &CameraFromTag) -> f64 {
-    a.isometry().rotation.angle_to(&b.isometry().rotation).to_degrees()
-}
-
 impl PoseEstimator {
     /// An estimator of the tags `(id, edge in metres)`, indexed as given.
     ///
@@ -241,9 +236,8 @@ impl PoseEstimator {
             return apriltag_tag_pose(camera, corners, tag.size);
         }
         let solutions = tag_pose_solutions(camera, corners, tag.size)?;
-        let (pose, err) = solutions[0];
-        let ambiguous = solutions.get(1).is_some_and(|&(_, other)| err / other.max(1e-12) > AMBIGUITY_RATIO);
-        let corner_pose = TagPose { pose, reprojection_error_px: err, ambiguous, fit: None };
+        let corner_pose = best_solution(&solutions);
+        let err = corner_pose.reprojection_error_px;
         if self.method == PoseMethod::Corners {
             return Ok(corner_pose);
         }
@@ -257,8 +251,8 @@ impl PoseEstimator {
         match self.previous[k].filter(|p| self.temporal && p.since_full < FULL_ALIGN_EVERY) {
             Some(prev) => {
                 // Followed: the last pose picks between the flips.
-                if rotation_deg(&refined.pose, &prev.pose) > SAME_POSE_DEG {
-                    starts.extend(solutions.iter().map(|s| s.0).filter(|p| rotation_deg(p, &prev.pose) <= SAME_POSE_DEG));
+                if refined.pose.rotation_angle_to(&prev.pose).to_degrees() > SAME_POSE_DEG {
+                    starts.extend(solutions.iter().map(|s| s.0).filter(|p| p.rotation_angle_to(&prev.pose).to_degrees() <= SAME_POSE_DEG));
                     let iso = prev.pose.isometry();
                     starts.push(CameraFromTag::from_isometry(nalgebra::Isometry3::from_parts(
                         refined.pose.isometry().translation,

@@ -315,10 +315,7 @@ impl Aligner {
         for (r, t) in self.residuals.iter_mut().zip(&self.scratch) {
             *r = (*r - gain * t - offset).abs();
         }
-        let loss = |scale: f64, residuals: &[f64]| {
-            let k = HUBER_K * scale;
-            residuals.iter().map(|&a| if a <= k { 0.5 * a * a } else { k * (a - 0.5 * k) }).sum::<f64>()
-        };
+        let loss = |scale: f64, residuals: &[f64]| residuals.iter().map(|&a| huber(a, HUBER_K * scale).1).sum::<f64>();
         let given = scale.map(|s| loss(s, &self.residuals));
         let robust = robust_scale(&mut self.residuals);
         let scale = scale.unwrap_or(robust);
@@ -339,8 +336,7 @@ impl Aligner {
             let Some(u) = camera.project(&xc) else { continue };
             let Some((v, gx, gy)) = sample(raw, w, h, u.x, u.y) else { continue };
             let r = v - gain * tp - offset;
-            let a = r.abs();
-            let (weight, loss) = if a <= k { (1.0, 0.5 * r * r) } else { (k / a, k * (a - 0.5 * k)) };
+            let (weight, loss) = huber(r.abs(), k);
             // d pixel / d camera point (pinhole; the distortion's own
             // derivative is left out: it changes the step, not the optimum).
             let iz = 1.0 / xc.z;
@@ -473,8 +469,7 @@ impl Aligner {
         for (i, start) in starts.iter().enumerate() {
             // A start next to an earlier one ends in the same place.
             let near = |a: &CameraFromTag, b: &CameraFromTag| {
-                a.isometry().rotation.angle_to(&b.isometry().rotation) < 0.5f64.to_radians()
-                    && (a.translation() - b.translation()).norm() < 1e-3 * tag.tag_size
+                a.rotation_angle_to(b) < 0.5f64.to_radians() && (a.translation() - b.translation()).norm() < 1e-3 * tag.tag_size
             };
             if starts[..i].iter().any(|s| near(s, start)) {
                 continue;
@@ -526,12 +521,6 @@ impl Aligner {
             huber_scale: state.scale,
         })
     }
-
-    /// The fit of `pose` alone, with the pattern as last blurred: the mean
-    /// Huber cost (floor prior included) in scale `scale`, gain and offset fitted.
-    pub fn cost_at(&mut self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag, scale: f64) -> Option<f64> {
-        self.photometry(camera, image, pose, Some(scale)).map(|p| p.cost)
-    }
 }
 
 /// The photometry at a pose.
@@ -564,6 +553,16 @@ struct State {
     scale: f64,
     /// Mean Huber loss.
     cost: f64,
+}
+
+/// Huber's weight and loss of an absolute residual `a` with threshold `k`.
+#[inline(always)]
+fn huber(a: f64, k: f64) -> (f64, f64) {
+    if a <= k {
+        (1.0, 0.5 * a * a)
+    } else {
+        (k / a, k * (a - 0.5 * k))
+    }
 }
 
 /// Robust standard deviation of absolute residuals (1.4826 x median), at least one grey level.

@@ -214,10 +214,18 @@ impl SolverFrame {
 /// # Errors
 /// When OpenCV's solver fails or returns no solution.
 pub fn tag_pose(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64) -> Result<TagPose> {
-    let solutions = tag_pose_solutions(camera, corners, tag_size)?;
+    Ok(best_solution(&tag_pose_solutions(camera, corners, tag_size)?))
+}
+
+/// The first of [`tag_pose_solutions`]' poses, `ambiguous` when the other
+/// is within [`AMBIGUITY_RATIO`] of its reprojection error.
+///
+/// # Panics
+/// When `solutions` is empty (`tag_pose_solutions` never returns it so).
+pub(super) fn best_solution(solutions: &[(CameraFromTag, f64)]) -> TagPose {
     let (pose, err) = solutions[0];
     let ambiguous = solutions.get(1).is_some_and(|&(_, other)| err / other.max(1e-12) > AMBIGUITY_RATIO);
-    Ok(TagPose { pose, reprojection_error_px: err, ambiguous, fit: None })
+    TagPose { pose, reprojection_error_px: err, ambiguous, fit: None }
 }
 
 /// Both of IPPE's poses of a tag from its corners, each with its RMS

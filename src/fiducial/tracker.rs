@@ -122,18 +122,12 @@ impl TagTracker {
         }
         let mut found = self.detector.detect(image.as_raw(), w, h)?;
         let floor = MinContrast::Fixed(APRILTAG_MIN_CONTRAST);
-        if self.detector.kind() == DetectorKind::Apriltag
-            && self.min_contrast != floor
-            && self.tag_ids.iter().any(|&id| !found.iter().any(|d| d.id == id))
-        {
+        if self.detector.kind() == DetectorKind::Apriltag && self.min_contrast != floor && self.misses(&found) {
             // A rig tag is missing: it may be in shadow, under the frame's
             // contrast floor. Look again at AprilTag's own floor.
             found = self.detector.detect_with_min_contrast(image.as_raw(), w, h, floor)?;
         }
-        if self.detector.kind() == DetectorKind::Apriltag
-            && self.whole.quad_sigma < NOISY_QUAD_SIGMA
-            && self.tag_ids.iter().any(|&id| !found.iter().any(|d| d.id == id))
-        {
+        if self.detector.kind() == DetectorKind::Apriltag && self.whole.quad_sigma < NOISY_QUAD_SIGMA && self.misses(&found) {
             // Still missing: a noisy frame splits the tag's edges into
             // fragments; a stronger blur before the quad search joins them.
             let noisy = match self.noisy.as_mut() {
@@ -196,6 +190,11 @@ impl TagTracker {
             }
             d
         }))
+    }
+
+    /// Whether a rig tag is not among `found`.
+    fn misses(&self, found: &[Detection]) -> bool {
+        self.tag_ids.iter().any(|&id| !found.iter().any(|d| d.id == id))
     }
 
     fn update_tracks(&mut self, found: &[Detection]) {
