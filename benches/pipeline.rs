@@ -57,7 +57,9 @@ fn decode_stage(c: &mut Criterion) {
     ] {
         let mut state = options.wheel_state(wheel);
         group.bench_function(name, |b| {
-            b.iter(|| black_box(read_wheel(&camera, &pose, robot, wheel, &options.window, &mut state, 0.2, &frame.image, &mut scratch)))
+            b.iter(|| {
+                black_box(read_wheel(&camera, &pose, robot, wheel, &options.window, &mut state, 0.2, 0.0, &frame.image, &mut scratch))
+            })
         });
     }
     let mut decoder = Decoder::new(&wheel.codebook, 5);

@@ -33,6 +33,7 @@ fn config(trials: usize, levels: Vec<f64>, seed: u64) -> EvalConfig {
         supersample: DEFAULT_SUPERSAMPLE,
         video_frames: 10,
         speed_m_s: 0.1,
+        exposure_s: 0.0,
     }
 }
 

@@ -135,6 +135,9 @@ pub struct EvalConfig {
     pub video_frames: usize,
     /// Video mode: the robot's speed, m/s.
     pub speed_m_s: f64,
+    /// Video mode: the camera's exposure, seconds (the renderer's motion
+    /// blur; at most the frame interval).
+    pub exposure_s: f64,
 }
 
 /// Frame rate of video mode.
@@ -233,6 +236,13 @@ impl EvalConfig {
             return bad(format!(
                 "video mode needs at least one frame and a speed >= 0 (got {} frames, {} m/s)",
                 self.video_frames, self.speed_m_s
+            ));
+        }
+        if self.mode == Mode::Video && !(self.exposure_s >= 0.0 && self.exposure_s <= 1.0 / VIDEO_FPS + 1e-12) {
+            return bad(format!(
+                "exposure {} ms must be between 0 and the frame interval ({:.1} ms)",
+                self.exposure_s * 1e3,
+                1e3 / VIDEO_FPS
             ));
         }
         if !(0.0..=1.0).contains(&self.occlusion) {
@@ -447,8 +457,9 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, worker: &mut Opti
     let rig = config.rig_for(book);
     let robot = &rig.robots[0];
     let wheel = &robot.wheels[draw.wheel];
+    let exposure_s = if config.mode == Mode::Video { config.exposure_s } else { 0.0 };
     let sim_config =
-        SimConfig { supersample: config.supersample, noise: NoiseConfig { coefficient: 0.0, ..config.noise.clone() }, exposure_s: 0.0 };
+        SimConfig { supersample: config.supersample, noise: NoiseConfig { coefficient: 0.0, ..config.noise.clone() }, exposure_s };
     let mut sim = Simulator::new(config.camera.clone(), config.camera_from_world, rig.clone(), sim_config)?;
     // Each frame's camera (cropped to the tread in paper and video modes) and clean render.
     let renders: Vec<(Camera, Vec<f32>)> = draw
@@ -510,8 +521,18 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, worker: &mut Opti
                     .zip(states.iter_mut())
                     .map(|((_, options), ws)| {
                         pose.and_then(|pose| {
-                            let (reading, _) =
-                                read_wheel(camera, &pose, robot, wheel, &options.window, ws, config.low_confidence, &image, &mut scratch);
+                            let (reading, _) = read_wheel(
+                                camera,
+                                &pose,
+                                robot,
+                                wheel,
+                                &options.window,
+                                ws,
+                                config.low_confidence,
+                                state.time_s,
+                                &image,
+                                &mut scratch,
+                            );
                             error_bits(&reading, truth, book.length()).map(|b| (b, reading.status == WheelStatus::Ok))
                         })
                     })

@@ -4,5 +4,6 @@
 
 pub mod compare;
 pub mod evaluate;
+pub mod motion_map;
 pub mod plot;
 pub mod report;

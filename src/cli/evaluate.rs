@@ -4,6 +4,7 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::analysis::evaluate::{self, breakdown, Cell, Encoder, EvalConfig, Mode};
+use codewheel::analysis::motion_map;
 use codewheel::analysis::plot::{self, Chart, Series};
 use codewheel::camera::Camera;
 use codewheel::pipeline::{ReaderOptions, READERS};
@@ -35,12 +36,12 @@ pub struct EvaluateArgs {
     /// paper: the reader is given the true pose with pose noise, only the
     /// wheel's region is rendered (Section 6); pipeline: whole frames,
     /// tag detection and pose included; video: short videos of a driving
-    /// robot read like paper mode, for the temporal reader (track).
+    /// robot read like paper mode, for the temporal readers (track, motion).
     #[arg(long, default_value = "paper")]
     mode: String,
     /// Readers to compare, comma-separated (default: all, each adding one
     /// improvement to the one before): paper, robust, ncc, wide, long, blur,
-    /// and in video mode track.
+    /// and in video mode track and motion.
     #[arg(long)]
     readers: Option<String>,
     /// Pipeline mode: the pose methods to compare, comma-separated: corners
@@ -83,6 +84,18 @@ pub struct EvaluateArgs {
     /// Video mode: the robot's speed, m/s (0.1: the wheels turn about 1.6 bits a frame).
     #[arg(long, default_value_t = 0.1)]
     speed: f64,
+    /// Video mode: the camera's exposure, milliseconds (motion blur; at
+    /// most the frame interval, 33.3 ms).
+    #[arg(long, default_value_t = 0.0)]
+    exposure: f64,
+    /// Video mode: a speed x exposure map instead of one drive. The
+    /// speeds, m/s: A:B:STEP or a list; with --exposures. Writes
+    /// motion.csv, motion.md and motion.svg.
+    #[arg(long, requires = "exposures")]
+    speeds: Option<String>,
+    /// Video mode: the exposures of the map, milliseconds: A:B:STEP or a list.
+    #[arg(long, requires = "speeds")]
+    exposures: Option<String>,
     /// Output directory: results.csv, results.md, fig7.svg/png, readers.svg/png.
     #[arg(long, default_value = "evaluation")]
     out: PathBuf,
@@ -134,7 +147,11 @@ pub fn run(a: &EvaluateArgs) -> Result<()> {
         supersample: a.supersample,
         video_frames: a.frames,
         speed_m_s: a.speed,
+        exposure_s: a.exposure / 1000.0,
     };
+    if let (Some(speeds), Some(exposures)) = (&a.speeds, &a.exposures) {
+        return run_map(a, &config, speeds, exposures);
+    }
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
     let total = (config.encoders.len() * config.trials) as u64;
     let bar = ProgressBar::new(total);
@@ -161,6 +178,57 @@ pub fn run(a: &EvaluateArgs) -> Result<()> {
     );
     outln!("{}", breakdown_table(&config, &cells));
     outln!("wrote {}/results.csv, results.md, fig7.svg/png, readers.svg/png", a.out.display());
+    Ok(())
+}
+
+/// The speed x exposure map (`--speeds`, `--exposures`).
+fn run_map(a: &EvaluateArgs, config: &EvalConfig, speeds: &str, exposures: &str) -> Result<()> {
+    if config.mode != Mode::Video {
+        bail!("--speeds and --exposures need --mode video");
+    }
+    let speeds = evaluate::parse_levels(speeds).context("--speeds")?;
+    let exposures = evaluate::parse_levels(exposures).context("--exposures")?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
+    let total = (speeds.len() * exposures.len() * config.encoders.len() * config.trials) as u64;
+    let bar = ProgressBar::new(total);
+    bar.set_message(format!("x {} frames", a.frames));
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} trials (speed x exposure x encoder x trial) {msg}, {per_sec}, eta {eta}")
+            .unwrap_or(ProgressStyle::default_bar()),
+    );
+    let started = Instant::now();
+    let cells = motion_map::run(config, &speeds, &exposures, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let write = |name: &str, text: String| -> Result<()> {
+        let p = a.out.join(name);
+        std::fs::write(&p, text).with_context(|| format!("cannot write {}", p.display()))
+    };
+    let markdown = motion_map::to_markdown(&cells);
+    write("motion.csv", motion_map::to_csv(&cells))?;
+    write(
+        "motion.md",
+        format!(
+            "# Within one bit against speed and exposure\n\n{} trials of {} frames per point, seed {}, {:.1} s.\n\n{markdown}",
+            config.trials,
+            config.video_frames,
+            config.seed,
+            started.elapsed().as_secs_f64()
+        ),
+    )?;
+    write("motion.svg", motion_map::svg(&cells))?;
+    outln!(
+        "{} speeds x {} exposures x {} readers x {} trials of {} frames in {:.1} s",
+        speeds.len(),
+        exposures.len(),
+        config.readers.len(),
+        config.trials,
+        config.video_frames,
+        started.elapsed().as_secs_f64()
+    );
+    for line in markdown.lines().filter(|l| l.starts_with("Area") || l.starts_with("## ")) {
+        outln!("{line}");
+    }
+    outln!("wrote {}/motion.csv, motion.md, motion.svg", a.out.display());
     Ok(())
 }
 

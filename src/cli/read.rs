@@ -11,6 +11,7 @@ use codewheel::output::csv::CsvWriter;
 use codewheel::output::mcap::McapRecorder;
 use codewheel::output::udp::UdpSender;
 use codewheel::output::{read_json_lines, FrameReadings, JsonLinesWriter, Sink, SinkFrame};
+use codewheel::pipeline::motion::Exposure;
 use codewheel::pipeline::{Pipeline, PipelineConfig, ReaderOptions, DEFAULT_SAMPLES_PER_BIT};
 use codewheel::read::{Progress, ReadOptions};
 use codewheel::rig::Rig;
@@ -53,10 +54,12 @@ pub struct ReadArgs {
     /// Samples per bit p.
     #[arg(long, default_value_t = DEFAULT_SAMPLES_PER_BIT)]
     samples_per_bit: usize,
-    /// Wheel reader: track (blur filtered over the frames; the default for
-    /// a video file or a device), blur (every single-frame improvement; the
-    /// default for images, which need not follow one another), long, wide,
-    /// ncc, robust, or paper (the paper's decoder); see `codewheel evaluate`.
+    /// Wheel reader: motion (track with each sample's smear over the
+    /// exposure modelled from the robot's and the wheel's motion; the
+    /// default for a video file or a device), track (blur filtered over the
+    /// frames), blur (every single-frame improvement; the default for
+    /// images, which need not follow one another), long, wide, ncc, robust,
+    /// or paper (the paper's decoder); see `codewheel evaluate`.
     #[arg(long)]
     reader: Option<String>,
     /// Tag pose: floor (the default: the whole tag aligned to the image,
@@ -74,6 +77,11 @@ pub struct ReadArgs {
     /// How far the tags tilt about the floor's normal (robot wobble), degrees.
     #[arg(long, default_value_t = codewheel::fiducial::DEFAULT_TILT_SIGMA_DEG)]
     tilt_sigma: f64,
+    /// The camera's exposure for the motion reader, milliseconds, or `auto`
+    /// (found from the first frames in which the wheels move: the exposure
+    /// whose smeared code fits the samples best).
+    #[arg(long, default_value = "auto", value_name = "auto|MS")]
+    exposure: String,
     /// Frames per second of an image sequence (for time stamps).
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
@@ -134,7 +142,7 @@ pub fn run(a: ReadArgs) -> Result<()> {
     let input = Input::resolve(&input_spec)?;
     let live = matches!(input, Input::Device(_));
     // Frames of a video or a stream follow one another; images need not.
-    let reader_name = a.reader.clone().unwrap_or_else(|| if matches!(input, Input::Images(_)) { "blur" } else { "track" }.to_string());
+    let reader_name = a.reader.clone().unwrap_or_else(|| if matches!(input, Input::Images(_)) { "blur" } else { "motion" }.to_string());
     let mut reader = ReaderOptions::parse(&reader_name).context("--reader")?;
     reader.window.per_bit = a.samples_per_bit;
     let mut config = PipelineConfig {
@@ -143,6 +151,7 @@ pub fn run(a: ReadArgs) -> Result<()> {
         pose: a.pose.parse::<PoseMethod>().context("--pose")?,
         floor: parse_floor(&a.floor)?,
         tilt_sigma_deg: a.tilt_sigma,
+        exposure: a.exposure.parse::<Exposure>().context("--exposure")?,
         ..PipelineConfig::default()
     };
     let min_contrast = a.min_contrast.parse::<MinContrast>().context("--min-contrast")?;
@@ -213,7 +222,13 @@ pub fn run(a: ReadArgs) -> Result<()> {
         (PoseMethod::Floor, None) => ", floor not found (too few confident poses, or they disagree)".into(),
         _ => String::new(),
     };
-    eprintln!("reader {reader_name}, pose {}{floor}", pipe.config().pose);
+    let exposure = match (pipe.config().reader.motion, pipe.config().exposure, pipe.exposure_s()) {
+        (false, _, _) => String::new(),
+        (true, Exposure::Given(_), Some(e)) => format!(", exposure {:.1} ms (given)", e * 1000.0),
+        (true, _, Some(e)) => format!(", exposure {:.1} ms (found)", e * 1000.0),
+        (true, _, None) => ", exposure not found (the wheels moved too little to tell)".into(),
+    };
+    eprintln!("reader {reader_name}, pose {}{floor}{exposure}", pipe.config().pose);
     if summary.frames == 0 {
         bail!("{input_spec}: no frames");
     }

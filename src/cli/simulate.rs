@@ -64,8 +64,13 @@ pub struct SimulateArgs {
     #[arg(long, default_value_t = DEFAULT_SUPERSAMPLE)]
     supersample: u32,
     /// Motion blur: the exposure as a fraction of the frame interval (0 = off).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, conflicts_with = "exposure")]
     motion_blur: f64,
+    /// Motion blur: the exposure in milliseconds, at most the frame
+    /// interval (instead of --motion-blur). Each pixel's samples are spread
+    /// over the exposure; robots move and wheels roll during it.
+    #[arg(long, value_name = "MS")]
+    exposure: Option<f64>,
     /// Uneven lighting at C = 1: brightness change across the image (e.g. 0.3).
     #[arg(long, default_value_t = 0.0)]
     lighting: f64,
@@ -165,7 +170,14 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     let rig = Rig::load(&a.rig)?;
     let cfw = camera_pose(a.camera_height, a.camera_tilt.to_radians());
     let noise = NoiseConfig { lighting: a.lighting, jpeg_quality: a.jpeg, ..a.image_noise.noise(a.noise, a.pose_m_max, a.pose_deg_max)? };
-    let config = SimConfig { supersample: a.supersample, noise, exposure_s: a.motion_blur / a.fps };
+    let exposure_s = match a.exposure {
+        Some(ms) if !(ms.is_finite() && ms >= 0.0 && ms / 1000.0 <= 1.0 / a.fps + 1e-12) => {
+            bail!("--exposure {ms} ms must be between 0 and the frame interval ({:.3} ms at --fps {})", 1000.0 / a.fps, a.fps)
+        }
+        Some(ms) => ms / 1000.0,
+        None => a.motion_blur / a.fps,
+    };
+    let config = SimConfig { supersample: a.supersample, noise, exposure_s };
     if !(0.0..=20.0).contains(&a.wobble) {
         bail!("--wobble {} must be in 0..=20 degrees", a.wobble);
     }

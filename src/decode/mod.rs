@@ -25,6 +25,7 @@
 //! shifts are summed a sample at a time (vectorised across the shifts);
 //! [`correlate_reference`] is the plain version the tests hold it to.
 
+pub mod smear;
 pub mod temporal;
 
 use crate::codebook::Codebook;
@@ -99,6 +100,11 @@ pub struct Decoder {
     /// Energy and count of the last decode's usable centred samples.
     energy: f32,
     used: usize,
+    /// The codebook's sequences and top symbol (for the smeared templates).
+    symbols: Vec<Vec<u8>>,
+    top: f32,
+    /// Smeared templates by smear length ([`smear::SMEAR_STEP_BITS`] steps), made when first needed.
+    smeared: Vec<Option<smear::SmearTemplates>>,
 }
 
 /// Tempering of [`Decoder::log_likelihood`]: neighbouring samples share
@@ -242,6 +248,9 @@ impl Decoder {
             blur_bits: 0.0,
             energy: 0.0,
             used: 0,
+            symbols: book.sequences().iter().map(|s| s.symbols().to_vec()).collect(),
+            top,
+            smeared: Vec::new(),
         }
     }
 

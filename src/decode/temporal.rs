@@ -46,6 +46,12 @@ impl AngleFilter {
         self.rate = None;
     }
 
+    /// The wheel's movement between the last two frames (bins a frame,
+    /// smoothed), once the filter has followed it.
+    pub fn rate(&self) -> Option<f64> {
+        self.rate
+    }
+
     /// Whether the filter has evidence from earlier frames.
     pub fn is_tracking(&self) -> bool {
         !self.log_post.is_empty()

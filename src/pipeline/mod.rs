@@ -5,6 +5,8 @@
 //! [`Pipeline`] owns its configuration, detector, decoders and buffers,
 //! allocated once; [`Pipeline::process`] runs the stages once per frame.
 
+pub mod motion;
+
 use crate::camera::Camera;
 use crate::decode::temporal::AngleFilter;
 use crate::decode::{DecodeOptions, Decoder, Normalise, LOW_CONFIDENCE};
@@ -20,6 +22,7 @@ use crate::projection::{reading_window_with, Window, WindowOptions, MIN_FACING_C
 use crate::rig::{Rig, Robot, Wheel};
 use crate::sampling::sample;
 use image::GrayImage;
+use motion::{Exposure, WheelMotion, MAX_READABLE_SMEAR_BITS};
 use std::f64::consts::TAU;
 use std::time::{Duration, Instant};
 
@@ -57,6 +60,10 @@ pub struct ReaderOptions {
     /// Filter each wheel's angle over the frames of a video ([`AngleFilter`]);
     /// needs NCC. Only for frames that follow one another.
     pub temporal: bool,
+    /// Model the smear of each sample over the exposure from the robot's
+    /// and the wheel's motion between frames ([`motion`]); needs NCC. Only
+    /// for frames that follow one another.
+    pub motion: bool,
 }
 
 /// Largest wheel movement between frames before its rate is known: 8 bits
@@ -73,6 +80,27 @@ pub struct WheelState {
     pub decoder: Decoder,
     /// The angle filter (temporal readers).
     pub filter: Option<AngleFilter>,
+    /// The motion between frames (motion-aware readers).
+    pub motion: Option<WheelMotion>,
+}
+
+impl WheelState {
+    /// Sets the exposure of a motion-aware reader (nothing otherwise).
+    pub fn set_exposure(&mut self, exposure: Exposure) {
+        if let Some(m) = self.motion.as_mut() {
+            *m = WheelMotion::new(exposure);
+        }
+    }
+
+    /// Forgets what follows from earlier frames (the robot was lost).
+    fn reset(&mut self) {
+        if let Some(f) = self.filter.as_mut() {
+            f.reset();
+        }
+        if let Some(m) = self.motion.as_mut() {
+            m.reset();
+        }
+    }
 }
 
 /// One wheel's reading window in the last frame.
@@ -103,7 +131,7 @@ const fn reader(name: &'static str, adds: &'static str, options: ReaderOptions) 
 
 /// The readers `codewheel evaluate` compares, each adding one thing to the
 /// one before.
-pub const READERS: [Reader; 7] = [
+pub const READERS: [Reader; 8] = [
     reader("paper", "the paper's decoder: n bits of the centre line, min-max normalisation, best whole shift", ReaderOptions::PAPER),
     reader(
         "robust",
@@ -143,6 +171,11 @@ pub const READERS: [Reader; 7] = [
         "+ temporal filtering over a video's frames (forward HMM over the scores; videos only)",
         ReaderOptions { temporal: true, ..ReaderOptions::BEST },
     ),
+    reader(
+        "motion",
+        "+ templates smeared by each sample's motion over the exposure (videos only)",
+        ReaderOptions { temporal: true, motion: true, ..ReaderOptions::BEST },
+    ),
 ];
 
 impl ReaderOptions {
@@ -156,7 +189,7 @@ impl ReaderOptions {
 
     /// A single-frame reader of `window` and `decode`.
     pub const fn with(window: WindowOptions, decode: DecodeOptions) -> Self {
-        ReaderOptions { window, decode, temporal: false }
+        ReaderOptions { window, decode, temporal: false, motion: false }
     }
 
     /// The reader of [`READERS`] called `name`.
@@ -183,7 +216,8 @@ impl ReaderOptions {
         let p = self.window.per_bit.max(1);
         let filter = (self.temporal && self.decode.ncc)
             .then(|| AngleFilter::new(p * wheel.codebook.length(), p * TRACK_MAX_STEP_BITS, p * TRACK_MAX_ACCEL_BITS));
-        WheelState { decoder: self.decoder(wheel), filter }
+        let motion = (self.motion && self.decode.ncc).then(|| WheelMotion::new(Exposure::Auto));
+        WheelState { decoder: self.decoder(wheel), filter, motion }
     }
 }
 
@@ -194,12 +228,13 @@ pub struct Scratch {
     mask: Vec<bool>,
     likelihood: Vec<f32>,
     rolled: Vec<f32>,
+    smear: Vec<f32>,
 }
 
-/// Reads one wheel of `robot` posed at `pose` in `image` with its `state`
-/// (made by [`ReaderOptions::wheel_state`] for this wheel): the part of the
-/// pipeline after the tag. Returns the reading and its window. A wheel that
-/// cannot be read resets its filter.
+/// Reads one wheel of `robot` posed at `pose` in `image`, the frame at
+/// `time_s`, with its `state` (made by [`ReaderOptions::wheel_state`] for
+/// this wheel): the part of the pipeline after the tag. Returns the reading
+/// and its window. A wheel that cannot be read resets its filter.
 #[allow(clippy::too_many_arguments)]
 pub fn read_wheel(
     camera: &Camera,
@@ -209,22 +244,23 @@ pub fn read_wheel(
     window: &WindowOptions,
     state: &mut WheelState,
     low_confidence: f64,
+    time_s: f64,
     image: &GrayImage,
     scratch: &mut Scratch,
 ) -> (WheelReading, Window) {
     let mut window = reading_window_with(camera, pose, robot, wheel, window);
     if window.facing < MIN_FACING_COS {
-        if let Some(f) = state.filter.as_mut() {
-            f.reset();
-        }
+        state.reset();
         return (WheelReading::not_visible(&wheel.name), window);
     }
     sample(image, &mut window, &mut scratch.values, &mut scratch.mask);
     let usable = scratch.mask.iter().filter(|&&v| v).count() as f64 / scratch.mask.len().max(1) as f64;
+    let (decoded, smear_bits) = decode_window(wheel, &window, pose, time_s, state, scratch);
+    let decoded = decoded.filter(|_| usable >= MIN_VALID_FRACTION);
     let decoder = &mut state.decoder;
-    let decoded = decoder.decode(&scratch.values, &scratch.mask).filter(|_| usable >= MIN_VALID_FRACTION);
-    // `ok` needs the margin and, for NCC decoders, a match that noise alone does not make.
-    let fit_ok = decoded.is_none_or(|d| d.fit.is_nan() || d.fit >= MIN_FIT);
+    // `ok` needs the margin and, for NCC decoders, a match that noise alone
+    // does not make, from samples not smeared past reading.
+    let fit_ok = decoded.is_none_or(|d| d.fit.is_nan() || d.fit >= MIN_FIT) && smear_bits <= MAX_READABLE_SMEAR_BITS;
     let status = |confidence: f64| if confidence < low_confidence || !fit_ok { WheelStatus::LowConfidence } else { WheelStatus::Ok };
     let reading = match (decoded, state.filter.as_mut()) {
         // Only NCC scores are likelihoods (the pipeline refuses temporal
@@ -262,6 +298,59 @@ pub fn read_wheel(
     (reading, window)
 }
 
+/// Decodes the sampled window: plainly, or with a motion-aware reader
+/// against templates smeared by the frame's motion (with every exposure
+/// still in the running while the auto exposure is being found, the best
+/// fitting one decoded last). Returns the decoded window and the smear at
+/// its centre (bits; 0 without a motion model).
+fn decode_window(
+    wheel: &Wheel,
+    window: &Window,
+    pose: &CameraFromTag,
+    time_s: f64,
+    state: &mut WheelState,
+    scratch: &mut Scratch,
+) -> (Option<crate::decode::Decoded>, f64) {
+    let WheelState { decoder, filter, motion } = state;
+    let pk = (decoder.scores().len()).max(1) as f64;
+    let filter_rate = filter.as_ref().and_then(AngleFilter::rate).map(|bins| bins * TAU / pk);
+    let Some(frame) = motion.as_mut().and_then(|m| m.frame(wheel, window, time_s, pose, filter_rate)) else {
+        return (decoder.decode(&scratch.values, &scratch.mask), 0.0);
+    };
+    let smear_at = |e: f64, out: &mut Vec<f32>| {
+        out.clear();
+        out.extend(frame.rates.iter().map(|r| r * e as f32));
+    };
+    let mut best: Option<(usize, crate::decode::Decoded)> = None;
+    let mut fits = Vec::with_capacity(frame.exposures.len());
+    for (i, &e) in frame.exposures.iter().enumerate() {
+        smear_at(e, &mut scratch.smear);
+        let decoded = decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear);
+        let fit = decoded.map_or(f64::NAN, |d| d.fit);
+        fits.push(fit);
+        if let Some(d) = decoded.filter(|d| d.fit.is_finite() && best.is_none_or(|(_, b)| d.fit > b.fit)) {
+            best = Some((i, d));
+        }
+    }
+    if frame.counts {
+        if let Some(m) = motion.as_mut() {
+            m.add_fits(&fits);
+        }
+    }
+    let Some((i, mut decoded)) = best else { return (None, 0.0) };
+    smear_at(frame.exposures[i], &mut scratch.smear);
+    if i + 1 != frame.exposures.len() {
+        // Decoded again so that the decoder's scores (the filter's
+        // likelihood) are the best exposure's.
+        match decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear) {
+            Some(d) => decoded = d,
+            None => return (None, 0.0),
+        }
+    }
+    let centre = scratch.smear.get(scratch.smear.len() / 2).map_or(0.0, |s| f64::from(s.abs()));
+    (Some(decoded), centre)
+}
+
 /// Pipeline settings.
 #[derive(Clone, Debug)]
 pub struct PipelineConfig {
@@ -284,6 +373,8 @@ pub struct PipelineConfig {
     pub floor: Floor,
     /// The spread of the tags' tilt about the floor's normal, degrees.
     pub tilt_sigma_deg: f64,
+    /// The camera's exposure, for motion-aware readers.
+    pub exposure: Exposure,
 }
 
 impl Default for PipelineConfig {
@@ -303,6 +394,7 @@ impl Default for PipelineConfig {
             pose: PoseMethod::Floor,
             floor: Floor::Auto,
             tilt_sigma_deg: DEFAULT_TILT_SIGMA_DEG,
+            exposure: Exposure::Auto,
         }
     }
 }
@@ -356,15 +448,28 @@ impl Pipeline {
             rig.robots.iter().map(|r| r.tag_id).collect(),
             config.tracking,
         )?;
-        if config.reader.temporal && !config.reader.decode.ncc {
-            return Err(Error::InvalidParameter("temporal filtering needs the NCC decoder".into()));
+        if (config.reader.temporal || config.reader.motion) && !config.reader.decode.ncc {
+            return Err(Error::InvalidParameter("temporal filtering and the motion model need the NCC decoder".into()));
         }
-        let states = rig.robots.iter().map(|r| r.wheels.iter().map(|w| config.reader.wheel_state(w)).collect()).collect();
+        let states = rig
+            .robots
+            .iter()
+            .map(|r| {
+                r.wheels
+                    .iter()
+                    .map(|w| {
+                        let mut state = config.reader.wheel_state(w);
+                        state.set_exposure(config.exposure);
+                        state
+                    })
+                    .collect()
+            })
+            .collect();
         let tags_of: Vec<(i32, f64)> = rig.robots.iter().map(|r| (r.tag_id, r.tag_size)).collect();
         let mut poses = PoseEstimator::new(config.pose, &tags_of)?;
         poses.set_floor(config.floor, config.tilt_sigma_deg)?;
         // The temporal readers are for frames that follow one another; so is the pose's.
-        poses.set_temporal(config.reader.temporal);
+        poses.set_temporal(config.reader.temporal || config.reader.motion);
         Ok(Pipeline {
             camera,
             rig,
@@ -412,6 +517,15 @@ impl Pipeline {
     pub fn config(&self) -> &PipelineConfig {
         &self.config
     }
+    /// The exposure the motion-aware reader uses (seconds): the given one,
+    /// or the median of the wheels' found ones; `None` without a motion
+    /// reader or while none is found.
+    pub fn exposure_s(&self) -> Option<f64> {
+        let mut found: Vec<f64> = self.states.iter().flatten().filter_map(|s| s.motion.as_ref()?.exposure_s()).collect();
+        found.sort_by(f64::total_cmp);
+        found.get(found.len() / 2).copied()
+    }
+
     /// The floor prior in use now (the automatic floor once it is known).
     pub fn floor_prior(&self) -> Option<crate::fiducial::FloorPrior> {
         self.poses.floor_prior()
@@ -426,7 +540,7 @@ impl Pipeline {
         let poses = self.robot_poses(frame, image)?;
         let mut robots = Vec::with_capacity(poses.len());
         for (k, pose) in poses {
-            let Some(wheels) = self.read_robot(k, &pose.pose, image) else { continue };
+            let Some(wheels) = self.read_robot(k, &pose.pose, time_s, image) else { continue };
             let (rvec, tvec) = pose.pose.rvec_tvec();
             robots.push(RobotReading {
                 name: self.rig.robots[k].name.clone(),
@@ -471,10 +585,11 @@ impl Pipeline {
         Ok(poses)
     }
 
-    /// Reads the wheels of robot `k` (rig order) posed at `pose`: the part of
+    /// Reads the wheels of robot `k` (rig order) posed at `pose` in the frame
+    /// at `time_s` (seconds): the part of
     /// the pipeline after the tag (the paper's evaluation gives the pose).
     /// `None` when the rig has no robot `k`.
-    pub fn read_robot(&mut self, k: usize, pose: &CameraFromTag, image: &GrayImage) -> Option<Vec<WheelReading>> {
+    pub fn read_robot(&mut self, k: usize, pose: &CameraFromTag, time_s: f64, image: &GrayImage) -> Option<Vec<WheelReading>> {
         let robot = self.rig.robots.get(k)?;
         let mut out = Vec::with_capacity(robot.wheels.len());
         for (wi, wheel) in robot.wheels.iter().enumerate() {
@@ -488,6 +603,7 @@ impl Pipeline {
                 &self.config.reader.window,
                 state,
                 self.config.low_confidence,
+                time_s,
                 image,
                 &mut self.scratch,
             );
