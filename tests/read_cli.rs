@@ -18,7 +18,8 @@ fn the_demo_reads_and_scores_itself() {
     assert!(err.contains("60 frames"), "{err}");
     // A video: frames follow one another, so the temporal reader and the
     // floor found from the tags' own poses.
-    assert!(err.contains("reader track, pose floor, floor estimated"), "{err}");
+    assert!(err.contains("reader motion, pose floor, floor estimated"), "{err}");
+    assert!(err.contains("ms (found)"), "the exposure found is reported: {err}");
     let readings = codewheel::output::read_json_lines(&out).unwrap();
     assert_eq!(readings.len(), 60);
     let truth = codewheel::output::read_json_lines(root("fixtures/demo/truth.jsonl")).unwrap();

@@ -298,6 +298,11 @@ pub fn read_wheel(
     (reading, window)
 }
 
+/// Smears (bits, even along the window) a motion-aware reader tries when
+/// the motion is not known yet: from none to what 0.4 m/s gives over 20 ms
+/// on the demo's wheels.
+const UNKNOWN_MOTION_SMEARS_BITS: [f64; 6] = [0.0, 2.0, 4.0, 6.0, 9.0, 12.0];
+
 /// Decodes the sampled window: plainly, or with a motion-aware reader
 /// against templates smeared by the frame's motion (with every exposure
 /// still in the running while the auto exposure is being found, the best
@@ -314,8 +319,27 @@ fn decode_window(
     let WheelState { decoder, filter, motion } = state;
     let pk = (decoder.scores().len()).max(1) as f64;
     let filter_rate = filter.as_ref().and_then(AngleFilter::rate).map(|bins| bins * TAU / pk);
-    let Some(frame) = motion.as_mut().and_then(|m| m.frame(wheel, window, time_s, pose, filter_rate)) else {
-        return (decoder.decode(&scratch.values, &scratch.mask), 0.0);
+    let Some(m) = motion.as_mut() else { return (decoder.decode(&scratch.values, &scratch.mask), 0.0) };
+    let Some(frame) = m.frame(wheel, window, time_s, pose, filter_rate) else {
+        // No motion known yet (the first frame, or after a gap): the best
+        // of a few smears even along the window, none among them.
+        let len = decoder.samples_per_strip();
+        let mut best: Option<(crate::decode::Decoded, f64)> = None;
+        for &l in &UNKNOWN_MOTION_SMEARS_BITS {
+            scratch.smear.clear();
+            scratch.smear.resize(len, l as f32);
+            if let Some(d) = decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear) {
+                if best.as_ref().is_none_or(|(b, _)| d.fit > b.fit) {
+                    best = Some((d, l));
+                }
+            }
+        }
+        let Some((d, l)) = best else { return (None, 0.0) };
+        if l != UNKNOWN_MOTION_SMEARS_BITS[UNKNOWN_MOTION_SMEARS_BITS.len() - 1] {
+            scratch.smear.iter_mut().for_each(|s| *s = l as f32);
+            return (decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear), l);
+        }
+        return (Some(d), l);
     };
     let smear_at = |e: f64, out: &mut Vec<f32>| {
         out.clear();
@@ -333,9 +357,7 @@ fn decode_window(
         }
     }
     if frame.counts {
-        if let Some(m) = motion.as_mut() {
-            m.add_fits(&fits);
-        }
+        m.add_fits(&fits);
     }
     let Some((i, mut decoded)) = best else { return (None, 0.0) };
     smear_at(frame.exposures[i], &mut scratch.smear);

@@ -1,0 +1,113 @@
+//! Motion-aware reading end to end (issue 20): a drive rendered with motion
+//! blur (every pixel's samples spread over the exposure, the robot moving
+//! and its wheels rolling during it), written as a video, read with
+//! `codewheel read`'s defaults, and scored against the simulator's truth.
+
+mod common;
+use common::*;
+
+use codewheel::output::{read_json_lines, FrameReadings, WheelStatus};
+use std::f64::consts::TAU;
+
+/// Per wheel of every frame: the error in bits and whether it was `ok`.
+fn errors(truth: &[FrameReadings], readings: &[FrameReadings]) -> Vec<(f64, bool)> {
+    let mut out = Vec::new();
+    for (t, r) in truth.iter().zip(readings) {
+        let (Some(tr), Some(rr)) = (t.robots.first(), r.robots.first()) else { continue };
+        for (tw, rw) in tr.wheels.iter().zip(&rr.wheels) {
+            let (Some(a), Some(b)) = (tw.read_angle(), rw.read_angle()) else { continue };
+            let d = (b - a + TAU / 2.0).rem_euclid(TAU) - TAU / 2.0;
+            out.push((d.abs() * 170.0 / TAU, rw.status == WheelStatus::Ok));
+        }
+    }
+    out
+}
+
+/// Simulates a drive of `frames` frames at `speed` m/s and `exposure` ms
+/// (noise 0.3) as a video; returns the directory, the video and the truth.
+fn drive(speed: &str, exposure: &str, frames: &str) -> (tempfile::TempDir, std::path::PathBuf, Vec<FrameReadings>) {
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("drive.mp4");
+    let o = simulate_demo(&[
+        "--scene",
+        "trajectory",
+        "--frames",
+        frames,
+        "--seed",
+        "1",
+        "--noise",
+        "0.3",
+        "--speed",
+        speed,
+        "--exposure",
+        exposure,
+        "--supersample",
+        "3",
+        "--video",
+        s(&video),
+        "--no-png",
+        "--out",
+        s(dir.path()),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let truth = read_json_lines(dir.path().join("truth.jsonl")).unwrap();
+    (dir, video, truth)
+}
+
+fn read(video: &std::path::Path, out: &std::path::Path, extra: &[&str]) -> String {
+    let (rig, calib) = (root("fixtures/demo/rig.json"), root("calib/sim-640x480.yaml"));
+    let mut args = vec!["read", s(video), "--rig", s(&rig), "--calib", s(&calib), "--out", s(out)];
+    args.extend_from_slice(extra);
+    let o = codewheel(&args);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{err}");
+    err
+}
+
+#[test]
+fn a_fast_drive_with_a_long_exposure_is_read_and_its_exposure_found() {
+    // 0.25 m/s with 20 ms of exposure on a tight circle: the outer wheel's
+    // code smears over about 9 bits at the tread's top. The plain temporal
+    // reader slides by up to 3 bits on it; the motion reader does not.
+    let (dir, video, truth) = drive("0.25", "20", "60");
+    let out = dir.path().join("motion.jsonl");
+    let summary = read(&video, &out, &[]);
+    assert!(summary.contains("reader motion"), "{summary}");
+    let found: f64 = summary
+        .split("exposure ")
+        .nth(1)
+        .and_then(|t| t.split(" ms (found)").next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no exposure found in: {summary}"));
+    assert!((found - 20.0).abs() < 3.0, "exposure found {found} ms for 20 ms");
+    let motion = errors(&truth, &read_json_lines(&out).unwrap());
+    assert_eq!(motion.len(), 120);
+    let within = motion.iter().filter(|e| e.0 <= 1.0).count();
+    let ok: Vec<_> = motion.iter().filter(|e| e.1).collect();
+    assert!(within >= 114, "motion reader: {within} of 120 within one bit");
+    assert!(ok.len() >= 100 && ok.iter().all(|e| e.0 <= 1.0), "ok readings: {ok:?}");
+    // The same frames with the exposure given.
+    let given = dir.path().join("given.jsonl");
+    let summary = read(&video, &given, &["--exposure", "20"]);
+    assert!(summary.contains("exposure 20.0 ms (given)"), "{summary}");
+    let given = errors(&truth, &read_json_lines(&given).unwrap());
+    assert!(given.iter().filter(|e| e.0 <= 1.0).count() >= 114);
+    // The reader before it.
+    let track = dir.path().join("track.jsonl");
+    read(&video, &track, &["--reader", "track"]);
+    let track = errors(&truth, &read_json_lines(&track).unwrap());
+    let track_within = track.iter().filter(|e| e.0 <= 1.0).count();
+    assert!(track_within + 20 <= within, "track {track_within} within one bit, motion {within}");
+}
+
+#[test]
+fn a_smear_too_long_to_read_is_never_ok() {
+    // 0.6 m/s for a whole frame interval: the outer wheel smears over 40
+    // bits and more. Whatever is read there is low_confidence.
+    let (dir, video, truth) = drive("0.6", "33", "30");
+    let out = dir.path().join("r.jsonl");
+    read(&video, &out, &["--exposure", "33"]);
+    let errors = errors(&truth, &read_json_lines(&out).unwrap());
+    let wrong_ok = errors.iter().filter(|e| e.1 && e.0 > 1.0).count();
+    assert_eq!(wrong_ok, 0, "{errors:?}");
+}
