@@ -73,6 +73,14 @@ fn decode_stage(c: &mut Criterion) {
     let (mut vb, mut mb) = (Vec::new(), Vec::new());
     sample(&frame.image, &mut wb, &mut vb, &mut mb);
     group.bench_function("correlation only (best: p = 3, 40 bits, six blurs)", |b| b.iter(|| black_box(best.decode(&vb, &mb))));
+    // The motion reader's decode of a fast wheel: smears of 9 bits at the
+    // window's centre to 15 at its ends (0.25 m/s, 20 ms, the outer wheel
+    // of a tight turn), templates cached after the first call.
+    let n = vb.len() / wheel.codebook.strips();
+    let smear: Vec<f32> = (0..n).map(|j| 9.0 + 12.0 * (j as f32 / n as f32 - 0.5).abs()).collect();
+    group.bench_function("correlation only (motion: best + smears of 9 to 15 bits)", |b| {
+        b.iter(|| black_box(best.decode_smeared(&vb, &mb, &smear)))
+    });
     group.bench_function("window only (best: 40 bits, 7 lines)", |b| {
         b.iter(|| black_box(reading_window_with(&camera, &pose, robot, wheel, &ReaderOptions::BEST.window)))
     });

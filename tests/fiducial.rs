@@ -192,7 +192,7 @@ fn the_pipeline_looks_again_at_apriltags_floor_for_a_rig_tag_in_shadow() {
     let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
     let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
     let mut pipe = Pipeline::new(camera, rig, PipelineConfig::default()).unwrap();
-    let poses = pipe.robot_poses(0, &in_shadow(&frame, &corners, 10)).unwrap();
+    let poses = pipe.robot_poses(0, 0.0, &in_shadow(&frame, &corners, 10)).unwrap();
     assert_eq!(poses.len(), 1);
 }
 

@@ -188,3 +188,42 @@ fn a_given_floor_must_be_a_direction_and_the_spread_positive() {
     let err = "sideways".parse::<PoseMethod>().unwrap_err().to_string();
     assert!(err.contains("sideways") && err.contains("floor") && err.contains("apriltag"), "{err}");
 }
+
+#[test]
+fn a_smeared_template_aligns_a_tag_that_moved_during_the_exposure() {
+    // The robot drives at 0.4 m/s through a 20 ms exposure: the tag slides
+    // 8 mm (about 6 px) over the pixels. The template averaged along that
+    // slide fits the image better than the sharp one and lands nearer the
+    // truth (the frame time's pose, the middle of the exposure).
+    let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let mut rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    rig.robots.truncate(1);
+    let exposure = 0.02;
+    let config = SimConfig { noise: NoiseConfig::paper(0.2), exposure_s: exposure, ..SimConfig::default() };
+    let mut sim = Simulator::new(camera, camera_pose(0.8, 0.0), rig, config).unwrap();
+    let (id, size) = (sim.rig().robots[0].tag_id, sim.rig().robots[0].tag_size);
+    let template = TagTemplate::new(id, size).unwrap();
+    let mut aligner = Aligner::new();
+    let (mut plain_err, mut smeared_err, mut better_fits) = (0.0, 0.0, 0);
+    for seed in 0..6u64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 0.0, &mut rng).unwrap();
+        let heading = seed as f64;
+        state.robots[0].velocity = Vector3::new(heading.cos(), heading.sin(), 0.0) * 0.4;
+        let image = sim.render(seed, &state, &mut rng).unwrap().image.clone();
+        let truth = *sim.camera_from_world() * state.robots[0].world_from_tag;
+        let v_tag = state.robots[0].world_from_tag.inverse().apply_vector(&state.robots[0].velocity);
+        let start = CameraFromTag::from_isometry(nalgebra::Isometry3::from_parts(
+            (truth.isometry().translation.vector + Vector3::new(0.001, -0.001, 0.0)).into(),
+            truth.isometry().rotation,
+        ));
+        let plain = aligner.align(sim.camera(), &image, &template, &[start], &AlignOptions::FRAME).expect("a fit");
+        let options = AlignOptions { smear_m: [v_tag.x * exposure, v_tag.y * exposure], ..AlignOptions::FRAME };
+        let smeared = aligner.align(sim.camera(), &image, &template, &[start], &options).expect("a fit");
+        plain_err += (plain.pose.translation() - truth.translation()).norm() + 1e-3 * pose_rotation_error_deg(&plain.pose, &truth);
+        smeared_err += (smeared.pose.translation() - truth.translation()).norm() + 1e-3 * pose_rotation_error_deg(&smeared.pose, &truth);
+        better_fits += usize::from(smeared.ncc > plain.ncc);
+    }
+    assert_eq!(better_fits, 6, "the smeared template fits every moving tag better");
+    assert!(smeared_err < plain_err, "smeared {smeared_err:.5}, plain {plain_err:.5}");
+}

@@ -137,12 +137,18 @@ pub struct PoseEstimator {
     temporal: bool,
     /// Per tag: its last fit, if the frame before had one.
     previous: Vec<Option<Previous>>,
+    /// The time of the frame being posed (seconds) and the camera's
+    /// exposure, when known (seconds): followed tags are aligned with
+    /// their motion blur.
+    frame: (f64, Option<f64>),
 }
 
 /// A tag's fit in the frame before.
 #[derive(Clone, Copy, Debug)]
 struct Previous {
     pose: CameraFromTag,
+    /// Its frame's time, seconds.
+    time_s: f64,
     blur_px: f64,
     /// Frames since every start and the blur were last searched.
     since_full: u32,
@@ -154,6 +160,8 @@ pub const FULL_ALIGN_EVERY: u32 = 30;
 pub const FLIP_START_RATIO: f64 = 0.25;
 /// Rotation (degrees) from the last frame's pose within which a start counts as the same pose.
 const SAME_POSE_DEG: f64 = 5.0;
+/// Longest gap between a tag's fits (seconds) over which its motion is taken as steady.
+pub const MAX_MOTION_GAP_S: f64 = 0.25;
 
 impl PoseEstimator {
     /// An estimator of the tags `(id, edge in metres)`, indexed as given.
@@ -177,7 +185,16 @@ impl PoseEstimator {
             estimate: FloorEstimate::default(),
             temporal: false,
             previous: vec![None; n],
+            frame: (0.0, None),
         })
+    }
+
+    /// The frame about to be posed: its time (seconds) and the camera's
+    /// exposure if known (seconds). With frames that follow one another,
+    /// a followed tag's motion since its last fit smears its template over
+    /// the exposure.
+    pub fn set_frame(&mut self, time_s: f64, exposure_s: Option<f64>) {
+        self.frame = (time_s, exposure_s.filter(|e| e.is_finite() && *e > 0.0));
     }
 
     /// Frames follow one another (a video, a stream): each tag's last fit
@@ -247,7 +264,17 @@ impl PoseEstimator {
         }
         let floor = self.floor_prior();
         let mut starts = vec![refined.pose];
-        let mut options = AlignOptions { floor, ..AlignOptions::FRAME };
+        // The tag's slide over a fixed pixel during the exposure: its
+        // velocity relative to the camera in its own plane, since its last fit.
+        let smear_m = match (self.previous[k].filter(|_| self.temporal), self.frame.1) {
+            (Some(prev), Some(e)) if self.frame.0 - prev.time_s > 1e-6 && self.frame.0 - prev.time_s <= MAX_MOTION_GAP_S => {
+                let dt = self.frame.0 - prev.time_s;
+                let v = refined.pose.inverse().apply_vector(&(refined.pose.translation() - prev.pose.translation())) / dt;
+                [v.x * e, v.y * e]
+            }
+            _ => [0.0; 2],
+        };
+        let mut options = AlignOptions { floor, smear_m, ..AlignOptions::FRAME };
         match self.previous[k].filter(|p| self.temporal && p.since_full < FULL_ALIGN_EVERY) {
             Some(prev) => {
                 // Followed: the last pose picks between the flips.
@@ -259,7 +286,7 @@ impl PoseEstimator {
                         iso.rotation,
                     )));
                 }
-                options = AlignOptions { estimate_blur: false, blur_px: prev.blur_px, start_iterations: 5, iterations: 0, floor };
+                options = AlignOptions { estimate_blur: false, blur_px: prev.blur_px, start_iterations: 5, iterations: 0, floor, smear_m };
             }
             None => {
                 // IPPE's other solution when the corners cannot tell them
@@ -281,6 +308,7 @@ impl PoseEstimator {
         let pose = self.align(k, camera, image, corners, &refined, &starts, &options);
         self.previous[k] = pose.fit.map(|f| Previous {
             pose: f.pose,
+            time_s: self.frame.0,
             blur_px: f.blur_px,
             since_full: self.previous[k].filter(|_| !options.estimate_blur).map_or(0, |p| p.since_full + 1),
         });

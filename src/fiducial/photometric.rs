@@ -38,6 +38,8 @@ pub const BLUR_CANDIDATES_PX: [f64; 6] = [0.5, 0.75, 1.0, 1.35, 1.8, 2.4];
 const START_BLUR_PX: f64 = 1.35;
 /// Least tag cell (pixels) the alignment works on.
 pub const MIN_CELL_PX: f64 = 2.0;
+/// Most steps a motion-smeared template averages.
+const MAX_SMEAR_STEPS: usize = 24;
 /// Huber threshold in robust standard deviations.
 const HUBER_K: f64 = 1.5;
 
@@ -54,12 +56,16 @@ pub struct AlignOptions {
     pub blur_px: f64,
     /// The floor, when known: the tag's tilt held softly to it.
     pub floor: Option<FloorPrior>,
+    /// Motion blur: how far the tag slides over a fixed pixel during the
+    /// exposure, in the tag's plane (metres along its x and y); the
+    /// template is the pattern averaged along it.
+    pub smear_m: [f64; 2],
 }
 
 impl AlignOptions {
     /// Single frames: every start fitted, the blur estimated, up to 10 iterations after it, no floor.
     pub const FRAME: AlignOptions =
-        AlignOptions { start_iterations: 3, iterations: 10, estimate_blur: true, blur_px: START_BLUR_PX, floor: None };
+        AlignOptions { start_iterations: 3, iterations: 10, estimate_blur: true, blur_px: START_BLUR_PX, floor: None, smear_m: [0.0; 2] };
 }
 
 /// Robots drive on a flat floor: a tag mounted face up has its z axis
@@ -204,6 +210,8 @@ pub struct Aligner {
     scratch: Vec<f64>,
     /// The floor's normal and the prior's weight per squared grey level of residual scale.
     floor: Option<(Vector3<f64>, f64)>,
+    /// The motion smear of [`AlignOptions::smear_m`] and its steps.
+    smear: ([f64; 2], usize),
 }
 
 /// One evaluation of the fit at a pose.
@@ -248,19 +256,38 @@ impl Aligner {
     /// sum of squares, so the blur is separable: per column, each cell
     /// row's blurred sum across the columns; per point, a sum over rows.
     fn blur_pattern(&mut self, tag: &TagTemplate, sigma_m: f64) {
+        // A motion smear: the mean of the pattern over steps along it, each
+        // a whole grid shifted (still a product of two axes).
+        let (smear, steps) = (self.smear.0, self.smear.1.max(1));
+        let n = self.axis.len();
+        let mut acc = vec![0.0; n * n];
+        for k in 0..steps {
+            let f = (k as f64 + 0.5) / steps as f64 - 0.5;
+            self.blur_pattern_shifted(tag, sigma_m, [smear[0] * f, smear[1] * f]);
+            acc.iter_mut().zip(&self.pattern).for_each(|(a, p)| *a += p / steps as f64);
+        }
+        self.pattern = acc;
+    }
+
+    /// [`Aligner::blur_pattern`] of one step: the pattern at every grid
+    /// point moved by `shift` (metres on the tag).
+    fn blur_pattern_shifted(&mut self, tag: &TagTemplate, sigma_m: f64, shift: [f64; 2]) {
         let cell = tag.tag_size / 8.0;
         let s = sigma_m.max(1e-6 * cell);
         let n = self.axis.len();
         // Weights of the 10 cell columns at each x (cells left to right), and
         // of the 10 cell rows at each y (rows top to bottom; the grid's rows
         // run from the top, y = axis reversed).
-        let wx: Vec<[f64; 10]> =
-            self.axis.iter().map(|&x| std::array::from_fn(|c| cover(x, (c as f64 - 5.0) * cell, (c as f64 - 4.0) * cell, s))).collect();
+        let wx: Vec<[f64; 10]> = self
+            .axis
+            .iter()
+            .map(|&x| std::array::from_fn(|c| cover(x + shift[0], (c as f64 - 5.0) * cell, (c as f64 - 4.0) * cell, s)))
+            .collect();
         let wy: Vec<[f64; 10]> = self
             .axis
             .iter()
             .rev()
-            .map(|&y| std::array::from_fn(|r| cover(y, (4.0 - r as f64) * cell, (5.0 - r as f64) * cell, s)))
+            .map(|&y| std::array::from_fn(|r| cover(y + shift[1], (4.0 - r as f64) * cell, (5.0 - r as f64) * cell, s)))
             .collect();
         // Per column j and cell row r: sum over cell columns of reflectance x weight.
         let rows: Vec<[f64; 10]> =
@@ -455,6 +482,10 @@ impl Aligner {
         }
         let px_per_m = tag_px / tag.tag_size;
         self.lay_grid(tag, tag_px);
+        // A step every third of a pixel of smear (at most 24).
+        let smear_px = options.smear_m[0].hypot(options.smear_m[1]) * px_per_m;
+        let steps = if smear_px.is_finite() { ((smear_px * 3.0).ceil() as usize).clamp(1, MAX_SMEAR_STEPS) } else { 1 };
+        self.smear = (if steps > 1 { options.smear_m } else { [0.0; 2] }, steps);
         // Grid points per blur area: the residuals within one are not independent.
         let n = (self.grid.len() as f64).sqrt();
         let spacing_px = tag_px * 2.0 * SAMPLE_HALF_CELLS / 8.0 / n;

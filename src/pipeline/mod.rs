@@ -559,7 +559,7 @@ impl Pipeline {
     /// When the frame's size differs from the calibration's, or a stage fails.
     pub fn process(&mut self, frame: u64, time_s: f64, image: &GrayImage) -> Result<FrameReadings> {
         self.windows.clear();
-        let poses = self.robot_poses(frame, image)?;
+        let poses = self.robot_poses(frame, time_s, image)?;
         let mut robots = Vec::with_capacity(poses.len());
         for (k, pose) in poses {
             let Some(wheels) = self.read_robot(k, &pose.pose, time_s, image) else { continue };
@@ -581,11 +581,12 @@ impl Pipeline {
     }
 
     /// The part of [`Pipeline::process`] before the wheels: the pose of
-    /// every robot (rig index) whose tag is seen in frame `frame`.
+    /// every robot (rig index) whose tag is seen in frame `frame`, taken at
+    /// `time_s` seconds.
     ///
     /// # Errors
     /// When the frame's size differs from the calibration's, or a stage fails.
-    pub fn robot_poses(&mut self, frame: u64, image: &GrayImage) -> Result<Vec<(usize, TagPose)>> {
+    pub fn robot_poses(&mut self, frame: u64, time_s: f64, image: &GrayImage) -> Result<Vec<(usize, TagPose)>> {
         if (image.width(), image.height()) != (self.camera.width, self.camera.height) {
             return Err(Error::FrameSize {
                 width: image.width(),
@@ -596,6 +597,10 @@ impl Pipeline {
         let t = Instant::now();
         let detections = self.tags.detect(image)?;
         self.time(Stage::Detect, t);
+        // Followed tags are aligned smeared by their motion once the
+        // motion reader knows the exposure.
+        let exposure = if self.config.reader.motion { self.exposure_s() } else { None };
+        self.poses.set_frame(time_s, exposure);
         let mut poses = Vec::new();
         for k in 0..self.rig.robots.len() {
             let Some(det) = best_of(detections.iter(), self.rig.robots[k].tag_id) else { continue };

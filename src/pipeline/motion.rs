@@ -39,8 +39,9 @@ pub const EXPOSURE_STEPS: usize = 10;
 /// exposure fits alike.
 pub const EXPOSURE_MIN_SMEAR_BITS: f64 = 2.0;
 /// Longest gap between frames (seconds) over which the motion is taken as
-/// steady; after a longer one the motion is unknown until the next frame.
-pub const MAX_MOTION_GAP_S: f64 = 0.25;
+/// steady (the tag's alignment uses the same); after a longer one the
+/// motion is unknown until the next frame.
+pub use crate::fiducial::estimator::MAX_MOTION_GAP_S;
 /// Smear (bits, at the window's centre) past which a reading is never
 /// `ok`: the code's detail is averaged away, and what is left matches too
 /// many shifts.
