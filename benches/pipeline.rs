@@ -185,9 +185,9 @@ fn end_to_end(c: &mut Criterion) {
             black_box(src.filter(|f| f.image.is_ok()).count())
         })
     });
-    // As `read` reads a video: the temporal reader, and with it the followed pose.
-    let track = ReaderOptions::named("track").unwrap();
-    let mut pipe = Pipeline::new(camera, rig, PipelineConfig { reader: track, ..PipelineConfig::default() }).unwrap();
+    // As `read` reads a video: the motion reader, and with it the followed pose.
+    let motion = ReaderOptions::named("motion").unwrap();
+    let mut pipe = Pipeline::new(camera, rig, PipelineConfig { reader: motion, ..PipelineConfig::default() }).unwrap();
     // One pass with the timing hook, to say where the time goes.
     let totals = std::sync::Arc::new(std::sync::Mutex::new([0f64; 3]));
     let sink = totals.clone();

@@ -540,12 +540,17 @@ impl Pipeline {
         &self.config
     }
     /// The exposure the motion-aware reader uses (seconds): the given one,
-    /// or the median of the wheels' found ones; `None` without a motion
+    /// or the one found on the wheel that moved most (one camera, one
+    /// exposure; a slow wheel tells it poorly); `None` without a motion
     /// reader or while none is found.
     pub fn exposure_s(&self) -> Option<f64> {
-        let mut found: Vec<f64> = self.states.iter().flatten().filter_map(|s| s.motion.as_ref()?.exposure_s()).collect();
-        found.sort_by(f64::total_cmp);
-        found.get(found.len() / 2).copied()
+        self.states
+            .iter()
+            .flatten()
+            .filter_map(|s| s.motion.as_ref())
+            .filter_map(|m| Some((m.exposure_s()?, m.evidence())))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(e, _)| e)
     }
 
     /// The floor prior in use now (the automatic floor once it is known).

@@ -37,7 +37,7 @@ pub const EXPOSURE_STEPS: usize = 10;
 /// Least smear (bits, at the window's centre, over a whole frame interval)
 /// of a frame that counts towards [`Exposure::Auto`]: with less, every
 /// exposure fits alike.
-pub const EXPOSURE_MIN_SMEAR_BITS: f64 = 2.0;
+pub const EXPOSURE_MIN_SMEAR_BITS: f64 = 3.0;
 /// Longest gap between frames (seconds) over which the motion is taken as
 /// steady (the tag's alignment uses the same); after a longer one the
 /// motion is unknown until the next frame.
@@ -171,9 +171,12 @@ pub struct WheelMotion {
     exposure: Exposure,
     last: Option<(f64, CameraFromTag)>,
     /// Auto exposure: the exposures tried (seconds), the summed fit of each,
-    /// and the frames counted.
+    /// and each counted frame's fits.
     trials: Vec<(f64, f64)>,
-    counted: usize,
+    fits: Vec<Vec<f64>>,
+    /// Summed smear (bits over a frame interval, at the window's centre) of
+    /// the counted frames: how much the exposure found rests on.
+    evidence: f64,
     /// Auto exposure once found (seconds).
     found: Option<f64>,
 }
@@ -194,7 +197,7 @@ pub struct FrameMotion {
 impl WheelMotion {
     /// Motion of a wheel seen with `exposure`.
     pub fn new(exposure: Exposure) -> Self {
-        WheelMotion { exposure, last: None, trials: Vec::new(), counted: 0, found: None }
+        WheelMotion { exposure, last: None, trials: Vec::new(), fits: Vec::new(), evidence: 0.0, found: None }
     }
 
     /// The exposure in use (seconds): the given one, the one found, or
@@ -204,6 +207,13 @@ impl WheelMotion {
             Exposure::Given(s) => Some(s),
             Exposure::Auto => self.found,
         }
+    }
+
+    /// How much motion the exposure found (or being found) rests on: the
+    /// summed smear of its frames over a frame interval, bits. The wheel
+    /// that moved most tells the camera's exposure best.
+    pub fn evidence(&self) -> f64 {
+        self.evidence
     }
 
     /// Forgets the last pose (the robot was lost); the exposure found is kept.
@@ -241,35 +251,55 @@ impl WheelMotion {
         if self.trials.is_empty() {
             self.trials = (0..=EXPOSURE_STEPS).map(|i| (dt * i as f64 / EXPOSURE_STEPS as f64, 0.0)).collect();
         }
-        let centre = f64::from(rates.get(rates.len() / 2).copied().unwrap_or(0.0)).abs();
-        let counts = centre * dt >= EXPOSURE_MIN_SMEAR_BITS;
+        let centre = f64::from(rates.get(rates.len() / 2).copied().unwrap_or(0.0)).abs() * dt;
+        let counts = centre >= EXPOSURE_MIN_SMEAR_BITS && self.found.is_none();
+        if counts {
+            self.evidence += centre;
+        }
         Some(FrameMotion { rates, exposures: self.trials.iter().map(|t| t.0).collect(), counts })
     }
 
     /// Adds the fit of each exposure of a counted frame (in the order of
-    /// [`FrameMotion::exposures`]); after [`EXPOSURE_FRAMES`] frames the
-    /// best is kept, refined between its neighbours.
+    /// [`FrameMotion::exposures`]); after [`EXPOSURE_FRAMES`] frames one is
+    /// kept: the shortest whose fit is not worse than the best's by more
+    /// than one standard error of their difference over the frames (other
+    /// blur along the tread, the pixels' own size or the video's
+    /// compression, fits a little smear too, and must not pass for an
+    /// exposure), refined between its neighbours when it is the best.
     pub fn add_fits(&mut self, fits: &[f64]) {
         if self.found.is_some() || fits.len() != self.trials.len() {
             return;
         }
-        for (t, &f) in self.trials.iter_mut().zip(fits) {
-            t.1 += if f.is_finite() { f } else { 0.0 };
+        let fits: Vec<f64> = fits.iter().map(|&f| if f.is_finite() { f } else { 0.0 }).collect();
+        for (t, &f) in self.trials.iter_mut().zip(&fits) {
+            t.1 += f;
         }
-        self.counted += 1;
-        if self.counted >= EXPOSURE_FRAMES {
-            let (best, _) = self.trials.iter().enumerate().max_by(|a, b| a.1 .1.total_cmp(&b.1 .1)).unwrap_or((0, &(0.0, 0.0)));
-            let mut s = self.trials[best].0;
-            if best > 0 && best + 1 < self.trials.len() {
-                let (l, c, r) = (self.trials[best - 1].1, self.trials[best].1, self.trials[best + 1].1);
-                let denom = l - 2.0 * c + r;
-                if denom < 0.0 {
-                    let step = self.trials[1].0 - self.trials[0].0;
-                    s += (0.5 * (l - r) / denom).clamp(-0.5, 0.5) * step;
-                }
+        self.fits.push(fits);
+        if self.fits.len() < EXPOSURE_FRAMES {
+            return;
+        }
+        let (best, _) = self.trials.iter().enumerate().max_by(|a, b| a.1 .1.total_cmp(&b.1 .1)).unwrap_or((0, &(0.0, 0.0)));
+        let n = self.fits.len() as f64;
+        let worse_by = |i: usize| {
+            let d: Vec<f64> = self.fits.iter().map(|f| f[best] - f[i]).collect();
+            let mean = d.iter().sum::<f64>() / n;
+            let var = d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+            (mean, (var / n).sqrt())
+        };
+        let chosen = (0..best).find(|&i| {
+            let (mean, se) = worse_by(i);
+            mean <= se
+        });
+        let mut s = self.trials[chosen.unwrap_or(best)].0;
+        if chosen.is_none() && best > 0 && best + 1 < self.trials.len() {
+            let (l, c, r) = (self.trials[best - 1].1, self.trials[best].1, self.trials[best + 1].1);
+            let denom = l - 2.0 * c + r;
+            if denom < 0.0 {
+                let step = self.trials[1].0 - self.trials[0].0;
+                s += (0.5 * (l - r) / denom).clamp(-0.5, 0.5) * step;
             }
-            self.found = Some(s.max(0.0));
         }
+        self.found = Some(s.max(0.0));
     }
 }
 
@@ -344,6 +374,35 @@ mod tests {
         assert!((found / dt - 0.6).abs() < 0.02, "found {} of the interval", found / dt);
         // A long gap: the motion is unknown for a frame.
         assert!(motion.frame(wheel, &window, 10.0, &pose, None).is_none());
+    }
+
+    #[test]
+    fn fits_that_no_exposure_improves_keep_none() {
+        // Noise alone makes some exposure best; it is not better than none
+        // by more than its standard error, so none is kept.
+        let (camera, rig, now) = setup();
+        let wheel = &rig.robots[0].wheels[0];
+        let window = reading_window_with(&camera, &now, &rig.robots[0], wheel, &WindowOptions { per_bit: 3, bits: 40, lines: 7 });
+        let mut motion = WheelMotion::new(Exposure::Auto);
+        let dt = 1.0 / 30.0;
+        motion.frame(wheel, &window, 0.0, &now, None);
+        let mut pose = now;
+        let mut state = 12345u64;
+        for f in 1..=EXPOSURE_FRAMES {
+            pose = moved(&pose, 0.3 * dt);
+            let m = motion.frame(wheel, &window, f as f64 * dt, &pose, None).unwrap();
+            let fits: Vec<f64> = m
+                .exposures
+                .iter()
+                .map(|_| {
+                    state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    0.8 + 0.01 * ((state >> 33) as f64 / (1u64 << 31) as f64 - 0.5)
+                })
+                .collect();
+            motion.add_fits(&fits);
+        }
+        assert_eq!(motion.exposure_s(), Some(0.0));
+        assert!(motion.evidence() > 3.0 * EXPOSURE_FRAMES as f64);
     }
 
     #[test]
