@@ -164,3 +164,44 @@ fn video_mode_tracks_the_wheels() {
     let (track, best) = (cell(&cells, "2x10-2", "track", 1.7), cell(&cells, "2x10-2", "best", 1.7));
     assert!(track.correct + 2 >= best.correct, "track {} vs best {}", track.correct, best.correct);
 }
+
+#[test]
+fn the_motion_map_puts_the_motion_reader_ahead_where_the_smear_is_long() {
+    use codewheel::analysis::motion_map;
+    let mut c = config(3, vec![0.3], 5);
+    c.mode = Mode::Video;
+    c.video_frames = 12;
+    c.encoders.retain(|e| e.name == "2x10-2");
+    c.readers = ["track", "motion"].iter().map(|r| (r.to_string(), ReaderOptions::named(r).unwrap())).collect();
+    let cells = motion_map::run(&c, &[0.05, 0.35], &[0.0, 25.0], &|| {}).unwrap();
+    assert_eq!(cells.len(), 2 * 2 * 2);
+    let at = |r: &str, speed: f64, ms: f64| {
+        cells.iter().find(|m| m.cell.reader == r && m.speed_m_s == speed && m.exposure_ms == ms).expect("a point").cell.fraction()
+    };
+    // Still or short: both read; fast with a long exposure: only the motion reader.
+    for r in ["track", "motion"] {
+        assert!(at(r, 0.05, 0.0) >= 0.95 && at(r, 0.05, 25.0) >= 0.95 && at(r, 0.35, 0.0) >= 0.95, "{r}");
+    }
+    assert!(at("motion", 0.35, 25.0) >= 0.95, "motion {}", at("motion", 0.35, 25.0));
+    assert!(at("track", 0.35, 25.0) < 0.9, "track {}", at("track", 0.35, 25.0));
+    assert!(motion_map::area(&cells, "2x10-2", 0.3, "motion") > motion_map::area(&cells, "2x10-2", 0.3, "track"));
+    let md = motion_map::to_markdown(&cells);
+    assert!(md.contains("Area (grid points at 95% and over): `track` 3; `motion` 4 (1.33x `track`)"), "{md}");
+    let svg = motion_map::svg(&cells);
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>") && svg.matches("<rect ").count() == 1 + 8);
+    assert_eq!(motion_map::to_csv(&cells).lines().count(), 1 + 8);
+    // Bad grids and modes are refused.
+    assert!(motion_map::run(&c, &[], &[0.0], &|| {}).is_err());
+    assert!(motion_map::run(&c, &[0.1], &[40.0], &|| {}).is_err(), "an exposure longer than the frame interval");
+    c.mode = Mode::Paper;
+    assert!(motion_map::run(&c, &[0.1], &[0.0], &|| {}).is_err());
+}
+
+#[test]
+fn the_map_flags_need_video_mode_and_each_other() {
+    let out = tempfile::tempdir().unwrap();
+    let err = fails(&["evaluate", "--speeds", "0.1", "--exposures", "0", "--trials", "1", "--out", s(out.path())]);
+    assert!(err.contains("--mode video"), "{err}");
+    let err = fails(&["evaluate", "--mode", "video", "--speeds", "0.1", "--out", s(out.path())]);
+    assert!(err.contains("--exposures"), "{err}");
+}
