@@ -8,7 +8,8 @@
 //! code). The matched template of shift `b` is then each strip's sequence
 //! box-averaged over `L_j` at sample `j`.
 //!
-//! The smear lengths are quantised to [`SMEAR_STEP_BITS`]; each length's
+//! The smear lengths are quantised ([`SMEAR_STEP_BITS`] up to
+//! [`FINE_SMEAR_BITS`], whole bits past it); each length's
 //! templates are made once and cached in the decoder. A window is split
 //! into runs of samples with one length, and each run is correlated with
 //! its template exactly as the plain decoder does. The optical blur of the
@@ -23,6 +24,9 @@ use super::{convolve_cyclic, correlate_add, gaussian_kernel, pad_cyclic, peak, D
 /// of it. Half a bit changes a smeared template by a few percent of its
 /// contrast, well below the image noise, and halves the runs of 0.25.
 pub const SMEAR_STEP_BITS: f64 = 0.5;
+/// Past this smear (bits) the lengths are quantised to whole bits: a bit
+/// in 8 or more changes the template as little as half a bit in 4.
+pub const FINE_SMEAR_BITS: f64 = 8.0;
 /// Longest smear a template is made for (bits); longer smears are clamped
 /// to it (and reported as such by the reader).
 pub const MAX_SMEAR_BITS: f64 = 24.0;
@@ -92,9 +96,49 @@ impl SmearTemplates {
     }
 }
 
+/// `acc[b] += hi[b] - lo[b]`: a run's window sums over every shift from
+/// its prefix sums (one contiguous pass, vectorised).
+fn add_difference(acc: &mut [f64], hi: &[f64], lo: &[f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx") {
+        // SAFETY: this CPU has AVX (checked just above).
+        return unsafe { add_difference_avx(acc, hi, lo) };
+    }
+    add_difference_lanes(acc, hi, lo);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn add_difference_avx(acc: &mut [f64], hi: &[f64], lo: &[f64]) {
+    add_difference_lanes(acc, hi, lo);
+}
+
+#[inline(always)]
+fn add_difference_lanes(acc: &mut [f64], hi: &[f64], lo: &[f64]) {
+    for ((a, h), l) in acc.iter_mut().zip(hi).zip(lo) {
+        *a += h - l;
+    }
+}
+
 /// The cache slot of a smear of `bits` bits.
 fn bucket(bits: f32) -> usize {
-    (f64::from(bits.abs()).min(MAX_SMEAR_BITS) / SMEAR_STEP_BITS).round() as usize
+    let l = f64::from(bits.abs()).min(MAX_SMEAR_BITS);
+    let fine = (FINE_SMEAR_BITS / SMEAR_STEP_BITS) as usize;
+    if l < FINE_SMEAR_BITS {
+        (l / SMEAR_STEP_BITS).round() as usize
+    } else {
+        fine + (l - FINE_SMEAR_BITS).round() as usize
+    }
+}
+
+/// The smear length (bits) of cache slot `slot`.
+fn slot_length(slot: usize) -> f64 {
+    let fine = (FINE_SMEAR_BITS / SMEAR_STEP_BITS) as usize;
+    if slot <= fine {
+        slot as f64 * SMEAR_STEP_BITS
+    } else {
+        FINE_SMEAR_BITS + (slot - fine) as f64
+    }
 }
 
 impl Decoder {
@@ -131,7 +175,7 @@ impl Decoder {
             if self.smeared[slot].is_none() {
                 let top = self.top;
                 let symbols = self.symbols.clone();
-                self.smeared[slot] = Some(SmearTemplates::new(self, &symbols, top, slot as f64 * SMEAR_STEP_BITS));
+                self.smeared[slot] = Some(SmearTemplates::new(self, &symbols, top, slot_length(slot)));
             }
         }
         let pk = self.per_bit * self.k;
@@ -160,15 +204,8 @@ impl Decoder {
                 for &(slot, j0, j1) in &runs {
                     let Some(t) = self.smeared[slot].as_ref() else { continue };
                     let (p1, p2) = &t.prefix[c][l];
-                    for (((a, &hi), &lo), (b, (&hi2, &lo2))) in s1
-                        .iter_mut()
-                        .zip(&p1[j1..j1 + pk])
-                        .zip(&p1[j0..j0 + pk])
-                        .zip(s2.iter_mut().zip(p2[j1..j1 + pk].iter().zip(&p2[j0..j0 + pk])))
-                    {
-                        *a += hi - lo;
-                        *b += hi2 - lo2;
-                    }
+                    add_difference(&mut s1, &p1[j1..j1 + pk], &p1[j0..j0 + pk]);
+                    add_difference(&mut s2, &p2[j1..j1 + pk], &p2[j0..j0 + pk]);
                 }
                 for ((n, &a), &b) in norms.iter_mut().zip(&s1).zip(&s2) {
                     *n += b - a * a / len as f64;
@@ -233,6 +270,13 @@ mod tests {
 
     fn error(shift: f64, want: f64, pk: f64) -> f64 {
         (shift - want + pk / 2.0).rem_euclid(pk) - pk / 2.0
+    }
+
+    #[test]
+    fn smear_lengths_map_to_slots_and_back() {
+        for (bits, want) in [(0.1f32, 0.0), (0.3, 0.5), (3.8, 4.0), (7.9, 8.0), (8.4, 8.0), (12.6, 13.0), (99.0, MAX_SMEAR_BITS)] {
+            assert_eq!(slot_length(bucket(bits)), want, "{bits}");
+        }
     }
 
     #[test]
