@@ -70,6 +70,23 @@ fn image_directories_read_and_a_bad_frame_is_skipped() {
         let scores = codewheel::analysis::compare::compare(&truth[i..=i], &readings[i..=i], |_, _| 170, 1.0);
         assert_eq!(scores.last().unwrap().fraction_correct, 1.0, "frame {i}");
     }
+    // --truth scores every truth frame: the two skipped count as not read.
+    let (rig, calib) = (root("fixtures/demo/rig.json"), root("calib/sim-640x480.yaml"));
+    let truth_path = frames.join("truth.jsonl");
+    let scored = dir.path().join("scored.jsonl");
+    let args = ["read", s(&frames), "--rig", s(&rig), "--calib", s(&calib), "--out", s(&scored), "--truth", s(&truth_path)];
+    let o = codewheel(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let all = err.lines().find(|l| l.trim_start().starts_with("all ")).unwrap_or_else(|| panic!("no score: {err}"));
+    assert!(all.contains("8 compared") && all.contains("4 read") && all.contains("50.00%"), "{all}");
+    // A truth that cannot be read is refused before the first frame.
+    let bad = dir.path().join("bad-truth.jsonl");
+    std::fs::write(&bad, "not json\n").unwrap();
+    let never = dir.path().join("never.jsonl");
+    let err = fails(&["read", s(&frames), "--rig", s(&rig), "--calib", s(&calib), "--out", s(&never), "--truth", s(&bad)]);
+    assert!(err.contains("bad-truth.jsonl"), "{err}");
+    assert!(!never.exists(), "frames were read before the truth was checked");
 }
 
 #[test]

@@ -163,6 +163,8 @@ pub fn run(a: ReadArgs) -> Result<()> {
         .collect();
     let outputs: Vec<&Path> = [&a.out, &a.csv, &a.mcap, &a.annotate].into_iter().flatten().map(PathBuf::as_path).collect();
     super::refuse_overwrite(&inputs, &outputs)?;
+    // The truth is read and checked before the first frame, not after the run.
+    let truth = truth_path.as_deref().map(read_json_lines).transpose()?;
     // Frames are decoded on a thread of their own while the pipeline reads
     // the one before; a live device keeps at most one frame waiting.
     let source = Source::open(&input, a.fps, DeviceRequest { width: a.width, height: a.height, fps: a.device_fps })?.prefetch(if live {
@@ -235,12 +237,13 @@ pub fn run(a: ReadArgs) -> Result<()> {
     if summary.skipped == summary.frames {
         bail!("{input_spec}: no frame could be read");
     }
-    if let Some(tp) = truth_path {
-        // Only the frames this run read (--max-frames may stop early).
-        let all = collected.0;
-        let read: std::collections::HashSet<u64> = all.iter().map(|f| f.frame).collect();
-        let truth: Vec<FrameReadings> = read_json_lines(&tp)?.into_iter().filter(|f| read.contains(&f.frame)).collect();
-        let scores = compare(&truth, &all, |r, w| wheel_bits(pipe.rig(), r, w), 1.0);
+    if let (Some(tp), Some(truth)) = (truth_path, truth) {
+        // Every truth frame the run was asked to read (--max-frames stops
+        // early): a frame skipped or missing counts as not read, as in
+        // `codewheel compare`.
+        let asked = a.max_frames.unwrap_or(u64::MAX);
+        let truth: Vec<FrameReadings> = truth.into_iter().filter(|f| f.frame < asked).collect();
+        let scores = compare(&truth, &collected.0, |r, w| wheel_bits(pipe.rig(), r, w), 1.0);
         print_scores(&scores, &tp);
     }
     Ok(())
