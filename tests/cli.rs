@@ -189,3 +189,24 @@ fn absurd_limits_and_a_full_stdout_are_errors_not_panics() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("standard output") && !err.contains("panicked"), "{err}");
 }
+
+/// Issue 15, crash 5: a board too large to print is refused with the limit
+/// before any page is drawn (200 x 200 corners once asked for 14 GB), and a
+/// page too large to rasterise says which dpi fits; SVG has no pixels.
+#[test]
+fn boards_too_large_to_print_are_refused_with_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    for ext in ["png", "pdf"] {
+        let out = dir.path().join(format!("board.{ext}"));
+        let err = fails(&["print", "--board", "chessboard:200x200:0.025", "--out", s(&out)]);
+        assert!(err.contains("chessboard:200x200:0.025") && err.contains("at most 100 x 100 inner corners"), "{err}");
+        let err = fails(&["print", "--board", "chessboard:30x20:0.025", "--out", s(&out)]);
+        assert!(err.contains("19488x13583 pixels at 600 dpi") && err.contains("492 dpi or less"), "{err}");
+        assert!(!out.exists(), "{ext} written");
+    }
+    let err = fails(&["print", "--board", "charuco:5x7:1:0.5", "--out", s(&dir.path().join("c.pdf"))]);
+    assert!(err.contains("at most 3 m a side"), "{err}");
+    let svg = dir.path().join("board.svg");
+    ok(&["print", "--board", "chessboard:30x20:0.025", "--out", s(&svg)]);
+    assert!(std::fs::read_to_string(&svg).unwrap().matches("<rect").count() > 31 * 21 / 2);
+}

@@ -25,6 +25,18 @@ pub const REJECT_FACTOR: f64 = 3.0;
 pub const REJECT_FLOOR_PX: f64 = 0.3;
 /// Fewest ChArUco corners for a view to count.
 pub const MIN_CHARUCO_CORNERS: usize = 8;
+/// Most inner corners a side of a chessboard: calibration boards have tens
+/// (OpenCV's own example 9 x 6), and 100 x 100 is already 10^4 corners to
+/// find in every view.
+pub const MAX_BOARD_CORNERS: usize = 100;
+/// Largest side of a board's printed page (metres, quiet zone included):
+/// the widest roll printers take about 3 m, and a board must be flat.
+pub const MAX_BOARD_PAGE_M: f64 = 3.0;
+/// Largest side of a board page rasterised for PNG or PDF (pixels), as a
+/// tag page's: the page, the board drawing and OpenCV's copy of it are a
+/// byte a pixel each, so this keeps a page under 1 GB. 600 dpi fits a page
+/// of 0.67 m; larger pages print at lower dpi (the error says which).
+pub const MAX_BOARD_PAGE_PX: f64 = 16000.0;
 
 /// Detected corners: (index into [`Board::object_points`], pixel).
 pub type Corners = Vec<(usize, [f64; 2])>;
@@ -77,13 +89,16 @@ impl std::str::FromStr for Board {
                 .filter(|v| *v > 0.0 && v.is_finite())
                 .ok_or_else(|| bad("a length is not a positive number of metres"))
         };
-        match parts.as_slice() {
+        let board = match parts.as_slice() {
             ["chessboard", sz, sq] => {
                 let (cols, rows) = size(sz)?;
                 if cols < 2 || rows < 2 {
                     return Err(bad("a chessboard needs at least 2 x 2 inner corners"));
                 }
-                Ok(Board::Chessboard { cols, rows, square: metres(sq)? })
+                if cols > MAX_BOARD_CORNERS || rows > MAX_BOARD_CORNERS {
+                    return Err(bad(&format!("a chessboard has at most {MAX_BOARD_CORNERS} x {MAX_BOARD_CORNERS} inner corners")));
+                }
+                Board::Chessboard { cols, rows, square: metres(sq)? }
             }
             ["charuco", sz, sq, mk] => {
                 let (cols, rows) = size(sz)?;
@@ -94,13 +109,18 @@ impl std::str::FromStr for Board {
                 if marker >= square {
                     return Err(bad("the marker must be smaller than the square"));
                 }
-                if cols * rows / 2 > 50 {
+                if cols.saturating_mul(rows) / 2 > 50 {
                     return Err(bad("DICT_4X4_50 has 50 markers: at most 100 squares"));
                 }
-                Ok(Board::Charuco { cols, rows, square, marker })
+                Board::Charuco { cols, rows, square, marker }
             }
-            _ => Err(bad("unknown layout")),
+            _ => return Err(bad("unknown layout")),
+        };
+        let (w, h) = board.page_m();
+        if w.max(h) > MAX_BOARD_PAGE_M {
+            return Err(bad(&format!("its page would be {w:.3} x {h:.3} m, at most {MAX_BOARD_PAGE_M} m a side")));
         }
+        Ok(board)
     }
 }
 
@@ -204,15 +224,24 @@ impl Board {
     /// The page rasterised at `dpi`.
     ///
     /// # Errors
-    /// When `dpi` is unusable or OpenCV cannot draw the board.
+    /// When `dpi` is unusable, the page would exceed [`MAX_BOARD_PAGE_PX`]
+    /// a side (the error gives the dpi that fits), or OpenCV cannot draw the board.
     pub fn page_image(&self, dpi: f64) -> Result<image::GrayImage> {
         if !(dpi > 0.0 && dpi <= 2400.0) {
             return Err(Error::InvalidParameter(format!("dpi {dpi} must be in (0, 2400]")));
         }
         let px_per_m = dpi / 0.0254;
-        let board = self.draw(px_per_m)?;
         let (pw, ph) = self.page_m();
-        let (wp, hp) = ((pw * px_per_m).round() as u32, (ph * px_per_m).round() as u32);
+        let (wf, hf) = ((pw * px_per_m).round(), (ph * px_per_m).round());
+        if wf.max(hf) > MAX_BOARD_PAGE_PX {
+            let most = (MAX_BOARD_PAGE_PX / pw.max(ph) * 0.0254).floor();
+            return Err(Error::InvalidParameter(format!(
+                "a board page of {wf}x{hf} pixels at {dpi} dpi is too large for a PNG or PDF (at most {MAX_BOARD_PAGE_PX} a side: \
+                 {most} dpi or less for this page, or SVG for a chessboard)"
+            )));
+        }
+        let board = self.draw(px_per_m)?;
+        let (wp, hp) = (wf as u32, hf as u32);
         let q = (self.square() * px_per_m).round() as i64;
         let mut page = image::GrayImage::from_pixel(wp, hp, image::Luma([255]));
         image::imageops::overlay(&mut page, &board, q, q);
@@ -457,6 +486,9 @@ mod tests {
             "charuco:5x7:0.04:0.05",
             "hexagon:3x3:1",
             "charuco:20x20:0.01:0.005",
+            "chessboard:200x200:0.025",
+            "chessboard:9x6:0.5",
+            "charuco:5x7:1:0.5",
         ] {
             let err = bad.parse::<Board>().unwrap_err().to_string();
             assert!(err.contains(bad), "{bad}: {err}");
@@ -467,6 +499,21 @@ mod tests {
         assert_eq!(pts[5], [0.02, 0.02, 0.0]);
         let (w, h) = b.size_m();
         assert!((w - 0.1).abs() < 1e-12 && (h - 0.08).abs() < 1e-12, "{w} {h}");
+    }
+
+    #[test]
+    fn board_limits_are_refused_with_the_limit() {
+        let e = "chessboard:200x200:0.025".parse::<Board>().unwrap_err().to_string();
+        assert!(e.contains(&format!("at most {MAX_BOARD_CORNERS} x {MAX_BOARD_CORNERS}")), "{e}");
+        let e = "chessboard:9x6:0.5".parse::<Board>().unwrap_err().to_string();
+        assert!(e.contains("6.000 x 4.500 m") && e.contains(&format!("at most {MAX_BOARD_PAGE_M} m")), "{e}");
+        // 0.825 x 0.575 m: 19488 pixels wide at 600 dpi, 492 dpi fits.
+        let big: Board = "chessboard:30x20:0.025".parse().unwrap();
+        let e = big.page_image(600.0).unwrap_err().to_string();
+        assert!(e.contains("19488x13583") && e.contains("492 dpi or less"), "{e}");
+        assert!(big.page_svg().is_ok());
+        let small: Board = "chessboard:4x3:0.02".parse().unwrap();
+        assert!(small.page_image(600.0).is_ok());
     }
 
     #[test]
