@@ -93,16 +93,16 @@ fn phasing(c: &mut Criterion) {
     let a = random_sequence(2, 10, 170, 1).unwrap();
     let b = random_sequence(2, 10, 170, 2).unwrap();
     let seqs = vec![a.clone(), b.clone()];
-    assert_eq!(phase(&seqs, 10, None).min_distance, brute_force_phase(&a, &b, 10).1);
+    assert_eq!(phase(&seqs, 10, None).unwrap().min_distance, brute_force_phase(&a, &b, 10).1);
     let mut group = c.benchmark_group("phase 2 x K=170");
     group.sample_size(10);
-    group.bench_function(BenchmarkId::new("exhaustive", "ours"), |bch| bch.iter(|| black_box(phase(&seqs, 10, None))));
+    group.bench_function(BenchmarkId::new("exhaustive", "ours"), |bch| bch.iter(|| black_box(phase(&seqs, 10, None).unwrap())));
     group.bench_function(BenchmarkId::new("exhaustive", "brute_force"), |bch| bch.iter(|| black_box(brute_force_phase(&a, &b, 10))));
     group.finish();
     let three: Vec<Sequence> = [1u64, 2, 3].iter().map(|&s| random_sequence(2, 8, 170, s).unwrap()).collect();
     let mut group = c.benchmark_group("phase 3 x K=170");
     group.sample_size(10);
-    group.bench_function("exhaustive", |bch| bch.iter(|| black_box(phase(&three, 8, None))));
+    group.bench_function("exhaustive", |bch| bch.iter(|| black_box(phase(&three, 8, None).unwrap())));
     group.finish();
 }
 

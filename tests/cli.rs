@@ -210,3 +210,40 @@ fn boards_too_large_to_print_are_refused_with_the_limit() {
     ok(&["print", "--board", "chessboard:30x20:0.025", "--out", s(&svg)]);
     assert!(std::fs::read_to_string(&svg).unwrap().matches("<rect").count() > 31 * 21 / 2);
 }
+
+/// Issue 15, crash 6 and runaway 7: the time limit holds to the end of a
+/// search, the re-verification of its sequence included (all K = 65536
+/// windows of a (16,1)-sequence: 9.6 s at a 0.5 s limit before), and so
+/// does the exact search on a large graph; checking that codebook takes no
+/// all-pairs scan (36 s before), nor does building one of its single
+/// sequence (an 8 GiB distance matrix before), while two such sequences
+/// are refused with the phasing limit instead of that matrix.
+#[test]
+fn time_limits_hold_and_long_sequences_are_checked_or_refused_quickly() {
+    let dir = tempfile::tempdir().unwrap();
+    let book = dir.path().join("16-1.json");
+    let quick = |what: &str, started: std::time::Instant| {
+        let took = started.elapsed().as_secs_f64();
+        assert!(took < 3.0, "{what} took {took:.1} s");
+    };
+    let started = std::time::Instant::now();
+    let stdout = ok(&["sequence", "search", "--n", "16", "--d", "1", "--time-limit", "0.5", "--out", s(&book)]);
+    quick("search (16,1)", started);
+    assert!(stdout.contains("length 65536 (delta 1)"), "{stdout}");
+    let started = std::time::Instant::now();
+    let stdout = ok(&["codebook", "check", s(&book)]);
+    quick("codebook check", started);
+    assert!(stdout.contains("K=65536") && stdout.contains("min distance 1"), "{stdout}");
+    let started = std::time::Instant::now();
+    let out = codewheel(&["sequence", "search", "--n", "16", "--d", "2", "--method", "exact", "--time-limit", "0.5"]);
+    quick("exact (16,2)", started);
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
+
+    let again = dir.path().join("again.json");
+    let started = std::time::Instant::now();
+    ok(&["codebook", "build", "--sequence", s(&book), "--window", "16", "--out", s(&again)]);
+    quick("building one sequence", started);
+    assert_eq!(Codebook::load(&again).unwrap().min_distance(), 1);
+    let err = fails(&["codebook", "build", "--sequence", s(&book), "--sequence", s(&book), "--window", "16", "--out", s(&again)]);
+    assert!(err.contains("length 65536") && err.contains("at most 4096"), "{err}");
+}

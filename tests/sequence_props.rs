@@ -74,7 +74,7 @@ proptest! {
     fn phasing_equals_brute_force(k in 8usize..=20, m in 2usize..=3, seed in any::<u64>()) {
         let n = 5;
         let seqs: Vec<Sequence> = (0..m).map(|l| random_sequence(2, n, k, seed.wrapping_add(l as u64)).unwrap()).collect();
-        let got = phase(&seqs, n, None);
+        let got = phase(&seqs, n, None).unwrap();
         prop_assert!(got.exhaustive);
         prop_assert_eq!(got.phases[0], 0);
         let mut best = (0u32, u64::MAX);

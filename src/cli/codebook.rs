@@ -138,7 +138,11 @@ fn codebook_build(a: BuildArgs) -> Result<()> {
         "phased {} sequences in {:.3} s{}: phases {:?}, min distance {}, std dev {:.3}",
         book.strips(),
         started.elapsed().as_secs_f64(),
-        if phasing.exhaustive { " (exhaustive)" } else { " (coordinate ascent, not exhaustive)" },
+        match (phasing.exhaustive, phasing.phases.len() > 3) {
+            (true, _) => " (exhaustive)",
+            (false, true) => " (coordinate ascent, not exhaustive)",
+            (false, false) => " (stopped at the time limit, not exhaustive)",
+        },
         phasing.phases,
         phasing.min_distance,
         phasing.std_dev

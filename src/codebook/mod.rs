@@ -51,20 +51,11 @@ pub struct Codebook {
 }
 
 /// Minimum over distinct positions of the window distance summed over all
-/// sequences (all of length `K`); `None` when `K < 2`.
+/// sequences (all of length `K`); `None` when `K < 2`. Without the
+/// all-pairs scan where it can (see [`crate::sequence::min_summed_distance`]).
 pub fn summed_min_distance(sequences: &[Sequence], n: usize) -> Option<u32> {
     let windows: Vec<_> = sequences.iter().map(|s| s.windows(n)).collect();
-    let k = sequences.first()?.len();
-    let mut best = None;
-    for i in 0..k {
-        for j in i + 1..k {
-            let d: u32 = windows.iter().map(|w| w.distance(i, j)).sum();
-            if best.is_none_or(|b| d < b) {
-                best = Some(d);
-            }
-        }
-    }
-    best
+    crate::sequence::min_summed_distance(&windows)
 }
 
 impl Codebook {
@@ -105,12 +96,13 @@ impl Codebook {
     /// whether it was exhaustive).
     ///
     /// # Errors
-    /// As [`Codebook::new`].
+    /// As [`Codebook::new`], and when two or more sequences are too long to
+    /// phase ([`phasing::MAX_PHASED_LENGTH`]).
     pub fn phased(originals: Vec<Sequence>, window: usize, deadline: Option<Instant>) -> Result<(Self, Phasing)> {
         if let Some(bad) = originals.iter().find(|s| s.len() != originals[0].len()) {
             return Err(Error::codebook("(built in memory)", format!("sequences have lengths {} and {}", originals[0].len(), bad.len())));
         }
-        let p = phase(&originals, window, deadline);
+        let p = phase(&originals, window, deadline)?;
         let stored = originals.iter().zip(&p.phases).map(|(s, &t)| s.rotated(t)).collect();
         Ok((Codebook::new(stored, window, p.phases.clone())?, p))
     }

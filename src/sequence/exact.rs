@@ -431,6 +431,12 @@ impl<'g> Engine<'g> {
             Goal::Longest { .. } => usize::MAX,
         };
         if len.is_multiple_of(REACH_EVERY) || closing_in <= 2 * self.g.window() {
+            // The pass below can cost thousands of nodes on a large graph:
+            // the clock is cheap beside it.
+            if self.deadline.is_some_and(|deadline| Instant::now() >= deadline) {
+                self.stopped = true;
+                return;
+            }
             match self.reachable_bound() {
                 Some(r) if len + r.room >= needed && r.return_edges <= closing_in.saturating_add(1) => {}
                 _ => return,
@@ -474,6 +480,12 @@ impl<'g> Engine<'g> {
             (Goal::Longest { known }, Goal::Longest { known: had }, None) => Goal::Longest { known: known.max(had) },
             (g, _, _) => g,
         };
+        // Past the deadline, no new start: its reset alone is a pass over
+        // the graph, and the clock is read only every CLOCK_EVERY nodes.
+        if self.deadline.is_some_and(|deadline| Instant::now() >= deadline) {
+            self.stopped = true;
+            return false;
+        }
         self.stopped = false;
         self.recorded = false;
         self.start_rank = start_rank(start);

@@ -214,22 +214,10 @@ impl Windows {
         }
     }
 
-    /// Minimum distance over distinct positions, `None` when `K < 2`.
+    /// Minimum distance over distinct positions, `None` when `K < 2`
+    /// (see [`min_summed_distance`]: O(K) for distinct windows at distance 1).
     pub fn min_distance(&self) -> Option<u32> {
-        let k = self.len();
-        let mut best: Option<u32> = None;
-        for i in 0..k {
-            for j in i + 1..k {
-                let d = self.distance(i, j);
-                if best.is_none_or(|b| d < b) {
-                    best = Some(d);
-                    if d == 0 {
-                        return best;
-                    }
-                }
-            }
-        }
-        best
+        min_summed_distance(std::slice::from_ref(self))
     }
 
     /// The full symmetric distance matrix.
@@ -245,6 +233,146 @@ impl Windows {
         }
         DistanceMatrix { k, data }
     }
+}
+
+/// Minimum, over distinct positions `i < j`, of the window distance summed
+/// over `windows` (the windows of sequences of one period `K`: a codebook's
+/// summed distance, Section 4; one sequence's alone is its `delta`). `None`
+/// when `K < 2`.
+///
+/// Exact without comparing every pair where it can help it: two positions
+/// whose summed distance is at most `r` agree on at least one of any
+/// `r + 1` disjoint blocks of their concatenated windows (pigeonhole), so
+/// for `r = 0, 1, ...` only the positions that agree on a block (grouped by
+/// a hash of it) are compared, until the least distance found is within
+/// the bound. Round 0 hashes whole windows: distinct windows, `d >= 1`, in
+/// O(K log K); a de Bruijn-like sequence's distance 1 is found in round 1.
+/// When a round's candidate pairs would exceed what is left of the
+/// all-pairs count, the all-pairs scan finishes the job, so the work is at
+/// most about twice that scan's.
+pub fn min_summed_distance(windows: &[Windows]) -> Option<u32> {
+    let k = windows.iter().map(Windows::len).min()?;
+    if k < 2 {
+        return None;
+    }
+    match combined_words(windows, k) {
+        Some((words, bits, low)) => min_distance_by(
+            windows,
+            k,
+            |i| words[i],
+            |a, b| {
+                let x = a ^ b;
+                let mut y = x;
+                for s in 1..bits {
+                    y |= x >> s;
+                }
+                (y & low).count_ones()
+            },
+        ),
+        None => min_distance_by(windows, k, |i| i, |i, j| windows.iter().map(|w| w.distance(i, j)).sum::<u32>()),
+    }
+}
+
+/// Each position's windows packed into one word when they all are packed
+/// alike and fit in 128 bits, with the bits per symbol and the mask of the
+/// symbols' lowest bits: one summed distance is then a few word operations.
+fn combined_words(windows: &[Windows], k: usize) -> Option<(Vec<u128>, u32, u128)> {
+    let bits = windows.first()?.packed.as_ref()?.bits;
+    let width: usize = windows.iter().map(|w| w.n).sum();
+    if width * bits as usize > 128 || windows.iter().any(|w| w.packed.as_ref().is_none_or(|p| p.bits != bits)) {
+        return None;
+    }
+    let words = (0..k)
+        .map(|i| {
+            windows.iter().fold(0u128, |acc, w| {
+                let word = w.packed.as_ref().map_or(0, |p| p.words[i]);
+                (acc << (w.n as u32 * bits)) | u128::from(word)
+            })
+        })
+        .collect();
+    let low = (0..width).fold(0u128, |m, i| m | 1u128 << (i as u32 * bits));
+    Some((words, bits, low))
+}
+
+/// [`min_summed_distance`] of `k` positions, `item(i)` standing for
+/// position `i` and `distance` their summed distance (the items of a
+/// group are gathered side by side before their pairs are compared: the
+/// positions of a group lie all over the sequence).
+fn min_distance_by<T: Copy>(windows: &[Windows], k: usize, item: impl Fn(usize) -> T, distance: impl Fn(T, T) -> u32) -> Option<u32> {
+    let width: usize = windows.iter().map(|w| w.n).sum();
+    let all_pairs = k as u64 * (k as u64 - 1) / 2;
+    // Pair comparisons (hashing a position counts as one) left before the
+    // all-pairs scan would have been cheaper.
+    let mut budget = all_pairs;
+    let mut best = u32::MAX;
+    let mut keys: Vec<(u64, usize)> = Vec::with_capacity(k);
+    let mut items: Vec<T> = Vec::new();
+    for r in 0..width {
+        // Here every distance is known to be at least `r`.
+        let bound = r as u32;
+        let blocks = r + 1;
+        for b in 0..blocks {
+            let (lo, hi) = (b * width / blocks, (b + 1) * width / blocks);
+            keys.clear();
+            keys.extend((0..k).map(|i| (block_hash(windows, i, lo, hi), i)));
+            keys.sort_unstable();
+            let candidates: u64 = keys.chunk_by(|x, y| x.0 == y.0).map(|g| g.len() as u64 * (g.len() as u64 - 1) / 2).sum();
+            let cost = candidates + k as u64;
+            if cost > budget {
+                let all: Vec<T> = (0..k).map(item).collect();
+                return Some(all_pairs_min(&all, distance, bound, best));
+            }
+            budget -= cost;
+            for group in keys.chunk_by(|x, y| x.0 == y.0).filter(|g| g.len() > 1) {
+                items.clear();
+                items.extend(group.iter().map(|&(_, i)| item(i)));
+                for (x, &a) in items.iter().enumerate() {
+                    for &b in &items[x + 1..] {
+                        best = best.min(distance(a, b));
+                        if best <= bound {
+                            return Some(best);
+                        }
+                    }
+                }
+            }
+        }
+        // Every pair within `r` has been compared: the least distance is
+        // above `r`, so a found `r + 1` is the answer.
+        if best <= bound + 1 {
+            return Some(best);
+        }
+    }
+    // No two positions within `width - 1`: all are `width` apart (or the
+    // windows are empty, `width` = 0).
+    Some(width as u32)
+}
+
+/// FNV-1a hash of the symbols `lo..hi` of position `i`'s concatenated windows.
+fn block_hash(windows: &[Windows], i: usize, lo: usize, hi: usize) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let mut start = 0;
+    for w in windows {
+        let k = w.symbols.len();
+        for t in lo.max(start)..hi.min(start + w.n) {
+            h = (h ^ u64::from(w.symbols[(i + t - start) % k])).wrapping_mul(0x0100_0000_01b3);
+        }
+        start += w.n;
+    }
+    h
+}
+
+/// The least `distance` over all pairs of `items`, starting from `best`
+/// and stopping at `bound`, below which no distance lies.
+fn all_pairs_min<T: Copy>(items: &[T], distance: impl Fn(T, T) -> u32, bound: u32, mut best: u32) -> u32 {
+    for (x, &a) in items.iter().enumerate() {
+        for &b in &items[x + 1..] {
+            best = best.min(distance(a, b));
+            if best <= bound {
+                return best;
+            }
+        }
+    }
+    best
 }
 
 /// A symmetric `K x K` matrix of window distances, `D(S, n)` of Section 4,
@@ -277,6 +405,22 @@ impl DistanceMatrix {
     pub fn min_off_diagonal(&self) -> Option<u16> {
         (0..self.k).flat_map(|i| (i + 1..self.k).map(move |j| (i, j))).map(|(i, j)| self.get(i, j)).min()
     }
+}
+
+/// The m-sequence of period 2^16 - 1 (taps 16, 14, 13, 11): every non-zero
+/// 16-bit window once, so its `delta(16)` is 1.
+#[cfg(test)]
+pub(crate) fn m_sequence_16() -> Sequence {
+    let mut state = 1u16;
+    let bits = (0..65535)
+        .map(|_| {
+            let out = (state & 1) as u8;
+            let feedback = (state ^ (state >> 2) ^ (state >> 3) ^ (state >> 5)) & 1;
+            state = (state >> 1) | (feedback << 15);
+            out
+        })
+        .collect();
+    Sequence { alphabet_size: 2, symbols: bits }
 }
 
 #[cfg(test)]
@@ -314,6 +458,42 @@ mod tests {
                 assert_eq!(packed.distance(i, j), long.distance(i, j), "{i} {j}");
             }
         }
+    }
+
+    /// The all-pairs minimum of the summed distance, for comparison.
+    fn brute_force(windows: &[Windows]) -> Option<u32> {
+        let k = windows[0].len();
+        (0..k).flat_map(|i| (i + 1..k).map(move |j| (i, j))).map(|(i, j)| windows.iter().map(|w| w.distance(i, j)).sum()).min()
+    }
+
+    #[test]
+    fn min_summed_distance_agrees_with_all_pairs() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(15);
+        for case in 0..3000 {
+            let (q, k, n, m) = (rng.gen_range(2..=4u8), rng.gen_range(1..=40usize), rng.gen_range(1..=10usize), rng.gen_range(1..=3usize));
+            let seqs: Vec<Sequence> = (0..m).map(|_| Sequence::new(q, (0..k).map(|_| rng.gen_range(0..q)).collect()).unwrap()).collect();
+            let windows: Vec<Windows> = seqs.iter().map(|s| s.windows(n)).collect();
+            assert_eq!(min_summed_distance(&windows), brute_force(&windows), "case {case}: q {q} n {n} {seqs:?}");
+        }
+        // Sequences chosen to be far apart: round after round without a candidate.
+        let far = Sequence::parse(2, "0000011111").unwrap();
+        assert_eq!(far.delta(5), brute_force(&[far.windows(5)]));
+        assert_eq!(Sequence::parse(2, "0").unwrap().delta(3), None);
+    }
+
+    #[test]
+    fn delta_of_a_long_sequence_takes_no_all_pairs_scan() {
+        // All pairs would be 2.1e9 distances (about 17 s): the hash of
+        // windows and one round of blocks take milliseconds.
+        let s = m_sequence_16();
+        let started = std::time::Instant::now();
+        assert_eq!(s.delta(16), Some(1));
+        assert_eq!(s.delta(15), Some(0));
+        let mut doubled = s.symbols().to_vec();
+        doubled.extend_from_slice(s.symbols());
+        assert_eq!(Sequence::new(2, doubled).unwrap().delta(16), Some(0));
+        assert!(started.elapsed().as_secs_f64() < 2.0, "{:?}", started.elapsed());
     }
 
     #[test]
