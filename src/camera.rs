@@ -94,7 +94,7 @@ impl Camera {
     /// distortion model other than plumb_bob).
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::files::read_text(path, crate::files::MAX_INPUT_BYTES, "calibration")?;
         let camera = if text.trim_start().starts_with("%YAML") { Self::from_opencv(path)? } else { Self::from_ros_yaml(&text, path)? };
         camera.validate().map_err(|reason| Error::calibration(path, reason))?;
         Ok(camera)

@@ -39,6 +39,11 @@ pub enum Error {
         source: std::io::Error,
     },
 
+    /// An input file is longer than the most read of its kind (an endless
+    /// file such as `/dev/zero`, or the wrong file).
+    #[error("{}: larger than {}, the most read of a {what} file", path.display(), size_text(*cap))]
+    TooLarge { path: PathBuf, cap: u64, what: &'static str },
+
     /// A JSON document could not be parsed.
     #[error("{}: malformed JSON: {source}", path.display())]
     Json {
@@ -82,6 +87,15 @@ pub enum Error {
     /// An OpenCV call failed.
     #[error("OpenCV: {0}")]
     OpenCv(#[from] opencv::Error),
+}
+
+/// A byte count as the errors write it: whole MiB, or bytes below one.
+fn size_text(bytes: u64) -> String {
+    if bytes >= 1 << 20 && bytes.is_multiple_of(1 << 20) {
+        format!("{} MiB", bytes >> 20)
+    } else {
+        format!("{bytes} bytes")
+    }
 }
 
 /// Result alias of the library.

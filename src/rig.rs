@@ -200,7 +200,7 @@ impl Rig {
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
         let bad = |r: String| Error::rig(path, r);
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::files::read_text(path, crate::files::MAX_INPUT_BYTES, "rig")?;
         let yaml = matches!(path.extension().and_then(|e| e.to_str()), Some("yaml" | "yml"));
         let file: RigFile = if yaml {
             serde_yaml_ng::from_str(&text).map_err(|e| bad(format!("malformed YAML: {e}")))?
@@ -307,7 +307,7 @@ impl Rig {
 /// output cannot be written, or the converted rig does not load.
 pub fn convert_old_tag_frame(input: &Path, output: &Path) -> Result<()> {
     let bad = |r: String| Error::rig(input, r);
-    let text = std::fs::read_to_string(input).map_err(|e| Error::io(input, e))?;
+    let text = crate::files::read_text(input, crate::files::MAX_INPUT_BYTES, "rig")?;
     let is_yaml = |p: &Path| matches!(p.extension().and_then(|e| e.to_str()), Some("yaml" | "yml"));
     let mut v: serde_json::Value = if is_yaml(input) {
         serde_yaml_ng::from_str(&text).map_err(|e| bad(format!("malformed YAML: {e}")))?

@@ -247,3 +247,27 @@ fn time_limits_hold_and_long_sequences_are_checked_or_refused_quickly() {
     let err = fails(&["codebook", "build", "--sequence", s(&book), "--sequence", s(&book), "--window", "16", "--out", s(&again)]);
     assert!(err.contains("length 65536") && err.contains("at most 4096"), "{err}");
 }
+
+/// Issue 15, runaway 9: an endless input (`/dev/zero`) as rig, calibration,
+/// codebook, sequence list, scene or readings is refused at its cap, with
+/// the file's name, not read until memory runs out.
+#[test]
+fn endless_inputs_are_refused_at_their_cap() {
+    let (rig, calib, video) = (root("fixtures/demo/rig.json"), root("calib/sim-640x480.yaml"), root("fixtures/demo/demo.mp4"));
+    let dir = tempfile::tempdir().unwrap();
+    let (out, converted, truth) = (dir.path().join("out.jsonl"), dir.path().join("rig.json"), root("fixtures/demo/truth.jsonl"));
+    let z = "/dev/zero";
+    let cases: [(&[&str], &str); 7] = [
+        (&["read", s(&video), "--rig", z, "--calib", s(&calib), "--out", s(&out)], "16 MiB, the most read of a rig file"),
+        (&["read", s(&video), "--rig", s(&rig), "--calib", z, "--out", s(&out)], "16 MiB, the most read of a calibration file"),
+        (&["codebook", "check", z], "16 MiB, the most read of a codebook file"),
+        (&["codebook", "build", "--sequence", z, "--window", "8", "--out", s(&out)], "16 MiB, the most read of a sequence file"),
+        (&["simulate", "--rig", s(&rig), "--calib", s(&calib), "--scene", z, "--frames", "1", "--out", s(dir.path())], "of a scene file"),
+        (&["compare", s(&truth), z], "256 MiB, the most read of a JSON Lines file"),
+        (&["rig", "convert-frame", z, "--out", s(&converted)], "the most read of a rig file"),
+    ];
+    for (args, expect) in cases {
+        let err = fails(args);
+        assert!(err.contains("/dev/zero: larger than") && err.contains(expect), "{args:?}: {err}");
+    }
+}

@@ -88,7 +88,7 @@ fn load_sequences(values: &[String], q: u8) -> Result<Vec<Sequence>> {
             continue;
         }
         let path = Path::new(v);
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read sequence file {v}"))?;
+        let text = codewheel::files::read_text(path, codewheel::files::MAX_INPUT_BYTES, "sequence")?;
         if text.trim_start().starts_with('{') {
             let book = Codebook::from_json(&text, path)?;
             out.extend(book.sequences().iter().cloned());

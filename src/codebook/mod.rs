@@ -148,7 +148,7 @@ impl Codebook {
     /// breaks a rule (see [`Codebook::from_json`]).
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::files::read_text(path, crate::files::MAX_INPUT_BYTES, "codebook")?;
         Codebook::from_json(&text, path)
     }
 

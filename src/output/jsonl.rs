@@ -46,7 +46,7 @@ impl JsonLinesWriter {
 /// When the file cannot be read or a line is not a frame (the error names the line).
 pub fn read_json_lines(path: impl AsRef<Path>) -> Result<Vec<FrameReadings>> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::files::read_text(path, crate::files::MAX_READINGS_BYTES, "JSON Lines")?;
     text.lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())

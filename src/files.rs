@@ -1,0 +1,62 @@
+//! Reading the text files a run is given (rigs, calibrations, codebooks,
+//! sequence lists, scenes, readings) with a cap on their size, so that an
+//! endless or wrong file (`/dev/zero`, a video given as a rig) is refused
+//! with its name and the cap instead of read until memory runs out.
+
+use crate::error::{Error, Result};
+use std::io::Read;
+use std::path::Path;
+
+/// Most bytes read of a rig, calibration, codebook, sequence list or scene
+/// file. The committed ones are a few KB; a codebook of four strips of
+/// 65536 symbols is 256 KB, a scene of 100 000 robot-frames about 10 MB.
+pub const MAX_INPUT_BYTES: u64 = 16 << 20;
+
+/// Most bytes read of a readings or truth file (JSON Lines). A frame's line
+/// is about 500 bytes a robot, so this holds some 4 hours of two robots at
+/// 30 fps; the frames parsed from it take a few times as much memory.
+pub const MAX_READINGS_BYTES: u64 = 256 << 20;
+
+/// Reads the UTF-8 text of `path`, at most `cap` bytes; `what` names the
+/// kind of file in the error ("rig", "readings", ...).
+///
+/// # Errors
+/// When the file cannot be opened or read, is longer than `cap` (the error
+/// names the file and the cap), or is not UTF-8.
+pub fn read_text(path: &Path, cap: u64, what: &'static str) -> Result<String> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    // A regular file too long is refused unread; a device or pipe is read up to the cap.
+    if file.metadata().is_ok_and(|m| m.is_file() && m.len() > cap) {
+        return Err(Error::TooLarge { path: path.to_path_buf(), cap, what });
+    }
+    let mut bytes = Vec::new();
+    file.take(cap.saturating_add(1)).read_to_end(&mut bytes).map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > cap {
+        return Err(Error::TooLarge { path: path.to_path_buf(), cap, what });
+    }
+    String::from_utf8(bytes)
+        .map_err(|_| Error::io(path, std::io::Error::new(std::io::ErrorKind::InvalidData, "stream did not contain valid UTF-8")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_endless_file_stops_at_the_cap_with_its_name() {
+        let e = read_text(Path::new("/dev/zero"), 1 << 20, "rig").unwrap_err().to_string();
+        assert!(e.contains("/dev/zero") && e.contains("1 MiB") && e.contains("rig"), "{e}");
+    }
+
+    #[test]
+    fn files_up_to_the_cap_are_read_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.json");
+        std::fs::write(&path, "0123456789").unwrap();
+        assert_eq!(read_text(&path, 10, "rig").unwrap(), "0123456789");
+        assert!(matches!(read_text(&path, 9, "rig"), Err(Error::TooLarge { cap: 9, .. })));
+        std::fs::write(&path, [0xff, 0xfe]).unwrap();
+        assert!(read_text(&path, 10, "rig").unwrap_err().to_string().contains("UTF-8"));
+        assert!(read_text(&dir.path().join("none"), 10, "rig").unwrap_err().to_string().contains("none"));
+    }
+}
