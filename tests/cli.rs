@@ -189,3 +189,85 @@ fn absurd_limits_and_a_full_stdout_are_errors_not_panics() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("standard output") && !err.contains("panicked"), "{err}");
 }
+
+/// Issue 15, crash 5: a board too large to print is refused with the limit
+/// before any page is drawn (200 x 200 corners once asked for 14 GB), and a
+/// page too large to rasterise says which dpi fits; SVG has no pixels.
+#[test]
+fn boards_too_large_to_print_are_refused_with_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    for ext in ["png", "pdf"] {
+        let out = dir.path().join(format!("board.{ext}"));
+        let err = fails(&["print", "--board", "chessboard:200x200:0.025", "--out", s(&out)]);
+        assert!(err.contains("chessboard:200x200:0.025") && err.contains("at most 100 x 100 inner corners"), "{err}");
+        let err = fails(&["print", "--board", "chessboard:30x20:0.025", "--out", s(&out)]);
+        assert!(err.contains("19488x13583 pixels at 600 dpi") && err.contains("492 dpi or less"), "{err}");
+        assert!(!out.exists(), "{ext} written");
+    }
+    let err = fails(&["print", "--board", "charuco:5x7:1:0.5", "--out", s(&dir.path().join("c.pdf"))]);
+    assert!(err.contains("at most 3 m a side"), "{err}");
+    let svg = dir.path().join("board.svg");
+    ok(&["print", "--board", "chessboard:30x20:0.025", "--out", s(&svg)]);
+    assert!(std::fs::read_to_string(&svg).unwrap().matches("<rect").count() > 31 * 21 / 2);
+}
+
+/// Issue 15, crash 6 and runaway 7: the time limit holds to the end of a
+/// search, the re-verification of its sequence included (all K = 65536
+/// windows of a (16,1)-sequence: 9.6 s at a 0.5 s limit before), and so
+/// does the exact search on a large graph; checking that codebook takes no
+/// all-pairs scan (36 s before), nor does building one of its single
+/// sequence (an 8 GiB distance matrix before), while two such sequences
+/// are refused with the phasing limit instead of that matrix.
+#[test]
+fn time_limits_hold_and_long_sequences_are_checked_or_refused_quickly() {
+    let dir = tempfile::tempdir().unwrap();
+    let book = dir.path().join("16-1.json");
+    let quick = |what: &str, started: std::time::Instant| {
+        let took = started.elapsed().as_secs_f64();
+        assert!(took < 3.0, "{what} took {took:.1} s");
+    };
+    let started = std::time::Instant::now();
+    let stdout = ok(&["sequence", "search", "--n", "16", "--d", "1", "--time-limit", "0.5", "--out", s(&book)]);
+    quick("search (16,1)", started);
+    assert!(stdout.contains("length 65536 (delta 1)"), "{stdout}");
+    let started = std::time::Instant::now();
+    let stdout = ok(&["codebook", "check", s(&book)]);
+    quick("codebook check", started);
+    assert!(stdout.contains("K=65536") && stdout.contains("min distance 1"), "{stdout}");
+    let started = std::time::Instant::now();
+    let out = codewheel(&["sequence", "search", "--n", "16", "--d", "2", "--method", "exact", "--time-limit", "0.5"]);
+    quick("exact (16,2)", started);
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
+
+    let again = dir.path().join("again.json");
+    let started = std::time::Instant::now();
+    ok(&["codebook", "build", "--sequence", s(&book), "--window", "16", "--out", s(&again)]);
+    quick("building one sequence", started);
+    assert_eq!(Codebook::load(&again).unwrap().min_distance(), 1);
+    let err = fails(&["codebook", "build", "--sequence", s(&book), "--sequence", s(&book), "--window", "16", "--out", s(&again)]);
+    assert!(err.contains("length 65536") && err.contains("at most 4096"), "{err}");
+}
+
+/// Issue 15, runaway 9: an endless input (`/dev/zero`) as rig, calibration,
+/// codebook, sequence list, scene or readings is refused at its cap, with
+/// the file's name, not read until memory runs out.
+#[test]
+fn endless_inputs_are_refused_at_their_cap() {
+    let (rig, calib, video) = (root("fixtures/demo/rig.json"), root("calib/sim-640x480.yaml"), root("fixtures/demo/demo.mp4"));
+    let dir = tempfile::tempdir().unwrap();
+    let (out, converted, truth) = (dir.path().join("out.jsonl"), dir.path().join("rig.json"), root("fixtures/demo/truth.jsonl"));
+    let z = "/dev/zero";
+    let cases: [(&[&str], &str); 7] = [
+        (&["read", s(&video), "--rig", z, "--calib", s(&calib), "--out", s(&out)], "16 MiB, the most read of a rig file"),
+        (&["read", s(&video), "--rig", s(&rig), "--calib", z, "--out", s(&out)], "16 MiB, the most read of a calibration file"),
+        (&["codebook", "check", z], "16 MiB, the most read of a codebook file"),
+        (&["codebook", "build", "--sequence", z, "--window", "8", "--out", s(&out)], "16 MiB, the most read of a sequence file"),
+        (&["simulate", "--rig", s(&rig), "--calib", s(&calib), "--scene", z, "--frames", "1", "--out", s(dir.path())], "of a scene file"),
+        (&["compare", s(&truth), z], "256 MiB, the most read of a JSON Lines file"),
+        (&["rig", "convert-frame", z, "--out", s(&converted)], "the most read of a rig file"),
+    ];
+    for (args, expect) in cases {
+        let err = fails(args);
+        assert!(err.contains("/dev/zero: larger than") && err.contains(expect), "{args:?}: {err}");
+    }
+}

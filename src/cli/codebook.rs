@@ -88,7 +88,7 @@ fn load_sequences(values: &[String], q: u8) -> Result<Vec<Sequence>> {
             continue;
         }
         let path = Path::new(v);
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read sequence file {v}"))?;
+        let text = codewheel::files::read_text(path, codewheel::files::MAX_INPUT_BYTES, "sequence")?;
         if text.trim_start().starts_with('{') {
             let book = Codebook::from_json(&text, path)?;
             out.extend(book.sequences().iter().cloned());
@@ -138,7 +138,11 @@ fn codebook_build(a: BuildArgs) -> Result<()> {
         "phased {} sequences in {:.3} s{}: phases {:?}, min distance {}, std dev {:.3}",
         book.strips(),
         started.elapsed().as_secs_f64(),
-        if phasing.exhaustive { " (exhaustive)" } else { " (coordinate ascent, not exhaustive)" },
+        match (phasing.exhaustive, phasing.phases.len() > 3) {
+            (true, _) => " (exhaustive)",
+            (false, true) => " (coordinate ascent, not exhaustive)",
+            (false, false) => " (stopped at the time limit, not exhaustive)",
+        },
         phasing.phases,
         phasing.min_distance,
         phasing.std_dev
