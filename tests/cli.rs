@@ -222,9 +222,12 @@ fn boards_too_large_to_print_are_refused_with_the_limit() {
 fn time_limits_hold_and_long_sequences_are_checked_or_refused_quickly() {
     let dir = tempfile::tempdir().unwrap();
     let book = dir.path().join("16-1.json");
+    // A functional bound, not a speed measurement: each of these took 9.6 s
+    // to minutes before (a check outside the limit, an all-pairs scan) and
+    // takes about a second now; 8 s leaves room for a loaded CI machine.
     let quick = |what: &str, started: std::time::Instant| {
         let took = started.elapsed().as_secs_f64();
-        assert!(took < 3.0, "{what} took {took:.1} s");
+        assert!(took < 8.0, "{what} took {took:.1} s");
     };
     let started = std::time::Instant::now();
     let stdout = ok(&["sequence", "search", "--n", "16", "--d", "1", "--time-limit", "0.5", "--out", s(&book)]);
