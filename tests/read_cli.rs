@@ -117,6 +117,18 @@ fn bad_inputs_fail_clearly() {
     if !out.status.success() {
         assert!(err.contains("cut.mp4"), "{err}");
     }
+    // Flags that would do nothing, said so.
+    let mut zero = base(s(&root("fixtures/demo/demo.mp4")), &rig, &calib);
+    zero.extend(["--max-frames".into(), "0".into()]);
+    let err = run(zero);
+    assert!(err.contains("--max-frames 0 would read nothing"), "{err}");
+    let mut port0 = base(s(&root("fixtures/demo/demo.mp4")), &rig, &calib);
+    port0.extend(["--udp".into(), "127.0.0.1:0".into()]);
+    let err = run(port0);
+    assert!(err.contains("port 0"), "{err}");
+    let err =
+        fails(&["compare", s(&root("fixtures/demo/truth.jsonl")), s(&root("fixtures/demo/readings.jsonl")), "--tolerance-bits", "inf"]);
+    assert!(err.contains("--tolerance-bits inf must be a finite number"), "{err}");
     // A file that is not an image.
     let txt = dir.path().join("notes.png");
     std::fs::write(&txt, "hello").unwrap();

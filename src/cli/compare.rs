@@ -27,7 +27,7 @@ pub struct CompareArgs {
 
 pub fn run(a: CompareArgs) -> Result<()> {
     if !(a.tolerance_bits >= 0.0 && a.tolerance_bits.is_finite()) {
-        bail!("--tolerance-bits must not be negative");
+        bail!("--tolerance-bits {} must be a finite number of bits >= 0", a.tolerance_bits);
     }
     let truth = read_json_lines(&a.truth)?;
     let readings = read_json_lines(&a.readings)?;

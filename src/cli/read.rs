@@ -121,6 +121,9 @@ pub fn tree_path(rel: &str) -> PathBuf {
 }
 
 pub fn run(a: ReadArgs) -> Result<()> {
+    if a.max_frames == Some(0) {
+        bail!("--max-frames 0 would read nothing: give at least 1, or leave it out to read every frame");
+    }
     let demo = a.input.is_none();
     let input_spec = a.input.clone().unwrap_or_else(|| tree_path("fixtures/demo/demo.mp4").to_string_lossy().into_owned());
     let rig_path = match (&a.rig, demo) {

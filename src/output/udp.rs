@@ -25,6 +25,9 @@ impl UdpSender {
             .map_err(|e| bad(format!("not a HOST:PORT address ({e})")))?
             .next()
             .ok_or_else(|| bad("the host has no address".into()))?;
+        if target.port() == 0 {
+            return Err(bad("port 0 is no destination: give the port the receiver listens on".into()));
+        }
         let local = if target.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" };
         let socket = UdpSocket::bind(local).map_err(|e| bad(format!("cannot open a UDP socket ({e})")))?;
         Ok(UdpSender { socket, target, warned: false })
