@@ -13,7 +13,7 @@ fn a_printed_tag_reads_back_with_its_printed_top_left_as_corner_0() {
     let dir = tempfile::tempdir().unwrap();
     let (svg, pdf, png) = (dir.path().join("t.svg"), dir.path().join("t.pdf"), dir.path().join("t.png"));
     let out = ok(&["print", "--tag", "4", "--size", "0.04", "--out", s(&svg), "--out", s(&pdf), "--out", s(&png), "--dpi", "300"]);
-    assert!(out.contains("tag 4") && out.contains("40.0 mm"), "{out}");
+    assert!(out.contains("id 4") && out.contains("40.0 mm"), "{out}");
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.contains("tag36h11 id 4") && text.contains("x right, y up"));
     assert!(std::fs::read(&pdf).unwrap().starts_with(b"%PDF-"));

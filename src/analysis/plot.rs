@@ -82,9 +82,22 @@ where
         .y_label_area_size(60)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(plot_err)?;
+    // Counts (every y a whole number) are labelled as whole numbers, and
+    // ticks between them are left blank rather than read "2.5".
+    let counts = chart.series.iter().flat_map(|s| &s.points).all(|p| p.1.fract() == 0.0);
+    let y_format = move |v: &f64| {
+        if !counts {
+            format!("{v}")
+        } else if (v - v.round()).abs() < 1e-9 {
+            format!("{v:.0}")
+        } else {
+            String::new()
+        }
+    };
     c.configure_mesh()
         .x_desc(chart.x_label.as_str())
         .y_desc(chart.y_label.as_str())
+        .y_label_formatter(&y_format)
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .draw()
@@ -99,15 +112,45 @@ where
             c.draw_series(points.iter().map(|&p| Circle::new(p, 3, colour.filled()))).map_err(plot_err)?;
         }
     }
-    c.configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::LowerLeft)
-        .draw()
-        .map_err(plot_err)?;
+    // One curve needs no legend (the title names it); several get one in
+    // the corner their points crowd least.
+    if chart.series.len() > 1 {
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(legend_corner(chart))
+            .draw()
+            .map_err(plot_err)?;
+    }
     root.present().map_err(plot_err)?;
     Ok(())
+}
+
+/// The corner of the plot whose box (a third of the width, a quarter of the
+/// height, about the legend's size) holds the fewest of the curves' points,
+/// first of upper left, upper right, lower left, lower right on a tie.
+fn legend_corner(chart: &Chart) -> SeriesLabelPosition {
+    let (x0, x1) = chart.x_range;
+    let (y0, y1) = chart.y_range;
+    let unit = |v: f64, lo: f64, hi: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
+    let points: Vec<(f64, f64)> = chart.series.iter().flat_map(|s| &s.points).map(|&(x, y)| (unit(x, x0, x1), unit(y, y0, y1))).collect();
+    let crowd = |left: bool, upper: bool| {
+        points
+            .iter()
+            .filter(|&&(u, _)| if left { u <= 1.0 / 3.0 } else { u >= 2.0 / 3.0 })
+            .filter(|&&(_, v)| if upper { v >= 0.75 } else { v <= 0.25 })
+            .count()
+    };
+    [
+        (crowd(true, true), SeriesLabelPosition::UpperLeft),
+        (crowd(false, true), SeriesLabelPosition::UpperRight),
+        (crowd(true, false), SeriesLabelPosition::LowerLeft),
+        (crowd(false, false), SeriesLabelPosition::LowerRight),
+    ]
+    .into_iter()
+    .min_by_key(|(n, _)| *n)
+    .map_or(SeriesLabelPosition::UpperLeft, |(_, p)| p)
 }
 
 /// The chart as an SVG document.
@@ -172,6 +215,47 @@ mod tests {
         assert!(s.starts_with("<svg"));
         assert!(s.contains("rising") && s.contains("falling") && s.contains("test"));
         assert!(s.matches("<polyline").count() >= 2);
+    }
+
+    #[test]
+    fn the_legend_goes_where_the_curves_are_not() {
+        let mut c = chart();
+        // Both curves start on the left and rise or fall towards the lower right:
+        // the upper right is empty.
+        c.series[0].points = vec![(0.0, 0.5), (1.0, 0.0)];
+        c.series[1].points = vec![(0.0, 0.9), (0.5, 0.2), (1.0, 0.1)];
+        c.series[0].points.extend((0..20).map(|i| (f64::from(i) / 60.0, 0.9)));
+        assert!(matches!(legend_corner(&c), SeriesLabelPosition::UpperRight));
+        c.series[0].points = vec![(0.9, 0.9), (0.95, 0.95), (0.1, 0.9)];
+        c.series[1].points = vec![(0.1, 0.1), (0.9, 0.1)];
+        c.series[0].points.push((0.05, 0.95));
+        // Upper left has two, upper right two, lower left one, lower right one: the first least.
+        assert!(matches!(legend_corner(&c), SeriesLabelPosition::LowerLeft));
+    }
+
+    /// The y axis's tick labels of a chart's SVG (the right-aligned texts).
+    pub(crate) fn y_labels(svg: &str) -> Vec<String> {
+        svg.split("<text")
+            .filter(|t| t.contains("text-anchor=\"end\""))
+            .filter_map(|t| t.split_once('>').map(|(_, rest)| rest.split("</text>").next().unwrap_or("").trim().to_string()))
+            .collect()
+    }
+
+    #[test]
+    fn counts_are_labelled_as_whole_numbers() {
+        let mut c = chart();
+        c.series = vec![Series { label: "bins".into(), points: vec![(0.0, 0.0), (0.5, 25.0), (1.0, 3.0)], colour: 0, dashed: false }];
+        c.y_range = (0.0, 27.5);
+        let s = svg(&c).unwrap();
+        let labels = y_labels(&s);
+        assert!(labels.len() >= 3 && labels.iter().all(|l| !l.contains('.')), "{labels:?}");
+        assert!(labels.contains(&"25".to_string()) || labels.contains(&"20".to_string()), "{labels:?}");
+        // One curve: no legend box with its label.
+        assert!(!s.contains("bins"));
+        // Non-counts keep their decimals.
+        c.y_range = (0.0, 1.0);
+        c.series[0].points = vec![(0.0, 0.25), (1.0, 0.75)];
+        assert!(y_labels(&svg(&c).unwrap()).iter().any(|l| l.contains('.')));
     }
 
     #[test]

@@ -74,8 +74,8 @@ pub fn html(
             count(WheelStatus::LowConfidence),
             count(WheelStatus::NotVisible),
             {
-                let read: Vec<i64> = points.iter().filter_map(|p| p.reading.map(|(_, u)| u.turns)).collect();
-                read.last().zip(read.first()).map_or(0, |(l, f)| l - f)
+                let read: Vec<f64> = points.iter().filter_map(|p| p.reading.map(|(_, u)| u.position)).collect();
+                read.last().zip(read.first()).map_or("none read".to_string(), |(l, f)| format!("{:.3}", (l - f) / std::f64::consts::TAU))
             },
             if aliased.is_empty() { "none".to_string() } else { format!("{} (frames {})", aliased.len(), aliased.iter().take(20).map(|f| f.to_string()).collect::<Vec<_>>().join(", ")) }
         );

@@ -9,8 +9,10 @@
 //! is wide enough, a caption. Three back ends draw the same layout: SVG and
 //! PDF as vector art, PNG rasterised with exact area coverage.
 
+pub mod paper;
 pub mod tag;
 
+pub use paper::{Layout, Paper, Printable};
 pub use tag::TagArtwork;
 
 use crate::codebook::Codebook;
@@ -55,6 +57,7 @@ pub struct Artwork {
     rows: Vec<Vec<f64>>,
     marks: Vec<Rect>,
     caption: Option<String>,
+    spec: String,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -98,18 +101,17 @@ impl Artwork {
                 }
             }
         }
-        let caption = (margin_m >= 2.0 * CAPTION_M).then(|| {
-            format!(
-                "codewheel  {}x({},{}) K={} d={}  R={:.1} mm  w={:.1} mm  s=0 at the left, strip 0 on top",
-                book.strips(),
-                book.window(),
-                book.per_sequence_min_distance().iter().min().copied().unwrap_or(0),
-                book.length(),
-                book.min_distance(),
-                radius_m * 1e3,
-                width_m * 1e3
-            )
-        });
+        let spec = format!(
+            "codewheel  {}x({},{}) K={} d={}  R={:.1} mm  w={:.1} mm  s=0 at the left, strip 0 on top",
+            book.strips(),
+            book.window(),
+            book.per_sequence_min_distance().iter().min().copied().unwrap_or(0),
+            book.length(),
+            book.min_distance(),
+            radius_m * 1e3,
+            width_m * 1e3
+        );
+        let caption = (margin_m >= 2.0 * CAPTION_M).then(|| spec.clone());
         Ok(Artwork {
             page_w: length + 2.0 * margin_m,
             page_h: width_m + 2.0 * margin_m,
@@ -119,6 +121,7 @@ impl Artwork {
             rows,
             marks: rect_marks,
             caption,
+            spec,
         })
     }
 
@@ -158,15 +161,13 @@ impl Artwork {
 
     /// The artwork as SVG, sized in millimetres (true scale when printed at 100%).
     pub fn to_svg(&self) -> String {
+        svg_document(self.page_w, self.page_h, &self.svg_body())
+    }
+
+    /// The SVG elements of [`Artwork::to_svg`], in millimetres.
+    fn svg_body(&self) -> String {
         let mm = |v: f64| v * 1e3;
         let mut s = String::new();
-        let _ = writeln!(
-            s,
-            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.3}mm" height="{h:.3}mm" viewBox="0 0 {w:.4} {h:.4}">"#,
-            w = mm(self.page_w),
-            h = mm(self.page_h)
-        );
-        let _ = writeln!(s, r#"<rect x="0" y="0" width="{:.4}" height="{:.4}" fill="white"/>"#, mm(self.page_w), mm(self.page_h));
         let _ = writeln!(s, r#"<g shape-rendering="crispEdges">"#);
         for (l, i, count, g) in self.runs() {
             let (x, y, bw, bh) = self.bit_rect(l, i);
@@ -195,14 +196,19 @@ impl Artwork {
                 xml_escape(text)
             );
         }
-        s.push_str("</svg>\n");
         s
     }
 
     /// The artwork as a one-page PDF at true scale (vector, Helvetica caption).
     pub fn to_pdf(&self) -> Vec<u8> {
         let pt = |v: f64| v / METRES_PER_INCH * 72.0;
-        let (w, h) = (pt(self.page_w), pt(self.page_h));
+        vector_pdf(pt(self.page_w), pt(self.page_h), &self.pdf_body())
+    }
+
+    /// The PDF operators of [`Artwork::to_pdf`], in points.
+    fn pdf_body(&self) -> String {
+        let pt = |v: f64| v / METRES_PER_INCH * 72.0;
+        let h = pt(self.page_h);
         let mut content = String::new();
         let rect = |c: &mut String, x: f64, y: f64, rw: f64, rh: f64, g: f64| {
             let _ = writeln!(c, "{g:.3} g {:.3} {:.3} {:.3} {:.3} re f", pt(x), h - pt(y + rh), pt(rw), pt(rh));
@@ -224,7 +230,7 @@ impl Artwork {
                 pdf_escape(text)
             );
         }
-        vector_pdf(w, h, &content)
+        content
     }
 
     /// The artwork rasterised at `dpi`: each pixel is the exact area average
@@ -295,6 +301,69 @@ impl Artwork {
     }
 }
 
+impl Printable for Artwork {
+    fn page_m(&self) -> (f64, f64) {
+        self.page_size_m()
+    }
+    fn svg_elements(&self) -> Result<String> {
+        Ok(self.svg_body())
+    }
+    fn pdf_content(&self, _dpi: f64) -> Result<(String, Option<GrayImage>)> {
+        Ok((self.pdf_body(), None))
+    }
+    fn raster(&self, dpi: f64) -> Result<GrayImage> {
+        self.to_png(dpi)
+    }
+    fn spec(&self) -> String {
+        self.spec.clone()
+    }
+    fn splittable(&self) -> bool {
+        true
+    }
+}
+
+/// An SVG document of `w x h` metres, sized in millimetres (true scale at
+/// 100%), white, holding `elements` (drawn in millimetres).
+pub(crate) fn svg_document(w: f64, h: f64, elements: &str) -> String {
+    let (w, h) = (w * 1e3, h * 1e3);
+    format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w:.3}mm\" height=\"{h:.3}mm\" viewBox=\"0 0 {w:.4} {h:.4}\">\n\
+         <rect x=\"0\" y=\"0\" width=\"{w:.4}\" height=\"{h:.4}\" fill=\"white\"/>\n{elements}</svg>\n"
+    )
+}
+
+/// Draws black text onto a grey `img` at `px` pixels a metre: each
+/// `(x, y, size, text)` with its baseline's left end at `(x, y)` metres
+/// (the compiled-in DejaVu font, sized by its em).
+///
+/// # Errors
+/// When plotters fails to draw.
+pub(crate) fn draw_texts(img: &mut GrayImage, px: f64, texts: &[(f64, f64, f64, &str)]) -> Result<()> {
+    use plotters::prelude::*;
+    use plotters::style::text_anchor::{HPos, Pos, VPos};
+    if texts.is_empty() {
+        return Ok(());
+    }
+    crate::analysis::plot::register_font();
+    let failed = |e: &dyn std::fmt::Display| Error::InvalidParameter(format!("drawing the page's text failed: {e}"));
+    let (w, h) = img.dimensions();
+    let mut rgb = vec![255u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        for &(x, y, size, text) in texts {
+            // The font size is the em; Helvetica's and DejaVu's caps are about 0.72 of it.
+            let style = ("sans-serif", size * px).into_font().color(&BLACK).pos(Pos::new(HPos::Left, VPos::Bottom));
+            root.draw(&plotters::element::Text::new(text, ((x * px).round() as i32, (y * px + size * px * 0.2).round() as i32), style))
+                .map_err(|e| failed(&e))?;
+        }
+        root.present().map_err(|e| failed(&e))?;
+    }
+    for (p, c) in img.pixels_mut().zip(rgb.chunks_exact(3)) {
+        p.0[0] = ((u16::from(p.0[0]) * u16::from(c[1])) / 255) as u8;
+    }
+    Ok(())
+}
+
 /// Writes a page to `path` in the format its extension names: `.svg`,
 /// `.pdf`, or `.png` at `dpi` (with its resolution), drawn by the matching
 /// closure.
@@ -339,14 +408,58 @@ pub fn save_page_png(path: &Path, image: &GrayImage, dpi: f64) -> Result<()> {
 /// A one-page PDF of `w x h` points whose page is drawn by `content` (PDF
 /// operators; `/F1` is Helvetica).
 pub(crate) fn vector_pdf(w: f64, h: f64, content: &str) -> Vec<u8> {
-    let objects = [
-        "<< /Type /Catalog /Pages 2 0 R >>".to_string(),
-        "<< /Type /Pages /Kids [3 0 R] /Count 1 >>".to_string(),
-        format!("<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {w:.3} {h:.3}] /Contents 4 0 R /Resources << /Font << /F1 5 0 R >> >> >>"),
-        format!("<< /Length {} >>\nstream\n{content}endstream", content.len()),
-        "<< /Type /Font /Subtype /Type1 /BaseFont /Helvetica >>".to_string(),
+    pdf_document(&[PdfPage { width_pt: w, height_pt: h, content: content.into() }], None)
+}
+
+/// One page of [`pdf_document`]: its size in points and its operators.
+pub(crate) struct PdfPage {
+    pub(crate) width_pt: f64,
+    pub(crate) height_pt: f64,
+    pub(crate) content: String,
+}
+
+/// A PDF of `pages`, which share Helvetica as `/F1` and, when given,
+/// `image` (grey, deflate-compressed) as `/Im1`.
+pub(crate) fn pdf_document(pages: &[PdfPage], image: Option<&GrayImage>) -> Vec<u8> {
+    use std::io::Write as _;
+    // Catalogue, pages, font, the image when there is one, then each page and its content.
+    let first_page = if image.is_some() { 5 } else { 4 };
+    let kids: Vec<String> = (0..pages.len()).map(|i| format!("{} 0 R", first_page + 2 * i)).collect();
+    let mut objects = vec![
+        b"<< /Type /Catalog /Pages 2 0 R >>".to_vec(),
+        format!("<< /Type /Pages /Kids [{}] /Count {} >>", kids.join(" "), pages.len()).into_bytes(),
+        b"<< /Type /Font /Subtype /Type1 /BaseFont /Helvetica >>".to_vec(),
     ];
-    pdf_file(&objects.map(String::into_bytes))
+    if let Some(image) = image {
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::best());
+        // Writing into a Vec cannot fail.
+        let _ = z.write_all(image.as_raw());
+        let data = z.finish().unwrap_or_default();
+        let mut obj = format!(
+            "<< /Type /XObject /Subtype /Image /Width {} /Height {} /ColorSpace /DeviceGray /BitsPerComponent 8 /Filter /FlateDecode /Length {} >>\nstream\n",
+            image.width(),
+            image.height(),
+            data.len()
+        )
+        .into_bytes();
+        obj.extend_from_slice(&data);
+        obj.extend_from_slice(b"\nendstream");
+        objects.push(obj);
+    }
+    let xobjects = if image.is_some() { " /XObject << /Im1 4 0 R >>" } else { "" };
+    for (i, page) in pages.iter().enumerate() {
+        objects.push(
+            format!(
+                "<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {:.3} {:.3}] /Contents {} 0 R /Resources << /Font << /F1 3 0 R >>{xobjects} >> >>",
+                page.width_pt,
+                page.height_pt,
+                first_page + 2 * i + 1
+            )
+            .into_bytes(),
+        );
+        objects.push(format!("<< /Length {} >>\nstream\n{}endstream", page.content.len(), page.content).into_bytes());
+    }
+    pdf_file(&objects)
 }
 
 /// A PDF file of `objects` (numbered from 1; object 1 the catalogue), with
@@ -373,32 +486,14 @@ pub(crate) fn pdf_file(objects: &[Vec<u8>]) -> Vec<u8> {
 /// A one-page PDF of `image` at true scale: `width_m x height_m`, the image
 /// (grey, deflate-compressed) filling the page.
 pub fn image_pdf(image: &GrayImage, width_m: f64, height_m: f64) -> Vec<u8> {
-    use std::io::Write as _;
     let pt = |v: f64| v / METRES_PER_INCH * 72.0;
     let (w, h) = (pt(width_m), pt(height_m));
-    let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::best());
-    // Writing into a Vec cannot fail.
-    let _ = z.write_all(image.as_raw());
-    let data = z.finish().unwrap_or_default();
-    let content = format!("q {w:.3} 0 0 {h:.3} 0 0 cm /Im1 Do Q\n");
-    let mut image_obj = format!(
-        "<< /Type /XObject /Subtype /Image /Width {} /Height {} /ColorSpace /DeviceGray /BitsPerComponent 8 /Filter /FlateDecode /Length {} >>\nstream\n",
-        image.width(),
-        image.height(),
-        data.len()
-    )
-    .into_bytes();
-    image_obj.extend_from_slice(&data);
-    image_obj.extend_from_slice(b"\nendstream");
-    let objects = [
-        b"<< /Type /Catalog /Pages 2 0 R >>".to_vec(),
-        b"<< /Type /Pages /Kids [3 0 R] /Count 1 >>".to_vec(),
-        format!("<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {w:.3} {h:.3}] /Contents 4 0 R /Resources << /XObject << /Im1 5 0 R >> >> >>")
-            .into_bytes(),
-        format!("<< /Length {} >>\nstream\n{content}endstream", content.len()).into_bytes(),
-        image_obj,
-    ];
-    pdf_file(&objects)
+    pdf_document(&[PdfPage { width_pt: w, height_pt: h, content: image_pdf_content(w, h) }], Some(image))
+}
+
+/// The operators that draw `/Im1` over a `w x h` point page.
+pub(crate) fn image_pdf_content(w: f64, h: f64) -> String {
+    format!("q {w:.3} 0 0 {h:.3} 0 0 cm /Im1 Do Q\n")
 }
 
 fn q_max(book: &Codebook) -> u8 {

@@ -57,6 +57,8 @@ pub struct TagArtwork {
     page_w: f64,
     page_h: f64,
     shapes: Vec<Shape>,
+    id: i32,
+    size_m: f64,
 }
 
 impl TagArtwork {
@@ -121,7 +123,7 @@ impl TagArtwork {
             size: TEXT_M * 0.85,
             text: "print at 100% (no fitting); measure the black square".into(),
         });
-        Ok(TagArtwork { page_w, page_h, shapes })
+        Ok(TagArtwork { page_w, page_h, shapes, id, size_m })
     }
 
     /// The page size `(width, height)` in metres.
@@ -131,11 +133,13 @@ impl TagArtwork {
 
     /// The page as SVG, sized in millimetres (true scale when printed at 100%).
     pub fn to_svg(&self) -> String {
+        super::svg_document(self.page_w, self.page_h, &self.svg_body())
+    }
+
+    /// The SVG elements of [`TagArtwork::to_svg`], in millimetres.
+    fn svg_body(&self) -> String {
         let mm = |v: f64| v * 1e3;
         let mut s = String::new();
-        let (w, h) = (mm(self.page_w), mm(self.page_h));
-        let _ = writeln!(s, r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.3}mm" height="{h:.3}mm" viewBox="0 0 {w:.4} {h:.4}">"#);
-        let _ = writeln!(s, r#"<rect x="0" y="0" width="{w:.4}" height="{h:.4}" fill="white"/>"#);
         let _ = writeln!(s, r#"<g shape-rendering="crispEdges">"#);
         for shape in &self.shapes {
             match shape {
@@ -173,14 +177,20 @@ impl TagArtwork {
                 }
             }
         }
-        s.push_str("</g>\n</svg>\n");
+        s.push_str("</g>\n");
         s
     }
 
     /// The page as a one-page PDF at true scale (vector, Helvetica text).
     pub fn to_pdf(&self) -> Vec<u8> {
         let pt = |v: f64| v / METRES_PER_INCH * 72.0;
-        let (w, h) = (pt(self.page_w), pt(self.page_h));
+        super::vector_pdf(pt(self.page_w), pt(self.page_h), &self.pdf_body())
+    }
+
+    /// The PDF operators of [`TagArtwork::to_pdf`], in points.
+    fn pdf_body(&self) -> String {
+        let pt = |v: f64| v / METRES_PER_INCH * 72.0;
+        let h = pt(self.page_h);
         // The rectangles (all black) as one path filled once: renderers that
         // anti-alias each fill apart would show hairlines between cells.
         let mut c = String::from("0 g\n");
@@ -210,7 +220,7 @@ impl TagArtwork {
                 }
             }
         }
-        super::vector_pdf(w, h, &c)
+        c
     }
 
     /// The page rasterised at `dpi`: rectangles with exact area coverage,
@@ -278,31 +288,15 @@ impl TagArtwork {
 
     /// Draws the text shapes onto `img` (at `px` pixels a metre).
     fn draw_text(&self, img: &mut GrayImage, px: f64) -> Result<()> {
-        use plotters::prelude::*;
-        use plotters::style::text_anchor::{HPos, Pos, VPos};
-        crate::analysis::plot::register_font();
-        let (w, h) = img.dimensions();
-        let mut rgb = vec![255u8; w as usize * h as usize * 3];
-        {
-            let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-            for shape in &self.shapes {
-                if let Shape::Text { x, y, size, text } = shape {
-                    // The font size is the em; Helvetica's and DejaVu's caps are about 0.72 of it.
-                    let style = ("sans-serif", size * px).into_font().color(&BLACK).pos(Pos::new(HPos::Left, VPos::Bottom));
-                    root.draw(&plotters::element::Text::new(
-                        text.as_str(),
-                        ((x * px).round() as i32, (y * px + size * px * 0.2).round() as i32),
-                        style,
-                    ))
-                    .map_err(|e| Error::InvalidParameter(format!("drawing the tag's caption failed: {e}")))?;
-                }
-            }
-            root.present().map_err(|e| Error::InvalidParameter(format!("drawing the tag's caption failed: {e}")))?;
-        }
-        for (p, c) in img.pixels_mut().zip(rgb.chunks_exact(3)) {
-            p.0[0] = ((u16::from(p.0[0]) * u16::from(c[1])) / 255) as u8;
-        }
-        Ok(())
+        let texts: Vec<(f64, f64, f64, &str)> = self
+            .shapes
+            .iter()
+            .filter_map(|s| match s {
+                Shape::Text { x, y, size, text } => Some((*x, *y, *size, text.as_str())),
+                _ => None,
+            })
+            .collect();
+        super::draw_texts(img, px, &texts)
     }
 
     /// Writes the page to `path` in the format its extension names
@@ -312,6 +306,24 @@ impl TagArtwork {
     /// On an unknown extension or a failed write.
     pub fn save(&self, path: &Path, dpi: f64) -> Result<()> {
         super::save_page(path, dpi, || Ok(self.to_svg()), || Ok(self.to_pdf()), || self.to_png(dpi))
+    }
+}
+
+impl super::Printable for TagArtwork {
+    fn page_m(&self) -> (f64, f64) {
+        self.page_size_m()
+    }
+    fn svg_elements(&self) -> Result<String> {
+        Ok(self.svg_body())
+    }
+    fn pdf_content(&self, _dpi: f64) -> Result<(String, Option<GrayImage>)> {
+        Ok((self.pdf_body(), None))
+    }
+    fn raster(&self, dpi: f64) -> Result<GrayImage> {
+        self.to_png(dpi)
+    }
+    fn spec(&self) -> String {
+        format!("AprilTag tag36h11 id {}, {:.1} mm", self.id, self.size_m * 1e3)
     }
 }
 

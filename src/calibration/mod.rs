@@ -256,9 +256,14 @@ impl Board {
         let Board::Chessboard { cols, rows, square } = *self else {
             return Err(Error::InvalidParameter("a ChArUco board prints as PDF or PNG, not SVG".into()));
         };
-        let mm = |v: f64| v * 1e3;
         let (pw, ph) = self.page_m();
-        let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{:.3}mm\" height=\"{:.3}mm\" viewBox=\"0 0 {:.4} {:.4}\">\n<rect x=\"0\" y=\"0\" width=\"{:.4}\" height=\"{:.4}\" fill=\"white\"/>\n<g shape-rendering=\"crispEdges\" fill=\"black\">\n", mm(pw), mm(ph), mm(pw), mm(ph), mm(pw), mm(ph));
+        Ok(crate::artwork::svg_document(pw, ph, &self.svg_squares(cols, rows, square)))
+    }
+
+    /// A chessboard's black squares as SVG rectangles, in millimetres.
+    fn svg_squares(&self, cols: usize, rows: usize, square: f64) -> String {
+        let mm = |v: f64| v * 1e3;
+        let mut svg = "<g shape-rendering=\"crispEdges\" fill=\"black\">\n".to_string();
         for j in 0..=rows {
             for i in 0..=cols {
                 if (i + j) % 2 == 0 {
@@ -272,8 +277,8 @@ impl Board {
                 }
             }
         }
-        svg += "</g>\n</svg>\n";
-        Ok(svg)
+        svg += "</g>\n";
+        svg
     }
 
     /// Writes the page to `path` in the format its extension names (`.svg`
@@ -290,6 +295,42 @@ impl Board {
             || Ok(crate::artwork::image_pdf(&self.page_image(dpi)?, pw, ph)),
             || self.page_image(dpi),
         )
+    }
+
+    /// The board's spec, as `--board` takes it (`chessboard:9x6:0.025`).
+    pub fn spec(&self) -> String {
+        match *self {
+            Board::Chessboard { cols, rows, square } => format!("chessboard:{cols}x{rows}:{square}"),
+            Board::Charuco { cols, rows, square, marker } => format!("charuco:{cols}x{rows}:{square}:{marker}"),
+        }
+    }
+
+    /// The board with its squares (and markers) shrunk so that its page fits
+    /// `paper`, the square rounded down to a tenth of a millimetre; the board
+    /// itself when it fits already.
+    ///
+    /// # Errors
+    /// When even a 2 mm square would not fit.
+    pub fn shrunk_to_fit(&self, paper: &crate::artwork::Paper) -> Result<Board> {
+        let (w, h) = self.page_m();
+        if paper.fits(w, h) {
+            return Ok(self.clone());
+        }
+        let square = ((self.square() * paper.fit_scale(w, h)) * 1e4).floor() / 1e4;
+        if square < 0.002 {
+            return Err(Error::InvalidParameter(format!(
+                "board {}: its squares would be under 2 mm to fit {}",
+                self.spec(),
+                paper.describe_area()
+            )));
+        }
+        let scale = square / self.square();
+        Ok(match *self {
+            Board::Chessboard { cols, rows, .. } => Board::Chessboard { cols, rows, square },
+            Board::Charuco { cols, rows, marker, .. } => {
+                Board::Charuco { cols, rows, square, marker: (marker * scale * 1e5).floor() / 1e5 }
+            }
+        })
     }
 
     /// Where the board's corners are in a grey `image`: (index into
@@ -343,6 +384,29 @@ impl Board {
                 Ok(Some(ids.iter().zip(corners.iter()).map(|(id, p)| (id as usize, [f64::from(p.x), f64::from(p.y)])).collect()))
             }
         }
+    }
+}
+
+impl crate::artwork::Printable for Board {
+    fn page_m(&self) -> (f64, f64) {
+        Board::page_m(self)
+    }
+    fn svg_elements(&self) -> Result<String> {
+        let Board::Chessboard { cols, rows, square } = *self else {
+            return Err(Error::InvalidParameter("a ChArUco board prints as PDF or PNG, not SVG".into()));
+        };
+        Ok(self.svg_squares(cols, rows, square))
+    }
+    fn pdf_content(&self, dpi: f64) -> Result<(String, Option<image::GrayImage>)> {
+        let pt = |v: f64| v / 0.0254 * 72.0;
+        let (pw, ph) = Board::page_m(self);
+        Ok((crate::artwork::image_pdf_content(pt(pw), pt(ph)), Some(self.page_image(dpi)?)))
+    }
+    fn raster(&self, dpi: f64) -> Result<image::GrayImage> {
+        self.page_image(dpi)
+    }
+    fn spec(&self) -> String {
+        format!("calibration board {} (calibrate --board {})", self.spec(), self.spec())
     }
 }
 

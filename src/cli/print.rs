@@ -2,7 +2,7 @@
 
 use anyhow::{bail, Result};
 use clap::Args;
-use codewheel::artwork::{Artwork, ArtworkConfig, DEFAULT_DPI, DEFAULT_MARGIN_M};
+use codewheel::artwork::{Artwork, ArtworkConfig, Layout, Paper, Printable, DEFAULT_DPI, DEFAULT_MARGIN_M};
 use codewheel::codebook::Codebook;
 use std::path::PathBuf;
 
@@ -40,37 +40,98 @@ pub struct PrintArgs {
     /// Resolution of PNG output.
     #[arg(long, default_value_t = DEFAULT_DPI)]
     dpi: f64,
+    /// Print on sheets of this paper: a3, a4, a5, letter, legal, tabloid or
+    /// WIDTHxHEIGHT in mm. A page that fits is centred on one sheet; a tread
+    /// strip longer than the sheet is cut into overlapping pieces with
+    /// numbered joint marks; a tag or board that does not fit is refused.
+    /// Every sheet has a 100 mm scale bar and the spec. PDF writes one file
+    /// of all sheets; SVG and PNG a file a sheet (NAME-1.svg, ...). Without
+    /// it, the page is the artwork's own size (for roll printers and plotters).
+    #[arg(long)]
+    paper: Option<Paper>,
+    /// With --paper: shrink a board's squares (to a tenth of a millimetre)
+    /// until it fits; the new square size is printed and written on the sheet.
+    #[arg(long, requires = "paper", requires = "board")]
+    shrink: bool,
     /// Output files; the extension picks the format (.svg, .pdf, .png). Repeatable.
     #[arg(long, required = true)]
     out: Vec<PathBuf>,
 }
 
-pub fn run(a: PrintArgs) -> Result<()> {
-    let outputs: Vec<&std::path::Path> = a.out.iter().map(PathBuf::as_path).collect();
-    super::refuse_overwrite(&a.codebook.iter().map(PathBuf::as_path).collect::<Vec<_>>(), &outputs)?;
-    if let (Some(id), Some(size)) = (a.tag, a.size) {
-        let art = codewheel::artwork::TagArtwork::new(id, size)?;
-        let (w, h) = art.page_size_m();
-        for out in &a.out {
-            art.save(out, a.dpi)?;
+/// The papers a bare page is checked against, so that the user hears when
+/// it will not print on an office printer.
+const OFFICE_PAPERS: [&str; 2] = ["a4", "letter"];
+
+/// Writes `art` to every output, on `paper` when given (else by `bare`, at
+/// the artwork's own size), and says what was written and at what size.
+fn write_all(
+    art: &dyn Printable,
+    paper: Option<&Paper>,
+    outs: &[PathBuf],
+    dpi: f64,
+    bare: impl Fn(&std::path::Path) -> Result<()>,
+) -> Result<()> {
+    let (w, h) = art.page_m();
+    let Some(paper) = paper else {
+        for out in outs {
+            bare(out)?;
+            outln!("wrote {} ({}; page {:.1} x {:.1} mm; print at 100%, no fitting)", out.display(), art.spec(), w * 1e3, h * 1e3);
+        }
+        let misfits: Vec<Paper> = OFFICE_PAPERS.iter().filter_map(|p| p.parse::<Paper>().ok()).filter(|p| !p.fits(w, h)).collect();
+        if !misfits.is_empty() {
+            let names: Vec<&str> = misfits.iter().map(|p| p.name.as_str()).collect();
             outln!(
-                "wrote {} (tag {id}, {:.1} mm; page {:.1} x {:.1} mm; print at 100%, no fitting)",
-                out.display(),
-                size * 1e3,
-                w * 1e3,
-                h * 1e3
+                "note: the page does not fit the printable area of {}: use --paper {} to print it on such sheets",
+                names.join(" or "),
+                OFFICE_PAPERS.join("|")
             );
         }
         return Ok(());
+    };
+    let layout = Layout::new(art, paper).map_err(|e| {
+        let hint = if art.spec().starts_with("calibration board") { "; --shrink shrinks the squares to fit" } else { "" };
+        anyhow::anyhow!("{e}{hint}")
+    })?;
+    for out in outs {
+        let files = layout.save(out, dpi)?;
+        let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+        outln!(
+            "wrote {} ({} sheet{} of {}, {} piece{}; print at 100%, no fitting, and check the 100 mm scale bar)",
+            names.join(", "),
+            layout.sheets.len(),
+            if layout.sheets.len() == 1 { "" } else { "s" },
+            paper.name,
+            layout.pieces,
+            if layout.pieces == 1 { "" } else { "s" }
+        );
+    }
+    Ok(())
+}
+
+pub fn run(a: PrintArgs) -> Result<()> {
+    let outputs: Vec<&std::path::Path> = a.out.iter().map(PathBuf::as_path).collect();
+    super::refuse_overwrite(&a.codebook.iter().map(PathBuf::as_path).collect::<Vec<_>>(), &outputs)?;
+    let paper = a.paper.as_ref();
+    if let (Some(id), Some(size)) = (a.tag, a.size) {
+        let art = codewheel::artwork::TagArtwork::new(id, size)?;
+        return write_all(&art, paper, &a.out, a.dpi, |out| Ok(art.save(out, a.dpi)?));
     }
     if let Some(spec) = &a.board {
-        let board: codewheel::calibration::Board = spec.parse()?;
-        for out in &a.out {
-            board.save_page(out, a.dpi)?;
-            let (w, h) = board.page_m();
-            outln!("wrote {} ({:.0} x {:.0} mm; print at 100%, no fitting)", out.display(), w * 1e3, h * 1e3);
+        let mut board: codewheel::calibration::Board = spec.parse()?;
+        if let (true, Some(paper)) = (a.shrink, paper) {
+            let shrunk = board.shrunk_to_fit(paper)?;
+            if shrunk != board {
+                outln!(
+                    "shrunk the squares from {:.1} mm to {:.1} mm to fit {}: calibrate with --board {}",
+                    board.square() * 1e3,
+                    shrunk.square() * 1e3,
+                    paper.name,
+                    shrunk.spec()
+                );
+                board = shrunk;
+            }
         }
-        return Ok(());
+        return write_all(&board, paper, &a.out, a.dpi, |out| Ok(board.save_page(out, a.dpi)?));
     }
     let (Some(codebook), Some(radius), Some(width)) = (&a.codebook, a.radius, a.width) else {
         bail!("a tread strip needs --codebook, --radius and --width")
@@ -78,9 +139,5 @@ pub fn run(a: PrintArgs) -> Result<()> {
     let book = Codebook::load(codebook)?;
     let config = ArtworkConfig { radius_m: radius, width_m: width, margin_m: a.margin, marks: !a.no_marks };
     let art = Artwork::new(&book, &config)?;
-    for out in &a.out {
-        art.save(out, a.dpi)?;
-        outln!("wrote {}", out.display());
-    }
-    Ok(())
+    write_all(&art, paper, &a.out, a.dpi, |out| Ok(art.save(out, a.dpi)?))
 }
