@@ -4,6 +4,8 @@
 # Both install the Debian packages the build needs when they are missing.
 
 APT_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config libapriltag-dev
+# The tests make variable-frame-rate and damaged videos with ffmpeg.
+APT_PACKAGES += ffmpeg
 CARGO ?= cargo
 
 .PHONY: deps build demo test bench lint clean
@@ -12,7 +14,8 @@ deps:
 	@if ! pkg-config --exists opencv4 2>/dev/null || ! command -v clang >/dev/null 2>&1 \
 	    || ! ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1 \
 	    || ! ls /usr/include/opencv4/opencv2/aruco.hpp >/dev/null 2>&1 \
-	    || ! pkg-config --exists apriltag 2>/dev/null; then \
+	    || ! pkg-config --exists apriltag 2>/dev/null \
+	    || ! command -v ffmpeg >/dev/null 2>&1; then \
 	  echo "installing system packages: $(APT_PACKAGES)"; \
 	  SUDO=$$(command -v sudo >/dev/null 2>&1 && [ "$$(id -u)" != 0 ] && echo sudo); \
 	  $$SUDO apt-get update -qq && \

@@ -53,12 +53,52 @@ pub struct Summary {
     pub elapsed: Duration,
     /// What the sinks said when they finished (where their output is).
     pub notes: Vec<String>,
+    /// Frames the source's timestamps say exist but that were not decoded:
+    /// the gaps in the frame numbers ([`crate::source::clock`]).
+    pub missing: u64,
+    /// Where the first gaps are: the time (seconds) of the frame before
+    /// each (at most [`GAPS_LISTED`]).
+    pub gaps_s: Vec<f64>,
+    /// The number of the last frame taken.
+    pub last_frame: Option<u64>,
 }
+
+/// Gaps whose place [`Summary::gaps_s`] keeps.
+pub const GAPS_LISTED: usize = 8;
 
 impl Summary {
     /// Frames per second of the loop.
     pub fn frames_per_second(&self) -> f64 {
         self.frames as f64 / self.elapsed.as_secs_f64().max(1e-9)
+    }
+
+    /// The missing frames in a sentence ("12 frames missing in the source
+    /// (gaps after 0.77 s)"), when there are any.
+    pub fn missing_note(&self) -> Option<String> {
+        if self.missing == 0 {
+            return None;
+        }
+        let mut at: Vec<String> = self.gaps_s.iter().map(|t| format!("{t:.2} s")).collect();
+        if self.gaps_s.len() == GAPS_LISTED {
+            at.push("...".into());
+        }
+        let s = if self.missing == 1 { "" } else { "s" };
+        Some(format!("{} frame{s} missing in the source: its timestamps skip them (gaps after {})", self.missing, at.join(", ")))
+    }
+
+    /// A warning when a stream that states `stated` frames ended before
+    /// them (both the frames read and the last frame's number fall short;
+    /// `None` when it did not, or when the run stopped at `--max-frames`).
+    pub fn short_stream_note(&self, stated: Option<u64>, max_frames: Option<u64>) -> Option<String> {
+        let stated = stated?;
+        let reached = self.last_frame.map_or(0, |f| f + 1);
+        let stopped_early = max_frames.is_some_and(|m| self.frames >= m);
+        (!stopped_early && self.frames < stated && reached < stated).then(|| {
+            format!(
+                "the stream ended at frame {reached} of the {stated} its container states ({} frames read): the rest could not be read (a damaged or truncated file?)",
+                self.frames
+            )
+        })
     }
 }
 
@@ -95,12 +135,24 @@ pub fn run(
     }
     let started = Instant::now();
     let mut summary = Summary::default();
+    let mut last_time = 0.0;
     let result = (|| -> Result<()> {
         for frame in frames {
             if options.max_frames.is_some_and(|m| summary.frames >= m) {
                 break;
             }
             summary.frames += 1;
+            if let Some(w) = &frame.warning {
+                progress.warn(w);
+            }
+            if let Some(last) = summary.last_frame.filter(|&l| frame.index > l + 1) {
+                summary.missing += frame.index - last - 1;
+                if summary.gaps_s.len() < GAPS_LISTED {
+                    summary.gaps_s.push(last_time);
+                }
+            }
+            summary.last_frame = Some(frame.index);
+            last_time = frame.time_s;
             let read = frame.image.and_then(|img| pipeline.process(frame.index, frame.time_s, &img).map(|r| (r, img)));
             let (readings, image) = match read {
                 Ok((r, img)) => (r, Some(img)),

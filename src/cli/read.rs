@@ -15,6 +15,7 @@ use codewheel::pipeline::motion::Exposure;
 use codewheel::pipeline::{Pipeline, PipelineConfig, ReaderOptions, DEFAULT_SAMPLES_PER_BIT};
 use codewheel::read::{Progress, ReadOptions};
 use codewheel::rig::Rig;
+use codewheel::source::clock::{parse_start_time, StartOrigin, Timebase};
 use codewheel::source::{DeviceRequest, Input, Source};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -107,6 +108,14 @@ pub struct ReadArgs {
     /// Also send each frame's readings line as one UDP datagram to HOST:PORT.
     #[arg(long, value_name = "HOST:PORT")]
     udp: Option<String>,
+    /// The wall-clock time of a file's time 0, for the MCAP recording's log
+    /// times and ROS stamps: RFC 3339 (2024-05-01T12:00:00Z,
+    /// 2024-05-01T14:00:00.5+02:00) or Unix seconds (1714564800.5).
+    /// Default: the video's creation time from its container (MP4/MOV,
+    /// Matroska/WebM), else 0 (1970-01-01). A device is stamped with the
+    /// wall clock.
+    #[arg(long, value_name = "RFC3339|UNIX_S")]
+    start_time: Option<String>,
 }
 
 /// A file of the source tree (the committed demo, fixtures, calibrations):
@@ -144,6 +153,10 @@ pub fn run(a: ReadArgs) -> Result<()> {
     let rig = Rig::load(&rig_path)?;
     let input = Input::resolve(&input_spec)?;
     let live = matches!(input, Input::Device(_));
+    let start_time = a.start_time.as_deref().map(parse_start_time).transpose().map_err(|e| anyhow::anyhow!("--start-time {e}"))?;
+    if live && start_time.is_some() {
+        bail!("--start-time is for files: a device's frames are stamped with the wall clock when they were taken");
+    }
     // Frames of a video or a stream follow one another; images need not.
     let reader_name = a.reader.clone().unwrap_or_else(|| if matches!(input, Input::Images(_)) { "blur" } else { "motion" }.to_string());
     let mut reader = ReaderOptions::parse(&reader_name).context("--reader")?;
@@ -176,6 +189,8 @@ pub fn run(a: ReadArgs) -> Result<()> {
         PREFETCH_FRAMES
     });
     let (w, h) = (camera.width, camera.height);
+    let timebase = start_time.map_or_else(|| source.timebase(), |ns| Timebase::new(ns, StartOrigin::Given));
+    let stated_frames = source.len_hint();
     let mut pipe = Pipeline::new(camera, rig, config)?;
     let mut collected = Collect::default();
     let mut sinks: Vec<Box<dyn Sink + '_>> = Vec::new();
@@ -192,7 +207,7 @@ pub fn run(a: ReadArgs) -> Result<()> {
         sinks.push(Box::new(CsvWriter::create(p)?));
     }
     if let Some(p) = &a.mcap {
-        sinks.push(Box::new(McapRecorder::create(p, a.annotate.is_some())?));
+        sinks.push(Box::new(McapRecorder::create(p, a.annotate.is_some())?.with_timebase(timebase)));
     }
     if let Some(addr) = &a.udp {
         sinks.push(Box::new(UdpSender::new(addr).context("--udp")?));
@@ -207,6 +222,9 @@ pub fn run(a: ReadArgs) -> Result<()> {
     let summary = summary?;
     for note in &summary.notes {
         eprintln!("{note}");
+    }
+    if a.mcap.is_some() {
+        eprintln!("MCAP {}", timebase.describe());
     }
     eprintln!(
         "{} frames in {:.2} s ({:.1} frames/s): wheels ok {}, low confidence {}, not visible {}; {} frames skipped",
@@ -234,6 +252,11 @@ pub fn run(a: ReadArgs) -> Result<()> {
         (true, _, None) => ", exposure not found (the wheels moved too little to tell)".into(),
     };
     eprintln!("reader {reader_name}, pose {}{floor}{exposure}", pipe.config().pose);
+    if !live {
+        for note in [summary.missing_note(), summary.short_stream_note(stated_frames, a.max_frames)].into_iter().flatten() {
+            eprintln!("warning: {note}");
+        }
+    }
     if summary.frames == 0 {
         bail!("{input_spec}: no frames");
     }
@@ -244,8 +267,9 @@ pub fn run(a: ReadArgs) -> Result<()> {
         // Every truth frame the run was asked to read (--max-frames stops
         // early): a frame skipped or missing counts as not read, as in
         // `codewheel compare`.
-        let asked = a.max_frames.unwrap_or(u64::MAX);
-        let truth: Vec<FrameReadings> = truth.into_iter().filter(|f| f.frame < asked).collect();
+        let stopped = a.max_frames.is_some_and(|m| summary.frames >= m);
+        let asked = if stopped { summary.last_frame.unwrap_or(0) } else { u64::MAX };
+        let truth: Vec<FrameReadings> = truth.into_iter().filter(|f| f.frame <= asked).collect();
         let scores = compare(&truth, &collected.0, |r, w| wheel_bits(pipe.rig(), r, w), 1.0);
         print_scores(&scores, &tp);
     }

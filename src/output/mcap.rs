@@ -3,18 +3,24 @@
 //! - `/codewheel/joint_states`: `sensor_msgs/msg/JointState` (CDR), a joint
 //!   per wheel read, named `<robot>/<wheel>`, position unwrapped across frames
 //!   ([`crate::output::unwrap`]) so a turning wheel counts its turns, velocity from
-//!   the frame before (NaN when there is none), stamped with the frame time;
+//!   the frame before (NaN when there is none);
 //! - `/codewheel/tags/<robot>`: the tag pose as `geometry_msgs/msg/PoseStamped`
 //!   in frame `camera`, one channel per robot;
 //! - `/codewheel/image_annotated` (when images are given):
 //!   `sensor_msgs/msg/CompressedImage`, JPEG;
 //! - `/codewheel/readings`: the frame's readings line (docs/design.md's schema)
 //!   as `json`, with a JSON Schema attached.
+//!
+//! Every message is logged and stamped (ROS `header.stamp`) at its frame's
+//! wall-clock time ([`Timebase::epoch_ns`]: a live device's wall clock, a
+//! file's start time plus its frame time); the ROS channels carry rosbag2's
+//! `offered_qos_profiles` ([`ros::offered_qos_profiles`]) for `ros2 bag play`.
 
 use crate::error::{Error, Result};
 use crate::output::ros::{self, Time};
 use crate::output::unwrap::Unwrapper;
 use crate::output::FrameReadings;
+use crate::source::clock::Timebase;
 use mcap::records::MessageHeader;
 use nalgebra::{UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
@@ -64,6 +70,11 @@ pub const READINGS_SCHEMA: &str = r#"{
   }
 }"#;
 
+/// The metadata of a ROS channel: rosbag2's QoS profiles.
+fn ros_channel_metadata() -> BTreeMap<String, String> {
+    BTreeMap::from([("offered_qos_profiles".to_string(), ros::offered_qos_profiles())])
+}
+
 /// Writes an MCAP file as frames are read.
 pub struct McapRecorder {
     path: PathBuf,
@@ -76,6 +87,7 @@ pub struct McapRecorder {
     unwrappers: BTreeMap<super::WheelKey, Unwrapper>,
     sequence: u32,
     last_time: u64,
+    timebase: Timebase,
 }
 
 impl McapRecorder {
@@ -88,14 +100,15 @@ impl McapRecorder {
         let file = File::create(path).map_err(|e| Error::io(path, e))?;
         let mut writer = mcap::WriteOptions::new().profile("ros2").create(BufWriter::new(file)).map_err(err)?;
         let none = BTreeMap::new();
+        let qos = ros_channel_metadata();
         let joint_schema = writer.add_schema("sensor_msgs/msg/JointState", "ros2msg", ros::joint_state_schema().as_bytes()).map_err(err)?;
-        let joint_channel = writer.add_channel(joint_schema, JOINT_STATES, "cdr", &none).map_err(err)?;
+        let joint_channel = writer.add_channel(joint_schema, JOINT_STATES, "cdr", &qos).map_err(err)?;
         let pose_schema =
             writer.add_schema("geometry_msgs/msg/PoseStamped", "ros2msg", ros::pose_stamped_schema().as_bytes()).map_err(err)?;
         let image_channel = if images {
             let s =
                 writer.add_schema("sensor_msgs/msg/CompressedImage", "ros2msg", ros::compressed_image_schema().as_bytes()).map_err(err)?;
-            Some(writer.add_channel(s, IMAGE, "cdr", &none).map_err(err)?)
+            Some(writer.add_channel(s, IMAGE, "cdr", &qos).map_err(err)?)
         } else {
             None
         };
@@ -112,7 +125,15 @@ impl McapRecorder {
             unwrappers: BTreeMap::new(),
             sequence: 0,
             last_time: 0,
+            timebase: Timebase::default(),
         })
+    }
+
+    /// Logs and stamps the frames at `timebase`'s wall-clock times (by
+    /// default from the Unix epoch: a frame's time in seconds).
+    pub fn with_timebase(mut self, timebase: Timebase) -> Self {
+        self.timebase = timebase;
+        self
     }
 
     fn err(&self, e: mcap::McapError) -> Error {
@@ -132,8 +153,8 @@ impl McapRecorder {
     /// # Errors
     /// When writing fails.
     pub fn write_frame(&mut self, frame: &FrameReadings, jpeg: Option<&[u8]>) -> Result<()> {
-        let stamp = Time::from_seconds(frame.time_s);
-        let time = stamp.nanos().max(self.last_time);
+        let time = self.timebase.epoch_ns(frame.time_s).max(self.last_time);
+        let stamp = Time::from_nanos(time);
         self.last_time = time;
         let (mut names, mut positions, mut velocities) = (Vec::new(), Vec::new(), Vec::new());
         for r in &frame.robots {
@@ -155,7 +176,7 @@ impl McapRecorder {
                 Some(&c) => c,
                 None => {
                     let topic = format!("{TAGS}/{}", r.name);
-                    let c = self.writer.add_channel(self.pose_schema, &topic, "cdr", &BTreeMap::new()).map_err(|e| self.err(e))?;
+                    let c = self.writer.add_channel(self.pose_schema, &topic, "cdr", &ros_channel_metadata()).map_err(|e| self.err(e))?;
                     self.tag_channels.insert(r.name.clone(), c);
                     c
                 }

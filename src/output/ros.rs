@@ -23,10 +23,33 @@ impl Time {
         Time { sec: (ns / 1_000_000_000).min(i32::MAX as u64) as i32, nanosec: (ns % 1_000_000_000) as u32 }
     }
 
+    /// The stamp of `ns` nanoseconds since the Unix epoch (seconds past
+    /// `i32::MAX`, in 2038, clamp to it).
+    pub fn from_nanos(ns: u64) -> Self {
+        Time { sec: (ns / 1_000_000_000).min(i32::MAX as u64) as i32, nanosec: (ns % 1_000_000_000) as u32 }
+    }
+
     /// Nanoseconds since the epoch of the stamps.
     pub fn nanos(&self) -> u64 {
         self.sec as u64 * 1_000_000_000 + u64::from(self.nanosec)
     }
+}
+
+/// The `offered_qos_profiles` channel metadata rosbag2 writes into MCAP
+/// files (`rosbag2_storage`'s YAML encoding of a list of QoS profiles),
+/// which `ros2 bag play` offers again when it replays the topic: one
+/// profile, keep last 10, reliable, volatile, automatic liveliness, no
+/// deadline, lifespan or lease (0 s: the publisher defaults). The policies
+/// are written as rmw's enum numbers (history 1 keep_last, reliability 1
+/// reliable, durability 2 volatile, liveliness 1 automatic): rosbag2 reads
+/// numbers from every bag version (its MCAP reader takes a file without a
+/// `rosbag2` metadata record as version 2, which it reads as numbers only),
+/// where the names of its version 9 encoding fail in Humble.
+pub fn offered_qos_profiles() -> String {
+    let zero = "\n    sec: 0\n    nsec: 0";
+    format!(
+        "- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n  deadline:{zero}\n  lifespan:{zero}\n  liveliness: 1\n  liveliness_lease_duration:{zero}\n  avoid_ros_namespace_conventions: false\n"
+    )
 }
 
 /// A CDR (little endian) writer.
@@ -187,6 +210,24 @@ mod tests {
         assert_eq!((t.sec, t.nanosec), (12, 250_000_000));
         assert_eq!(t.nanos(), 12_250_000_000);
         assert_eq!(Time::from_seconds(-1.0).nanos(), 0);
+    }
+
+    #[test]
+    fn qos_profiles_are_the_yaml_rosbag2_decodes() {
+        let v: serde_yaml_ng::Value = serde_yaml_ng::from_str(&offered_qos_profiles()).unwrap();
+        let list = v.as_sequence().expect("a list of profiles");
+        assert_eq!(list.len(), 1);
+        let p = &list[0];
+        // The keys rosbag2_storage's decoder reads, each with the type it reads it as.
+        for (key, want) in [("history", 1), ("depth", 10), ("reliability", 1), ("durability", 2), ("liveliness", 1)] {
+            assert_eq!(p[key].as_u64(), Some(want), "{key}");
+        }
+        for key in ["deadline", "lifespan", "liveliness_lease_duration"] {
+            assert_eq!((p[key]["sec"].as_u64(), p[key]["nsec"].as_u64()), (Some(0), Some(0)), "{key}");
+        }
+        assert_eq!(p["avoid_ros_namespace_conventions"].as_bool(), Some(false));
+        assert_eq!(p.as_mapping().map(|m| m.len()), Some(9), "no other keys");
+        assert_eq!(Time::from_nanos(1_714_564_800_250_000_000), Time { sec: 1_714_564_800, nanosec: 250_000_000 });
     }
 
     #[test]

@@ -18,6 +18,12 @@ use std::f64::consts::{PI, TAU};
 /// dropped frame would alias.
 pub const ALIAS_WARNING: f64 = 0.4;
 
+/// Most frame numbers a velocity is taken across: the reading before may be
+/// this many frames back (one frame the source dropped, as in a
+/// variable-frame-rate video), the step being divided by the real time
+/// between the two.
+pub const VELOCITY_MAX_FRAMES: u64 = 2;
+
 /// One unwrapped reading.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Unwrapped {
@@ -27,7 +33,7 @@ pub struct Unwrapped {
     /// counted from the first reading's angle in `[0, 2 pi)`).
     pub turns: i64,
     /// Angular velocity from the last reading (rad/s), when there is one
-    /// in the frame just before.
+    /// at most [`VELOCITY_MAX_FRAMES`] frames before.
     pub velocity: Option<f64>,
     /// The step from the last reading may have aliased: it exceeds
     /// [`ALIAS_WARNING`] of a turn, or frames were missed in between.
@@ -56,8 +62,9 @@ impl Unwrapper {
             Some((last_frame, last_time, last_pos)) => {
                 let step = (angle - last_pos.rem_euclid(TAU) + PI).rem_euclid(TAU) - PI;
                 let consecutive = frame == last_frame + 1;
+                let near = frame > last_frame && frame - last_frame <= VELOCITY_MAX_FRAMES;
                 let dt = time_s - last_time;
-                let velocity = (consecutive && dt > 0.0).then(|| step / dt);
+                let velocity = (near && dt > 0.0).then(|| step / dt);
                 (last_pos + step, velocity, step.abs() > ALIAS_WARNING * TAU || !consecutive)
             }
         };
@@ -140,8 +147,12 @@ mod tests {
         assert!(!u.push(1, 0.1, 1.0).maybe_aliased);
         // 0.45 turn in one frame: flagged.
         assert!(u.push(2, 0.2, 1.0 + 0.45 * TAU).maybe_aliased);
-        // A missed frame: flagged, no velocity.
+        // A missed frame: flagged, the velocity over the real time between.
         let r = u.push(4, 0.4, 3.0);
+        assert!(r.maybe_aliased);
+        assert!((r.velocity.unwrap() - (3.0 - (1.0 + 0.45 * TAU)) / 0.2).abs() < 1e-9, "{r:?}");
+        // Two missed: no velocity.
+        let r = u.push(7, 0.7, 3.5);
         assert!(r.maybe_aliased && r.velocity.is_none());
         // More than half a turn aliases backwards: the documented limit.
         let mut u = Unwrapper::new();

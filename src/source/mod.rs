@@ -1,14 +1,22 @@
 //! Frame sources: an image file, a directory or glob of images (sorted
 //! naturally: `frame_2` before `frame_10`), a video file (OpenCV videoio),
-//! or a V4L2 device (`/dev/videoN`). Frames come out as 8-bit grey images
-//! with their index and time; a frame that cannot be decoded comes out as an
-//! error for that frame, and the source goes on.
+//! an image sequence named by a printf pattern (`frame_%04d.png`, as ffmpeg
+//! and OpenCV write them), or a V4L2 device (`/dev/videoN`). Frames come out
+//! as 8-bit grey images with their number and time ([`clock`]: a video's
+//! from its container's timestamps, a device's from its buffer timestamps,
+//! an image's from its place in the list and `--fps`); a frame that cannot
+//! be decoded comes out as an error for that frame, and the source goes on.
+
+pub mod clock;
+pub mod created;
 
 use crate::error::{Error, Result};
+use clock::{FrameClock, StartOrigin, Timebase};
 use image::GrayImage;
 use opencv::core::Mat;
 use opencv::prelude::*;
-use opencv::videoio::{VideoCapture, CAP_ANY, CAP_PROP_FPS, CAP_PROP_FRAME_HEIGHT, CAP_PROP_FRAME_WIDTH, CAP_V4L2};
+use opencv::videoio::{VideoCapture, CAP_ANY, CAP_PROP_FPS, CAP_PROP_FRAME_HEIGHT, CAP_PROP_FRAME_WIDTH, CAP_PROP_POS_MSEC, CAP_V4L2};
+use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
 const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "tif", "tiff", "pgm", "ppm", "webp"];
@@ -70,6 +78,60 @@ pub fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
     pa.len().cmp(&pb.len())
 }
 
+/// The first numbers ffmpeg's image2 reader tries for a printf pattern's
+/// first file (its `start_number_range`): 0 to 4.
+const PRINTF_FIRST_NUMBERS: u64 = 5;
+
+/// A printf pattern's `%d` / `%0Nd` (the one number in a name such as
+/// `frame_%04d.png`; `%%` is a literal `%`): the text before it, the width,
+/// the text after. `None` when `spec` holds no such conversion.
+fn printf_parts(spec: &str) -> Option<(String, usize, String)> {
+    let b = spec.as_bytes();
+    let mut before = String::new();
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' {
+            if b.get(i + 1) == Some(&b'%') {
+                before.push('%');
+                i += 2;
+                continue;
+            }
+            let mut j = i + 1;
+            while j < b.len() && b[j].is_ascii_digit() {
+                j += 1;
+            }
+            if b.get(j) == Some(&b'd') {
+                let width = spec[i + 1..j].parse::<usize>().unwrap_or(0);
+                return Some((before, width, spec[j + 1..].replace("%%", "%")));
+            }
+        }
+        let c = spec[i..].chars().next()?;
+        before.push(c);
+        i += c.len_utf8();
+    }
+    None
+}
+
+/// The files of the printf pattern `spec` as ffmpeg reads them: from the
+/// first number of 0 to 4 that exists, on while the next one exists.
+/// `None` when `spec` is no such pattern.
+fn printf_sequence(spec: &str) -> Option<Result<Vec<PathBuf>>> {
+    let (before, width, after) = printf_parts(spec)?;
+    let name = |n: u64| PathBuf::from(format!("{before}{n:0width$}{after}"));
+    let Some(first) = (0..PRINTF_FIRST_NUMBERS).find(|&n| name(n).is_file()) else {
+        return Some(Err(Error::Source {
+            input: spec.into(),
+            reason: format!(
+                "no file of this pattern: neither {} nor the numbers after it up to {} exist (an image sequence starts at 0 to 4, as ffmpeg reads it)",
+                name(0).display(),
+                name(PRINTF_FIRST_NUMBERS - 1).display()
+            ),
+        }));
+    };
+    let files: Vec<PathBuf> = (first..).map(name).take_while(|p| p.is_file()).collect();
+    Some(Ok(files))
+}
+
 fn sorted(mut files: Vec<PathBuf>) -> Vec<PathBuf> {
     files.sort_by(|a, b| natural_cmp(&a.to_string_lossy(), &b.to_string_lossy()));
     files
@@ -86,6 +148,9 @@ impl Input {
             return Ok(Input::Device(PathBuf::from(spec)));
         }
         let path = Path::new(spec);
+        if let Some(files) = printf_sequence(spec) {
+            return files.map(Input::Images);
+        }
         if spec.contains(['*', '?', '[']) {
             let files: Vec<PathBuf> = glob::glob(spec)
                 .map_err(|e| Error::InvalidParameter(format!("{spec}: bad glob pattern: {e}")))?
@@ -109,7 +174,7 @@ impl Input {
             return Ok(Input::Images(sorted(files)));
         }
         if !path.exists() {
-            return Err(Error::io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "no such file")));
+            return Err(Error::Source { input: spec.into(), reason: "no such file or directory".into() });
         }
         if has_ext(path, VIDEO_EXTENSIONS) {
             Ok(Input::Video(path.to_path_buf()))
@@ -123,12 +188,19 @@ impl Input {
 
 /// One frame from a source.
 pub struct Frame {
-    /// Index (0-based).
+    /// The frame's number in its source: for a video or a device its time
+    /// in frame intervals from the start, rounded ([`clock::FrameClock`]; a
+    /// frame the decoder lost leaves a gap), for images its place in the list (0-based).
     pub index: u64,
-    /// Time in seconds (video position, or index / fps).
+    /// Seconds from the start of the source: a video's container
+    /// timestamp, a device's buffer time since it was opened, an image's
+    /// `index / fps`.
     pub time_s: f64,
     /// The image, or why this frame could not be had.
     pub image: Result<GrayImage>,
+    /// What the source says about this frame's timing (a timestamp missing
+    /// or going backwards; said once).
+    pub warning: Option<String>,
 }
 
 /// An open source of frames.
@@ -138,11 +210,25 @@ pub struct Source {
     fps: f64,
     mat: Mat,
     grey: Mat,
+    timebase: Timebase,
 }
 
 enum Kind {
     Images(std::vec::IntoIter<PathBuf>),
-    Capture(VideoCapture, String),
+    Capture(Capture),
+}
+
+/// A video or a device with the clock of its frames.
+struct Capture {
+    cap: VideoCapture,
+    name: String,
+    /// A device: timed by its buffer timestamps (or the wall clock) since it was opened.
+    live: Option<u64>,
+    /// Made on the first frame (a video's interval from its first timestamps).
+    clock: Option<FrameClock>,
+    /// Frames read ahead to find the interval: image and timestamp (s).
+    pending: VecDeque<(Result<GrayImage>, Option<f64>)>,
+    ended: bool,
 }
 
 fn to_grey(mat: &Mat, grey: &mut Mat) -> Result<GrayImage> {
@@ -172,7 +258,7 @@ impl Source {
                 if !cap.is_opened()? {
                     return Err(Error::InvalidParameter(format!("{name}: OpenCV cannot open this video")));
                 }
-                Kind::Capture(cap, name)
+                Kind::Capture(Capture { cap, name, live: None, clock: None, pending: VecDeque::new(), ended: false })
             }
             Input::Device(path) => {
                 let name = path.to_string_lossy().into_owned();
@@ -196,14 +282,29 @@ impl Source {
                 if let Some(f) = device.fps {
                     cap.set(CAP_PROP_FPS, f)?;
                 }
-                Kind::Capture(cap, name)
+                let opened = clock::wall_now_ns();
+                Kind::Capture(Capture { cap, name, live: Some(opened), clock: None, pending: VecDeque::new(), ended: false })
             }
         };
         let fps = match &kind {
-            Kind::Capture(cap, _) => cap.get(CAP_PROP_FPS).ok().filter(|f| *f > 0.0 && f.is_finite()).unwrap_or(fps),
+            Kind::Capture(c) => c.cap.get(CAP_PROP_FPS).ok().filter(|f| *f > 0.0 && f.is_finite()).unwrap_or(fps),
             Kind::Images(_) => fps,
         };
-        Ok(Source { kind, index: 0, fps, mat: Mat::default(), grey: Mat::default() })
+        let timebase = match (&kind, input) {
+            (Kind::Capture(Capture { live: Some(opened), .. }), _) => Timebase::new(*opened, StartOrigin::Live),
+            (_, Input::Video(path)) => {
+                created::creation_time_ns(path).map_or_else(Timebase::default, |ns| Timebase::new(ns, StartOrigin::Container))
+            }
+            _ => Timebase::default(),
+        };
+        Ok(Source { kind, index: 0, fps, mat: Mat::default(), grey: Mat::default(), timebase })
+    }
+
+    /// The wall-clock time the frame times start at: a device's opening
+    /// time, a video's creation time from its container, else the Unix
+    /// epoch ([`Timebase::epoch_ns`] gives a frame's absolute time).
+    pub fn timebase(&self) -> Timebase {
+        self.timebase
     }
 
     /// Frames per second used for times.
@@ -215,8 +316,63 @@ impl Source {
     pub fn len_hint(&self) -> Option<u64> {
         match &self.kind {
             Kind::Images(it) => Some(it.len() as u64),
-            Kind::Capture(cap, _) => cap.get(opencv::videoio::CAP_PROP_FRAME_COUNT).ok().filter(|n| *n > 0.0).map(|n| n as u64),
+            Kind::Capture(c) => c.cap.get(opencv::videoio::CAP_PROP_FRAME_COUNT).ok().filter(|n| *n > 0.0).map(|n| n as u64),
         }
+    }
+}
+
+impl Capture {
+    /// The next decoded frame and its timestamp (seconds; a device's since
+    /// it was opened); `None` at the end of the stream.
+    fn read(&mut self, mat: &mut Mat, grey: &mut Mat) -> Option<(Result<GrayImage>, Option<f64>)> {
+        if self.ended {
+            return None;
+        }
+        let image = match self.cap.read(mat) {
+            Ok(true) if !mat.empty() => to_grey(mat, grey),
+            Ok(_) => {
+                self.ended = true;
+                return None;
+            }
+            Err(e) => Err(Error::Source { input: self.name.clone(), reason: e.to_string() }),
+        };
+        // After `read`, OpenCV's FFmpeg backend gives the timestamp of the
+        // frame just read (its V4L2 backend the driver's buffer timestamp).
+        let stamp = self.cap.get(CAP_PROP_POS_MSEC).ok().filter(|t| t.is_finite());
+        let time = match self.live {
+            None => stamp.map(|ms| ms / 1000.0),
+            Some(opened) => {
+                let (ns, _) = clock::live_frame_time(stamp.unwrap_or(0.0), clock::monotonic_now_ns(), clock::wall_now_ns());
+                Some((ns as f64 - opened as f64) / 1e9)
+            }
+        };
+        Some((image, time))
+    }
+
+    /// The next frame with its number and time.
+    fn next_frame(&mut self, fps: f64, mat: &mut Mat, grey: &mut Mat) -> Option<Frame> {
+        if self.clock.is_none() {
+            let clock = match self.live {
+                Some(_) => FrameClock::counting_from_first(1.0 / fps),
+                None => {
+                    while self.pending.len() < clock::INTERVAL_LOOKAHEAD {
+                        let Some(f) = self.read(mat, grey) else { break };
+                        self.pending.push_back(f);
+                    }
+                    let times: Vec<f64> = self.pending.iter().filter_map(|f| f.1).collect();
+                    FrameClock::new(clock::frame_interval(fps, &times))
+                }
+            };
+            self.clock = Some(clock);
+        }
+        let (image, time) = match self.pending.pop_front() {
+            Some(f) => f,
+            None => self.read(mat, grey)?,
+        };
+        let stamp = self.clock.as_mut()?.stamp(time);
+        let image = image.map_err(|e| Error::Source { input: self.name.clone(), reason: format!("frame {}: {e}", stamp.index) });
+        let warning = stamp.warning.map(|w| format!("{}: {w}", self.name));
+        Some(Frame { index: stamp.index, time_s: stamp.time_s, image, warning })
     }
 }
 
@@ -235,14 +391,14 @@ impl Iterator for Source {
                     Err(e) => Err(Error::InvalidParameter(format!("{name}: {e}"))),
                 }
             }
-            Kind::Capture(cap, name) => match cap.read(&mut self.mat) {
-                Ok(true) if !self.mat.empty() => to_grey(&self.mat, &mut self.grey),
-                Ok(_) => return None,
-                Err(e) => Err(Error::InvalidParameter(format!("{name}: frame {index}: {e}"))),
-            },
+            Kind::Capture(c) => {
+                let frame = c.next_frame(self.fps, &mut self.mat, &mut self.grey)?;
+                self.index = frame.index + 1;
+                return Some(frame);
+            }
         };
         self.index += 1;
-        Some(Frame { index, time_s, image })
+        Some(Frame { index, time_s, image, warning: None })
     }
 }
 
@@ -256,13 +412,16 @@ pub struct Prefetch {
     fps: f64,
     len_hint: Option<u64>,
     next_index: u64,
+    timebase: Timebase,
 }
 
 impl Source {
     /// This source read ahead by up to `depth` frames ([`Prefetch`]).
     pub fn prefetch(self, depth: usize) -> Prefetch {
-        let (fps, len_hint) = (self.fps(), self.len_hint());
-        Prefetch::new(self, fps, len_hint, depth)
+        let (fps, len_hint, timebase) = (self.fps(), self.len_hint(), self.timebase());
+        let mut ahead = Prefetch::new(self, fps, len_hint, depth);
+        ahead.timebase = timebase;
+        ahead
     }
 }
 
@@ -278,7 +437,12 @@ impl Prefetch {
                 }
             }
         });
-        Prefetch { frames: Some(rx), thread: Some(thread), fps, len_hint, next_index: 0 }
+        Prefetch { frames: Some(rx), thread: Some(thread), fps, len_hint, next_index: 0, timebase: Timebase::default() }
+    }
+
+    /// The wall-clock time the frame times start at ([`Source::timebase`]).
+    pub fn timebase(&self) -> Timebase {
+        self.timebase
     }
 
     /// Frames per second used for times.
@@ -310,6 +474,7 @@ impl Iterator for Prefetch {
                 "frame {}: the frame reader stopped unexpectedly; the frames before it were read",
                 self.next_index
             ))),
+            warning: None,
         })
     }
 }
@@ -350,6 +515,28 @@ mod tests {
     }
 
     #[test]
+    fn printf_patterns_expand_as_ffmpeg_reads_them() {
+        assert_eq!(printf_parts("a/f_%04d.png"), Some(("a/f_".into(), 4, ".png".into())));
+        assert_eq!(printf_parts("100%%_%d.png"), Some(("100%_".into(), 0, ".png".into())));
+        assert_eq!(printf_parts("plain.png"), None);
+        assert_eq!(printf_parts("50%%.png"), None);
+        let dir = tempfile::tempdir().unwrap();
+        // From 2 (within 0..4), on to the first gap.
+        for n in [2, 3, 4, 6] {
+            std::fs::write(dir.path().join(format!("f_{n:03}.png")), b"x").unwrap();
+        }
+        let spec = format!("{}/f_%03d.png", dir.path().display());
+        let Input::Images(files) = Input::resolve(&spec).unwrap() else { panic!("images") };
+        let names: Vec<String> = files.iter().map(|p| p.file_name().unwrap().to_string_lossy().into_owned()).collect();
+        assert_eq!(names, ["f_002.png", "f_003.png", "f_004.png"]);
+        // A first file past 4 is not found, and the message names what was looked for.
+        let e = Input::resolve(&format!("{}/g_%d.png", dir.path().display())).unwrap_err().to_string();
+        assert!(e.contains("g_0.png") && e.contains("g_4.png") && e.contains("ffmpeg"), "{e}");
+        let e = Input::resolve("/nonexistent/x.mp4").unwrap_err().to_string();
+        assert_eq!(e, "/nonexistent/x.mp4: no such file or directory");
+    }
+
+    #[test]
     fn read_ahead_frames_come_in_order_with_the_bad_ones_and_stop_when_dropped() {
         let dir = tempfile::tempdir().unwrap();
         let mut files = Vec::new();
@@ -384,7 +571,7 @@ mod tests {
     fn a_reader_that_panics_ends_with_an_error_frame_after_the_frames_it_read() {
         let frames = (0..5u64).map(|i| {
             assert!(i < 2, "a decoder bug");
-            Frame { index: i, time_s: i as f64, image: Ok(GrayImage::new(2, 2)) }
+            Frame { index: i, time_s: i as f64, image: Ok(GrayImage::new(2, 2)), warning: None }
         });
         let got: Vec<Frame> = Prefetch::new(frames, 1.0, None, 2).collect();
         assert_eq!(got.len(), 3);
