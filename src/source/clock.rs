@@ -42,6 +42,11 @@ pub fn frame_interval(fps: f64, times_s: &[f64]) -> f64 {
     }
 }
 
+/// How close a timestamp must be to its frame's nominal time (number /
+/// rate) to be taken as it: the container's timestamps are rationals that
+/// OpenCV hands over as float milliseconds.
+const NOMINAL_SNAP_S: f64 = 1e-6;
+
 /// A frame's place in the stream.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Stamp {
@@ -108,6 +113,10 @@ impl FrameClock {
                 (li + 1, lt + self.interval_s, Some(why))
             }
         };
+        // A timestamp within a microsecond of its frame's nominal time (the
+        // container's rational time, rounded to ms) is that time exactly.
+        let nominal = index as f64 / (1.0 / self.interval_s);
+        let time_s = if problem.is_none() && (time_s - nominal).abs() < NOMINAL_SNAP_S { nominal } else { time_s };
         self.last = Some((index, time_s));
         let warning = problem.filter(|_| !std::mem::replace(&mut self.warned, true)).map(|why| {
             format!(
@@ -350,6 +359,12 @@ mod tests {
             [0.0, 0.033, 0.067, 0.767, 1.2, 1.233].iter().map(|&t| c.stamp(Some(t))).map(|s| (s.index, s.time_s)).collect();
         assert_eq!(got.iter().map(|g| g.0).collect::<Vec<_>>(), [0, 1, 2, 23, 36, 37]);
         assert_eq!(got[4].1, 1.2);
+        // Float milliseconds of a frame's exact time give that time (23 / 30 s), the
+        // container's rounded milliseconds stay as they are.
+        assert_eq!(got[1].1, 0.033);
+        let mut c = FrameClock::new(1.0 / 30.0);
+        c.stamp(Some(0.0));
+        assert_eq!(c.stamp(Some(766.6666666666666 / 1000.0)).time_s, 23.0 / 30.0);
         // Two timestamps within one interval still get numbers one apart.
         let mut c = FrameClock::new(0.1);
         assert_eq!((c.stamp(Some(0.0)).index, c.stamp(Some(0.01)).index), (0, 1));
