@@ -3,7 +3,10 @@
 #   make test   format and lint checks, the API docs, then every test
 # Both install the Debian packages the build needs when they are missing.
 
-APT_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config libapriltag-dev poppler-utils
+APT_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config libapriltag-dev
+# The tests make variable-frame-rate and damaged videos with ffmpeg, and
+# draw printed PDFs with poppler's pdftoppm.
+APT_PACKAGES += ffmpeg poppler-utils
 CARGO ?= cargo
 
 .PHONY: deps build demo test bench lint clean
@@ -13,6 +16,7 @@ deps:
 	    || ! ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1 \
 	    || ! ls /usr/include/opencv4/opencv2/aruco.hpp >/dev/null 2>&1 \
 	    || ! pkg-config --exists apriltag 2>/dev/null \
+	    || ! command -v ffmpeg >/dev/null 2>&1 \
 	    || ! command -v pdftoppm >/dev/null 2>&1; then \
 	  echo "installing system packages: $(APT_PACKAGES)"; \
 	  SUDO=$$(command -v sudo >/dev/null 2>&1 && [ "$$(id -u)" != 0 ] && echo sudo); \
