@@ -4,6 +4,7 @@
 # Both install the Debian packages the build needs when they are missing.
 
 APT_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config libapriltag-dev
+TEST_APT_PACKAGES := chromium python3-pip
 CARGO ?= cargo
 
 .PHONY: deps build demo test bench lint clean
@@ -18,6 +19,17 @@ deps:
 	  $$SUDO apt-get update -qq && \
 	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $(APT_PACKAGES); \
 	fi
+	@# The tests' outside readers: headless Chromium plays the annotated mp4
+	@# (tests/browser.rs), the Python mcap package reads interrupted
+	@# recordings (tests/reliability.rs).
+	@if ! command -v chromium >/dev/null 2>&1 || ! python3 -m pip --version >/dev/null 2>&1; then \
+	  echo "installing system packages: $(TEST_APT_PACKAGES)"; \
+	  SUDO=$$(command -v sudo >/dev/null 2>&1 && [ "$$(id -u)" != 0 ] && echo sudo); \
+	  $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $(TEST_APT_PACKAGES); \
+	fi
+	@python3 -c 'import mcap' 2>/dev/null || python3 -m pip install --quiet mcap 2>/dev/null \
+	  || python3 -m pip install --quiet --break-system-packages mcap
 
 build: deps
 	$(CARGO) build --release

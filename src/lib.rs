@@ -43,6 +43,7 @@ pub mod error;
 pub mod fiducial;
 pub mod files;
 pub mod geometry;
+pub mod interrupt;
 pub mod output;
 pub mod pipeline;
 pub mod projection;

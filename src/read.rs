@@ -7,6 +7,9 @@
 //! through [`Progress::warn`], written to every sink as a readings line with
 //! an `error` and no robots, and skipped: every reading already made is
 //! kept. A failing sink stops the loop, after every sink has been finished.
+//! So does SIGINT or SIGTERM once [`crate::interrupt::install`] has been
+//! called: the loop stops after the current frame, finishes every sink and
+//! returns its summary with [`Summary::interrupted`] set.
 
 use crate::error::Result;
 use crate::output::{FrameReadings, Sink, SinkFrame, WheelStatus};
@@ -53,6 +56,8 @@ pub struct Summary {
     pub elapsed: Duration,
     /// What the sinks said when they finished (where their output is).
     pub notes: Vec<String>,
+    /// The signal that stopped the loop early (SIGINT = 2, SIGTERM = 15).
+    pub interrupted: Option<i32>,
 }
 
 impl Summary {
@@ -98,6 +103,10 @@ pub fn run(
     let result = (|| -> Result<()> {
         for frame in frames {
             if options.max_frames.is_some_and(|m| summary.frames >= m) {
+                break;
+            }
+            if let Some(sig) = crate::interrupt::requested() {
+                summary.interrupted = Some(sig);
                 break;
             }
             summary.frames += 1;

@@ -98,6 +98,19 @@ enum Command {
 
 pub use simulate::SimulateArgs;
 
+/// A run stopped by SIGINT or SIGTERM after finishing its outputs: the
+/// binary exits with 128 + the signal's number (130, 143), as a shell does.
+#[derive(Debug)]
+pub struct Interrupted(pub i32);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "interrupted by {}: stopped after the current frame, every output finished", codewheel::interrupt::signal_name(self.0))
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
 /// Refuses an output path that names one of the inputs (after resolving
 /// links and `..`; an output that does not exist yet is resolved by its folder).
 pub(crate) fn refuse_overwrite(inputs: &[&Path], outputs: &[&Path]) -> Result<()> {

@@ -8,8 +8,10 @@ use codewheel::camera::Camera;
 use codewheel::fiducial::{DetectorKind, Floor, MinContrast, PoseMethod};
 use codewheel::output::annotate::AnnotatedOutput;
 use codewheel::output::csv::CsvWriter;
+use codewheel::output::lock::OutputLock;
 use codewheel::output::mcap::McapRecorder;
 use codewheel::output::udp::UdpSender;
+use codewheel::output::video::is_video;
 use codewheel::output::{read_json_lines, FrameReadings, JsonLinesWriter, Sink, SinkFrame};
 use codewheel::pipeline::motion::Exposure;
 use codewheel::pipeline::{Pipeline, PipelineConfig, ReaderOptions, DEFAULT_SAMPLES_PER_BIT};
@@ -178,6 +180,14 @@ pub fn run(a: ReadArgs) -> Result<()> {
     let (w, h) = (camera.width, camera.height);
     let mut pipe = Pipeline::new(camera, rig, config)?;
     let mut collected = Collect::default();
+    // Each output locked before anything truncates it: a second run on the
+    // same file is refused (held until the run ends). An annotated folder is
+    // locked as a folder; a bad --annotate name is left to its own error.
+    let _locks = outputs
+        .iter()
+        .filter(|p| !(Some(**p) == a.annotate.as_deref() && !is_video(p) && p.extension().is_some()))
+        .map(|p| OutputLock::acquire(p, Some(*p) == a.annotate.as_deref() && !is_video(p)))
+        .collect::<codewheel::Result<Vec<_>>>()?;
     let mut sinks: Vec<Box<dyn Sink + '_>> = Vec::new();
     if let Some(t) = &a.annotate {
         sinks.push(Box::new(AnnotatedOutput::create(t, source.fps(), w, h).context("--annotate")?));
@@ -200,6 +210,7 @@ pub fn run(a: ReadArgs) -> Result<()> {
     if truth_path.is_some() {
         sinks.push(Box::new(&mut collected));
     }
+    codewheel::interrupt::install().context("cannot install the SIGINT and SIGTERM handlers")?;
     let mut progress = Bar::new(if a.out.is_some() && !live { Some(source.len_hint().unwrap_or(0)) } else { None });
     let summary = codewheel::read::run(source, &mut pipe, &mut sinks, ReadOptions { max_frames: a.max_frames }, &mut progress);
     progress.bar.finish_and_clear();
@@ -234,6 +245,9 @@ pub fn run(a: ReadArgs) -> Result<()> {
         (true, _, None) => ", exposure not found (the wheels moved too little to tell)".into(),
     };
     eprintln!("reader {reader_name}, pose {}{floor}{exposure}", pipe.config().pose);
+    if let Some(sig) = summary.interrupted {
+        return Err(super::Interrupted(sig).into());
+    }
     if summary.frames == 0 {
         bail!("{input_spec}: no frames");
     }

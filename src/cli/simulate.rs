@@ -197,12 +197,21 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         Some(path) => Some(VideoFile::create(path, a.fps, w, h).context("--video")?),
         None => None,
     };
+    if let Some(warning) = video.as_ref().and_then(VideoFile::fallback) {
+        eprintln!("warning: {warning}");
+    }
     let mut sim = Simulator::new(camera, cfw, rig, config)?;
     let bar = ProgressBar::new(frames.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {per_sec}, eta {eta}").unwrap_or(ProgressStyle::default_bar()),
     );
+    // SIGINT or SIGTERM stops after the current frame, the video closed.
+    codewheel::interrupt::install().context("cannot install the SIGINT and SIGTERM handlers")?;
+    let mut written = 0;
     for (i, state) in frames.iter().enumerate() {
+        if codewheel::interrupt::requested().is_some() {
+            break;
+        }
         let frame = sim.render(i as u64, state, &mut rng)?;
         if !a.no_png {
             let path = a.out.join(format!("frame_{i:06}.png"));
@@ -215,6 +224,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
             writer.write(&bgr)?;
         }
         truth.write(&frame.truth)?;
+        written += 1;
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -222,10 +232,13 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         writer.finish()?;
     }
     eprintln!(
-        "wrote {} frames{} and truth.jsonl to {}",
+        "wrote {written} of {} frames{} and truth.jsonl to {}",
         frames.len(),
         a.video.as_ref().map(|v| format!(" (video {})", v.display())).unwrap_or_default(),
         a.out.display()
     );
-    Ok(())
+    match codewheel::interrupt::requested().filter(|_| written < frames.len()) {
+        Some(sig) => Err(super::Interrupted(sig).into()),
+        None => Ok(()),
+    }
 }

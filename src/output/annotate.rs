@@ -58,18 +58,29 @@ pub fn draw(image: &image::GrayImage, readings: &FrameReadings, pipe: &Pipeline)
                 }
             }
         }
-        for (i, w) in r.wheels.iter().enumerate() {
-            let text = match w.angle_deg {
+        let texts: Vec<String> = r
+            .wheels
+            .iter()
+            .map(|w| match w.angle_deg {
                 Some(a) => format!("{} {a:.1} deg {:?} {:.2}", w.name, w.status, w.confidence),
                 None => format!("{} not visible", w.name),
-            };
-            let anchor = corners.first().map(pt).unwrap_or(Point::new(5, 15));
+            })
+            .collect();
+        let mut sizes = Vec::with_capacity(texts.len());
+        for t in &texts {
+            let mut baseline = 0;
+            let s = opencv::imgproc::get_text_size(t, LABEL_FONT, LABEL_SCALE, 1, &mut baseline)?;
+            sizes.push((s.width, s.height + baseline));
+        }
+        let outline: Vec<(f64, f64)> = corners.iter().map(|p| (p.x, p.y)).collect();
+        let boxes = label_boxes(&outline, &sizes, (image.width() as i32, image.height() as i32));
+        for (text, b) in texts.iter().zip(&boxes) {
             opencv::imgproc::put_text(
                 &mut img,
-                &text,
-                Point::new(anchor.x, anchor.y - 8 - 14 * i as i32),
-                opencv::imgproc::FONT_HERSHEY_SIMPLEX,
-                0.4,
+                text,
+                Point::new(b.x, b.y + b.height - LABEL_BASELINE),
+                LABEL_FONT,
+                LABEL_SCALE,
                 Scalar::new(0.0, 255.0, 255.0, 0.0),
                 1,
                 opencv::imgproc::LINE_AA,
@@ -88,11 +99,61 @@ pub fn draw(image: &image::GrayImage, readings: &FrameReadings, pipe: &Pipeline)
     Ok(img)
 }
 
+/// The labels' font, its scale and the room kept below the text's baseline (pixels).
+const LABEL_FONT: i32 = opencv::imgproc::FONT_HERSHEY_SIMPLEX;
+const LABEL_SCALE: f64 = 0.4;
+const LABEL_BASELINE: i32 = 4;
+/// Gap between the tag's outline and its labels, and between labels (pixels).
+const LABEL_GAP: i32 = 6;
+
+/// Where a robot's wheel labels go: boxes of `sizes` (width, height in
+/// pixels), one under the other, beside the tag's `outline` (its corners in
+/// pixels) - right of it, or left where the right has no room - and moved
+/// inside the `image` (width, height) as far as they fit. Without an
+/// outline they start at the top left corner.
+pub fn label_boxes(outline: &[(f64, f64)], sizes: &[(i32, i32)], image: (i32, i32)) -> Vec<opencv::core::Rect> {
+    let (w, h) = image;
+    let finite: Vec<_> = outline.iter().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+    let (x0, x1, y0) = if finite.is_empty() {
+        (0, 0, 0)
+    } else {
+        let clamp = |v: f64| v.round().clamp(-1e6, 1e6) as i32;
+        let xs: Vec<i32> = finite.iter().map(|p| clamp(p.0)).collect();
+        let ys: Vec<i32> = finite.iter().map(|p| clamp(p.1)).collect();
+        (*xs.iter().min().unwrap_or(&0), *xs.iter().max().unwrap_or(&0), *ys.iter().min().unwrap_or(&0))
+    };
+    let widest = sizes.iter().map(|s| s.0).max().unwrap_or(0);
+    let total: i32 = sizes.iter().map(|s| s.1 + 2).sum();
+    let x = if finite.is_empty() {
+        LABEL_GAP
+    } else if x1 + LABEL_GAP + widest <= w {
+        x1 + LABEL_GAP
+    } else if x0 - LABEL_GAP - widest >= 0 {
+        x0 - LABEL_GAP - widest
+    } else {
+        w - widest
+    };
+    let x = x.min(w - widest).max(0);
+    let mut y = y0.min(h - total).max(0);
+    sizes
+        .iter()
+        .map(|&(bw, bh)| {
+            let r = opencv::core::Rect::new(x, y, bw, bh);
+            y += bh + 2;
+            r
+        })
+        .collect()
+}
+
 /// Where annotated frames go.
 pub struct AnnotatedOutput {
     video: Option<VideoFile>,
     dir: Option<PathBuf>,
     target: PathBuf,
+    /// Frames written.
+    frames: u64,
+    /// A warning still to give (a codec fallback), at the first frame.
+    warning: Option<String>,
 }
 
 impl AnnotatedOutput {
@@ -103,13 +164,15 @@ impl AnnotatedOutput {
     /// On another extension, or when the video or folder cannot be made.
     pub fn create(target: &Path, fps: f64, width: u32, height: u32) -> Result<Self> {
         if is_video(target) {
-            return Ok(AnnotatedOutput { video: Some(VideoFile::create(target, fps, width, height)?), dir: None, target: target.into() });
+            let video = VideoFile::create(target, fps, width, height)?;
+            let warning = video.fallback().map(String::from);
+            return Ok(AnnotatedOutput { video: Some(video), dir: None, target: target.into(), frames: 0, warning });
         }
         if target.extension().is_some() {
             return Err(Error::io(target, std::io::Error::other(format!("annotated output is a video ({VIDEO_EXTENSIONS}) or a folder"))));
         }
         std::fs::create_dir_all(target).map_err(|e| Error::io(target, e))?;
-        Ok(AnnotatedOutput { video: None, dir: Some(target.into()), target: target.into() })
+        Ok(AnnotatedOutput { video: None, dir: Some(target.into()), target: target.into(), frames: 0, warning: None })
     }
 }
 
@@ -118,16 +181,27 @@ impl Sink for AnnotatedOutput {
         true
     }
 
-    fn write(&mut self, frame: &SinkFrame<'_>, _warn: &mut dyn FnMut(&str)) -> Result<()> {
+    fn write(&mut self, frame: &SinkFrame<'_>, warn: &mut dyn FnMut(&str)) -> Result<()> {
+        if let Some(w) = self.warning.take() {
+            warn(&w);
+        }
         let Some(img) = frame.annotated else { return Ok(()) };
         if let Some(v) = self.video.as_mut() {
             v.write(img)?;
         } else if let Some(dir) = &self.dir {
             let path = dir.join(format!("frame_{:06}.png", frame.readings.frame));
-            if !opencv::imgcodecs::imwrite(&path, img, &opencv::core::Vector::new())? {
-                return Err(Error::io(&path, std::io::Error::other("OpenCV could not write the PNG")));
+            let written = opencv::imgcodecs::imwrite(&path, img, &opencv::core::Vector::new())
+                .map_err(|e| Error::io(&path, std::io::Error::other(format!("OpenCV could not write the PNG: {e}"))))?;
+            // imwrite's `true` is not proof: a short write can go unreported.
+            let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+            if !written || size == 0 {
+                return Err(Error::io(
+                    &path,
+                    std::io::Error::other("OpenCV could not write the PNG (is the folder writable, the disk full?)"),
+                ));
             }
         }
+        self.frames += 1;
         Ok(())
     }
 
@@ -135,6 +209,58 @@ impl Sink for AnnotatedOutput {
         if let Some(v) = self.video.as_mut() {
             v.finish()?;
         }
-        Ok(Some(format!("annotated frames: {}", self.target.display())))
+        let what = match &self.video {
+            Some(v) => format!("{} frames ({})", self.frames, v.codec()),
+            None => format!("{} PNG frames", self.frames),
+        };
+        Ok(Some(format!("annotated frames: {what} in {}", self.target.display())))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::label_boxes;
+    use opencv::core::Rect;
+
+    fn inside(r: &Rect, (w, h): (i32, i32)) -> bool {
+        r.x >= 0 && r.y >= 0 && r.x + r.width <= w && r.y + r.height <= h
+    }
+
+    fn overlaps(r: &Rect, outline: &[(f64, f64)]) -> bool {
+        let (x0, x1) = outline.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+        let (y0, y1) = outline.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+        (r.x as f64) < x1 && ((r.x + r.width) as f64) > x0 && (r.y as f64) < y1 && ((r.y + r.height) as f64) > y0
+    }
+
+    fn square(cx: f64, cy: f64, half: f64) -> Vec<(f64, f64)> {
+        vec![(cx - half, cy - half), (cx + half, cy - half), (cx + half, cy + half), (cx - half, cy + half)]
+    }
+
+    #[test]
+    fn labels_sit_beside_the_tag_inside_the_frame() {
+        let image = (640, 480);
+        let sizes = [(190, 14), (170, 14)];
+        // Anywhere in the frame, also at its edges and corners: inside the
+        // image, and beside the tag rather than on it.
+        for cx in [10.0, 100.0, 320.0, 560.0, 630.0] {
+            for cy in [5.0, 240.0, 475.0] {
+                let outline = square(cx, cy, 25.0);
+                let boxes = label_boxes(&outline, &sizes, image);
+                assert_eq!(boxes.len(), 2);
+                for b in &boxes {
+                    assert!(inside(b, image), "tag at ({cx}, {cy}): {b:?} leaves the frame");
+                    assert!(!overlaps(b, &outline), "tag at ({cx}, {cy}): {b:?} covers the tag");
+                }
+                assert!(boxes[0].y + boxes[0].height <= boxes[1].y, "one under the other: {boxes:?}");
+            }
+        }
+        // A tag with room on its right gets its labels there, on its level.
+        let boxes = label_boxes(&square(200.0, 200.0, 20.0), &sizes, image);
+        assert!(boxes[0].x > 220 && boxes[0].y == 180, "{boxes:?}");
+        // Near the right edge they go to its left.
+        let boxes = label_boxes(&square(600.0, 200.0, 20.0), &sizes, image);
+        assert!(boxes[0].x + boxes[0].width < 580, "{boxes:?}");
+        // With no outline at all, still inside.
+        assert!(label_boxes(&[], &sizes, image).iter().all(|b| inside(b, image)));
     }
 }

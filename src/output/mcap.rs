@@ -64,7 +64,23 @@ pub const READINGS_SCHEMA: &str = r#"{
   }
 }"#;
 
-/// Writes an MCAP file as frames are read.
+/// Frame time after which the open chunk is closed and written out, so a
+/// killed run loses at most about this much (nanoseconds: one second).
+pub const CHUNK_NANOS: u64 = 1_000_000_000;
+/// Frames after which the open chunk is closed all the same (frames whose
+/// times do not advance).
+pub const CHUNK_FRAMES: u32 = 120;
+
+/// An MCAP error with its cause (the I/O error under "I/O error from writing").
+fn reason(e: &mcap::McapError) -> String {
+    match std::error::Error::source(e) {
+        Some(cause) => format!("{e}: {cause}"),
+        None => e.to_string(),
+    }
+}
+
+/// Writes an MCAP file as frames are read, closing a chunk (and writing it
+/// to the file) about every second of frames ([`CHUNK_NANOS`]).
 pub struct McapRecorder {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
@@ -76,6 +92,8 @@ pub struct McapRecorder {
     unwrappers: BTreeMap<super::WheelKey, Unwrapper>,
     sequence: u32,
     last_time: u64,
+    /// Log time of the open chunk's first frame and its frames so far.
+    chunk: Option<(u64, u32)>,
 }
 
 impl McapRecorder {
@@ -84,7 +102,7 @@ impl McapRecorder {
     /// # Errors
     /// When the file cannot be created or the MCAP header cannot be written.
     pub fn create(path: &Path, images: bool) -> Result<Self> {
-        let err = |e: mcap::McapError| Error::Mcap { path: path.into(), reason: e.to_string() };
+        let err = |e: mcap::McapError| Error::Mcap { path: path.into(), reason: reason(&e) };
         let file = File::create(path).map_err(|e| Error::io(path, e))?;
         let mut writer = mcap::WriteOptions::new().profile("ros2").create(BufWriter::new(file)).map_err(err)?;
         let none = BTreeMap::new();
@@ -112,11 +130,12 @@ impl McapRecorder {
             unwrappers: BTreeMap::new(),
             sequence: 0,
             last_time: 0,
+            chunk: None,
         })
     }
 
     fn err(&self, e: mcap::McapError) -> Error {
-        Error::Mcap { path: self.path.clone(), reason: e.to_string() }
+        Error::Mcap { path: self.path.clone(), reason: reason(&e) }
     }
 
     fn write(&mut self, channel: u16, time: u64, data: &[u8]) -> Result<()> {
@@ -168,7 +187,15 @@ impl McapRecorder {
             self.write(c, time, &ros::compressed_image(stamp, "camera", "jpeg", data))?;
         }
         let line = serde_json::to_vec(frame).map_err(|e| Error::Mcap { path: self.path.clone(), reason: e.to_string() })?;
-        self.write(self.readings_channel, time, &line)
+        self.write(self.readings_channel, time, &line)?;
+        let (start, frames) = self.chunk.get_or_insert((time, 0));
+        *frames += 1;
+        if time.saturating_sub(*start) >= CHUNK_NANOS || *frames >= CHUNK_FRAMES {
+            // Closes the chunk (its length and CRC written) and flushes it to the file.
+            self.writer.flush().map_err(|e| self.err(e))?;
+            self.chunk = None;
+        }
+        Ok(())
     }
 
     /// Writes the summary and closes the file.

@@ -5,6 +5,7 @@
 pub mod annotate;
 pub mod csv;
 pub mod jsonl;
+pub mod lock;
 pub mod mcap;
 pub mod ros;
 pub mod udp;
