@@ -7,6 +7,7 @@ APT_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-confi
 # The tests make variable-frame-rate and damaged videos with ffmpeg, and
 # draw printed PDFs with poppler's pdftoppm.
 APT_PACKAGES += ffmpeg poppler-utils
+TEST_APT_PACKAGES := chromium python3-pip
 CARGO ?= cargo
 
 .PHONY: deps build demo test bench lint clean
@@ -23,6 +24,17 @@ deps:
 	  $$SUDO apt-get update -qq && \
 	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $(APT_PACKAGES); \
 	fi
+	@# The tests' outside readers: headless Chromium plays the annotated mp4
+	@# (tests/browser.rs), the Python mcap package reads interrupted
+	@# recordings (tests/reliability.rs).
+	@if ! command -v chromium >/dev/null 2>&1 || ! python3 -m pip --version >/dev/null 2>&1; then \
+	  echo "installing system packages: $(TEST_APT_PACKAGES)"; \
+	  SUDO=$$(command -v sudo >/dev/null 2>&1 && [ "$$(id -u)" != 0 ] && echo sudo); \
+	  $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $(TEST_APT_PACKAGES); \
+	fi
+	@python3 -c 'import mcap' 2>/dev/null || python3 -m pip install --quiet mcap 2>/dev/null \
+	  || python3 -m pip install --quiet --break-system-packages mcap
 
 build: deps
 	$(CARGO) build --release

@@ -7,6 +7,9 @@
 //! through [`Progress::warn`], written to every sink as a readings line with
 //! an `error` and no robots, and skipped: every reading already made is
 //! kept. A failing sink stops the loop, after every sink has been finished.
+//! So does SIGINT or SIGTERM once [`crate::interrupt::install`] has been
+//! called: the loop stops after the current frame, finishes every sink and
+//! returns its summary with [`Summary::interrupted`] set.
 
 use crate::error::Result;
 use crate::output::{FrameReadings, Sink, SinkFrame, WheelStatus};
@@ -61,6 +64,8 @@ pub struct Summary {
     pub gaps_s: Vec<f64>,
     /// The number of the last frame taken.
     pub last_frame: Option<u64>,
+    /// The signal that stopped the loop early (SIGINT = 2, SIGTERM = 15).
+    pub interrupted: Option<i32>,
 }
 
 /// Gaps whose place [`Summary::gaps_s`] keeps.
@@ -139,6 +144,10 @@ pub fn run(
     let result = (|| -> Result<()> {
         for frame in frames {
             if options.max_frames.is_some_and(|m| summary.frames >= m) {
+                break;
+            }
+            if let Some(sig) = crate::interrupt::requested() {
+                summary.interrupted = Some(sig);
                 break;
             }
             summary.frames += 1;
