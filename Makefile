@@ -18,6 +18,17 @@ deps:
 	  $$SUDO apt-get update -qq && \
 	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $(APT_PACKAGES); \
 	fi
+	@# The Foxglove client of tests/foxglove.rs: Node and the npm packages of tests/node.
+	@if ! command -v npm >/dev/null 2>&1; then \
+	  echo "installing system packages: nodejs npm"; \
+	  SUDO=$$(command -v sudo >/dev/null 2>&1 && [ "$$(id -u)" != 0 ] && echo sudo); \
+	  $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends nodejs npm || true; \
+	fi
+	@if command -v npm >/dev/null 2>&1 && ! cmp -s tests/node/package-lock.json target/node-foxglove/package-lock.json; then \
+	  mkdir -p target/node-foxglove && cp tests/node/package.json tests/node/package-lock.json target/node-foxglove/ && \
+	  (cd target/node-foxglove && npm ci --no-audit --no-fund --loglevel=error) || echo "npm could not install tests/node: tests/foxglove.rs will try again"; \
+	fi
 
 build: deps
 	$(CARGO) build --release

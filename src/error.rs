@@ -64,6 +64,10 @@ pub enum Error {
     #[error("{}: MCAP: {reason}", path.display())]
     Mcap { path: PathBuf, reason: String },
 
+    /// The live Foxglove server could not start or publish.
+    #[error("Foxglove server {addr}: {reason}")]
+    Foxglove { addr: String, reason: String },
+
     /// A tag detector could not be created or failed on a frame.
     #[error("tag detector: {0}")]
     Detector(String),

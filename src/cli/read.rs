@@ -8,6 +8,7 @@ use codewheel::camera::Camera;
 use codewheel::fiducial::{DetectorKind, Floor, MinContrast, PoseMethod};
 use codewheel::output::annotate::AnnotatedOutput;
 use codewheel::output::csv::CsvWriter;
+use codewheel::output::foxglove::FoxgloveServer;
 use codewheel::output::mcap::McapRecorder;
 use codewheel::output::udp::UdpSender;
 use codewheel::output::{read_json_lines, FrameReadings, JsonLinesWriter, Sink, SinkFrame};
@@ -107,6 +108,16 @@ pub struct ReadArgs {
     /// Also send each frame's readings line as one UDP datagram to HOST:PORT.
     #[arg(long, value_name = "HOST:PORT")]
     udp: Option<String>,
+    /// Serve the topics of --mcap live to Foxglove on HOST:PORT (WebSocket;
+    /// in Foxglove: Open connection, ws://HOST:PORT; port 0 takes a free
+    /// port, printed). A slow client loses its oldest messages, never slows
+    /// the reading.
+    #[arg(long, value_name = "HOST:PORT")]
+    foxglove: Option<String>,
+    /// With --foxglove: wait for a client to subscribe before reading the
+    /// first frame.
+    #[arg(long, requires = "foxglove")]
+    foxglove_wait: bool,
 }
 
 /// A file of the source tree (the committed demo, fixtures, calibrations):
@@ -199,6 +210,18 @@ pub fn run(a: ReadArgs) -> Result<()> {
     }
     if truth_path.is_some() {
         sinks.push(Box::new(&mut collected));
+    }
+    if let Some(addr) = &a.foxglove {
+        let robots: Vec<&str> = pipe.rig().robots.iter().map(|r| r.name.as_str()).collect();
+        let server = FoxgloveServer::start(addr, &robots).context("--foxglove")?;
+        eprintln!("Foxglove: serving {} (in Foxglove: Open connection)", server.url());
+        if a.foxglove_wait {
+            eprintln!("waiting for a Foxglove client to subscribe");
+            server.wait_for_client();
+        }
+        // Its images are drawn with the sample points when a client watches them.
+        pipe.keep_windows(true);
+        sinks.push(Box::new(server));
     }
     let mut progress = Bar::new(if a.out.is_some() && !live { Some(source.len_hint().unwrap_or(0)) } else { None });
     let summary = codewheel::read::run(source, &mut pipe, &mut sinks, ReadOptions { max_frames: a.max_frames }, &mut progress);

@@ -12,11 +12,10 @@
 //!   as `json`, with a JSON Schema attached.
 
 use crate::error::{Error, Result};
-use crate::output::ros::{self, Time};
-use crate::output::unwrap::Unwrapper;
+use crate::output::ros;
+use crate::output::topics::{self, FrameMessages};
 use crate::output::FrameReadings;
 use mcap::records::MessageHeader;
-use nalgebra::{UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -73,9 +72,8 @@ pub struct McapRecorder {
     tag_channels: BTreeMap<String, u16>,
     image_channel: Option<u16>,
     readings_channel: u16,
-    unwrappers: BTreeMap<super::WheelKey, Unwrapper>,
+    messages: FrameMessages,
     sequence: u32,
-    last_time: u64,
 }
 
 impl McapRecorder {
@@ -109,9 +107,8 @@ impl McapRecorder {
             tag_channels: BTreeMap::new(),
             image_channel,
             readings_channel,
-            unwrappers: BTreeMap::new(),
+            messages: FrameMessages::new(),
             sequence: 0,
-            last_time: 0,
         })
     }
 
@@ -132,40 +129,26 @@ impl McapRecorder {
     /// # Errors
     /// When writing fails.
     pub fn write_frame(&mut self, frame: &FrameReadings, jpeg: Option<&[u8]>) -> Result<()> {
-        let stamp = Time::from_seconds(frame.time_s);
-        let time = stamp.nanos().max(self.last_time);
-        self.last_time = time;
-        let (mut names, mut positions, mut velocities) = (Vec::new(), Vec::new(), Vec::new());
-        for r in &frame.robots {
-            for w in &r.wheels {
-                let Some(a) = w.read_angle() else { continue };
-                let key = super::WheelKey::new(&r.name, &w.name);
-                // The joint's name in JointState: `robot/wheel`.
-                names.push(key.to_string());
-                let u = self.unwrappers.entry(key).or_default().push(frame.frame, frame.time_s, a);
-                positions.push(u.position);
-                velocities.push(u.velocity.unwrap_or(f64::NAN));
-            }
-        }
-        if !names.is_empty() {
-            self.write(self.joint_channel, time, &ros::joint_state(stamp, "", &names, &positions, &velocities))?;
+        let (stamp, time) = self.messages.times(frame);
+        if let Some(msg) = self.messages.joint_state(frame, stamp) {
+            self.write(self.joint_channel, time, &msg)?;
         }
         for r in &frame.robots {
             let channel = match self.tag_channels.get(&r.name) {
                 Some(&c) => c,
                 None => {
-                    let topic = format!("{TAGS}/{}", r.name);
-                    let c = self.writer.add_channel(self.pose_schema, &topic, "cdr", &BTreeMap::new()).map_err(|e| self.err(e))?;
+                    let c = self
+                        .writer
+                        .add_channel(self.pose_schema, &topics::tag_topic(&r.name), "cdr", &BTreeMap::new())
+                        .map_err(|e| self.err(e))?;
                     self.tag_channels.insert(r.name.clone(), c);
                     c
                 }
             };
-            let q = UnitQuaternion::from_scaled_axis(Vector3::from(r.rvec));
-            let msg = ros::pose_stamped(stamp, "camera", r.tvec, [q.i, q.j, q.k, q.w]);
-            self.write(channel, time, &msg)?;
+            self.write(channel, time, &topics::tag_pose(r, stamp))?;
         }
         if let (Some(c), Some(data)) = (self.image_channel, jpeg) {
-            self.write(c, time, &ros::compressed_image(stamp, "camera", "jpeg", data))?;
+            self.write(c, time, &topics::image(data, stamp))?;
         }
         let line = serde_json::to_vec(frame).map_err(|e| Error::Mcap { path: self.path.clone(), reason: e.to_string() })?;
         self.write(self.readings_channel, time, &line)
@@ -188,16 +171,7 @@ impl super::Sink for McapRecorder {
 
     fn write(&mut self, frame: &super::SinkFrame<'_>, _warn: &mut dyn FnMut(&str)) -> Result<()> {
         let jpeg = match frame.annotated {
-            Some(img) if self.image_channel.is_some() => {
-                let mut buf = opencv::core::Vector::<u8>::new();
-                opencv::imgcodecs::imencode(
-                    ".jpg",
-                    img,
-                    &mut buf,
-                    &opencv::core::Vector::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, 85]),
-                )?;
-                Some(buf.as_slice().to_vec())
-            }
+            Some(img) if self.image_channel.is_some() => Some(topics::jpeg(img)?),
             _ => None,
         };
         self.write_frame(frame.readings, jpeg.as_deref())

@@ -4,9 +4,11 @@
 
 pub mod annotate;
 pub mod csv;
+pub mod foxglove;
 pub mod jsonl;
 pub mod mcap;
 pub mod ros;
+pub mod topics;
 pub mod udp;
 pub mod unwrap;
 pub mod video;

@@ -1,0 +1,145 @@
+//! One frame's messages on codewheel's ROS 2 topics, built once for every
+//! sink that publishes them: the MCAP recording ([`super::mcap`]) and the
+//! live Foxglove server ([`super::foxglove`]). The topics, their schemas and
+//! encodings are listed in [`super::mcap`]; the CDR and the schema texts are
+//! [`super::ros`]'s.
+//!
+//! Time: a message's stamp (its `header.stamp`) and its log time are the
+//! frame time, [`FrameReadings::time_s`], converted here and nowhere else
+//! ([`FrameMessages::times`]).
+
+use crate::error::Result;
+use crate::output::ros::{self, Time};
+use crate::output::unwrap::Unwrapper;
+use crate::output::{FrameReadings, RobotReading, WheelKey};
+use nalgebra::{UnitQuaternion, Vector3};
+use std::collections::BTreeMap;
+
+/// The frame of the tag poses and of the images in every header.
+pub const CAMERA_FRAME: &str = "camera";
+
+/// JPEG quality of the annotated images.
+pub const JPEG_QUALITY: i32 = 85;
+
+/// What carries over from frame to frame: each wheel's unwrapping (for the
+/// joint positions and rates) and the last log time.
+#[derive(Clone, Debug, Default)]
+pub struct FrameMessages {
+    unwrappers: BTreeMap<WheelKey, Unwrapper>,
+    last_log_time: u64,
+}
+
+impl FrameMessages {
+    /// Nothing read yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The frame's stamp, and its log time in nanoseconds: the stamp, held at
+    /// the last log time when frame times go backwards (so a recording stays
+    /// in time order).
+    pub fn times(&mut self, frame: &FrameReadings) -> (Time, u64) {
+        let stamp = Time::from_seconds(frame.time_s);
+        self.last_log_time = stamp.nanos().max(self.last_log_time);
+        (stamp, self.last_log_time)
+    }
+
+    /// The frame's `sensor_msgs/msg/JointState`: a joint per wheel read,
+    /// named `<robot>/<wheel>`, its position unwrapped across frames and its
+    /// velocity from the frame before (NaN when there is none); `None` when
+    /// no wheel was read. Call it for every frame, in order (it unwraps).
+    pub fn joint_state(&mut self, frame: &FrameReadings, stamp: Time) -> Option<Vec<u8>> {
+        let (mut names, mut positions, mut velocities) = (Vec::new(), Vec::new(), Vec::new());
+        for r in &frame.robots {
+            for w in &r.wheels {
+                let Some(a) = w.read_angle() else { continue };
+                let key = WheelKey::new(&r.name, &w.name);
+                names.push(key.to_string());
+                let u = self.unwrappers.entry(key).or_default().push(frame.frame, frame.time_s, a);
+                positions.push(u.position);
+                velocities.push(u.velocity.unwrap_or(f64::NAN));
+            }
+        }
+        (!names.is_empty()).then(|| ros::joint_state(stamp, "", &names, &positions, &velocities))
+    }
+}
+
+/// The topic of `robot`'s tag pose.
+pub fn tag_topic(robot: &str) -> String {
+    format!("{}/{robot}", super::mcap::TAGS)
+}
+
+/// A robot's tag pose as `geometry_msgs/msg/PoseStamped` in [`CAMERA_FRAME`].
+pub fn tag_pose(robot: &RobotReading, stamp: Time) -> Vec<u8> {
+    let q = UnitQuaternion::from_scaled_axis(Vector3::from(robot.rvec));
+    ros::pose_stamped(stamp, CAMERA_FRAME, robot.tvec, [q.i, q.j, q.k, q.w])
+}
+
+/// An annotated frame (BGR) as JPEG.
+///
+/// # Errors
+/// When OpenCV cannot encode it.
+pub fn jpeg(annotated: &opencv::core::Mat) -> Result<Vec<u8>> {
+    let mut buf = opencv::core::Vector::<u8>::new();
+    let params = opencv::core::Vector::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, JPEG_QUALITY]);
+    opencv::imgcodecs::imencode(".jpg", annotated, &mut buf, &params)?;
+    Ok(buf.as_slice().to_vec())
+}
+
+/// A JPEG as `sensor_msgs/msg/CompressedImage` in [`CAMERA_FRAME`].
+pub fn image(jpeg: &[u8], stamp: Time) -> Vec<u8> {
+    ros::compressed_image(stamp, CAMERA_FRAME, "jpeg", jpeg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::output::{WheelReading, WheelStatus};
+
+    fn frame(index: u64, time_s: f64, angle: f64) -> FrameReadings {
+        FrameReadings {
+            frame: index,
+            time_s,
+            robots: vec![RobotReading {
+                name: "r".into(),
+                tag_id: 0,
+                rvec: [0.0, 0.0, 0.5],
+                tvec: [0.1, 0.2, 0.7],
+                reprojection_error_px: 0.1,
+                tag_corners_px: None,
+                reader_rvec: None,
+                reader_tvec: None,
+                tag_fit: None,
+                wheels: vec![WheelReading::with_angle("w", WheelStatus::Ok, angle, 1.0), WheelReading::not_visible("hidden")],
+            }],
+            error: None,
+        }
+    }
+
+    #[test]
+    fn log_times_never_go_backwards() {
+        let mut m = FrameMessages::new();
+        assert_eq!(m.times(&frame(0, 1.5, 0.0)).1, 1_500_000_000);
+        let (stamp, log) = m.times(&frame(1, 1.0, 0.0));
+        assert_eq!((stamp.nanos(), log), (1_000_000_000, 1_500_000_000));
+    }
+
+    #[test]
+    fn joint_states_unwrap_across_frames_and_skip_unread_wheels() {
+        let mut m = FrameMessages::new();
+        let a = m.joint_state(&frame(0, 0.0, 6.0), Time::from_seconds(0.0)).expect("a wheel was read");
+        let b = m.joint_state(&frame(1, 0.5, 0.2), Time::from_seconds(0.5)).expect("a wheel was read");
+        // After the 4-byte encapsulation: stamp (8), frame_id "" (4 + 1, padded
+        // to 16), one name "r/w" (4 + 4 + 4), then the position sequence's count
+        // at 28 and its value at 32, the velocity's count at 40 and value at 48.
+        let f = |m: &[u8], at: usize| f64::from_le_bytes(m[4 + at..12 + at].try_into().expect("8 bytes"));
+        assert_eq!(&a[4 + 20..4 + 28], b"\x04\0\0\0r/w\0");
+        assert_eq!((f(&a, 32), f(&a, 48).is_nan()), (6.0, true));
+        let step = 0.2 + std::f64::consts::TAU - 6.0;
+        assert!((f(&b, 32) - (6.0 + step)).abs() < 1e-12, "position {} unwrapped past 2 pi", f(&b, 32));
+        assert!((f(&b, 48) - step / 0.5).abs() < 1e-9, "velocity {}", f(&b, 48));
+        let mut none = frame(2, 1.0, 0.0);
+        none.robots[0].wheels.remove(0);
+        assert_eq!(m.joint_state(&none, Time::from_seconds(1.0)), None);
+    }
+}
