@@ -134,9 +134,11 @@ fn a_foxglove_client_receives_every_topic_of_the_demo() {
     let on = |topic: &str| messages.iter().filter(move |m| m["topic"] == topic).collect::<Vec<_>>();
     let log_ns = |m: &Value| m["timestamp"].as_str().and_then(|t| t.parse::<u64>().ok()).expect("a log time");
 
-    // The readings: every line, the same as the file's.
+    // The readings: every line, the same as the file's (as readings: the
+    // client's JSON writes 1.0 as 1).
+    let as_readings = |v: &Value| serde_json::from_value::<codewheel::output::FrameReadings>(v.clone()).expect("a readings line");
     let readings = on("/codewheel/readings");
-    assert_eq!(readings.iter().map(|m| m["msg"].clone()).collect::<Vec<_>>(), lines);
+    assert_eq!(readings.iter().map(|m| as_readings(&m["msg"])).collect::<Vec<_>>(), lines.iter().map(as_readings).collect::<Vec<_>>());
 
     // The joint states: a frame's wheels read, by name, at their angles
     // (unwrapped: the same modulo a turn, no step over half a turn), stamped

@@ -26,7 +26,9 @@ let finished = false;
 function finish(code) {
   if (finished) return;
   finished = true;
-  process.stdout.write(JSON.stringify(out, (_k, v) => (typeof v === "bigint" ? v.toString() : v)));
+  // Log times are bigints, float64[] fields typed arrays: both made JSON.
+  const plain = (_k, v) => (typeof v === "bigint" ? v.toString() : ArrayBuffer.isView(v) ? Array.from(v) : v);
+  process.stdout.write(JSON.stringify(out, plain));
   client.close();
   process.exit(code);
 }
