@@ -27,6 +27,10 @@ pub enum Error {
     #[error("invalid rig {}: {reason}", path.display())]
     InvalidRig { path: PathBuf, reason: String },
 
+    /// The recording does not determine a wheel's geometry (`codewheel rig fit`).
+    #[error("cannot fit {wheel}: {reason}")]
+    RigFit { wheel: String, reason: String },
+
     /// A search ended without finding a sequence with the requested properties.
     #[error("no sequence found: {0}")]
     NotFound(String),

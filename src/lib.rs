@@ -48,6 +48,7 @@ pub mod pipeline;
 pub mod projection;
 pub mod read;
 pub mod rig;
+pub mod rig_fit;
 pub mod sampling;
 pub mod sequence;
 pub mod sim;

@@ -66,6 +66,8 @@ struct WheelFile {
     radius: f64,
     width: f64,
     codebook: String,
+    #[serde(default)]
+    zero_offset: f64,
 }
 
 /// A wheel in its robot's tag frame.
@@ -89,6 +91,11 @@ pub struct Wheel {
     pub codebook: Arc<Codebook>,
     /// Where the codebook came from.
     pub codebook_path: PathBuf,
+    /// The angle (radians, in `[0, 2 pi)`) reported when the strip's code 0
+    /// is at the reading point: the reader reports `theta - zero_offset`
+    /// (taken into `[0, 2 pi)`), so angles count from the user's own
+    /// mechanical zero. 0 by default.
+    pub zero_offset: f64,
 }
 
 impl Wheel {
@@ -116,6 +123,13 @@ impl Wheel {
     #[inline]
     pub fn body_angle(&self, s: f64, theta: f64) -> f64 {
         TAU * s / self.codebook.length() as f64 - theta
+    }
+
+    /// The angle the reader reports for wheel angle `theta` (radians, in
+    /// `[0, 2 pi)`): `theta - zero_offset`.
+    #[inline]
+    pub fn reported_angle(&self, theta: f64) -> f64 {
+        (theta - self.zero_offset).rem_euclid(TAU)
     }
 
     /// Code coordinate in `[0, K)` at body angle `alpha` for wheel angle `theta`.
@@ -259,6 +273,9 @@ impl Rig {
                 if !w.center.iter().all(|v| v.is_finite()) {
                     return Err(bad(format!("{ctx}: center must be finite")));
                 }
+                if !w.zero_offset.is_finite() {
+                    return Err(bad(format!("{ctx}: zero_offset must be a finite angle in radians")));
+                }
                 let codebook_path = base.join(&w.codebook);
                 let codebook = Arc::new(Codebook::load(&codebook_path)?);
                 wheels.push(Wheel {
@@ -271,6 +288,7 @@ impl Rig {
                     width: w.width,
                     codebook,
                     codebook_path,
+                    zero_offset: w.zero_offset.rem_euclid(TAU),
                 });
             }
             let body = match r.body {
@@ -370,7 +388,7 @@ pub fn convert_old_tag_frame(input: &Path, output: &Path) -> Result<()> {
 
 /// `path` as seen from the folder `base`: relative when both resolve
 /// (`..` where needed), else `path` itself made absolute when it can be.
-fn relative_to(path: &Path, base: &Path) -> PathBuf {
+pub(crate) fn relative_to(path: &Path, base: &Path) -> PathBuf {
     let (Ok(p), Ok(b)) = (path.canonicalize(), base.canonicalize()) else { return path.to_path_buf() };
     let (pc, bc): (Vec<_>, Vec<_>) = (p.components().collect(), b.components().collect());
     let common = pc.iter().zip(&bc).take_while(|(a, b)| a == b).count();

@@ -509,7 +509,7 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, worker: &mut Opti
                 }
                 _ => vec![Some(perturb_pose(&true_pose, &noise, &mut rng))],
             };
-            let truth = state.robots[0].wheel_angles[draw.wheel];
+            let truth = wheel.reported_angle(state.robots[0].wheel_angles[draw.wheel]);
             for ((pose, states), results) in poses.iter().zip(states.iter_mut()).zip(results.iter_mut()) {
                 let pose_error = (config.mode == Mode::Pipeline)
                     .then_some(*pose)

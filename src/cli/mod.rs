@@ -61,7 +61,7 @@ enum Command {
     ///           codewheel print --tag 0 --size 0.05 --out tag0.pdf
     ///           codewheel print --board chessboard:9x6:0.025 --out board.pdf
     Print(print::PrintArgs),
-    /// Rig files: convert a rig written for the old, turned tag frame.
+    /// Rig files: fit a rig to a recording, perturb one, convert one written for the old tag frame.
     #[command(subcommand)]
     Rig(rig::RigCommand),
     /// Synthetic camera frames of robots with coded wheels, with noise and exact truth.

@@ -277,20 +277,30 @@ pub fn read_wheel(
             let Some((bin, confidence)) = filter.update(&scratch.rolled) else {
                 filter.reset();
                 return (
-                    WheelReading::with_angle(&wheel.name, status(d.confidence), decoder.angle(&d, window.alpha_start), d.confidence),
+                    WheelReading::with_angle(
+                        &wheel.name,
+                        status(d.confidence),
+                        wheel.reported_angle(decoder.angle(&d, window.alpha_start)),
+                        d.confidence,
+                    ),
                     window,
                 );
             };
             let theta = (TAU * (bin + offset - exact) / pk as f64).rem_euclid(TAU);
             let confidence = confidence.max(d.confidence);
-            WheelReading::with_angle(&wheel.name, status(confidence), theta, confidence)
+            WheelReading::with_angle(&wheel.name, status(confidence), wheel.reported_angle(theta), confidence)
         }
         (decoded, filter) => {
             if let Some(f) = filter {
                 f.reset();
             }
             match decoded {
-                Some(d) => WheelReading::with_angle(&wheel.name, status(d.confidence), decoder.angle(&d, window.alpha_start), d.confidence),
+                Some(d) => WheelReading::with_angle(
+                    &wheel.name,
+                    status(d.confidence),
+                    wheel.reported_angle(decoder.angle(&d, window.alpha_start)),
+                    d.confidence,
+                ),
                 None => WheelReading::not_visible(&wheel.name),
             }
         }

@@ -155,7 +155,9 @@ impl Simulator {
                     .wheels
                     .iter()
                     .zip(&rs.wheel_angles)
-                    .map(|(w, &theta)| {
+                    .map(|(w, &body)| {
+                        // The scene's angles turn the wheel; the truth is what the reader reports.
+                        let theta = w.reported_angle(body);
                         let p = w.point(0.0, 0.0);
                         if render::visible(&self.camera, cfw, &self.rig, state, rs.robot, &p, &w.up.into_inner()) {
                             WheelReading::with_angle(&w.name, WheelStatus::Ok, theta, 1.0)
