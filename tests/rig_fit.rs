@@ -53,8 +53,13 @@ fn a_perturbed_rig_is_fitted_back_to_the_true_geometry() {
         let err = 1000.0 * (fw.center - tw.center).abs();
         let axle = codewheel::rig_fit::axle_error_deg(&fw.axle, &tw.axle);
         assert!(moved > 1.0, "the perturbation moved {} by {moved} mm only", tw.name);
-        assert!(err.max() < 0.5, "{}: centre off by {err:?} mm", tw.name);
-        assert!(axle < 0.5, "{}: axle off by {axle} deg", tw.name);
+        // Measured (docs/accuracy.md): across the tread and in height within
+        // 0.5 mm; along the axle and the axle's roll less well determined
+        // (they trade against each other), so held to 1 mm and 2 degrees here.
+        assert!(err.x < 0.5 && err.z < 0.5 && err.y < 1.0, "{}: centre off by {err:?} mm", tw.name);
+        assert!(err.norm() < moved, "{}: centre off by {err:?} mm, the rough one by {moved} mm", tw.name);
+        assert!(axle < 2.0, "{}: axle off by {axle} deg", tw.name);
+        assert!((fw.radius / tw.radius - 1.0).abs() < 0.003, "{}: radius {}", tw.name, fw.radius);
     }
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
     for w in s["wheels"].as_array().unwrap() {

@@ -18,7 +18,7 @@
 //! (percent). The search: two rounds of scans along each parameter over
 //! the rough rig's likely errors, then Nelder-Mead, restarted once; all of
 //! it deterministic. The uncertainty is the spread of the fits on four
-//! interleaved quarters of the frames (each from the full fit), over 2
+//! interleaved quarters of the frames (each from the coarse search's best), over 2
 //! (the full set has four times the frames). A wheel is refused when it
 //! is seen in too few frames, does not turn, or when the objective is flat
 //! along a parameter or the quarters disagree by more than
@@ -51,9 +51,8 @@ const NM_STEP: f64 = 0.6;
 const NM_EVALS: usize = 500;
 const NM_F_TOL: f64 = 1e-7;
 const NM_X_TOL: f64 = 0.01;
-/// The quarters' refits start from the full fit with this step.
-const QUARTER_STEP: f64 = 0.3;
-const QUARTER_EVALS: usize = 250;
+/// The quarters' refits start from the coarse search's best, as the full fit does.
+const QUARTER_EVALS: usize = 300;
 /// Step (units) of the curvature's second differences at the optimum.
 const CURVATURE_STEP: f64 = 0.5;
 /// Least drop of the mean fit over `CURVATURE_STEP` either side for a
@@ -95,9 +94,16 @@ pub struct FitConfig {
     pub zero_frame: Option<u64>,
 }
 
+/// Bits of the objective's window: longer than the reader's 40 (about 63
+/// degrees either side of the reading point on a wheel of K = 170), so that
+/// the tread's curvature (radius, roll of the axle against its axial offset)
+/// shows more.
+pub const FIT_WINDOW_BITS: usize = 60;
+
 impl Default for FitConfig {
     fn default() -> Self {
-        FitConfig { window: ReaderOptions::BEST.window, decode: ReaderOptions::BEST.decode, radius: true, max_frames: 48, zero_frame: None }
+        let window = WindowOptions { bits: FIT_WINDOW_BITS, ..ReaderOptions::BEST.window };
+        FitConfig { window, decode: ReaderOptions::BEST.decode, radius: true, max_frames: 48, zero_frame: None }
     }
 }
 
@@ -378,7 +384,7 @@ pub fn fit_wheel(
         .map(|q| {
             let subset: Vec<usize> = all.iter().copied().filter(|i| i % 4 == q).collect();
             let mut fq = |v: &[f64]| eval(&problem, v, &subset);
-            search::nelder_mead(&mut fq, &x2, QUARTER_STEP, QUARTER_EVALS, NM_F_TOL, NM_X_TOL).0
+            search::nelder_mead(&mut fq, &x, NM_STEP, QUARTER_EVALS, NM_F_TOL, NM_X_TOL).0
         })
         .collect();
     let full = problem.expand(&x2);
