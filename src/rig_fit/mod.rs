@@ -315,7 +315,7 @@ pub fn fit_wheel(
     let evals = std::sync::atomic::AtomicUsize::new(0);
     let eval = |p: &Problem, x: &[f64], subset: &[usize]| {
         let n = evals.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        if n % 16 == 0 {
+        if n.is_multiple_of(16) {
             progress(&name, "searching", n);
         }
         p.objective(&p.expand(x), subset)
