@@ -36,12 +36,15 @@ pub struct ReadArgs {
     #[arg(long)]
     calib: Option<PathBuf>,
     /// Readings as JSON Lines (one line per frame, flushed as it is read); stdout without it.
+    /// Each output file is locked for the run: a second run on it is refused.
+    /// Ctrl-C or SIGTERM stops after the current frame with every output finished (exit 130/143).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Readings as CSV too (a row per wheel and frame).
     #[arg(long)]
     csv: Option<PathBuf>,
-    /// Annotated output: a video (.mp4/.avi) or a directory of PNG frames.
+    /// Annotated output: a video (.mp4: H.264; .mkv: stays readable if the
+    /// run is killed; .avi: Motion JPEG) or a directory of PNG frames.
     #[arg(long)]
     annotate: Option<PathBuf>,
     /// Tag detector: apriltag (native AprilTag 3) or aruco (OpenCV).

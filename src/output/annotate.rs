@@ -72,7 +72,10 @@ pub fn draw(image: &image::GrayImage, readings: &FrameReadings, pipe: &Pipeline)
             let s = opencv::imgproc::get_text_size(t, LABEL_FONT, LABEL_SCALE, 1, &mut baseline)?;
             sizes.push((s.width, s.height + baseline));
         }
-        let outline: Vec<(f64, f64)> = corners.iter().map(|p| (p.x, p.y)).collect();
+        // The robot's extent: its tag and the sample points of its wheels.
+        let index = pipe.rig().robots.iter().position(|x| x.name == r.name);
+        let samples = pipe.windows().iter().filter(|w| Some(w.robot) == index).flat_map(|w| &w.window.points);
+        let outline: Vec<(f64, f64)> = corners.iter().chain(samples).map(|p| (p.x, p.y)).collect();
         let boxes = label_boxes(&outline, &sizes, (image.width() as i32, image.height() as i32));
         for (text, b) in texts.iter().zip(&boxes) {
             opencv::imgproc::put_text(
@@ -107,8 +110,8 @@ const LABEL_BASELINE: i32 = 4;
 const LABEL_GAP: i32 = 6;
 
 /// Where a robot's wheel labels go: boxes of `sizes` (width, height in
-/// pixels), one under the other, beside the tag's `outline` (its corners in
-/// pixels) - right of it, or left where the right has no room - and moved
+/// pixels), one under the other, beside the robot's `outline` (its tag's
+/// corners and its wheels' sample points, in pixels) - right of it, or left where the right has no room - and moved
 /// inside the `image` (width, height) as far as they fit. Without an
 /// outline they start at the top left corner.
 pub fn label_boxes(outline: &[(f64, f64)], sizes: &[(i32, i32)], image: (i32, i32)) -> Vec<opencv::core::Rect> {
