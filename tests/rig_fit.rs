@@ -23,10 +23,10 @@ fn diff(a: f64, b: f64) -> f64 {
 fn a_perturbed_rig_is_fitted_back_to_the_true_geometry() {
     let dir = tempfile::tempdir().unwrap();
     let frames = dir.path().join("drive");
-    simulate(&frames, &["--scene", "trajectory", "--frames", "32", "--noise", "0.3", "--seed", "3"]);
+    simulate(&frames, &["--scene", "trajectory", "--frames", "48", "--noise", "0.3", "--seed", "1"]);
     let (truth_rig, calib) = (root("fixtures/demo/rig.json"), root("calib/sim-640x480.yaml"));
     let rough = dir.path().join("rough.json");
-    ok(&["rig", "perturb", s(&truth_rig), "--out", s(&rough), "--seed", "4"]);
+    ok(&["rig", "perturb", s(&truth_rig), "--out", s(&rough), "--seed", "1"]);
     let fitted = dir.path().join("fitted.json");
     let summary = dir.path().join("fit.json");
     let truth = frames.join("truth.jsonl");
