@@ -97,10 +97,14 @@ fn a_foxglove_client_receives_every_topic_of_the_demo() {
         .env("NODE_PATH", &modules)
         .output()
         .expect("run node");
+    if !client.status.success() {
+        // A client that never subscribed would leave the server waiting.
+        let _ = read.kill();
+    }
     let status = read.wait().expect("codewheel ends");
     let err = reader.join().unwrap();
-    assert!(status.success(), "{err}");
     assert!(client.status.success(), "client: {}", String::from_utf8_lossy(&client.stderr));
+    assert!(status.success(), "{err}");
     assert!(err.contains("Foxglove server ws://127.0.0.1:") && err.contains("closed (1 client connected)"), "{err}");
     let got: Value = serde_json::from_slice(&client.stdout).expect("the client's report");
     assert_eq!(got["errors"], serde_json::json!([]), "the client decoded everything");
