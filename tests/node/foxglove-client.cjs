@@ -28,9 +28,9 @@ function finish(code) {
   finished = true;
   // Log times are bigints, float64[] fields typed arrays: both made JSON.
   const plain = (_k, v) => (typeof v === "bigint" ? v.toString() : ArrayBuffer.isView(v) ? Array.from(v) : v);
-  process.stdout.write(JSON.stringify(out, plain));
   client.close();
-  process.exit(code);
+  // Exit once the report is written: stdout to a pipe is written asynchronously.
+  process.stdout.write(JSON.stringify(out, plain), () => process.exit(code));
 }
 
 client.on("error", (e) => out.errors.push(String(e && e.message ? e.message : e)));
