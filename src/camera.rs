@@ -1,12 +1,13 @@
 //! The camera model: OpenCV's pinhole with plumb_bob distortion
-//! (k1 k2 p1 p2 k3), loaded from the ROS camera_info YAML of docs/design.md or an
-//! OpenCV FileStorage file. Pixel (0,0) is the centre of the top-left pixel;
+//! (k1 k2 p1 p2 k3) or rational_polynomial (k1 k2 p1 p2 k3 k4 k5 k6), loaded
+//! from the ROS camera_info YAML of docs/design.md or an OpenCV FileStorage
+//! file (YAML or XML, the output of OpenCV's calibration tutorial). Pixel (0,0) is the centre of the top-left pixel;
 //! the camera frame has x right, y down, z forward. Used by the simulator to
 //! cast rays and by the reader to project tread sample points.
 
 use crate::error::{Error, Result};
 use nalgebra::{Point2, Vector3};
-use opencv::core::{FileStorage, FileStorage_READ, Mat};
+use opencv::core::{FileStorage, FileStorage_MEMORY, FileStorage_READ, Mat};
 use opencv::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -34,6 +35,9 @@ pub struct Camera {
     pub cy: f64,
     /// Distortion `k1 k2 p1 p2 k3`.
     pub dist: [f64; 5],
+    /// The denominator `k4 k5 k6` of rational_polynomial distortion
+    /// (OpenCV's 8 coefficients); zero for plumb_bob.
+    pub dist_rational: [f64; 3],
 }
 
 #[derive(Serialize, Deserialize)]
@@ -82,33 +86,61 @@ impl Camera {
             cx: (f64::from(width) - 1.0) / 2.0,
             cy: (f64::from(height) - 1.0) / 2.0,
             dist,
+            dist_rational: [0.0; 3],
         }
     }
 
     /// Reads a calibration: ROS camera_info YAML, or OpenCV FileStorage
-    /// (`%YAML:1.0` with `!!opencv-matrix` nodes).
+    /// (`%YAML:1.0` with `!!opencv-matrix` nodes, or XML `<opencv_storage>`;
+    /// the keys of OpenCV's calibration tutorial, `camera_matrix` or
+    /// `Camera_Matrix` and so on).
     ///
     /// # Errors
     /// When the file cannot be read or parsed, or its values are unusable
-    /// (matrix sizes, non-positive focal lengths or image size, a
-    /// distortion model other than plumb_bob).
+    /// (matrix sizes, a camera matrix with skew or a last row other than
+    /// `0 0 1`, non-positive focal lengths or image size, a distortion
+    /// model other than plumb_bob or rational_polynomial).
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
         let text = crate::files::read_text(path, crate::files::MAX_INPUT_BYTES, "calibration")?;
-        let camera = if text.trim_start().starts_with("%YAML") { Self::from_opencv(path)? } else { Self::from_ros_yaml(&text, path)? };
+        let head = text.trim_start();
+        let camera = if head.starts_with("%YAML") || head.starts_with("<?xml") || head.starts_with("<opencv_storage") {
+            Self::from_opencv(path, &text)?
+        } else {
+            Self::from_ros_yaml(&text, path)?
+        };
         camera.validate().map_err(|reason| Error::calibration(path, reason))?;
         Ok(camera)
+    }
+
+    /// What is odd about this calibration without making it unusable: a
+    /// principal point outside the image (a calibration of another image
+    /// size, or a crop).
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let (w, h) = (f64::from(self.width), f64::from(self.height));
+        if !(self.cx >= -0.5 && self.cx <= w - 0.5 && self.cy >= -0.5 && self.cy <= h - 0.5) {
+            out.push(format!(
+                "the principal point ({:.1}, {:.1}) lies outside the {}x{} image: is the calibration for this image size?",
+                self.cx, self.cy, self.width, self.height
+            ));
+        }
+        out
     }
 
     fn from_ros_yaml(text: &str, path: &Path) -> Result<Self> {
         let info: RosCameraInfo =
             serde_yaml_ng::from_str(text).map_err(|e| Error::calibration(path, format!("not camera_info YAML: {e}")))?;
-        if info.distortion_model != "plumb_bob" {
-            return Err(Error::calibration(
-                path,
-                format!("distortion_model {:?} is not supported (only plumb_bob)", info.distortion_model),
-            ));
-        }
+        let rational = match info.distortion_model.as_str() {
+            "plumb_bob" => false,
+            "rational_polynomial" => true,
+            other => {
+                return Err(Error::calibration(
+                    path,
+                    format!("distortion_model {other:?} is not supported (only plumb_bob and rational_polynomial)"),
+                ))
+            }
+        };
         let k = &info.camera_matrix;
         if k.rows != 3 || k.cols != 3 || k.data.len() != 9 {
             return Err(Error::calibration(
@@ -117,59 +149,75 @@ impl Camera {
             ));
         }
         let d = &info.distortion_coefficients;
-        if d.rows * d.cols != d.data.len() {
+        if d.rows.checked_mul(d.cols) != Some(d.data.len()) {
             return Err(Error::calibration(
                 path,
                 format!("distortion_coefficients says {}x{} but has {} values", d.rows, d.cols, d.data.len()),
             ));
         }
-        Ok(Camera {
-            width: info.image_width,
-            height: info.image_height,
-            name: info.camera_name,
-            fx: k.data[0],
-            fy: k.data[4],
-            cx: k.data[2],
-            cy: k.data[5],
-            dist: five(&d.data).map_err(|r| Error::calibration(path, r))?,
-        })
+        let (dist, dist_rational) =
+            if rational { eight(&d.data) } else { five(&d.data).map(|d| (d, [0.0; 3])) }.map_err(|r| Error::calibration(path, r))?;
+        let (fx, fy, cx, cy) = intrinsics(&k.data).map_err(|r| Error::calibration(path, r))?;
+        Ok(Camera { width: info.image_width, height: info.image_height, name: info.camera_name, fx, fy, cx, cy, dist, dist_rational })
     }
 
-    fn from_opencv(path: &Path) -> Result<Self> {
+    fn from_opencv(path: &Path, text: &str) -> Result<Self> {
         let bad = |r: String| Error::calibration(path, r);
-        let fs = FileStorage::new(path, FileStorage_READ, "").map_err(|e| bad(format!("OpenCV cannot read it: {e}")))?;
-        let int = |key: &str| -> Result<i32> {
-            let node = fs.get(key)?;
-            if node.empty()? {
-                return Err(bad(format!("no {key}")));
+        // Read from memory (the text already read, capped): the format is
+        // told by OpenCV from the text, not from the file's extension.
+        let fs = FileStorage::new(text, FileStorage_READ | FileStorage_MEMORY, "")
+            .map_err(|e| bad(format!("OpenCV cannot read it: {}", e.message.trim())))?;
+        // The key as written, or as OpenCV's calibration tutorial writes it.
+        let node = |keys: &[&str]| -> Result<Option<(String, opencv::core::FileNode)>> {
+            for key in keys {
+                let n = fs.get(key)?;
+                if !n.empty()? {
+                    return Ok(Some((key.to_string(), n)));
+                }
             }
-            Ok(node.to_i32()?)
+            Ok(None)
         };
-        let mat = |key: &str| -> Result<Vec<f64>> {
-            let node = fs.get(key)?;
-            if node.empty()? {
-                return Err(bad(format!("no {key}")));
+        let size = |keys: &[&str]| -> Result<u32> {
+            let (key, n) = node(keys)?.ok_or_else(|| bad(format!("no {}", keys[0])))?;
+            if !n.is_int()? {
+                let shown = if n.is_string()? { format!("{:?}", n.to_string()?) } else { "not a number".into() };
+                return Err(bad(format!("{key} is {shown}, not a whole number of pixels")));
             }
-            let m: Mat = node.mat()?;
+            u32::try_from(n.to_i32()?).map_err(|_| bad(format!("{key} is negative")))
+        };
+        let mat = |keys: &[&str]| -> Result<Vec<f64>> {
+            let (key, n) = node(keys)?.ok_or_else(|| bad(format!("no {}", keys[0])))?;
+            let m: Mat = if n.is_map()? { n.mat().map_err(|e| bad(format!("{key}: {}", e.message.trim())))? } else { Mat::default() };
+            if m.empty() {
+                return Err(bad(format!("{key} is not an opencv-matrix")));
+            }
             let mut m64 = Mat::default();
             m.convert_to(&mut m64, opencv::core::CV_64F, 1.0, 0.0)?;
-            let values: Vec<f64> = if m64.is_continuous() { m64.data_typed::<f64>()?.to_vec() } else { Vec::new() };
-            Ok(values)
+            if m64.channels() != 1 || !m64.is_continuous() {
+                return Err(bad(format!("{key} must be a matrix of single numbers")));
+            }
+            Ok(m64.data_typed::<f64>()?.to_vec())
         };
-        let k = mat("camera_matrix")?;
+        let k = mat(&["camera_matrix", "Camera_Matrix"])?;
         if k.len() != 9 {
             return Err(bad(format!("camera_matrix must be 3x3, has {} values", k.len())));
         }
-        let d = mat("distortion_coefficients")?;
+        let d = mat(&["distortion_coefficients", "Distortion_Coefficients"])?;
+        let (dist, dist_rational) = match d.len() {
+            4 | 5 => (five(&d).map_err(bad)?, [0.0; 3]),
+            _ => eight(&d).map_err(bad)?,
+        };
+        let (fx, fy, cx, cy) = intrinsics(&k).map_err(bad)?;
         Ok(Camera {
-            width: u32::try_from(int("image_width")?).map_err(|_| bad("negative image_width".into()))?,
-            height: u32::try_from(int("image_height")?).map_err(|_| bad("negative image_height".into()))?,
+            width: size(&["image_width", "image_Width"])?,
+            height: size(&["image_height", "image_Height"])?,
             name: path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
-            fx: k[0],
-            fy: k[4],
-            cx: k[2],
-            cy: k[5],
-            dist: five(&d).map_err(bad)?,
+            fx,
+            fy,
+            cx,
+            cy,
+            dist,
+            dist_rational,
         })
     }
 
@@ -180,7 +228,7 @@ impl Camera {
         if !(self.fx > 0.0 && self.fy > 0.0 && self.fx.is_finite() && self.fy.is_finite()) {
             return Err(format!("focal lengths fx = {}, fy = {} must be positive", self.fx, self.fy));
         }
-        if !(self.cx.is_finite() && self.cy.is_finite() && self.dist.iter().all(|v| v.is_finite())) {
+        if !(self.cx.is_finite() && self.cy.is_finite() && self.dist.iter().chain(&self.dist_rational).all(|v| v.is_finite())) {
             return Err("principal point and distortion must be finite".into());
         }
         Ok(())
@@ -193,8 +241,8 @@ impl Camera {
             image_height: self.height,
             camera_name: self.name.clone(),
             camera_matrix: RosMatrix { rows: 3, cols: 3, data: self.k_row_major().to_vec() },
-            distortion_model: plumb_bob(),
-            distortion_coefficients: RosMatrix { rows: 1, cols: 5, data: self.dist.to_vec() },
+            distortion_model: if self.is_rational() { "rational_polynomial".into() } else { plumb_bob() },
+            distortion_coefficients: RosMatrix { rows: 1, cols: self.coefficients().len(), data: self.coefficients() },
             rectification_matrix: Some(RosMatrix { rows: 3, cols: 3, data: vec![1., 0., 0., 0., 1., 0., 0., 0., 1.] }),
             projection_matrix: Some(RosMatrix {
                 rows: 3,
@@ -228,33 +276,58 @@ impl Camera {
         Ok(Mat::from_slice_2d(&[&k[0..3], &k[3..6], &k[6..9]])?)
     }
 
-    /// The distortion coefficients as an OpenCV `Mat` (1x5, CV_64F).
+    /// Whether the distortion is rational_polynomial (a `k4 k5 k6` not all zero).
+    pub fn is_rational(&self) -> bool {
+        self.dist_rational != [0.0; 3]
+    }
+
+    /// The distortion coefficients in OpenCV's order: 5 for plumb_bob,
+    /// 8 for rational_polynomial.
+    pub fn coefficients(&self) -> Vec<f64> {
+        let mut d = self.dist.to_vec();
+        if self.is_rational() {
+            d.extend(self.dist_rational);
+        }
+        d
+    }
+
+    /// The distortion coefficients as an OpenCV `Mat` (1x5, or 1x8 for
+    /// rational_polynomial; CV_64F).
     ///
     /// # Errors
     /// On an OpenCV allocation failure.
     pub fn dist_mat(&self) -> Result<Mat> {
-        Ok(Mat::from_slice_2d(&[&self.dist[..]])?)
+        Ok(Mat::from_slice_2d(&[&self.coefficients()[..]])?)
     }
 
-    /// plumb_bob distortion of normalised coordinates.
+    /// The radial factor at squared radius `r2`: `1 + k1 r2 + k2 r4 + k3 r6`,
+    /// divided by `1 + k4 r2 + k5 r4 + k6 r6` for rational_polynomial.
+    #[inline]
+    fn radial(&self, r2: f64) -> f64 {
+        let [k1, k2, _, _, k3] = self.dist;
+        let [k4, k5, k6] = self.dist_rational;
+        (1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1.0 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+    }
+
+    /// Distortion of normalised coordinates (plumb_bob, or rational_polynomial).
     #[inline]
     pub fn distort(&self, x: f64, y: f64) -> (f64, f64) {
-        let [k1, k2, p1, p2, k3] = self.dist;
+        let [_, _, p1, p2, _] = self.dist;
         let r2 = x * x + y * y;
-        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        let radial = self.radial(r2);
         (x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x), y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y)
     }
 
     /// Inverse of [`Camera::distort`] by fixed-point iteration.
     pub fn undistort(&self, xd: f64, yd: f64) -> (f64, f64) {
-        let [k1, k2, p1, p2, k3] = self.dist;
-        if self.dist == [0.0; 5] {
+        let [_, _, p1, p2, _] = self.dist;
+        if self.dist == [0.0; 5] && !self.is_rational() {
             return (xd, yd);
         }
         let (mut x, mut y) = (xd, yd);
         for _ in 0..UNDISTORT_ITERATIONS {
             let r2 = x * x + y * y;
-            let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+            let radial = self.radial(r2);
             let dx = 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
             let dy = p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
             let (nx, ny) = ((xd - dx) / radial, (yd - dy) / radial);
@@ -301,6 +374,32 @@ fn five(d: &[f64]) -> std::result::Result<[f64; 5], String> {
     }
 }
 
+/// rational_polynomial's 8 coefficients (OpenCV's 12 or 14 are taken when
+/// the thin-prism and tilt terms past the 8th are zero).
+fn eight(d: &[f64]) -> std::result::Result<([f64; 5], [f64; 3]), String> {
+    match d.len() {
+        8 | 12 | 14 if d[8..].iter().all(|&v| v == 0.0) => Ok(([d[0], d[1], d[2], d[3], d[4]], [d[5], d[6], d[7]])),
+        12 | 14 => Err(format!("{} distortion coefficients with thin-prism or tilt terms are not supported (at most 8)", d.len())),
+        n => Err(format!("rational_polynomial needs 8 distortion coefficients, got {n}")),
+    }
+}
+
+/// `fx fy cx cy` of a row-major camera matrix, which must be
+/// `[fx 0 cx; 0 fy cy; 0 0 1]`: skew and a last row other than `0 0 1` are
+/// refused, not ignored.
+fn intrinsics(k: &[f64]) -> std::result::Result<(f64, f64, f64, f64), String> {
+    if k[1] != 0.0 {
+        return Err(format!("camera_matrix has skew {} (K[0][1]); only a zero skew is supported", k[1]));
+    }
+    if k[3] != 0.0 || k[6] != 0.0 || k[7] != 0.0 || k[8] != 1.0 {
+        return Err(format!(
+            "camera_matrix must be [fx 0 cx; 0 fy cy; 0 0 1], but its K[1][0] is {}, and its last row is {} {} {}",
+            k[3], k[6], k[7], k[8]
+        ));
+    }
+    Ok((k[0], k[4], k[2], k[5]))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -337,6 +436,94 @@ mod tests {
     }
 
     #[test]
+    fn rational_polynomial_projects_as_opencv_does_and_round_trips() {
+        let mut c = camera();
+        c.dist_rational = [0.02, -0.01, 0.004];
+        let pts: Vec<Vector3<f64>> =
+            (0..40).map(f64::from).map(|t| Vector3::new((t * 0.41).sin() * 0.3, (t * 0.77).cos() * 0.25, 0.8)).collect();
+        let obj: Vector<Point3d> = pts.iter().map(|p| Point3d::new(p.x, p.y, p.z)).collect();
+        let zero = Mat::from_slice_2d(&[[0.0f64, 0.0, 0.0]]).unwrap();
+        let mut img: Vector<Point2d> = Vector::new();
+        let mut jac = Mat::default();
+        let d = c.dist_mat().unwrap();
+        assert_eq!(d.cols(), 8);
+        opencv::calib3d::project_points(&obj, &zero, &zero, &c.k_mat().unwrap(), &d, &mut img, &mut jac, 0.0).unwrap();
+        for (p, q) in pts.iter().zip(img.iter()) {
+            let ours = c.project(p).unwrap();
+            assert!((ours.x - q.x).abs() < 1e-9 && (ours.y - q.y).abs() < 1e-9, "{ours:?} vs {q:?}");
+            let r = c.ray(ours.x, ours.y);
+            assert!((r.x - p.x / p.z).abs() < 1e-9 && (r.y - p.y / p.z).abs() < 1e-9);
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("rational.yaml");
+        c.save(&path).unwrap();
+        assert!(std::fs::read_to_string(&path).unwrap().contains("rational_polynomial"));
+        assert_eq!(Camera::load(&path).unwrap(), c);
+        // Eight coefficients under plumb_bob, or five under rational_polynomial, are refused.
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::write(&path, text.replace("rational_polynomial", "plumb_bob")).unwrap();
+        assert!(Camera::load(&path).unwrap_err().to_string().contains("4 or 5"));
+        camera().save(&path).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::write(&path, text.replace("plumb_bob", "rational_polynomial")).unwrap();
+        assert!(Camera::load(&path).unwrap_err().to_string().contains("needs 8"));
+        std::fs::write(&path, text.replace("plumb_bob", "equidistant")).unwrap();
+        assert!(Camera::load(&path).unwrap_err().to_string().contains("\"equidistant\" is not supported"));
+    }
+
+    #[test]
+    fn skew_and_a_scaled_camera_matrix_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("cam.yaml");
+        camera().save(&path).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains("- 800.0\n  - 0.0\n  - 321.7") && text.contains("- 1.0\ndistortion_model"), "{text}");
+        std::fs::write(&path, text.replacen("- 800.0\n  - 0.0\n  - 321.7", "- 800.0\n  - 0.5\n  - 321.7", 1)).unwrap();
+        let e = Camera::load(&path).unwrap_err().to_string();
+        assert!(e.contains("cam.yaml") && e.contains("skew 0.5"), "{e}");
+        std::fs::write(&path, text.replacen("- 1.0\ndistortion_model", "- 2.0\ndistortion_model", 1)).unwrap();
+        let e = Camera::load(&path).unwrap_err().to_string();
+        assert!(e.contains("last row is 0 0 2"), "{e}");
+        let cv = dir.path().join("cv.yaml");
+        std::fs::write(&cv, OPENCV_YAML.replace("0., 0., 1. ]", "0., 0., 1.5 ]")).unwrap();
+        assert!(Camera::load(&cv).unwrap_err().to_string().contains("last row is 0 0 1.5"));
+        std::fs::write(&cv, OPENCV_YAML.replace("800., 0., 319.5", "800., 2., 319.5")).unwrap();
+        assert!(Camera::load(&cv).unwrap_err().to_string().contains("skew 2"));
+    }
+
+    #[test]
+    fn filestorage_sizes_must_be_whole_numbers() {
+        let dir = tempfile::tempdir().unwrap();
+        let cv = dir.path().join("cv.yaml");
+        for bad in ["abc", "12.5", "[ 1, 2 ]", "-640"] {
+            std::fs::write(&cv, OPENCV_YAML.replace("image_width: 640", &format!("image_width: {bad}"))).unwrap();
+            let e = Camera::load(&cv).unwrap_err().to_string();
+            assert!(e.contains("cv.yaml") && e.contains("image_width"), "{bad}: {e}");
+        }
+        let xml = dir.path().join("cv.xml");
+        let body = "<?xml version=\"1.0\"?>\n<opencv_storage>\n<image_width>WIDTH</image_width>\n<image_height>480</image_height>\n<camera_matrix type_id=\"opencv-matrix\">\n  <rows>3</rows>\n  <cols>3</cols>\n  <dt>d</dt>\n  <data>\n    800. 0. 319.5 0. 801. 239.5 0. 0. 1.</data></camera_matrix>\n<distortion_coefficients type_id=\"opencv-matrix\">\n  <rows>8</rows>\n  <cols>1</cols>\n  <dt>d</dt>\n  <data>\n    -0.1 0.02 0. 0. 0. 0.01 0. 0.</data></distortion_coefficients>\n</opencv_storage>\n";
+        std::fs::write(&xml, body.replace("WIDTH", "640")).unwrap();
+        let c = Camera::load(&xml).unwrap();
+        assert_eq!((c.width, c.height, c.fx, c.fy, c.cx, c.cy), (640, 480, 800.0, 801.0, 319.5, 239.5));
+        assert_eq!((c.dist, c.dist_rational), ([-0.1, 0.02, 0.0, 0.0, 0.0], [0.01, 0.0, 0.0]));
+        std::fs::write(&xml, body.replace("WIDTH", "abc")).unwrap();
+        let e = Camera::load(&xml).unwrap_err().to_string();
+        assert!(e.contains("cv.xml") && e.contains("image_width is \"abc\""), "{e}");
+    }
+
+    #[test]
+    fn a_principal_point_outside_the_image_is_a_warning() {
+        let mut c = camera();
+        assert!(c.warnings().is_empty());
+        c.cx = 700.0;
+        let w = c.warnings();
+        assert!(w.len() == 1 && w[0].contains("(700.0, 239.5)") && w[0].contains("640x480"), "{w:?}");
+        c.cx = 320.0;
+        c.cy = -3.0;
+        assert_eq!(c.warnings().len(), 1);
+    }
+
+    #[test]
     fn ros_yaml_round_trip_and_errors() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("cam.yaml");
@@ -352,12 +539,13 @@ mod tests {
         assert!(Camera::load(&path).unwrap_err().to_string().contains("cam.yaml"));
     }
 
+    const OPENCV_YAML: &str = "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 800., 0., 319.5, 0., 801., 239.5, 0., 0., 1. ]\ndistortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n   data: [ -0.1, 0.02, 0., 0., 0. ]\n";
+
     #[test]
     fn opencv_filestorage_is_read() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("cv.yaml");
-        let text = "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 800., 0., 319.5, 0., 801., 239.5, 0., 0., 1. ]\ndistortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n   data: [ -0.1, 0.02, 0., 0., 0. ]\n";
-        std::fs::write(&path, text).unwrap();
+        std::fs::write(&path, OPENCV_YAML).unwrap();
         let c = Camera::load(&path).unwrap();
         assert_eq!((c.width, c.height, c.fx, c.fy, c.cx, c.cy), (640, 480, 800.0, 801.0, 319.5, 239.5));
         assert_eq!(c.dist, [-0.1, 0.02, 0.0, 0.0, 0.0]);

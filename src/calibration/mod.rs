@@ -429,8 +429,17 @@ pub fn calibrate(board: &Board, views: &[View], width: u32, height: u32, fix_k3:
             d.get(3).copied().unwrap_or(0.0),
             d.get(4).copied().unwrap_or(0.0),
         ];
-        let camera =
-            Camera { width, height, name: name.to_string(), fx: kv(0, 0)?, fy: kv(1, 1)?, cx: kv(0, 2)?, cy: kv(1, 2)?, dist: dist5 };
+        let camera = Camera {
+            width,
+            height,
+            name: name.to_string(),
+            fx: kv(0, 0)?,
+            fy: kv(1, 1)?,
+            cx: kv(0, 2)?,
+            cy: kv(1, 2)?,
+            dist: dist5,
+            dist_rational: [0.0; 3],
+        };
         let errs = per_view.data_typed::<f64>()?.to_vec();
         Ok((camera, rms, errs))
     };

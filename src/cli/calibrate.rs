@@ -13,6 +13,9 @@ const STEADY_PX: f64 = 1.0;
 /// Least mean corner distance from every view already taken, as a fraction
 /// of the image diagonal, for a video frame to be a new view.
 const DISTINCT_FRACTION: f64 = 0.04;
+/// Frames of a video or device between two progress lines (a board search
+/// of a frame without a board takes about 0.3 s at 640 x 480).
+const PROGRESS_FRAMES: u64 = 10;
 
 #[derive(Args, Debug)]
 pub struct CalibrateArgs {
@@ -36,7 +39,7 @@ pub struct CalibrateArgs {
     /// Estimate k3 too (by default it stays 0, the usual choice for lenses of moderate distortion).
     #[arg(long)]
     k3: bool,
-    /// Views to take from a video or device, at most.
+    /// Views to take from a video or device, at most (at least the calibration's minimum).
     #[arg(long, default_value_t = 30)]
     max_views: usize,
     /// V4L2: requested frame width.
@@ -71,6 +74,9 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
             bail!("--convert takes no INPUT");
         }
         let camera = Camera::load(src)?;
+        for w in camera.warnings() {
+            eprintln!("warning: {}: {w}", src.display());
+        }
         camera.save(&a.out)?;
         outln!("wrote {} (from {})", a.out.display(), src.display());
         return Ok(());
@@ -79,6 +85,9 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     let board: Board = spec.parse()?;
     if a.inputs.is_empty() {
         bail!("no views: give image files, a directory, a glob, a video or a device");
+    }
+    if a.max_views < MIN_VIEWS {
+        bail!("--max-views {} would take too few views from a video: a calibration needs at least {MIN_VIEWS}", a.max_views);
     }
     let mut views: Vec<View> = Vec::new();
     let mut size: Option<(u32, u32, String)> = None;
@@ -93,8 +102,14 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         let live = matches!(input, Input::Device(_));
         let mut source = Source::open(&input, 30.0, DeviceRequest { width: a.width, height: a.height, fps: None })?;
         let mut previous: Option<Corners> = None;
-        let mut taken = 0;
+        let (mut taken, mut frames, mut with_board) = (0, 0u64, 0u64);
+        let total = source.len_hint().map(|n| format!(" of {n}")).unwrap_or_default();
         for frame in source.by_ref() {
+            frames += 1;
+            // A video or device says how far it is, board or not.
+            if stream && frames % PROGRESS_FRAMES == 0 {
+                eprintln!("{spec}: frame {frames}{total}, board seen in {with_board}, {taken} views taken");
+            }
             let name = names
                 .as_ref()
                 .and_then(|n| n.get(frame.index as usize).cloned())
@@ -123,6 +138,7 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
                 previous = None;
                 continue;
             };
+            with_board += 1;
             let take = if stream {
                 let diag = f64::from(image.width()).hypot(f64::from(image.height()));
                 let steady = previous.as_ref().is_some_and(|p| mean_distance(p, &corners) < STEADY_PX);
@@ -142,6 +158,9 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
                     break;
                 }
             }
+        }
+        if stream {
+            eprintln!("{spec}: {frames} frames read, board seen in {with_board}, {taken} views taken");
         }
     }
     let Some((width, height, _)) = size else { bail!("no image could be read from {} (unreadable: {unreadable})", a.inputs.join(" ")) };

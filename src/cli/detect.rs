@@ -50,6 +50,11 @@ pub fn run(a: DetectArgs) -> Result<()> {
         }
     }
     let camera = a.calib.as_ref().map(Camera::load).transpose()?;
+    if let (Some(c), Some(path)) = (&camera, &a.calib) {
+        for w in c.warnings() {
+            eprintln!("warning: {}: {w}", path.display());
+        }
+    }
     let config = ApriltagConfig {
         min_contrast: a.min_contrast.parse::<MinContrast>().context("--min-contrast")?,
         refine_edges: !a.no_refine_edges,
