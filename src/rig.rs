@@ -13,7 +13,7 @@ use crate::codebook::Codebook;
 use crate::error::{Error, Result};
 use nalgebra::{Point3, Unit, Vector3};
 use serde::Deserialize;
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::f64::consts::TAU;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -226,14 +226,18 @@ impl Rig {
         let base = path.parent().unwrap_or(Path::new("."));
         let mut names = HashSet::new();
         let mut ids = HashSet::new();
+        let mut codebooks: HashMap<PathBuf, Arc<Codebook>> = HashMap::new();
         let mut robots = Vec::new();
         for r in file.robots {
             if !names.insert(r.name.clone()) {
                 return Err(bad(format!("robot name {:?} appears twice", r.name)));
             }
             let family = crate::fiducial::tag36h11_count();
-            if !u32::try_from(r.tag_id).is_ok_and(|id| id < family) || !ids.insert(r.tag_id) {
-                return Err(bad(format!("robot {:?}: tag_id {} is outside 0..{family} or used twice", r.name, r.tag_id)));
+            if !u32::try_from(r.tag_id).is_ok_and(|id| id < family) {
+                return Err(bad(format!("robot {:?}: tag_id {} is outside 0..{family}", r.name, r.tag_id)));
+            }
+            if !ids.insert(r.tag_id) {
+                return Err(bad(format!("robot {:?}: tag_id {} is used twice (each robot needs a tag of its own)", r.name, r.tag_id)));
             }
             if !(r.tag_size > 0.0 && r.tag_size.is_finite()) {
                 return Err(bad(format!("robot {:?}: tag_size {} must be positive", r.name, r.tag_size)));
@@ -260,7 +264,16 @@ impl Rig {
                     return Err(bad(format!("{ctx}: center must be finite")));
                 }
                 let codebook_path = base.join(&w.codebook);
-                let codebook = Arc::new(Codebook::load(&codebook_path)?);
+                // Each codebook file is read and checked once, however many wheels print it.
+                let codebook = match codebooks.get(&codebook_path) {
+                    Some(c) => Arc::clone(c),
+                    None => {
+                        // The error names the rig and the wheel as well as the codebook.
+                        let c = Arc::new(Codebook::load(&codebook_path).map_err(|e| bad(format!("{ctx}: {e}")))?);
+                        codebooks.insert(codebook_path.clone(), Arc::clone(&c));
+                        c
+                    }
+                };
                 wheels.push(Wheel {
                     name: w.name,
                     center: vec3(w.center),

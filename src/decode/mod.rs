@@ -30,6 +30,7 @@ pub mod temporal;
 
 use crate::codebook::Codebook;
 use std::f64::consts::TAU;
+use std::sync::Arc;
 
 /// Confidence below which a decoded wheel is reported `low_confidence`.
 pub const LOW_CONFIDENCE: f64 = 0.2;
@@ -84,11 +85,12 @@ pub struct Decoder {
     bits: usize,
     options: DecodeOptions,
     /// Per strip: the upsampled sequence minus 1/2, `p K + p bits` long.
-    templates: Vec<Vec<f32>>,
+    /// Shared by the clones of a decoder (the wheels of one codebook).
+    templates: Arc<Vec<Vec<f32>>>,
     /// Per blur candidate: the kernel along the shifts, and per shift the
     /// inverse norm of the blurred window templates over all strips
-    /// (centred with NCC).
-    blurs: Vec<(Vec<f32>, Vec<f32>)>,
+    /// (centred with NCC). Shared by the clones, as `templates` is.
+    blurs: Arc<Vec<(Vec<f32>, Vec<f32>)>>,
     scores: Vec<f32>,
     blurred: Vec<f32>,
     best: Vec<f32>,
@@ -237,8 +239,8 @@ impl Decoder {
             k,
             bits,
             options,
-            templates,
-            blurs,
+            templates: Arc::new(templates),
+            blurs: Arc::new(blurs),
             scores: vec![0.0; pk],
             blurred: Vec::new(),
             best: Vec::new(),
@@ -252,6 +254,13 @@ impl Decoder {
             top,
             smeared: Vec::new(),
         }
+    }
+
+    /// Whether this decoder and `other` share their templates and norms
+    /// (one is a clone of the other): a rig's wheels of one codebook are
+    /// built once and cloned.
+    pub fn shares_tables_with(&self, other: &Decoder) -> bool {
+        Arc::ptr_eq(&self.templates, &other.templates) && Arc::ptr_eq(&self.blurs, &other.blurs)
     }
 
     /// Samples per strip (`p` times the window's bits).

@@ -295,7 +295,7 @@ mod tests {
         let d = Decoder::with_options(&b, 3, 40, DecodeOptions { ncc: true, blur_aware: true, ..DecodeOptions::default() });
         let symbols = d.symbols.clone();
         let t = SmearTemplates::new(&d, &symbols, d.top, 0.0);
-        for (a, b) in t.templates.iter().zip(&d.templates) {
+        for (a, b) in t.templates.iter().zip(d.templates.iter()) {
             assert_eq!(a, b);
         }
     }

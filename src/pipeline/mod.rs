@@ -213,11 +213,35 @@ impl ReaderOptions {
 
     /// A fresh reading state for `wheel`.
     pub fn wheel_state(&self, wheel: &Wheel) -> WheelState {
+        self.wheel_state_with(wheel, self.decoder(wheel))
+    }
+
+    /// Fresh reading states for every wheel of `rig`, by robot: the wheels
+    /// of one codebook share one decoder's tables (built once, cloned), so
+    /// a rig of thousands of wheels starts in the time of its codebooks.
+    pub fn rig_states(&self, rig: &Rig) -> Vec<Vec<WheelState>> {
+        let mut decoders: Vec<(*const crate::codebook::Codebook, Decoder)> = Vec::new();
+        let mut state = |w: &Wheel| {
+            let key = std::sync::Arc::as_ptr(&w.codebook);
+            let decoder = match decoders.iter().find(|(k, _)| *k == key) {
+                Some((_, d)) => d.clone(),
+                None => {
+                    let d = self.decoder(w);
+                    decoders.push((key, d.clone()));
+                    d
+                }
+            };
+            self.wheel_state_with(w, decoder)
+        };
+        rig.robots.iter().map(|r| r.wheels.iter().map(&mut state).collect()).collect()
+    }
+
+    fn wheel_state_with(&self, wheel: &Wheel, decoder: Decoder) -> WheelState {
         let p = self.window.per_bit.max(1);
         let filter = (self.temporal && self.decode.ncc)
             .then(|| AngleFilter::new(p * wheel.codebook.length(), p * TRACK_MAX_STEP_BITS, p * TRACK_MAX_ACCEL_BITS));
         let motion = (self.motion && self.decode.ncc).then(|| WheelMotion::new(Exposure::Auto));
-        WheelState { decoder: self.decoder(wheel), filter, motion }
+        WheelState { decoder, filter, motion }
     }
 }
 
@@ -473,20 +497,8 @@ impl Pipeline {
         if (config.reader.temporal || config.reader.motion) && !config.reader.decode.ncc {
             return Err(Error::InvalidParameter("temporal filtering and the motion model need the NCC decoder".into()));
         }
-        let states = rig
-            .robots
-            .iter()
-            .map(|r| {
-                r.wheels
-                    .iter()
-                    .map(|w| {
-                        let mut state = config.reader.wheel_state(w);
-                        state.set_exposure(config.exposure);
-                        state
-                    })
-                    .collect()
-            })
-            .collect();
+        let mut states = config.reader.rig_states(&rig);
+        states.iter_mut().flatten().for_each(|s| s.set_exposure(config.exposure));
         let tags_of: Vec<(i32, f64)> = rig.robots.iter().map(|r| (r.tag_id, r.tag_size)).collect();
         let mut poses = PoseEstimator::new(config.pose, &tags_of)?;
         poses.set_floor(config.floor, config.tilt_sigma_deg)?;
