@@ -31,34 +31,26 @@ pub enum Error {
     #[error("no sequence found: {0}")]
     NotFound(String),
 
-    /// Reading or writing a file failed.
-    #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// Reading or writing a file failed. The message holds the I/O error's
+    /// text, so it is not also given as the error's source (a chain printed
+    /// with `{:#}` would say it twice).
+    #[error("{}: {error}", shown(path))]
+    Io { path: PathBuf, error: std::io::Error },
 
     /// An input file is longer than the most read of its kind (an endless
     /// file such as `/dev/zero`, or the wrong file).
     #[error("{}: larger than {}, the most read of a {what} file", path.display(), size_text(*cap))]
     TooLarge { path: PathBuf, cap: u64, what: &'static str },
 
-    /// A JSON document could not be parsed.
-    #[error("{}: malformed JSON: {source}", path.display())]
-    Json {
-        path: PathBuf,
-        #[source]
-        source: serde_json::Error,
-    },
+    /// A JSON document could not be parsed (the parser's text is in the
+    /// message, not the source).
+    #[error("{}: malformed JSON: {error}", path.display())]
+    Json { path: PathBuf, error: serde_json::Error },
 
-    /// An image could not be encoded or decoded.
-    #[error("{}: {source}", path.display())]
-    Image {
-        path: PathBuf,
-        #[source]
-        source: image::ImageError,
-    },
+    /// An image could not be encoded or decoded (the codec's text is in
+    /// the message, not the source).
+    #[error("{}: {error}", path.display())]
+    Image { path: PathBuf, error: image::ImageError },
 
     /// Writing an MCAP recording failed.
     #[error("{}: MCAP: {reason}", path.display())]
@@ -84,9 +76,18 @@ pub enum Error {
     #[error("{}: line {line}: {reason}", path.display())]
     Readings { path: PathBuf, line: usize, reason: String },
 
-    /// An OpenCV call failed.
+    /// An OpenCV call failed (its text is in the message, not the source).
     #[error("OpenCV: {0}")]
-    OpenCv(#[from] opencv::Error),
+    OpenCv(opencv::Error),
+}
+
+/// A path as the errors write it: an empty one (`--rig ''`) said so.
+fn shown(path: &std::path::Path) -> String {
+    if path.as_os_str().is_empty() {
+        "an empty path \"\"".into()
+    } else {
+        path.display().to_string()
+    }
 }
 
 /// A byte count as the errors write it: whole MiB, or bytes below one.
@@ -98,13 +99,19 @@ fn size_text(bytes: u64) -> String {
     }
 }
 
+impl From<opencv::Error> for Error {
+    fn from(e: opencv::Error) -> Self {
+        Error::OpenCv(e)
+    }
+}
+
 /// Result alias of the library.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
     /// An I/O error with the path it concerns.
-    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Error::Io { path: path.into(), source }
+    pub fn io(path: impl Into<PathBuf>, error: std::io::Error) -> Self {
+        Error::Io { path: path.into(), error }
     }
 
     /// A calibration error with the path it concerns.

@@ -144,7 +144,7 @@ pub fn save(chart: &Chart, stem: &std::path::Path) -> Result<()> {
     let svg_path = stem.with_extension("svg");
     std::fs::write(&svg_path, svg(chart)?).map_err(|e| Error::io(&svg_path, e))?;
     let png_path = stem.with_extension("png");
-    rgb(chart)?.save(&png_path).map_err(|e| Error::Image { path: png_path.clone(), source: e })?;
+    rgb(chart)?.save(&png_path).map_err(|e| Error::Image { path: png_path.clone(), error: e })?;
     Ok(())
 }
 

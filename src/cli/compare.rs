@@ -4,9 +4,10 @@ use super::read::wheel_bits;
 use anyhow::{bail, Result};
 use clap::Args;
 use codewheel::analysis::compare::compare;
-use codewheel::output::read_json_lines;
+use codewheel::output::{read_json_lines_cut, FrameReadings};
 use codewheel::rig::Rig;
-use std::path::PathBuf;
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
 pub struct CompareArgs {
@@ -29,10 +30,19 @@ pub fn run(a: CompareArgs) -> Result<()> {
     if !(a.tolerance_bits >= 0.0 && a.tolerance_bits.is_finite()) {
         bail!("--tolerance-bits {} must be a finite number of bits >= 0", a.tolerance_bits);
     }
-    let truth = read_json_lines(&a.truth)?;
-    let readings = read_json_lines(&a.readings)?;
+    if same_file(&a.truth, &a.readings) {
+        bail!("{} is given as both the truth and the readings: it would score itself", a.truth.display());
+    }
+    let truth = load_frames(&a.truth)?;
+    if truth.is_empty() {
+        bail!("{}: the truth holds no frames: nothing to compare with", a.truth.display());
+    }
+    let readings = load_frames(&a.readings)?;
     let rig = a.rig.as_ref().map(Rig::load).transpose()?;
     let scores = compare(&truth, &readings, |r, w| rig.as_ref().map_or(170, |rig| wheel_bits(rig, r, w)), a.tolerance_bits);
+    if scores.iter().all(|s| s.compared == 0) {
+        bail!("{}: the truth marks no wheel ok in any of its {} frames: nothing to score", a.truth.display(), truth.len());
+    }
     if a.json {
         outln!("{}", serde_json::to_string_pretty(&scores)?);
     } else {
@@ -50,4 +60,36 @@ pub fn run(a: CompareArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// A readings or truth file for `compare` and `report`: a last line cut
+/// short (a run stopped while writing it) is left out with a warning, and
+/// a frame that appears more than once (a run appended twice, two runs in
+/// one file) is counted once, by its first line, with a warning.
+pub(super) fn load_frames(path: &Path) -> Result<Vec<FrameReadings>> {
+    let lines = read_json_lines_cut(path)?;
+    if let Some(n) = lines.cut_line {
+        eprintln!("warning: {}: line {n}, the last, is cut short (a run stopped while writing it?) and left out", path.display());
+    }
+    let total = lines.frames.len();
+    let mut seen = HashSet::new();
+    let frames: Vec<FrameReadings> = lines.frames.into_iter().filter(|f| seen.insert(f.frame)).collect();
+    if frames.len() < total {
+        eprintln!(
+            "warning: {}: {} lines repeat a frame of an earlier line (the same run twice in one file?); each frame is counted once, by its first line",
+            path.display(),
+            total - frames.len()
+        );
+    }
+    Ok(frames)
+}
+
+/// Whether two paths name one file (the same device and inode, through
+/// links and `..`).
+pub(super) fn same_file(a: &Path, b: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (std::fs::metadata(a), std::fs::metadata(b)) {
+        (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+        _ => false,
+    }
 }

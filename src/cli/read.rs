@@ -137,10 +137,14 @@ pub fn run(a: ReadArgs) -> Result<()> {
         (None, false) => bail!("--calib is needed with an INPUT"),
     };
     let truth_path = a.truth.clone().or_else(|| demo.then(|| tree_path("fixtures/demo/truth.jsonl")));
-    if !(a.fps > 0.0 && a.fps.is_finite()) {
-        bail!("--fps must be positive");
+    check_fps(a.fps, "--fps")?;
+    if let Some(f) = a.device_fps {
+        check_fps(f, "--device-fps")?;
     }
     let camera = Camera::load(&calib_path)?;
+    for w in camera.warnings() {
+        eprintln!("warning: {}: {w}", calib_path.display());
+    }
     let rig = Rig::load(&rig_path)?;
     let input = Input::resolve(&input_spec)?;
     let live = matches!(input, Input::Device(_));
@@ -234,6 +238,17 @@ pub fn run(a: ReadArgs) -> Result<()> {
         (true, _, None) => ", exposure not found (the wheels moved too little to tell)".into(),
     };
     eprintln!("reader {reader_name}, pose {}{floor}{exposure}", pipe.config().pose);
+    let unseen: Vec<_> =
+        pipe.rig().robots.iter().filter(|r| summary.frames > summary.skipped && !progress.seen.contains(&r.tag_id)).collect();
+    for r in unseen.iter().take(UNSEEN_LISTED) {
+        eprintln!(
+            "warning: robot {:?}: its tag {} was not seen in any of the {} frames (is the tag id in the rig right, is the tag in view?)",
+            r.name, r.tag_id, summary.frames
+        );
+    }
+    if unseen.len() > UNSEEN_LISTED {
+        eprintln!("warning: and {} more robots whose tags were not seen", unseen.len() - UNSEEN_LISTED);
+    }
     if summary.frames == 0 {
         bail!("{input_spec}: no frames");
     }
@@ -263,9 +278,11 @@ impl Sink for &mut Collect {
     }
 }
 
-/// The progress bar of a file's frames (hidden for live input and stdout).
+/// The progress bar of a file's frames (hidden for live input and stdout),
+/// and the tags seen in the run.
 struct Bar {
     bar: ProgressBar,
+    seen: std::collections::HashSet<i32>,
 }
 
 impl Bar {
@@ -278,12 +295,13 @@ impl Bar {
             }
             None => ProgressBar::hidden(),
         };
-        Bar { bar }
+        Bar { bar, seen: Default::default() }
     }
 }
 
 impl Progress for Bar {
-    fn frame(&mut self, _readings: &FrameReadings) {
+    fn frame(&mut self, readings: &FrameReadings) {
+        self.seen.extend(readings.robots.iter().map(|r| r.tag_id));
         self.bar.inc(1);
     }
     fn warn(&mut self, message: &str) {
@@ -303,6 +321,22 @@ fn parse_floor(text: &str) -> Result<Floor> {
         [x, y, z] => Ok(Floor::Given(nalgebra::Vector3::new(x, y, z))),
         _ => bail!("--floor {text:?}: expected three numbers X,Y,Z"),
     }
+}
+
+/// Robots named one by one in the warning of tags never seen.
+const UNSEEN_LISTED: usize = 5;
+
+/// Frame rates accepted by `--fps` flags: from one frame in 1000 s to a
+/// million frames a second (a subnormal such as 1e-320 would make every
+/// frame time infinite).
+const FPS_RANGE: std::ops::RangeInclusive<f64> = 1e-3..=1e6;
+
+/// Refuses a frame rate outside [`FPS_RANGE`], naming the flag.
+pub(super) fn check_fps(fps: f64, flag: &str) -> Result<()> {
+    if !FPS_RANGE.contains(&fps) {
+        bail!("{flag} {fps} is outside {} to {} frames per second", FPS_RANGE.start(), FPS_RANGE.end());
+    }
+    Ok(())
 }
 
 pub fn wheel_bits(rig: &Rig, robot: &str, wheel: &str) -> usize {

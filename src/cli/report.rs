@@ -1,9 +1,9 @@
 //! `codewheel report`: a self-contained HTML page of a readings file.
 
+use super::compare::{load_frames, same_file};
 use super::read::wheel_bits;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use codewheel::output::read_json_lines;
 use codewheel::rig::Rig;
 use std::path::PathBuf;
 
@@ -26,11 +26,14 @@ pub fn run(a: ReportArgs) -> Result<()> {
     let inputs: Vec<&std::path::Path> =
         [Some(&a.readings), a.truth.as_ref(), a.rig.as_ref()].into_iter().flatten().map(PathBuf::as_path).collect();
     super::refuse_overwrite(&inputs, &[&a.out])?;
-    let readings = read_json_lines(&a.readings)?;
+    if let Some(t) = a.truth.as_ref().filter(|t| same_file(t, &a.readings)) {
+        bail!("{} is given as both the readings and the truth: it would score itself", t.display());
+    }
+    let readings = load_frames(&a.readings)?;
     if readings.is_empty() {
         bail!("{}: no readings lines", a.readings.display());
     }
-    let truth = a.truth.as_ref().map(read_json_lines).transpose()?;
+    let truth = a.truth.as_deref().map(load_frames).transpose()?;
     let rig = a.rig.as_ref().map(Rig::load).transpose()?;
     let title = format!("codewheel report: {}", a.readings.display());
     let page = codewheel::analysis::report::html(&title, &readings, truth.as_deref(), |r, w| {

@@ -124,6 +124,26 @@ pub(super) fn seconds(t: f64) -> Result<Duration> {
     Duration::try_from_secs_f64(t).map_err(|_| anyhow::anyhow!("time limit {t} s is too long (at most about 5.8e11 years)"))
 }
 
+/// Refuses a table with a cell that cannot exist or a row or column with
+/// no cell: windows of 0, distances of 0, and distances above every window
+/// (an (n, d)-sequence needs 1 <= d <= n).
+fn check_table(ns: &[usize], ds: &[u32]) -> Result<()> {
+    if ns.contains(&0) {
+        bail!("--n 0: a window holds at least 1 symbol");
+    }
+    if ds.contains(&0) {
+        bail!("--d 0: two windows differ in at least 1 symbol (give --d from 1)");
+    }
+    let (max_n, min_d) = (ns.iter().copied().max().unwrap_or(0), ds.iter().copied().min().unwrap_or(0));
+    if let Some(d) = ds.iter().find(|&&d| d as usize > max_n) {
+        bail!("--d {d} is above every window of --n (at most {max_n}): windows of n symbols differ in at most n, so the column would be empty");
+    }
+    if let Some(n) = ns.iter().find(|&&n| n < min_d as usize) {
+        bail!("--n {n} is below every distance of --d (at least {min_d}): the row would be empty");
+    }
+    Ok(())
+}
+
 /// Parses "3..12" (inclusive), "9" or "8,10".
 pub(super) fn parse_range<T: std::str::FromStr + Copy + Into<u64> + TryFrom<u64>>(text: &str, what: &str) -> Result<Vec<T>> {
     let bad = || anyhow::anyhow!("{what} {text:?} is not a range like \"3..12\", a number, or a list \"8,10\"");
@@ -200,6 +220,7 @@ fn sequence_search(a: SearchArgs) -> Result<()> {
 fn sequence_table(a: TableArgs) -> Result<()> {
     let ns: Vec<usize> = parse_range::<u32>(&a.n, "--n")?.into_iter().map(|v| v as usize).collect();
     let ds: Vec<u32> = parse_range::<u32>(&a.d, "--d")?;
+    check_table(&ns, &ds)?;
     let limit = seconds(a.time_limit)?;
     let total = ns.iter().map(|&n| ds.iter().filter(|&&d| d as usize <= n).count()).sum::<usize>();
     let mut done = 0;

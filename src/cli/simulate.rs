@@ -146,7 +146,7 @@ fn non_negative(v: f64, what: &str) -> Result<()> {
 }
 
 pub fn run(a: SimulateArgs) -> Result<()> {
-    positive(a.fps, "--fps")?;
+    super::read::check_fps(a.fps, "--fps")?;
     positive(a.camera_height, "--camera-height")?;
     for (v, what) in [
         (a.noise, "--noise"),

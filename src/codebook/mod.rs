@@ -159,7 +159,7 @@ impl Codebook {
     /// repeated windows or a distance claim that the sequences do not bear out.
     pub fn from_json(text: &str, path: &Path) -> Result<Self> {
         let bad = |reason: String| Error::codebook(path, reason);
-        let file: CodebookFile = serde_json::from_str(text).map_err(|source| Error::Json { path: PathBuf::from(path), source })?;
+        let file: CodebookFile = serde_json::from_str(text).map_err(|error| Error::Json { path: PathBuf::from(path), error })?;
         if file.format != FORMAT {
             return Err(bad(format!("format is {:?}, expected {FORMAT:?}", file.format)));
         }

@@ -11,7 +11,7 @@ pub mod udp;
 pub mod unwrap;
 pub mod video;
 
-pub use jsonl::{read_json_lines, JsonLinesWriter};
+pub use jsonl::{read_json_lines, read_json_lines_cut, JsonLines, JsonLinesWriter};
 
 use crate::error::Result;
 use crate::pipeline::Pipeline;

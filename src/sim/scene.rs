@@ -393,7 +393,7 @@ struct SceneRobot {
 pub fn load_scene(path: &Path, rig: &Rig) -> Result<Vec<FrameState>> {
     let bad = |r: String| Error::InvalidParameter(format!("scene {}: {r}", path.display()));
     let text = crate::files::read_text(path, crate::files::MAX_INPUT_BYTES, "scene")?;
-    let file: SceneFile = serde_json::from_str(&text).map_err(|source| Error::Json { path: path.to_path_buf(), source })?;
+    let file: SceneFile = serde_json::from_str(&text).map_err(|error| Error::Json { path: path.to_path_buf(), error })?;
     if file.format != "codewheel-scene/1" {
         return Err(bad(format!("format is {:?}, expected \"codewheel-scene/1\"", file.format)));
     }
