@@ -77,7 +77,7 @@ pub enum Error {
     Pose(String),
 
     /// A frame source (file, device, stream) failed.
-    #[error("{input}: {reason}")]
+    #[error("{}: {reason}", shown(std::path::Path::new(input)))]
     Source { input: String, reason: String },
 
     /// A line of a readings file is malformed.
