@@ -53,7 +53,7 @@ build: deps
 # The main job on the committed demo: read the demo video (fixtures/demo) and
 # compare with its truth, writing readings, an annotated video, an MCAP
 # recording and an HTML report; then the sequence side: validate the
-# committed encoders and print the 2x(10,2) tread.
+# committed encoders and print the 2x(10,2) tread (its own size, and on A4).
 demo: build
 	mkdir -p target/demo
 	./target/release/codewheel read --out target/demo/readings.jsonl --annotate target/demo/annotated.mp4 --mcap target/demo/demo.mcap
@@ -63,6 +63,8 @@ demo: build
 	./target/release/codewheel print --codebook fixtures/codebooks/2x10-2.json \
 	    --radius 0.055 --width 0.012 \
 	    --out target/demo/2x10-2.svg --out target/demo/2x10-2.pdf --out target/demo/2x10-2.png
+	./target/release/codewheel print --codebook fixtures/codebooks/2x10-2.json \
+	    --radius 0.055 --width 0.012 --paper a4 --out target/demo/2x10-2-a4.pdf
 
 test: deps
 	@command -v rustup >/dev/null 2>&1 && rustup component add rustfmt clippy >/dev/null 2>&1 || true
