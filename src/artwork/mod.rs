@@ -297,7 +297,7 @@ impl Artwork {
     /// # Errors
     /// On an unknown extension or a failed write.
     pub fn save(&self, path: &Path, dpi: f64) -> Result<()> {
-        save_page(path, dpi, || Ok(self.to_svg()), || Ok(self.to_pdf()), || self.to_png(dpi))
+        save_printable(self, path, dpi)
     }
 }
 
@@ -362,6 +362,27 @@ pub(crate) fn draw_texts(img: &mut GrayImage, px: f64, texts: &[(f64, f64, f64, 
         p.0[0] = ((u16::from(p.0[0]) * u16::from(c[1])) / 255) as u8;
     }
     Ok(())
+}
+
+/// Writes a page of artwork at its own size to `path` in the format its
+/// extension names (`.svg`, `.pdf`, or `.png` at `dpi`): the same drawing
+/// that [`Layout`] puts on sheets of paper.
+///
+/// # Errors
+/// On an unknown extension, a page that cannot be drawn, or a failed write.
+pub fn save_printable(art: &(impl Printable + ?Sized), path: &Path, dpi: f64) -> Result<()> {
+    let pt = |v: f64| v / METRES_PER_INCH * 72.0;
+    let (w, h) = art.page_m();
+    save_page(
+        path,
+        dpi,
+        || Ok(svg_document(w, h, &art.svg_elements()?)),
+        || {
+            let (content, image) = art.pdf_content(dpi)?;
+            Ok(pdf_document(&[PdfPage { width_pt: pt(w), height_pt: pt(h), content }], image.as_ref()))
+        },
+        || art.raster(dpi),
+    )
 }
 
 /// Writes a page to `path` in the format its extension names: `.svg`,
@@ -481,14 +502,6 @@ pub(crate) fn pdf_file(objects: &[Vec<u8>]) -> Vec<u8> {
     let _ = write!(tail, "trailer\n<< /Size {} /Root 1 0 R >>\nstartxref\n{xref}\n%%EOF\n", objects.len() + 1);
     out.extend_from_slice(tail.as_bytes());
     out
-}
-
-/// A one-page PDF of `image` at true scale: `width_m x height_m`, the image
-/// (grey, deflate-compressed) filling the page.
-pub fn image_pdf(image: &GrayImage, width_m: f64, height_m: f64) -> Vec<u8> {
-    let pt = |v: f64| v / METRES_PER_INCH * 72.0;
-    let (w, h) = (pt(width_m), pt(height_m));
-    pdf_document(&[PdfPage { width_pt: w, height_pt: h, content: image_pdf_content(w, h) }], Some(image))
 }
 
 /// The operators that draw `/Im1` over a `w x h` point page.

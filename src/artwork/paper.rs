@@ -216,7 +216,8 @@ impl<'a, P: Printable + ?Sized> Layout<'a, P> {
             )));
         }
         // Cut along the length: pieces as wide as the sheet, overlapping.
-        let mut best: Option<(usize, usize, bool)> = None;
+        // (sheets, pieces, landscape, rows a sheet) of the better orientation.
+        let mut best: Option<(usize, usize, bool, usize)> = None;
         for landscape in [false, true] {
             let (aw, ah) = paper.area(landscape);
             let row = LABEL_M + h + GAP_M;
@@ -226,16 +227,15 @@ impl<'a, P: Printable + ?Sized> Layout<'a, P> {
             let pieces = ((w - OVERLAP_M) / (aw - OVERLAP_M)).ceil().max(1.0) as usize;
             let rows = (ah / row).floor().max(1.0) as usize;
             let sheets = pieces.div_ceil(rows);
-            if best.is_none_or(|(s, p, _)| (sheets, pieces) < (s, p)) {
-                best = Some((sheets, pieces, landscape));
+            if best.is_none_or(|(s, p, _, _)| (sheets, pieces) < (s, p)) {
+                best = Some((sheets, pieces, landscape, rows));
             }
         }
-        let Some((_, n, landscape)) = best else {
+        let Some((_, n, landscape, rows)) = best else {
             return Err(Error::InvalidParameter(format!("a strip {th:.1} mm wide does not fit across {}", paper.describe_area())));
         };
-        let (aw, ah) = paper.area(landscape);
+        let (aw, _) = paper.area(landscape);
         let row = LABEL_M + h + GAP_M;
-        let rows = (ah / row).floor().max(1.0) as usize;
         let step = aw - OVERLAP_M;
         let size = sheet_size(paper, landscape);
         let mut sheets: Vec<Sheet> = Vec::new();

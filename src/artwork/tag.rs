@@ -305,7 +305,7 @@ impl TagArtwork {
     /// # Errors
     /// On an unknown extension or a failed write.
     pub fn save(&self, path: &Path, dpi: f64) -> Result<()> {
-        super::save_page(path, dpi, || Ok(self.to_svg()), || Ok(self.to_pdf()), || self.to_png(dpi))
+        super::save_printable(self, path, dpi)
     }
 }
 

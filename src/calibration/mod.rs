@@ -253,11 +253,8 @@ impl Board {
     /// # Errors
     /// For a ChArUco board (print it as PDF or PNG).
     pub fn page_svg(&self) -> Result<String> {
-        let Board::Chessboard { cols, rows, square } = *self else {
-            return Err(Error::InvalidParameter("a ChArUco board prints as PDF or PNG, not SVG".into()));
-        };
         let (pw, ph) = self.page_m();
-        Ok(crate::artwork::svg_document(pw, ph, &self.svg_squares(cols, rows, square)))
+        Ok(crate::artwork::svg_document(pw, ph, &crate::artwork::Printable::svg_elements(self)?))
     }
 
     /// A chessboard's black squares as SVG rectangles, in millimetres.
@@ -287,14 +284,7 @@ impl Board {
     /// # Errors
     /// On an unknown extension or a failed write.
     pub fn save_page(&self, path: &std::path::Path, dpi: f64) -> Result<()> {
-        let (pw, ph) = self.page_m();
-        crate::artwork::save_page(
-            path,
-            dpi,
-            || self.page_svg(),
-            || Ok(crate::artwork::image_pdf(&self.page_image(dpi)?, pw, ph)),
-            || self.page_image(dpi),
-        )
+        crate::artwork::save_printable(self, path, dpi)
     }
 
     /// The board's spec, as `--board` takes it (`chessboard:9x6:0.025`).

@@ -62,19 +62,14 @@ pub struct PrintArgs {
 /// it will not print on an office printer.
 const OFFICE_PAPERS: [&str; 2] = ["a4", "letter"];
 
-/// Writes `art` to every output, on `paper` when given (else by `bare`, at
-/// the artwork's own size), and says what was written and at what size.
-fn write_all(
-    art: &dyn Printable,
-    paper: Option<&Paper>,
-    outs: &[PathBuf],
-    dpi: f64,
-    bare: impl Fn(&std::path::Path) -> Result<()>,
-) -> Result<()> {
+/// Writes `art` to every output, on `paper` when given (else at the
+/// artwork's own size), and says what was written and at what size;
+/// `misfit_hint` follows the error of a page that does not fit the paper.
+fn write_all(art: &dyn Printable, paper: Option<&Paper>, outs: &[PathBuf], dpi: f64, misfit_hint: &str) -> Result<()> {
     let (w, h) = art.page_m();
     let Some(paper) = paper else {
         for out in outs {
-            bare(out)?;
+            codewheel::artwork::save_printable(art, out, dpi)?;
             outln!("wrote {} ({}; page {:.1} x {:.1} mm; print at 100%, no fitting)", out.display(), art.spec(), w * 1e3, h * 1e3);
         }
         let misfits: Vec<Paper> = OFFICE_PAPERS.iter().filter_map(|p| p.parse::<Paper>().ok()).filter(|p| !p.fits(w, h)).collect();
@@ -88,10 +83,7 @@ fn write_all(
         }
         return Ok(());
     };
-    let layout = Layout::new(art, paper).map_err(|e| {
-        let hint = if art.spec().starts_with("calibration board") { "; --shrink shrinks the squares to fit" } else { "" };
-        anyhow::anyhow!("{e}{hint}")
-    })?;
+    let layout = Layout::new(art, paper).map_err(|e| anyhow::anyhow!("{e}{misfit_hint}"))?;
     for out in outs {
         let files = layout.save(out, dpi)?;
         let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
@@ -114,7 +106,7 @@ pub fn run(a: PrintArgs) -> Result<()> {
     let paper = a.paper.as_ref();
     if let (Some(id), Some(size)) = (a.tag, a.size) {
         let art = codewheel::artwork::TagArtwork::new(id, size)?;
-        return write_all(&art, paper, &a.out, a.dpi, |out| Ok(art.save(out, a.dpi)?));
+        return write_all(&art, paper, &a.out, a.dpi, "");
     }
     if let Some(spec) = &a.board {
         let mut board: codewheel::calibration::Board = spec.parse()?;
@@ -131,7 +123,7 @@ pub fn run(a: PrintArgs) -> Result<()> {
                 board = shrunk;
             }
         }
-        return write_all(&board, paper, &a.out, a.dpi, |out| Ok(board.save_page(out, a.dpi)?));
+        return write_all(&board, paper, &a.out, a.dpi, "; --shrink shrinks the squares to fit");
     }
     let (Some(codebook), Some(radius), Some(width)) = (&a.codebook, a.radius, a.width) else {
         bail!("a tread strip needs --codebook, --radius and --width")
@@ -139,5 +131,5 @@ pub fn run(a: PrintArgs) -> Result<()> {
     let book = Codebook::load(codebook)?;
     let config = ArtworkConfig { radius_m: radius, width_m: width, margin_m: a.margin, marks: !a.no_marks };
     let art = Artwork::new(&book, &config)?;
-    write_all(&art, paper, &a.out, a.dpi, |out| Ok(art.save(out, a.dpi)?))
+    write_all(&art, paper, &a.out, a.dpi, "")
 }
