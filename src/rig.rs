@@ -207,6 +207,16 @@ fn vec3(v: [f64; 3]) -> Vector3<f64> {
 }
 
 impl Rig {
+    /// The code length `K` of wheel `wheel` of robot `robot` (bits a
+    /// turn; 170, the demo codebook's, when the rig has no such wheel).
+    pub fn bits_of(&self, robot: &str, wheel: &str) -> usize {
+        self.robots
+            .iter()
+            .find(|r| r.name == robot)
+            .and_then(|r| r.wheels.iter().find(|w| w.name == wheel))
+            .map_or(170, |w| w.codebook.length())
+    }
+
     /// Reads a rig (JSON, or YAML by extension `.yaml`/`.yml`) and the codebooks it names.
     ///
     /// # Errors

@@ -29,6 +29,7 @@ fn a_perturbed_rig_is_fitted_back_to_the_true_geometry() {
     ok(&["rig", "perturb", s(&truth_rig), "--out", s(&rough), "--seed", "1"]);
     let fitted = dir.path().join("fitted.json");
     let summary = dir.path().join("fit.json");
+    let report = dir.path().join("fit.html");
     let truth = frames.join("truth.jsonl");
     let out = ok(&[
         "rig",
@@ -44,6 +45,8 @@ fn a_perturbed_rig_is_fitted_back_to_the_true_geometry() {
         s(&truth),
         "--json",
         s(&summary),
+        "--report",
+        s(&report),
     ]);
     assert!(out.contains("rough rig:") && out.contains("fitted rig:"), "{out}");
     // The output loads and validates like any rig.
@@ -53,12 +56,12 @@ fn a_perturbed_rig_is_fitted_back_to_the_true_geometry() {
         let err = 1000.0 * (fw.center - tw.center).abs();
         let axle = codewheel::rig_fit::axle_error_deg(&fw.axle, &tw.axle);
         assert!(moved > 1.0, "the perturbation moved {} by {moved} mm only", tw.name);
-        // Measured (docs/accuracy.md): across the tread and in height within
-        // 0.5 mm; along the axle and the axle's roll less well determined
-        // (they trade against each other), so held to 1 mm and 2 degrees here.
-        assert!(err.x < 0.5 && err.z < 0.5 && err.y < 1.0, "{}: centre off by {err:?} mm", tw.name);
+        // The targets: every coordinate of the centre within 0.5 mm,
+        // the axle within 0.5 degrees (docs/accuracy.md, 100 frames; these
+        // are 48).
+        assert!(err.max() < 0.5, "{}: centre off by {err:?} mm", tw.name);
         assert!(err.norm() < moved, "{}: centre off by {err:?} mm, the rough one by {moved} mm", tw.name);
-        assert!(axle < 2.0, "{}: axle off by {axle} deg", tw.name);
+        assert!(axle < 0.5, "{}: axle off by {axle} deg", tw.name);
         assert!((fw.radius / tw.radius - 1.0).abs() < 0.003, "{}: radius {}", tw.name, fw.radius);
     }
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
@@ -67,6 +70,52 @@ fn a_perturbed_rig_is_fitted_back_to_the_true_geometry() {
         let after = w["accuracy_fitted"]["within_one_bit"].as_f64().unwrap();
         assert!(after >= 0.995 && after >= before, "{}: {before} -> {after}", w["wheel"]);
         assert!(w["objective_fitted"].as_f64() > w["objective_rough"].as_f64());
+    }
+    // The report: a section per wheel with its six changes, and the
+    // confidence and the error against the truth per frame as charts, each
+    // with a curve for either rig.
+    let html = std::fs::read_to_string(&report).unwrap();
+    for w in &t.robots[0].wheels {
+        let name = format!("m3-1/{}", w.name);
+        let at = html.find(&format!("<section id=\"{name}\">")).unwrap_or_else(|| panic!("no section for {name}"));
+        let section = &html[at..at + html[at..].find("</section>").unwrap()];
+        for (p, _) in codewheel::rig_fit::PARAMETERS {
+            assert!(section.contains(&format!("<tr><td>{p}</td>")), "{name}: no row for {p}");
+        }
+        assert_eq!(section.matches("<svg").count(), 2, "{name}: the confidence and error charts");
+        assert!(section.contains("rough rig") && section.contains("fitted rig") && section.contains("error against the truth"));
+    }
+}
+
+/// The boundary crossings of the strips, measured on simulated frames at
+/// the true pose and wheel angle: with the true wheel they sit on the
+/// boundary, and with the wheel's model moved along its axle by `dx` they
+/// are found `-dx` from where the moved model puts the boundary.
+#[test]
+fn strip_boundaries_are_found_where_the_simulator_drew_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("drive");
+    simulate(&frames, &["--scene", "trajectory", "--frames", "12", "--noise", "0.3", "--seed", "3"]);
+    let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    let camera = codewheel::camera::Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let truth = read_json_lines(frames.join("truth.jsonl")).unwrap();
+    let window = codewheel::rig_fit::FitConfig::default().window;
+    for dx in [0.0, 0.5, -0.8] {
+        for (k, wheel) in rig.robots[0].wheels.iter().enumerate() {
+            let mut robot = rig.robots[0].clone();
+            robot.wheels[k] = codewheel::rig_fit::moved_wheel(wheel, &[dx, 0.0, 0.0, 0.0, 0.0, 0.0]);
+            let mut found = Vec::new();
+            for t in &truth {
+                let r = &t.robots[0];
+                let pose = codewheel::geometry::CameraFromTag::from_rvec_tvec(r.rvec, r.tvec);
+                let theta = r.wheels[k].angle_rad.unwrap();
+                let image = image::open(frames.join(format!("frame_{:06}.png", t.frame))).unwrap().to_luma8();
+                found.extend(codewheel::rig_fit::boundary::crossings(&camera, &robot, &robot.wheels[k], &pose, &image, &window, theta));
+            }
+            assert!(found.len() >= truth.len() * 2, "{}: {} crossings in {} frames", wheel.name, found.len(), truth.len());
+            let mean = 1000.0 * found.iter().sum::<f64>() / found.len() as f64;
+            assert!((mean + dx).abs() < 0.1, "{} moved by {dx} mm: crossings {mean:+.3} mm from the model's boundary", wheel.name);
+        }
     }
 }
 

@@ -85,9 +85,12 @@ where
     // Counts (every y a whole number) are labelled as whole numbers, and
     // ticks between them are left blank rather than read "2.5".
     let counts = chart.series.iter().flat_map(|s| &s.points).all(|p| p.1.fract() == 0.0);
+    // Other labels with the decimals a tenth of the range needs, so a tick
+    // at 0.1 + 0.2 reads 0.3 and not 0.30000000000000004.
+    let decimals = (-((y1 - y0).abs().max(1e-12) / 10.0).log10()).ceil().clamp(0.0, 12.0) as usize;
     let y_format = move |v: &f64| {
         if !counts {
-            format!("{v}")
+            format!("{v:.decimals$}")
         } else if (v - v.round()).abs() < 1e-9 {
             format!("{v:.0}")
         } else {
@@ -256,6 +259,14 @@ mod tests {
         c.y_range = (0.0, 1.0);
         c.series[0].points = vec![(0.0, 0.25), (1.0, 0.75)];
         assert!(y_labels(&svg(&c).unwrap()).iter().any(|l| l.contains('.')));
+        // ... as many as the range needs: the ticks of 0 to 1 read 0.3,
+        // not 0.30000000000000004.
+        let labels = y_labels(&svg(&c).unwrap());
+        assert!(labels.iter().all(|l| l.len() <= 3) && labels.contains(&"0.3".to_string()), "{labels:?}");
+        c.y_range = (-0.02, 0.02);
+        c.series[0].points = vec![(0.0, -0.01), (1.0, 0.01)];
+        let labels = y_labels(&svg(&c).unwrap());
+        assert!(labels.iter().all(|l| l.trim_start_matches('-').len() <= 5) && labels.len() >= 3, "{labels:?}");
     }
 
     #[test]

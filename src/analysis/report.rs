@@ -16,7 +16,8 @@ const BIN_BITS: f64 = 0.1;
 /// Errors beyond this many bits go into the histogram's outer bins.
 const HIST_RANGE_BITS: f64 = 3.0;
 
-fn escape(s: &str) -> String {
+/// `s` with the characters HTML gives meaning to escaped.
+pub fn escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
@@ -139,8 +140,14 @@ pub fn html(
         }
         body += "</section>\n";
     }
-    Ok(format!(
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title>\n<style>body{{font-family:sans-serif;max-width:960px;margin:auto}}table{{border-collapse:collapse}}td,th{{border:1px solid #aaa;padding:2px 8px}}svg{{display:block;margin:8px 0}}</style>\n</head><body>\n{body}</body></html>\n",
+    Ok(page(title, &body))
+}
+
+/// A self-contained HTML page titled `title` around `body` (the style of
+/// every report).
+pub fn page(title: &str, body: &str) -> String {
+    format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title>\n<style>body{{font-family:sans-serif;max-width:960px;margin:auto}}table{{border-collapse:collapse;margin:8px 0}}td,th{{border:1px solid #aaa;padding:2px 8px}}svg{{display:block;margin:8px 0}}</style>\n</head><body>\n{body}</body></html>\n",
         escape(title)
-    ))
+    )
 }

@@ -1,6 +1,5 @@
 //! `codewheel compare`: readings scored against a truth.
 
-use super::read::wheel_bits;
 use anyhow::{bail, Result};
 use clap::Args;
 use codewheel::analysis::compare::compare;
@@ -39,7 +38,7 @@ pub fn run(a: CompareArgs) -> Result<()> {
     }
     let readings = load_frames(&a.readings)?;
     let rig = a.rig.as_ref().map(Rig::load).transpose()?;
-    let scores = compare(&truth, &readings, |r, w| rig.as_ref().map_or(170, |rig| wheel_bits(rig, r, w)), a.tolerance_bits);
+    let scores = compare(&truth, &readings, |r, w| rig.as_ref().map_or(170, |rig| rig.bits_of(r, w)), a.tolerance_bits);
     if scores.iter().all(|s| s.compared == 0) {
         bail!("{}: the truth marks no wheel ok in any of its {} frames: nothing to score", a.truth.display(), truth.len());
     }

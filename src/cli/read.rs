@@ -325,7 +325,7 @@ pub fn run(a: ReadArgs) -> Result<()> {
         let stopped = a.max_frames.is_some_and(|m| summary.frames >= m);
         let asked = if stopped { summary.last_frame.unwrap_or(0) } else { u64::MAX };
         let truth: Vec<FrameReadings> = truth.into_iter().filter(|f| f.frame <= asked).collect();
-        let scores = compare(&truth, &collected.0, |r, w| wheel_bits(pipe.rig(), r, w), 1.0);
+        let scores = compare(&truth, &collected.0, |r, w| pipe.rig().bits_of(r, w), 1.0);
         print_scores(&scores, &tp);
     }
     Ok(())
@@ -401,10 +401,6 @@ pub(super) fn check_fps(fps: f64, flag: &str) -> Result<()> {
         bail!("{flag} {fps} is outside {} to {} frames per second", FPS_RANGE.start(), FPS_RANGE.end());
     }
     Ok(())
-}
-
-pub fn wheel_bits(rig: &Rig, robot: &str, wheel: &str) -> usize {
-    rig.robots.iter().find(|r| r.name == robot).and_then(|r| r.wheels.iter().find(|w| w.name == wheel)).map_or(170, |w| w.codebook.length())
 }
 
 fn print_scores(scores: &[WheelScore], truth: &Path) {

@@ -1,7 +1,6 @@
 //! `codewheel report`: a self-contained HTML page of a readings file.
 
 use super::compare::{load_frames, same_file};
-use super::read::wheel_bits;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::rig::Rig;
@@ -36,9 +35,8 @@ pub fn run(a: ReportArgs) -> Result<()> {
     let truth = a.truth.as_deref().map(load_frames).transpose()?;
     let rig = a.rig.as_ref().map(Rig::load).transpose()?;
     let title = format!("codewheel report: {}", a.readings.display());
-    let page = codewheel::analysis::report::html(&title, &readings, truth.as_deref(), |r, w| {
-        rig.as_ref().map_or(170, |rig| wheel_bits(rig, r, w))
-    })?;
+    let page =
+        codewheel::analysis::report::html(&title, &readings, truth.as_deref(), |r, w| rig.as_ref().map_or(170, |rig| rig.bits_of(r, w)))?;
     std::fs::write(&a.out, page).with_context(|| format!("cannot write {}", a.out.display()))?;
     outln!("wrote {}", a.out.display());
     Ok(())

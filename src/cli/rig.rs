@@ -3,12 +3,12 @@
 use super::refuse_overwrite;
 use anyhow::{bail, Context, Result};
 use clap::Subcommand;
-use codewheel::analysis::compare::compare;
 use codewheel::camera::Camera;
 use codewheel::geometry::CameraFromTag;
 use codewheel::output::FrameReadings;
 use codewheel::pipeline::{Pipeline, PipelineConfig, ReaderOptions};
 use codewheel::rig::Rig;
+use codewheel::rig_fit::report::{Accuracy, FitReport};
 use codewheel::rig_fit::{self, FitConfig, PosedFrame, PARAMETERS};
 use codewheel::source::{DeviceRequest, Input, Source};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -118,6 +118,11 @@ pub struct FitArgs {
     /// A JSON summary of the fit (values, uncertainties, accuracy).
     #[arg(long)]
     json: Option<PathBuf>,
+    /// A self-contained HTML report of the fit: per wheel the changes and
+    /// their uncertainty, the values before and after, and the confidence
+    /// (and the error against --truth) per frame with each rig.
+    #[arg(long, value_name = "HTML")]
+    report: Option<PathBuf>,
 }
 
 /// Runs a rig subcommand.
@@ -164,29 +169,6 @@ pub fn run(command: RigCommand) -> Result<()> {
     }
 }
 
-/// Per wheel: frames with an `ok` reading, mean confidence, and (with a truth) the share within one bit.
-struct Accuracy {
-    ok: usize,
-    read: usize,
-    confidence: f64,
-    within_bit: Option<f64>,
-}
-
-fn accuracy(readings: &[FrameReadings], truth: Option<&[FrameReadings]>, rig: &Rig, robot: &str, wheel: &str) -> Accuracy {
-    let wheels: Vec<_> = readings
-        .iter()
-        .flat_map(|f| f.robots.iter().filter(|r| r.name == robot))
-        .flat_map(|r| r.wheels.iter().filter(|w| w.name == wheel))
-        .collect();
-    let ok = wheels.iter().filter(|w| w.status == codewheel::output::WheelStatus::Ok).count();
-    let confidence = wheels.iter().map(|w| w.confidence).sum::<f64>() / wheels.len().max(1) as f64;
-    let within_bit = truth.and_then(|t| {
-        let scores = compare(t, readings, |r, w| super::read::wheel_bits(rig, r, w), 1.0);
-        scores.iter().find(|s| s.name == format!("{robot}/{wheel}")).map(|s| s.fraction_correct)
-    });
-    Accuracy { ok, read: wheels.len(), confidence, within_bit }
-}
-
 /// Reads the whole recording with `rig`; with `keep`, also keeps the frames and their poses.
 fn read_all(input: &Input, fps: f64, camera: &Camera, rig: &Rig, keep: bool, label: &str) -> Result<(Vec<FrameReadings>, Vec<PosedFrame>)> {
     let reader = if matches!(input, Input::Images(_)) { "blur" } else { "motion" };
@@ -231,10 +213,7 @@ fn fit(a: FitArgs) -> Result<()> {
     if let Some(t) = &a.truth {
         inputs.push(t);
     }
-    let mut outputs: Vec<&Path> = vec![&a.out];
-    if let Some(j) = &a.json {
-        outputs.push(j);
-    }
+    let outputs: Vec<&Path> = [Some(&a.out), a.json.as_ref(), a.report.as_ref()].into_iter().flatten().map(PathBuf::as_path).collect();
     refuse_overwrite(&inputs, &outputs)?;
     let is_yaml = |p: &Path| matches!(p.extension().and_then(|e| e.to_str()), Some("yaml" | "yml"));
     if is_yaml(&a.rig) != is_yaml(&a.out) {
@@ -305,8 +284,8 @@ fn fit(a: FitArgs) -> Result<()> {
             c.x, c.y, c.z, wheel.center.x, wheel.center.y, wheel.center.z, ax.x, ax.y, ax.z,
             rig_fit::axle_error_deg(&ax, &wheel.axle), f.fitted.radius, wheel.radius, f.fitted.zero_offset
         );
-        let b = accuracy(&before, truth.as_deref(), &rig, &robot.name, &wheel.name);
-        let af = accuracy(&after, truth.as_deref(), &fitted, &robot.name, &wheel.name);
+        let b = Accuracy::of(&before, truth.as_deref(), &rig, &robot.name, &wheel.name);
+        let af = Accuracy::of(&after, truth.as_deref(), &fitted, &robot.name, &wheel.name);
         let show = |x: &Accuracy| {
             format!(
                 "{}/{} ok, confidence {:.3}{}",
@@ -334,6 +313,19 @@ fn fit(a: FitArgs) -> Result<()> {
             serde_json::to_string_pretty(&serde_json::json!({ "rig": a.out, "rough": a.rig, "seconds": elapsed, "wheels": summary }))?
                 + "\n";
         std::fs::write(j, text).with_context(|| format!("{}: cannot write", j.display()))?;
+    }
+    if let Some(path) = &a.report {
+        let report = FitReport {
+            input: &a.input,
+            rough: &rig,
+            fitted: &fitted,
+            fits: &fits,
+            before: &before,
+            after: &after,
+            truth: truth.as_deref(),
+        };
+        std::fs::write(path, report.html()?).with_context(|| format!("{}: cannot write", path.display()))?;
+        outln!("wrote {}", path.display());
     }
     Ok(())
 }

@@ -17,13 +17,18 @@
 //! and about `f` (roll, which tilts `up` with it; degrees); the radius
 //! (percent). The search: two rounds of scans along each parameter over
 //! the rough rig's likely errors, then Nelder-Mead, restarted once; all of
-//! it deterministic. The uncertainty is the spread of the fits on four
+//! it deterministic. With two or more strips, the axial offset, yaw and
+//! roll are then fitted again from where the strips meet in the image
+//! ([`boundary`]: the decoder's correlation hardly sees them, and is
+//! biased there), and the others refitted by the correlation with those held. The uncertainty is the spread of the fits on four
 //! interleaved quarters of the frames (each from the coarse search's best), over 2
 //! (the full set has four times the frames). A wheel is refused when it
 //! is seen in too few frames, does not turn, or when the objective is flat
 //! along a parameter or the quarters disagree by more than
 //! [`MAX_SPREAD`] units.
 
+pub mod boundary;
+pub mod report;
 pub mod search;
 pub mod write;
 
@@ -210,12 +215,14 @@ struct Problem<'a> {
     window: WindowOptions,
     work: Work,
     mask: [bool; 6],
+    /// The values of the parameters that are not free.
+    base: [f64; 6],
 }
 
 impl Problem<'_> {
     /// The full parameter vector from the free ones.
     fn expand(&self, free: &[f64]) -> [f64; 6] {
-        let mut x = [0.0; 6];
+        let mut x = self.base;
         let mut it = free.iter();
         for (xi, &m) in x.iter_mut().zip(&self.mask) {
             if m {
@@ -246,7 +253,40 @@ impl Problem<'_> {
         let s = self.scores(x, subset);
         s.iter().map(|v| v.map_or(0.0, |(f, _)| f.max(0.0))).sum::<f64>() / subset.len().max(1) as f64
     }
+
+    /// How well the strips' boundaries sit where `x` puts them, over
+    /// `subset`: minus the mean robust loss of each crossing's offset
+    /// ([`boundary::crossings`]), a boundary section not measured (the
+    /// frame not decoded, or no crossing) counting the loss's ceiling, 1.
+    fn boundary_objective(&self, x: &[f64; 6], subset: &[usize]) -> f64 {
+        let mut robot = self.robot.clone();
+        robot.wheels[self.wheel] = moved_wheel(&self.robot.wheels[self.wheel], x);
+        let slots = (robot.wheels[self.wheel].codebook.strips().max(1) - 1) * boundary::SECTIONS;
+        let loss: f64 = subset
+            .par_iter()
+            .map_init(
+                || self.work.clone(),
+                |work, &i| {
+                    let (image, pose, _) = &self.frames[i];
+                    let found = match frame_score(self.camera, &robot, self.wheel, pose, image, &self.window, work) {
+                        Some((fit, theta)) if fit >= MIN_FIT => {
+                            boundary::crossings(self.camera, &robot, &robot.wheels[self.wheel], pose, image, &self.window, theta)
+                        }
+                        _ => Vec::new(),
+                    };
+                    let c2 = BOUNDARY_SCALE * BOUNDARY_SCALE;
+                    found.iter().map(|r| r * r / (r * r + c2)).sum::<f64>() + slots.saturating_sub(found.len()) as f64
+                },
+            )
+            .sum();
+        -loss / (subset.len() * slots).max(1) as f64
+    }
 }
+
+/// Scale (metres) of the boundary crossings' robust loss
+/// (`r^2 / (r^2 + c^2)`): offsets well under it count as squares, a wild
+/// one (a misdecoded frame) at most 1.
+const BOUNDARY_SCALE: f64 = 1e-3;
 
 /// Fits the wheels `which` (robot and wheel indices of `rig`) to `frames`
 /// seen by `camera`, one after the other (each evaluation runs its frames
@@ -309,7 +349,7 @@ pub fn fit_wheel(
     let take = config.max_frames.max(MIN_FRAMES).min(shown.len());
     let chosen: Vec<_> = (0..take).map(|i| shown[i * shown.len() / take]).collect();
     let mask = [true, true, true, true, true, config.radius];
-    let mut problem = Problem { camera, robot, wheel: w, frames: chosen, window: config.window, work, mask };
+    let mut problem = Problem { camera, robot, wheel: w, frames: chosen, window: config.window, work, mask, base: [0.0; 6] };
     let all: Vec<usize> = (0..problem.frames.len()).collect();
     let free = mask.iter().filter(|&&m| m).count();
     let evals = std::sync::atomic::AtomicUsize::new(0);
@@ -387,24 +427,40 @@ pub fn fit_wheel(
             search::nelder_mead(&mut fq, &x, NM_STEP, QUARTER_EVALS, NM_F_TOL, NM_X_TOL).0
         })
         .collect();
-    let full = problem.expand(&x2);
+    let mut full = problem.expand(&x2);
+    let mut best = best;
     let mut sigma = [0.0; 6];
-    let mut j = 0;
-    for (i, &m) in mask.iter().enumerate() {
-        if !m {
-            continue;
-        }
-        let mean = quarters.iter().map(|q| q[j]).sum::<f64>() / 4.0;
-        let sd = (quarters.iter().map(|q| (q[j] - mean).powi(2)).sum::<f64>() / 3.0).sqrt();
-        if sd > MAX_SPREAD {
-            return Err(refuse(format!(
-                "the recording does not constrain its {}: fits on quarters of the frames spread by {sd:.2} {} (at most {MAX_SPREAD} is trusted); \
-                 record longer, with the wheel turning and the robot moving about the image",
-                PARAMETERS[i].0, PARAMETERS[i].1
-            )));
-        }
-        sigma[i] = sd / 2.0;
-        j += 1;
+    quarter_sigma(&quarters, &mask, &mut sigma).map_err(|(i, sd)| refuse(spread_reason(i, sd)))?;
+    if rough.codebook.strips() >= 2 {
+        // The axial offset and the axle's direction from where the strips
+        // meet ([`boundary`]); then the others again from the decoder's fit,
+        // with those held.
+        progress(&name, "strip boundaries", evals.load(std::sync::atomic::Ordering::Relaxed));
+        let along = [true, false, false, true, true, false];
+        (problem.mask, problem.base) = (along, full);
+        let start: Vec<f64> = [0, 3, 4].iter().map(|&i| full[i]).collect();
+        let beval = |p: &Problem, v: &[f64], subset: &[usize]| {
+            evals.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            p.boundary_objective(&p.expand(v), subset)
+        };
+        let (xb, _, _) = search::nelder_mead(&mut |v: &[f64]| beval(&problem, v, &all), &start, NM_STEP, NM_EVALS, NM_F_TOL, NM_X_TOL);
+        let quarters: Vec<Vec<f64>> = (0..4)
+            .map(|q| {
+                let subset: Vec<usize> = all.iter().copied().filter(|i| i % 4 == q).collect();
+                search::nelder_mead(&mut |v: &[f64]| beval(&problem, v, &subset), &xb, NM_STEP, QUARTER_EVALS, NM_F_TOL, NM_X_TOL).0
+            })
+            .collect();
+        quarter_sigma(&quarters, &along, &mut sigma).map_err(|(i, sd)| refuse(spread_reason(i, sd)))?;
+        full = problem.expand(&xb);
+        progress(&name, "local search", evals.load(std::sync::atomic::Ordering::Relaxed));
+        let across = [false, true, true, false, false, config.radius];
+        (problem.mask, problem.base) = (across, full);
+        let start: Vec<f64> = (0..6).filter(|&i| across[i]).map(|i| full[i]).collect();
+        let (xc, fc, _) =
+            search::nelder_mead(&mut |v: &[f64]| eval(&problem, v, &all), &start, NM_STEP / 2.0, NM_EVALS, NM_F_TOL, NM_X_TOL);
+        full = problem.expand(&xc);
+        best = fc;
+        (problem.mask, problem.base) = (mask, [0.0; 6]);
     }
     let mut fitted = moved_wheel(rough, &full);
     if let Some(zf) = config.zero_frame {
@@ -432,6 +488,31 @@ pub fn fit_wheel(
         turn_deg: turn.to_degrees(),
         evaluations: evals.load(std::sync::atomic::Ordering::Relaxed),
     })
+}
+
+/// The spread of the quarters' fits (free parameters of `mask`, in order)
+/// into `sigma`: half their standard deviation (the full set has four times
+/// the frames). `Err((parameter, spread))` for the first parameter whose
+/// spread exceeds [`MAX_SPREAD`].
+fn quarter_sigma(quarters: &[Vec<f64>], mask: &[bool; 6], sigma: &mut [f64; 6]) -> std::result::Result<(), (usize, f64)> {
+    let n = quarters.len() as f64;
+    for (j, i) in (0..6).filter(|&i| mask[i]).enumerate() {
+        let mean = quarters.iter().map(|q| q[j]).sum::<f64>() / n;
+        let sd = (quarters.iter().map(|q| (q[j] - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        if sd > MAX_SPREAD {
+            return Err((i, sd));
+        }
+        sigma[i] = sd / 2.0;
+    }
+    Ok(())
+}
+
+fn spread_reason(i: usize, sd: f64) -> String {
+    format!(
+        "the recording does not constrain its {}: fits on quarters of the frames spread by {sd:.2} {} (at most {MAX_SPREAD} is trusted); \
+         record longer, with the wheel turning and the robot moving about the image",
+        PARAMETERS[i].0, PARAMETERS[i].1
+    )
 }
 
 /// The span (radians) of angles on the circle: `2 pi` minus the largest gap.
