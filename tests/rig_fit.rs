@@ -240,4 +240,9 @@ fn bad_fit_requests_are_refused_by_name() {
     assert!(err.contains("middle"), "{err}");
     let err = fails(&["rig", "fit", s(&video), "--rig", s(&rig), "--calib", s(&calib), "--out", s(&dir.path().join("f.yaml"))]);
     assert!(err.contains("format"), "{err}");
+    // An MCAP of `read --mcap` holds annotated frames only: said, not tried as a video.
+    let mcap = dir.path().join("run.mcap");
+    ok(&["read", s(&video), "--rig", s(&rig), "--calib", s(&calib), "--mcap", s(&mcap), "--out", s(&dir.path().join("r.jsonl"))]);
+    let err = fails(&["rig", "fit", s(&mcap), "--rig", s(&rig), "--calib", s(&calib), "--out", s(&out)]);
+    assert!(err.contains("run.mcap") && err.contains("annotated frames") && err.contains("the video"), "{err}");
 }

@@ -180,6 +180,11 @@ impl Input {
             Ok(Input::Video(path.to_path_buf()))
         } else if has_ext(path, IMAGE_EXTENSIONS) {
             Ok(Input::Images(vec![path.to_path_buf()]))
+        } else if has_ext(path, &["mcap"]) {
+            Err(Error::InvalidParameter(format!(
+                "{spec}: an MCAP is not a source of camera frames here: the one `read --mcap` writes holds the readings and the \
+                 annotated frames (drawn over, JPEG), not the camera's; give the video or the images it was read from"
+            )))
         } else {
             Err(Error::InvalidParameter(format!("{spec}: neither an image nor a video (by its extension)")))
         }
