@@ -115,8 +115,10 @@ fn outline(rig: &Rig, robot: usize) -> Vec<Point3<f64>> {
         .collect()
 }
 
-/// Footprint radius of a robot on the ground (for keeping robots apart).
-fn footprint(rig: &Rig, robot: usize) -> f64 {
+/// Footprint radius of robot `robot` on the ground (metres, from its tag's
+/// centre): how far its body and wheels reach at any heading (for keeping
+/// robots apart).
+pub fn footprint(rig: &Rig, robot: usize) -> f64 {
     outline(rig, robot).iter().map(|p| (p.x * p.x + p.y * p.y).sqrt()).fold(0.0, f64::max)
 }
 
@@ -238,8 +240,135 @@ pub fn random_frame(
     Ok(FrameState { time_s, robots })
 }
 
+/// One robot's circle on a trajectory: centre and radius (metres, world
+/// ground), phase at time 0 and angular rate (radians, rad/s), the wheel
+/// angles at time 0.
+struct Circle {
+    cx: f64,
+    cy: f64,
+    rho: f64,
+    phi0: f64,
+    omega: f64,
+    angles0: Vec<f64>,
+}
+
+/// Headings along a circle checked to be in view.
+const CIRCLE_CHECKS: u32 = 16;
+
+/// Whether robot `k` driving the circle of radius `rho` about `(cx, cy)`
+/// stays in view at every point of it, at the heading it has there.
+fn circle_in_view(camera: &Camera, cfw: &CameraFromWorld, rig: &Rig, k: usize, cx: f64, cy: f64, rho: f64) -> bool {
+    (0..CIRCLE_CHECKS).all(|i| {
+        let phi = TAU * f64::from(i) / f64::from(CIRCLE_CHECKS);
+        let pose = standing_pose(rig, k, cx + rho * phi.cos(), cy + rho * phi.sin(), phi + TAU / 4.0, 0.0, 0.0);
+        in_view(camera, cfw, rig, k, &pose)
+    })
+}
+
+fn circle(rig: &Rig, k: usize, cx: f64, cy: f64, rho: f64, speed_m_s: f64, rng: &mut impl Rng) -> Circle {
+    let dir = if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
+    let n = rig.robots[k].wheels.len();
+    Circle {
+        cx,
+        cy,
+        rho,
+        phi0: rng.gen_range(0.0..TAU),
+        omega: dir * speed_m_s / rho,
+        angles0: (0..n).map(|_| rng.gen_range(0.0..TAU)).collect(),
+    }
+}
+
+/// Circles at random places and of random sizes (a tenth to three tenths of
+/// the view's shorter side), apart from each other: `None` when one robot
+/// finds no place in [`PLACEMENT_TRIES`] (a crowded view).
+fn random_circles(camera: &Camera, cfw: &CameraFromWorld, rig: &Rig, speed_m_s: f64, rng: &mut impl Rng) -> Option<Vec<Circle>> {
+    let (x0, x1, y0, y1) = ground_box(camera, cfw);
+    let span = (x1 - x0).min(y1 - y0);
+    let mut circles: Vec<Circle> = Vec::new();
+    for k in 0..rig.robots.len() {
+        let foot = footprint(rig, k);
+        let mut found = None;
+        for _ in 0..PLACEMENT_TRIES {
+            let rho = rng.gen_range(0.1..0.3) * span;
+            let (cx, cy) = (rng.gen_range(x0..x1), rng.gen_range(y0..y1));
+            if circles.iter().any(|c| ((c.cx - cx).powi(2) + (c.cy - cy).powi(2)).sqrt() < c.rho + rho + 2.0 * foot) {
+                continue;
+            }
+            if circle_in_view(camera, cfw, rig, k, cx, cy, rho) {
+                found = Some(circle(rig, k, cx, cy, rho, speed_m_s, rng));
+                break;
+            }
+        }
+        circles.push(found?);
+    }
+    Some(circles)
+}
+
+/// Room kept between the footprints of robots in neighbouring cells of
+/// [`grid_circles`], as a fraction of the footprint radius (the wobble's
+/// lean and the outline's corners).
+const GRID_GAP: f64 = 0.05;
+/// Least circle radius in a grid cell, as a fraction of the footprint
+/// radius: below it a robot would spin about its own wheels.
+const GRID_MIN_RHO: f64 = 0.15;
+/// Insets of the ground box (in footprint radii) tried for the grid: a
+/// robot's outline stands above the ground and reaches the image's edge
+/// before its footprint does.
+const GRID_INSETS: [f64; 6] = [0.0, 0.25, 0.5, 1.0, 1.5, 2.5];
+
+/// The columns and rows of a grid of at least `n` cells over a box of
+/// `w` x `h` whose smaller cell side is largest.
+fn grid_shape(n: usize, w: f64, h: f64) -> (usize, usize) {
+    (1..=n.max(1))
+        .map(|cols| (cols, n.max(1).div_ceil(cols)))
+        .max_by(|a, b| (w / a.0 as f64).min(h / a.1 as f64).total_cmp(&(w / b.0 as f64).min(h / b.1 as f64)))
+        .unwrap_or((1, 1))
+}
+
+/// Circles in the cells of a grid over the view, one robot a cell (row by
+/// row): each circle's footprint stays inside its cell, so no two robots
+/// ever meet, however many there are. The grid's box is inset from the
+/// view until every circle is in view.
+///
+/// # Errors
+/// When the cells are too small for the robots (the camera too low, or too
+/// many robots for the view).
+fn grid_circles(camera: &Camera, cfw: &CameraFromWorld, rig: &Rig, speed_m_s: f64, rng: &mut impl Rng) -> Result<Vec<Circle>> {
+    let n = rig.robots.len();
+    let (bx0, bx1, by0, by1) = ground_box(camera, cfw);
+    let foot = (0..n).map(|k| footprint(rig, k)).fold(0.0, f64::max);
+    let mut need = f64::INFINITY;
+    for inset in GRID_INSETS {
+        let (x0, x1, y0, y1) = (bx0 + inset * foot, bx1 - inset * foot, by0 + inset * foot, by1 - inset * foot);
+        if x1 <= x0 || y1 <= y0 {
+            break;
+        }
+        let (cols, rows) = grid_shape(n, x1 - x0, y1 - y0);
+        let (cw, ch) = ((x1 - x0) / cols as f64, (y1 - y0) / rows as f64);
+        let rho = cw.min(ch) / 2.0 - foot * (1.0 + GRID_GAP);
+        need = need.min(2.0 * foot * (1.0 + GRID_GAP + GRID_MIN_RHO) - cw.min(ch));
+        if rho < GRID_MIN_RHO * foot {
+            continue;
+        }
+        let centres: Vec<(f64, f64)> = (0..n).map(|k| (x0 + cw * ((k % cols) as f64 + 0.5), y0 + ch * ((k / cols) as f64 + 0.5))).collect();
+        if centres.iter().enumerate().all(|(k, &(cx, cy))| circle_in_view(camera, cfw, rig, k, cx, cy, rho)) {
+            return Ok(centres.into_iter().enumerate().map(|(k, (cx, cy))| circle(rig, k, cx, cy, rho, speed_m_s, rng)).collect());
+        }
+    }
+    Err(Error::InvalidParameter(format!(
+        "cannot fit trajectories for {n} robots into the view: each needs a cell of {:.2} m (its footprint, {:.2} m across, and room to drive), {}",
+        2.0 * foot * (1.0 + GRID_GAP + GRID_MIN_RHO),
+        2.0 * foot,
+        if need.is_finite() { format!("{need:.2} m more than the view gives; raise the camera or use fewer robots") } else { "and the view is smaller than one robot".into() }
+    )))
+}
+
 /// A smooth trajectory: each robot drives a circle at constant speed, its
-/// wheels rolling without slip; `frames` frames at `fps`.
+/// wheels rolling without slip; `frames` frames at `fps`. The circles are
+/// drawn at random places in the view, apart; when the view is too crowded
+/// for that, each robot drives in a cell of its own of a grid over the view
+/// (up to 16 robots and more, as the view allows). Either way no two
+/// robots' footprints ever meet.
 ///
 /// # Errors
 /// When the circles cannot be fitted into the view.
@@ -254,52 +383,10 @@ pub fn trajectory(
     speed_m_s: f64,
     rng: &mut impl Rng,
 ) -> Result<Vec<FrameState>> {
-    let (x0, x1, y0, y1) = ground_box(camera, cfw);
-    let span = (x1 - x0).min(y1 - y0);
-    struct Circle {
-        cx: f64,
-        cy: f64,
-        rho: f64,
-        phi0: f64,
-        omega: f64,
-        angles0: Vec<f64>,
-    }
-    let mut circles: Vec<Circle> = Vec::new();
-    for k in 0..rig.robots.len() {
-        let foot = footprint(rig, k);
-        let mut found = None;
-        for _ in 0..PLACEMENT_TRIES {
-            let rho = rng.gen_range(0.1..0.3) * span;
-            let (cx, cy) = (rng.gen_range(x0..x1), rng.gen_range(y0..y1));
-            if circles.iter().any(|c| ((c.cx - cx).powi(2) + (c.cy - cy).powi(2)).sqrt() < c.rho + rho + 2.0 * foot) {
-                continue;
-            }
-            // Every point of the circle, at every heading the robot has there, in view.
-            let ok = (0..16).all(|i| {
-                let phi = TAU * f64::from(i) / 16.0;
-                let pose = standing_pose(rig, k, cx + rho * phi.cos(), cy + rho * phi.sin(), phi + TAU / 4.0, 0.0, 0.0);
-                in_view(camera, cfw, rig, k, &pose)
-            });
-            if ok {
-                let dir = if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
-                let n = rig.robots[k].wheels.len();
-                found = Some(Circle {
-                    cx,
-                    cy,
-                    rho,
-                    phi0: rng.gen_range(0.0..TAU),
-                    omega: dir * speed_m_s / rho,
-                    angles0: (0..n).map(|_| rng.gen_range(0.0..TAU)).collect(),
-                });
-                break;
-            }
-        }
-        circles.push(
-            found.ok_or_else(|| {
-                Error::InvalidParameter(format!("cannot fit a trajectory for robot {:?} into the view", rig.robots[k].name))
-            })?,
-        );
-    }
+    let circles = match random_circles(camera, cfw, rig, speed_m_s, rng) {
+        Some(c) => c,
+        None => grid_circles(camera, cfw, rig, speed_m_s, rng)?,
+    };
     let occl: Vec<Vec<Sphere>> = (0..rig.robots.len()).map(|k| occluders(rig, k, options.occlusion, rng)).collect();
     // Per robot: wobble amplitude, angular rate and phase, and the rate and
     // phase of its direction (drawn only with a wobble, so that flat drives
