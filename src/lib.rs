@@ -54,5 +54,6 @@ pub mod sampling;
 pub mod sequence;
 pub mod sim;
 pub mod source;
+pub mod workers;
 
 pub use error::{Error, Result};

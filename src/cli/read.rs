@@ -95,6 +95,11 @@ pub struct ReadArgs {
     /// Stop after this many frames.
     #[arg(long)]
     max_frames: Option<u64>,
+    /// Worker threads for the robots of a frame (0: one per core). Each
+    /// robot's tag search, pose and wheels run as a job of their own; the
+    /// readings are the same for any number of threads.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
     /// V4L2: requested frame width.
     #[arg(long)]
     width: Option<u32>,
@@ -188,6 +193,7 @@ pub fn run(a: ReadArgs) -> Result<()> {
         floor: parse_floor(&a.floor)?,
         tilt_sigma_deg: a.tilt_sigma,
         exposure: a.exposure.parse::<Exposure>().context("--exposure")?,
+        threads: a.threads,
         ..PipelineConfig::default()
     };
     let min_contrast = a.min_contrast.parse::<MinContrast>().context("--min-contrast")?;

@@ -7,6 +7,7 @@ use super::pose::{apriltag_tag_pose, best_solution, refine_pose, reprojection_er
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::geometry::CameraFromTag;
+use crate::workers::Workers;
 use image::GrayImage;
 use nalgebra::Vector3;
 use std::collections::VecDeque;
@@ -129,7 +130,8 @@ struct Known {
 pub struct PoseEstimator {
     method: PoseMethod,
     tags: Vec<Known>,
-    aligner: Aligner,
+    /// Per tag: its alignment's buffers (tags are posed in parallel).
+    aligners: Vec<Aligner>,
     floor: Floor,
     tilt_sigma_rad: f64,
     estimate: FloorEstimate,
@@ -179,7 +181,7 @@ impl PoseEstimator {
         Ok(PoseEstimator {
             method,
             tags,
-            aligner: Aligner::new(),
+            aligners: (0..n).map(|_| Aligner::new()).collect(),
             floor: Floor::Auto,
             tilt_sigma_rad: DEFAULT_TILT_SIGMA_DEG.to_radians(),
             estimate: FloorEstimate::default(),
@@ -248,98 +250,147 @@ impl PoseEstimator {
     /// # Panics
     /// When `k` is not one of the estimator's tags.
     pub fn estimate(&mut self, k: usize, camera: &Camera, image: &GrayImage, corners: &[[f64; 2]; 4]) -> Result<TagPose> {
-        let tag = &self.tags[k];
-        if self.method == PoseMethod::Apriltag {
-            return apriltag_tag_pose(camera, corners, tag.size);
-        }
-        let solutions = tag_pose_solutions(camera, corners, tag.size)?;
-        let corner_pose = best_solution(&solutions);
-        let err = corner_pose.reprojection_error_px;
-        if self.method == PoseMethod::Corners {
-            return Ok(corner_pose);
-        }
-        let refined = refine_pose(camera, image, &tag.junctions, corners, tag.size, &corner_pose)?;
-        if self.method == PoseMethod::Junctions {
-            return Ok(refined);
-        }
-        let floor = self.floor_prior();
-        let mut starts = vec![refined.pose];
-        // The tag's slide over a fixed pixel during the exposure: its
-        // velocity relative to the camera in its own plane, since its last fit.
-        let smear_m = match (self.previous[k].filter(|_| self.temporal), self.frame.1) {
-            (Some(prev), Some(e)) if self.frame.0 - prev.time_s > 1e-6 && self.frame.0 - prev.time_s <= MAX_MOTION_GAP_S => {
-                let dt = self.frame.0 - prev.time_s;
-                let v = refined.pose.inverse().apply_vector(&(refined.pose.translation() - prev.pose.translation())) / dt;
-                [v.x * e, v.y * e]
-            }
-            _ => [0.0; 2],
-        };
-        let mut options = AlignOptions { floor, smear_m, ..AlignOptions::FRAME };
-        match self.previous[k].filter(|p| self.temporal && p.since_full < FULL_ALIGN_EVERY) {
-            Some(prev) => {
-                // Followed: the last pose picks between the flips.
-                if refined.pose.rotation_angle_to(&prev.pose).to_degrees() > SAME_POSE_DEG {
-                    starts.extend(solutions.iter().map(|s| s.0).filter(|p| p.rotation_angle_to(&prev.pose).to_degrees() <= SAME_POSE_DEG));
-                    let iso = prev.pose.isometry();
-                    starts.push(CameraFromTag::from_isometry(nalgebra::Isometry3::from_parts(
-                        refined.pose.isometry().translation,
-                        iso.rotation,
-                    )));
-                }
-                options = AlignOptions { estimate_blur: false, blur_px: prev.blur_px, start_iterations: 5, iterations: 0, floor, smear_m };
-            }
-            None => {
-                // IPPE's other solution when the corners cannot tell them
-                // apart, and not when the floor rules it out.
-                let plausible = |p: &CameraFromTag| {
-                    floor.is_none_or(|f| {
-                        (p.isometry().rotation * Vector3::z()).angle(&f.normal) <= (4.0 * f.sigma_rad).max(10f64.to_radians())
-                    })
-                };
-                starts.extend(
-                    solutions
-                        .iter()
-                        .enumerate()
-                        .filter(|&(i, s)| i == 0 || (err / s.1.max(1e-12) > FLIP_START_RATIO && plausible(&s.0)))
-                        .map(|(_, s)| s.0),
-                );
-            }
-        }
-        let pose = self.align(k, camera, image, corners, &refined, &starts, &options);
-        self.previous[k] = pose.fit.map(|f| Previous {
-            pose: f.pose,
-            time_s: self.frame.0,
-            blur_px: f.blur_px,
-            since_full: self.previous[k].filter(|_| !options.estimate_blur).map_or(0, |p| p.since_full + 1),
-        });
-        if self.method == PoseMethod::Floor && self.floor == Floor::Auto && pose.fit.is_some_and(|f| f.ncc >= FLOOR_MIN_NCC) {
-            self.estimate.add(pose.pose.isometry().rotation * Vector3::z());
-        }
-        Ok(pose)
+        let mut poses = self.estimate_all(&[(k, *corners)], camera, image, &Workers::new(1)?)?;
+        poses.pop().ok_or_else(|| Error::InvalidParameter(format!("no pose of tag {k}")))
     }
 
-    /// `start` refined by aligning tag `k` from `starts`, kept only when it fits the pixels better than `start`.
-    #[allow(clippy::too_many_arguments)]
-    fn align(
+    /// The poses of the tags `(k, corners)` of one frame, a job a tag on
+    /// `workers`, in the order given. Every tag is posed with the floor as
+    /// it stood before the frame; the frame's confident poses then teach
+    /// the automatic floor in the order given, so the poses are the same
+    /// for any number of workers.
+    ///
+    /// # Errors
+    /// When the solver finds no pose or an OpenCV call fails (the first
+    /// such tag's error; the other tags' fits are kept).
+    ///
+    /// # Panics
+    /// When a `k` is not one of the estimator's tags.
+    pub fn estimate_all(
         &mut self,
-        k: usize,
+        jobs: &[(usize, [[f64; 2]; 4])],
         camera: &Camera,
         image: &GrayImage,
-        corners: &[[f64; 2]; 4],
-        start: &TagPose,
-        starts: &[CameraFromTag],
-        options: &AlignOptions,
-    ) -> TagPose {
-        let tag = &self.tags[k];
-        let Some(fit) = self.aligner.align(camera, image, &tag.template, starts, options) else { return *start };
-        match fit.start_cost {
-            c if c < fit.cost => *start,
-            _ => TagPose {
-                pose: fit.pose,
-                reprojection_error_px: reprojection_error(camera, &fit.pose, corners, tag.size),
-                ambiguous: start.ambiguous,
-                fit: Some(fit),
-            },
+        workers: &Workers,
+    ) -> Result<Vec<TagPose>> {
+        if jobs.windows(2).any(|w| w[0].0 >= w[1].0) {
+            // Not in increasing order, or a tag twice: one after another.
+            return jobs.iter().map(|(k, c)| self.estimate(*k, camera, image, c)).collect();
+        }
+        let frame = Frame {
+            method: self.method,
+            temporal: self.temporal,
+            time_s: self.frame.0,
+            exposure_s: self.frame.1,
+            floor: self.floor_prior(),
+        };
+        let mut slots: Vec<(&Known, &mut Aligner, &mut Option<Previous>, [[f64; 2]; 4])> = Vec::with_capacity(jobs.len());
+        let mut wanted = jobs.iter().peekable();
+        for (k, ((tag, aligner), previous)) in self.tags.iter().zip(self.aligners.iter_mut()).zip(self.previous.iter_mut()).enumerate() {
+            if let Some((_, corners)) = wanted.next_if(|(j, _)| *j == k) {
+                slots.push((tag, aligner, previous, *corners));
+            }
+        }
+        assert!(wanted.next().is_none(), "a tag index past the estimator's {} tags", self.tags.len());
+        let poses =
+            workers.map(slots, |(tag, aligner, previous, corners)| pose_one(&frame, tag, aligner, previous, camera, image, &corners));
+        let learns = self.method == PoseMethod::Floor && self.floor == Floor::Auto;
+        for pose in poses.iter().flatten() {
+            if learns && pose.fit.is_some_and(|f| f.ncc >= FLOOR_MIN_NCC) {
+                self.estimate.add(pose.pose.isometry().rotation * Vector3::z());
+            }
+        }
+        poses.into_iter().collect()
+    }
+}
+
+/// What posing a frame's tags shares: the method, the frame and the floor.
+struct Frame {
+    method: PoseMethod,
+    temporal: bool,
+    time_s: f64,
+    exposure_s: Option<f64>,
+    floor: Option<FloorPrior>,
+}
+
+/// The pose of `tag` with these corners in `image`, its last fit
+/// `previous` (updated) and its alignment's buffers.
+fn pose_one(
+    frame: &Frame,
+    tag: &Known,
+    aligner: &mut Aligner,
+    previous: &mut Option<Previous>,
+    camera: &Camera,
+    image: &GrayImage,
+    corners: &[[f64; 2]; 4],
+) -> Result<TagPose> {
+    if frame.method == PoseMethod::Apriltag {
+        return apriltag_tag_pose(camera, corners, tag.size);
+    }
+    let solutions = tag_pose_solutions(camera, corners, tag.size)?;
+    let corner_pose = best_solution(&solutions);
+    let err = corner_pose.reprojection_error_px;
+    if frame.method == PoseMethod::Corners {
+        return Ok(corner_pose);
+    }
+    let refined = refine_pose(camera, image, &tag.junctions, corners, tag.size, &corner_pose)?;
+    if frame.method == PoseMethod::Junctions {
+        return Ok(refined);
+    }
+    let floor = frame.floor;
+    let mut starts = vec![refined.pose];
+    // The tag's slide over a fixed pixel during the exposure: its
+    // velocity relative to the camera in its own plane, since its last fit.
+    let smear_m = match (previous.filter(|_| frame.temporal), frame.exposure_s) {
+        (Some(prev), Some(e)) if frame.time_s - prev.time_s > 1e-6 && frame.time_s - prev.time_s <= MAX_MOTION_GAP_S => {
+            let dt = frame.time_s - prev.time_s;
+            let v = refined.pose.inverse().apply_vector(&(refined.pose.translation() - prev.pose.translation())) / dt;
+            [v.x * e, v.y * e]
+        }
+        _ => [0.0; 2],
+    };
+    let mut options = AlignOptions { floor, smear_m, ..AlignOptions::FRAME };
+    match previous.filter(|p| frame.temporal && p.since_full < FULL_ALIGN_EVERY) {
+        Some(prev) => {
+            // Followed: the last pose picks between the flips.
+            if refined.pose.rotation_angle_to(&prev.pose).to_degrees() > SAME_POSE_DEG {
+                starts.extend(solutions.iter().map(|s| s.0).filter(|p| p.rotation_angle_to(&prev.pose).to_degrees() <= SAME_POSE_DEG));
+                let iso = prev.pose.isometry();
+                starts
+                    .push(CameraFromTag::from_isometry(nalgebra::Isometry3::from_parts(refined.pose.isometry().translation, iso.rotation)));
+            }
+            options = AlignOptions { estimate_blur: false, blur_px: prev.blur_px, start_iterations: 5, iterations: 0, floor, smear_m };
+        }
+        None => {
+            // IPPE's other solution when the corners cannot tell them
+            // apart, and not when the floor rules it out.
+            let plausible = |p: &CameraFromTag| {
+                floor.is_none_or(|f| (p.isometry().rotation * Vector3::z()).angle(&f.normal) <= (4.0 * f.sigma_rad).max(10f64.to_radians()))
+            };
+            starts.extend(
+                solutions
+                    .iter()
+                    .enumerate()
+                    .filter(|&(i, s)| i == 0 || (err / s.1.max(1e-12) > FLIP_START_RATIO && plausible(&s.0)))
+                    .map(|(_, s)| s.0),
+            );
         }
     }
+    // The alignment is kept only when it fits the pixels better than the junction pose.
+    let pose = match aligner.align(camera, image, &tag.template, &starts, &options) {
+        Some(fit) if fit.start_cost >= fit.cost => TagPose {
+            pose: fit.pose,
+            reprojection_error_px: reprojection_error(camera, &fit.pose, corners, tag.size),
+            ambiguous: refined.ambiguous,
+            fit: Some(fit),
+        },
+        _ => refined,
+    };
+    *previous = pose.fit.map(|f| Previous {
+        pose: f.pose,
+        time_s: frame.time_s,
+        blur_px: f.blur_px,
+        since_full: previous.filter(|_| !options.estimate_blur).map_or(0, |p| p.since_full + 1),
+    });
+    Ok(pose)
 }

@@ -5,8 +5,10 @@
 //! when one has not been seen, and every [`FULL_SCAN_EVERY`] frames.
 
 use super::{ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, MIN_IMAGE_SIDE};
-use crate::error::Result;
+use crate::error::{Error, Result};
+use crate::workers::Workers;
 use image::GrayImage;
+use std::sync::Mutex;
 
 /// One tag per robot: the most confident detection of `id`.
 pub fn best_of<'a>(detections: impl Iterator<Item = &'a Detection>, id: i32) -> Option<&'a Detection> {
@@ -42,12 +44,60 @@ fn roi(corners: &[[f64; 2]; 4], w: u32, h: u32) -> (u32, u32, u32, u32) {
     )
 }
 
+/// A detector of the regions around tracked tags, with its crop buffer.
+struct RegionSearch {
+    detector: TagDetector,
+    crop: Vec<u8>,
+}
+
+impl RegionSearch {
+    /// The tag `id` searched for in the region around `corners` only.
+    fn near(&mut self, image: &GrayImage, corners: &[[f64; 2]; 4], id: i32) -> Result<Option<Detection>> {
+        let w = image.width();
+        let (x0, y0, x1, y1) = roi(corners, w, image.height());
+        self.crop.clear();
+        for y in y0..y1 {
+            let row = (y * w) as usize;
+            self.crop.extend_from_slice(&image.as_raw()[row + x0 as usize..row + x1 as usize]);
+        }
+        let (cw, ch) = (x1 - x0, y1 - y0);
+        // A region cut down by the image's edge below what the detector
+        // takes holds no whole tag: not found here (the caller searches the
+        // whole frame, or keeps the whole-frame corners).
+        if cw < MIN_IMAGE_SIDE || ch < MIN_IMAGE_SIDE {
+            return Ok(None);
+        }
+        let hits = self.detector.detect(&self.crop, cw, ch)?;
+        // A tag cut by the region's edge gets extrapolated corners: only
+        // tags well inside the region count (else the whole frame is searched).
+        let inside = |d: &Detection| {
+            d.corners.iter().all(|c| {
+                c[0] >= ROI_EDGE_PX
+                    && c[1] >= ROI_EDGE_PX
+                    && c[0] <= f64::from(cw) - 1.0 - ROI_EDGE_PX
+                    && c[1] <= f64::from(ch) - 1.0 - ROI_EDGE_PX
+            })
+        };
+        Ok(best_of(hits.iter().filter(|d| inside(d)), id).cloned().map(|mut d| {
+            for c in &mut d.corners {
+                c[0] += f64::from(x0);
+                c[1] += f64::from(y0);
+            }
+            d
+        }))
+    }
+}
+
 /// The rig's tags followed over a video's frames.
 pub struct TagTracker {
     /// Whole-frame searches.
     detector: TagDetector,
-    /// Searches around tracked tags.
-    roi_detector: TagDetector,
+    /// Searches around tracked tags: a detector and its crop per worker
+    /// thread ([`Workers::current`]), made as the workers are.
+    roi: Vec<Mutex<RegionSearch>>,
+    /// The detector kind and settings of the searches around tracked tags.
+    kind: DetectorKind,
+    region: ApriltagConfig,
     /// The whole-frame detector's contrast floor.
     min_contrast: MinContrast,
     /// The rig's tag ids, one per robot.
@@ -57,7 +107,6 @@ pub struct TagTracker {
     /// Per robot: its tag's corners in the last frame, if seen.
     tracks: Vec<Option<[[f64; 2]; 4]>>,
     since_full_scan: u32,
-    crop: Vec<u8>,
     /// The whole-frame settings, for the noisy-frame search.
     whole: ApriltagConfig,
     /// The whole-frame search with more blur ([`NOISY_QUAD_SIGMA`]), made when first needed.
@@ -79,17 +128,18 @@ impl TagTracker {
     /// When a detector cannot be created.
     pub fn new(kind: DetectorKind, whole: ApriltagConfig, region: ApriltagConfig, tag_ids: Vec<i32>, tracking: bool) -> Result<Self> {
         let detector = TagDetector::with_config(kind, whole)?;
-        let roi_detector = TagDetector::with_config(kind, region)?;
+        let roi = vec![Mutex::new(RegionSearch { detector: TagDetector::with_config(kind, region)?, crop: Vec::new() })];
         let tracks = vec![None; tag_ids.len()];
         Ok(TagTracker {
             detector,
-            roi_detector,
+            roi,
+            kind,
+            region,
             min_contrast: whole.min_contrast,
             tag_ids,
             tracking,
             tracks,
             since_full_scan: 0,
-            crop: Vec::new(),
             whole,
             noisy: None,
         })
@@ -99,21 +149,27 @@ impl TagTracker {
     /// last frame is looked for only in a region around its last corners;
     /// the whole frame is searched when one is lost, when a robot has not
     /// been seen, and every [`FULL_SCAN_EVERY`] frames (to find newcomers).
+    ///
+    /// # Errors
+    /// When a detector fails.
     pub fn detect(&mut self, image: &GrayImage) -> Result<Vec<Detection>> {
+        self.detect_with(image, &Workers::new(1)?)
+    }
+
+    /// [`TagTracker::detect`] with the searches around the tags, a job a
+    /// tag, on `workers`: the same detections for any number of them.
+    ///
+    /// # Errors
+    /// When a detector cannot be created or fails.
+    pub fn detect_with(&mut self, image: &GrayImage, workers: &Workers) -> Result<Vec<Detection>> {
         let (w, h) = (image.width(), image.height());
+        while self.roi.len() < workers.threads() {
+            self.roi.push(Mutex::new(RegionSearch { detector: TagDetector::with_config(self.kind, self.region)?, crop: Vec::new() }));
+        }
         let tracked = self.tracking && self.since_full_scan < FULL_SCAN_EVERY && self.tracks.iter().all(Option::is_some);
         if tracked {
-            let mut found = Vec::new();
-            for k in 0..self.tracks.len() {
-                let Some(corners) = self.tracks[k] else { break };
-                match self.detect_near(image, &corners, self.tag_ids[k])? {
-                    Some(d) => found.push(d),
-                    None => {
-                        found.clear();
-                        break;
-                    }
-                }
-            }
+            let jobs: Vec<([[f64; 2]; 4], i32)> = self.tracks.iter().flatten().copied().zip(self.tag_ids.iter().copied()).collect();
+            let found: Vec<Detection> = self.near_all(image, jobs, workers)?.into_iter().map_while(|d| d).collect();
             if found.len() == self.tracks.len() {
                 self.since_full_scan += 1;
                 self.update_tracks(&found);
@@ -144,11 +200,11 @@ impl TagTracker {
         }
         // The whole-frame search may run at reduced resolution: take each
         // rig tag's corners from a full-resolution search around it.
-        for d in found.iter_mut() {
-            if self.tag_ids.contains(&d.id) {
-                if let Some(fine) = self.detect_near(image, &d.corners, d.id)? {
-                    *d = fine;
-                }
+        let rig: Vec<usize> = (0..found.len()).filter(|&i| self.tag_ids.contains(&found[i].id)).collect();
+        let fine = self.near_all(image, rig.iter().map(|&i| (found[i].corners, found[i].id)).collect(), workers)?;
+        for (i, fine) in rig.into_iter().zip(fine) {
+            if let Some(fine) = fine {
+                found[i] = fine;
             }
         }
         self.since_full_scan = 0;
@@ -156,40 +212,20 @@ impl TagTracker {
         Ok(found)
     }
 
-    /// The tag `id` searched for in the region around `corners` only.
-    fn detect_near(&mut self, image: &GrayImage, corners: &[[f64; 2]; 4], id: i32) -> Result<Option<Detection>> {
-        let w = image.width();
-        let (x0, y0, x1, y1) = roi(corners, w, image.height());
-        self.crop.clear();
-        for y in y0..y1 {
-            let row = (y * w) as usize;
-            self.crop.extend_from_slice(&image.as_raw()[row + x0 as usize..row + x1 as usize]);
-        }
-        let (cw, ch) = (x1 - x0, y1 - y0);
-        // A region cut down by the image's edge below what the detector
-        // takes holds no whole tag: not found here (the caller searches the
-        // whole frame, or keeps the whole-frame corners).
-        if cw < MIN_IMAGE_SIDE || ch < MIN_IMAGE_SIDE {
-            return Ok(None);
-        }
-        let hits = self.roi_detector.detect(&self.crop, cw, ch)?;
-        // A tag cut by the region's edge gets extrapolated corners: only
-        // tags well inside the region count (else the whole frame is searched).
-        let inside = |d: &Detection| {
-            d.corners.iter().all(|c| {
-                c[0] >= ROI_EDGE_PX
-                    && c[1] >= ROI_EDGE_PX
-                    && c[0] <= f64::from(cw) - 1.0 - ROI_EDGE_PX
-                    && c[1] <= f64::from(ch) - 1.0 - ROI_EDGE_PX
+    /// Each tag `(corners, id)` searched for in the region around its
+    /// corners, a job each on `workers`; the results in the jobs' order.
+    fn near_all(&self, image: &GrayImage, jobs: Vec<([[f64; 2]; 4], i32)>, workers: &Workers) -> Result<Vec<Option<Detection>>> {
+        let roi = &self.roi;
+        workers
+            .map(jobs, |(corners, id)| {
+                // Each worker has its own search; a lock taken by nobody else.
+                let mut search = roi[workers.current() % roi.len()]
+                    .lock()
+                    .map_err(|_| Error::InvalidParameter("a tag search thread panicked".into()))?;
+                search.near(image, &corners, id)
             })
-        };
-        Ok(best_of(hits.iter().filter(|d| inside(d)), id).cloned().map(|mut d| {
-            for c in &mut d.corners {
-                c[0] += f64::from(x0);
-                c[1] += f64::from(y0);
-            }
-            d
-        }))
+            .into_iter()
+            .collect()
     }
 
     /// Whether a rig tag is not among `found`.

@@ -21,6 +21,7 @@ use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
 use crate::projection::{reading_window_with, Window, WindowOptions, MIN_FACING_COS};
 use crate::rig::{Rig, Robot, Wheel};
 use crate::sampling::sample;
+use crate::workers::Workers;
 use image::GrayImage;
 use motion::{Exposure, WheelMotion, MAX_READABLE_SMEAR_BITS};
 use std::f64::consts::TAU;
@@ -431,6 +432,9 @@ pub struct PipelineConfig {
     pub tilt_sigma_deg: f64,
     /// The camera's exposure, for motion-aware readers.
     pub exposure: Exposure,
+    /// Worker threads for the robots of a frame (0: one per core; 1: all
+    /// on the caller's thread). The readings are the same for any number.
+    pub threads: usize,
 }
 
 impl Default for PipelineConfig {
@@ -451,6 +455,7 @@ impl Default for PipelineConfig {
             floor: Floor::Auto,
             tilt_sigma_deg: DEFAULT_TILT_SIGMA_DEG,
             exposure: Exposure::Auto,
+            threads: 0,
         }
     }
 }
@@ -462,7 +467,8 @@ pub enum Stage {
     Detect,
     /// Pose estimation.
     Pose,
-    /// Projection, sampling and decoding of one wheel.
+    /// Projection, sampling and decoding of the wheels (in
+    /// [`Pipeline::process`], every robot's, as one stage).
     Wheel,
 }
 
@@ -479,7 +485,9 @@ pub struct Pipeline {
     states: Vec<Vec<WheelState>>,
     /// The tags' poses (robots in rig order).
     poses: PoseEstimator,
-    scratch: Scratch,
+    /// Per robot: the buffers of its wheels' reading.
+    scratch: Vec<Scratch>,
+    workers: Workers,
     timing: Option<TimingHook>,
     keep_windows: bool,
     windows: Vec<WheelWindow>,
@@ -514,18 +522,9 @@ impl Pipeline {
         poses.set_floor(config.floor, config.tilt_sigma_deg)?;
         // The temporal readers are for frames that follow one another; so is the pose's.
         poses.set_temporal(config.reader.temporal || config.reader.motion);
-        Ok(Pipeline {
-            camera,
-            rig,
-            config,
-            tags,
-            states,
-            poses,
-            scratch: Scratch::default(),
-            timing: None,
-            keep_windows: false,
-            windows: Vec::new(),
-        })
+        let scratch = (0..rig.robots.len()).map(|_| Scratch::default()).collect();
+        let workers = Workers::new(config.threads)?;
+        Ok(Pipeline { camera, rig, config, tags, states, poses, scratch, workers, timing: None, keep_windows: false, windows: Vec::new() })
     }
 
     /// Keeps each frame's reading windows (for annotated output).
@@ -580,16 +579,58 @@ impl Pipeline {
         self.poses.floor_prior()
     }
 
-    /// Reads one frame: every robot of the rig whose tag is seen.
+    /// The worker threads of the robots (1: none, all on the caller's thread).
+    pub fn threads(&self) -> usize {
+        self.workers.threads()
+    }
+
+    /// Reads one frame: every robot of the rig whose tag is seen. Once the
+    /// tags are found, each robot's tag search, pose and wheels are a job
+    /// of their own on the worker threads ([`crate::workers`]); the
+    /// readings are the same, in rig order, for any number of threads.
     ///
     /// # Errors
     /// When the frame's size differs from the calibration's, or a stage fails.
     pub fn process(&mut self, frame: u64, time_s: f64, image: &GrayImage) -> Result<FrameReadings> {
         self.windows.clear();
         let poses = self.robot_poses(frame, time_s, image)?;
-        let mut robots = Vec::with_capacity(poses.len());
-        for (k, pose) in poses {
-            let Some(wheels) = self.read_robot(k, &pose.pose, time_s, image) else { continue };
+        let t = Instant::now();
+        let mut jobs = Vec::with_capacity(poses.len());
+        let mut at = poses.iter().peekable();
+        for (k, (states, scratch)) in self.states.iter_mut().zip(self.scratch.iter_mut()).enumerate() {
+            if let Some((_, pose)) = at.next_if(|(j, _)| *j == k) {
+                jobs.push((k, pose, states, scratch));
+            }
+        }
+        let (camera, rig, config, keep) = (&self.camera, &self.rig, &self.config, self.keep_windows);
+        let read = self.workers.map(jobs, |(k, pose, states, scratch)| {
+            let robot = &rig.robots[k];
+            let mut wheels = Vec::with_capacity(robot.wheels.len());
+            let mut windows = Vec::new();
+            for (wi, (wheel, state)) in robot.wheels.iter().zip(states.iter_mut()).enumerate() {
+                let (reading, window) = read_wheel(
+                    camera,
+                    &pose.pose,
+                    robot,
+                    wheel,
+                    &config.reader.window,
+                    state,
+                    config.low_confidence,
+                    time_s,
+                    image,
+                    scratch,
+                );
+                wheels.push(reading);
+                if keep {
+                    windows.push(WheelWindow { robot: k, wheel: wi, window });
+                }
+            }
+            (k, wheels, windows)
+        });
+        self.time(Stage::Wheel, t);
+        let mut robots = Vec::with_capacity(read.len());
+        for ((k, wheels, windows), (_, pose)) in read.into_iter().zip(&poses) {
+            self.windows.extend(windows);
             let (rvec, tvec) = pose.pose.rvec_tvec();
             robots.push(RobotReading {
                 name: self.rig.robots[k].name.clone(),
@@ -609,7 +650,7 @@ impl Pipeline {
 
     /// The part of [`Pipeline::process`] before the wheels: the pose of
     /// every robot (rig index) whose tag is seen in frame `frame`, taken at
-    /// `time_s` seconds.
+    /// `time_s` seconds, in rig order.
     ///
     /// # Errors
     /// When the frame's size differs from the calibration's, or a stage fails.
@@ -622,21 +663,19 @@ impl Pipeline {
             });
         }
         let t = Instant::now();
-        let detections = self.tags.detect(image)?;
+        let detections = self.tags.detect_with(image, &self.workers)?;
         self.time(Stage::Detect, t);
         // Followed tags are aligned smeared by their motion once the
         // motion reader knows the exposure.
         let exposure = if self.config.reader.motion { self.exposure_s() } else { None };
         self.poses.set_frame(time_s, exposure);
-        let mut poses = Vec::new();
-        for k in 0..self.rig.robots.len() {
-            let Some(det) = best_of(detections.iter(), self.rig.robots[k].tag_id) else { continue };
-            let t = Instant::now();
-            let pose = self.poses.estimate(k, &self.camera, image, &det.corners)?;
-            self.time(Stage::Pose, t);
-            poses.push((k, pose));
-        }
-        Ok(poses)
+        let jobs: Vec<(usize, [[f64; 2]; 4])> = (0..self.rig.robots.len())
+            .filter_map(|k| best_of(detections.iter(), self.rig.robots[k].tag_id).map(|det| (k, det.corners)))
+            .collect();
+        let t = Instant::now();
+        let poses = self.poses.estimate_all(&jobs, &self.camera, image, &self.workers)?;
+        self.time(Stage::Pose, t);
+        Ok(jobs.into_iter().map(|(k, _)| k).zip(poses).collect())
     }
 
     /// Reads the wheels of robot `k` (rig order) posed at `pose` in the frame
@@ -659,7 +698,7 @@ impl Pipeline {
                 self.config.low_confidence,
                 time_s,
                 image,
-                &mut self.scratch,
+                &mut self.scratch[k],
             );
             out.push(reading);
             if self.keep_windows {

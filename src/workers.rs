@@ -1,0 +1,91 @@
+//! The worker threads of the reading pipeline ([`crate::pipeline`]): once a
+//! frame's tags are known, its robots are independent, and each stage (the
+//! search around each tracked tag, each tag's pose, each robot's wheels)
+//! runs as one job per robot on a scoped rayon pool of its own. Results come
+//! back in the jobs' order, and every job works on its own state and
+//! buffers, so the output is the same for any number of threads (tested:
+//! `tests/pipeline.rs`).
+
+use crate::error::{Error, Result};
+
+/// A pool of worker threads, or none (every job on the caller's thread).
+pub struct Workers {
+    pool: Option<rayon::ThreadPool>,
+    threads: usize,
+}
+
+impl std::fmt::Debug for Workers {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Workers({})", self.threads)
+    }
+}
+
+/// The threads `threads` stands for: itself, or with 0 one per core.
+pub fn resolve_threads(threads: usize) -> usize {
+    match threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    }
+}
+
+impl Workers {
+    /// `threads` workers (0: one per core); with 1, none: jobs run in
+    /// order on the caller's thread.
+    ///
+    /// # Errors
+    /// When the threads cannot be started.
+    pub fn new(threads: usize) -> Result<Self> {
+        let threads = resolve_threads(threads);
+        let pool = match threads {
+            1 => None,
+            n => Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .thread_name(|i| format!("codewheel-worker-{i}"))
+                    .build()
+                    .map_err(|e| Error::InvalidParameter(format!("cannot start {n} worker threads: {e}")))?,
+            ),
+        };
+        Ok(Workers { pool, threads })
+    }
+
+    /// The number of threads jobs run on (1: the caller's).
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// The worker running the current job, in `0..threads()` (0 on the
+    /// caller's thread): an index into per-worker buffers.
+    pub fn current(&self) -> usize {
+        rayon::current_thread_index().unwrap_or(0) % self.threads.max(1)
+    }
+
+    /// `f` over `items`, the results in the items' order; on the pool when
+    /// there is one and more than one item.
+    pub fn map<T: Send, R: Send>(&self, items: Vec<T>, f: impl Fn(T) -> R + Sync + Send) -> Vec<R> {
+        use rayon::prelude::*;
+        match &self.pool {
+            Some(pool) if items.len() > 1 => pool.install(|| items.into_par_iter().map(f).collect()),
+            _ => items.into_iter().map(f).collect(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn results_come_in_order_on_any_number_of_threads() {
+        let items: Vec<u64> = (0..200).collect();
+        let want: Vec<u64> = items.iter().map(|i| i * i).collect();
+        for threads in [1, 2, 5] {
+            let w = Workers::new(threads).unwrap();
+            assert_eq!(w.threads(), threads);
+            let slots: Vec<usize> = w.map(items.clone(), |_| w.current());
+            assert!(slots.iter().all(|&s| s < threads));
+            assert_eq!(w.map(items.clone(), |i| i * i), want);
+        }
+        assert!(resolve_threads(0) >= 1);
+    }
+}
