@@ -231,17 +231,32 @@ struct Capture {
     ended: bool,
 }
 
-fn to_grey(mat: &Mat, grey: &mut Mat) -> Result<GrayImage> {
-    let src = if mat.channels() == 1 {
-        mat
+/// The 8-bit grey image of a decoded frame. OpenCV 4.6's FFmpeg back end
+/// gives only BGR (its `CAP_PROP_CONVERT_RGB` is refused at open and
+/// ignored after: docs/performance.md, "Grey frames"), so a colour frame is
+/// converted once, straight into the returned image's own buffer: no
+/// intermediate grey `Mat` and no copy of it. A grey frame is copied once.
+fn to_grey(mat: &Mat, _grey: &mut Mat) -> Result<GrayImage> {
+    let (w, h) = (mat.cols(), mat.rows());
+    let mut data = vec![0u8; w.max(0) as usize * h.max(0) as usize];
+    if mat.channels() == 1 {
+        if mat.is_continuous() {
+            data.copy_from_slice(mat.data_bytes()?);
+        } else {
+            data.copy_from_slice(mat.try_clone()?.data_bytes()?);
+        }
     } else {
         let code = if mat.channels() == 4 { opencv::imgproc::COLOR_BGRA2GRAY } else { opencv::imgproc::COLOR_BGR2GRAY };
-        opencv::imgproc::cvt_color(mat, grey, code, 0)?;
-        &*grey
-    };
-    let (w, h) = (src.cols() as u32, src.rows() as u32);
-    let data = if src.is_continuous() { src.data_bytes()?.to_vec() } else { src.try_clone()?.data_bytes()?.to_vec() };
-    GrayImage::from_raw(w, h, data).ok_or_else(|| Error::InvalidParameter("frame buffer does not match its size".into()))
+        let mut out = Mat::new_rows_cols_with_data_mut(h, w, &mut data)?;
+        let at = out.data();
+        opencv::imgproc::cvt_color(mat, &mut out, code, 0)?;
+        // The output had the size and type asked for, so OpenCV wrote into
+        // `data` rather than into a buffer of its own.
+        if out.data() != at {
+            return Err(Error::InvalidParameter("the grey conversion did not write into the frame's buffer".into()));
+        }
+    }
+    GrayImage::from_raw(w as u32, h as u32, data).ok_or_else(|| Error::InvalidParameter("frame buffer does not match its size".into()))
 }
 
 /// Decodes one image file into an 8-bit grey image: 16-bit images (PNG,
