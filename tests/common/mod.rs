@@ -54,3 +54,38 @@ pub fn simulate_demo(extra: &[&str]) -> Output {
     args.extend_from_slice(extra);
     codewheel(&args)
 }
+
+/// A rig of `n` copies of the demo's robot (tags 0 to n - 1, robots `r0`
+/// to `r{n-1}`), written into `dir`.
+pub fn many_robots_rig(dir: &Path, n: usize) -> PathBuf {
+    let codebook = root("fixtures/codebooks/2x10-2.json");
+    let wheel = |name: &str, y: f64| {
+        format!(
+            r#"{{ "name": "{name}", "center": [0.0, {y}, -0.03], "axle": [0.0, 1.0, 0.0], "up": [0.0, 0.0, 1.0], "radius": 0.055, "width": 0.012, "codebook": {:?} }}"#,
+            s(&codebook)
+        )
+    };
+    let robots: Vec<String> = (0..n)
+        .map(|k| {
+            format!(
+                r#"{{ "name": "r{k}", "tag_id": {k}, "tag_size": 0.05, "wheels": [{}, {}] }}"#,
+                wheel("left", 0.06),
+                wheel("right", -0.06)
+            )
+        })
+        .collect();
+    let path = dir.join(format!("rig-{n}.json"));
+    let text = format!(r#"{{ "format": "codewheel-rig/2", "tag_family": "tag36h11", "robots": [{}] }}"#, robots.join(", "));
+    std::fs::write(&path, text).expect("write the rig");
+    path
+}
+
+/// The simulator's camera (calib/sim-640x480.yaml: 700 px focal length,
+/// its distortion) at `width x height`, the same field of view across,
+/// written into `dir`.
+pub fn scaled_calibration(dir: &Path, width: u32, height: u32) -> PathBuf {
+    let path = dir.join(format!("sim-{width}x{height}.yaml"));
+    let f = 700.0 * f64::from(width) / 640.0;
+    codewheel::camera::Camera::centred(width, height, f, [-0.05, 0.01, 0.0, 0.0, 0.0]).save(&path).expect("write the calibration");
+    path
+}
