@@ -81,6 +81,8 @@ fn camera_height(n: usize, w: u32, h: u32) -> f64 {
 }
 
 /// A whole process's wall time, peak resident set (MB) and stderr.
+// The child is reaped by `wait4` (for its own rusage), which clippy does not see.
+#[allow(clippy::zombie_processes)]
 fn run(cmd: &mut Command) -> (Duration, f64, String) {
     let started = Instant::now();
     let child = cmd.stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();

@@ -284,7 +284,7 @@ impl PoseEstimator {
             exposure_s: self.frame.1,
             floor: self.floor_prior(),
         };
-        let mut slots: Vec<(&Known, &mut Aligner, &mut Option<Previous>, [[f64; 2]; 4])> = Vec::with_capacity(jobs.len());
+        let mut slots: Vec<Slot<'_>> = Vec::with_capacity(jobs.len());
         let mut wanted = jobs.iter().peekable();
         for (k, ((tag, aligner), previous)) in self.tags.iter().zip(self.aligners.iter_mut()).zip(self.previous.iter_mut()).enumerate() {
             if let Some((_, corners)) = wanted.next_if(|(j, _)| *j == k) {
@@ -303,6 +303,10 @@ impl PoseEstimator {
         poses.into_iter().collect()
     }
 }
+
+/// One tag's job of [`PoseEstimator::estimate_all`]: the tag, its
+/// alignment's buffers, its last fit and its corners in this frame.
+type Slot<'a> = (&'a Known, &'a mut Aligner, &'a mut Option<Previous>, [[f64; 2]; 4]);
 
 /// What posing a frame's tags shares: the method, the frame and the floor.
 struct Frame {
