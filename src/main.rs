@@ -5,9 +5,6 @@ mod cli;
 use clap::Parser;
 use std::process::ExitCode;
 
-/// OpenCV's priority of its GStreamer video back end; 0 turns it off.
-const GSTREAMER_PRIORITY: &str = "OPENCV_VIDEOIO_PRIORITY_GSTREAMER";
-
 fn main() -> ExitCode {
     // A file-size limit (ulimit -f) makes a write fail with EFBIG, reported
     // with the file's name, instead of killing the process with SIGXFSZ.
@@ -15,13 +12,10 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
     }
-    // FFmpeg reads the files and V4L2 the devices; OpenCV's GStreamer back
-    // end, tried next when FFmpeg cannot open a file, only adds a screen of
-    // warnings to the error. A user's own setting of the variable is kept.
-    // Set before any OpenCV call, while the process has one thread.
-    if std::env::var_os(GSTREAMER_PRIORITY).is_none() {
-        std::env::set_var(GSTREAMER_PRIORITY, "0");
-    }
+    // Video files are opened with FFmpeg alone (`source::Source::open`), so
+    // GStreamer is never tried on a file FFmpeg cannot open; it stays
+    // enabled for `gst:` inputs (OPENCV_VIDEOIO_PRIORITY_GSTREAMER=0 would
+    // take it out of OpenCV's registry, an explicit CAP_GSTREAMER included).
     match cli::Cli::parse().run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -10,6 +10,11 @@
 //! So does SIGINT or SIGTERM once [`crate::interrupt::install`] has been
 //! called: the loop stops after the current frame, finishes every sink and
 //! returns its summary with [`Summary::interrupted`] set.
+//!
+//! A live frame ([`crate::source::live`]) carries its capture time, the
+//! frames dropped before it and any gap into its readings line, and the
+//! time from its capture to its line written to every sink goes into
+//! [`Summary::latency`].
 
 use crate::error::Result;
 use crate::output::{FrameReadings, Sink, SinkFrame, WheelStatus};
@@ -66,6 +71,73 @@ pub struct Summary {
     pub last_frame: Option<u64>,
     /// The signal that stopped the loop early (SIGINT = 2, SIGTERM = 15).
     pub interrupted: Option<i32>,
+    /// Live frames: seconds from capture to the readings line written to every sink.
+    pub latency: Latency,
+    /// Live frames: frames the source gave that were dropped while the pipeline was busy.
+    pub dropped: u64,
+}
+
+/// Width of a [`Latency`] bin (seconds): a tenth of a millisecond.
+const LATENCY_BIN_S: f64 = 1e-4;
+
+/// Latencies over this (seconds) share the last bin; the maximum is kept exactly.
+const LATENCY_RANGE_S: f64 = 10.0;
+
+/// Latencies counted in bins of [`LATENCY_BIN_S`], so that a run of days
+/// holds them in a fixed 400 kB; quantiles to a tenth of a millisecond.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Latency {
+    bins: Vec<u32>,
+    count: u64,
+    max_s: f64,
+}
+
+impl Latency {
+    /// Counts one latency (seconds).
+    pub fn add(&mut self, seconds: f64) {
+        let s = if seconds.is_finite() { seconds.max(0.0) } else { LATENCY_RANGE_S };
+        if self.bins.is_empty() {
+            self.bins = vec![0; (LATENCY_RANGE_S / LATENCY_BIN_S) as usize + 1];
+        }
+        let last = self.bins.len() - 1;
+        let bin = ((s / LATENCY_BIN_S) as usize).min(last);
+        self.bins[bin] = self.bins[bin].saturating_add(1);
+        self.count += 1;
+        self.max_s = self.max_s.max(s);
+    }
+
+    /// Latencies counted.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// The largest, seconds.
+    pub fn max_s(&self) -> f64 {
+        self.max_s
+    }
+
+    /// The `q` quantile (0 to 1), seconds: the middle of its bin (at most
+    /// the maximum); `None` before any latency is counted.
+    pub fn quantile_s(&self, q: f64) -> Option<f64> {
+        if self.count == 0 {
+            return None;
+        }
+        let rank = ((q.clamp(0.0, 1.0) * self.count as f64).ceil() as u64).max(1);
+        let mut seen = 0u64;
+        for (i, &n) in self.bins.iter().enumerate() {
+            seen += u64::from(n);
+            if seen >= rank {
+                return Some(((i as f64 + 0.5) * LATENCY_BIN_S).min(self.max_s));
+            }
+        }
+        Some(self.max_s)
+    }
+
+    /// "median 12.3 ms, p95 20.1 ms, max 31.0 ms", when any were counted.
+    pub fn describe(&self) -> Option<String> {
+        let (m, p) = (self.quantile_s(0.5)?, self.quantile_s(0.95)?);
+        Some(format!("median {:.1} ms, p95 {:.1} ms, max {:.1} ms", m * 1e3, p * 1e3, self.max_s * 1e3))
+    }
 }
 
 /// Gaps whose place [`Summary::gaps_s`] keeps.
@@ -162,15 +234,23 @@ pub fn run(
             }
             summary.last_frame = Some(frame.index);
             last_time = frame.time_s;
+            let live = frame.live;
             let read = frame.image.and_then(|img| pipeline.process(frame.index, frame.time_s, &img).map(|r| (r, img)));
-            let (readings, image) = match read {
+            let (mut readings, image) = match read {
                 Ok((r, img)) => (r, Some(img)),
                 Err(e) => {
                     summary.skipped += 1;
                     progress.warn(&format!("frame {} skipped: {e}", frame.index));
-                    (FrameReadings { frame: frame.index, time_s: frame.time_s, robots: Vec::new(), error: Some(e.to_string()) }, None)
+                    let error = Some(e.to_string());
+                    (FrameReadings { frame: frame.index, time_s: frame.time_s, error, ..FrameReadings::default() }, None)
                 }
             };
+            if let Some(l) = &live {
+                readings.capture_s = Some(l.capture_s);
+                readings.dropped_before = Some(l.dropped_before);
+                readings.gap_before_s = l.gap_before_s;
+                summary.dropped += l.dropped_before;
+            }
             for w in readings.robots.iter().flat_map(|r| &r.wheels) {
                 match w.status {
                     WheelStatus::Ok => summary.ok += 1,
@@ -187,7 +267,14 @@ pub fn run(
             for sink in sinks.iter_mut() {
                 sink.write(&sink_frame, &mut warn)?;
             }
+            if let Some(l) = &live {
+                summary.latency.add(l.captured.elapsed().as_secs_f64());
+            }
             progress.frame(&readings);
+        }
+        // A live source ends its frames when a signal comes while it waits.
+        if summary.interrupted.is_none() {
+            summary.interrupted = crate::interrupt::requested();
         }
         Ok(())
     })();

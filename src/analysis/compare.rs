@@ -153,7 +153,7 @@ mod tests {
                 tag_fit: None,
                 wheels: vec![WheelReading::with_angle("w", status, angle, 1.0)],
             }],
-            error: None,
+            ..FrameReadings::default()
         }
     }
 

@@ -19,7 +19,8 @@ use codewheel::pipeline::{Pipeline, PipelineConfig, ReaderOptions, DEFAULT_SAMPL
 use codewheel::read::{Progress, ReadOptions};
 use codewheel::rig::Rig;
 use codewheel::source::clock::{parse_start_time, StartOrigin, Timebase};
-use codewheel::source::{DeviceRequest, Input, Source};
+use codewheel::source::live::{LiveOptions, LiveReport, Reconnect};
+use codewheel::source::{DeviceRequest, Frame, Input, Source};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
@@ -28,8 +29,10 @@ const PREFETCH_FRAMES: usize = 4;
 
 #[derive(Args, Debug)]
 pub struct ReadArgs {
-    /// Image file, directory or glob of images, video file, or /dev/videoN.
+    /// Image file, directory or glob of images, video file, /dev/videoN,
+    /// stream URL (rtsp://, http://, udp://, tcp://...) or gst:PIPELINE.
     /// Without it: the committed demo (fixtures/demo), compared with its truth.
+    #[arg(long_help = input_help())]
     input: Option<String>,
     /// Rig file (default with no INPUT: fixtures/demo/rig.json).
     #[arg(long)]
@@ -95,7 +98,7 @@ pub struct ReadArgs {
     /// Stop after this many frames.
     #[arg(long)]
     max_frames: Option<u64>,
-    /// V4L2: requested frame width.
+    /// V4L2: requested frame width (a warning says when the device gives another).
     #[arg(long)]
     width: Option<u32>,
     /// V4L2: requested frame height.
@@ -104,6 +107,20 @@ pub struct ReadArgs {
     /// V4L2: requested frame rate.
     #[arg(long)]
     device_fps: Option<f64>,
+    /// Live sources: how long to keep trying to open a source that cannot be
+    /// opened or was lost (ended, stalled), before the run ends: seconds,
+    /// `off` (a lost source ends the run) or `forever`. Attempts back off
+    /// from 0.1 s to 1 s apart; the readings before are kept, and the first
+    /// frame after the gap says how long it was (gap_before_s).
+    #[arg(long, default_value = "10", value_name = "SECONDS|off|forever")]
+    reconnect: String,
+    /// Live sources: seconds without a frame after which a stream counts as
+    /// stalled (FFmpeg's open and read timeouts) and is reopened.
+    #[arg(long, default_value_t = 5.0, value_name = "SECONDS")]
+    stall_timeout: f64,
+    /// Testing: sleep this long on every frame, to read slower than the camera.
+    #[arg(long, hide = true, value_name = "MS")]
+    slow_down_ms: Option<u64>,
     /// Truth to compare with at the end (the demo's by default with no INPUT).
     #[arg(long)]
     truth: Option<PathBuf>,
@@ -172,10 +189,17 @@ pub fn run(a: ReadArgs) -> Result<()> {
     }
     let rig = Rig::load(&rig_path)?;
     let input = Input::resolve(&input_spec)?;
-    let live = matches!(input, Input::Device(_));
+    let live = input.live().is_some();
     let start_time = a.start_time.as_deref().map(parse_start_time).transpose().map_err(|e| anyhow::anyhow!("--start-time {e}"))?;
     if live && start_time.is_some() {
-        bail!("--start-time is for files: a device's frames are stamped with the wall clock when they were taken");
+        bail!("--start-time is for files: a live source's frames are stamped with the wall clock when they were taken");
+    }
+    if matches!(input, Input::Stream(_) | Input::Pipeline(_)) && (a.width.is_some() || a.height.is_some() || a.device_fps.is_some()) {
+        bail!("--width, --height and --device-fps ask a V4L2 device; {input_spec} sends the size and rate its camera or pipeline makes");
+    }
+    let reconnect = a.reconnect.parse::<Reconnect>()?;
+    if !(a.stall_timeout.is_finite() && (0.1..=3600.0).contains(&a.stall_timeout)) {
+        bail!("--stall-timeout {} is outside 0.1 to 3600 seconds", a.stall_timeout);
     }
     // Frames of a video or a stream follow one another; images need not.
     let reader_name = a.reader.clone().unwrap_or_else(|| if matches!(input, Input::Images(_)) { "blur" } else { "motion" }.to_string());
@@ -202,16 +226,20 @@ pub fn run(a: ReadArgs) -> Result<()> {
     // The truth is read and checked before the first frame, not after the run.
     let truth = truth_path.as_deref().map(read_json_lines).transpose()?;
     // Frames are decoded on a thread of their own while the pipeline reads
-    // the one before; a live device keeps at most one frame waiting.
-    let source = Source::open(&input, a.fps, DeviceRequest { width: a.width, height: a.height, fps: a.device_fps })?.prefetch(if live {
-        1
-    } else {
-        PREFETCH_FRAMES
-    });
+    // the one before; a live source's thread keeps only the newest frame.
+    let options = LiveOptions {
+        device: DeviceRequest { width: a.width, height: a.height, fps: a.device_fps },
+        reconnect,
+        stall_timeout: std::time::Duration::from_secs_f64(a.stall_timeout),
+    };
+    // The pipeline is made first: a live source's frames flow from its opening on.
     let (w, h) = (camera.width, camera.height);
-    let timebase = start_time.map_or_else(|| source.timebase(), |ns| Timebase::new(ns, StartOrigin::Given));
-    let stated_frames = source.len_hint();
     let mut pipe = Pipeline::new(camera, rig, config)?;
+    let source = Source::open_with(&input, a.fps, options)?;
+    let live_counts = source.live_counts();
+    let timebase = start_time.map_or_else(|| source.timebase(), |ns| Timebase::new(ns, StartOrigin::Given));
+    let (stated_frames, source_fps) = (source.len_hint(), source.fps());
+    let frames: Box<dyn Iterator<Item = Frame>> = if live { Box::new(source) } else { Box::new(source.prefetch(PREFETCH_FRAMES)) };
     let mut collected = Collect::default();
     // Each output locked before anything truncates it: a second run on the
     // same file is refused (held until the run ends). An annotated folder is
@@ -223,7 +251,7 @@ pub fn run(a: ReadArgs) -> Result<()> {
         .collect::<codewheel::Result<Vec<_>>>()?;
     let mut sinks: Vec<Box<dyn Sink + '_>> = Vec::new();
     if let Some(t) = &a.annotate {
-        sinks.push(Box::new(AnnotatedOutput::create(t, source.fps(), w, h).context("--annotate")?));
+        sinks.push(Box::new(AnnotatedOutput::create(t, source_fps, w, h).context("--annotate")?));
     }
     match &a.out {
         Some(p) => sinks.push(Box::new(JsonLinesWriter::create(p)?)),
@@ -232,7 +260,7 @@ pub fn run(a: ReadArgs) -> Result<()> {
         None => sinks.push(Box::new(JsonLinesWriter::stdout())),
     }
     if let Some(p) = &a.csv {
-        sinks.push(Box::new(CsvWriter::create(p)?));
+        sinks.push(Box::new(if live { CsvWriter::create_live(p)? } else { CsvWriter::create(p)? }));
     }
     if let Some(p) = &a.mcap {
         sinks.push(Box::new(McapRecorder::create(p, a.annotate.is_some())?.with_timebase(timebase)));
@@ -256,8 +284,11 @@ pub fn run(a: ReadArgs) -> Result<()> {
         pipe.keep_windows(true);
         sinks.push(Box::new(server));
     }
-    let mut progress = Bar::new(if a.out.is_some() && !live { Some(source.len_hint().unwrap_or(0)) } else { None });
-    let summary = codewheel::read::run(source, &mut pipe, &mut sinks, ReadOptions { max_frames: a.max_frames }, &mut progress);
+    if let Some(ms) = a.slow_down_ms {
+        sinks.insert(0, Box::new(SlowDown(std::time::Duration::from_millis(ms))));
+    }
+    let mut progress = Bar::new(if a.out.is_some() && !live { Some(stated_frames.unwrap_or(0)) } else { None });
+    let summary = codewheel::read::run(frames, &mut pipe, &mut sinks, ReadOptions { max_frames: a.max_frames }, &mut progress);
     progress.bar.finish_and_clear();
     drop(sinks);
     let summary = summary?;
@@ -293,6 +324,11 @@ pub fn run(a: ReadArgs) -> Result<()> {
         (true, _, None) => ", exposure not found (the wheels moved too little to tell)".into(),
     };
     eprintln!("reader {reader_name}, pose {}{floor}{exposure}", pipe.config().pose);
+    if let Some(counts) = &live_counts {
+        for line in live_summary(&counts.report(), &summary) {
+            eprintln!("{line}");
+        }
+    }
     if !live {
         for note in [summary.missing_note(), summary.short_stream_note(stated_frames, a.max_frames)].into_iter().flatten() {
             eprintln!("warning: {note}");
@@ -329,6 +365,75 @@ pub fn run(a: ReadArgs) -> Result<()> {
         print_scores(&scores, &tp);
     }
     Ok(())
+}
+
+/// The live part of the summary: frames taken and dropped, the latency,
+/// each loss of the source and why it ended.
+fn live_summary(report: &LiveReport, summary: &codewheel::read::Summary) -> Vec<String> {
+    let seconds = summary.elapsed.as_secs_f64();
+    let mut out = vec![format!(
+        "live: {} frames taken from the source, {} read, {} dropped while the pipeline was busy ({:.1} a second, at most {} in one second)",
+        report.taken,
+        summary.frames,
+        report.dropped,
+        report.dropped_rate(seconds),
+        report.max_dropped_in_a_second()
+    )];
+    if report.before_start > 0 {
+        out.push(format!(
+            "live: {} frames came before the first was asked for (the run starting), not counted as dropped",
+            report.before_start
+        ));
+    }
+    if let Some(l) = summary.latency.describe() {
+        out.push(format!("latency from capture to readings line: {l} ({} frames)", summary.latency.count()));
+    }
+    for g in &report.gaps {
+        let after = g.after_frame.map_or("before its first frame".to_string(), |f| format!("after frame {f} at {:.2} s", g.after_s));
+        let resumed = match g.resumed_s {
+            Some(t) => format!("frames again at {t:.2} s ({:.2} s later, {} attempts)", t - g.after_s, g.attempts),
+            None => "no frame after it".to_string(),
+        };
+        out.push(format!("gap: source lost {after} ({}); {resumed}", g.why));
+    }
+    if let Some(why) = &report.ended {
+        if summary.interrupted.is_none() {
+            out.push(format!("the source ended: {why}"));
+        }
+    }
+    out
+}
+
+/// The `--help` text of INPUT: how each input is recognised, and the video
+/// back ends of the OpenCV this binary runs on.
+fn input_help() -> String {
+    let (streams, cameras) = codewheel::source::live::backends();
+    format!(
+        "What to read, recognised in this order:
+           /dev/videoN            a V4L2 device (OpenCV's V4L2 back end)
+           gst:PIPELINE           a GStreamer pipeline ending in appsink (OpenCV's GStreamer back end),
+                                  e.g. 'gst:videotestsrc ! videoconvert ! appsink'
+           SCHEME://...           a network stream for OpenCV's FFmpeg back end; schemes: {}
+           a printf pattern       frame_%04d.png
+           a glob or directory    images, sorted naturally
+           a file                 a video (FFmpeg) or an image, by its extension
+         Devices, streams and pipelines are live: the newest frame is read, dropped frames are counted,
+         a lost source is reopened (--reconnect). Without INPUT: the committed demo, scored against its truth.
+         This OpenCV opens streams and files with: {}; cameras with: {}.",
+        codewheel::source::live::STREAM_SCHEMES.join(", "),
+        streams.join(", "),
+        cameras.join(", ")
+    )
+}
+
+/// Sleeps on every frame (`--slow-down-ms`): a reader slower than its camera, for tests.
+struct SlowDown(std::time::Duration);
+
+impl Sink for SlowDown {
+    fn write(&mut self, _frame: &SinkFrame<'_>, _warn: &mut dyn FnMut(&str)) -> codewheel::Result<()> {
+        std::thread::sleep(self.0);
+        Ok(())
+    }
 }
 
 /// Keeps every frame's readings (to score against a truth at the end).

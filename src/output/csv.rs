@@ -8,10 +8,15 @@ use std::path::{Path, PathBuf};
 /// The header row.
 pub const HEADER: [&str; 9] = ["frame", "time_s", "robot", "tag_id", "wheel", "status", "angle_rad", "angle_deg", "confidence"];
 
+/// The columns a live run adds after [`HEADER`]'s (the readings' live
+/// fields, docs/design.md "Live sources"; empty where a line has none).
+pub const LIVE_COLUMNS: [&str; 3] = ["capture_s", "dropped_before", "gap_before_s"];
+
 /// Writes readings as CSV.
 pub struct CsvWriter {
     path: PathBuf,
     out: csv::Writer<std::fs::File>,
+    live: bool,
 }
 
 impl CsvWriter {
@@ -20,10 +25,23 @@ impl CsvWriter {
     /// # Errors
     /// When the file cannot be created or written.
     pub fn create(path: impl AsRef<Path>) -> Result<Self> {
+        CsvWriter::create_with(path, false)
+    }
+
+    /// As [`CsvWriter::create`], with the [`LIVE_COLUMNS`] after the others.
+    ///
+    /// # Errors
+    /// When the file cannot be created or written.
+    pub fn create_live(path: impl AsRef<Path>) -> Result<Self> {
+        CsvWriter::create_with(path, true)
+    }
+
+    fn create_with(path: impl AsRef<Path>, live: bool) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
         let file = std::fs::File::create(&path).map_err(|e| Error::io(&path, e))?;
-        let mut w = CsvWriter { out: csv::Writer::from_writer(file), path };
-        w.out.write_record(HEADER).map_err(|e| w.error(e))?;
+        let mut w = CsvWriter { out: csv::Writer::from_writer(file), path, live };
+        let header: Vec<&str> = HEADER.iter().chain(LIVE_COLUMNS.iter().filter(|_| live)).copied().collect();
+        w.out.write_record(&header).map_err(|e| w.error(e))?;
         Ok(w)
     }
 
@@ -40,7 +58,7 @@ impl CsvWriter {
         for r in &f.robots {
             for w in &r.wheels {
                 let status = serde_json::to_value(w.status).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default();
-                let row = [
+                let mut row = vec![
                     f.frame.to_string(),
                     format!("{:.6}", f.time_s),
                     r.name.clone(),
@@ -51,6 +69,9 @@ impl CsvWriter {
                     number(w.angle_deg),
                     format!("{:.4}", w.confidence),
                 ];
+                if self.live {
+                    row.extend([number(f.capture_s), f.dropped_before.map(|d| d.to_string()).unwrap_or_default(), number(f.gap_before_s)]);
+                }
                 self.out.write_record(&row).map_err(|e| self.error(e))?;
             }
         }

@@ -81,7 +81,7 @@ pub struct RobotReading {
 }
 
 /// One frame's line.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct FrameReadings {
     /// Frame index (0-based).
     pub frame: u64,
@@ -92,6 +92,19 @@ pub struct FrameReadings {
     /// Why the frame was skipped, when it was.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
+    /// Live sources: the wall clock when the frame was taken from the
+    /// source, seconds on the same time base as `time_s` (equal to it when
+    /// the source has no clock of its own).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capture_s: Option<f64>,
+    /// Live sources: frames the source gave since the frame before this
+    /// line that were replaced by newer ones while the pipeline was busy.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dropped_before: Option<u64>,
+    /// Live sources, on the first frame after the source was lost and
+    /// reopened: seconds since the last frame before the loss.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gap_before_s: Option<f64>,
 }
 
 impl WheelReading {

@@ -121,7 +121,7 @@ mod tests {
                 tag_fit: None,
                 wheels: vec![WheelReading::with_angle("w", WheelStatus::Ok, angle, 1.0), WheelReading::not_visible("hidden")],
             }],
-            error: None,
+            ..FrameReadings::default()
         }
     }
 

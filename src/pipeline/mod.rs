@@ -604,7 +604,7 @@ impl Pipeline {
                 wheels,
             });
         }
-        Ok(FrameReadings { frame, time_s, robots, error: None })
+        Ok(FrameReadings { frame, time_s, robots, ..FrameReadings::default() })
     }
 
     /// The part of [`Pipeline::process`] before the wheels: the pose of

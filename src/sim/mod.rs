@@ -188,6 +188,6 @@ impl Simulator {
                 }
             })
             .collect();
-        (FrameReadings { frame: index, time_s: state.time_s, robots, error: None }, poses)
+        (FrameReadings { frame: index, time_s: state.time_s, robots, ..FrameReadings::default() }, poses)
     }
 }

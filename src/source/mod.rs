@@ -1,7 +1,8 @@
 //! Frame sources: an image file, a directory or glob of images (sorted
 //! naturally: `frame_2` before `frame_10`), a video file (OpenCV videoio),
 //! an image sequence named by a printf pattern (`frame_%04d.png`, as ffmpeg
-//! and OpenCV write them), or a V4L2 device (`/dev/videoN`). Frames come out
+//! and OpenCV write them), or a live source ([`live`]: a V4L2 device
+//! `/dev/videoN`, a network stream URL, a `gst:` pipeline). Frames come out
 //! as 8-bit grey images with their number and time ([`clock`]: a video's
 //! from its container's timestamps, a device's from its buffer timestamps,
 //! an image's from its place in the list and `--fps`); a frame that cannot
@@ -9,13 +10,15 @@
 
 pub mod clock;
 pub mod created;
+pub mod live;
 
 use crate::error::{Error, Result};
 use clock::{FrameClock, StartOrigin, Timebase};
 use image::GrayImage;
+use live::{LiveCounts, LiveInput, LiveOptions, LiveSource, LiveStamp};
 use opencv::core::Mat;
 use opencv::prelude::*;
-use opencv::videoio::{VideoCapture, CAP_ANY, CAP_PROP_FPS, CAP_PROP_FRAME_HEIGHT, CAP_PROP_FRAME_WIDTH, CAP_PROP_POS_MSEC, CAP_V4L2};
+use opencv::videoio::{VideoCapture, CAP_FFMPEG, CAP_PROP_FPS, CAP_PROP_POS_MSEC};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
@@ -31,6 +34,10 @@ pub enum Input {
     Video(PathBuf),
     /// A V4L2 device.
     Device(PathBuf),
+    /// A network stream for OpenCV's FFmpeg back end (`rtsp://`, `http://`, ...).
+    Stream(String),
+    /// A GStreamer pipeline (given as `gst:PIPELINE`; held without the prefix).
+    Pipeline(String),
 }
 
 /// Requests for a live device (each optional).
@@ -147,6 +154,29 @@ impl Input {
         if spec.starts_with("/dev/video") {
             return Ok(Input::Device(PathBuf::from(spec)));
         }
+        if let Some(pipeline) = spec.strip_prefix(live::PIPELINE_PREFIX) {
+            if !pipeline.contains("appsink") {
+                return Err(Error::Source {
+                    input: spec.into(),
+                    reason: "a GStreamer pipeline must end in appsink (e.g. gst:videotestsrc ! videoconvert ! appsink)".into(),
+                });
+            }
+            return Ok(Input::Pipeline(pipeline.trim().to_string()));
+        }
+        if live::is_stream_url(spec) {
+            return Ok(Input::Stream(spec.to_string()));
+        }
+        if let Some((scheme, _)) =
+            spec.split_once("://").filter(|(s, _)| !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '+'))
+        {
+            return Err(Error::Source {
+                input: spec.into(),
+                reason: format!(
+                    "{scheme}:// is not a stream this program opens (it opens {}:// with FFmpeg, and gst: pipelines)",
+                    live::STREAM_SCHEMES.join("://, ")
+                ),
+            });
+        }
         let path = Path::new(spec);
         if let Some(files) = printf_sequence(spec) {
             return files.map(Input::Images);
@@ -184,6 +214,16 @@ impl Input {
             Err(Error::InvalidParameter(format!("{spec}: neither an image nor a video (by its extension)")))
         }
     }
+
+    /// The live source this input names, if it names one.
+    pub fn live(&self) -> Option<LiveInput> {
+        match self {
+            Input::Device(p) => Some(LiveInput::Device(p.clone())),
+            Input::Stream(url) => Some(LiveInput::Stream(url.clone())),
+            Input::Pipeline(p) => Some(LiveInput::Pipeline(p.clone())),
+            Input::Images(_) | Input::Video(_) => None,
+        }
+    }
 }
 
 /// One frame from a source.
@@ -201,6 +241,8 @@ pub struct Frame {
     /// What the source says about this frame's timing (a timestamp missing
     /// or going backwards; said once).
     pub warning: Option<String>,
+    /// A live frame's capture time, drops and gap ([`live`]); `None` for files.
+    pub live: Option<LiveStamp>,
 }
 
 /// An open source of frames.
@@ -216,6 +258,7 @@ pub struct Source {
 enum Kind {
     Images(std::vec::IntoIter<PathBuf>),
     Capture(Capture),
+    Live(LiveSource),
 }
 
 /// A video or a device with the clock of its frames.
@@ -294,45 +337,33 @@ impl Source {
     /// # Errors
     /// When a video or device cannot be opened.
     pub fn open(input: &Input, fps: f64, device: DeviceRequest) -> Result<Source> {
+        Source::open_with(input, fps, LiveOptions { device, ..LiveOptions::default() })
+    }
+
+    /// Opens `input`, a live one with `live`'s reconnecting and timeouts.
+    ///
+    /// # Errors
+    /// When a video cannot be opened, or a live source within its reconnect budget.
+    pub fn open_with(input: &Input, fps: f64, live: LiveOptions) -> Result<Source> {
         let kind = match input {
             Input::Images(files) => Kind::Images(files.clone().into_iter()),
             Input::Video(path) => {
                 let name = path.to_string_lossy().into_owned();
-                let cap = VideoCapture::from_file(&name, CAP_ANY)?;
+                // FFmpeg only: GStreamer, tried next with CAP_ANY, would only
+                // add a screen of warnings to a file FFmpeg cannot open.
+                let cap = VideoCapture::from_file(&name, CAP_FFMPEG)?;
                 if !cap.is_opened()? {
                     return Err(Error::InvalidParameter(format!("{name}: OpenCV cannot open this video")));
                 }
                 Kind::Capture(Capture { cap, name, live: None, clock: None, pending: VecDeque::new(), ended: false })
             }
-            Input::Device(path) => {
-                let name = path.to_string_lossy().into_owned();
-                if !path.exists() {
-                    return Err(Error::InvalidParameter(format!("{name}: no such device")));
-                }
-                let index: i32 = name
-                    .trim_start_matches("/dev/video")
-                    .parse()
-                    .map_err(|_| Error::InvalidParameter(format!("{name}: not a /dev/videoN device")))?;
-                let mut cap = VideoCapture::new(index, CAP_V4L2)?;
-                if !cap.is_opened()? {
-                    return Err(Error::InvalidParameter(format!("{name}: the V4L2 device cannot be opened")));
-                }
-                if let Some(w) = device.width {
-                    cap.set(CAP_PROP_FRAME_WIDTH, f64::from(w))?;
-                }
-                if let Some(h) = device.height {
-                    cap.set(CAP_PROP_FRAME_HEIGHT, f64::from(h))?;
-                }
-                if let Some(f) = device.fps {
-                    cap.set(CAP_PROP_FPS, f)?;
-                }
-                let opened = clock::wall_now_ns();
-                Kind::Capture(Capture { cap, name, live: Some(opened), clock: None, pending: VecDeque::new(), ended: false })
-            }
+            Input::Device(p) => return Source::live(LiveInput::Device(p.clone()), fps, live),
+            Input::Stream(url) => return Source::live(LiveInput::Stream(url.clone()), fps, live),
+            Input::Pipeline(p) => return Source::live(LiveInput::Pipeline(p.clone()), fps, live),
         };
         let fps = match &kind {
             Kind::Capture(c) => c.cap.get(CAP_PROP_FPS).ok().filter(|f| *f > 0.0 && f.is_finite()).unwrap_or(fps),
-            Kind::Images(_) => fps,
+            Kind::Images(_) | Kind::Live(_) => fps,
         };
         let timebase = match (&kind, input) {
             (Kind::Capture(Capture { live: Some(opened), .. }), _) => Timebase::new(*opened, StartOrigin::Live),
@@ -342,6 +373,12 @@ impl Source {
             _ => Timebase::default(),
         };
         Ok(Source { kind, index: 0, fps, mat: Mat::default(), grey: Mat::default(), timebase })
+    }
+
+    fn live(input: LiveInput, fps: f64, options: LiveOptions) -> Result<Source> {
+        let source = LiveSource::open(input, fps, options)?;
+        let (fps, timebase) = (source.fps(), source.timebase());
+        Ok(Source { kind: Kind::Live(source), index: 0, fps, mat: Mat::default(), grey: Mat::default(), timebase })
     }
 
     /// The wall-clock time the frame times start at: a device's opening
@@ -361,7 +398,30 @@ impl Source {
         match &self.kind {
             Kind::Images(it) => Some(it.len() as u64),
             Kind::Capture(c) => c.cap.get(opencv::videoio::CAP_PROP_FRAME_COUNT).ok().filter(|n| *n > 0.0).map(|n| n as u64),
+            Kind::Live(_) => None,
         }
+    }
+
+    /// Whether this is a live source (a device, a stream, a pipeline).
+    pub fn is_live(&self) -> bool {
+        matches!(self.kind, Kind::Live(_))
+    }
+
+    /// A live source's counts (frames taken and dropped, gaps), readable
+    /// after the source is consumed.
+    pub fn live_counts(&self) -> Option<LiveCounts> {
+        match &self.kind {
+            Kind::Live(l) => Some(l.counts()),
+            _ => None,
+        }
+    }
+
+    /// Where a live source's messages go (stream lost, reopened); stderr by default.
+    pub fn with_live_reporter(mut self, reporter: Box<dyn FnMut(&str) + Send>) -> Self {
+        if let Kind::Live(l) = self.kind {
+            self.kind = Kind::Live(l.with_reporter(reporter));
+        }
+        self
     }
 }
 
@@ -416,7 +476,7 @@ impl Capture {
         let stamp = self.clock.as_mut()?.stamp(time);
         let image = image.map_err(|e| Error::Source { input: self.name.clone(), reason: format!("frame {}: {e}", stamp.index) });
         let warning = stamp.warning.map(|w| format!("{}: {w}", self.name));
-        Some(Frame { index: stamp.index, time_s: stamp.time_s, image, warning })
+        Some(Frame { index: stamp.index, time_s: stamp.time_s, image, warning, live: None })
     }
 }
 
@@ -435,9 +495,10 @@ impl Iterator for Source {
                 self.index = frame.index + 1;
                 return Some(frame);
             }
+            Kind::Live(l) => return l.next(),
         };
         self.index += 1;
-        Some(Frame { index, time_s, image, warning: None })
+        Some(Frame { index, time_s, image, warning: None, live: None })
     }
 }
 
@@ -514,6 +575,7 @@ impl Iterator for Prefetch {
                 self.next_index
             ))),
             warning: None,
+            live: None,
         })
     }
 }
@@ -610,7 +672,7 @@ mod tests {
     fn a_reader_that_panics_ends_with_an_error_frame_after_the_frames_it_read() {
         let frames = (0..5u64).map(|i| {
             assert!(i < 2, "a decoder bug");
-            Frame { index: i, time_s: i as f64, image: Ok(GrayImage::new(2, 2)), warning: None }
+            Frame { index: i, time_s: i as f64, image: Ok(GrayImage::new(2, 2)), warning: None, live: None }
         });
         let got: Vec<Frame> = Prefetch::new(frames, 1.0, None, 2).collect();
         assert_eq!(got.len(), 3);

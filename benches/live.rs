@@ -1,0 +1,139 @@
+//! Live: `codewheel read` on loopback HTTP MJPEG streams that ffmpeg
+//! serves in real time (`-re`), as a child process, as a user runs it. For
+//! each stream it gives the frames taken and dropped and the latency from
+//! capture to the readings line (median, p95, max, from the summary):
+//!
+//! - the demo at 30 frames/s, 640x480, and scaled to 1920x1080 (1440x1080
+//!   padded, with the calibration scaled to match);
+//! - the 640x480 demo re-timed to 60, 90, 120, 180 and 240 frames/s, to find
+//!   the highest rate read without a drop.
+//!
+//! Each stream is the demo looped to `CODEWHEEL_LIVE_SECONDS` seconds (10
+//! by default). `cargo bench --bench live`; results go to
+//! docs/performance.md ("Live").
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+fn root(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+fn ffmpeg(args: &[&str]) {
+    let st = Command::new("ffmpeg").args(["-hide_banner", "-loglevel", "error", "-y"]).args(args).status().expect("ffmpeg");
+    assert!(st.success(), "ffmpeg {args:?}");
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// The 640x480 calibration scaled by 2.25 and shifted by 240 px: the demo
+/// scaled to 1440x1080 and padded to 1920x1080.
+fn calib_1080(dir: &Path) -> PathBuf {
+    let (f, cx, cy) = (700.0 * 2.25, (319.5 + 0.5) * 2.25 - 0.5 + 240.0, (239.5 + 0.5) * 2.25 - 0.5);
+    let text = format!(
+        "image_width: 1920\nimage_height: 1080\ncamera_name: sim-1920x1080\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [{f}, 0.0, {cx}, 0.0, {f}, {cy}, 0.0, 0.0, 1.0]\ndistortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [-0.05, 0.01, 0.0, 0.0, 0.0]\n"
+    );
+    let p = dir.join("sim-1920x1080.yaml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+struct Run {
+    label: String,
+    taken: u64,
+    read: u64,
+    dropped: u64,
+    latency: String,
+}
+
+/// Serves `video` in real time and reads it; the summary's figures.
+fn run(label: &str, video: &Path, calib: &Path) -> Run {
+    let port = free_port();
+    let url = format!("http://127.0.0.1:{port}/cam");
+    let mut server = Command::new("ffmpeg")
+        .args(["-hide_banner", "-loglevel", "error", "-re", "-i"])
+        .arg(video)
+        .args(["-c:v", "mjpeg", "-q:v", "3", "-f", "mpjpeg", "-listen", "1", &url])
+        .stdin(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut reader = Command::new(env!("CARGO_BIN_EXE_codewheel"))
+        .args(["read", &url, "--rig"])
+        .arg(root("fixtures/demo/rig.json"))
+        .arg("--calib")
+        .arg(calib)
+        .args(["--reconnect", "5", "--out", "/dev/null"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    server.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    // SAFETY: a signal to our own child.
+    unsafe { libc::kill(reader.id() as i32, libc::SIGINT) };
+    let err: Vec<String> = BufReader::new(reader.stderr.take().unwrap()).lines().map_while(|l| l.ok()).collect();
+    reader.wait().unwrap();
+    let live = err.iter().find(|l| l.starts_with("live: ") && l.contains("taken")).cloned().unwrap_or_default();
+    let words: Vec<&str> = live.split_whitespace().collect();
+    let before = |w: &str| words.iter().position(|x| *x == w).and_then(|i| words.get(i - 1)).and_then(|n| n.parse().ok()).unwrap_or(0);
+    let latency = err.iter().find_map(|l| l.strip_prefix("latency from capture to readings line: ")).unwrap_or("-").to_string();
+    Run { label: label.into(), taken: before("frames"), read: before("read,"), dropped: before("dropped"), latency }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    if !args.is_empty() && !args.iter().any(|a| "live".contains(a.as_str())) {
+        return;
+    }
+    let seconds: f64 = std::env::var("CODEWHEEL_LIVE_SECONDS").ok().and_then(|v| v.parse().ok()).unwrap_or(10.0);
+    let loops = ((seconds / 2.0).ceil() as i64 - 1).max(0).to_string();
+    let dir = tempfile::tempdir().unwrap();
+    let demo = root("fixtures/demo/demo.mp4");
+    let calib = root("calib/sim-640x480.yaml");
+    // Each stream made once as a file (MJPEG, quick to decode), looped to length.
+    let make = |name: &str, filter: &str, rate: u32| -> PathBuf {
+        let out = dir.path().join(name);
+        let r = rate.to_string();
+        ffmpeg(&[
+            "-stream_loop",
+            &loops,
+            "-i",
+            demo.to_str().unwrap(),
+            "-vf",
+            filter,
+            "-r",
+            &r,
+            "-c:v",
+            "mjpeg",
+            "-q:v",
+            "2",
+            out.to_str().unwrap(),
+        ]);
+        out
+    };
+    let mut runs = vec![
+        run("640x480, 30 frames/s", &make("s30.avi", "null", 30), &calib),
+        run("1920x1080, 30 frames/s", &make("s1080.avi", "scale=1440:1080,pad=1920:1080:240:0", 30), &calib_1080(dir.path())),
+    ];
+    for rate in [60u32, 90, 120, 180, 240] {
+        let f = rate as f64 / 30.0;
+        let video = make(&format!("s{rate}.avi"), &format!("setpts=PTS/{f}"), rate);
+        let r = run(&format!("640x480, {rate} frames/s"), &video, &calib);
+        let dropped = r.dropped;
+        runs.push(r);
+        if dropped > 0 && rate >= 120 {
+            break;
+        }
+    }
+    println!("| stream (loopback HTTP MJPEG, {seconds} s) | frames taken | read | dropped | latency capture -> readings line |");
+    println!("|---|---:|---:|---:|---|");
+    for r in &runs {
+        println!("| {} | {} | {} | {} | {} |", r.label, r.taken, r.read, r.dropped, r.latency);
+    }
+    let best = runs.iter().filter(|r| r.label.starts_with("640x480") && r.dropped == 0 && r.taken > 0).map(|r| r.label.clone()).last();
+    println!("highest 640x480 rate read without a drop: {}", best.unwrap_or_else(|| "none".into()));
+}
