@@ -47,11 +47,18 @@ struct Run {
     taken: u64,
     read: u64,
     dropped: u64,
+    /// Dropped after the pipeline's first [`START_FRAMES`] frames.
+    dropped_after_start: u64,
     latency: String,
 }
 
+/// The pipeline's start: its first frames search the whole image and the
+/// exposure, and take longer than a frame interval.
+const START_FRAMES: u64 = 10;
+
 /// Serves `video` in real time and reads it; the summary's figures.
-fn run(label: &str, video: &Path, calib: &Path) -> Run {
+fn run(label: &str, video: &Path, calib: &Path, dir: &Path) -> Run {
+    let out = dir.join("r.jsonl");
     let port = free_port();
     let url = format!("http://127.0.0.1:{port}/cam");
     let mut server = Command::new("ffmpeg")
@@ -66,7 +73,8 @@ fn run(label: &str, video: &Path, calib: &Path) -> Run {
         .arg(root("fixtures/demo/rig.json"))
         .arg("--calib")
         .arg(calib)
-        .args(["--reconnect", "5", "--out", "/dev/null"])
+        .args(["--reconnect", "5", "--out"])
+        .arg(&out)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -81,7 +89,14 @@ fn run(label: &str, video: &Path, calib: &Path) -> Run {
     let words: Vec<&str> = live.split_whitespace().collect();
     let before = |w: &str| words.iter().position(|x| *x == w).and_then(|i| words.get(i - 1)).and_then(|n| n.parse().ok()).unwrap_or(0);
     let latency = err.iter().find_map(|l| l.strip_prefix("latency from capture to readings line: ")).unwrap_or("-").to_string();
-    Run { label: label.into(), taken: before("frames"), read: before("read,"), dropped: before("dropped"), latency }
+    let dropped_after_start = std::fs::read_to_string(&out)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|v| v["frame"].as_u64().is_some_and(|f| f >= START_FRAMES))
+        .filter_map(|v| v["dropped_before"].as_u64())
+        .sum();
+    Run { label: label.into(), taken: before("frames"), read: before("read,"), dropped: before("dropped"), dropped_after_start, latency }
 }
 
 fn main() {
@@ -116,24 +131,26 @@ fn main() {
         out
     };
     let mut runs = vec![
-        run("640x480, 30 frames/s", &make("s30.avi", "null", 30), &calib),
-        run("1920x1080, 30 frames/s", &make("s1080.avi", "scale=1440:1080,pad=1920:1080:240:0", 30), &calib_1080(dir.path())),
+        run("640x480, 30 frames/s", &make("s30.avi", "null", 30), &calib, dir.path()),
+        run("1920x1080, 30 frames/s", &make("s1080.avi", "scale=1440:1080,pad=1920:1080:240:0", 30), &calib_1080(dir.path()), dir.path()),
     ];
     for rate in [60u32, 90, 120, 180, 240] {
         let f = rate as f64 / 30.0;
         let video = make(&format!("s{rate}.avi"), &format!("setpts=PTS/{f}"), rate);
-        let r = run(&format!("640x480, {rate} frames/s"), &video, &calib);
-        let dropped = r.dropped;
+        let r = run(&format!("640x480, {rate} frames/s"), &video, &calib, dir.path());
+        let dropped = r.dropped_after_start;
         runs.push(r);
         if dropped > 0 && rate >= 120 {
             break;
         }
     }
-    println!("| stream (loopback HTTP MJPEG, {seconds} s) | frames taken | read | dropped | latency capture -> readings line |");
-    println!("|---|---:|---:|---:|---|");
+    println!("| stream (loopback HTTP MJPEG, {seconds} s) | frames taken | read | dropped | dropped after frame {START_FRAMES} | latency capture -> readings line |");
+    println!("|---|---:|---:|---:|---:|---|");
     for r in &runs {
-        println!("| {} | {} | {} | {} | {} |", r.label, r.taken, r.read, r.dropped, r.latency);
+        println!("| {} | {} | {} | {} | {} | {} |", r.label, r.taken, r.read, r.dropped, r.dropped_after_start, r.latency);
     }
-    let best = runs.iter().filter(|r| r.label.starts_with("640x480") && r.dropped == 0 && r.taken > 0).map(|r| r.label.clone()).last();
-    println!("highest 640x480 rate read without a drop: {}", best.unwrap_or_else(|| "none".into()));
+    let fine = |r: &&Run, n: u64| r.label.starts_with("640x480") && n == 0 && r.taken > 0;
+    let best = runs.iter().rfind(|r| fine(r, r.dropped)).map_or("none".into(), |r| r.label.clone());
+    let steady = runs.iter().rfind(|r| fine(r, r.dropped_after_start)).map_or("none".into(), |r| r.label.clone());
+    println!("highest 640x480 rate read without a drop: {best}; without a drop after frame {START_FRAMES}: {steady}");
 }

@@ -292,3 +292,28 @@ pub fn run(
         None => Ok(summary),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn latency_quantiles_come_from_tenth_of_a_millisecond_bins() {
+        let mut l = Latency::default();
+        assert_eq!((l.quantile_s(0.5), l.describe()), (None, None));
+        for ms in 1..=100 {
+            l.add(f64::from(ms) / 1000.0);
+        }
+        l.add(42.0);
+        l.add(f64::NAN);
+        assert_eq!(l.count(), 102);
+        // The 51st and 97th of 102, to a bin.
+        assert!((l.quantile_s(0.5).unwrap() - 0.051).abs() <= LATENCY_BIN_S, "{:?}", l.quantile_s(0.5));
+        assert!((l.quantile_s(0.95).unwrap() - 0.097).abs() <= LATENCY_BIN_S);
+        assert_eq!(l.max_s(), 42.0);
+        // Past the range: the last bin, and never above the maximum.
+        assert!(l.quantile_s(1.0).unwrap() <= 42.0 && l.quantile_s(1.0).unwrap() >= 10.0);
+        let d = l.describe().unwrap();
+        assert!(d.starts_with("median 5") && d.contains(", p95 9") && d.ends_with(", max 42000.0 ms"), "{d}");
+    }
+}

@@ -706,3 +706,52 @@ pub fn backends() -> (Vec<String>, Vec<String>) {
     };
     (names(videoio::get_stream_backends()), names(videoio::get_camera_backends()))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::source::Input;
+
+    #[test]
+    fn urls_and_pipelines_are_live_inputs_and_other_schemes_are_refused() {
+        assert!(is_stream_url("rtsp://10.0.0.2:554/s1") && is_stream_url("HTTP://cam/video.mjpg") && is_stream_url("udp://@:5000"));
+        assert!(!is_stream_url("file:///x.mp4") && !is_stream_url("http://") && !is_stream_url("run.mp4"));
+        assert_eq!(Input::resolve("tcp://127.0.0.1:9000").unwrap(), Input::Stream("tcp://127.0.0.1:9000".into()));
+        assert_eq!(Input::resolve("gst: videotestsrc ! appsink ").unwrap(), Input::Pipeline("videotestsrc ! appsink".into()));
+        let e = Input::resolve("gst:videotestsrc ! fakesink").unwrap_err().to_string();
+        assert!(e.starts_with("gst:videotestsrc ! fakesink: ") && e.contains("appsink"), "{e}");
+        let e = Input::resolve("ftp://host/x").unwrap_err().to_string();
+        assert!(e.contains("ftp://host/x") && e.contains("rtsp://"), "{e}");
+        assert_eq!(Input::resolve("udp://@:5000").unwrap().live(), Some(LiveInput::Stream("udp://@:5000".into())));
+        assert_eq!(LiveInput::Pipeline("a ! appsink".into()).name(), "gst:a ! appsink");
+    }
+
+    #[test]
+    fn reconnect_budgets_parse() {
+        assert_eq!("off".parse::<Reconnect>().unwrap(), Reconnect::Off);
+        assert_eq!("0".parse::<Reconnect>().unwrap(), Reconnect::Off);
+        assert_eq!("forever".parse::<Reconnect>().unwrap(), Reconnect::Forever);
+        assert_eq!("2.5".parse::<Reconnect>().unwrap(), Reconnect::For(Duration::from_millis(2500)));
+        assert_eq!("30s".parse::<Reconnect>().unwrap(), Reconnect::For(Duration::from_secs(30)));
+        for bad in ["-1", "soon", "nan", "inf", ""] {
+            assert!(bad.parse::<Reconnect>().is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn differences_say_each_value_not_taken() {
+        let asked = DeviceRequest { width: Some(1280), height: Some(720), fps: Some(30.0) };
+        assert!(request_differences(&asked, &asked).is_empty());
+        let given = DeviceRequest { width: Some(640), height: Some(480), fps: Some(29.97) };
+        assert_eq!(
+            request_differences(&asked, &given),
+            ["asked for width 1280, the device gives 640", "asked for height 720, the device gives 480"]
+        );
+        let none = DeviceRequest::default();
+        assert_eq!(
+            request_differences(&DeviceRequest { fps: Some(60.0), ..none }, &none),
+            ["asked for 60 frames/s, the device does not say its rate"]
+        );
+        assert!(request_differences(&none, &given).is_empty());
+    }
+}
