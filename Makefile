@@ -7,6 +7,8 @@ APT_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-confi
 # The tests make variable-frame-rate and damaged videos with ffmpeg, and
 # draw printed PDFs with poppler's pdftoppm.
 APT_PACKAGES += ffmpeg poppler-utils
+# tests/live.rs reads a GStreamer pipeline (appsink, rawvideoparse, videoconvert).
+APT_PACKAGES += gstreamer1.0-plugins-base
 TEST_APT_PACKAGES := chromium python3-pip
 CARGO ?= cargo
 
@@ -18,7 +20,8 @@ deps:
 	    || ! ls /usr/include/opencv4/opencv2/aruco.hpp >/dev/null 2>&1 \
 	    || ! pkg-config --exists apriltag 2>/dev/null \
 	    || ! command -v ffmpeg >/dev/null 2>&1 \
-	    || ! command -v pdftoppm >/dev/null 2>&1; then \
+	    || ! command -v pdftoppm >/dev/null 2>&1 \
+	    || ! ls /usr/lib/*/gstreamer-1.0/libgstapp.so >/dev/null 2>&1; then \
 	  echo "installing system packages: $(APT_PACKAGES)"; \
 	  SUDO=$$(command -v sudo >/dev/null 2>&1 && [ "$$(id -u)" != 0 ] && echo sudo); \
 	  $$SUDO apt-get update -qq && \
