@@ -83,8 +83,8 @@ const LATENCY_BIN_S: f64 = 1e-4;
 /// Latencies over this (seconds) share the last bin; the maximum is kept exactly.
 const LATENCY_RANGE_S: f64 = 10.0;
 
-/// Latencies counted in bins of [`LATENCY_BIN_S`], so that a run of days
-/// holds them in a fixed 400 kB; quantiles to a tenth of a millisecond.
+/// Latencies counted in bins of a tenth of a millisecond, so that a run of days
+/// holds them in a fixed 400 kB; quantiles to that.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Latency {
     bins: Vec<u32>,
