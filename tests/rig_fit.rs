@@ -110,7 +110,8 @@ fn strip_boundaries_are_found_where_the_simulator_drew_them() {
                 let pose = codewheel::geometry::CameraFromTag::from_rvec_tvec(r.rvec, r.tvec);
                 let theta = r.wheels[k].angle_rad.unwrap();
                 let image = image::open(frames.join(format!("frame_{:06}.png", t.frame))).unwrap().to_luma8();
-                found.extend(codewheel::rig_fit::boundary::crossings(&camera, &robot, &robot.wheels[k], &pose, &image, &window, theta));
+                let win = codewheel::projection::reading_window_with(&camera, &pose, &robot, &robot.wheels[k], &window);
+                found.extend(codewheel::rig_fit::boundary::crossings(&camera, &robot.wheels[k], &pose, &image, &win, theta));
             }
             assert!(found.len() >= truth.len() * 2, "{}: {} crossings in {} frames", wheel.name, found.len(), truth.len());
             let mean = 1000.0 * found.iter().sum::<f64>() / found.len() as f64;

@@ -260,7 +260,7 @@ fn fit(a: FitArgs) -> Result<()> {
     let fitted = Rig::load(&a.out)?;
     let (after, _) = read_all(&input, a.fps, &camera, &fitted, false, "reading, fitted rig")?;
     let elapsed = t0.elapsed().as_secs_f64();
-    let mut summary = Vec::new();
+    let (mut summary, mut accuracy) = (Vec::new(), Vec::new());
     for f in &fits {
         let (robot, wheel) = (&rig.robots[f.robot], &rig.robots[f.robot].wheels[f.wheel]);
         outln!(
@@ -286,6 +286,7 @@ fn fit(a: FitArgs) -> Result<()> {
         );
         let b = Accuracy::of(&before, truth.as_deref(), &rig, &robot.name, &wheel.name);
         let af = Accuracy::of(&after, truth.as_deref(), &fitted, &robot.name, &wheel.name);
+        accuracy.push((b, af));
         let show = |x: &Accuracy| {
             format!(
                 "{}/{} ok, confidence {:.3}{}",
@@ -320,6 +321,7 @@ fn fit(a: FitArgs) -> Result<()> {
             rough: &rig,
             fitted: &fitted,
             fits: &fits,
+            accuracy: &accuracy,
             before: &before,
             after: &after,
             truth: truth.as_deref(),

@@ -20,8 +20,8 @@
 
 use crate::camera::Camera;
 use crate::geometry::CameraFromTag;
-use crate::projection::{reading_window_with, WindowOptions, MIN_FACING_COS};
-use crate::rig::{Robot, Wheel};
+use crate::projection::{Window, MIN_FACING_COS};
+use crate::rig::Wheel;
 use crate::sampling::bilinear;
 use image::GrayImage;
 use nalgebra::{Point3, Vector3};
@@ -41,22 +41,15 @@ const MIN_SECTION_VALID: f64 = 0.6;
 /// The crossings of one frame: per boundary and section where one is
 /// found, the crossing's offset (metres along the candidate axle) from the
 /// candidate boundary.
-pub fn crossings(
-    camera: &Camera,
-    robot: &Robot,
-    wheel: &Wheel,
-    pose: &CameraFromTag,
-    image: &GrayImage,
-    window: &WindowOptions,
-    theta: f64,
-) -> Vec<f64> {
+/// `win` is the wheel's reading window at `pose` as laid out (not sampled:
+/// its mask is the layout's), `theta` the angle decoded there.
+pub fn crossings(camera: &Camera, wheel: &Wheel, pose: &CameraFromTag, image: &GrayImage, win: &Window, theta: f64) -> Vec<f64> {
     let mut out = Vec::new();
     let book = &wheel.codebook;
     let m = book.strips();
     if m < 2 {
         return out;
     }
-    let win = reading_window_with(camera, pose, robot, wheel, window);
     if win.facing < MIN_FACING_COS {
         return out;
     }
@@ -68,6 +61,13 @@ pub fn crossings(
         (0..2 * HALF_LINES + 1).map(|i| (i as f64 - HALF_LINES as f64) / HALF_LINES as f64 * 0.5 * strip_width).collect();
     let (w, h) = (f64::from(camera.width), f64::from(camera.height));
     let section_len = win.len / SECTIONS;
+    // The bit under each sample at the decoded angle (the same for every strip).
+    let bits: Vec<usize> = (0..win.len)
+        .map(|j| {
+            let s = wheel.code_coordinate(win.alpha_start + (j as f64 + 0.5) * step, theta);
+            (s as usize).min(book.length() - 1)
+        })
+        .collect();
     // values[i * len + j]: line i, sample j.
     let mut values = vec![f32::NAN; offsets.len() * win.len];
     for b in 0..m - 1 {
@@ -97,11 +97,7 @@ pub fn crossings(
                 }
             }
         }
-        let code = |l: usize, j: usize| {
-            let alpha = win.alpha_start + (j as f64 + 0.5) * step;
-            let s = wheel.code_coordinate(alpha, theta);
-            f64::from(book.sequences()[l].symbols()[(s as usize).min(book.length() - 1)])
-        };
+        let code = |l: usize, j: usize| f64::from(book.sequences()[l].symbols()[bits[j]]);
         for sec in 0..SECTIONS {
             let js = sec * section_len..(sec + 1) * section_len;
             // Per line: the correlation with the lower strip's code minus the upper's.

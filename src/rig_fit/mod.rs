@@ -37,7 +37,7 @@ use crate::decode::{DecodeOptions, Decoder};
 use crate::error::{Error, Result};
 use crate::geometry::CameraFromTag;
 use crate::pipeline::{ReaderOptions, MIN_FIT, MIN_VALID_FRACTION};
-use crate::projection::{reading_window_with, WindowOptions, MIN_FACING_COS};
+use crate::projection::{reading_window_with, Window, WindowOptions, MIN_FACING_COS};
 use crate::rig::{Rig, Robot, Wheel};
 use crate::sampling::sample;
 use image::GrayImage;
@@ -173,10 +173,15 @@ fn frame_score(
     work: &mut Work,
 ) -> Option<(f64, f64)> {
     let mut win = reading_window_with(camera, pose, robot, &robot.wheels[wheel], window);
+    window_score(&mut win, image, work)
+}
+
+/// [`frame_score`] of a laid-out window (its points masked as sampled).
+fn window_score(win: &mut Window, image: &GrayImage, work: &mut Work) -> Option<(f64, f64)> {
     if win.facing < MIN_FACING_COS {
         return None;
     }
-    sample(image, &mut win, &mut work.values, &mut work.mask);
+    sample(image, win, &mut work.values, &mut work.mask);
     let usable = work.mask.iter().filter(|&&v| v).count() as f64 / work.mask.len().max(1) as f64;
     if usable < MIN_VALID_FRACTION {
         return None;
@@ -232,6 +237,11 @@ impl Problem<'_> {
         x
     }
 
+    /// The free parameters of the full vector `x` (the inverse of [`Problem::expand`]).
+    fn free_of(&self, x: &[f64; 6]) -> Vec<f64> {
+        x.iter().zip(&self.mask).filter(|(_, &m)| m).map(|(v, _)| *v).collect()
+    }
+
     /// Per frame of `subset` (indices into the frames): the score and angle at `x`.
     fn scores(&self, x: &[f64; 6], subset: &[usize]) -> Vec<Option<(f64, f64)>> {
         let mut robot = self.robot.clone();
@@ -268,10 +278,11 @@ impl Problem<'_> {
                 || self.work.clone(),
                 |work, &i| {
                     let (image, pose, _) = &self.frames[i];
-                    let found = match frame_score(self.camera, &robot, self.wheel, pose, image, &self.window, work) {
-                        Some((fit, theta)) if fit >= MIN_FIT => {
-                            boundary::crossings(self.camera, &robot, &robot.wheels[self.wheel], pose, image, &self.window, theta)
-                        }
+                    let wheel = &robot.wheels[self.wheel];
+                    // One layout for both: the decoder samples (and masks) a copy.
+                    let win = reading_window_with(self.camera, pose, &robot, wheel, &self.window);
+                    let found = match window_score(&mut win.clone(), image, work) {
+                        Some((fit, theta)) if fit >= MIN_FIT => boundary::crossings(self.camera, wheel, pose, image, &win, theta),
                         _ => Vec::new(),
                     };
                     let c2 = BOUNDARY_SCALE * BOUNDARY_SCALE;
@@ -420,12 +431,9 @@ pub fn fit_wheel(
         j += 1;
     }
     // The spread over four interleaved quarters, each refitted from the full fit.
-    let quarters: Vec<Vec<f64>> = (0..4)
-        .map(|q| {
-            let subset: Vec<usize> = all.iter().copied().filter(|i| i % 4 == q).collect();
-            let mut fq = |v: &[f64]| eval(&problem, v, &subset);
-            search::nelder_mead(&mut fq, &x, NM_STEP, QUARTER_EVALS, NM_F_TOL, NM_X_TOL).0
-        })
+    let quarters: Vec<Vec<f64>> = quarter_subsets(&all)
+        .iter()
+        .map(|subset| search::nelder_mead(&mut |v: &[f64]| eval(&problem, v, subset), &x, NM_STEP, QUARTER_EVALS, NM_F_TOL, NM_X_TOL).0)
         .collect();
     let mut full = problem.expand(&x2);
     let mut best = best;
@@ -438,16 +446,16 @@ pub fn fit_wheel(
         progress(&name, "strip boundaries", evals.load(std::sync::atomic::Ordering::Relaxed));
         let along = [true, false, false, true, true, false];
         (problem.mask, problem.base) = (along, full);
-        let start: Vec<f64> = [0, 3, 4].iter().map(|&i| full[i]).collect();
+        let start = problem.free_of(&full);
         let beval = |p: &Problem, v: &[f64], subset: &[usize]| {
             evals.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             p.boundary_objective(&p.expand(v), subset)
         };
         let (xb, _, _) = search::nelder_mead(&mut |v: &[f64]| beval(&problem, v, &all), &start, NM_STEP, NM_EVALS, NM_F_TOL, NM_X_TOL);
-        let quarters: Vec<Vec<f64>> = (0..4)
-            .map(|q| {
-                let subset: Vec<usize> = all.iter().copied().filter(|i| i % 4 == q).collect();
-                search::nelder_mead(&mut |v: &[f64]| beval(&problem, v, &subset), &xb, NM_STEP, QUARTER_EVALS, NM_F_TOL, NM_X_TOL).0
+        let quarters: Vec<Vec<f64>> = quarter_subsets(&all)
+            .iter()
+            .map(|subset| {
+                search::nelder_mead(&mut |v: &[f64]| beval(&problem, v, subset), &xb, NM_STEP, QUARTER_EVALS, NM_F_TOL, NM_X_TOL).0
             })
             .collect();
         quarter_sigma(&quarters, &along, &mut sigma).map_err(|(i, sd)| refuse(spread_reason(i, sd)))?;
@@ -455,7 +463,7 @@ pub fn fit_wheel(
         progress(&name, "local search", evals.load(std::sync::atomic::Ordering::Relaxed));
         let across = [false, true, true, false, false, config.radius];
         (problem.mask, problem.base) = (across, full);
-        let start: Vec<f64> = (0..6).filter(|&i| across[i]).map(|i| full[i]).collect();
+        let start = problem.free_of(&full);
         let (xc, fc, _) =
             search::nelder_mead(&mut |v: &[f64]| eval(&problem, v, &all), &start, NM_STEP / 2.0, NM_EVALS, NM_F_TOL, NM_X_TOL);
         full = problem.expand(&xc);
@@ -488,6 +496,11 @@ pub fn fit_wheel(
         turn_deg: turn.to_degrees(),
         evaluations: evals.load(std::sync::atomic::Ordering::Relaxed),
     })
+}
+
+/// The four interleaved quarters of the frames `all` (every fourth, from each of the first four).
+fn quarter_subsets(all: &[usize]) -> [Vec<usize>; 4] {
+    std::array::from_fn(|q| all.iter().copied().filter(|i| i % 4 == q).collect())
 }
 
 /// The spread of the quarters' fits (free parameters of `mask`, in order)

@@ -54,6 +54,8 @@ pub struct FitReport<'a> {
     pub fitted: &'a Rig,
     /// The fits.
     pub fits: &'a [WheelFit],
+    /// Each fit's wheel's accuracy on the recording with the rough rig and the fitted one.
+    pub accuracy: &'a [(Accuracy, Accuracy)],
     /// The recording read with the rough rig.
     pub before: &'a [FrameReadings],
     /// The recording read with the fitted rig.
@@ -89,7 +91,7 @@ impl FitReport<'_> {
             self.fits.len(),
             if self.truth.is_some() { " Compared with a truth file: a reading is correct within one bit (2 pi / K)." } else { "" }
         );
-        for f in self.fits {
+        for (f, (b, a)) in self.fits.iter().zip(self.accuracy) {
             let (robot, rough) = (&self.rough.robots[f.robot], &self.rough.robots[f.robot].wheels[f.wheel]);
             let key = WheelKey { robot: robot.name.clone(), wheel: rough.name.clone() };
             body += &format!(
@@ -127,10 +129,6 @@ impl FitReport<'_> {
                 rough.zero_offset,
                 w.zero_offset
             );
-            let (b, a) = (
-                Accuracy::of(self.before, self.truth, self.rough, &key.robot, &key.wheel),
-                Accuracy::of(self.after, self.truth, self.fitted, &key.robot, &key.wheel),
-            );
             let within = |x: &Accuracy| x.within_bit.map_or("-".to_string(), |v| format!("{:.1}%", 100.0 * v));
             body += &format!(
                 "<table><tr><th>the recording read with</th><th>ok</th><th>mean confidence</th><th>within one bit of the truth</th></tr>\n\
@@ -139,11 +137,11 @@ impl FitReport<'_> {
                 b.ok,
                 b.read,
                 b.confidence,
-                within(&b),
+                within(b),
                 a.ok,
                 a.read,
                 a.confidence,
-                within(&a)
+                within(a)
             );
             let x_range = (f0 as f64, (f1 as f64).max(f0 as f64 + 1.0));
             body += &plot::svg(&Chart {
