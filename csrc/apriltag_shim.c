@@ -5,6 +5,7 @@
 #include <apriltag/apriltag.h>
 #include <apriltag/tag36h11.h>
 #include <apriltag/common/zarray.h>
+#include <pthread.h>
 #include <stdint.h>
 #include <stdlib.h>
 
@@ -18,17 +19,39 @@ typedef struct {
 
 typedef struct {
     apriltag_detector_t *td;
-    apriltag_family_t *tf;
 } cw_detector;
+
+/* The 36h11 family with its quick-decode table, one for each number of
+ * corrected bits (0 to 3), made on first use and kept for the process.
+ * The table is AprilTag's hash of every code within that many bits of a
+ * tag: 2.3 million 16-byte entries (36 MB) at 2 bits, filled in about
+ * 50 ms. AprilTag builds it into the family when a detector first adds
+ * it, and only reads it while detecting, so every detector (one per
+ * worker thread, and the whole-frame ones) shares it. */
+static apriltag_family_t *families[4];
+static pthread_mutex_t families_lock = PTHREAD_MUTEX_INITIALIZER;
 
 cw_detector *cw_apriltag_create(int nthreads, float quad_decimate, float quad_sigma, int refine_edges,
                                 double decode_sharpening, int max_hamming) {
+    if (max_hamming < 0 || max_hamming > 3) return NULL;
     cw_detector *d = calloc(1, sizeof(cw_detector));
     if (!d) return NULL;
-    d->tf = tag36h11_create();
     d->td = apriltag_detector_create();
-    if (!d->tf || !d->td) return NULL;
-    apriltag_detector_add_family_bits(d->td, d->tf, max_hamming);
+    if (!d->td) {
+        free(d);
+        return NULL;
+    }
+    pthread_mutex_lock(&families_lock);
+    if (!families[max_hamming]) families[max_hamming] = tag36h11_create();
+    apriltag_family_t *tf = families[max_hamming];
+    /* The first detector to add the family builds its table. */
+    if (tf) apriltag_detector_add_family_bits(d->td, tf, max_hamming);
+    pthread_mutex_unlock(&families_lock);
+    if (!tf) {
+        apriltag_detector_destroy(d->td);
+        free(d);
+        return NULL;
+    }
     d->td->nthreads = nthreads;
     d->td->quad_decimate = quad_decimate;
     d->td->quad_sigma = quad_sigma;
@@ -39,8 +62,12 @@ cw_detector *cw_apriltag_create(int nthreads, float quad_decimate, float quad_si
 
 void cw_apriltag_destroy(cw_detector *d) {
     if (!d) return;
-    if (d->td) apriltag_detector_destroy(d->td);
-    if (d->tf) tag36h11_destroy(d->tf);
+    if (d->td) {
+        /* apriltag_detector_destroy frees the table of every family still
+         * added; the shared family's table outlives this detector. */
+        zarray_clear(d->td->tag_families);
+        apriltag_detector_destroy(d->td);
+    }
     free(d);
 }
 

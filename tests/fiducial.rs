@@ -244,3 +244,32 @@ fn aruco_baseline_finds_part_of_the_peer_tags() {
     errs.sort_by(f64::total_cmp);
     assert!(errs[errs.len() / 2] < 2.0, "median corner error {:.2}", errs[errs.len() / 2]);
 }
+
+/// Detectors share the family's decode table (36 MB at two corrected bits,
+/// built once for the process): one made after another is dropped, and
+/// several used at once on threads, find the same tag at the same corners.
+#[test]
+fn detectors_made_and_dropped_in_any_order_and_used_on_threads_find_the_same_tag() {
+    let (frame, truth) = sim_frame(7);
+    let detect = |det: &mut TagDetector| det.detect(frame.as_raw(), frame.width(), frame.height()).unwrap();
+    let mut first = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig::default()).unwrap();
+    let reference = detect(&mut first);
+    assert_eq!(reference.len(), 1, "the simulated frame holds one tag");
+    assert!(reference[0].corners.iter().zip(&truth).all(|(c, t)| dist(*c, *t) < 1.0));
+    let mut second = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig::default()).unwrap();
+    drop(first);
+    assert_eq!(detect(&mut second), reference, "a detector outliving the one that built the table");
+    drop(second);
+    let found: Vec<Vec<_>> = std::thread::scope(|s| {
+        let jobs: Vec<_> = (0..4)
+            .map(|_| {
+                s.spawn(|| {
+                    let mut det = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig::default()).unwrap();
+                    (0..5).map(|_| detect(&mut det)).last().unwrap()
+                })
+            })
+            .collect();
+        jobs.into_iter().map(|j| j.join().unwrap()).collect()
+    });
+    assert!(found.iter().all(|f| *f == reference), "detectors on four threads at once");
+}

@@ -74,7 +74,9 @@ pub(super) struct Native {
     min_contrast: MinContrast,
 }
 
-// The C detector is used from one thread at a time (behind &mut self).
+// The C detector is used from one thread at a time (behind &mut self); the
+// family's decode table that detectors share is only read once built (the
+// shim builds it under a lock).
 unsafe impl Send for Native {}
 
 impl Drop for Native {
