@@ -485,8 +485,8 @@ pub struct Pipeline {
     states: Vec<Vec<WheelState>>,
     /// The tags' poses (robots in rig order).
     poses: PoseEstimator,
-    /// Per robot: the buffers of its wheels' reading.
-    scratch: Vec<Scratch>,
+    /// Per robot, per wheel: the buffers of the wheel's reading.
+    scratch: Vec<Vec<Scratch>>,
     workers: Workers,
     timing: Option<TimingHook>,
     keep_windows: bool,
@@ -522,7 +522,7 @@ impl Pipeline {
         poses.set_floor(config.floor, config.tilt_sigma_deg)?;
         // The temporal readers are for frames that follow one another; so is the pose's.
         poses.set_temporal(config.reader.temporal || config.reader.motion);
-        let scratch = (0..rig.robots.len()).map(|_| Scratch::default()).collect();
+        let scratch = rig.robots.iter().map(|r| r.wheels.iter().map(|_| Scratch::default()).collect()).collect();
         let workers = Workers::new(config.threads)?;
         Ok(Pipeline { camera, rig, config, tags, states, poses, scratch, workers, timing: None, keep_windows: false, windows: Vec::new() })
     }
@@ -595,38 +595,47 @@ impl Pipeline {
         self.windows.clear();
         let poses = self.robot_poses(frame, time_s, image)?;
         let t = Instant::now();
-        let mut jobs = Vec::with_capacity(poses.len());
+        // A job a wheel: each has its own state and buffers, so one robot's
+        // two wheels also keep two cores busy.
+        let mut jobs = Vec::new();
         let mut at = poses.iter().peekable();
         for (k, (states, scratch)) in self.states.iter_mut().zip(self.scratch.iter_mut()).enumerate() {
             if let Some((_, pose)) = at.next_if(|(j, _)| *j == k) {
-                jobs.push((k, pose, states, scratch));
+                jobs.extend(
+                    states.iter_mut().zip(scratch.iter_mut()).enumerate().map(|(wi, (state, scratch))| (k, wi, pose, state, scratch)),
+                );
             }
         }
         let (camera, rig, config, keep) = (&self.camera, &self.rig, &self.config, self.keep_windows);
-        let read = self.workers.map(jobs, |(k, pose, states, scratch)| {
+        let read = self.workers.map(jobs, |(k, wi, pose, state, scratch)| {
             let robot = &rig.robots[k];
-            let mut wheels = Vec::with_capacity(robot.wheels.len());
-            let mut windows = Vec::new();
-            for (wi, (wheel, state)) in robot.wheels.iter().zip(states.iter_mut()).enumerate() {
-                let (reading, window) = read_wheel(
-                    camera,
-                    &pose.pose,
-                    robot,
-                    wheel,
-                    &config.reader.window,
-                    state,
-                    config.low_confidence,
-                    time_s,
-                    image,
-                    scratch,
-                );
-                wheels.push(reading);
-                if keep {
-                    windows.push(WheelWindow { robot: k, wheel: wi, window });
-                }
-            }
-            (k, wheels, windows)
+            let (reading, window) = read_wheel(
+                camera,
+                &pose.pose,
+                robot,
+                &robot.wheels[wi],
+                &config.reader.window,
+                state,
+                config.low_confidence,
+                time_s,
+                image,
+                scratch,
+            );
+            (k, wi, reading, keep.then_some(window))
         });
+        // Back to one entry a posed robot (a robot without wheels too), in
+        // rig order: the jobs came in it.
+        let mut read_by_robot: Vec<(usize, Vec<WheelReading>, Vec<WheelWindow>)> =
+            poses.iter().map(|(k, _)| (*k, Vec::new(), Vec::new())).collect();
+        let mut entry = 0;
+        for (k, wi, reading, window) in read {
+            while read_by_robot[entry].0 != k {
+                entry += 1;
+            }
+            read_by_robot[entry].1.push(reading);
+            read_by_robot[entry].2.extend(window.map(|window| WheelWindow { robot: k, wheel: wi, window }));
+        }
+        let read = read_by_robot;
         self.time(Stage::Wheel, t);
         let mut robots = Vec::with_capacity(read.len());
         for ((k, wheels, windows), (_, pose)) in read.into_iter().zip(&poses) {
@@ -698,7 +707,7 @@ impl Pipeline {
                 self.config.low_confidence,
                 time_s,
                 image,
-                &mut self.scratch[k],
+                &mut self.scratch[k][wi],
             );
             out.push(reading);
             if self.keep_windows {
