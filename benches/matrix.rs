@@ -21,8 +21,6 @@
 //! Markdown goes to stdout.
 
 use codewheel::source::{DeviceRequest, Input, Source};
-use opencv::prelude::*;
-use opencv::videoio::{VideoCapture, CAP_FFMPEG};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -187,11 +185,10 @@ fn main() {
             let decoded = Source::open(&input, 30.0, DeviceRequest::default()).unwrap().filter(|f| f.image.is_ok()).count();
             o_fps.push(decoded as f64 / t.elapsed().as_secs_f64());
             start.push(read(&["--max-frames", "1"]).0.as_secs_f64());
-            // OpenCV's FFmpeg back end opening the file and decoding one frame.
+            // The decoder opening the file and decoding one frame.
             let t = Instant::now();
-            let mut cap = VideoCapture::from_file(video.to_str().unwrap(), CAP_FFMPEG).unwrap();
-            let mut m = opencv::core::Mat::default();
-            assert!(cap.read(&mut m).unwrap() && !m.empty());
+            let mut decoder = codewheel::source::av::Decoder::open(video.to_str().unwrap(), &Default::default()).unwrap();
+            assert!(matches!(decoder.next_frame(), Some(codewheel::source::av::Decoded::Frame { .. })));
             first.push(t.elapsed().as_secs_f64());
         }
         let (r, f, o) = (median(r_fps), median(f_fps), median(o_fps));

@@ -163,19 +163,15 @@ fn pose_stage(c: &mut Criterion) {
 fn end_to_end(c: &mut Criterion) {
     let (camera, rig, mut sim) = setup();
     let dir = tempfile::tempdir().unwrap();
-    let video = dir.path().join("run.mp4");
+    let video = dir.path().join("run.mkv");
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let states = trajectory(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 300, 30.0, 0.1, &mut rng).unwrap();
-    let fourcc = opencv::videoio::VideoWriter::fourcc('m', 'p', '4', 'v').unwrap();
-    let mut writer = opencv::videoio::VideoWriter::new(&video, fourcc, 30.0, opencv::core::Size::new(640, 480), true).unwrap();
+    let mut writer = codewheel::output::video::VideoFile::create(&video, 30.0, 640, 480).unwrap();
     for (i, s) in states.iter().enumerate() {
         let f = sim.render(i as u64, s, &mut rng).unwrap();
-        let grey = opencv::core::Mat::new_rows_cols_with_data(480, 640, f.image.as_raw()).unwrap();
-        let mut bgr = opencv::core::Mat::default();
-        opencv::imgproc::cvt_color(&grey, &mut bgr, opencv::imgproc::COLOR_GRAY2BGR, 0).unwrap();
-        writer.write(&bgr).unwrap();
+        writer.write_grey(&f.image).unwrap();
     }
-    writer.release().unwrap();
+    writer.finish().unwrap();
     let input = Input::Video(video.clone());
     let mut group = c.benchmark_group("300-frame 640x480 video");
     group.sample_size(10);

@@ -9,8 +9,6 @@
 //! frames/s: the committed demo looped); `CODEWHEEL_SOAK_MINUTES=2` is the
 //! short setting. Results go to docs/performance.md ("Soak").
 
-use opencv::prelude::*;
-use opencv::videoio::{VideoCapture, VideoWriter, CAP_FFMPEG};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -26,18 +24,14 @@ fn root(p: &str) -> PathBuf {
 /// The demo looped to `frames` frames, as MPEG-4 part 2 (small and quick to write).
 fn long_input(dir: &Path, frames: usize) -> PathBuf {
     let out = dir.join("soak.mkv");
-    let mut cap = VideoCapture::from_file(root("fixtures/demo/demo.mp4").to_str().unwrap(), CAP_FFMPEG).unwrap();
-    let mut demo = Vec::new();
-    let mut m = opencv::core::Mat::default();
-    while cap.read(&mut m).unwrap() && !m.empty() {
-        demo.push(m.clone());
-    }
-    let fourcc = VideoWriter::fourcc('X', 'V', 'I', 'D').unwrap();
-    let mut w = VideoWriter::new_with_backend(out.to_str().unwrap(), CAP_FFMPEG, fourcc, 30.0, demo[0].size().unwrap(), true).unwrap();
-    for i in 0..frames {
-        w.write(&demo[i % demo.len()]).unwrap();
-    }
-    w.release().unwrap();
+    let status = Command::new("ffmpeg")
+        .args(["-v", "error", "-y", "-stream_loop", "-1", "-i"])
+        .arg(root("fixtures/demo/demo.mp4"))
+        .args(["-frames:v", &frames.to_string(), "-c:v", "mpeg4", "-q:v", "3"])
+        .arg(&out)
+        .status()
+        .expect("ffmpeg runs (make deps installs it)");
+    assert!(status.success(), "ffmpeg could not write {}", out.display());
     out
 }
 

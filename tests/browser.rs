@@ -1,14 +1,12 @@
 //! `read --annotate out.mp4` plays in a browser: Debian's headless Chromium
 //! loads the file in a `<video>` and reports its metadata (readyState and
-//! duration), where an MPEG-4 part 2 file (what OpenCV writes for `mp4v`)
-//! is refused. Chromium is installed by `make deps`; without it the test
+//! duration), where an MPEG-4 part 2 mp4 (ffmpeg's `mpeg4` encoder) is
+//! refused. Chromium is installed by `make deps`; without it the test
 //! says so and skips.
 
 mod common;
 use common::*;
 
-use opencv::prelude::*;
-use opencv::videoio::{VideoCapture, VideoWriter, CAP_FFMPEG};
 use std::path::Path;
 use std::process::Command;
 
@@ -81,21 +79,7 @@ fn the_annotated_mp4_plays_in_chromium() {
 
     // The test tells the two apart: an MPEG-4 part 2 mp4 of the same frames is refused.
     let old = dir.path().join("mp4v.mp4");
-    let mut cap = VideoCapture::from_file(s(&video), CAP_FFMPEG).unwrap();
-    let mut w = VideoWriter::new_with_backend(
-        s(&old),
-        CAP_FFMPEG,
-        VideoWriter::fourcc('m', 'p', '4', 'v').unwrap(),
-        30.0,
-        opencv::core::Size::new(640, 480),
-        true,
-    )
-    .unwrap();
-    let mut m = opencv::core::Mat::default();
-    while cap.read(&mut m).unwrap() && !m.empty() {
-        w.write(&m).unwrap();
-    }
-    w.release().unwrap();
+    ffmpeg(&["-i", s(&video), "-c:v", "mpeg4", "-q:v", "3", s(&old)]);
     let verdict = chromium_verdict(dir.path(), &old).expect("chromium ran");
     assert!(verdict.starts_with("error="), "mp4v should not play: {verdict}");
 }

@@ -370,16 +370,15 @@ fn inputs_that_are_not_there_fail_naming_the_input() {
 
 #[test]
 fn a_device_request_is_compared_with_what_the_capture_accepted() {
-    // No V4L2 device here: the request goes through the same code path on
-    // a capture of the demo video, which takes no size or rate.
-    let mut cap = opencv::videoio::VideoCapture::from_file(s(&root("fixtures/demo/demo.mp4")), opencv::videoio::CAP_FFMPEG).unwrap();
+    // No V4L2 device here: the request is compared, as a device's is, with
+    // what the opened stream gives: the demo video's size and rate.
+    let demo = codewheel::source::av::Decoder::open(s(&root("fixtures/demo/demo.mp4")), &Default::default()).unwrap();
     let asked = DeviceRequest { width: Some(1280), height: Some(480), fps: Some(60.0) };
-    let w = apply_request(&mut cap, &asked).unwrap();
+    let w = apply_request(demo.info(), &asked);
     assert_eq!(w, ["asked for width 1280, the device gives 640", "asked for 60 frames/s, the device gives 30"], "{w:?}");
     let same = DeviceRequest { width: Some(640), height: Some(480), fps: Some(30.0) };
-    let w = apply_request(&mut cap, &same).unwrap();
-    assert!(w.iter().all(|m| m.contains("refused")), "values it gives already are no difference: {w:?}");
-    assert!(apply_request(&mut cap, &DeviceRequest::default()).unwrap().is_empty());
+    assert!(apply_request(demo.info(), &same).is_empty(), "values it gives already are no difference");
+    assert!(apply_request(demo.info(), &DeviceRequest::default()).is_empty());
     // 29.97 is 30 as drivers report it; a device that says nothing is said.
     let given = DeviceRequest { width: Some(640), height: None, fps: Some(29.97) };
     assert!(request_differences(&DeviceRequest { fps: Some(30.0), ..same }, &given)

@@ -1,6 +1,6 @@
 //! What an interrupted, killed, limited or doubled run leaves behind, on real
 //! child processes and real signals, checked with outside readers (the
-//! Python `mcap` package, OpenCV's video reader):
+//! Python `mcap` package, ffprobe):
 //! - SIGINT / SIGTERM: `read` and `simulate --video` stop after the current
 //!   frame, finish every output (MCAP summary and footer, the video closed,
 //!   JSON Lines and CSV complete) and exit with 128 + the signal;
@@ -13,8 +13,6 @@
 mod common;
 use common::*;
 
-use opencv::prelude::*;
-use opencv::videoio::{VideoCapture, VideoWriter, CAP_FFMPEG};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -31,23 +29,9 @@ const PATIENCE: Duration = Duration::from_secs(600);
 /// Motion JPEG video: a long input made in seconds.
 fn looped_demo(dir: &Path, times: usize) -> PathBuf {
     let out = dir.join("long.avi");
-    let mut cap = VideoCapture::from_file(s(&root("fixtures/demo/demo.mp4")), CAP_FFMPEG).unwrap();
-    let mut frames = Vec::new();
-    let mut m = opencv::core::Mat::default();
-    while cap.read(&mut m).unwrap() && !m.empty() {
-        frames.push(m.clone());
-    }
-    assert_eq!(frames.len(), 60);
-    let size = frames[0].size().unwrap();
-    let fourcc = VideoWriter::fourcc('M', 'J', 'P', 'G').unwrap();
-    let mut w = VideoWriter::new_with_backend(s(&out), CAP_FFMPEG, fourcc, 30.0, size, true).unwrap();
-    assert!(w.is_opened().unwrap());
-    for _ in 0..times {
-        for f in &frames {
-            w.write(f).unwrap();
-        }
-    }
-    w.release().unwrap();
+    let loops = (times.max(1) - 1).to_string();
+    ffmpeg(&["-stream_loop", &loops, "-i", s(&root("fixtures/demo/demo.mp4")), "-c:v", "mjpeg", "-q:v", "3", s(&out)]);
+    assert_eq!(decoded_frames(&out), 60 * times as u64);
     out
 }
 
@@ -126,18 +110,6 @@ print(json.dumps({"counts": counts, "total": total}))
     (counts, v["total"].as_i64().unwrap())
 }
 
-/// Frames OpenCV decodes from a video, reading to the end.
-fn decoded_frames(path: &Path) -> u64 {
-    let mut cap = VideoCapture::from_file(s(path), CAP_FFMPEG).unwrap();
-    assert!(cap.is_opened().unwrap(), "{} does not open", path.display());
-    let mut m = opencv::core::Mat::default();
-    let mut n = 0;
-    while cap.read(&mut m).unwrap_or(false) && !m.empty() {
-        n += 1;
-    }
-    n
-}
-
 #[test]
 fn sigint_and_sigterm_finish_every_output() {
     let dir = tempfile::tempdir().unwrap();
@@ -209,6 +181,31 @@ fn simulate_video_is_closed_on_sigint() {
     let n = lines(&truth) as u64;
     assert!(n < 5000 && err.contains(&format!("wrote {n} of 5000 frames")), "{err}");
     assert_eq!(decoded_frames(&video), n, "the video holds every frame of the truth");
+}
+
+#[test]
+fn a_killed_simulate_leaves_an_mp4_that_plays_up_to_its_last_fragment() {
+    let dir = tempfile::tempdir().unwrap();
+    let (out, video) = (dir.path().join("sim"), dir.path().join("v.mp4"));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_codewheel"))
+        .args(["simulate", "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml"))])
+        .args(["--frames", "5000", "--seed", "3", "--scene", "trajectory", "--no-png", "--video", s(&video), "--out", s(&out)])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let truth = out.join("truth.jsonl");
+    wait_for_lines(&mut child, &truth, 200);
+    signal(&child, libc::SIGKILL);
+    let (status, _) = finish(child);
+    assert_eq!(status, None, "killed");
+    let written = lines(&truth) as u64;
+    // The fragments before the open one are whole: at most the open
+    // fragment (a keyframe interval, 30 frames), the frames inside the
+    // encoder (x264's lookahead) and the file's last buffer are lost.
+    let frames = decoded_frames(&video);
+    assert!(frames <= written && frames + 90 >= written, "{frames} frames readable from the killed mp4, {written} written");
+    let times = ffprobe(&video, &[], "frame=best_effort_timestamp_time");
+    assert_eq!(times.lines().count() as u64, frames, "every frame has its timestamp");
 }
 
 #[test]

@@ -11,7 +11,6 @@ use codewheel::sim::noise::{DEFAULT_AWGN, DEFAULT_BLUR_PX, DEFAULT_POSE_M, DEFAU
 use codewheel::sim::scene::{camera_pose, load_scene, random_frame, trajectory};
 use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator, DEFAULT_SUPERSAMPLE};
 use indicatif::{ProgressBar, ProgressStyle};
-use opencv::core::Mat;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
@@ -36,7 +35,7 @@ pub struct SimulateArgs {
     /// Output directory for frame_NNNNNN.png and truth.jsonl.
     #[arg(long)]
     out: PathBuf,
-    /// Also write the frames as a video (OpenCV VideoWriter; .mp4, .avi or .mkv).
+    /// Also write the frames as a video (FFmpeg; .mp4, .avi or .mkv).
     #[arg(long)]
     video: Option<PathBuf>,
     /// Leave out the PNG frames (with --video).
@@ -218,10 +217,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
             frame.image.save(&path).with_context(|| format!("cannot write {}", path.display()))?;
         }
         if let Some(writer) = video.as_mut() {
-            let grey = Mat::new_rows_cols_with_data(h as i32, w as i32, frame.image.as_raw())?;
-            let mut bgr = Mat::default();
-            opencv::imgproc::cvt_color(&grey, &mut bgr, opencv::imgproc::COLOR_GRAY2BGR, 0)?;
-            writer.write(&bgr)?;
+            writer.write_grey(&frame.image)?;
         }
         truth.write(&frame.truth)?;
         written += 1;

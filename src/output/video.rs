@@ -1,120 +1,188 @@
-//! Video files written with OpenCV's VideoWriter: one place that maps a
-//! file's extension to a codec, for the simulator's frames and the
-//! annotated readings alike.
+//! Video files written with FFmpeg's encoders and muxers (through
+//! [`crate::source::av`]): one place that maps a file's extension to a
+//! codec, for the simulator's frames and the annotated readings alike.
 //!
-//! - `.mp4`: H.264 (`avc1`, libx264 through OpenCV's FFmpeg back end), which
-//!   browsers play; MPEG-4 part 2 (`mp4v`) with a warning where H.264 cannot
-//!   be opened. An mp4's index (the `moov` atom) is written when the file is
-//!   closed: a killed run (SIGKILL, power loss) leaves an unplayable file.
-//!   OpenCV 4.6 passes no muxer options to FFmpeg, so fragmented MP4 is not
-//!   to be had.
-//! - `.mkv`: MPEG-4 part 2 (XVID) in Matroska, which stays readable up to
-//!   about the last frames written when the run is killed.
+//! - `.mp4`: H.264 (libx264, quality-based: CRF 18, preset `veryfast`),
+//!   which browsers play; MPEG-4 part 2 with a warning where libx264 is
+//!   missing or refuses the frame size. The mp4 is fragmented (an empty
+//!   index first, then a fragment at each keyframe, one a second): a killed
+//!   run (SIGKILL, power loss) leaves a file that plays up to about its last
+//!   second.
+//! - `.mkv`: MPEG-4 part 2 in Matroska, which stays readable up to about the
+//!   last frames written when the run is killed.
 //! - `.avi`: Motion JPEG, also readable without its index after a kill.
 //!
-//! OpenCV's `VideoWriter::write` reports no error (a full disk, a file-size
-//! limit), so [`VideoFile::finish`] opens the closed file again and checks
-//! that it holds the frames written.
+//! Every failed write (a full disk, a file-size limit) is an error naming
+//! the file, from the frame it happened on or from [`VideoFile::finish`].
 
 use crate::error::{Error, Result};
-use opencv::core::{Mat, Size};
+use crate::source::av::{EncodeOptions, Encoder, EncoderError};
+use image::GrayImage;
+use opencv::core::Mat;
 use opencv::prelude::*;
-use opencv::videoio::{VideoCapture, VideoWriter, CAP_FFMPEG, CAP_PROP_FRAME_COUNT};
 use std::path::{Path, PathBuf};
 
 /// The extensions [`VideoFile::create`] writes, with their codecs.
-pub const VIDEO_EXTENSIONS: &str = ".mp4 (H.264), .avi (Motion JPEG) or .mkv (MPEG-4 part 2, XVID)";
+pub const VIDEO_EXTENSIONS: &str = ".mp4 (H.264), .avi (Motion JPEG) or .mkv (MPEG-4 part 2)";
+
+/// H.264's constant rate factor: visually lossless for the frames drawn
+/// here (sharp black-and-white edges), a few hundred kB a second at 640x480.
+const H264_CRF: &str = "18";
+
+/// x264's speed preset: several times faster than `medium` for a file a
+/// little larger, so that writing keeps up with reading.
+const H264_PRESET: &str = "veryfast";
+
+/// The quantiser of MPEG-4 part 2 and Motion JPEG (2 best, 31 worst):
+/// about what OpenCV's writer gave, edges kept sharp.
+const QSCALE: u32 = 3;
+
+/// FFmpeg's lambda for one quantiser step (`FF_QP2LAMBDA`).
+const QP2LAMBDA: u32 = 118;
+
+/// Seconds between keyframes: an mp4 fragment each, the most a killed run
+/// loses of its file.
+const KEYFRAME_INTERVAL_S: f64 = 1.0;
 
 /// Whether `path` names a video by its extension.
 pub fn is_video(path: &Path) -> bool {
     !codecs(path).is_empty()
 }
 
-/// The codecs to try for `path`, best first, with their names.
-fn codecs(path: &Path) -> &'static [([char; 4], &'static str)] {
+/// One way to write a file: FFmpeg's encoder and pixel format, its name
+/// for people, its options, the muxer's.
+struct Codec {
+    encoder: &'static str,
+    pix_fmt: &'static str,
+    name: &'static str,
+    options: &'static [(&'static str, &'static str)],
+    mux: &'static [(&'static str, &'static str)],
+}
+
+/// The fragmented mp4 of the module docs.
+const FRAGMENTED: &[(&str, &str)] = &[("movflags", "frag_keyframe+empty_moov+default_base_moof")];
+
+/// The codecs to try for `path`, best first.
+fn codecs(path: &Path) -> &'static [Codec] {
+    const H264: Codec = Codec {
+        encoder: "libx264",
+        pix_fmt: "yuv420p",
+        name: "H.264",
+        options: &[("crf", H264_CRF), ("preset", H264_PRESET)],
+        mux: FRAGMENTED,
+    };
+    const MP4V: Codec = Codec { encoder: "mpeg4", pix_fmt: "yuv420p", name: "MPEG-4 part 2", options: &[], mux: FRAGMENTED };
+    const XVID: Codec = Codec { encoder: "mpeg4", pix_fmt: "yuv420p", name: "MPEG-4 part 2", options: &[], mux: &[] };
+    const MJPG: Codec = Codec { encoder: "mjpeg", pix_fmt: "yuvj420p", name: "Motion JPEG", options: &[], mux: &[] };
     match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
-        Some("mp4") => &[(['a', 'v', 'c', '1'], "H.264"), (['m', 'p', '4', 'v'], "MPEG-4 part 2")],
-        Some("avi") => &[(['M', 'J', 'P', 'G'], "Motion JPEG")],
-        Some("mkv") => &[(['X', 'V', 'I', 'D'], "MPEG-4 part 2")],
+        Some("mp4") => &[H264, MP4V],
+        Some("avi") => &[MJPG],
+        Some("mkv") => &[XVID],
         _ => &[],
     }
 }
 
-/// A video being written, frame by frame (BGR frames of one size).
+/// A video being written, frame by frame (frames of one size).
 pub struct VideoFile {
     path: PathBuf,
-    writer: VideoWriter,
+    encoder: Encoder,
     codec: &'static str,
     fallback: Option<String>,
     frames: u64,
 }
 
 impl VideoFile {
-    /// Opens `path` for `width x height` colour frames at `fps`, with the
-    /// first of its extension's codecs that OpenCV can open
-    /// ([`VideoFile::fallback`] says when that was not the first).
+    /// Opens `path` for `width x height` frames at `fps`, with the first of
+    /// its extension's codecs that FFmpeg can open ([`VideoFile::fallback`]
+    /// says when that was not the first).
     ///
     /// # Errors
-    /// On an extension that is not a video's, or when OpenCV cannot open it.
+    /// On an extension that is not a video's, when FFmpeg's libraries are
+    /// missing, or when the file cannot be created.
     pub fn create(path: &Path, fps: f64, width: u32, height: u32) -> Result<Self> {
         let bad = |reason: String| Error::io(path, std::io::Error::other(reason));
         let choices = codecs(path);
         if choices.is_empty() {
             return Err(bad(format!("unknown video format (use {VIDEO_EXTENSIONS})")));
         }
-        let name = path.to_str().ok_or_else(|| bad("not a UTF-8 path".into()))?;
-        for (i, ([a, b, c, d], codec)) in choices.iter().enumerate() {
-            let code = VideoWriter::fourcc(*a, *b, *c, *d)?;
-            let writer = VideoWriter::new_with_backend(name, CAP_FFMPEG, code, fps, Size::new(width as i32, height as i32), true)?;
-            if writer.is_opened()? {
-                let fallback = (i > 0).then(|| {
-                    format!(
-                        "{}: OpenCV's FFmpeg back end cannot write {} here; writing {codec}, which browsers may not play",
-                        path.display(),
-                        choices[0].1
-                    )
-                });
-                return Ok(VideoFile { path: path.to_path_buf(), writer, codec, fallback, frames: 0 });
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(bad(format!("a video at {fps} frames/s")));
+        }
+        let gop = (fps * KEYFRAME_INTERVAL_S).round().max(1.0) as u32;
+        let mut refused = Vec::new();
+        for (i, codec) in choices.iter().enumerate() {
+            let pairs = |list: &[(&str, &str)]| list.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect::<Vec<_>>();
+            let mut codec_options = pairs(codec.options);
+            if codec.encoder != "libx264" {
+                codec_options.push(("flags".into(), "+qscale".into()));
+                codec_options.push(("global_quality".into(), (QSCALE * QP2LAMBDA).to_string()));
+            }
+            let options = EncodeOptions { codec: codec.encoder, pix_fmt: codec.pix_fmt, fps, gop, codec_options, mux_options: pairs(codec.mux) };
+            match Encoder::create(path, width, height, &options) {
+                Ok(encoder) => {
+                    let fallback = (i > 0).then(|| {
+                        format!(
+                            "{}: FFmpeg cannot write {} here ({}); writing {}, which browsers may not play",
+                            path.display(),
+                            choices[0].name,
+                            refused.join("; "),
+                            codec.name
+                        )
+                    });
+                    return Ok(VideoFile { path: path.to_path_buf(), encoder, codec: codec.name, fallback, frames: 0 });
+                }
+                Err(EncoderError::NoCodec(why)) => refused.push(why),
+                Err(EncoderError::Other(why)) => return Err(bad(why)),
             }
         }
-        Err(bad("OpenCV cannot open a video writer there (is the folder there and writable?)".into()))
+        Err(bad(format!("FFmpeg cannot encode this video: {}", refused.join("; "))))
     }
 
-    /// Appends one BGR frame.
+    /// Appends one BGR frame (8-bit, 3 channels; 1 channel is taken as grey).
     ///
     /// # Errors
-    /// When OpenCV fails.
+    /// When the frame is not 8-bit, or encoding or writing fails (a full
+    /// disk): the error names the file.
     pub fn write(&mut self, frame: &Mat) -> Result<()> {
-        self.writer.write(frame)?;
+        let bad = |reason: String| Error::io(&self.path, std::io::Error::other(reason));
+        if frame.depth() != opencv::core::CV_8U {
+            return Err(bad("frames to write are 8-bit".into()));
+        }
+        let channels = u32::try_from(frame.channels()).unwrap_or(0);
+        let owned;
+        let frame = if frame.is_continuous() {
+            frame
+        } else {
+            owned = frame.try_clone()?;
+            &owned
+        };
+        let stride = frame.cols().max(0) as usize * channels as usize;
+        self.encoder.write(frame.data_bytes()?, stride, channels).map_err(bad)?;
         self.frames += 1;
         Ok(())
     }
 
-    /// Closes the file and checks that it reads back with every frame
-    /// written (OpenCV does not report a failed write).
+    /// Appends one grey frame.
     ///
     /// # Errors
-    /// When OpenCV fails, or the file does not hold the frames written (a
-    /// full disk, a file-size limit): the error names the file.
-    pub fn finish(&mut self) -> Result<()> {
-        self.writer.release()?;
-        let bad = |reason: String| Error::io(&self.path, std::io::Error::other(reason));
-        let name = self.path.to_str().ok_or_else(|| bad("not a UTF-8 path".into()))?;
-        let cap = VideoCapture::from_file(name, CAP_FFMPEG)?;
-        if !cap.is_opened()? {
-            return Err(bad(format!(
-                "{} frames were written but the closed video cannot be opened (a full disk or a file-size limit?)",
-                self.frames
-            )));
-        }
-        let found = cap.get(CAP_PROP_FRAME_COUNT)?.max(0.0).round() as u64;
-        if found < self.frames {
-            return Err(bad(format!(
-                "the closed video holds {found} of the {} frames written (a full disk or a file-size limit?)",
-                self.frames
-            )));
-        }
+    /// As [`VideoFile::write`].
+    pub fn write_grey(&mut self, frame: &GrayImage) -> Result<()> {
+        let stride = frame.width() as usize;
+        self.encoder.write(frame.as_raw(), stride, 1).map_err(|e| Error::io(&self.path, std::io::Error::other(e)))?;
+        self.frames += 1;
         Ok(())
+    }
+
+    /// Writes the frames the encoder still holds and the end of the file,
+    /// and closes it.
+    ///
+    /// # Errors
+    /// When a write or the closing fails (a full disk, a file-size limit):
+    /// the error names the file and says how many frames were given.
+    pub fn finish(&mut self) -> Result<()> {
+        self.encoder.finish().map_err(|e| {
+            Error::io(&self.path, std::io::Error::other(format!("{e} ({} frames were written to it)", self.frames)))
+        })
     }
 
     /// The file.

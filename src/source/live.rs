@@ -1,7 +1,8 @@
-//! Live sources: a V4L2 device, a network stream that OpenCV's FFmpeg back
-//! end opens (`rtsp://`, `http(s)://`, `udp://`, `tcp://`, ...), or a
-//! GStreamer pipeline (`gst:` and a pipeline ending in `appsink`). Every one
-//! is read the same way (docs/design.md, "Live sources"):
+//! Live sources: a V4L2 device (FFmpeg's libavdevice), a network stream
+//! that FFmpeg opens (`rtsp://`, `http(s)://`, `udp://`, `tcp://`, ...), both
+//! decoded through [`super::av`], or a GStreamer pipeline (`gst:` and a
+//! pipeline ending in `appsink`, OpenCV's GStreamer back end). Every one is
+//! read the same way (docs/design.md, "Live sources"):
 //!
 //! - a reader thread takes every frame the source gives and keeps only the
 //!   newest; the frames it replaced before the pipeline took them are
@@ -11,7 +12,7 @@
 //!   when it was taken from the source (`capture_s`, the start of the
 //!   latency the reading loop measures);
 //! - a stream that ends or stalls (no frame within `--stall-timeout`; the
-//!   FFmpeg back end's read timeout) is reported and reopened with a
+//!   timeout FFmpeg's reads are given) is reported and reopened with a
 //!   back-off until `--reconnect`'s budget is spent; the first frame after
 //!   it says how long the gap was (`gap_before_s`);
 //! - the consumer's wait checks for SIGINT/SIGTERM, and dropping the source
@@ -20,21 +21,20 @@
 //! This module sits between the source's decoder and [`crate::read::run`]:
 //! [`super::Source::open`] hands it live inputs.
 
+use super::av::{self, Decoded, Decoder, OpenOptions, VideoInfo};
 use super::clock::{self, Timebase};
 use super::{to_grey, DeviceRequest, Frame};
 use crate::error::{Error, Result};
-use opencv::core::{Mat, Vector};
+use image::GrayImage;
+use opencv::core::Mat;
 use opencv::prelude::*;
-use opencv::videoio::{
-    self, VideoCapture, CAP_FFMPEG, CAP_GSTREAMER, CAP_PROP_FPS, CAP_PROP_FRAME_HEIGHT, CAP_PROP_FRAME_WIDTH, CAP_PROP_OPEN_TIMEOUT_MSEC,
-    CAP_PROP_POS_MSEC, CAP_PROP_READ_TIMEOUT_MSEC, CAP_V4L2,
-};
+use opencv::videoio::{self, VideoCapture, CAP_GSTREAMER};
 use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-/// URL schemes taken as network streams for OpenCV's FFmpeg back end.
+/// URL schemes taken as network streams for FFmpeg.
 pub const STREAM_SCHEMES: &[&str] = &["rtsp", "rtsps", "rtmp", "http", "https", "udp", "tcp", "rtp", "srt"];
 
 /// The prefix that marks a GStreamer pipeline.
@@ -53,7 +53,7 @@ pub const MAX_BACKOFF: Duration = Duration::from_secs(1);
 pub const DEFAULT_RECONNECT: Duration = Duration::from_secs(10);
 
 /// How long a stream may send nothing before it counts as stalled (the
-/// FFmpeg back end's open and read timeouts; the default of OpenCV's is 30 s).
+/// timeout of FFmpeg's opening and of each of its reads).
 pub const DEFAULT_STALL_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// How long dropping a live source waits for its reader to stop before
@@ -72,7 +72,7 @@ const STREAM_CLOCK_DRIFT_S: f64 = 2.0;
 pub enum LiveInput {
     /// A V4L2 device (`/dev/videoN`).
     Device(PathBuf),
-    /// A URL for OpenCV's FFmpeg back end.
+    /// A URL for FFmpeg.
     Stream(String),
     /// A GStreamer pipeline (without the `gst:` prefix), ending in `appsink`.
     Pipeline(String),
@@ -271,13 +271,68 @@ impl LiveCounts {
     }
 }
 
+/// An open source: FFmpeg's decoder, or OpenCV's GStreamer capture.
+enum Capture {
+    Av(Decoder),
+    Gst(VideoCapture, Mat),
+}
+
+/// One read of a capture.
+enum Read {
+    /// A frame (or why it did not decode) and its source timestamp (ms).
+    Frame(std::result::Result<GrayImage, String>, Option<f64>),
+    /// The source ended or was lost: why.
+    Ended(String),
+}
+
 /// An open capture and how to time its frames.
 struct Opened {
-    cap: VideoCapture,
-    /// The stream's timestamps may be used (the FFmpeg back end).
+    cap: Capture,
+    /// The stream's timestamps may be used (FFmpeg's streams).
     stream_clock: bool,
     /// The buffer timestamps of a V4L2 device.
     buffer_clock: bool,
+    /// The frame rate the source states.
+    fps: Option<f64>,
+}
+
+impl Opened {
+    fn read(&mut self, stall_timeout: Duration) -> Read {
+        let ended = || format!("the source ended or sent nothing for {:.1} s", stall_timeout.as_secs_f64());
+        match &mut self.cap {
+            Capture::Av(decoder) => match decoder.next_frame() {
+                Some(Decoded::Frame { image, time_s }) => Read::Frame(Ok(image), time_s.map(|t| t * 1000.0)),
+                Some(Decoded::Bad { reason, .. }) => Read::Frame(Err(reason), None),
+                Some(Decoded::Lost(why)) => Read::Ended(why),
+                None => Read::Ended(ended()),
+            },
+            Capture::Gst(cap, mat) => match cap.read(mat) {
+                Ok(true) if !mat.empty() => Read::Frame(to_grey(mat, &mut Mat::default()).map_err(|e| e.to_string()), None),
+                Ok(_) => Read::Ended(ended()),
+                Err(e) => Read::Ended(e.message.trim().to_string()),
+            },
+        }
+    }
+}
+
+/// FFmpeg's input options for a V4L2 device asked for `request`: a size
+/// only when both sides are given, the device's own buffer timestamps.
+pub fn device_options(request: &DeviceRequest) -> Vec<(String, String)> {
+    let mut out = vec![("timestamps".to_string(), "default".to_string())];
+    if let (Some(w), Some(h)) = (request.width, request.height) {
+        out.push(("video_size".into(), format!("{w}x{h}")));
+    }
+    if let Some(fps) = request.fps {
+        out.push(("framerate".into(), format!("{fps}")));
+    }
+    out
+}
+
+/// FFmpeg's input options for a network stream that may stay silent for
+/// `stall_timeout`: the protocols' own I/O timeout (µs), beside the
+/// decoder's watch on opening and each read.
+fn stream_options(stall_timeout: Duration) -> Vec<(String, String)> {
+    vec![("rw_timeout".into(), stall_timeout.as_micros().max(1).to_string())]
 }
 
 fn open_capture(input: &LiveInput, options: &LiveOptions) -> Result<(Opened, Vec<String>)> {
@@ -288,22 +343,19 @@ fn open_capture(input: &LiveInput, options: &LiveOptions) -> Result<(Opened, Vec
             if !path.exists() {
                 return Err(cannot("no such device"));
             }
-            let index: i32 = name.trim_start_matches("/dev/video").parse().map_err(|_| cannot("not a /dev/videoN device"))?;
-            let mut cap = VideoCapture::new(index, CAP_V4L2)?;
-            if !cap.is_opened()? {
-                return Err(cannot("the V4L2 device cannot be opened"));
-            }
-            let warnings = apply_request(&mut cap, &options.device)?.into_iter().map(|w| format!("{name}: {w}")).collect();
-            Ok((Opened { cap, stream_clock: false, buffer_clock: true }, warnings))
+            let open = OpenOptions { format: Some("video4linux2"), options: device_options(&options.device), low_delay: true, ..OpenOptions::default() };
+            let decoder = Decoder::open(&name, &open).map_err(|why| cannot(&format!("the V4L2 device cannot be opened: {why}")))?;
+            let warnings = apply_request(decoder.info(), &options.device).into_iter().map(|w| format!("{name}: {w}")).collect();
+            let fps = decoder.info().fps;
+            Ok((Opened { cap: Capture::Av(decoder), stream_clock: false, buffer_clock: true, fps }, warnings))
         }
         LiveInput::Stream(url) => {
-            let ms = i32::try_from(options.stall_timeout.as_millis()).unwrap_or(i32::MAX).max(1);
-            let params = Vector::<i32>::from_slice(&[CAP_PROP_OPEN_TIMEOUT_MSEC, ms, CAP_PROP_READ_TIMEOUT_MSEC, ms]);
-            let cap = VideoCapture::from_file_with_params(url, CAP_FFMPEG, &params)?;
-            if !cap.is_opened()? {
-                return Err(cannot("OpenCV's FFmpeg back end cannot open this stream (nothing there, refused, or timed out)"));
-            }
-            Ok((Opened { cap, stream_clock: true, buffer_clock: false }, Vec::new()))
+            let open =
+                OpenOptions { options: stream_options(options.stall_timeout), low_delay: true, timeout: Some(options.stall_timeout), ..OpenOptions::default() };
+            let decoder = Decoder::open(url, &open)
+                .map_err(|why| cannot(&format!("FFmpeg cannot open this stream (nothing there, refused, or timed out): {why}")))?;
+            let fps = decoder.info().fps;
+            Ok((Opened { cap: Capture::Av(decoder), stream_clock: true, buffer_clock: false, fps }, Vec::new()))
         }
         LiveInput::Pipeline(pipeline) => {
             if !videoio::has_backend(videoio::VideoCaptureAPIs::CAP_GSTREAMER)? {
@@ -315,39 +367,21 @@ fn open_capture(input: &LiveInput, options: &LiveOptions) -> Result<(Opened, Vec
             if !cap.is_opened()? {
                 return Err(cannot("GStreamer cannot start this pipeline (it must end in appsink; see the warnings above)"));
             }
-            Ok((Opened { cap, stream_clock: false, buffer_clock: false }, Vec::new()))
+            let fps = cap.get(opencv::videoio::CAP_PROP_FPS).ok().filter(|f| f.is_finite() && *f > 0.0);
+            Ok((Opened { cap: Capture::Gst(cap, Mat::default()), stream_clock: false, buffer_clock: false, fps }, Vec::new()))
         }
     }
 }
 
-/// Asks `cap` (a device) for the requested size and rate and says each
-/// value it did not take: what was asked and what it gives.
-///
-/// # Errors
-/// When OpenCV fails to set or get a property.
-pub fn apply_request(cap: &mut VideoCapture, request: &DeviceRequest) -> Result<Vec<String>> {
-    let mut refused = Vec::new();
-    for (prop, value, what) in [
-        (CAP_PROP_FRAME_WIDTH, request.width.map(f64::from), "width"),
-        (CAP_PROP_FRAME_HEIGHT, request.height.map(f64::from), "height"),
-        (CAP_PROP_FPS, request.fps, "frame rate"),
-    ] {
-        if let Some(v) = value {
-            if !cap.set(prop, v)? {
-                refused.push(what);
-            }
-        }
-    }
+/// Each value of `request` that the opened device (`given`: its stream's
+/// actual size and rate) did not take: what was asked and what it gives.
+pub fn apply_request(given: &VideoInfo, request: &DeviceRequest) -> Vec<String> {
     let given = DeviceRequest {
-        width: Some(cap.get(CAP_PROP_FRAME_WIDTH)?).filter(|w| *w > 0.0).map(|w| w.round() as u32),
-        height: Some(cap.get(CAP_PROP_FRAME_HEIGHT)?).filter(|h| *h > 0.0).map(|h| h.round() as u32),
-        fps: Some(cap.get(CAP_PROP_FPS)?).filter(|f| f.is_finite() && *f > 0.0),
+        width: Some(given.width).filter(|w| *w > 0),
+        height: Some(given.height).filter(|h| *h > 0),
+        fps: given.fps.filter(|f| f.is_finite() && *f > 0.0),
     };
-    let mut out = request_differences(request, &given);
-    if out.is_empty() && !refused.is_empty() {
-        out.push(format!("the device refused to set its {} (it gives what was asked all the same)", refused.join(" and ")));
-    }
-    Ok(out)
+    request_differences(request, &given)
 }
 
 /// How far a device's frame rate may be from the one asked for (a fraction):
@@ -425,22 +459,17 @@ struct Reader {
 impl Reader {
     /// Reads frames until the source is lost; returns why.
     fn read_connection(&mut self, mut opened: Opened) -> String {
-        let (mut mat, mut grey) = (Mat::default(), Mat::default());
         let mut timing = Timing { opened_ns: self.opened_ns, anchor: None, last_stream_ms: None };
         loop {
             if self.shared.stopping() {
                 return "stopped".into();
             }
-            let read = opened.cap.read(&mut mat);
+            let read = opened.read(self.options.stall_timeout);
             let (captured, mono_ns, wall_ns) = (Instant::now(), clock::monotonic_now_ns(), clock::wall_now_ns());
-            let image = match read {
-                Ok(true) if !mat.empty() => to_grey(&mat, &mut grey),
-                Ok(_) => {
-                    return format!("the source ended or sent nothing for {:.1} s", self.options.stall_timeout.as_secs_f64());
-                }
-                Err(e) => return e.message.trim().to_string(),
+            let (image, stamp_ms) = match read {
+                Read::Frame(image, stamp_ms) => (image, stamp_ms.filter(|_| opened.stream_clock || opened.buffer_clock)),
+                Read::Ended(why) => return why,
             };
-            let stamp_ms = (opened.stream_clock || opened.buffer_clock).then(|| opened.cap.get(CAP_PROP_POS_MSEC).ok()).flatten();
             let frame_ns = timing.frame_ns(&opened, stamp_ms, mono_ns, wall_ns);
             let seconds = |ns: u64| (ns as f64 - timing.opened_ns as f64) / 1e9;
             let capture_s = seconds(wall_ns);
@@ -591,7 +620,7 @@ impl LiveSource {
         let mut reader =
             Reader { input, options, shared: shared.clone(), opened_ns, started: Instant::now(), taken: 0, last_time_s: -1e-6, lost: None };
         let opened = reader.open_with_backoff(true).map_err(|why| Error::Source { input: name.clone(), reason: why })?;
-        let fps = opened.cap.get(CAP_PROP_FPS).ok().filter(|f| f.is_finite() && *f > 0.0).unwrap_or(fps);
+        let fps = opened.fps.unwrap_or(fps);
         let thread = std::thread::Builder::new()
             .name("live-reader".into())
             .spawn(move || reader.run(opened))
@@ -698,13 +727,20 @@ impl Drop for LiveSource {
     }
 }
 
-/// The video back ends of the OpenCV this program runs on: those that open
-/// streams and files by name, and those that open cameras.
+/// The inputs this build can open, by what opens them: streams and files
+/// (FFmpeg's libavformat when its libraries load, OpenCV's GStreamer back
+/// end for pipelines when this OpenCV has it), and cameras (FFmpeg's
+/// libavdevice for V4L2 when it loads).
 pub fn backends() -> (Vec<String>, Vec<String>) {
-    let names = |list: opencv::Result<Vector<videoio::VideoCaptureAPIs>>| -> Vec<String> {
-        list.map(|l| l.iter().filter_map(|b| videoio::get_backend_name(b).ok()).collect()).unwrap_or_default()
-    };
-    (names(videoio::get_stream_backends()), names(videoio::get_camera_backends()))
+    let mut streams = Vec::new();
+    if av::available().is_ok() {
+        streams.push("FFMPEG".to_string());
+    }
+    if videoio::has_backend(videoio::VideoCaptureAPIs::CAP_GSTREAMER).unwrap_or(false) {
+        streams.push("GSTREAMER".to_string());
+    }
+    let cameras = if av::devices_available().is_ok() { vec!["V4L2".to_string()] } else { Vec::new() };
+    (streams, cameras)
 }
 
 #[cfg(test)]

@@ -1,5 +1,5 @@
 //! Frame sources: an image file, a directory or glob of images (sorted
-//! naturally: `frame_2` before `frame_10`), a video file (OpenCV videoio),
+//! naturally: `frame_2` before `frame_10`), a video file (FFmpeg, [`av`]),
 //! an image sequence named by a printf pattern (`frame_%04d.png`, as ffmpeg
 //! and OpenCV write them), or a live source ([`live`]: a V4L2 device
 //! `/dev/videoN`, a network stream URL, a `gst:` pipeline). Frames come out
@@ -8,6 +8,7 @@
 //! an image's from its place in the list and `--fps`); a frame that cannot
 //! be decoded comes out as an error for that frame, and the source goes on.
 
+pub mod av;
 pub mod clock;
 pub mod created;
 pub mod live;
@@ -18,7 +19,6 @@ use image::GrayImage;
 use live::{LiveCounts, LiveInput, LiveOptions, LiveSource, LiveStamp};
 use opencv::core::Mat;
 use opencv::prelude::*;
-use opencv::videoio::{VideoCapture, CAP_FFMPEG, CAP_PROP_FPS, CAP_PROP_POS_MSEC};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
@@ -34,7 +34,7 @@ pub enum Input {
     Video(PathBuf),
     /// A V4L2 device.
     Device(PathBuf),
-    /// A network stream for OpenCV's FFmpeg back end (`rtsp://`, `http://`, ...).
+    /// A network stream for FFmpeg (`rtsp://`, `http://`, ...).
     Stream(String),
     /// A GStreamer pipeline (given as `gst:PIPELINE`; held without the prefix).
     Pipeline(String),
@@ -266,24 +266,19 @@ enum Kind {
     Live(LiveSource),
 }
 
-/// A video or a device with the clock of its frames.
+/// A video file with the clock of its frames.
 struct Capture {
-    cap: VideoCapture,
+    decoder: av::Decoder,
     name: String,
-    /// A device: timed by its buffer timestamps (or the wall clock) since it was opened.
-    live: Option<u64>,
     /// Made on the first frame (a video's interval from its first timestamps).
     clock: Option<FrameClock>,
     /// Frames read ahead to find the interval: image and timestamp (s).
     pending: VecDeque<(Result<GrayImage>, Option<f64>)>,
-    ended: bool,
 }
 
-/// The 8-bit grey image of a decoded frame. OpenCV 4.6's FFmpeg back end
-/// gives only BGR (its `CAP_PROP_CONVERT_RGB` is refused at open and
-/// ignored after: docs/performance.md, "Grey frames"), so a colour frame is
-/// converted once, straight into the returned image's own buffer: no
-/// intermediate grey `Mat` and no copy of it. A grey frame is copied once.
+/// The 8-bit grey image of a decoded image file's pixels (1, 3 or 4
+/// channels): a colour image is converted once, straight into the returned
+/// image's own buffer; a grey one is copied once.
 fn to_grey(mat: &Mat, _grey: &mut Mat) -> Result<GrayImage> {
     let (w, h) = (mat.cols(), mat.rows());
     let mut data = vec![0u8; w.max(0) as usize * h.max(0) as usize];
@@ -369,25 +364,20 @@ impl Source {
             Input::Images(files) => Kind::Images(files.clone().into_iter()),
             Input::Video(path) => {
                 let name = path.to_string_lossy().into_owned();
-                // FFmpeg only: GStreamer, tried next with CAP_ANY, would only
-                // add a screen of warnings to a file FFmpeg cannot open.
-                let cap = VideoCapture::from_file(&name, CAP_FFMPEG)?;
-                if !cap.is_opened()? {
-                    return Err(Error::InvalidParameter(format!("{name}: OpenCV cannot open this video")));
-                }
-                Kind::Capture(Capture { cap, name, live: None, clock: None, pending: VecDeque::new(), ended: false })
+                let decoder = av::Decoder::open(&name, &av::OpenOptions::default())
+                    .map_err(|reason| Error::Source { input: name.clone(), reason })?;
+                Kind::Capture(Capture { decoder, name, clock: None, pending: VecDeque::new() })
             }
             Input::Device(p) => return Source::live(LiveInput::Device(p.clone()), fps, live),
             Input::Stream(url) => return Source::live(LiveInput::Stream(url.clone()), fps, live),
             Input::Pipeline(p) => return Source::live(LiveInput::Pipeline(p.clone()), fps, live),
         };
         let fps = match &kind {
-            Kind::Capture(c) => c.cap.get(CAP_PROP_FPS).ok().filter(|f| *f > 0.0 && f.is_finite()).unwrap_or(fps),
+            Kind::Capture(c) => c.decoder.info().fps.unwrap_or(fps),
             Kind::Images(_) | Kind::Live(_) => fps,
         };
-        let timebase = match (&kind, input) {
-            (Kind::Capture(Capture { live: Some(opened), .. }), _) => Timebase::new(*opened, StartOrigin::Live),
-            (_, Input::Video(path)) => {
+        let timebase = match input {
+            Input::Video(path) => {
                 created::creation_time_ns(path).map_or_else(Timebase::default, |ns| Timebase::new(ns, StartOrigin::Container))
             }
             _ => Timebase::default(),
@@ -417,7 +407,7 @@ impl Source {
     pub fn len_hint(&self) -> Option<u64> {
         match &self.kind {
             Kind::Images(it) => Some(it.len() as u64),
-            Kind::Capture(c) => c.cap.get(opencv::videoio::CAP_PROP_FRAME_COUNT).ok().filter(|n| *n > 0.0).map(|n| n as u64),
+            Kind::Capture(c) => c.frame_count(),
             Kind::Live(_) => None,
         }
     }
@@ -446,52 +436,44 @@ impl Source {
 }
 
 impl Capture {
-    /// The next decoded frame and its timestamp (seconds; a device's since
-    /// it was opened); `None` at the end of the stream.
-    fn read(&mut self, mat: &mut Mat, grey: &mut Mat) -> Option<(Result<GrayImage>, Option<f64>)> {
-        if self.ended {
-            return None;
+    /// The number of frames the container states, else its length times
+    /// its rate (rounded).
+    fn frame_count(&self) -> Option<u64> {
+        let info = self.decoder.info();
+        info.frames.or_else(|| {
+            let n = (info.duration_s? * info.fps?).round();
+            (n >= 1.0 && n < 1e12).then_some(n as u64)
+        })
+    }
+
+    /// The next decoded frame and its timestamp (seconds from the stream's
+    /// start); `None` at the end of the stream. A packet that does not
+    /// decode is an error for its frame; a read that fails is an error
+    /// and the end.
+    fn read(&mut self) -> Option<(Result<GrayImage>, Option<f64>)> {
+        let start = self.decoder.info().start_s;
+        let from_start = |t: Option<f64>| t.map(|t| t - start);
+        let error = |reason: String| Error::Source { input: self.name.clone(), reason };
+        match self.decoder.next_frame()? {
+            av::Decoded::Frame { image, time_s } => Some((Ok(image), from_start(time_s))),
+            av::Decoded::Bad { reason, time_s } => Some((Err(error(reason)), from_start(time_s))),
+            av::Decoded::Lost(reason) => Some((Err(error(format!("{reason}; the rest of the file is not read"))), None)),
         }
-        let image = match self.cap.read(mat) {
-            Ok(true) if !mat.empty() => to_grey(mat, grey),
-            Ok(_) => {
-                self.ended = true;
-                return None;
-            }
-            Err(e) => Err(Error::Source { input: self.name.clone(), reason: e.to_string() }),
-        };
-        // After `read`, OpenCV's FFmpeg backend gives the timestamp of the
-        // frame just read (its V4L2 backend the driver's buffer timestamp).
-        let stamp = self.cap.get(CAP_PROP_POS_MSEC).ok().filter(|t| t.is_finite());
-        let time = match self.live {
-            None => stamp.map(|ms| ms / 1000.0),
-            Some(opened) => {
-                let (ns, _) = clock::live_frame_time(stamp.unwrap_or(0.0), clock::monotonic_now_ns(), clock::wall_now_ns());
-                Some((ns as f64 - opened as f64) / 1e9)
-            }
-        };
-        Some((image, time))
     }
 
     /// The next frame with its number and time.
-    fn next_frame(&mut self, fps: f64, mat: &mut Mat, grey: &mut Mat) -> Option<Frame> {
+    fn next_frame(&mut self, fps: f64) -> Option<Frame> {
         if self.clock.is_none() {
-            let clock = match self.live {
-                Some(_) => FrameClock::counting_from_first(1.0 / fps),
-                None => {
-                    while self.pending.len() < clock::INTERVAL_LOOKAHEAD {
-                        let Some(f) = self.read(mat, grey) else { break };
-                        self.pending.push_back(f);
-                    }
-                    let times: Vec<f64> = self.pending.iter().filter_map(|f| f.1).collect();
-                    FrameClock::new(clock::frame_interval(fps, &times))
-                }
-            };
-            self.clock = Some(clock);
+            while self.pending.len() < clock::INTERVAL_LOOKAHEAD {
+                let Some(f) = self.read() else { break };
+                self.pending.push_back(f);
+            }
+            let times: Vec<f64> = self.pending.iter().filter_map(|f| f.1).collect();
+            self.clock = Some(FrameClock::new(clock::frame_interval(fps, &times)));
         }
         let (image, time) = match self.pending.pop_front() {
             Some(f) => f,
-            None => self.read(mat, grey)?,
+            None => self.read()?,
         };
         let stamp = self.clock.as_mut()?.stamp(time);
         let image = image.map_err(|e| Error::Source { input: self.name.clone(), reason: format!("frame {}: {e}", stamp.index) });
@@ -511,7 +493,7 @@ impl Iterator for Source {
                 read_image_file(&path, &mut self.mat, &mut self.grey)
             }
             Kind::Capture(c) => {
-                let frame = c.next_frame(self.fps, &mut self.mat, &mut self.grey)?;
+                let frame = c.next_frame(self.fps)?;
                 self.index = frame.index + 1;
                 return Some(frame);
             }
@@ -524,7 +506,7 @@ impl Iterator for Source {
 
 /// A source read ahead on a thread of its own: the next frames are decoded
 /// while the caller processes this one, so on two cores a video is read at
-/// nearly the rate OpenCV decodes it. At most `depth` frames wait, so memory
+/// nearly the rate FFmpeg decodes it. At most `depth` frames wait, so memory
 /// stays flat; dropping it stops the thread.
 pub struct Prefetch {
     frames: Option<std::sync::mpsc::Receiver<Frame>>,

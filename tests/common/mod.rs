@@ -89,3 +89,37 @@ pub fn scaled_calibration(dir: &Path, width: u32, height: u32) -> PathBuf {
     codewheel::camera::Camera::centred(width, height, f, [-0.05, 0.01, 0.0, 0.0, 0.0]).save(&path).expect("write the calibration");
     path
 }
+
+/// Runs the ffmpeg command-line tool (`make deps` installs it) quietly with
+/// `args`; panics with its message when it fails.
+pub fn ffmpeg(args: &[&str]) {
+    let out = Command::new("ffmpeg").args(["-v", "error", "-y"]).args(args).output().expect("ffmpeg runs (make deps installs it)");
+    assert!(out.status.success(), "ffmpeg {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// ffprobe's answer for the first video stream of `video`: `entries` (e.g.
+/// `stream=width,height`) as comma-separated values, one line each.
+pub fn ffprobe(video: &Path, extra: &[&str], entries: &str) -> String {
+    let out = Command::new("ffprobe")
+        .args(["-v", "error", "-select_streams", "v:0"])
+        .args(extra)
+        .args(["-show_entries", entries, "-of", "csv=p=0"])
+        .arg(video)
+        .output()
+        .expect("ffprobe runs (make deps installs ffmpeg)");
+    assert!(out.status.success(), "ffprobe on {}: {}", video.display(), String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).trim().to_string()
+}
+
+/// The frames ffprobe decodes from `video`, reading it to the end.
+pub fn decoded_frames(video: &Path) -> u64 {
+    let n = ffprobe(video, &["-count_frames"], "stream=nb_read_frames");
+    n.lines().next().and_then(|l| l.trim().parse().ok()).unwrap_or_else(|| panic!("ffprobe counts no frames in {}: {n:?}", video.display()))
+}
+
+/// The width and height ffprobe finds in `video`.
+pub fn video_size(video: &Path) -> (u32, u32) {
+    let wh = ffprobe(video, &[], "stream=width,height");
+    let mut it = wh.split(',').map(|v| v.trim().parse::<u32>().unwrap_or(0));
+    (it.next().unwrap_or(0), it.next().unwrap_or(0))
+}
