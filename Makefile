@@ -9,6 +9,10 @@ APT_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-confi
 APT_PACKAGES += ffmpeg poppler-utils
 # tests/live.rs reads a GStreamer pipeline (appsink, rawvideoparse, videoconvert).
 APT_PACKAGES += gstreamer1.0-plugins-base
+# FFmpeg's headers for csrc/av_shim.c (videos are decoded and encoded with
+# FFmpeg's C API; the libraries themselves are loaded at run time and come
+# with the ffmpeg package).
+APT_PACKAGES += libavformat-dev libavcodec-dev libavutil-dev libswscale-dev libavdevice-dev
 TEST_APT_PACKAGES := chromium python3-pip
 CARGO ?= cargo
 
@@ -19,6 +23,7 @@ deps:
 	    || ! ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1 \
 	    || ! ls /usr/include/opencv4/opencv2/aruco.hpp >/dev/null 2>&1 \
 	    || ! pkg-config --exists apriltag 2>/dev/null \
+	    || ! pkg-config --exists libavformat libavcodec libavutil libswscale libavdevice 2>/dev/null \
 	    || ! command -v ffmpeg >/dev/null 2>&1 \
 	    || ! command -v pdftoppm >/dev/null 2>&1 \
 	    || ! ls /usr/lib/*/gstreamer-1.0/libgstapp.so >/dev/null 2>&1; then \

@@ -312,12 +312,13 @@ int cw_dec_next(cw_dec *d, cw_frame *f, char *err, size_t n) {
         av.av_packet_unref(d->pkt);
         if (r < 0 && r != AVERROR(EAGAIN)) {
             char what[64];
-            f->has_time = at >= 0;
+            /* With frame threads the error is an earlier packet's: its time is not known. */
+            f->has_time = at >= 0 && !(d->codec->active_thread_type & FF_THREAD_FRAME);
             f->time_s = at >= 0 ? at : 0.0;
-            if (at >= 0)
+            if (f->has_time)
                 snprintf(what, sizeof what, "the packet at %.3f s does not decode", at);
             else
-                snprintf(what, sizeof what, "a packet does not decode");
+                snprintf(what, sizeof what, "a frame does not decode");
             return fail(err, n, what, r);
         }
     }

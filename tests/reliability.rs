@@ -205,7 +205,9 @@ fn a_killed_simulate_leaves_an_mp4_that_plays_up_to_its_last_fragment() {
     let frames = decoded_frames(&video);
     assert!(frames <= written && frames + 90 >= written, "{frames} frames readable from the killed mp4, {written} written");
     let times = ffprobe(&video, &[], "frame=best_effort_timestamp_time");
-    assert_eq!(times.lines().count() as u64, frames, "every frame has its timestamp");
+    let times: Vec<f64> = times.lines().filter_map(|l| l.trim().trim_end_matches(',').parse().ok()).collect();
+    assert_eq!(times.len() as u64, frames, "every frame has its timestamp");
+    assert!(times.windows(2).all(|w| w[1] > w[0]), "{times:?}");
 }
 
 #[test]

@@ -109,18 +109,43 @@ fn a_damaged_mkv_keeps_each_frame_at_its_own_number_and_says_what_is_missing() {
 }
 
 #[test]
-fn a_stream_that_ends_before_its_stated_length_says_so() {
+fn a_damaged_mp4_says_which_frames_do_not_decode_and_reads_on() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.mp4");
     damaged(&root("fixtures/demo/demo.mp4"), &bad, 7);
     let (readings, err) = read(&bad, &dir.path().join("r.jsonl"), &[]);
+    // Every frame the container holds is a line at its own number.
+    assert_eq!(readings.iter().map(|r| r.frame).collect::<Vec<_>>(), (0..FRAMES).collect::<Vec<_>>(), "{err}");
+    let failed: Vec<&FrameReadings> = readings.iter().filter(|r| r.error.is_some()).collect();
+    assert!(!failed.is_empty() && failed.len() < FRAMES as usize / 2, "{} frames failed", failed.len());
+    for r in &failed {
+        let e = r.error.as_deref().unwrap_or_default();
+        assert!(e.contains("bad.mp4") && e.contains("does not decode"), "frame {}: {e}", r.frame);
+        assert!(err.contains(&format!("frame {} skipped", r.frame)), "{err}");
+    }
+    // The frames before the damage read as the truth's (the last of them
+    // may be partly damaged: the decoder conceals what it lost).
+    let before: Vec<FrameReadings> = readings.iter().take_while(|r| r.error.is_none()).cloned().collect();
+    let (read, correct) = score(&before);
+    assert!(before.len() > 10 && read == 2 * before.len() && correct + 2 >= read, "{correct} of {read} before the damage");
+}
+
+#[test]
+fn a_stream_that_ends_before_its_stated_length_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    // A Matroska file states its duration at its start: cut short, it holds fewer frames.
+    let (mkv, cut) = (dir.path().join("demo.mkv"), dir.path().join("cut.mkv"));
+    ffmpeg(&["-i", s(&root("fixtures/demo/demo.mp4")), "-c", "copy", s(&mkv)]);
+    let bytes = std::fs::read(&mkv).unwrap();
+    std::fs::write(&cut, &bytes[..bytes.len() * 7 / 10]).unwrap();
+    let (readings, err) = read(&cut, &dir.path().join("r.jsonl"), &[]);
     let n = readings.len();
-    assert!(n < FRAMES as usize, "{n}");
+    assert!(n < FRAMES as usize && n > 0, "{n}");
     assert!(err.contains(&format!("ended at frame {n} of the {FRAMES} its container states")), "{err}");
     // Not said of a whole file, nor of a run stopped by --max-frames.
     let (_, err) = read(&root("fixtures/demo/demo.mp4"), &dir.path().join("all.jsonl"), &[]);
     assert!(!err.contains("ended at frame") && !err.contains("missing"), "{err}");
-    let (_, err) = read(&bad, &dir.path().join("five.jsonl"), &["--max-frames", "5"]);
+    let (_, err) = read(&cut, &dir.path().join("five.jsonl"), &["--max-frames", "5"]);
     assert!(!err.contains("ended at frame"), "{err}");
 }
 

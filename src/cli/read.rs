@@ -410,22 +410,22 @@ fn live_summary(report: &LiveReport, summary: &codewheel::read::Summary) -> Vec<
     out
 }
 
-/// The `--help` text of INPUT: how each input is recognised, and the video
-/// back ends of the OpenCV this binary runs on.
+/// The `--help` text of INPUT: how each input is recognised, and what this
+/// build can open (FFmpeg's libraries are loaded to find out).
 fn input_help() -> String {
     let (streams, cameras) = codewheel::source::live::backends();
     format!(
         "What to read, recognised in this order:
-           /dev/videoN            a V4L2 device (OpenCV's V4L2 back end)
+           /dev/videoN            a V4L2 device (FFmpeg's libavdevice)
            gst:PIPELINE           a GStreamer pipeline ending in appsink (OpenCV's GStreamer back end),
                                   e.g. 'gst:videotestsrc ! videoconvert ! appsink'
-           SCHEME://...           a network stream for OpenCV's FFmpeg back end; schemes: {}
+           SCHEME://...           a network stream for FFmpeg; schemes: {}
            a printf pattern       frame_%04d.png
            a glob or directory    images, sorted naturally
            a file                 a video (FFmpeg) or an image, by its extension
          Devices, streams and pipelines are live: the newest frame is read, dropped frames are counted,
          a lost source is reopened (--reconnect). Without INPUT: the committed demo, scored against its truth.
-         This OpenCV opens streams and files with: {}; cameras with: {}.",
+         This build opens streams and files with: {}; cameras with: {}.",
         codewheel::source::live::STREAM_SCHEMES.join(", "),
         streams.join(", "),
         cameras.join(", ")

@@ -272,8 +272,9 @@ struct Capture {
     name: String,
     /// Made on the first frame (a video's interval from its first timestamps).
     clock: Option<FrameClock>,
-    /// Frames read ahead to find the interval: image and timestamp (s).
-    pending: VecDeque<(Result<GrayImage>, Option<f64>)>,
+    /// Frames read ahead to find the interval: image (or why it did not
+    /// decode) and timestamp (s).
+    pending: VecDeque<(std::result::Result<GrayImage, String>, Option<f64>)>,
 }
 
 /// The 8-bit grey image of a decoded image file's pixels (1, 3 or 4
@@ -450,14 +451,13 @@ impl Capture {
     /// start); `None` at the end of the stream. A packet that does not
     /// decode is an error for its frame; a read that fails is an error
     /// and the end.
-    fn read(&mut self) -> Option<(Result<GrayImage>, Option<f64>)> {
+    fn read(&mut self) -> Option<(std::result::Result<GrayImage, String>, Option<f64>)> {
         let start = self.decoder.info().start_s;
         let from_start = |t: Option<f64>| t.map(|t| t - start);
-        let error = |reason: String| Error::Source { input: self.name.clone(), reason };
         match self.decoder.next_frame()? {
             av::Decoded::Frame { image, time_s } => Some((Ok(image), from_start(time_s))),
-            av::Decoded::Bad { reason, time_s } => Some((Err(error(reason)), from_start(time_s))),
-            av::Decoded::Lost(reason) => Some((Err(error(format!("{reason}; the rest of the file is not read"))), None)),
+            av::Decoded::Bad { reason, time_s } => Some((Err(reason), from_start(time_s))),
+            av::Decoded::Lost(reason) => Some((Err(format!("{reason}; the rest of the file is not read")), None)),
         }
     }
 
