@@ -99,14 +99,15 @@ fn grey_frames_are_ffmpegs_grey_output() {
 fn the_demos_grey_frames_are_nearer_the_frames_it_was_made_from_than_bgr_then_grey() {
     // The demo's frames as the simulator drew them (fixtures/demo/README.md).
     let dir = tempfile::tempdir().unwrap();
-    let o = simulate_demo(&["--frames", "60", "--fps", "30", "--seed", "1", "--noise", "0.3", "--awgn-max", "0"]
-        .into_iter()
-        .chain(["--scene", "trajectory", "--speed", "0.15", "--motion-blur", "0.2", "--out", s(dir.path())])
-        .collect::<Vec<_>>());
+    let o = simulate_demo(
+        &["--frames", "60", "--fps", "30", "--seed", "1", "--noise", "0.3", "--awgn-max", "0"]
+            .into_iter()
+            .chain(["--scene", "trajectory", "--speed", "0.15", "--motion-blur", "0.2", "--out", s(dir.path())])
+            .collect::<Vec<_>>(),
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let drawn: Vec<u8> = (0..60)
-        .flat_map(|i| image::open(dir.path().join(format!("frame_{i:06}.png"))).unwrap().into_luma8().into_raw())
-        .collect();
+    let drawn: Vec<u8> =
+        (0..60).flat_map(|i| image::open(dir.path().join(format!("frame_{i:06}.png"))).unwrap().into_luma8().into_raw()).collect();
     let demo = root("fixtures/demo/demo.mp4");
     let ours: Vec<u8> = decode(&demo).into_iter().flat_map(|f| f.0).collect();
     let (new, _) = difference(&ours, &drawn);
@@ -121,8 +122,10 @@ fn b_frame_timestamps_are_ffprobes_to_the_last_frame() {
     let video = clip(dir.path(), "b.mp4", &["-bf", "3", "-pix_fmt", "yuv420p"]);
     let b_frames = ffprobe(&video, &[], "stream=has_b_frames");
     assert!(b_frames.trim().parse::<u32>().unwrap_or(0) > 0, "the clip has B-frames: {b_frames}");
-    let want: Vec<f64> =
-        ffprobe(&video, &[], "frame=best_effort_timestamp_time").lines().filter_map(|l| l.trim().trim_end_matches(',').parse().ok()).collect();
+    let want: Vec<f64> = ffprobe(&video, &[], "frame=best_effort_timestamp_time")
+        .lines()
+        .filter_map(|l| l.trim().trim_end_matches(',').parse().ok())
+        .collect();
     let got: Vec<f64> = decode(&video).iter().map(|f| f.1.expect("every frame has a timestamp")).collect();
     assert_eq!(got.len(), want.len());
     assert_eq!(want.len(), 25);

@@ -117,7 +117,8 @@ impl VideoFile {
                 codec_options.push(("flags".into(), "+qscale".into()));
                 codec_options.push(("global_quality".into(), (QSCALE * QP2LAMBDA).to_string()));
             }
-            let options = EncodeOptions { codec: codec.encoder, pix_fmt: codec.pix_fmt, fps, gop, codec_options, mux_options: pairs(codec.mux) };
+            let options =
+                EncodeOptions { codec: codec.encoder, pix_fmt: codec.pix_fmt, fps, gop, codec_options, mux_options: pairs(codec.mux) };
             match Encoder::create(path, width, height, &options) {
                 Ok(encoder) => {
                     let fallback = (i > 0).then(|| {
@@ -180,9 +181,9 @@ impl VideoFile {
     /// When a write or the closing fails (a full disk, a file-size limit):
     /// the error names the file and says how many frames were given.
     pub fn finish(&mut self) -> Result<()> {
-        self.encoder.finish().map_err(|e| {
-            Error::io(&self.path, std::io::Error::other(format!("{e} ({} frames were written to it)", self.frames)))
-        })
+        self.encoder
+            .finish()
+            .map_err(|e| Error::io(&self.path, std::io::Error::other(format!("{e} ({} frames were written to it)", self.frames))))
     }
 
     /// The file.

@@ -304,16 +304,8 @@ impl Decoder {
         let timeout_us = options.timeout.map_or(0, |t| i64::try_from(t.as_micros()).unwrap_or(i64::MAX).max(1));
         let threads = c_int::try_from(options.threads).unwrap_or(0);
         let mut raw = std::ptr::null_mut();
-        let mut info = ffi::Info {
-            width: 0,
-            height: 0,
-            fps_avg: 0.0,
-            fps_r: 0.0,
-            frames: 0,
-            duration_s: 0.0,
-            start_s: 0.0,
-            codec: std::ptr::null(),
-        };
+        let mut info =
+            ffi::Info { width: 0, height: 0, fps_avg: 0.0, fps_r: 0.0, frames: 0, duration_s: 0.0, start_s: 0.0, codec: std::ptr::null() };
         let mut err = Message::new();
         // SAFETY: every pointer is valid for the call; `list` ends in NULL.
         let r = unsafe {
@@ -468,7 +460,8 @@ impl Encoder {
         let pix_fmt = c_string(options.pix_fmt, "the pixel format").map_err(other)?;
         let (_keep_c, codec_list) = key_values(&options.codec_options).map_err(other)?;
         let (_keep_m, mux_list) = key_values(&options.mux_options).map_err(other)?;
-        let (w, h) = (c_int::try_from(width).map_err(|_| other("too wide".into()))?, c_int::try_from(height).map_err(|_| other("too tall".into()))?);
+        let (w, h) =
+            (c_int::try_from(width).map_err(|_| other("too wide".into()))?, c_int::try_from(height).map_err(|_| other("too tall".into()))?);
         let (num, den) = fraction(options.fps);
         let mut raw = std::ptr::null_mut();
         let mut err = Message::new();

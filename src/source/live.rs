@@ -343,15 +343,24 @@ fn open_capture(input: &LiveInput, options: &LiveOptions) -> Result<(Opened, Vec
             if !path.exists() {
                 return Err(cannot("no such device"));
             }
-            let open = OpenOptions { format: Some("video4linux2"), options: device_options(&options.device), low_delay: true, ..OpenOptions::default() };
+            let open = OpenOptions {
+                format: Some("video4linux2"),
+                options: device_options(&options.device),
+                low_delay: true,
+                ..OpenOptions::default()
+            };
             let decoder = Decoder::open(&name, &open).map_err(|why| cannot(&format!("the V4L2 device cannot be opened: {why}")))?;
             let warnings = apply_request(decoder.info(), &options.device).into_iter().map(|w| format!("{name}: {w}")).collect();
             let fps = decoder.info().fps;
             Ok((Opened { cap: Capture::Av(decoder), stream_clock: false, buffer_clock: true, fps }, warnings))
         }
         LiveInput::Stream(url) => {
-            let open =
-                OpenOptions { options: stream_options(options.stall_timeout), low_delay: true, timeout: Some(options.stall_timeout), ..OpenOptions::default() };
+            let open = OpenOptions {
+                options: stream_options(options.stall_timeout),
+                low_delay: true,
+                timeout: Some(options.stall_timeout),
+                ..OpenOptions::default()
+            };
             let decoder = Decoder::open(url, &open)
                 .map_err(|why| cannot(&format!("FFmpeg cannot open this stream (nothing there, refused, or timed out): {why}")))?;
             let fps = decoder.info().fps;
