@@ -549,9 +549,9 @@ mod tests {
         assert_eq!(LIMITED_TO_FULL[16], 0);
         assert_eq!(LIMITED_TO_FULL[235], 255);
         assert_eq!(LIMITED_TO_FULL[255], 255);
-        for y in 16..=235usize {
+        for (y, &full) in LIMITED_TO_FULL.iter().enumerate().take(236).skip(16) {
             let exact = (y as f64 - 16.0) * 255.0 / 219.0;
-            assert!((f64::from(LIMITED_TO_FULL[y]) - exact).abs() <= 0.5 + 1e-9, "{y}");
+            assert!((f64::from(full) - exact).abs() <= 0.5 + 1e-9, "{y}");
         }
     }
 

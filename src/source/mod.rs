@@ -443,7 +443,7 @@ impl Capture {
         let info = self.decoder.info();
         info.frames.or_else(|| {
             let n = (info.duration_s? * info.fps?).round();
-            (n >= 1.0 && n < 1e12).then_some(n as u64)
+            (1.0..1e12).contains(&n).then_some(n as u64)
         })
     }
 
