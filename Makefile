@@ -7,8 +7,10 @@ APT_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-confi
 # The tests make variable-frame-rate and damaged videos with ffmpeg, and
 # draw printed PDFs with poppler's pdftoppm.
 APT_PACKAGES += ffmpeg poppler-utils
-# tests/live.rs reads a GStreamer pipeline (appsink, rawvideoparse, videoconvert).
-APT_PACKAGES += gstreamer1.0-plugins-base
+# The GStreamer reader (csrc/gst_shim.c) is compiled against GStreamer's
+# headers and loads its libraries at run time; tests/live.rs and tests/gst.rs
+# read pipelines (appsink, rawvideoparse, videoconvert, videotestsrc).
+APT_PACKAGES += libgstreamer1.0-dev libgstreamer-plugins-base1.0-dev gstreamer1.0-plugins-base
 TEST_APT_PACKAGES := chromium python3-pip
 CARGO ?= cargo
 
@@ -21,7 +23,8 @@ deps:
 	    || ! pkg-config --exists apriltag 2>/dev/null \
 	    || ! command -v ffmpeg >/dev/null 2>&1 \
 	    || ! command -v pdftoppm >/dev/null 2>&1 \
-	    || ! ls /usr/lib/*/gstreamer-1.0/libgstapp.so >/dev/null 2>&1; then \
+	    || ! ls /usr/lib/*/gstreamer-1.0/libgstapp.so >/dev/null 2>&1 \
+	    || ! pkg-config --exists gstreamer-1.0 gstreamer-app-1.0 gstreamer-video-1.0 2>/dev/null; then \
 	  echo "installing system packages: $(APT_PACKAGES)"; \
 	  SUDO=$$(command -v sudo >/dev/null 2>&1 && [ "$$(id -u)" != 0 ] && echo sudo); \
 	  $$SUDO apt-get update -qq && \

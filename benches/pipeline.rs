@@ -98,8 +98,9 @@ fn detection(c: &mut Criterion) {
     let dir = root("fixtures/apriltag-photos");
     let mut photos = Vec::new();
     for name in ["33369213973_9d9bb4cc96_c.jpg", "34085369442_304b6bafd9_c.jpg", "34139872896_defdb2f8d9_c.jpg"] {
-        let img = opencv::imgcodecs::imread(dir.join(name), opencv::imgcodecs::IMREAD_GRAYSCALE).unwrap();
-        photos.push((img.data_bytes().unwrap().to_vec(), img.cols() as u32, img.rows() as u32));
+        let img = codewheel::source::still::read_grey(&dir.join(name)).unwrap();
+        let (w, h) = img.dimensions();
+        photos.push((img.into_raw(), w, h));
     }
     // Each iteration detects all three photos: divide by 3 for a photo.
     let mut group = c.benchmark_group("detect the 3 peer photos (47 tags)");

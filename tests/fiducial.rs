@@ -92,10 +92,9 @@ fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<(usize, usize, f6
     photos
         .iter()
         .map(|photo| {
-            let img = opencv::imgcodecs::imread(photo.to_str().unwrap(), opencv::imgcodecs::IMREAD_GRAYSCALE).unwrap();
-            use opencv::prelude::*;
-            let (w, h) = (img.cols() as u32, img.rows() as u32);
-            let found = det.detect(img.data_bytes().unwrap(), w, h).unwrap();
+            let img = codewheel::source::still::read_grey(photo).unwrap();
+            let (w, h) = img.dimensions();
+            let found = det.detect(img.as_raw(), w, h).unwrap();
             let truth = peer_truth(&photo.with_extension("txt"));
             let mut errors = Vec::new();
             for (id, corners) in &truth {

@@ -17,7 +17,6 @@ use codewheel::rig::Rig;
 use codewheel::sim::scene::{camera_pose, random_frame, trajectory};
 use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator};
 use nalgebra::{UnitQuaternion, Vector3};
-use opencv::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::PathBuf;
@@ -73,11 +72,11 @@ fn apriltags_estimator_and_ours_agree_on_apriltags_photos() {
     let mut det = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig::default()).unwrap();
     let (mut compared, mut agree) = (0, 0);
     for photo in &photos {
-        let img = opencv::imgcodecs::imread(photo.to_str().unwrap(), opencv::imgcodecs::IMREAD_GRAYSCALE).unwrap();
-        let (w, h) = (img.cols() as u32, img.rows() as u32);
+        let img = codewheel::source::still::read_grey(photo).unwrap();
+        let (w, h) = img.dimensions();
         // The photos' calibration is unknown: a pinhole of about 60 degrees across.
         let camera = Camera::centred(w, h, f64::from(w), [0.0; 5]);
-        for d in det.detect(img.data_bytes().unwrap(), w, h).unwrap() {
+        for d in det.detect(img.as_raw(), w, h).unwrap() {
             let (Ok(theirs), Ok(ours)) = (apriltag_tag_pose(&camera, &d.corners, 0.1), tag_pose(&camera, &d.corners, 0.1)) else {
                 continue;
             };

@@ -51,6 +51,18 @@ impl<'a> Cdr<'a> {
     }
 }
 
+/// An image file's pixels as ffmpeg decodes them: RGB, 8 bits, rows packed.
+fn ffmpeg_rgb(path: &std::path::Path) -> Vec<u8> {
+    let o = std::process::Command::new("ffmpeg")
+        .args(["-hide_banner", "-loglevel", "error", "-i"])
+        .arg(path)
+        .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "ffmpeg cannot decode {}: {}", path.display(), String::from_utf8_lossy(&o.stderr));
+    o.stdout
+}
+
 #[test]
 fn mcap_recording_reads_back() {
     let dir = tempfile::tempdir().unwrap();
@@ -81,6 +93,7 @@ fn mcap_recording_reads_back() {
     let mut counts: BTreeMap<String, usize> = BTreeMap::new();
     let mut last_time = 0;
     let mut joints = Vec::new();
+    let mut first_jpeg = None;
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         assert!(m.log_time >= last_time, "messages in time order");
@@ -108,6 +121,7 @@ fn mcap_recording_reads_back() {
                 let n = c.u32() as usize;
                 assert_eq!(&m.data[c.at..c.at + 2], &[0xFF, 0xD8], "a JPEG");
                 assert_eq!(c.at + n, m.data.len());
+                first_jpeg.get_or_insert_with(|| m.data[c.at..].to_vec());
             }
             "/codewheel/readings" => {
                 let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
@@ -119,6 +133,14 @@ fn mcap_recording_reads_back() {
     for topic in ["/codewheel/joint_states", "/codewheel/tags/m3-1", "/codewheel/image_annotated", "/codewheel/readings"] {
         assert_eq!(counts.get(topic), Some(&60), "{topic}: {counts:?}");
     }
+    // An outside reader (ffmpeg) decodes the first image, and it is the
+    // first annotated PNG up to JPEG's losses.
+    let jpeg = dir.path().join("first.jpg");
+    std::fs::write(&jpeg, first_jpeg.expect("an image")).unwrap();
+    let (from_jpeg, from_png) = (ffmpeg_rgb(&jpeg), ffmpeg_rgb(&ann.join("frame_000000.png")));
+    assert_eq!((from_jpeg.len(), from_png.len()), (640 * 480 * 3, 640 * 480 * 3));
+    let mean = from_jpeg.iter().zip(&from_png).map(|(a, b)| f64::from(a.abs_diff(*b))).sum::<f64>() / from_png.len() as f64;
+    assert!(mean < 3.0, "the JPEG is {mean:.2} levels off the PNG on average");
     // JointState positions are the readings' angles, unwrapped.
     let mut prev: Option<Vec<f64>> = None;
     for (frame, (names, pos, vel)) in readings.iter().zip(&joints) {

@@ -91,16 +91,15 @@ fn a_csv_write_error_names_the_file() {
 fn a_truncated_jpeg_is_an_error_frame_and_16_bit_pngs_read() {
     let dir = tempfile::tempdir().unwrap();
     let frames = frames(dir.path());
-    // The same frames as JPEG (OpenCV's encoder), one cut short, and as 16-bit PNG.
+    // The same frames as JPEG, one cut short, and as 16-bit PNG.
     let (jpegs, deep) = (dir.path().join("jpeg"), dir.path().join("deep"));
     std::fs::create_dir_all(&jpegs).unwrap();
     std::fs::create_dir_all(&deep).unwrap();
     for (i, png) in pngs(&frames).iter().enumerate() {
         let img = image::open(png).unwrap().to_luma8();
-        let mat = opencv::imgcodecs::imread(s(png), opencv::imgcodecs::IMREAD_GRAYSCALE).unwrap();
         let jpg = jpegs.join(format!("f{i}.jpg"));
-        let params = opencv::core::Vector::<i32>::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, 95]);
-        assert!(opencv::imgcodecs::imwrite(s(&jpg), &mat, &params).unwrap());
+        let jpeg = codewheel::source::still::encode_jpeg(img.as_raw(), img.width(), img.height(), 1, 95).unwrap();
+        std::fs::write(&jpg, jpeg).unwrap();
         let wide = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(img.width(), img.height(), |x, y| {
             image::Luma([u16::from(img.get_pixel(x, y)[0]) * 257])
         });

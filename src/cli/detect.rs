@@ -6,7 +6,6 @@ use clap::Args;
 use codewheel::camera::Camera;
 use codewheel::fiducial::{ApriltagConfig, DetectorKind, MinContrast, TagDetector};
 use codewheel::pipeline::detect_with_pose;
-use opencv::prelude::*;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -65,11 +64,7 @@ pub fn run(a: DetectArgs) -> Result<()> {
     for path in &a.images {
         let name = path.to_string_lossy();
         let result = (|| -> Result<()> {
-            let mat = opencv::imgcodecs::imread(path, opencv::imgcodecs::IMREAD_GRAYSCALE)?;
-            if mat.empty() {
-                bail!("{name}: not an image OpenCV can decode");
-            }
-            let img = image::GrayImage::from_raw(mat.cols() as u32, mat.rows() as u32, mat.data_bytes()?.to_vec()).context("image size")?;
+            let img = codewheel::source::still::read_grey(path)?;
             if let Some(c) = &camera {
                 if (img.width(), img.height()) != (c.width, c.height) {
                     bail!("{name} is {}x{}, the calibration is {}x{}", img.width(), img.height(), c.width, c.height);

@@ -8,7 +8,9 @@ use crate::fiducial::tag_corner_points;
 use crate::geometry::CameraFromTag;
 use crate::pipeline::Pipeline;
 use nalgebra::Point3;
+use image::ImageEncoder;
 use opencv::core::{Mat, Point, Scalar};
+use opencv::prelude::*;
 use std::path::{Path, PathBuf};
 
 /// `image` (grey) drawn in colour with its readings: each tag's outline and
@@ -148,6 +150,41 @@ pub fn label_boxes(outline: &[(f64, f64)], sizes: &[(i32, i32)], image: (i32, i3
         .collect()
 }
 
+/// An annotated frame (8-bit BGR, as [`draw`] makes it, or grey) as RGB
+/// pixels: the layout the PNG and JPEG encoders take.
+///
+/// # Errors
+/// For another pixel type, or when OpenCV cannot give the pixels.
+pub fn rgb_pixels(mat: &Mat) -> Result<image::RgbImage> {
+    let (w, h) = (mat.cols().max(0) as u32, mat.rows().max(0) as u32);
+    let owned;
+    let mat = if mat.is_continuous() {
+        mat
+    } else {
+        owned = mat.try_clone()?;
+        &owned
+    };
+    let bytes = mat.data_bytes()?;
+    let rgb: Vec<u8> = match mat.typ() {
+        opencv::core::CV_8UC3 => bytes.chunks_exact(3).flat_map(|p| [p[2], p[1], p[0]]).collect(),
+        opencv::core::CV_8UC1 => bytes.iter().flat_map(|&v| [v, v, v]).collect(),
+        t => return Err(Error::InvalidParameter(format!("an annotated frame of OpenCV type {t}: only 8-bit BGR or grey is encoded"))),
+    };
+    image::RgbImage::from_raw(w, h, rgb).ok_or_else(|| Error::InvalidParameter(format!("a {w}x{h} frame without its pixels")))
+}
+
+/// Writes an annotated frame as a PNG at `path`: encoded in memory, then
+/// written whole, so a full disk or a folder gone is reported, not left as
+/// a short file.
+fn write_png(path: &Path, img: &Mat) -> Result<()> {
+    let rgb = rgb_pixels(img)?;
+    let mut png = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut png)
+        .write_image(rgb.as_raw(), rgb.width(), rgb.height(), image::ExtendedColorType::Rgb8)
+        .map_err(|error| Error::Image { path: path.into(), error })?;
+    std::fs::write(path, &png).map_err(|e| Error::io(path, e))
+}
+
 /// Where annotated frames go.
 pub struct AnnotatedOutput {
     video: Option<VideoFile>,
@@ -193,16 +230,7 @@ impl Sink for AnnotatedOutput {
             v.write(img)?;
         } else if let Some(dir) = &self.dir {
             let path = dir.join(format!("frame_{:06}.png", frame.readings.frame));
-            let written = opencv::imgcodecs::imwrite(&path, img, &opencv::core::Vector::new())
-                .map_err(|e| Error::io(&path, std::io::Error::other(format!("OpenCV could not write the PNG: {e}"))))?;
-            // imwrite's `true` is not proof: a short write can go unreported.
-            let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
-            if !written || size == 0 {
-                return Err(Error::io(
-                    &path,
-                    std::io::Error::other("OpenCV could not write the PNG (is the folder writable, the disk full?)"),
-                ));
-            }
+            write_png(&path, img)?;
         }
         self.frames += 1;
         Ok(())

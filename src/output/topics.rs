@@ -20,7 +20,7 @@ use std::collections::BTreeMap;
 pub const CAMERA_FRAME: &str = "camera";
 
 /// JPEG quality of the annotated images.
-pub const JPEG_QUALITY: i32 = 85;
+pub const JPEG_QUALITY: u8 = 85;
 
 /// What carries over from frame to frame: each wheel's unwrapping (for the
 /// joint positions and rates), the last log time, and the wall-clock time
@@ -84,15 +84,13 @@ pub fn tag_pose(robot: &RobotReading, stamp: Time) -> Vec<u8> {
     ros::pose_stamped(stamp, CAMERA_FRAME, robot.tvec, [q.i, q.j, q.k, q.w])
 }
 
-/// An annotated frame (BGR) as JPEG.
+/// An annotated frame (BGR) as a baseline JPEG at [`JPEG_QUALITY`].
 ///
 /// # Errors
-/// When OpenCV cannot encode it.
+/// When the frame is not 8-bit BGR or grey, or cannot be encoded.
 pub fn jpeg(annotated: &opencv::core::Mat) -> Result<Vec<u8>> {
-    let mut buf = opencv::core::Vector::<u8>::new();
-    let params = opencv::core::Vector::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, JPEG_QUALITY]);
-    opencv::imgcodecs::imencode(".jpg", annotated, &mut buf, &params)?;
-    Ok(buf.as_slice().to_vec())
+    let rgb = super::annotate::rgb_pixels(annotated)?;
+    crate::source::still::encode_jpeg(rgb.as_raw(), rgb.width(), rgb.height(), 3, JPEG_QUALITY)
 }
 
 /// A JPEG as `sensor_msgs/msg/CompressedImage` in [`CAMERA_FRAME`].

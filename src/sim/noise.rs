@@ -4,10 +4,10 @@
 //! is its documented maximum times `C` (the paper scales all its sources
 //! together the same way, Fig. 6). Pose noise lives in [`super::Simulator`].
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::geometry::CameraFromTag;
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
-use opencv::core::{Mat, Size, Vector, BORDER_REPLICATE, CV_32F};
+use opencv::core::{Mat, Size, BORDER_REPLICATE, CV_32F};
 use opencv::prelude::*;
 use rand::Rng;
 
@@ -93,7 +93,8 @@ pub fn perturb_pose(pose: &CameraFromTag, noise: &NoiseConfig, rng: &mut impl Rn
 /// quantises it to 8 bits.
 ///
 /// # Errors
-/// When an OpenCV call (blur, JPEG) fails.
+/// When OpenCV's blur or the JPEG round trip (the `image` crate's
+/// encoder and decoder) fails.
 pub fn apply(clean: &[f32], width: u32, height: u32, noise: &NoiseConfig, rng: &mut impl Rng) -> Result<Vec<u8>> {
     let c = noise.coefficient.max(0.0);
     let (w, h) = (width as usize, height as usize);
@@ -129,13 +130,67 @@ pub fn apply(clean: &[f32], width: u32, height: u32, noise: &NoiseConfig, rng: &
         })
         .collect();
     if let Some(q) = noise.jpeg_quality {
-        let quality = (100.0 - (100.0 - f64::from(q)) * c).round().clamp(1.0, 100.0) as i32;
-        let src = Mat::new_rows_cols_with_data(height as i32, width as i32, &out)?.try_clone()?;
-        let mut buf = Vector::<u8>::new();
-        let params = Vector::<i32>::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, quality]);
-        opencv::imgcodecs::imencode(".jpg", &src, &mut buf, &params)?;
-        let dec = opencv::imgcodecs::imdecode(&buf, opencv::imgcodecs::IMREAD_GRAYSCALE)?;
-        out.copy_from_slice(dec.data_typed::<u8>()?);
+        let quality = (100.0 - (100.0 - f64::from(q)) * c).round().clamp(1.0, 100.0) as u8;
+        let jpeg = crate::source::still::encode_jpeg(&out, width, height, 1, quality)?;
+        let dec = crate::source::still::decode_grey(&jpeg)
+            .map_err(|e| Error::InvalidParameter(format!("the simulated JPEG at quality {quality}: {e}")))?;
+        out = dec.into_raw();
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    /// A 64 x 48 picture with hard edges (a checkerboard of 8-pixel squares,
+    /// offset so that edges fall inside JPEG's 8 x 8 blocks) over a ramp.
+    fn picture() -> Vec<f32> {
+        (0..64 * 48)
+            .map(|i| {
+                let (x, y) = (i % 64, i / 64);
+                let square = ((x + 3) / 8 + (y + 5) / 8) % 2 == 0;
+                0.1 + 0.6 * f32::from(u8::from(square)) + 0.2 * x as f32 / 64.0
+            })
+            .collect()
+    }
+
+    fn jpeg_only(quality: Option<u8>) -> NoiseConfig {
+        NoiseConfig { blur_px: 0.0, awgn: 0.0, range_loss: 0.0, pose_m: 0.0, pose_rad: 0.0, jpeg_quality: quality, ..NoiseConfig::paper(1.0) }
+    }
+
+    fn mean_abs_diff(a: &[u8], b: &[u8]) -> f64 {
+        a.iter().zip(b).map(|(x, y)| f64::from(x.abs_diff(*y))).sum::<f64>() / a.len() as f64
+    }
+
+    #[test]
+    fn jpeg_noise_adds_artefacts_that_grow_as_the_quality_falls() {
+        let clean = picture();
+        let apply_q = |q| apply(&clean, 64, 48, &jpeg_only(q), &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+        let plain = apply_q(None);
+        let (fine, coarse) = (apply_q(Some(90)), apply_q(Some(10)));
+        let (e_fine, e_coarse) = (mean_abs_diff(&plain, &fine), mean_abs_diff(&plain, &coarse));
+        assert!(e_fine > 0.0, "quality 90 changed nothing");
+        assert!(e_coarse > 2.0 * e_fine, "quality 10 off by {e_coarse:.2} levels, 90 by {e_fine:.2}");
+        // Ringing: at quality 10 the flat squares are no longer flat.
+        let distinct = |img: &[u8]| img.iter().collect::<std::collections::BTreeSet<_>>().len();
+        assert!(distinct(&coarse) > distinct(&plain));
+        // Deterministic, like the rest of the simulator.
+        assert_eq!(coarse, apply_q(Some(10)));
+    }
+
+    #[test]
+    fn jpeg_quality_scales_with_the_coefficient() {
+        // At C = 0 the quality is 100 (nearly lossless); at C = 1 it is the one set.
+        let clean = picture();
+        let at = |c: f64| {
+            let noise = NoiseConfig { coefficient: c, ..jpeg_only(Some(20)) };
+            apply(&clean, 64, 48, &noise, &mut ChaCha8Rng::seed_from_u64(1)).unwrap()
+        };
+        let plain = apply(&clean, 64, 48, &jpeg_only(None), &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        assert!(mean_abs_diff(&plain, &at(0.0)) < 1.0);
+        assert!(mean_abs_diff(&plain, &at(1.0)) > mean_abs_diff(&plain, &at(0.5)));
+    }
 }

@@ -1,4 +1,4 @@
-//! Frame sources: an image file, a directory or glob of images (sorted
+//! Frame sources: an image file ([`still`]), a directory or glob of images (sorted
 //! naturally: `frame_2` before `frame_10`), a video file (OpenCV videoio),
 //! an image sequence named by a printf pattern (`frame_%04d.png`, as ffmpeg
 //! and OpenCV write them), or a live source ([`live`]: a V4L2 device
@@ -10,7 +10,9 @@
 
 pub mod clock;
 pub mod created;
+pub mod gst;
 pub mod live;
+pub mod still;
 
 use crate::error::{Error, Result};
 use clock::{FrameClock, StartOrigin, Timebase};
@@ -22,7 +24,12 @@ use opencv::videoio::{VideoCapture, CAP_FFMPEG, CAP_PROP_FPS, CAP_PROP_POS_MSEC}
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
+pub use still::jpeg_truncation;
+
+/// The image files read, by extension (each decoded by its content: [`still`]).
 const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "tif", "tiff", "pgm", "ppm", "webp"];
+/// The image formats [`still`] decodes, as its messages name them.
+const IMAGE_FORMATS: &str = "PNG, JPEG, BMP, TIFF, PGM/PPM and WebP";
 const VIDEO_EXTENSIONS: &[&str] = &["mp4", "avi", "mkv", "mov", "webm", "m4v", "mpg", "mpeg"];
 
 /// What to read.
@@ -307,50 +314,6 @@ fn to_grey(mat: &Mat, _grey: &mut Mat) -> Result<GrayImage> {
     GrayImage::from_raw(w as u32, h as u32, data).ok_or_else(|| Error::InvalidParameter("frame buffer does not match its size".into()))
 }
 
-/// Decodes one image file into an 8-bit grey image: 16-bit images (PNG,
-/// TIFF) are scaled to 8 bits as `detect` reads them, and a JPEG that ends
-/// before its end-of-image marker (a copy cut short) is an error, where
-/// OpenCV would decode the missing part as grey without a word.
-fn read_image_file(path: &Path, mat: &mut Mat, grey: &mut Mat) -> Result<GrayImage> {
-    let name = path.to_string_lossy().into_owned();
-    let bytes = std::fs::read(path).map_err(|e| Error::InvalidParameter(format!("{name}: {e}")))?;
-    if let Some(reason) = jpeg_truncation(&bytes) {
-        return Err(Error::InvalidParameter(format!("{name}: {reason}")));
-    }
-    let buf = opencv::core::Vector::<u8>::from_slice(&bytes);
-    *mat = match opencv::imgcodecs::imdecode(&buf, opencv::imgcodecs::IMREAD_UNCHANGED) {
-        Ok(m) if !m.empty() => m,
-        Ok(_) => return Err(Error::InvalidParameter(format!("{name}: not an image OpenCV can decode"))),
-        Err(e) => return Err(Error::InvalidParameter(format!("{name}: {}", e.message.trim()))),
-    };
-    match mat.depth() {
-        opencv::core::CV_8U => to_grey(mat, grey),
-        opencv::core::CV_16U => {
-            let mut eight = Mat::default();
-            mat.convert_to(&mut eight, opencv::core::CV_8U, 1.0 / 257.0, 0.0)?;
-            to_grey(&eight, grey)
-        }
-        d => Err(Error::InvalidParameter(format!("{name}: pixels of OpenCV depth {d} are not read (only 8- and 16-bit images)"))),
-    }
-}
-
-/// Why a JPEG file is cut short, if it is one and is: no end-of-image
-/// marker (`FF D9`) after its last start-of-scan (`FF DA`). Inside the
-/// entropy-coded data every `FF` is followed by `00` or a restart marker,
-/// so the marker cannot appear there by chance; a thumbnail's markers come
-/// before the main image's scans. `None` for a complete JPEG or another format.
-pub fn jpeg_truncation(bytes: &[u8]) -> Option<String> {
-    if !bytes.starts_with(&[0xFF, 0xD8]) {
-        return None;
-    }
-    let find_last = |marker: u8| bytes.windows(2).rposition(|w| w == [0xFF, marker]);
-    match (find_last(0xDA), find_last(0xD9)) {
-        (None, _) => Some(format!("a JPEG of {} bytes without image data (no start of scan): cut short?", bytes.len())),
-        (Some(sos), Some(eoi)) if eoi > sos => None,
-        _ => Some(format!("a JPEG cut short: {} bytes and no end-of-image marker after its image data", bytes.len())),
-    }
-}
-
 impl Source {
     /// Opens `input`; `fps` times image sequences (and videos that report none).
     ///
@@ -508,7 +471,7 @@ impl Iterator for Source {
         let image = match &mut self.kind {
             Kind::Images(files) => {
                 let path = files.next()?;
-                read_image_file(&path, &mut self.mat, &mut self.grey)
+                still::read_grey(&path)
             }
             Kind::Capture(c) => {
                 let frame = c.next_frame(self.fps, &mut self.mat, &mut self.grey)?;
