@@ -89,7 +89,6 @@ typedef struct {
 
 static pthread_once_t load_once = PTHREAD_ONCE_INIT;
 static char load_error[512];
-static GType video_meta_api;
 
 static void say(char *err, size_t len, const char *fmt, ...) {
     if (!err || len == 0) return;
@@ -123,8 +122,6 @@ static void load(void) {
         if (gerr) p_g_error_free(gerr);
         return;
     }
-    /* Registered by libgstvideo, which the pipeline's video elements load. */
-    video_meta_api = p_g_type_from_name("GstVideoMetaAPI");
 }
 
 /* Loads GStreamer once; 0, or -1 with the reason in err. */
@@ -250,7 +247,9 @@ int cw_gst_pull(cw_gst *g, int64_t timeout_ns, cw_gst_frame *frame, char *err, s
             g->sample = sample;
             break;
         }
-        if (p_gst_app_sink_is_eos((GstAppSink *)g->sink)) return CW_GST_EOS;
+        /* A source that fails (e.g. caps not negotiated) posts its error,
+         * then sends end-of-stream: the error is the answer. */
+        if (p_gst_app_sink_is_eos((GstAppSink *)g->sink)) return bus_error(g, err, len) ? CW_GST_ERROR : CW_GST_EOS;
         left -= slice;
         if (left <= 0) return bus_error(g, err, len) ? CW_GST_ERROR : CW_GST_TIMEOUT;
     }
@@ -288,6 +287,8 @@ int cw_gst_copy(cw_gst *g, uint8_t *dst, size_t dst_len, char *err, size_t len) 
     }
     GstBuffer *buf = p_gst_sample_get_buffer(g->sample);
     size_t offset = 0, stride = (w + 3) & ~(size_t)3;
+    /* Registered by libgstvideo once a video element has loaded it. */
+    GType video_meta_api = p_g_type_from_name("GstVideoMetaAPI");
     GstVideoMeta *meta = video_meta_api ? (GstVideoMeta *)p_gst_buffer_get_meta(buf, video_meta_api) : NULL;
     if (meta) {
         offset = meta->offset[0];

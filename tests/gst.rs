@@ -137,7 +137,8 @@ fn video_that_cannot_become_grey_is_an_error_from_the_bus() {
     let pipeline = "videotestsrc num-buffers=5 ! video/x-raw,format=RGB,width=64,height=48 ! appsink";
     let mut cap = GstCapture::open(pipeline).unwrap();
     let started = Instant::now();
-    let e = cap.read(FRAME_WAIT).err().expect("an error").to_string();
+    let got = cap.read(FRAME_WAIT);
+    let e = got.as_ref().err().unwrap_or_else(|| panic!("{got:?}")).to_string();
     assert!(e.starts_with(&format!("gst:{pipeline}: ")) && e.contains("not-negotiated"), "{e}");
     assert!(started.elapsed() < Duration::from_secs(2), "the error took {:?}", started.elapsed());
 }
