@@ -1,6 +1,12 @@
 /* A GStreamer appsink reader for src/source/gst.rs: runs a pipeline given
  * in gst-launch syntax that ends in an appsink, asks the appsink for 8-bit
- * grey (video/x-raw,format=GRAY8) and pulls its frames with a timeout.
+ * grey or RGB (video/x-raw,format={GRAY8,RGB}: a videoconvert before it
+ * keeps grey video grey and turns colour video into RGB, which the Rust side
+ * makes grey with OpenCV's weights) and pulls its frames with a timeout.
+ *
+ * Why not GRAY8 alone: videoconvert makes GRAY8 of YUV video by copying its
+ * Y plane as it is, so a camera's limited-range video (Y from 16 to 235)
+ * would read with less contrast than the full-range grey OpenCV gives.
  *
  * GStreamer is not linked: libgstreamer-1.0.so.0 and libgstapp-1.0.so.0 are
  * loaded with dlopen at the first pipeline, so a program that reads no
@@ -77,13 +83,14 @@ typedef struct {
     GstElement *sink;
     GstBus *bus;
     GstSample *sample; /* the frame last pulled, until it is copied */
-    int width, height;
+    int width, height, channels;
 } cw_gst;
 
 /* One frame's size and time, filled by cw_gst_pull. */
 typedef struct {
     int32_t width;
     int32_t height;
+    int32_t channels; /* 1: GRAY8; 3: RGB */
     int64_t pts_ns; /* the buffer's presentation time, or -1 when it has none */
 } cw_gst_frame;
 
@@ -218,7 +225,7 @@ cw_gst *cw_gst_open(const char *description, char *err, size_t len) {
         cw_gst_close(g);
         return NULL;
     }
-    GstCaps *grey = p_gst_caps_from_string("video/x-raw,format=GRAY8");
+    GstCaps *grey = p_gst_caps_from_string("video/x-raw,format=(string){ GRAY8, RGB }");
     p_gst_app_sink_set_caps((GstAppSink *)g->sink, grey);
     p_gst_mini_object_unref(GST_MINI_OBJECT_CAST(grey));
     g->bus = p_gst_element_get_bus(pipeline);
@@ -258,31 +265,35 @@ int cw_gst_pull(cw_gst *g, int64_t timeout_ns, cw_gst_frame *frame, char *err, s
     GstStructure *s = caps ? p_gst_caps_get_structure(caps, 0) : NULL;
     const char *format = s ? p_gst_structure_get_string(s, "format") : NULL;
     int w = 0, h = 0;
+    int channels = !format ? 0 : strcmp(format, "GRAY8") == 0 ? 1 : strcmp(format, "RGB") == 0 ? 3 : 0;
     if (!buf || !s || !p_gst_structure_get_int(s, "width", &w) || !p_gst_structure_get_int(s, "height", &h) || w <= 0 ||
-        h <= 0 || !format || strcmp(format, "GRAY8") != 0) {
-        say(err, len, "the appsink gave a sample that is not GRAY8 video with a size (format %s)", format ? format : "none");
+        h <= 0 || !channels) {
+        say(err, len, "the appsink gave a sample that is not GRAY8 or RGB video with a size (format %s)",
+            format ? format : "none");
         return CW_GST_ERROR;
     }
     g->width = w;
     g->height = h;
+    g->channels = channels;
     frame->width = w;
     frame->height = h;
+    frame->channels = channels;
     frame->pts_ns = GST_BUFFER_PTS_IS_VALID(buf) ? (int64_t)GST_BUFFER_PTS(buf) : -1;
     return CW_GST_FRAME;
 }
 
-/* Copies the frame last pulled into dst (width x height bytes, rows packed),
- * row by row from the buffer's stride: the one its video meta gives, else
- * GStreamer's default for GRAY8 (rows padded to 4 bytes). 0, or -1 with
- * the reason in err. */
+/* Copies the frame last pulled into dst (width x height x channels bytes,
+ * rows packed), row by row from the buffer's stride: the one its video meta
+ * gives, else GStreamer's default for GRAY8 and RGB (rows padded to 4
+ * bytes). 0, or -1 with the reason in err. */
 int cw_gst_copy(cw_gst *g, uint8_t *dst, size_t dst_len, char *err, size_t len) {
     if (!g->sample) {
         say(err, len, "no frame to copy");
         return -1;
     }
-    size_t w = (size_t)g->width, h = (size_t)g->height;
+    size_t w = (size_t)g->width * (size_t)g->channels, h = (size_t)g->height;
     if (dst_len < w * h) {
-        say(err, len, "a buffer of %zu bytes for a %zux%zu frame", dst_len, w, h);
+        say(err, len, "a buffer of %zu bytes for a frame of %zu rows of %zu bytes", dst_len, h, w);
         return -1;
     }
     GstBuffer *buf = p_gst_sample_get_buffer(g->sample);
@@ -305,7 +316,7 @@ int cw_gst_copy(cw_gst *g, uint8_t *dst, size_t dst_len, char *err, size_t len) 
     if (ok) {
         for (size_t y = 0; y < h; y++) memcpy(dst + y * w, map.data + offset + y * stride, w);
     } else {
-        say(err, len, "a %zux%zu GRAY8 frame in a buffer of %zu bytes (rows of %zu)", w, h, map.size, stride);
+        say(err, len, "%zu rows of %zu bytes in a buffer of %zu bytes (rows %zu apart)", h, w, map.size, stride);
     }
     p_gst_buffer_unmap(buf, &map);
     p_gst_mini_object_unref(GST_MINI_OBJECT_CAST(g->sample));

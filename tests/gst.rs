@@ -74,19 +74,23 @@ fn rows_are_read_at_their_stride_without_the_padding() {
 
 #[test]
 fn known_colours_read_as_their_grey() {
-    // RGB solid colours, converted by videoconvert to GRAY8 (BT.601 luma,
-    // full range): 0.299 R + 0.587 G + 0.114 B, within 2 levels.
+    // RGB solid colours: 0.299 R + 0.587 G + 0.114 B, within 2 levels from
+    // RGB; from YUV (limited range, made full again: white is not read as
+    // 235 nor black as 16) within 5, as 219 levels of Y and rounded chroma
+    // clip the saturated colours on their way back to RGB.
     for argb in [0xff000000u32, 0xffffffff, 0xff3080c0, 0xffff0000, 0xff00ff00, 0xff0000ff, 0xff808080] {
-        let pipeline = format!(
-            "videotestsrc num-buffers=2 pattern=solid-color foreground-color={argb:#010x} ! \
-             video/x-raw,format=RGB,width=64,height=48 ! videoconvert ! appsink"
-        );
-        let frames = all_frames(&pipeline);
-        assert_eq!(frames.len(), 2, "{pipeline}");
-        let [r, g, b] = [(argb >> 16) & 0xff, (argb >> 8) & 0xff, argb & 0xff].map(f64::from);
-        let want = 0.299 * r + 0.587 * g + 0.114 * b;
-        for p in frames[0].0.pixels() {
-            assert!((f64::from(p[0]) - want).abs() <= 2.0, "{argb:#x}: {} for {want:.1}", p[0]);
+        for (format, most) in [("RGB", 2.0), ("I420", 5.0), ("YUY2", 5.0)] {
+            let pipeline = format!(
+                "videotestsrc num-buffers=2 pattern=solid-color foreground-color={argb:#010x} ! \
+                 video/x-raw,format={format},width=64,height=48 ! videoconvert ! appsink"
+            );
+            let frames = all_frames(&pipeline);
+            assert_eq!(frames.len(), 2, "{pipeline}");
+            let [r, g, b] = [(argb >> 16) & 0xff, (argb >> 8) & 0xff, argb & 0xff].map(f64::from);
+            let want = 0.299 * r + 0.587 * g + 0.114 * b;
+            for p in frames[0].0.pixels() {
+                assert!((f64::from(p[0]) - want).abs() <= most, "{argb:#x} as {format}: {} for {want:.1}", p[0]);
+            }
         }
     }
 }
@@ -133,8 +137,8 @@ fn pipelines_that_cannot_give_frames_say_why_naming_the_pipeline() {
 
 #[test]
 fn video_that_cannot_become_grey_is_an_error_from_the_bus() {
-    // RGB without a videoconvert: the appsink's GRAY8 caps cannot be met.
-    let pipeline = "videotestsrc num-buffers=5 ! video/x-raw,format=RGB,width=64,height=48 ! appsink";
+    // YUV without a videoconvert: the appsink's GRAY8 or RGB caps cannot be met.
+    let pipeline = "videotestsrc num-buffers=5 ! video/x-raw,format=I420,width=64,height=48 ! appsink";
     let mut cap = GstCapture::open(pipeline).unwrap();
     let started = Instant::now();
     let got = cap.read(FRAME_WAIT);

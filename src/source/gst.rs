@@ -1,8 +1,13 @@
 //! A GStreamer pipeline read without OpenCV: the pipeline (gst-launch
 //! syntax, ending in an `appsink`) runs in GStreamer's own threads, its
-//! appsink is asked for 8-bit grey (`video/x-raw,format=GRAY8`, so a
-//! `videoconvert !` before it converts any video), and [`GstCapture::read`]
-//! pulls one frame at a time with a timeout. It gives the frames that
+//! appsink is asked for 8-bit grey or RGB (`video/x-raw,format={GRAY8,RGB}`,
+//! so a `videoconvert !` before it converts any video: grey stays grey,
+//! colour becomes RGB), and [`GstCapture::read`] pulls one frame at a time
+//! with a timeout and makes it grey with OpenCV's weights
+//! ([`super::still::grey_of_rgb`]). RGB rather than GStreamer's own GRAY8
+//! for colour: videoconvert makes GRAY8 of YUV video by copying its Y plane
+//! as it is, so a camera's limited-range video would read with less contrast
+//! (Y from 16 to 235) than the full-range grey OpenCV gives. It gives the frames that
 //! OpenCV's GStreamer back end gives (through which [`super::live`] opens
 //! `gst:` inputs), grey within one level, without OpenCV.
 //!
@@ -40,6 +45,7 @@ struct Shim {
 struct FrameInfo {
     width: i32,
     height: i32,
+    channels: i32,
     pts_ns: i64,
 }
 
@@ -101,7 +107,7 @@ fn message(buf: &[c_char]) -> String {
 
 impl GstCapture {
     /// Parses `pipeline` (gst-launch syntax, without the `gst:` prefix),
-    /// sets its appsink's caps to GRAY8 and starts it (PLAYING).
+    /// sets its appsink's caps to GRAY8 or RGB and starts it (PLAYING).
     ///
     /// # Errors
     /// [`Error::Source`] naming the pipeline: GStreamer's libraries cannot be
@@ -132,7 +138,7 @@ impl GstCapture {
     /// [`Error::Source`] naming the pipeline with the first error message
     /// GStreamer posted (an element failed, the caps could not be
     /// negotiated: e.g. video that cannot become GRAY8 without a
-    /// `videoconvert`), or when a frame is not the GRAY8 video asked for.
+    /// `videoconvert`), or when a frame is not the GRAY8 or RGB video asked for.
     /// After an error the pipeline has stopped streaming: open it again.
     pub fn read(&mut self, timeout: Duration) -> Result<GstRead> {
         let timeout_ns = i64::try_from(timeout.as_nanos()).unwrap_or(i64::MAX);
@@ -152,11 +158,19 @@ impl GstCapture {
         let (Ok(w), Ok(h)) = (w, h) else {
             return Err(self.fail(format!("a frame of {}x{}", info.width, info.height)));
         };
-        let mut data = vec![0u8; w as usize * h as usize];
+        let channels = match info.channels {
+            1 => 1usize,
+            3 => 3,
+            n => return Err(self.fail(format!("a frame of {n} channels"))),
+        };
+        let mut data = vec![0u8; w as usize * h as usize * channels];
         // SAFETY: the handle holds the frame just pulled; `data` holds `len` bytes.
         let copied = unsafe { cw_gst_copy(self.shim, data.as_mut_ptr(), data.len(), err.as_mut_ptr(), err.len()) };
         if copied != 0 {
             return Err(self.fail(message(&err)));
+        }
+        if channels == 3 {
+            data = data.chunks_exact(3).map(|p| super::still::grey_of_rgb(p[0], p[1], p[2])).collect();
         }
         let image = GrayImage::from_raw(w, h, data).ok_or_else(|| self.fail(format!("a {w}x{h} frame without its pixels")))?;
         let pts_s = (info.pts_ns >= 0).then(|| info.pts_ns as f64 / 1e9);
