@@ -28,9 +28,8 @@ fn all_frames(pipeline: &str) -> Vec<(GrayImage, Option<f64>)> {
 
 #[test]
 fn a_test_source_gives_its_frames_at_its_size_then_the_end() {
-    let frames = all_frames(
-        "videotestsrc num-buffers=12 pattern=ball ! video/x-raw,width=320,height=240,framerate=30/1 ! videoconvert ! appsink",
-    );
+    let frames =
+        all_frames("videotestsrc num-buffers=12 pattern=ball ! video/x-raw,width=320,height=240,framerate=30/1 ! videoconvert ! appsink");
     assert_eq!(frames.len(), 12);
     for (i, (image, pts)) in frames.iter().enumerate() {
         assert_eq!(image.dimensions(), (320, 240), "frame {i}");
@@ -161,10 +160,9 @@ fn a_file_that_is_not_there_is_an_error_at_open_or_first_read() {
 fn a_stalled_source_times_out_and_goes_on() {
     // A live source at one frame per two seconds: the first frame at once,
     // then nothing for two seconds.
-    let mut cap = GstCapture::open(
-        "videotestsrc is-live=true pattern=ball ! video/x-raw,width=64,height=48,framerate=1/2 ! videoconvert ! appsink",
-    )
-    .unwrap();
+    let mut cap =
+        GstCapture::open("videotestsrc is-live=true pattern=ball ! video/x-raw,width=64,height=48,framerate=1/2 ! videoconvert ! appsink")
+            .unwrap();
     let GstRead::Frame { pts_s: first, .. } = cap.read(FRAME_WAIT).unwrap() else { panic!("a first frame") };
     let started = Instant::now();
     let got = cap.read(Duration::from_millis(300)).unwrap();
@@ -182,10 +180,8 @@ fn a_stalled_source_times_out_and_goes_on() {
 
 #[test]
 fn captures_move_to_other_threads() {
-    let mut cap = GstCapture::open(
-        "videotestsrc num-buffers=3 ! video/x-raw,width=32,height=24,framerate=30/1 ! videoconvert ! appsink",
-    )
-    .unwrap();
+    let mut cap =
+        GstCapture::open("videotestsrc num-buffers=3 ! video/x-raw,width=32,height=24,framerate=30/1 ! videoconvert ! appsink").unwrap();
     let GstRead::Frame { .. } = cap.read(FRAME_WAIT).unwrap() else { panic!("a frame") };
     let n = std::thread::spawn(move || {
         let mut n = 1;

@@ -158,7 +158,15 @@ mod tests {
     }
 
     fn jpeg_only(quality: Option<u8>) -> NoiseConfig {
-        NoiseConfig { blur_px: 0.0, awgn: 0.0, range_loss: 0.0, pose_m: 0.0, pose_rad: 0.0, jpeg_quality: quality, ..NoiseConfig::paper(1.0) }
+        NoiseConfig {
+            blur_px: 0.0,
+            awgn: 0.0,
+            range_loss: 0.0,
+            pose_m: 0.0,
+            pose_rad: 0.0,
+            jpeg_quality: quality,
+            ..NoiseConfig::paper(1.0)
+        }
     }
 
     fn mean_abs_diff(a: &[u8], b: &[u8]) -> f64 {

@@ -8,17 +8,20 @@
 //! OpenCV decoded it: 16-bit samples are scaled to 8 bits by 1/257 rounded to
 //! the nearest (OpenCV's `convertTo(CV_8U, 1/257)`), colour becomes grey
 //! with OpenCV's fixed-point `BGR2GRAY` weights (0.299 R + 0.587 G +
-//! 0.114 B, in units of 2^-14, rounded half up), and alpha is ignored.
+//! 0.114 B, in units of 2^-15, rounded half up), and alpha is ignored.
 
 use crate::error::{Error, Result};
 use image::{DynamicImage, GrayImage, ImageReader};
 use std::path::Path;
 
-/// OpenCV's `BGR2GRAY` weights in units of 2^-[`GREY_SHIFT`] (its
-/// `R2Y`, `G2Y`, `B2Y`; they sum to 2^14, so grey stays grey).
-const GREY_WEIGHTS: [u32; 3] = [4899, 9617, 1868];
+/// OpenCV's `BGR2GRAY` weights for 8-bit pixels in units of
+/// 2^-[`GREY_SHIFT`] (its `RY15`, `GY15`, `BY15`: 0.299, 0.587, 0.114 of
+/// 2^15; they sum to 2^15, so grey stays grey). OpenCV computes 8-bit grey
+/// in these, not in the 2^-14 units of its `R2Y` constants: the two differ
+/// by one level on about one pixel in a few hundred.
+const GREY_WEIGHTS: [u32; 3] = [9798, 19235, 3735];
 /// The fixed-point shift of [`GREY_WEIGHTS`].
-const GREY_SHIFT: u32 = 14;
+const GREY_SHIFT: u32 = 15;
 
 /// The grey value of an RGB pixel as OpenCV's `BGR2GRAY` gives it.
 #[inline]
@@ -49,14 +52,12 @@ pub fn to_grey(img: DynamicImage) -> std::result::Result<GrayImage, String> {
         DynamicImage::ImageRgba8(c) => c.pixels().map(|p| grey_of_rgb(p[0], p[1], p[2])).collect(),
         DynamicImage::ImageLuma16(g) => g.pixels().map(|p| eight_of_sixteen(p[0])).collect(),
         DynamicImage::ImageLumaA16(g) => g.pixels().map(|p| eight_of_sixteen(p[0])).collect(),
-        DynamicImage::ImageRgb16(c) => c
-            .pixels()
-            .map(|p| grey_of_rgb(eight_of_sixteen(p[0]), eight_of_sixteen(p[1]), eight_of_sixteen(p[2])))
-            .collect(),
-        DynamicImage::ImageRgba16(c) => c
-            .pixels()
-            .map(|p| grey_of_rgb(eight_of_sixteen(p[0]), eight_of_sixteen(p[1]), eight_of_sixteen(p[2])))
-            .collect(),
+        DynamicImage::ImageRgb16(c) => {
+            c.pixels().map(|p| grey_of_rgb(eight_of_sixteen(p[0]), eight_of_sixteen(p[1]), eight_of_sixteen(p[2]))).collect()
+        }
+        DynamicImage::ImageRgba16(c) => {
+            c.pixels().map(|p| grey_of_rgb(eight_of_sixteen(p[0]), eight_of_sixteen(p[1]), eight_of_sixteen(p[2]))).collect()
+        }
         other => return Err(format!("pixels of type {:?} are not read (only 8- and 16-bit images)", other.color())),
     };
     GrayImage::from_raw(w, h, data).ok_or_else(|| "the decoded image does not match its size".into())
@@ -119,10 +120,7 @@ pub fn encode_jpeg(pixels: &[u8], width: u32, height: u32, channels: u8, quality
         n => return Err(Error::InvalidParameter(format!("a JPEG is encoded from 1 or 3 channels, not {n}"))),
     };
     if pixels.len() as u64 != u64::from(width) * u64::from(height) * u64::from(channels) {
-        return Err(Error::InvalidParameter(format!(
-            "{} bytes are not a {width}x{height} image of {channels} channels",
-            pixels.len()
-        )));
+        return Err(Error::InvalidParameter(format!("{} bytes are not a {width}x{height} image of {channels} channels", pixels.len())));
     }
     let mut out = Vec::new();
     image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality)
@@ -147,7 +145,7 @@ mod tests {
             let y = grey_of_rgb(r, g, b);
             assert!((f64::from(y) - reference_grey(r, g, b)).abs() <= 0.5 + 1e-3, "{r} {g} {b} -> {y}");
         }
-        // Grey stays grey: the weights sum to 2^14.
+        // Grey stays grey: the weights sum to 2^15.
         assert!((0..=255u8).all(|v| grey_of_rgb(v, v, v) == v));
     }
 
