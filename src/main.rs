@@ -2,7 +2,6 @@
 
 mod cli;
 
-use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -12,11 +11,9 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
     }
-    // Video files are opened with FFmpeg alone (`source::Source::open`), so
-    // GStreamer is never tried on a file FFmpeg cannot open; it stays
-    // enabled for `gst:` inputs (OPENCV_VIDEOIO_PRIORITY_GSTREAMER=0 would
-    // take it out of OpenCV's registry, an explicit CAP_GSTREAMER included).
-    match cli::Cli::parse().run() {
+    // FFmpeg's and GStreamer's libraries are loaded when a video, stream,
+    // device or pipeline is first opened (or `--help` says what opens here).
+    match cli::Cli::parse_args().run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             if let Some(cli::Interrupted(sig)) = e.downcast_ref() {

@@ -47,6 +47,22 @@ pub struct Cli {
     command: Command,
 }
 
+impl Cli {
+    /// Parses the command line (exiting with clap's message on a bad one).
+    /// A help request (`--help`, `help`) also says which inputs `read` can
+    /// open here; finding out loads FFmpeg's and GStreamer's libraries,
+    /// which every other start leaves unloaded.
+    pub fn parse_args() -> Cli {
+        use clap::{CommandFactory, FromArgMatches};
+        let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+        let mut command = Cli::command();
+        if args.iter().skip(1).any(|a| a == "--help" || a == "help") {
+            command = command.mut_subcommand("read", |s| s.mut_arg("input", |a| a.long_help(read::input_help(true))));
+        }
+        Cli::from_arg_matches(&command.get_matches_from(args)).unwrap_or_else(|e| e.exit())
+    }
+}
+
 #[derive(Subcommand, Debug)]
 enum Command {
     /// (n,d)-sequences: search, Table 1, random (n,1)-sequences.

@@ -32,7 +32,7 @@ pub struct ReadArgs {
     /// Image file, directory or glob of images, video file, /dev/videoN,
     /// stream URL (rtsp://, http://, udp://, tcp://...) or gst:PIPELINE.
     /// Without it: the committed demo (fixtures/demo), compared with its truth.
-    #[arg(long_help = input_help())]
+    #[arg(long_help = input_help(false))]
     input: Option<String>,
     /// Rig file (default with no INPUT: fixtures/demo/rig.json).
     #[arg(long)]
@@ -410,25 +410,29 @@ fn live_summary(report: &LiveReport, summary: &codewheel::read::Summary) -> Vec<
     out
 }
 
-/// The `--help` text of INPUT: how each input is recognised, and what this
-/// build can open (FFmpeg's libraries are loaded to find out).
-fn input_help() -> String {
-    let (streams, cameras) = codewheel::source::live::backends();
+/// The `--help` text of INPUT: how each input is recognised, and, when
+/// `probe` is set, what this build can open here (which loads FFmpeg's and
+/// GStreamer's libraries to find out: only a help request asks).
+pub fn input_help(probe: bool) -> String {
+    let opens = if probe {
+        let (streams, cameras) = codewheel::source::live::backends();
+        let none = |v: Vec<String>| if v.is_empty() { "nothing (see the error when one is opened)".to_string() } else { v.join(", ") };
+        format!("\n         Here, this build opens streams and files with: {}; cameras with: {}.", none(streams), none(cameras))
+    } else {
+        String::new()
+    };
     format!(
         "What to read, recognised in this order:
            /dev/videoN            a V4L2 device (FFmpeg's libavdevice)
-           gst:PIPELINE           a GStreamer pipeline ending in appsink (OpenCV's GStreamer back end),
+           gst:PIPELINE           a GStreamer pipeline ending in appsink (GStreamer's libraries),
                                   e.g. 'gst:videotestsrc ! videoconvert ! appsink'
            SCHEME://...           a network stream for FFmpeg; schemes: {}
            a printf pattern       frame_%04d.png
            a glob or directory    images, sorted naturally
            a file                 a video (FFmpeg) or an image, by its extension
          Devices, streams and pipelines are live: the newest frame is read, dropped frames are counted,
-         a lost source is reopened (--reconnect). Without INPUT: the committed demo, scored against its truth.
-         This build opens streams and files with: {}; cameras with: {}.",
+         a lost source is reopened (--reconnect). Without INPUT: the committed demo, scored against its truth.{opens}",
         codewheel::source::live::STREAM_SCHEMES.join(", "),
-        streams.join(", "),
-        cameras.join(", ")
     )
 }
 

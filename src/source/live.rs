@@ -1,7 +1,7 @@
 //! Live sources: a V4L2 device (FFmpeg's libavdevice), a network stream
 //! that FFmpeg opens (`rtsp://`, `http(s)://`, `udp://`, `tcp://`, ...), both
 //! decoded through [`super::av`], or a GStreamer pipeline (`gst:` and a
-//! pipeline ending in `appsink`, OpenCV's GStreamer back end). Every one is
+//! pipeline ending in `appsink`, read through [`super::gst`]). Every one is
 //! read the same way (docs/design.md, "Live sources"):
 //!
 //! - a reader thread takes every frame the source gives and keeps only the
@@ -23,12 +23,10 @@
 
 use super::av::{self, Decoded, Decoder, OpenOptions, VideoInfo};
 use super::clock::{self, Timebase};
-use super::{to_grey, DeviceRequest, Frame};
+use super::gst::{self, GstCapture, GstRead};
+use super::{DeviceRequest, Frame};
 use crate::error::{Error, Result};
 use image::GrayImage;
-use opencv::core::Mat;
-use opencv::prelude::*;
-use opencv::videoio::{self, VideoCapture, CAP_GSTREAMER};
 use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
@@ -271,10 +269,10 @@ impl LiveCounts {
     }
 }
 
-/// An open source: FFmpeg's decoder, or OpenCV's GStreamer capture.
+/// An open source: FFmpeg's decoder, or a GStreamer pipeline's appsink.
 enum Capture {
     Av(Decoder),
-    Gst(VideoCapture, Mat),
+    Gst(GstCapture),
 }
 
 /// One read of a capture.
@@ -306,10 +304,11 @@ impl Opened {
                 Some(Decoded::Lost(why)) => Read::Ended(why),
                 None => Read::Ended(ended()),
             },
-            Capture::Gst(cap, mat) => match cap.read(mat) {
-                Ok(true) if !mat.empty() => Read::Frame(to_grey(mat, &mut Mat::default()).map_err(|e| e.to_string()), None),
-                Ok(_) => Read::Ended(ended()),
-                Err(e) => Read::Ended(e.message.trim().to_string()),
+            Capture::Gst(cap) => match cap.read(stall_timeout) {
+                Ok(GstRead::Frame { image, pts_s }) => Read::Frame(Ok(image), pts_s.map(|t| t * 1000.0)),
+                Ok(GstRead::Eos) => Read::Ended("the pipeline ended (end of stream)".into()),
+                Ok(GstRead::Timeout) => Read::Ended(ended()),
+                Err(e) => Read::Ended(e.to_string()),
             },
         }
     }
@@ -367,17 +366,9 @@ fn open_capture(input: &LiveInput, options: &LiveOptions) -> Result<(Opened, Vec
             Ok((Opened { cap: Capture::Av(decoder), stream_clock: true, buffer_clock: false, fps }, Vec::new()))
         }
         LiveInput::Pipeline(pipeline) => {
-            if !videoio::has_backend(videoio::VideoCaptureAPIs::CAP_GSTREAMER)? {
-                return Err(cannot("this OpenCV has no GStreamer back end (or OPENCV_VIDEOIO_PRIORITY_GSTREAMER=0 takes it out)"));
-            }
-            // GStreamer takes no open or read timeouts (it refuses to open
-            // with them): a stall is said by the consumer's watch.
-            let cap = VideoCapture::from_file(pipeline, CAP_GSTREAMER)?;
-            if !cap.is_opened()? {
-                return Err(cannot("GStreamer cannot start this pipeline (it must end in appsink; see the warnings above)"));
-            }
-            let fps = cap.get(opencv::videoio::CAP_PROP_FPS).ok().filter(|f| f.is_finite() && *f > 0.0);
-            Ok((Opened { cap: Capture::Gst(cap, Mat::default()), stream_clock: false, buffer_clock: false, fps }, Vec::new()))
+            // The pipeline's buffer timestamps are its stream clock.
+            let cap = GstCapture::open(pipeline)?;
+            Ok((Opened { cap: Capture::Gst(cap), stream_clock: true, buffer_clock: false, fps: None }, Vec::new()))
         }
     }
 }
@@ -737,15 +728,15 @@ impl Drop for LiveSource {
 }
 
 /// The inputs this build can open, by what opens them: streams and files
-/// (FFmpeg's libavformat when its libraries load, OpenCV's GStreamer back
-/// end for pipelines when this OpenCV has it), and cameras (FFmpeg's
-/// libavdevice for V4L2 when it loads).
+/// (FFmpeg's libavformat when its libraries load, GStreamer for pipelines
+/// when its libraries load), and cameras (FFmpeg's libavdevice for V4L2
+/// when it loads).
 pub fn backends() -> (Vec<String>, Vec<String>) {
     let mut streams = Vec::new();
     if av::available().is_ok() {
         streams.push("FFMPEG".to_string());
     }
-    if videoio::has_backend(videoio::VideoCaptureAPIs::CAP_GSTREAMER).unwrap_or(false) {
+    if gst::available().is_ok() {
         streams.push("GSTREAMER".to_string());
     }
     let cameras = if av::devices_available().is_ok() { vec!["V4L2".to_string()] } else { Vec::new() };

@@ -1,4 +1,4 @@
-//! Frame sources: an image file, a directory or glob of images (sorted
+//! Frame sources: an image file ([`still`]), a directory or glob of images (sorted
 //! naturally: `frame_2` before `frame_10`), a video file (FFmpeg, [`av`]),
 //! an image sequence named by a printf pattern (`frame_%04d.png`, as ffmpeg
 //! and OpenCV write them), or a live source ([`live`]: a V4L2 device
@@ -11,18 +11,23 @@
 pub mod av;
 pub mod clock;
 pub mod created;
+pub mod gst;
 pub mod live;
+pub mod still;
 
 use crate::error::{Error, Result};
 use clock::{FrameClock, StartOrigin, Timebase};
 use image::GrayImage;
 use live::{LiveCounts, LiveInput, LiveOptions, LiveSource, LiveStamp};
-use opencv::core::Mat;
-use opencv::prelude::*;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
+pub use still::jpeg_truncation;
+
+/// The image files read, by extension (each decoded by its content: [`still`]).
 const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "tif", "tiff", "pgm", "ppm", "webp"];
+/// The image formats [`still`] decodes, as its messages name them.
+const IMAGE_FORMATS: &str = "PNG, JPEG, BMP, TIFF, PGM/PPM and WebP";
 const VIDEO_EXTENSIONS: &[&str] = &["mp4", "avi", "mkv", "mov", "webm", "m4v", "mpg", "mpeg"];
 
 /// What to read.
@@ -255,8 +260,6 @@ pub struct Source {
     kind: Kind,
     index: u64,
     fps: f64,
-    mat: Mat,
-    grey: Mat,
     timebase: Timebase,
 }
 
@@ -275,76 +278,6 @@ struct Capture {
     /// Frames read ahead to find the interval: image (or why it did not
     /// decode) and timestamp (s).
     pending: VecDeque<(std::result::Result<GrayImage, String>, Option<f64>)>,
-}
-
-/// The 8-bit grey image of a decoded image file's pixels (1, 3 or 4
-/// channels): a colour image is converted once, straight into the returned
-/// image's own buffer; a grey one is copied once.
-fn to_grey(mat: &Mat, _grey: &mut Mat) -> Result<GrayImage> {
-    let (w, h) = (mat.cols(), mat.rows());
-    let mut data = vec![0u8; w.max(0) as usize * h.max(0) as usize];
-    if mat.channels() == 1 {
-        if mat.is_continuous() {
-            data.copy_from_slice(mat.data_bytes()?);
-        } else {
-            data.copy_from_slice(mat.try_clone()?.data_bytes()?);
-        }
-    } else {
-        let code = if mat.channels() == 4 { opencv::imgproc::COLOR_BGRA2GRAY } else { opencv::imgproc::COLOR_BGR2GRAY };
-        let mut out = Mat::new_rows_cols_with_data_mut(h, w, &mut data)?;
-        let at = out.data();
-        opencv::imgproc::cvt_color(mat, &mut out, code, 0)?;
-        // The output had the size and type asked for, so OpenCV wrote into
-        // `data` rather than into a buffer of its own.
-        if out.data() != at {
-            return Err(Error::InvalidParameter("the grey conversion did not write into the frame's buffer".into()));
-        }
-    }
-    GrayImage::from_raw(w as u32, h as u32, data).ok_or_else(|| Error::InvalidParameter("frame buffer does not match its size".into()))
-}
-
-/// Decodes one image file into an 8-bit grey image: 16-bit images (PNG,
-/// TIFF) are scaled to 8 bits as `detect` reads them, and a JPEG that ends
-/// before its end-of-image marker (a copy cut short) is an error, where
-/// OpenCV would decode the missing part as grey without a word.
-fn read_image_file(path: &Path, mat: &mut Mat, grey: &mut Mat) -> Result<GrayImage> {
-    let name = path.to_string_lossy().into_owned();
-    let bytes = std::fs::read(path).map_err(|e| Error::InvalidParameter(format!("{name}: {e}")))?;
-    if let Some(reason) = jpeg_truncation(&bytes) {
-        return Err(Error::InvalidParameter(format!("{name}: {reason}")));
-    }
-    let buf = opencv::core::Vector::<u8>::from_slice(&bytes);
-    *mat = match opencv::imgcodecs::imdecode(&buf, opencv::imgcodecs::IMREAD_UNCHANGED) {
-        Ok(m) if !m.empty() => m,
-        Ok(_) => return Err(Error::InvalidParameter(format!("{name}: not an image OpenCV can decode"))),
-        Err(e) => return Err(Error::InvalidParameter(format!("{name}: {}", e.message.trim()))),
-    };
-    match mat.depth() {
-        opencv::core::CV_8U => to_grey(mat, grey),
-        opencv::core::CV_16U => {
-            let mut eight = Mat::default();
-            mat.convert_to(&mut eight, opencv::core::CV_8U, 1.0 / 257.0, 0.0)?;
-            to_grey(&eight, grey)
-        }
-        d => Err(Error::InvalidParameter(format!("{name}: pixels of OpenCV depth {d} are not read (only 8- and 16-bit images)"))),
-    }
-}
-
-/// Why a JPEG file is cut short, if it is one and is: no end-of-image
-/// marker (`FF D9`) after its last start-of-scan (`FF DA`). Inside the
-/// entropy-coded data every `FF` is followed by `00` or a restart marker,
-/// so the marker cannot appear there by chance; a thumbnail's markers come
-/// before the main image's scans. `None` for a complete JPEG or another format.
-pub fn jpeg_truncation(bytes: &[u8]) -> Option<String> {
-    if !bytes.starts_with(&[0xFF, 0xD8]) {
-        return None;
-    }
-    let find_last = |marker: u8| bytes.windows(2).rposition(|w| w == [0xFF, marker]);
-    match (find_last(0xDA), find_last(0xD9)) {
-        (None, _) => Some(format!("a JPEG of {} bytes without image data (no start of scan): cut short?", bytes.len())),
-        (Some(sos), Some(eoi)) if eoi > sos => None,
-        _ => Some(format!("a JPEG cut short: {} bytes and no end-of-image marker after its image data", bytes.len())),
-    }
 }
 
 impl Source {
@@ -383,13 +316,13 @@ impl Source {
             }
             _ => Timebase::default(),
         };
-        Ok(Source { kind, index: 0, fps, mat: Mat::default(), grey: Mat::default(), timebase })
+        Ok(Source { kind, index: 0, fps, timebase })
     }
 
     fn live(input: LiveInput, fps: f64, options: LiveOptions) -> Result<Source> {
         let source = LiveSource::open(input, fps, options)?;
         let (fps, timebase) = (source.fps(), source.timebase());
-        Ok(Source { kind: Kind::Live(source), index: 0, fps, mat: Mat::default(), grey: Mat::default(), timebase })
+        Ok(Source { kind: Kind::Live(source), index: 0, fps, timebase })
     }
 
     /// The wall-clock time the frame times start at: a device's opening
@@ -490,7 +423,7 @@ impl Iterator for Source {
         let image = match &mut self.kind {
             Kind::Images(files) => {
                 let path = files.next()?;
-                read_image_file(&path, &mut self.mat, &mut self.grey)
+                still::read_grey(&path)
             }
             Kind::Capture(c) => {
                 let frame = c.next_frame(self.fps)?;
