@@ -12,9 +12,8 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
     }
-    // Video files are opened with FFmpeg alone (`source::Source::open`), so
-    // GStreamer is never tried on a file FFmpeg cannot open; it stays
-    // enabled for `gst:` inputs (OPENCV_VIDEOIO_PRIORITY_GSTREAMER=0 would
+    // Video files are opened with FFmpeg's C API (`source::av`), never with
+    // GStreamer; OpenCV's GStreamer back end stays enabled for `gst:` inputs (OPENCV_VIDEOIO_PRIORITY_GSTREAMER=0 would
     // take it out of OpenCV's registry, an explicit CAP_GSTREAMER included).
     match cli::Cli::parse().run() {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,5 +1,5 @@
 //! Frame times and numbers from the source's own clock: a video's
-//! container timestamps (OpenCV's `CAP_PROP_POS_MSEC` after each `read`),
+//! container timestamps (each decoded frame's best-effort timestamp, FFmpeg's),
 //! a V4L2 device's buffer timestamps, and the wall-clock time a run's frame
 //! times start at ([`Timebase`], for MCAP log times and live viewers).
 //!
@@ -152,8 +152,8 @@ pub enum LiveClock {
 const BUFFER_CLOCK_WINDOW_NS: i128 = 5_000_000_000;
 
 /// The wall-clock time (ns since the Unix epoch) of a live frame whose
-/// buffer timestamp is `buffer_ms` (OpenCV's V4L2 `CAP_PROP_POS_MSEC`: the
-/// driver's `timestamp` in ms, 0 before the first frame), taken when the
+/// buffer timestamp is `buffer_ms` (the V4L2 driver's `timestamp` in ms, as
+/// libavdevice gives it with `timestamps=default`; 0 when there is none), taken when the
 /// monotonic clock read `monotonic_now_ns` and the wall clock
 /// `wall_now_ns`; and which clock it came from.
 pub fn live_frame_time(buffer_ms: f64, monotonic_now_ns: u64, wall_now_ns: u64) -> (u64, LiveClock) {
