@@ -250,9 +250,9 @@ int cw_dec_open(const char *url, const char *format, const char *const *options,
     info->fps_avg = q2d(st->avg_frame_rate);
     info->fps_r = q2d(st->r_frame_rate);
     info->frames = st->nb_frames > 0 ? st->nb_frames : 0;
-    info->duration_s = st->duration != AV_NOPTS_VALUE ? st->duration * av_q2d(st->time_base)
-                       : d->fmt->duration != AV_NOPTS_VALUE ? (double)d->fmt->duration / AV_TIME_BASE
-                                                            : 0.0;
+    info->duration_s = d->fmt->duration != AV_NOPTS_VALUE && d->fmt->duration > 0 ? (double)d->fmt->duration / AV_TIME_BASE
+                       : st->duration != AV_NOPTS_VALUE                          ? st->duration * av_q2d(st->time_base)
+                                                                                 : 0.0;
     info->start_s = st->start_time != AV_NOPTS_VALUE ? st->start_time * av_q2d(st->time_base) : 0.0;
     info->codec = dec->name;
     *out = d;

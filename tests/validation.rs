@@ -365,11 +365,11 @@ fn calibrate_on_a_video_without_a_board_shows_progress() {
 }
 
 #[test]
-fn a_video_opencv_cannot_open_is_one_error_without_gstreamer_noise() {
+fn a_video_ffmpeg_cannot_open_is_one_error_without_gstreamer_noise() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("notes.mp4");
     std::fs::write(&bad, "hello\n").unwrap();
     let err = fails(&["read", s(&bad), "--rig", s(&rig()), "--calib", s(&calib())]);
-    assert!(err.contains("notes.mp4: OpenCV cannot open this video"), "{err}");
+    assert!(err.contains("notes.mp4: cannot open it: Invalid data"), "{err}");
     assert!(!err.contains("GStreamer") && !err.contains("WARN") && !err.contains("ERROR:"), "{err}");
 }
