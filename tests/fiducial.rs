@@ -82,6 +82,18 @@ fn peer_truth(path: &Path) -> Vec<(i32, Vec<[f64; 2]>)> {
 }
 
 /// Per photo: (expected tags, found, worst corner error of the found ones).
+/// A JPEG's luma plane, decoded as AprilTag's reference detections read the
+/// photos (its pjpeg gives Y, not grey made of RGB as `read` does).
+fn jpeg_luma(path: &std::path::Path) -> (Vec<u8>, u32, u32) {
+    let bytes = std::fs::read(path).unwrap();
+    let options = zune_core::options::DecoderOptions::default().jpeg_set_out_colorspace(zune_core::colorspace::ColorSpace::Luma);
+    let mut decoder = zune_jpeg::JpegDecoder::new_with_options(zune_core::bytestream::ZCursor::new(&bytes), options);
+    let pixels = decoder.decode().unwrap();
+    let (w, h) = decoder.dimensions().unwrap();
+    assert_eq!(pixels.len(), w * h);
+    (pixels, w as u32, h as u32)
+}
+
 fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<(usize, usize, f64, Vec<f64>)> {
     let dir = root("fixtures/apriltag-photos");
     let mut photos: Vec<PathBuf> =
@@ -92,9 +104,8 @@ fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<(usize, usize, f6
     photos
         .iter()
         .map(|photo| {
-            let img = codewheel::source::still::read_grey(photo).unwrap();
-            let (w, h) = img.dimensions();
-            let found = det.detect(img.as_raw(), w, h).unwrap();
+            let (img, w, h) = jpeg_luma(photo);
+            let found = det.detect(&img, w, h).unwrap();
             let truth = peer_truth(&photo.with_extension("txt"));
             let mut errors = Vec::new();
             for (id, corners) in &truth {
@@ -132,7 +143,7 @@ fn native_apriltag_matches_apriltag_on_the_peer_photos() {
     errs.sort_by(f64::total_cmp);
     // Same settings: the corners agree to a thousandth of a pixel but for
     // three thin, oblique tags (0.11-0.14 px): one from the JPEG decoder
-    // (OpenCV's against AprilTag's pjpeg), two from the AprilTag version
+    // (zune-jpeg's against AprilTag's pjpeg), two from the AprilTag version
     // (Debian's 3.3.0 gives them with pjpeg's pixels too; a later AprilTag
     // made the reference).
     assert!(errs[errs.len() / 2] < 0.005, "median corner off by {:.4} px", errs[errs.len() / 2]);
