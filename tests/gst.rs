@@ -151,7 +151,7 @@ fn a_file_that_is_not_there_is_an_error_at_open_or_first_read() {
     let pipeline = "filesrc location=/nonexistent/x.gray ! rawvideoparse width=4 height=4 format=gray8 ! appsink";
     let e = match GstCapture::open(pipeline) {
         Err(e) => e.to_string(),
-        Ok(mut cap) => cap.read(FRAME_WAIT).err().expect("an error").to_string(),
+        Ok(mut cap) => cap.read(FRAME_WAIT).expect_err("an error").to_string(),
     };
     assert!(e.starts_with("gst:filesrc") && e.contains("/nonexistent/x.gray"), "{e}");
 }

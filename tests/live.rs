@@ -308,7 +308,7 @@ fn ctrl_c_ends_a_run_whose_stream_stalls() {
 }
 
 #[test]
-fn a_gstreamer_pipeline_is_read_live_with_the_gstreamer_back_end() {
+fn a_gstreamer_pipeline_is_read_live_through_the_gstreamer_shim() {
     let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     let raw = dir.path().join("demo.gray");
@@ -334,15 +334,6 @@ fn a_gstreamer_pipeline_is_read_live_with_the_gstreamer_back_end() {
     let (good, all) = within_one_bit(&got, &truth);
     assert!(got.len() >= 57 && good as f64 >= 0.95 * all as f64, "{} frames, {good} of {all}\n{err}", got.len());
     assert!(err.contains("the source ended"), "{err}");
-    // The variable that takes GStreamer out of OpenCV's registry is said when set.
-    let o = Command::new(env!("CARGO_BIN_EXE_codewheel"))
-        .env("OPENCV_VIDEOIO_PRIORITY_GSTREAMER", "0")
-        .args(["read", &pipeline, "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml"))])
-        .args(["--reconnect", "off"])
-        .output()
-        .unwrap();
-    let e = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && e.contains("gst:filesrc") && e.contains("no GStreamer back end"), "{e}");
 }
 
 #[test]

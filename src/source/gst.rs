@@ -8,8 +8,8 @@
 //! for colour: videoconvert makes GRAY8 of YUV video by copying its Y plane
 //! as it is, so a camera's limited-range video would read with less contrast
 //! (Y from 16 to 235) than the full-range grey OpenCV gives. It gives the frames that
-//! OpenCV's GStreamer back end gives (through which [`super::live`] opens
-//! `gst:` inputs), grey within one level, without OpenCV.
+//! OpenCV's GStreamer back end gave, grey within one level, and is what
+//! [`super::live`] opens `gst:` inputs with.
 //!
 //! The C side is `csrc/gst_shim.c`. It loads `libgstreamer-1.0.so.0` and
 //! `libgstapp-1.0.so.0` with `dlopen` at the first pipeline, so the program
