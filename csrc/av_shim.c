@@ -440,6 +440,7 @@ static int encode(cw_enc *e, AVFrame *frame, char *err, size_t n) {
         r = av.avcodec_receive_packet(e->codec, e->pkt);
         if (r == AVERROR(EAGAIN) || r == AVERROR_EOF) return 0;
         if (r < 0) return fail(err, n, "cannot encode a frame", r);
+        if (e->pkt->duration <= 0) e->pkt->duration = 1; /* one frame: the container's length counts the last */
         av.av_packet_rescale_ts(e->pkt, e->codec->time_base, e->st->time_base);
         e->pkt->stream_index = e->st->index;
         r = av.av_interleaved_write_frame(e->fmt, e->pkt);
