@@ -5,9 +5,7 @@
 mod common;
 
 use codewheel::source::gst::{GstCapture, GstRead};
-use common::root;
 use image::GrayImage;
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// Long enough for any frame of a test pipeline that is not stalled.
@@ -99,15 +97,7 @@ fn a_raw_grey_video_reads_byte_for_byte() {
     // The demo, decoded by ffmpeg to raw grey, parsed back by GStreamer: the
     // frames are the file's bytes, and GRAY8 in is GRAY8 out.
     let dir = tempfile::tempdir().unwrap();
-    let raw = dir.path().join("demo.gray");
-    let st = Command::new("ffmpeg")
-        .args(["-hide_banner", "-loglevel", "error", "-i"])
-        .arg(root("fixtures/demo/demo.mp4"))
-        .args(["-f", "rawvideo", "-pix_fmt", "gray"])
-        .arg(&raw)
-        .status()
-        .unwrap();
-    assert!(st.success());
+    let raw = common::raw_grey_demo(dir.path());
     let bytes = std::fs::read(&raw).unwrap();
     let frames = all_frames(&format!(
         "filesrc location={} ! rawvideoparse width=640 height=480 format=gray8 framerate=30/1 ! videoconvert ! appsink",

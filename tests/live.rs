@@ -311,15 +311,7 @@ fn ctrl_c_ends_a_run_whose_stream_stalls() {
 fn a_gstreamer_pipeline_is_read_live_through_the_gstreamer_shim() {
     let _one = serial();
     let dir = tempfile::tempdir().unwrap();
-    let raw = dir.path().join("demo.gray");
-    let st = Command::new("ffmpeg")
-        .args(["-hide_banner", "-loglevel", "error", "-i"])
-        .arg(root("fixtures/demo/demo.mp4"))
-        .args(["-f", "rawvideo", "-pix_fmt", "gray"])
-        .arg(&raw)
-        .status()
-        .unwrap();
-    assert!(st.success());
+    let raw = common::raw_grey_demo(dir.path());
     let pipeline = format!(
         "gst:filesrc location={} ! rawvideoparse width=640 height=480 format=gray8 framerate=30/1 ! videoconvert ! appsink",
         raw.display()

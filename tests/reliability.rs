@@ -163,16 +163,22 @@ fn sigkill_loses_at_most_a_second_of_the_mcap_and_the_mkv_stays_readable() {
     assert!(frames > 0 && frames <= written, "{frames} frames readable from the killed mkv, {written} written");
 }
 
+/// `simulate` of a 5000-frame drive into `video` and `out`, as a child
+/// whose stderr is piped.
+fn simulate_5000_frames(video: &Path, out: &Path) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_codewheel"))
+        .args(["simulate", "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml"))])
+        .args(["--frames", "5000", "--seed", "3", "--scene", "trajectory", "--no-png", "--video", s(video), "--out", s(out)])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 #[test]
 fn simulate_video_is_closed_on_sigint() {
     let dir = tempfile::tempdir().unwrap();
     let (out, video) = (dir.path().join("sim"), dir.path().join("v.mp4"));
-    let mut child = Command::new(env!("CARGO_BIN_EXE_codewheel"))
-        .args(["simulate", "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml"))])
-        .args(["--frames", "5000", "--seed", "3", "--scene", "trajectory", "--no-png", "--video", s(&video), "--out", s(&out)])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = simulate_5000_frames(&video, &out);
     let truth = out.join("truth.jsonl");
     wait_for_lines(&mut child, &truth, 10);
     signal(&child, libc::SIGINT);
@@ -187,12 +193,7 @@ fn simulate_video_is_closed_on_sigint() {
 fn a_killed_simulate_leaves_an_mp4_that_plays_up_to_its_last_fragment() {
     let dir = tempfile::tempdir().unwrap();
     let (out, video) = (dir.path().join("sim"), dir.path().join("v.mp4"));
-    let mut child = Command::new(env!("CARGO_BIN_EXE_codewheel"))
-        .args(["simulate", "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml"))])
-        .args(["--frames", "5000", "--seed", "3", "--scene", "trajectory", "--no-png", "--video", s(&video), "--out", s(&out)])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = simulate_5000_frames(&video, &out);
     let truth = out.join("truth.jsonl");
     wait_for_lines(&mut child, &truth, 200);
     signal(&child, libc::SIGKILL);

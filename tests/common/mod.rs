@@ -97,6 +97,14 @@ pub fn ffmpeg(args: &[&str]) {
     assert!(out.status.success(), "ffmpeg {args:?}: {}", String::from_utf8_lossy(&out.stderr));
 }
 
+/// The demo decoded by ffmpeg to raw 8-bit grey frames (640x480, one after
+/// another) in `dir`, for GStreamer's `rawvideoparse`.
+pub fn raw_grey_demo(dir: &Path) -> PathBuf {
+    let raw = dir.join("demo.gray");
+    ffmpeg(&["-i", s(&root("fixtures/demo/demo.mp4")), "-f", "rawvideo", "-pix_fmt", "gray", s(&raw)]);
+    raw
+}
+
 /// ffprobe's answer for the first video stream of `video`: `entries` (e.g.
 /// `stream=width,height`) as comma-separated values, one line each.
 pub fn ffprobe(video: &Path, extra: &[&str], entries: &str) -> String {
