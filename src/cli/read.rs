@@ -238,10 +238,21 @@ pub fn run(a: ReadArgs) -> Result<()> {
         reconnect,
         stall_timeout: std::time::Duration::from_secs_f64(a.stall_timeout),
     };
-    // The pipeline is made first: a live source's frames flow from its opening on.
+    // A live source's frames flow from its opening on: the pipeline is
+    // made first. A file is opened (FFmpeg loaded, the stream probed)
+    // while the pipeline is made (the rig's codebooks, AprilTag's tables).
     let (w, h) = (camera.width, camera.height);
-    let mut pipe = Pipeline::new(camera, rig, config)?;
-    let source = Source::open_with(&input, a.fps, options)?;
+    let (mut pipe, source) = if live {
+        let pipe = Pipeline::new(camera, rig, config)?;
+        (pipe, Source::open_with(&input, a.fps, options)?)
+    } else {
+        std::thread::scope(|s| {
+            let opening = s.spawn(|| Source::open_with(&input, a.fps, options));
+            let pipe = Pipeline::new(camera, rig, config);
+            let source = opening.join().map_err(|_| anyhow::anyhow!("{input_spec}: the thread opening it panicked"))?;
+            anyhow::Ok((pipe?, source?))
+        })?
+    };
     let live_counts = source.live_counts();
     let timebase = start_time.map_or_else(|| source.timebase(), |ns| Timebase::new(ns, StartOrigin::Given));
     let (stated_frames, source_fps) = (source.len_hint(), source.fps());

@@ -160,8 +160,11 @@ struct Previous {
 pub const FULL_ALIGN_EVERY: u32 = 30;
 /// Least ratio of IPPE's two corner errors for the second solution to be a start of the alignment.
 pub const FLIP_START_RATIO: f64 = 0.25;
-/// Rotation (degrees) from the last frame's pose within which a start counts as the same pose.
+/// Tilt (degrees) from the last frame's pose within which a start counts as the same pose.
 const SAME_POSE_DEG: f64 = 5.0;
+/// Iterations of a followed tag's alignment from its start: past three
+/// the pose no longer improves on simulated drives (docs/performance.md).
+const FOLLOWED_ITERATIONS: usize = 3;
 /// Longest gap between a tag's fits (seconds) over which its motion is taken as steady.
 pub const MAX_MOTION_GAP_S: f64 = 0.25;
 
@@ -304,6 +307,20 @@ impl PoseEstimator {
     }
 }
 
+/// The angle (radians) between the tag's normal under `pose` and `normal` (camera frame, unit).
+fn tilt_to(pose: &CameraFromTag, normal: &Vector3<f64>) -> f64 {
+    (pose.isometry().rotation * Vector3::z()).angle(normal)
+}
+
+/// `pose` tilted by the least rotation about its centre that turns its
+/// normal onto `normal` (its turn about the normal kept); `None` when the
+/// two point opposite ways.
+fn with_normal(pose: &CameraFromTag, normal: &Vector3<f64>) -> Option<CameraFromTag> {
+    let iso = pose.isometry();
+    let tilt = nalgebra::UnitQuaternion::rotation_between(&(iso.rotation * Vector3::z()), normal)?;
+    Some(CameraFromTag::from_isometry(nalgebra::Isometry3::from_parts(iso.translation, tilt * iso.rotation)))
+}
+
 /// One tag's job of [`PoseEstimator::estimate_all`]: the tag, its
 /// alignment's buffers, its last fit and its corners in this frame.
 type Slot<'a> = (&'a Known, &'a mut Aligner, &'a mut Option<Previous>, [[f64; 2]; 4]);
@@ -356,14 +373,23 @@ fn pose_one(
     let mut options = AlignOptions { floor, smear_m, ..AlignOptions::FRAME };
     match previous.filter(|p| frame.temporal && p.since_full < FULL_ALIGN_EVERY) {
         Some(prev) => {
-            // Followed: the last pose picks between the flips.
-            if refined.pose.rotation_angle_to(&prev.pose).to_degrees() > SAME_POSE_DEG {
-                starts.extend(solutions.iter().map(|s| s.0).filter(|p| p.rotation_angle_to(&prev.pose).to_degrees() <= SAME_POSE_DEG));
-                let iso = prev.pose.isometry();
-                starts
-                    .push(CameraFromTag::from_isometry(nalgebra::Isometry3::from_parts(refined.pose.isometry().translation, iso.rotation)));
+            // Followed: the last pose's tilt picks between the flips. The
+            // corners pin the turn about the tag's normal (a robot may
+            // turn by degrees a frame); a small tag's tilt is what they
+            // leave loose, and the last fit's is the better start.
+            let normal = prev.pose.isometry().rotation * Vector3::z();
+            if tilt_to(&refined.pose, &normal).to_degrees() > SAME_POSE_DEG {
+                starts.extend(solutions.iter().map(|s| s.0).filter(|p| tilt_to(p, &normal).to_degrees() <= SAME_POSE_DEG));
+                starts.extend(with_normal(&refined.pose, &normal));
             }
-            options = AlignOptions { estimate_blur: false, blur_px: prev.blur_px, start_iterations: 5, iterations: 0, floor, smear_m };
+            options = AlignOptions {
+                estimate_blur: false,
+                blur_px: prev.blur_px,
+                start_iterations: FOLLOWED_ITERATIONS,
+                iterations: 0,
+                floor,
+                smear_m,
+            };
         }
         None => {
             // IPPE's other solution when the corners cannot tell them
@@ -397,4 +423,34 @@ fn pose_one(
         since_full: previous.filter(|_| !options.estimate_blur).map_or(0, |p| p.since_full + 1),
     });
     Ok(pose)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+
+    #[test]
+    fn a_start_with_the_last_normal_keeps_its_turn_about_it() {
+        // A tag turned 8 degrees about its normal and tilted 3 degrees since
+        // the last frame: the start keeps the turn and takes the last tilt.
+        let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+        let last = CameraFromTag::from_isometry(Isometry3::from_parts(Translation3::new(0.1, 0.0, 1.0), down));
+        let turned = down * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 8f64.to_radians());
+        let tilted = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 3f64.to_radians()) * turned;
+        let now = CameraFromTag::from_isometry(Isometry3::from_parts(Translation3::new(0.12, 0.01, 1.0), tilted));
+        let normal = last.isometry().rotation * Vector3::z();
+        assert!((tilt_to(&now, &normal).to_degrees() - 3.0).abs() < 1e-9);
+        let start = with_normal(&now, &normal).unwrap();
+        assert!(tilt_to(&start, &normal) < 1e-9, "the start takes the last normal");
+        assert!(
+            (start
+                .rotation_angle_to(&CameraFromTag::from_isometry(Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.0), turned)))
+                .to_degrees())
+                < 1e-6,
+            "and keeps the turn"
+        );
+        assert_eq!(start.translation(), now.translation());
+        assert!(with_normal(&now, &-(now.isometry().rotation * Vector3::z())).is_none(), "no least rotation to the opposite normal");
+    }
 }

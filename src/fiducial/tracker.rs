@@ -44,10 +44,26 @@ fn roi(corners: &[[f64; 2]; 4], w: u32, h: u32) -> (u32, u32, u32, u32) {
     )
 }
 
-/// A detector of the regions around tracked tags, with its crop buffer.
+/// Least edge (pixels, the shortest of the last corners') of a tag whose
+/// region is searched at half resolution first: 32 pixels or more after
+/// decimation, which AprilTag finds as surely as at full resolution, with
+/// its corners refined on the full-resolution edges. A third of the time
+/// of a full-resolution search for a 70-pixel tag (docs/performance.md).
+pub const DECIMATE_ROI_MIN_EDGE_PX: f64 = 64.0;
+
+/// A detector of the regions around tracked tags, with its crop buffer:
+/// one at full resolution, and one at half for large tags (made when
+/// first needed).
 struct RegionSearch {
     detector: TagDetector,
+    config: ApriltagConfig,
+    coarse: Option<TagDetector>,
     crop: Vec<u8>,
+}
+
+/// The shortest edge (pixels) of a tag's corners.
+fn min_edge_px(corners: &[[f64; 2]; 4]) -> f64 {
+    (0..4).map(|i| (corners[i][0] - corners[(i + 1) % 4][0]).hypot(corners[i][1] - corners[(i + 1) % 4][1])).fold(f64::INFINITY, f64::min)
 }
 
 impl RegionSearch {
@@ -67,7 +83,20 @@ impl RegionSearch {
         if cw < MIN_IMAGE_SIDE || ch < MIN_IMAGE_SIDE {
             return Ok(None);
         }
-        let hits = self.detector.detect(&self.crop, cw, ch)?;
+        // A large tag at half resolution first; at full when that misses it.
+        let mut hits = Vec::new();
+        if min_edge_px(corners) >= DECIMATE_ROI_MIN_EDGE_PX && self.detector.kind() == DetectorKind::Apriltag {
+            let coarse = match self.coarse.as_mut() {
+                Some(d) => d,
+                None => self
+                    .coarse
+                    .insert(TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig { quad_decimate: 2.0, ..self.config })?),
+            };
+            hits = coarse.detect(&self.crop, cw, ch)?;
+        }
+        if !hits.iter().any(|d| d.id == id) {
+            hits = self.detector.detect(&self.crop, cw, ch)?;
+        }
         // A tag cut by the region's edge gets extrapolated corners: only
         // tags well inside the region count (else the whole frame is searched).
         let inside = |d: &Detection| {
@@ -128,7 +157,12 @@ impl TagTracker {
     /// When a detector cannot be created.
     pub fn new(kind: DetectorKind, whole: ApriltagConfig, region: ApriltagConfig, tag_ids: Vec<i32>, tracking: bool) -> Result<Self> {
         let detector = TagDetector::with_config(kind, whole)?;
-        let roi = vec![Mutex::new(RegionSearch { detector: TagDetector::with_config(kind, region)?, crop: Vec::new() })];
+        let roi = vec![Mutex::new(RegionSearch {
+            detector: TagDetector::with_config(kind, region)?,
+            config: region,
+            coarse: None,
+            crop: Vec::new(),
+        })];
         let tracks = vec![None; tag_ids.len()];
         Ok(TagTracker {
             detector,
@@ -164,7 +198,12 @@ impl TagTracker {
     pub fn detect_with(&mut self, image: &GrayImage, workers: &Workers) -> Result<Vec<Detection>> {
         let (w, h) = (image.width(), image.height());
         while self.roi.len() < workers.threads() {
-            self.roi.push(Mutex::new(RegionSearch { detector: TagDetector::with_config(self.kind, self.region)?, crop: Vec::new() }));
+            self.roi.push(Mutex::new(RegionSearch {
+                detector: TagDetector::with_config(self.kind, self.region)?,
+                config: self.region,
+                coarse: None,
+                crop: Vec::new(),
+            }));
         }
         let tracked = self.tracking && self.since_full_scan < FULL_SCAN_EVERY && self.tracks.iter().all(Option::is_some);
         if tracked {
@@ -237,5 +276,84 @@ impl TagTracker {
         for (k, &id) in self.tag_ids.iter().enumerate() {
             self.tracks[k] = best_of(found.iter(), id).map(|d| d.corners);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// AprilTag's own image of tag `id` drawn with `scale` pixels a cell at
+    /// `(x0, y0)` on mid-grey, smoothed by a 3 x 3 box (edges between pixels).
+    fn frame(id: i32, scale: u32, x0: u32, y0: u32) -> GrayImage {
+        let tag = super::super::tag_image(id).unwrap();
+        let (w, h) = (480, 360);
+        let sharp = GrayImage::from_fn(w, h, |x, y| {
+            let (cx, cy) = (x.wrapping_sub(x0) / scale, y.wrapping_sub(y0) / scale);
+            if x >= x0 && y >= y0 && cx < 10 && cy < 10 {
+                *tag.get_pixel(cx, cy)
+            } else {
+                image::Luma([128])
+            }
+        });
+        GrayImage::from_fn(w, h, |x, y| {
+            let (mut sum, mut n) = (0u32, 0u32);
+            for dy in -1i64..=1 {
+                for dx in -1i64..=1 {
+                    let (u, v) = (i64::from(x) + dx, i64::from(y) + dy);
+                    if u >= 0 && v >= 0 && u < i64::from(w) && v < i64::from(h) {
+                        sum += u32::from(sharp.get_pixel(u as u32, v as u32)[0]);
+                        n += 1;
+                    }
+                }
+            }
+            image::Luma([((sum + n / 2) / n) as u8])
+        })
+    }
+
+    fn tracker() -> TagTracker {
+        let region = ApriltagConfig { nthreads: 1, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() };
+        let whole = ApriltagConfig { quad_decimate: 2.0, ..region };
+        TagTracker::new(DetectorKind::Apriltag, whole, region, vec![3], true).unwrap()
+    }
+
+    fn largest_corner_gap(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> f64 {
+        a.iter().zip(b).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn a_large_tracked_tag_is_found_at_half_resolution_as_near_its_corners_as_at_full() {
+        // A 9-pixel cell: the black square is 72 pixels across.
+        let image = frame(3, 9, 151, 97);
+        let full = TagDetector::with_config(
+            DetectorKind::Apriltag,
+            ApriltagConfig { nthreads: 1, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() },
+        )
+        .unwrap()
+        .detect(image.as_raw(), image.width(), image.height())
+        .unwrap();
+        let full = best_of(full.iter(), 3).expect("found at full resolution").corners;
+        let mut t = tracker();
+        t.detect(&image).unwrap();
+        let tracked = t.detect(&image).unwrap();
+        assert_eq!(tracked.len(), 1);
+        let search = t.roi[0].lock().unwrap();
+        assert!(search.coarse.is_some(), "the region was searched at half resolution");
+        // The black square's corners, pixel-centre coordinates (printed top-left first).
+        let (a, b) = (151.0 + 9.0 - 0.5, 151.0 + 81.0 - 0.5);
+        let (c, d) = (97.0 + 9.0 - 0.5, 97.0 + 81.0 - 0.5);
+        let truth = [[a, c], [b, c], [b, d], [a, d]];
+        let (coarse, fine) = (largest_corner_gap(&tracked[0].corners, &truth), largest_corner_gap(&full, &truth));
+        assert!(coarse < 0.2 && coarse < fine + 0.05, "corners {coarse} px from the truth, at full resolution {fine}");
+    }
+
+    #[test]
+    fn a_small_tracked_tag_is_searched_at_full_resolution_only() {
+        // A 5-pixel cell: a 40-pixel square, under the least edge.
+        let image = frame(3, 5, 151, 97);
+        let mut t = tracker();
+        t.detect(&image).unwrap();
+        assert_eq!(t.detect(&image).unwrap().len(), 1);
+        assert!(t.roi[0].lock().unwrap().coarse.is_none());
     }
 }

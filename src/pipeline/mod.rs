@@ -356,6 +356,10 @@ fn decode_window(
     let filter_rate = filter.as_ref().and_then(AngleFilter::rate).map(|bins| bins * TAU / pk);
     let Some(m) = motion.as_mut() else { return (decoder.decode(&scratch.values, &scratch.mask), 0.0) };
     let Some(frame) = m.frame(wheel, window, time_s, pose, filter_rate) else {
+        // An exposure of zero smears nothing.
+        if m.exposure_s() == Some(0.0) {
+            return (decoder.decode(&scratch.values, &scratch.mask), 0.0);
+        }
         // No motion known yet (the first frame, or after a gap): the best
         // of a few smears even along the window, none among them.
         let len = decoder.samples_per_strip();
@@ -569,7 +573,7 @@ impl Pipeline {
             .iter()
             .flatten()
             .filter_map(|s| s.motion.as_ref())
-            .filter_map(|m| Some((m.exposure_s()?, m.evidence())))
+            .filter_map(|m| Some((m.found_s()?, m.evidence())))
             .max_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(e, _)| e)
     }
@@ -595,6 +599,10 @@ impl Pipeline {
         self.windows.clear();
         let poses = self.robot_poses(frame, time_s, image)?;
         let t = Instant::now();
+        // One camera, one exposure: once a wheel has found it, the others
+        // decode with it.
+        let exposure = self.exposure_s();
+        self.states.iter_mut().flatten().filter_map(|s| s.motion.as_mut()).for_each(|m| m.adopt(exposure));
         // A job a wheel: each has its own state and buffers, so one robot's
         // two wheels also keep two cores busy.
         let mut jobs = Vec::new();

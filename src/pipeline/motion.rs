@@ -179,6 +179,8 @@ pub struct WheelMotion {
     evidence: f64,
     /// Auto exposure once found (seconds).
     found: Option<f64>,
+    /// Auto exposure found on another wheel of the camera (seconds).
+    adopted: Option<f64>,
 }
 
 /// The motion of one frame: each sample's code rate (bits/s) and the
@@ -197,16 +199,29 @@ pub struct FrameMotion {
 impl WheelMotion {
     /// Motion of a wheel seen with `exposure`.
     pub fn new(exposure: Exposure) -> Self {
-        WheelMotion { exposure, last: None, trials: Vec::new(), fits: Vec::new(), evidence: 0.0, found: None }
+        WheelMotion { exposure, last: None, trials: Vec::new(), fits: Vec::new(), evidence: 0.0, found: None, adopted: None }
     }
 
-    /// The exposure in use (seconds): the given one, the one found, or
+    /// The exposure in use (seconds): the given one, the one found on
+    /// this wheel or adopted from another ([`WheelMotion::adopt`]), or
     /// `None` while it is being found.
     pub fn exposure_s(&self) -> Option<f64> {
+        self.found_s().or(self.adopted)
+    }
+
+    /// The exposure given or found on this wheel itself (seconds).
+    pub fn found_s(&self) -> Option<f64> {
         match self.exposure {
             Exposure::Given(s) => Some(s),
             Exposure::Auto => self.found,
         }
+    }
+
+    /// The exposure found on another wheel of the camera (one camera, one
+    /// exposure): while this wheel has found none itself, it decodes with
+    /// that one and stops trying every exposure of its search.
+    pub fn adopt(&mut self, exposure_s: Option<f64>) {
+        self.adopted = exposure_s;
     }
 
     /// How much motion the exposure found (or being found) rests on: the
@@ -374,6 +389,26 @@ mod tests {
         assert!((found / dt - 0.6).abs() < 0.02, "found {} of the interval", found / dt);
         // A long gap: the motion is unknown for a frame.
         assert!(motion.frame(wheel, &window, 10.0, &pose, None).is_none());
+    }
+
+    #[test]
+    fn an_exposure_found_on_another_wheel_ends_the_search() {
+        let (camera, rig, now) = setup();
+        let wheel = &rig.robots[0].wheels[0];
+        let window = reading_window_with(&camera, &now, &rig.robots[0], wheel, &WindowOptions { per_bit: 3, bits: 40, lines: 7 });
+        let mut motion = WheelMotion::new(Exposure::Auto);
+        let dt = 1.0 / 30.0;
+        motion.frame(wheel, &window, 0.0, &now, None);
+        let pose = moved(&now, 0.3 * dt);
+        assert_eq!(motion.frame(wheel, &window, dt, &pose, None).unwrap().exposures.len(), EXPOSURE_STEPS + 1, "searching");
+        motion.adopt(Some(0.012));
+        let m = motion.frame(wheel, &window, 2.0 * dt, &moved(&pose, 0.3 * dt), None).unwrap();
+        assert_eq!((m.exposures, m.counts), (vec![0.012], false), "the adopted exposure alone, not counted");
+        assert_eq!((motion.exposure_s(), motion.found_s()), (Some(0.012), None), "adopted, not found here");
+        // Adopting none goes back to the search.
+        motion.adopt(None);
+        let m = motion.frame(wheel, &window, 3.0 * dt, &moved(&pose, 0.6 * dt), None).unwrap();
+        assert_eq!(m.exposures.len(), EXPOSURE_STEPS + 1);
     }
 
     #[test]
