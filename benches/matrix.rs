@@ -5,12 +5,12 @@
 //! - `codewheel read` as a whole process (start-up included): frames/s;
 //! - FFmpeg's single-threaded decode-only (`ffmpeg -threads 1 ... -f null -`):
 //!   frames/s, and the ratio of the two;
-//! - OpenCV's decode-only, as `read` decodes (the library's `Source`, grey
+//! - the decoder alone, as `read` decodes (the library's `Source`, grey
 //!   frames), in this process: frames/s;
 //! - the read's memory high-water mark (the child's `ru_maxrss`) and its
 //!   wheels read `ok`;
 //! - the start-up: `read --max-frames 1` as a whole process, the decoder's
-//!   first frame (OpenCV opening the file and decoding one frame, in this
+//!   first frame (the decoder opening the file and decoding one frame, in this
 //!   process) and `--version`.
 //!
 //! `cargo bench --bench matrix` runs it all (long: the clips are rendered
@@ -133,7 +133,7 @@ fn main() {
     let d = dir.path();
     let version: Vec<f64> = (0..runs.max(5)).map(|_| run(Command::new(bin).arg("--version")).0.as_secs_f64()).collect();
     println!("`codewheel --version`: {:.0} ms (median of {})\n", 1e3 * median(version.clone()), version.len());
-    println!("| frames | robots | noise | read, frames/s | ffmpeg -threads 1 decode-only, frames/s | read / ffmpeg | OpenCV decode-only (grey), frames/s | read / OpenCV | wheels ok | read VmHWM, MB | start-up: read --max-frames 1 | decoder's first frame |");
+    println!("| frames | robots | noise | read, frames/s | ffmpeg -threads 1 decode-only, frames/s | read / ffmpeg | decoder alone (grey), frames/s | read / decoder | wheels ok | read VmHWM, MB | start-up: read --max-frames 1 | decoder's first frame |");
     println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for (w, h, n, noise) in cells {
         let (rig, calib) = (rig(d, n), calib(d, w, h));
