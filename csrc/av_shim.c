@@ -10,6 +10,7 @@
  * in `err`; the decoder adds CW_END and CW_LOST, the encoder CW_NO_CODEC. */
 
 #include <dlfcn.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -42,6 +43,7 @@
 /* Every function used, with the library it is in. */
 #define FUNCS(X)                                                              \
     X(avutil, av_log_set_level) X(avutil, av_strerror)                        \
+    X(avutil, av_log_set_callback) X(avutil, av_log_format_line)              \
     X(avutil, av_dict_set) X(avutil, av_dict_free)                            \
     X(avutil, av_frame_alloc) X(avutil, av_frame_free)                        \
     X(avutil, av_frame_unref) X(avutil, av_frame_get_buffer)                  \
@@ -74,6 +76,41 @@ static struct {
 #undef X
     typeof(&avdevice_register_all) avdevice_register_all;
 } av;
+
+/* FFmpeg's own messages (errors only), in codewheel's form on stderr:
+ * "warning: FFmpeg (tcp): Connection to ... failed: Connection refused". A
+ * message the same as the one before (a stream retried every second) is
+ * said once, and how often it came when another follows. */
+static pthread_mutex_t log_lock = PTHREAD_MUTEX_INITIALIZER;
+static char log_last[600];
+static unsigned log_repeats;
+
+static void log_line(void *avcl, int level, const char *fmt, va_list vl) {
+    if (level > AV_LOG_ERROR) return;
+    char line[512];
+    int prefix = 0;
+    av.av_log_format_line(avcl, level, fmt, vl, line, sizeof line, &prefix);
+    size_t len = strlen(line);
+    while (len > 0 && (line[len - 1] == '\n' || line[len - 1] == '\r' || line[len - 1] == ' ')) line[--len] = 0;
+    if (len == 0) return;
+    const AVClass *cls = avcl ? *(const AVClass **)avcl : NULL;
+    const char *name = cls && cls->item_name ? cls->item_name(avcl) : NULL;
+    char said[600];
+    if (name)
+        snprintf(said, sizeof said, " (%s): %s", name, line);
+    else
+        snprintf(said, sizeof said, ": %s", line);
+    pthread_mutex_lock(&log_lock);
+    if (strcmp(said, log_last) == 0) {
+        log_repeats++;
+    } else {
+        if (log_repeats > 0) fprintf(stderr, "warning: FFmpeg: the message before came %u more times\n", log_repeats);
+        fprintf(stderr, "warning: FFmpeg%s\n", said);
+        snprintf(log_last, sizeof log_last, "%s", said);
+        log_repeats = 0;
+    }
+    pthread_mutex_unlock(&log_lock);
+}
 
 static void say(char *err, size_t n, const char *fmt, ...) {
     va_list ap;
@@ -128,6 +165,7 @@ int cw_av_load(const char *dir, char *err, size_t n) {
     FUNCS(X)
 #undef X
     av.av_log_set_level(AV_LOG_ERROR);
+    av.av_log_set_callback(log_line);
     av.avformat_network_init();
     return 0;
 }

@@ -139,6 +139,21 @@ fn b_frame_timestamps_are_ffprobes_to_the_last_frame() {
 }
 
 #[test]
+fn ffmpegs_own_messages_are_warnings_naming_ffmpeg_and_its_part() {
+    // A truncated MP4: FFmpeg's demuxer says why before the open fails.
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = std::fs::read(root("fixtures/demo/demo.mp4")).unwrap();
+    let video = dir.path().join("cut.mp4");
+    std::fs::write(&video, &bytes[..bytes.len() / 3]).unwrap();
+    let o = codewheel(&["read", s(&video), "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml"))]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(!err.lines().any(|l| l.starts_with('[')), "a raw FFmpeg line\n{err}");
+    assert!(err.lines().any(|l| l.starts_with("warning: FFmpeg (mov,mp4") && l.ends_with("moov atom not found")), "{err}");
+    assert!(err.lines().any(|l| l.starts_with("error: ") && l.contains("cut.mp4")), "{err}");
+}
+
+#[test]
 fn missing_ffmpeg_libraries_are_said_with_the_packages_to_install() {
     let empty = tempfile::tempdir().unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_codewheel"))

@@ -241,6 +241,10 @@ fn a_server_killed_mid_stream_is_a_gap_and_the_reader_resumes_when_a_new_one_sta
     assert!(got.windows(2).all(|w| w[1].frame > w[0].frame && w[1].time_s > w[0].time_s), "{err}");
     assert!(err.contains("lost after frame") && err.contains("open again after"), "{err}");
     assert!(err.lines().any(|l| l.starts_with("gap: source lost after frame") && l.contains("frames again at")), "{err}");
+    // FFmpeg's own messages come in codewheel's form, each refused
+    // reconnection said once, not once an attempt.
+    assert!(!err.lines().any(|l| l.starts_with('[')), "a raw FFmpeg line\n{err}");
+    assert!(err.lines().filter(|l| l.starts_with("warning: FFmpeg (tcp)") && l.contains("refused")).count() <= 1, "{err}");
     // The second server's frames are read too.
     let all = lines(&out);
     assert!(all.len() - i >= 40, "{} frames after the gap\n{err}", all.len() - i);
