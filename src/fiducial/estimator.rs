@@ -394,9 +394,7 @@ fn pose_one(
         None => {
             // IPPE's other solution when the corners cannot tell them
             // apart, and not when the floor rules it out.
-            let plausible = |p: &CameraFromTag| {
-                floor.is_none_or(|f| (p.isometry().rotation * Vector3::z()).angle(&f.normal) <= (4.0 * f.sigma_rad).max(10f64.to_radians()))
-            };
+            let plausible = |p: &CameraFromTag| floor.is_none_or(|f| tilt_to(p, &f.normal) <= (4.0 * f.sigma_rad).max(10f64.to_radians()));
             starts.extend(
                 solutions
                     .iter()

@@ -61,6 +61,11 @@ pub const REFINE_MAX_RESIDUAL_PX: f64 = 0.2;
 /// Least cell size (pixels) at which [`refine_pose`] looks for junctions.
 pub const REFINE_MIN_CELL_PX: f64 = 4.0;
 
+/// The shortest edge (pixels) of a tag's four corners.
+pub fn shortest_edge_px(corners: &[[f64; 2]; 4]) -> f64 {
+    (0..4).map(|i| (corners[i][0] - corners[(i + 1) % 4][0]).hypot(corners[i][1] - corners[(i + 1) % 4][1])).fold(f64::INFINITY, f64::min)
+}
+
 /// Refines `initial` (from the four corners) with the tag's cross
 /// junctions ([`tag_junctions`]): each is found near where the pose puts it
 /// (`cornerSubPix`), and the pose is re-solved (Levenberg-Marquardt) over
@@ -80,10 +85,7 @@ pub fn refine_pose(
     tag_size: f64,
     initial: &TagPose,
 ) -> Result<TagPose> {
-    let edge = (0..4)
-        .map(|i| (corners[i][0] - corners[(i + 1) % 4][0]).hypot(corners[i][1] - corners[(i + 1) % 4][1]))
-        .fold(f64::INFINITY, f64::min);
-    let cell_px = edge / 8.0;
+    let cell_px = shortest_edge_px(corners) / 8.0;
     if cell_px < REFINE_MIN_CELL_PX || junctions.len() < 4 {
         return Ok(*initial);
     }

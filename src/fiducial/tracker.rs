@@ -61,11 +61,6 @@ struct RegionSearch {
     crop: Vec<u8>,
 }
 
-/// The shortest edge (pixels) of a tag's corners.
-fn min_edge_px(corners: &[[f64; 2]; 4]) -> f64 {
-    (0..4).map(|i| (corners[i][0] - corners[(i + 1) % 4][0]).hypot(corners[i][1] - corners[(i + 1) % 4][1])).fold(f64::INFINITY, f64::min)
-}
-
 impl RegionSearch {
     /// The tag `id` searched for in the region around `corners` only.
     fn near(&mut self, image: &GrayImage, corners: &[[f64; 2]; 4], id: i32) -> Result<Option<Detection>> {
@@ -85,7 +80,7 @@ impl RegionSearch {
         }
         // A large tag at half resolution first; at full when that misses it.
         let mut hits = Vec::new();
-        if min_edge_px(corners) >= DECIMATE_ROI_MIN_EDGE_PX && self.detector.kind() == DetectorKind::Apriltag {
+        if super::pose::shortest_edge_px(corners) >= DECIMATE_ROI_MIN_EDGE_PX && self.detector.kind() == DetectorKind::Apriltag {
             let coarse = match self.coarse.as_mut() {
                 Some(d) => d,
                 None => self

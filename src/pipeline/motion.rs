@@ -326,13 +326,21 @@ mod tests {
     use crate::rig::Rig;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
-    fn setup() -> (Camera, Rig, CameraFromTag) {
+    /// The demo's rig seen from above, and the reading window of its first wheel there.
+    fn setup() -> (Rig, CameraFromTag, Window) {
         let camera = Camera::centred(640, 480, 700.0, [0.0; 5]);
         let rig = Rig::load(concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/demo/rig.json")).unwrap();
         // Looking straight down at the tag 0.7 m below (tag z towards the camera).
         let rotation = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
         let pose = CameraFromTag::from_isometry(Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.7), rotation));
-        (camera, rig, pose)
+        let window = reading_window_with(
+            &camera,
+            &pose,
+            &rig.robots[0],
+            &rig.robots[0].wheels[0],
+            &WindowOptions { per_bit: 3, bits: 40, lines: 7 },
+        );
+        (rig, pose, window)
     }
 
     /// The pose `dx` metres along the tag's x (the wheels' forward) from `pose`.
@@ -347,13 +355,12 @@ mod tests {
         // Driving forward at 0.3 m/s: the tread's top passes under the camera
         // at twice the speed (rolling, and the robot's own move), so the code
         // at the window's centre changes at 2 v / (2 pi R / K) bits a second.
-        let (camera, rig, now) = setup();
+        let (rig, now, window) = setup();
         let wheel = &rig.robots[0].wheels[0];
         assert!((wheel.forward.x.abs() - 1.0).abs() < 1e-9, "the demo's wheels roll along x");
         let v = 0.3 * wheel.forward.x;
         let dt = 1.0 / 30.0;
         let last = moved(&now, -v * dt);
-        let window = reading_window_with(&camera, &now, &rig.robots[0], wheel, &WindowOptions { per_bit: 3, bits: 40, lines: 7 });
         let rate = rolling_rate(wheel, &last, &now, dt);
         assert!((rate + 0.3 / wheel.radius).abs() < 1e-6, "rolling rate {rate}");
         let rates = code_rates(wheel, &window, &last, &now, dt, rate).unwrap();
@@ -369,9 +376,8 @@ mod tests {
 
     #[test]
     fn auto_exposure_keeps_the_best_fitting_one() {
-        let (camera, rig, now) = setup();
+        let (rig, now, window) = setup();
         let wheel = &rig.robots[0].wheels[0];
-        let window = reading_window_with(&camera, &now, &rig.robots[0], wheel, &WindowOptions { per_bit: 3, bits: 40, lines: 7 });
         let mut motion = WheelMotion::new(Exposure::Auto);
         let dt = 1.0 / 30.0;
         assert!(motion.frame(wheel, &window, 0.0, &now, None).is_none(), "no motion in the first frame");
@@ -393,9 +399,8 @@ mod tests {
 
     #[test]
     fn an_exposure_found_on_another_wheel_ends_the_search() {
-        let (camera, rig, now) = setup();
+        let (rig, now, window) = setup();
         let wheel = &rig.robots[0].wheels[0];
-        let window = reading_window_with(&camera, &now, &rig.robots[0], wheel, &WindowOptions { per_bit: 3, bits: 40, lines: 7 });
         let mut motion = WheelMotion::new(Exposure::Auto);
         let dt = 1.0 / 30.0;
         motion.frame(wheel, &window, 0.0, &now, None);
@@ -415,9 +420,8 @@ mod tests {
     fn fits_that_no_exposure_improves_keep_none() {
         // Noise alone makes some exposure best; it is not better than none
         // by more than its standard error, so none is kept.
-        let (camera, rig, now) = setup();
+        let (rig, now, window) = setup();
         let wheel = &rig.robots[0].wheels[0];
-        let window = reading_window_with(&camera, &now, &rig.robots[0], wheel, &WindowOptions { per_bit: 3, bits: 40, lines: 7 });
         let mut motion = WheelMotion::new(Exposure::Auto);
         let dt = 1.0 / 30.0;
         motion.frame(wheel, &window, 0.0, &now, None);
