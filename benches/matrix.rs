@@ -9,14 +9,20 @@
 //!   frames), in this process: frames/s;
 //! - the read's memory high-water mark (the child's `ru_maxrss`) and its
 //!   wheels read `ok`;
-//! - the start-up: `read --max-frames 1` as a whole process, the decoder's
-//!   first frame (the decoder opening the file and decoding one frame, in this
-//!   process) and `--version`.
+//! - the read's memory high-water mark over the first half of the clip
+//!   (`--max-frames`): memory that stays flat is the same for both;
+//! - the start-up: from the start of `read` to its first readings line on
+//!   stdout, on the clip and on the clip's first frame as a PNG (the
+//!   pipeline's own start-up, no FFmpeg); the decoder's first frame (the
+//!   decoder opening the file and decoding one frame, in this process); and
+//!   `--version`.
 //!
 //! `cargo bench --bench matrix` runs it all (long: the clips are rendered
 //! first). `CODEWHEEL_MATRIX=quick` runs the two targets only
 //! (640x480 one robot at noise 0.3, 1920x1080 four robots at noise 0 and
-//! 0.3); `CODEWHEEL_MATRIX_FRAMES` sets the clip length (default 300),
+//! 0.3); `CODEWHEEL_MATRIX_CELLS` names cells instead, as
+//! `WIDTHxHEIGHT:ROBOTS:NOISE` separated by commas (`3840x2160:16:0`);
+//! `CODEWHEEL_MATRIX_FRAMES` sets the clip length (default 300),
 //! `CODEWHEEL_MATRIX_RUNS` the runs of each command (default 3). A table in
 //! Markdown goes to stdout.
 
@@ -101,6 +107,36 @@ fn run(cmd: &mut Command) -> (Duration, f64, String) {
     (wall, usage.ru_maxrss as f64 / 1024.0, err)
 }
 
+/// The time from the start of `cmd` to its first line on stdout (the first
+/// frame's readings: the JSON Lines writer flushes each line); the rest of
+/// its output is drained and the child reaped.
+fn first_line(cmd: &mut Command) -> Duration {
+    let started = Instant::now();
+    let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::null()).spawn().unwrap();
+    let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    std::io::BufRead::read_line(&mut out, &mut line).unwrap();
+    let first = started.elapsed();
+    assert!(line.starts_with('{'), "{cmd:?} wrote no readings line: {line:?}");
+    std::io::copy(&mut out, &mut std::io::sink()).unwrap();
+    assert!(child.wait().unwrap().success(), "{cmd:?} failed");
+    first
+}
+
+/// One cell, `WIDTHxHEIGHT:ROBOTS:NOISE`.
+fn parse_cell(text: &str) -> (u32, u32, usize, f64) {
+    let bad = || panic!("CODEWHEEL_MATRIX_CELLS: {text:?} is not WIDTHxHEIGHT:ROBOTS:NOISE (3840x2160:16:0)");
+    let parts: Vec<&str> = text.trim().split(':').collect();
+    let [size, n, noise] = parts[..] else { bad() };
+    let (w, h) = size.split_once('x').unwrap_or_else(|| bad());
+    (
+        w.parse().unwrap_or_else(|_| bad()),
+        h.parse().unwrap_or_else(|_| bad()),
+        n.parse().unwrap_or_else(|_| bad()),
+        noise.parse().unwrap_or_else(|_| bad()),
+    )
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -115,7 +151,9 @@ fn main() {
     let quick = std::env::var("CODEWHEEL_MATRIX").is_ok_and(|v| v == "quick");
     let frames: usize = env_or("CODEWHEEL_MATRIX_FRAMES", 300);
     let runs: usize = env_or("CODEWHEEL_MATRIX_RUNS", 3);
-    let cells: Vec<(u32, u32, usize, f64)> = if quick {
+    let cells: Vec<(u32, u32, usize, f64)> = if let Ok(list) = std::env::var("CODEWHEEL_MATRIX_CELLS") {
+        list.split(',').map(parse_cell).collect()
+    } else if quick {
         vec![(640, 480, 1, 0.3), (1920, 1080, 4, 0.0), (1920, 1080, 4, 0.3)]
     } else {
         let mut v = Vec::new();
@@ -133,8 +171,8 @@ fn main() {
     let d = dir.path();
     let version: Vec<f64> = (0..runs.max(5)).map(|_| run(Command::new(bin).arg("--version")).0.as_secs_f64()).collect();
     println!("`codewheel --version`: {:.0} ms (median of {})\n", 1e3 * median(version.clone()), version.len());
-    println!("| frames | robots | noise | read, frames/s | ffmpeg -threads 1 decode-only, frames/s | read / ffmpeg | decoder alone (grey), frames/s | read / decoder | wheels ok | read VmHWM, MB | start-up: read --max-frames 1 | decoder's first frame |");
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("| frames | robots | noise | read, frames/s | ffmpeg -threads 1 decode-only, frames/s | read / ffmpeg | decoder alone (grey), frames/s | read / decoder | wheels ok | read VmHWM, MB | VmHWM, first half, MB | start-up: first readings | start-up, first frame as PNG | decoder's first frame |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for (w, h, n, noise) in cells {
         let (rig, calib) = (rig(d, n), calib(d, w, h));
         let video = d.join(format!("{w}x{h}-{n}-{noise}.mp4"));
@@ -167,7 +205,14 @@ fn main() {
             c.arg("read").arg(&video).arg("--rig").arg(&rig).arg("--calib").arg(&calib).arg("--out").arg(&out).args(extra);
             run(&mut c)
         };
-        let (mut r_fps, mut f_fps, mut o_fps, mut hwm, mut start, mut first) = (vec![], vec![], vec![], vec![], vec![], vec![]);
+        // The clip's first frame as an image: the pipeline's start-up without FFmpeg.
+        let png = d.join("first.png");
+        run(Command::new("ffmpeg").args(["-loglevel", "error", "-y", "-i"]).arg(&video).args(["-frames:v", "1"]).arg(&png));
+        let first_readings = |input: &Path, extra: &[&str]| {
+            first_line(Command::new(bin).arg("read").arg(input).arg("--rig").arg(&rig).arg("--calib").arg(&calib).args(extra))
+        };
+        let (mut r_fps, mut f_fps, mut o_fps, mut hwm, mut half, mut start, mut start_png, mut first) =
+            (vec![], vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
         let mut ok_wheels = String::new();
         for _ in 0..runs {
             let (wall, rss, err) = read(&[]);
@@ -184,7 +229,10 @@ fn main() {
             let input = Input::Video(video.clone());
             let decoded = Source::open(&input, 30.0, DeviceRequest::default()).unwrap().filter(|f| f.image.is_ok()).count();
             o_fps.push(decoded as f64 / t.elapsed().as_secs_f64());
-            start.push(read(&["--max-frames", "1"]).0.as_secs_f64());
+            half.push(read(&["--max-frames", &(frames / 2).max(1).to_string()]).1);
+            start.push(first_readings(&video, &[]).as_secs_f64());
+            // The reader a video gets (an image alone gets `blur`).
+            start_png.push(first_readings(&png, &["--reader", "motion"]).as_secs_f64());
             // The decoder opening the file and decoding one frame.
             let t = Instant::now();
             let mut decoder = codewheel::source::av::Decoder::open(video.to_str().unwrap(), &Default::default()).unwrap();
@@ -193,11 +241,13 @@ fn main() {
         }
         let (r, f, o) = (median(r_fps), median(f_fps), median(o_fps));
         println!(
-            "| {w}x{h}, {frames} | {n} | {noise} | {r:.1} | {f:.1} | {:.2} | {o:.1} | {:.2} | {ok_wheels} | {:.0} | {:.0} ms | {:.0} ms |",
+            "| {w}x{h}, {frames} | {n} | {noise} | {r:.1} | {f:.1} | {:.2} | {o:.1} | {:.2} | {ok_wheels} | {:.0} | {:.0} | {:.0} ms | {:.0} ms | {:.0} ms |",
             r / f,
             r / o,
             median(hwm),
+            median(half),
             1e3 * median(start),
+            1e3 * median(start_png),
             1e3 * median(first)
         );
     }

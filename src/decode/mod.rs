@@ -191,6 +191,27 @@ fn convolve_cyclic(x: &[f32], kernel: &[f32], padded: &mut Vec<f32>, out: &mut V
     convolve_padded(padded, r, kernel, out);
 }
 
+/// Adds to `energy[b]` the energy of the cyclic window of `len` values of
+/// `x` that starts at `b`: the sum of squares about the window's mean with
+/// `centred`, else about 0. Running sums in f64, so the cost does not grow
+/// with the window.
+fn add_window_energies(x: &[f32], len: usize, centred: bool, energy: &mut [f32]) {
+    let n = x.len();
+    let at = |i: usize| f64::from(x[i % n]);
+    let (mut sum, mut squares) = (0.0f64, 0.0f64);
+    for i in 0..len {
+        sum += at(i);
+        squares += at(i) * at(i);
+    }
+    for (b, e) in energy.iter_mut().enumerate().take(n) {
+        let about = if centred { sum * sum / len as f64 } else { 0.0 };
+        *e += (squares - about).max(0.0) as f32;
+        let (gone, new) = (at(b), at(b + len));
+        sum += new - gone;
+        squares += new * new - gone * gone;
+    }
+}
+
 impl Decoder {
     /// A decoder for `book` at `per_bit` samples a bit over the codebook's
     /// window, with the default options.
@@ -219,16 +240,7 @@ impl Decoder {
                 let mut energy = vec![0.0f32; pk];
                 for t in &templates {
                     convolve_cyclic(&t[..pk], &kernel, &mut padded, &mut blurred);
-                    let twice: Vec<f32> = blurred.iter().chain(blurred.iter()).copied().collect();
-                    for (b, e) in energy.iter_mut().enumerate() {
-                        let w = &twice[b..b + len.min(pk)];
-                        let mean = w.iter().sum::<f32>() / w.len() as f32;
-                        *e += if options.ncc {
-                            w.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>()
-                        } else {
-                            w.iter().map(|v| v * v).sum::<f32>()
-                        };
-                    }
+                    add_window_energies(&blurred, len.min(pk), options.ncc, &mut energy);
                 }
                 let inv_norms = energy.iter().map(|&e| if e > 0.0 { e.sqrt().recip() } else { 0.0 }).collect();
                 (kernel, inv_norms)
@@ -521,6 +533,21 @@ mod tests {
                 })
             })
             .collect()
+    }
+
+    proptest! {
+        #[test]
+        fn running_window_energies_are_the_direct_sums(x in prop::collection::vec(-0.5f32..0.5, 1..300), len in 1usize..300, centred: bool) {
+            let len = len.min(x.len());
+            let mut energy = vec![0.0f32; x.len()];
+            add_window_energies(&x, len, centred, &mut energy);
+            for (b, &e) in energy.iter().enumerate() {
+                let w: Vec<f64> = (b..b + len).map(|i| f64::from(x[i % x.len()])).collect();
+                let mean = if centred { w.iter().sum::<f64>() / len as f64 } else { 0.0 };
+                let direct = w.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>();
+                prop_assert!((f64::from(e) - direct).abs() <= 1e-5 * (1.0 + direct), "window {b}: {e} against {direct}");
+            }
+        }
     }
 
     #[test]
