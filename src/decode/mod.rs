@@ -105,8 +105,10 @@ pub struct Decoder {
     /// The codebook's sequences and top symbol (for the smeared templates).
     symbols: Vec<Vec<u8>>,
     top: f32,
-    /// Smeared templates by smear length ([`smear::SMEAR_STEP_BITS`] steps), made when first needed.
-    smeared: Vec<Option<smear::SmearTemplates>>,
+    /// Smeared templates by smear length ([`smear::SMEAR_STEP_BITS`] steps),
+    /// made when first needed. Shared by the clones, as `templates` is: a
+    /// rig's wheels of one codebook make each length once, and hold it once.
+    smeared: Arc<smear::SmearCache>,
 }
 
 /// Tempering of [`Decoder::log_likelihood`]: neighbouring samples share
@@ -264,7 +266,7 @@ impl Decoder {
             used: 0,
             symbols: book.sequences().iter().map(|s| s.symbols().to_vec()).collect(),
             top,
-            smeared: Vec::new(),
+            smeared: Arc::default(),
         }
     }
 
@@ -272,7 +274,9 @@ impl Decoder {
     /// (one is a clone of the other): a rig's wheels of one codebook are
     /// built once and cloned.
     pub fn shares_tables_with(&self, other: &Decoder) -> bool {
-        Arc::ptr_eq(&self.templates, &other.templates) && Arc::ptr_eq(&self.blurs, &other.blurs)
+        Arc::ptr_eq(&self.templates, &other.templates)
+            && Arc::ptr_eq(&self.blurs, &other.blurs)
+            && Arc::ptr_eq(&self.smeared, &other.smeared)
     }
 
     /// Samples per strip (`p` times the window's bits).

@@ -42,6 +42,20 @@ pub(super) struct SmearTemplates {
     prefix: Vec<Vec<(Vec<f64>, Vec<f64>)>>,
 }
 
+/// The smeared templates of one decoder and its clones, a slot a smear
+/// length ([`bucket`]), each made once by whichever wheel first needs it
+/// (the wheels run on several threads: a second one waits for the first).
+#[derive(Debug)]
+pub(super) struct SmearCache {
+    slots: Vec<std::sync::OnceLock<SmearTemplates>>,
+}
+
+impl Default for SmearCache {
+    fn default() -> Self {
+        SmearCache { slots: (0..=bucket(MAX_SMEAR_BITS as f32)).map(|_| std::sync::OnceLock::new()).collect() }
+    }
+}
+
 /// Mean of a sequence's symbols (over `top`, minus 1/2) over the code
 /// coordinates `[c - l/2, c + l/2]`, cyclically.
 fn box_mean(symbols: &[u8], top: f32, c: f64, l: f64) -> f32 {
@@ -168,20 +182,14 @@ impl Decoder {
                 _ => runs.push((b, j, j + 1)),
             }
         }
-        for &(slot, _, _) in &runs {
-            if self.smeared.len() <= slot {
-                self.smeared.resize(slot + 1, None);
-            }
-            if self.smeared[slot].is_none() {
-                let top = self.top;
-                let symbols = self.symbols.clone();
-                self.smeared[slot] = Some(SmearTemplates::new(self, &symbols, top, slot_length(slot)));
-            }
-        }
+        let cache = std::sync::Arc::clone(&self.smeared);
+        let made: Vec<&SmearTemplates> = runs
+            .iter()
+            .map(|&(slot, _, _)| cache.slots[slot].get_or_init(|| SmearTemplates::new(self, &self.symbols, self.top, slot_length(slot))))
+            .collect();
         let pk = self.per_bit * self.k;
         self.scores.iter_mut().for_each(|s| *s = 0.0);
-        for &(slot, j0, j1) in &runs {
-            let Some(t) = self.smeared[slot].as_ref() else { continue };
+        for (&(_, j0, j1), t) in runs.iter().zip(&made) {
             for (l, tpl) in t.templates.iter().enumerate() {
                 correlate_add(&self.centred[l * len + j0..l * len + j1], &tpl[j0..], &mut self.scores);
             }
@@ -201,8 +209,7 @@ impl Decoder {
                 // Each run's sums over every shift at once (contiguous, vectorised).
                 s1.iter_mut().for_each(|v| *v = 0.0);
                 s2.iter_mut().for_each(|v| *v = 0.0);
-                for &(slot, j0, j1) in &runs {
-                    let Some(t) = self.smeared[slot].as_ref() else { continue };
+                for (&(_, j0, j1), t) in runs.iter().zip(&made) {
                     let (p1, p2) = &t.prefix[c][l];
                     add_difference(&mut s1, &p1[j1..j1 + pk], &p1[j0..j0 + pk]);
                     add_difference(&mut s2, &p2[j1..j1 + pk], &p2[j0..j0 + pk]);
@@ -326,6 +333,27 @@ mod tests {
         assert!(smeared_worst < 0.34, "smeared decoder {smeared_worst} bits off");
         assert!(smeared_fit > plain_fit, "the matched templates fit worse: {smeared_fit} vs {plain_fit}");
         assert!(plain_worst > smeared_worst, "plain {plain_worst} bits, smeared {smeared_worst}");
+    }
+
+    #[test]
+    fn clones_share_the_smeared_templates_and_decode_alike() {
+        // A rig's wheels are clones of one decoder: a length one of them
+        // made is there for the others, and decodes as a fresh decoder's.
+        let b = book();
+        let options = DecodeOptions { ncc: true, blur_aware: true, ..DecodeOptions::default() };
+        let first = Decoder::with_options(&b, 3, 40, options);
+        let mut second = first.clone();
+        let lengths = vec![6.0f32; 120];
+        let x = smeared(&b, 3, 40, 57.0, &|_| 6.0, 8.0, 11);
+        let valid = vec![true; x.len()];
+        let slot = bucket(6.0);
+        assert!(first.smeared.slots[slot].get().is_none());
+        let by_clone = second.decode_smeared(&x, &valid, &lengths).unwrap();
+        assert!(first.smeared.slots[slot].get().is_some(), "the clone's templates are not the first decoder's");
+        assert!(first.shares_tables_with(&second));
+        let mut fresh = Decoder::with_options(&b, 3, 40, options);
+        assert!(!fresh.shares_tables_with(&first));
+        assert_eq!(fresh.decode_smeared(&x, &valid, &lengths), Some(by_clone));
     }
 
     #[test]
