@@ -84,7 +84,9 @@ mod ffi {
             n: usize,
         ) -> c_int;
         pub fn cw_dec_next(d: *mut Dec, f: *mut FrameInfo, err: *mut c_char, n: usize) -> c_int;
-        pub fn cw_dec_grey(d: *mut Dec, dst: *mut u8, stride: c_int, lut: *const u8, use_luma: c_int, err: *mut c_char, n: usize) -> c_int;
+        pub fn cw_dec_grey(d: *mut Dec, dst: *mut u8, stride: c_int, limited: c_int, use_luma: c_int, err: *mut c_char, n: usize) -> c_int;
+        #[cfg(test)]
+        pub fn cw_limited_to_full(dst: *mut u8, src: *const u8, n: c_int, vector: c_int);
         pub fn cw_dec_close(d: *mut Dec);
         #[allow(clippy::too_many_arguments)] // the C function's own parameters
         pub fn cw_enc_open(
@@ -200,6 +202,8 @@ pub fn devices_available() -> Result<(), String> {
 
 /// Limited-range (16-235) luma to full range (0-255), rounded: what a
 /// YUV to RGB conversion followed by RGB to grey gives for the same pixel.
+/// The shim's `cw_limited_to_full` computes it (tested equal here).
+#[cfg(test)]
 const LIMITED_TO_FULL: [u8; 256] = {
     let mut lut = [0u8; 256];
     let mut y = 0;
@@ -374,15 +378,19 @@ impl Decoder {
             _ => return Some(Decoded::Bad { reason: err.text(), time_s }),
         }
         let (w, h) = (u32::try_from(f.width).unwrap_or(0), u32::try_from(f.height).unwrap_or(0));
-        let mut data = vec![0u8; w as usize * h as usize];
+        // Not zeroed first: the shim writes every byte of a frame it converts.
+        let len = w as usize * h as usize;
+        let mut data = Vec::<u8>::with_capacity(len);
         let use_luma = f.luma_direct != 0;
-        let lut = if use_luma && f.full_range == 0 { LIMITED_TO_FULL.as_ptr() } else { std::ptr::null() };
-        // SAFETY: `data` holds `h` rows of `w` bytes, the frame's size; the
-        // lookup table has 256 entries.
-        let r = unsafe { ffi::cw_dec_grey(self.raw.as_ptr(), data.as_mut_ptr(), f.width, lut, c_int::from(use_luma), err.ptr(), ERR_LEN) };
+        let limited = c_int::from(use_luma && f.full_range == 0);
+        // SAFETY: `data` has room for `h` rows of `w` bytes, the frame's size.
+        let r = unsafe { ffi::cw_dec_grey(self.raw.as_ptr(), data.as_mut_ptr(), f.width, limited, c_int::from(use_luma), err.ptr(), ERR_LEN) };
         if r != 0 {
             return Some(Decoded::Bad { reason: err.text(), time_s });
         }
+        // SAFETY: on success cw_dec_grey wrote all `h` rows of `w` bytes
+        // (the Y plane row by row, or swscale's whole grey picture).
+        unsafe { data.set_len(len) };
         match GrayImage::from_raw(w, h, data) {
             Some(image) => Some(Decoded::Frame { image, time_s }),
             None => Some(Decoded::Bad { reason: format!("a frame of {w}x{h} pixels"), time_s }),
@@ -552,6 +560,18 @@ mod tests {
         for (y, &full) in LIMITED_TO_FULL.iter().enumerate().take(236).skip(16) {
             let exact = (y as f64 - 16.0) * 255.0 / 219.0;
             assert!((f64::from(full) - exact).abs() <= 0.5 + 1e-9, "{y}");
+        }
+        // The shim's vectorised arithmetic gives the table, for every value
+        // and at every offset of a row (the vector loop and its tail).
+        let src: Vec<u8> = (0..=255u8).chain((0..=255u8).rev()).chain(7..40).collect();
+        for vector in [0, 1] {
+            for n in [1, 15, 16, 17, 31, 33, 255, 256, src.len()] {
+                let mut out = vec![0u8; n];
+                // SAFETY: `out` and `src` hold at least `n` bytes.
+                unsafe { ffi::cw_limited_to_full(out.as_mut_ptr(), src.as_ptr(), n as c_int, vector) };
+                let want: Vec<u8> = src[..n].iter().map(|&y| LIMITED_TO_FULL[usize::from(y)]).collect();
+                assert_eq!(out, want, "{n} values, vector path {vector}");
+            }
         }
     }
 
