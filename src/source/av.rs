@@ -384,7 +384,8 @@ impl Decoder {
         let use_luma = f.luma_direct != 0;
         let limited = c_int::from(use_luma && f.full_range == 0);
         // SAFETY: `data` has room for `h` rows of `w` bytes, the frame's size.
-        let r = unsafe { ffi::cw_dec_grey(self.raw.as_ptr(), data.as_mut_ptr(), f.width, limited, c_int::from(use_luma), err.ptr(), ERR_LEN) };
+        let r =
+            unsafe { ffi::cw_dec_grey(self.raw.as_ptr(), data.as_mut_ptr(), f.width, limited, c_int::from(use_luma), err.ptr(), ERR_LEN) };
         if r != 0 {
             return Some(Decoded::Bad { reason: err.text(), time_s });
         }
