@@ -62,6 +62,11 @@ struct RegionSearch {
 }
 
 impl RegionSearch {
+    /// A search of `kind` with the region settings `config`.
+    fn new(kind: DetectorKind, config: ApriltagConfig) -> Result<Self> {
+        Ok(RegionSearch { detector: TagDetector::with_config(kind, config)?, config, coarse: None, crop: Vec::new() })
+    }
+
     /// The tag `id` searched for in the region around `corners` only.
     fn near(&mut self, image: &GrayImage, corners: &[[f64; 2]; 4], id: i32) -> Result<Option<Detection>> {
         let w = image.width();
@@ -152,12 +157,7 @@ impl TagTracker {
     /// When a detector cannot be created.
     pub fn new(kind: DetectorKind, whole: ApriltagConfig, region: ApriltagConfig, tag_ids: Vec<i32>, tracking: bool) -> Result<Self> {
         let detector = TagDetector::with_config(kind, whole)?;
-        let roi = vec![Mutex::new(RegionSearch {
-            detector: TagDetector::with_config(kind, region)?,
-            config: region,
-            coarse: None,
-            crop: Vec::new(),
-        })];
+        let roi = vec![Mutex::new(RegionSearch::new(kind, region)?)];
         let tracks = vec![None; tag_ids.len()];
         Ok(TagTracker {
             detector,
@@ -193,12 +193,7 @@ impl TagTracker {
     pub fn detect_with(&mut self, image: &GrayImage, workers: &Workers) -> Result<Vec<Detection>> {
         let (w, h) = (image.width(), image.height());
         while self.roi.len() < workers.threads() {
-            self.roi.push(Mutex::new(RegionSearch {
-                detector: TagDetector::with_config(self.kind, self.region)?,
-                config: self.region,
-                coarse: None,
-                crop: Vec::new(),
-            }));
+            self.roi.push(Mutex::new(RegionSearch::new(self.kind, self.region)?));
         }
         let tracked = self.tracking && self.since_full_scan < FULL_SCAN_EVERY && self.tracks.iter().all(Option::is_some);
         if tracked {
@@ -306,10 +301,14 @@ mod tests {
         })
     }
 
+    /// The region search's settings of the tests' tracker.
+    fn region() -> ApriltagConfig {
+        ApriltagConfig { nthreads: 1, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() }
+    }
+
     fn tracker() -> TagTracker {
-        let region = ApriltagConfig { nthreads: 1, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() };
-        let whole = ApriltagConfig { quad_decimate: 2.0, ..region };
-        TagTracker::new(DetectorKind::Apriltag, whole, region, vec![3], true).unwrap()
+        let whole = ApriltagConfig { quad_decimate: 2.0, ..region() };
+        TagTracker::new(DetectorKind::Apriltag, whole, region(), vec![3], true).unwrap()
     }
 
     fn largest_corner_gap(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> f64 {
@@ -320,13 +319,10 @@ mod tests {
     fn a_large_tracked_tag_is_found_at_half_resolution_as_near_its_corners_as_at_full() {
         // A 9-pixel cell: the black square is 72 pixels across.
         let image = frame(3, 9, 151, 97);
-        let full = TagDetector::with_config(
-            DetectorKind::Apriltag,
-            ApriltagConfig { nthreads: 1, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() },
-        )
-        .unwrap()
-        .detect(image.as_raw(), image.width(), image.height())
-        .unwrap();
+        let full = TagDetector::with_config(DetectorKind::Apriltag, region())
+            .unwrap()
+            .detect(image.as_raw(), image.width(), image.height())
+            .unwrap();
         let full = best_of(full.iter(), 3).expect("found at full resolution").corners;
         let mut t = tracker();
         t.detect(&image).unwrap();
