@@ -15,6 +15,7 @@
 pub mod apriltag;
 pub mod aruco;
 pub mod estimator;
+mod grid_pass;
 pub mod photometric;
 pub mod pose;
 pub mod tracker;

@@ -19,6 +19,7 @@
 //! kept. The fit is reported ([`PhotometricFit::ncc`]) and a caller keeps
 //! the result only when it fits the pixels better than where it started.
 
+use super::grid_pass;
 use crate::camera::Camera;
 use crate::geometry::CameraFromTag;
 use image::GrayImage;
@@ -149,63 +150,19 @@ fn cover(x: f64, a: f64, b: f64, s: f64) -> f64 {
     0.5 * (erf((b - x) * k) - erf((a - x) * k))
 }
 
-/// Bilinear grey value at `(x, y)` (pixel-centre convention) and its
-/// gradient, `None` outside the image (a pixel in from its edge). Saturated pixels are used as
-/// they are (white paper often clips).
-#[inline(always)]
-fn sample(raw: &[u8], w: usize, h: usize, x: f64, y: f64) -> Option<(f64, f64, f64)> {
-    if !(x >= 1.0 && y >= 1.0 && x < (w - 2) as f64 && y < (h - 2) as f64) {
-        return None;
-    }
-    let (xi, yi) = (x as usize, y as usize);
-    let (fx, fy) = (x - xi as f64, y - yi as f64);
-    let i = yi * w + xi;
-    let p = |k: usize| f64::from(raw[k]);
-    // The 4 x 4 pixels around the point: the value from the middle 2 x 2,
-    // the gradient from central differences interpolated alike (smooth
-    // across pixel edges, where the bilinear surface's own is not).
-    let (a, b, c, d) = (p(i), p(i + 1), p(i + w), p(i + w + 1));
-    let top = a + (b - a) * fx;
-    let bottom = c + (d - c) * fx;
-    let value = top + (bottom - top) * fy;
-    let gxa = 0.5 * (b - p(i - 1));
-    let gxb = 0.5 * (p(i + 2) - a);
-    let gxc = 0.5 * (d - p(i + w - 1));
-    let gxd = 0.5 * (p(i + w + 2) - c);
-    let gya = 0.5 * (c - p(i - w));
-    let gyb = 0.5 * (d - p(i - w + 1));
-    let gyc = 0.5 * (p(i + 2 * w) - a);
-    let gyd = 0.5 * (p(i + 2 * w + 1) - b);
-    let lerp = |a: f64, b: f64, c: f64, d: f64| {
-        let t = a + (b - a) * fx;
-        t + (c + (d - c) * fx - t) * fy
-    };
-    Some((value, lerp(gxa, gxb, gxc, gxd), lerp(gya, gyb, gyc, gyd)))
-}
-
-/// [`sample`]'s value only.
-#[inline(always)]
-fn value(raw: &[u8], w: usize, h: usize, x: f64, y: f64) -> Option<f64> {
-    if !(x >= 0.0 && y >= 0.0 && x < (w - 1) as f64 && y < (h - 1) as f64) {
-        return None;
-    }
-    let (xi, yi) = (x as usize, y as usize);
-    let (fx, fy) = (x - xi as f64, y - yi as f64);
-    let i = yi * w + xi;
-    let (a, b, c, d) = (f64::from(raw[i]), f64::from(raw[i + 1]), f64::from(raw[i + w]), f64::from(raw[i + w + 1]));
-    let top = a + (b - a) * fx;
-    Some(top + (c + (d - c) * fx - top) * fy)
-}
-
 /// Aligns tags to images; holds its buffers between calls.
 #[derive(Default)]
 pub struct Aligner {
     /// The grid's coordinates along each axis (metres, ascending).
     axis: Vec<f64>,
-    /// Grid points on the tag (tag frame, z = 0), row by row from the top.
-    grid: Vec<[f64; 2]>,
+    /// Grid points on the tag (tag frame, z = 0), row by row from the
+    /// top: their x and their y.
+    grid_x: Vec<f64>,
+    grid_y: Vec<f64>,
     /// The blurred pattern at each grid point.
     pattern: Vec<f64>,
+    /// The image's value at each grid point (NaN off the image).
+    values: Vec<f64>,
     residuals: Vec<f64>,
     scratch: Vec<f64>,
     /// The floor's normal and the prior's weight per squared grey level of residual scale.
@@ -243,11 +200,11 @@ impl Aligner {
         let n = ((tag_px * SAMPLE_HALF_CELLS / 4.0).round() as usize).clamp(MIN_GRID, MAX_GRID);
         self.axis.clear();
         self.axis.extend((0..n).map(|i| -half + (i as f64 + 0.5) * 2.0 * half / n as f64));
-        self.grid.clear();
+        self.grid_x.clear();
+        self.grid_y.clear();
         for &y in self.axis.iter().rev() {
-            for &x in &self.axis {
-                self.grid.push([x, y]);
-            }
+            self.grid_x.extend_from_slice(&self.axis);
+            self.grid_y.extend(std::iter::repeat_n(y, n));
         }
     }
 
@@ -318,9 +275,18 @@ impl Aligner {
         let (mut n, mut st, mut si, mut stt, mut sti, mut sii) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
         self.residuals.clear();
         self.scratch.clear();
-        for (p, &tp) in self.grid.iter().zip(&self.pattern) {
-            let Some(u) = camera.project(&(rot * Vector3::new(p[0], p[1], 0.0) + t)) else { continue };
-            let Some(v) = value(raw, w, h, u.x, u.y) else { continue };
+        let mut values = std::mem::take(&mut self.values);
+        grid_pass::values(
+            &self.grid_x,
+            &self.grid_y,
+            grid_pass::Image { raw, w, h },
+            &grid_pass::Projector::new(camera, &rot, &t),
+            &mut values,
+        );
+        for (&v, &tp) in values.iter().zip(&self.pattern) {
+            if v.is_nan() {
+                continue;
+            }
             n += 1.0;
             st += tp;
             si += v;
@@ -330,6 +296,7 @@ impl Aligner {
             self.residuals.push(v);
             self.scratch.push(tp);
         }
+        self.values = values;
         let var = stt - st * st / n.max(1.0);
         if n < 16.0 || var <= 1e-9 {
             return None;
@@ -354,38 +321,17 @@ impl Aligner {
     fn evaluate(&self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag, gain: f64, offset: f64, scale: f64) -> Eval {
         let (raw, w, h) = (image.as_raw(), image.width() as usize, image.height() as usize);
         let (rot, t) = rotation_translation(pose);
-        let k = HUBER_K * scale;
-        let mut e = Eval { h: SMatrix::zeros(), g: SVector::zeros(), cost: 0.0, points: 0 };
-        let (mut hs, mut g) = ([0.0f64; 36], [0.0f64; 8]);
-        for (p, &tp) in self.grid.iter().zip(&self.pattern) {
-            let y = rot * Vector3::new(p[0], p[1], 0.0);
-            let xc = y + t;
-            let Some(u) = camera.project(&xc) else { continue };
-            let Some((v, gx, gy)) = sample(raw, w, h, u.x, u.y) else { continue };
-            let r = v - gain * tp - offset;
-            let (weight, loss) = huber(r.abs(), k);
-            // d pixel / d camera point (pinhole; the distortion's own
-            // derivative is left out: it changes the step, not the optimum).
-            let iz = 1.0 / xc.z;
-            let (gu, gv) = (gx * camera.fx * iz, gy * camera.fy * iz);
-            // d value / d camera point.
-            let dp = Vector3::new(gu, gv, -(gu * xc.x + gv * xc.y) * iz);
-            // A rotation w about the tag centre moves the point by w x y.
-            let dw = y.cross(&dp);
-            let j = [dw.x, dw.y, dw.z, dp.x, dp.y, dp.z, -tp, -1.0];
-            // The upper triangle only, in a flat array (the hot loop).
-            let mut m = 0;
-            for a in 0..8 {
-                let wa = weight * j[a];
-                g[a] += wa * r;
-                for &jb in &j[a..] {
-                    hs[m] += wa * jb;
-                    m += 1;
-                }
-            }
-            e.cost += loss;
-            e.points += 1;
-        }
+        let image = grid_pass::Image { raw, w, h };
+        let sums = grid_pass::normal_equations(
+            &self.grid_x,
+            &self.grid_y,
+            &self.pattern,
+            image,
+            &grid_pass::Projector::new(camera, &rot, &t),
+            grid_pass::Residual { gain, offset, huber_k: HUBER_K * scale },
+        );
+        let (hs, g) = (sums.h, sums.g);
+        let mut e = Eval { h: SMatrix::zeros(), g: SVector::zeros(), cost: sums.cost, points: sums.points };
         e.g = SVector::from(g);
         let mut m = 0;
         for a in 0..8 {
@@ -487,7 +433,7 @@ impl Aligner {
         let steps = if smear_px.is_finite() { ((smear_px * 3.0).ceil() as usize).clamp(1, MAX_SMEAR_STEPS) } else { 1 };
         self.smear = (if steps > 1 { options.smear_m } else { [0.0; 2] }, steps);
         // Grid points per blur area: the residuals within one are not independent.
-        let n = (self.grid.len() as f64).sqrt();
+        let n = (self.grid_x.len() as f64).sqrt();
         let spacing_px = tag_px * 2.0 * SAMPLE_HALF_CELLS / 8.0 / n;
         let per_area = 1.0 + std::f64::consts::TAU * (options.blur_px / spacing_px).powi(2);
         self.floor = options.floor.filter(|f| f.sigma_rad > 0.0).map(|f| (f.normal.normalize(), per_area / (f.sigma_rad * f.sigma_rad)));
