@@ -80,7 +80,8 @@ static struct {
 /* FFmpeg's own messages (errors only), in codewheel's form on stderr:
  * "warning: FFmpeg (tcp): Connection to ... failed: Connection refused". A
  * message the same as the one before (a stream retried every second) is
- * said once, and how often it came when another follows. */
+ * said once, and how often it came when another follows or when the
+ * caller flushes (cw_log_flush). */
 static pthread_mutex_t log_lock = PTHREAD_MUTEX_INITIALIZER;
 static char log_last[600];
 static unsigned log_repeats;
@@ -109,6 +110,17 @@ static void log_line(void *avcl, int level, const char *fmt, va_list vl) {
         snprintf(log_last, sizeof log_last, "%s", said);
         log_repeats = 0;
     }
+    pthread_mutex_unlock(&log_lock);
+}
+
+/* Says how often the last message came again, if it did, and forgets it,
+ * so that a run ending on a repeated message (a stream refused until the
+ * reconnect budget is spent) still says its count. */
+void cw_log_flush(void) {
+    pthread_mutex_lock(&log_lock);
+    if (log_repeats > 0) fprintf(stderr, "warning: FFmpeg: the message before came %u more times\n", log_repeats);
+    log_last[0] = 0;
+    log_repeats = 0;
     pthread_mutex_unlock(&log_lock);
 }
 

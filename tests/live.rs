@@ -341,6 +341,10 @@ fn inputs_that_are_not_there_fail_naming_the_input() {
     let started = Instant::now();
     let err = common::fails(&["read", &url, "--rig", s(&rig), "--calib", s(&calib), "--reconnect", "1"]);
     assert!(err.contains(&url) && err.contains("cannot open"), "{err}");
+    assert_eq!(err.matches(&url).count(), 2, "the retry's warning and the error each name the input once: {err}");
+    // The attempts within the budget are said, and FFmpeg's refusal, said
+    // once, with how often it came again.
+    assert!(err.contains("trying again for 1 s") && err.contains("more times"), "{err}");
     assert!(started.elapsed() < Duration::from_secs(10), "{:?}", started.elapsed());
     let err = common::fails(&["read", "foo://camera", "--rig", s(&rig), "--calib", s(&calib)]);
     assert!(err.contains("foo://camera") && err.contains("rtsp://"), "{err}");

@@ -88,6 +88,7 @@ mod ffi {
         #[cfg(test)]
         pub fn cw_limited_to_full(dst: *mut u8, src: *const u8, n: c_int, vector: c_int);
         pub fn cw_dec_close(d: *mut Dec);
+        pub fn cw_log_flush();
         #[allow(clippy::too_many_arguments)] // the C function's own parameters
         pub fn cw_enc_open(
             path: *const c_char,
@@ -188,6 +189,14 @@ fn load_device() -> Result<(), String> {
 /// What loading FFmpeg failed on, said for `purpose` ("reading videos").
 fn missing(purpose: &str, why: &str) -> String {
     format!("{purpose} needs FFmpeg's libraries ({why}): install ffmpeg's libraries (Debian: {})", debian_packages())
+}
+
+/// Says, on stderr, how often FFmpeg's last message came again since it
+/// was said (its messages are said once while they repeat, the count when
+/// another follows), and forgets it: for the end of a run of attempts.
+pub fn flush_log() {
+    // SAFETY: the shim's own function; it takes its lock and touches no FFmpeg state.
+    unsafe { ffi::cw_log_flush() }
 }
 
 /// Whether FFmpeg's libraries load (videos and streams can be opened).

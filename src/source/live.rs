@@ -533,6 +533,8 @@ impl Reader {
                     }
                     return Ok(opened);
                 }
+                // The reason alone: the caller names the input.
+                Err(Error::Source { reason, .. }) => reason,
                 Err(e) => e.to_string(),
             };
             let budget = match self.options.reconnect {
@@ -541,16 +543,19 @@ impl Reader {
                 Reconnect::Forever => Duration::MAX,
             };
             if since.elapsed() + wait > budget || self.shared.stopping() {
+                av::flush_log();
                 return Err(why);
             }
             if !said {
-                self.shared.say(format!("{why}; trying again for {} (--reconnect)", describe_budget(self.options.reconnect)));
+                let name = self.input.name();
+                self.shared.say(format!("{name}: {why}; trying again for {} (--reconnect)", describe_budget(self.options.reconnect)));
                 said = true;
             }
             // Sleep in short steps so that a stop is seen.
             let until = Instant::now() + wait;
             while Instant::now() < until {
                 if self.shared.stopping() {
+                    av::flush_log();
                     return Err("stopped".into());
                 }
                 std::thread::sleep(POLL.min(until.saturating_duration_since(Instant::now())));
@@ -619,7 +624,13 @@ impl LiveSource {
         let name = input.name();
         let mut reader =
             Reader { input, options, shared: shared.clone(), opened_ns, started: Instant::now(), taken: 0, last_time_s: -1e-6, lost: None };
-        let opened = reader.open_with_backoff(true).map_err(|why| Error::Source { input: name.clone(), reason: why })?;
+        let opened = reader.open_with_backoff(true).map_err(|why| {
+            // No consumer yet to say what happened on the way: stderr.
+            for said in shared.lock().events.drain(..) {
+                eprintln!("warning: {said}");
+            }
+            Error::Source { input: name.clone(), reason: why }
+        })?;
         let fps = opened.fps.unwrap_or(fps);
         let thread = std::thread::Builder::new()
             .name("live-reader".into())
