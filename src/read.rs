@@ -213,8 +213,9 @@ pub fn run(
     let started = Instant::now();
     let mut summary = Summary::default();
     let mut last_time = 0.0;
+    let mut frames = frames.peekable();
     let result = (|| -> Result<()> {
-        for frame in frames {
+        while let Some(frame) = frames.next() {
             if options.max_frames.is_some_and(|m| summary.frames >= m) {
                 break;
             }
@@ -235,7 +236,14 @@ pub fn run(
             summary.last_frame = Some(frame.index);
             last_time = frame.time_s;
             let live = frame.live;
-            let read = frame.image.and_then(|img| pipeline.process(frame.index, frame.time_s, &img).map(|r| (r, img)));
+            // A file's next frame is searched for tags beside this one's
+            // poses and wheels; a live source's is not waited for.
+            let last = options.max_frames.is_some_and(|m| summary.frames >= m);
+            let next = match frames.peek() {
+                Some(n) if live.is_none() && !last => n.image.as_ref().ok().map(|img| (n.index, img)),
+                _ => None,
+            };
+            let read = frame.image.and_then(|img| pipeline.process_ahead(frame.index, frame.time_s, &img, next).map(|r| (r, img)));
             let (mut readings, image) = match read {
                 Ok((r, img)) => (r, Some(img)),
                 Err(e) => {

@@ -4,7 +4,9 @@
 //! runs as one job per robot on a scoped rayon pool of its own. Results come
 //! back in the jobs' order, and every job works on its own state and
 //! buffers, so the output is the same for any number of threads (tested:
-//! `tests/pipeline.rs`).
+//! `tests/pipeline.rs`). Across frames, a file's next frame has its tags
+//! searched beside the frame before's poses and wheels
+//! ([`crate::pipeline::Pipeline::process_ahead`]).
 
 use crate::error::{Error, Result};
 

@@ -197,3 +197,31 @@ fn junction_refinement_steadies_the_tag_pose() {
     assert!(mean(&refined) < 0.8 * mean(&plain), "refined {} against {}", mean(&refined), mean(&plain));
     assert!(max(&refined) < max(&plain) && max(&refined) < 2.0, "worst {} against {}", max(&refined), max(&plain));
 }
+
+#[test]
+fn frames_searched_ahead_read_as_frames_read_one_by_one() {
+    // The demo's frames, read one by one and with each next frame's tags
+    // searched beside (as `read` does on a file), on two workers; a frame
+    // of the wrong size among them is refused at its own turn, the same way.
+    use codewheel::pipeline::ReaderOptions;
+    use codewheel::source::{DeviceRequest, Input, Source};
+    let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    let input = Input::Video(root("fixtures/demo/demo.mp4"));
+    let mut frames: Vec<(u64, f64, image::GrayImage)> =
+        Source::open(&input, 30.0, DeviceRequest::default()).unwrap().take(40).map(|f| (f.index, f.time_s, f.image.unwrap())).collect();
+    assert_eq!(frames.len(), 40);
+    frames[20].2 = image::GrayImage::new(320, 240);
+    let config = || PipelineConfig { reader: ReaderOptions::named("motion").unwrap(), threads: 2, ..PipelineConfig::default() };
+    let mut one_by_one = Pipeline::new(camera.clone(), rig.clone(), config()).unwrap();
+    let mut ahead = Pipeline::new(camera, rig, config()).unwrap();
+    let mut read = 0;
+    for (i, (index, time_s, image)) in frames.iter().enumerate() {
+        let want = one_by_one.process(*index, *time_s, image).map_err(|e| e.to_string());
+        let next = frames.get(i + 1).map(|(n, _, next)| (*n, next));
+        let got = ahead.process_ahead(*index, *time_s, image, next).map_err(|e| e.to_string());
+        assert_eq!(got, want, "frame {index}");
+        read += usize::from(got.is_ok_and(|r| r.robots.iter().any(|r| !r.wheels.is_empty())));
+    }
+    assert_eq!(read, 39, "every frame but the wrong-sized one is read");
+}

@@ -25,6 +25,7 @@ use crate::workers::Workers;
 use image::GrayImage;
 use motion::{Exposure, WheelMotion, MAX_READABLE_SMEAR_BITS};
 use std::f64::consts::TAU;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Default samples per bit (the paper's `p`).
@@ -484,17 +485,28 @@ pub struct Pipeline {
     camera: Camera,
     rig: Rig,
     config: PipelineConfig,
-    tags: TagTracker,
+    /// The tag tracker; `None` only while [`Pipeline::process_ahead`] has
+    /// it on its second thread.
+    tags: Option<TagTracker>,
+    /// The next frame's detections, made beside this frame's poses and wheels.
+    ahead: Option<Ahead>,
     /// Per robot, per wheel.
     states: Vec<Vec<WheelState>>,
     /// The tags' poses (robots in rig order).
     poses: PoseEstimator,
     /// Per robot, per wheel: the buffers of the wheel's reading.
     scratch: Vec<Vec<Scratch>>,
-    workers: Workers,
+    workers: Arc<Workers>,
     timing: Option<TimingHook>,
     keep_windows: bool,
     windows: Vec<WheelWindow>,
+}
+
+/// A frame's tag detections made ahead of its turn, and how long they took.
+struct Ahead {
+    frame: u64,
+    detections: Result<Vec<Detection>>,
+    took: Duration,
 }
 
 impl Pipeline {
@@ -527,8 +539,21 @@ impl Pipeline {
         // The temporal readers are for frames that follow one another; so is the pose's.
         poses.set_temporal(config.reader.temporal || config.reader.motion);
         let scratch = rig.robots.iter().map(|r| r.wheels.iter().map(|_| Scratch::default()).collect()).collect();
-        let workers = Workers::new(config.threads)?;
-        Ok(Pipeline { camera, rig, config, tags, states, poses, scratch, workers, timing: None, keep_windows: false, windows: Vec::new() })
+        let workers = Arc::new(Workers::new(config.threads)?);
+        Ok(Pipeline {
+            camera,
+            rig,
+            config,
+            tags: Some(tags),
+            ahead: None,
+            states,
+            poses,
+            scratch,
+            workers,
+            timing: None,
+            keep_windows: false,
+            windows: Vec::new(),
+        })
     }
 
     /// Keeps each frame's reading windows (for annotated output).
@@ -596,8 +621,68 @@ impl Pipeline {
     /// # Errors
     /// When the frame's size differs from the calibration's, or a stage fails.
     pub fn process(&mut self, frame: u64, time_s: f64, image: &GrayImage) -> Result<FrameReadings> {
+        self.process_ahead(frame, time_s, image, None)
+    }
+
+    /// [`Pipeline::process`], with the tags of `next`, the frame that
+    /// comes next (its index and image), searched beside this frame's poses
+    /// and wheels on a second thread: a robot's frame is a chain (its
+    /// tag's search, then its pose, then its wheels), and the search of the
+    /// next frame needs only the searches before it. The readings are the
+    /// same as [`Pipeline::process`]'s, frame by frame. The next call must
+    /// be for `next` (a call for another frame searches that frame anew,
+    /// and the tracker has then seen `next` out of turn). With one worker
+    /// thread (`threads` 1) nothing is run beside.
+    ///
+    /// # Errors
+    /// As [`Pipeline::process`], for this frame; the next frame's errors
+    /// come with it.
+    pub fn process_ahead(&mut self, frame: u64, time_s: f64, image: &GrayImage, next: Option<(u64, &GrayImage)>) -> Result<FrameReadings> {
         self.windows.clear();
-        let poses = self.robot_poses(frame, time_s, image)?;
+        let detections = self.detections(frame, image)?;
+        let next = next.filter(|_| self.workers.threads() > 1);
+        let Some((next_frame, next_image)) = next else {
+            return self.process_detected(frame, time_s, image, detections);
+        };
+        let mut tags = self.tags.take().ok_or_else(|| Error::InvalidParameter("the tag tracker was lost to a failed frame".into()))?;
+        let workers = Arc::clone(&self.workers);
+        let camera_size = (self.camera.width, self.camera.height);
+        let (readings, ahead) = std::thread::scope(|scope| {
+            let beside = std::thread::Builder::new().name("codewheel-ahead".into()).spawn_scoped(scope, || {
+                let t = Instant::now();
+                let detections = detect(&mut tags, &workers, camera_size, next_frame, next_image);
+                Ahead { frame: next_frame, detections, took: t.elapsed() }
+            });
+            let readings = self.process_detected(frame, time_s, image, detections);
+            let ahead = match beside {
+                Ok(handle) => handle.join().ok(),
+                Err(_) => None,
+            };
+            (readings, ahead)
+        });
+        self.tags = Some(tags);
+        self.ahead = ahead;
+        readings
+    }
+
+    /// Frame `frame`'s detections: made ahead, or now.
+    fn detections(&mut self, frame: u64, image: &GrayImage) -> Result<Vec<Detection>> {
+        if let Some(ahead) = self.ahead.take().filter(|a| a.frame == frame) {
+            if let Some(hook) = self.timing.as_mut() {
+                hook(Stage::Detect, ahead.took);
+            }
+            return ahead.detections;
+        }
+        let t = Instant::now();
+        let tags = self.tags.as_mut().ok_or_else(|| Error::InvalidParameter("the tag tracker was lost to a failed frame".into()))?;
+        let detections = detect(tags, &self.workers, (self.camera.width, self.camera.height), frame, image);
+        self.time(Stage::Detect, t);
+        detections
+    }
+
+    /// [`Pipeline::process`] after the tags are found.
+    fn process_detected(&mut self, frame: u64, time_s: f64, image: &GrayImage, detections: Vec<Detection>) -> Result<FrameReadings> {
+        let poses = self.poses_of(time_s, image, &detections)?;
         let t = Instant::now();
         // One camera, one exposure: once a wheel has found it, the others
         // decode with it.
@@ -672,16 +757,12 @@ impl Pipeline {
     /// # Errors
     /// When the frame's size differs from the calibration's, or a stage fails.
     pub fn robot_poses(&mut self, frame: u64, time_s: f64, image: &GrayImage) -> Result<Vec<(usize, TagPose)>> {
-        if (image.width(), image.height()) != (self.camera.width, self.camera.height) {
-            return Err(Error::FrameSize {
-                width: image.width(),
-                height: image.height(),
-                reason: format!("frame {frame} does not match the calibration's {}x{}", self.camera.width, self.camera.height),
-            });
-        }
-        let t = Instant::now();
-        let detections = self.tags.detect_with(image, &self.workers)?;
-        self.time(Stage::Detect, t);
+        let detections = self.detections(frame, image)?;
+        self.poses_of(time_s, image, &detections)
+    }
+
+    /// The poses of the robots whose tags are among `detections`, in rig order.
+    fn poses_of(&mut self, time_s: f64, image: &GrayImage, detections: &[Detection]) -> Result<Vec<(usize, TagPose)>> {
         // Followed tags are aligned smeared by their motion once the
         // motion reader knows the exposure.
         let exposure = if self.config.reader.motion { self.exposure_s() } else { None };
@@ -727,6 +808,18 @@ impl Pipeline {
         }
         Some(out)
     }
+}
+
+/// The tags of frame `frame`, checked first to be of the calibration's `size`.
+fn detect(tags: &mut TagTracker, workers: &Workers, size: (u32, u32), frame: u64, image: &GrayImage) -> Result<Vec<Detection>> {
+    if image.dimensions() != size {
+        return Err(Error::FrameSize {
+            width: image.width(),
+            height: image.height(),
+            reason: format!("frame {frame} does not match the calibration's {}x{}", size.0, size.1),
+        });
+    }
+    tags.detect_with(image, workers)
 }
 
 /// Detections of one image with their poses (for `codewheel detect`).
