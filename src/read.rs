@@ -239,10 +239,10 @@ pub fn run(
             // A file's next frame is searched for tags beside this one's
             // poses and wheels; a live source's is not waited for.
             let last = options.max_frames.is_some_and(|m| summary.frames >= m);
-            let next = match frames.peek() {
-                Some(n) if live.is_none() && !last => n.image.as_ref().ok().map(|img| (n.index, img)),
-                _ => None,
-            };
+            // Peeking at a live source would wait for its next frame and
+            // hold it back: the newest frame is read, so never.
+            let next =
+                if live.is_none() && !last { frames.peek().and_then(|n| n.image.as_ref().ok().map(|img| (n.index, img))) } else { None };
             let read = frame.image.and_then(|img| pipeline.process_ahead(frame.index, frame.time_s, &img, next).map(|r| (r, img)));
             let (mut readings, image) = match read {
                 Ok((r, img)) => (r, Some(img)),
