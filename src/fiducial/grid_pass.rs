@@ -128,27 +128,12 @@ unsafe fn values_avx2(x: &[f64], y: &[f64], image: Image<'_>, p: &Projector, out
     use std::arch::x86_64::*;
     let set = |v: f64| _mm256_set1_pd(v);
     let (w, raw) = (image.w, image.raw);
-    let (zero, right, bottom) = (set(0.0), set((image.w - 1) as f64), set((image.h - 1) as f64));
+    let (right, bottom) = ((image.w - 1) as f64, (image.h - 1) as f64);
     // Whole steps of LANES values, the extra ones cut off at the end.
     out.resize(x.len().div_ceil(LANES) * LANES, 0.0);
     for (c, slot) in (0..x.len()).step_by(LANES).zip(out.chunks_exact_mut(LANES)) {
-        let live = (x.len() - c).min(LANES);
-        let load = |v: &[f64]| match v.get(c..c + LANES) {
-            Some(whole) => _mm256_loadu_pd(whole.as_ptr()),
-            None => {
-                let mut l = [0.0; LANES];
-                l[..live].copy_from_slice(&v[c..c + live]);
-                _mm256_loadu_pd(l.as_ptr())
-            }
-        };
-        let q = project_avx2(load(x), load(y), p);
-        let inside = _mm256_and_pd(
-            _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(q.xc[2], set(1e-9)), _mm256_cmp_pd::<_CMP_GE_OQ>(q.u, zero)),
-            _mm256_and_pd(
-                _mm256_cmp_pd::<_CMP_GE_OQ>(q.v, zero),
-                _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(q.u, right), _mm256_cmp_pd::<_CMP_LT_OQ>(q.v, bottom)),
-            ),
-        );
+        let q = project_avx2(load_avx2(x, c), load_avx2(y, c), p);
+        let inside = in_bounds_avx2(q.xc[2], q.u, q.v, 0.0, right, bottom);
         // The pixel at or below and left of each point (0, 0 off the image).
         let (xf, yf) = (_mm256_and_pd(_mm256_floor_pd(q.u), inside), _mm256_and_pd(_mm256_floor_pd(q.v), inside));
         let (fx, fy) = (_mm256_sub_pd(q.u, xf), _mm256_sub_pd(q.v, yf));
@@ -187,7 +172,7 @@ fn values_lanes(x: &[f64], y: &[f64], image: Image<'_>, p: &Projector, out: &mut
 #[inline(always)]
 fn bilinear(image: Image<'_>, z: f64, u: f64, v: f64) -> f64 {
     let (w, h) = (image.w, image.h);
-    if !(z > 1e-9 && u >= 0.0 && v >= 0.0 && u < (w - 1) as f64 && v < (h - 1) as f64) {
+    if !in_bounds(z, u, v, 0.0, (w - 1) as f64, (h - 1) as f64) {
         return f64::NAN;
     }
     let (xi, yi) = (u as usize, v as usize);
@@ -214,30 +199,16 @@ unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: &[f64], image: Im
         |a: __m256d, b: __m256d| _mm256_div_pd(a, b),
     );
     let (one, half) = (set(1.0), set(0.5));
-    let (right, bottom) = (set((image.w - 2) as f64), set((image.h - 2) as f64));
+    let (right, bottom) = ((image.w - 2) as f64, (image.h - 2) as f64);
     let (kv, gainv, offsetv) = (set(model.huber_k), set(model.gain), set(model.offset));
     let sign = set(-0.0);
     let (w, raw) = (image.w, image.raw);
     for c in (0..x.len()).step_by(LANES) {
         let live = (x.len() - c).min(LANES);
-        let load = |v: &[f64]| match v.get(c..c + LANES) {
-            Some(whole) => _mm256_loadu_pd(whole.as_ptr()),
-            None => {
-                let mut l = [0.0; LANES];
-                l[..live].copy_from_slice(&v[c..c + live]);
-                _mm256_loadu_pd(l.as_ptr())
-            }
-        };
-        let (px, py, tp) = (load(x), load(y), load(pattern));
+        let (px, py, tp) = (load_avx2(x, c), load_avx2(y, c), load_avx2(pattern, c));
         let Projected { y: [y0, y1, y2], xc: [x0, x1, x2], u, v } = project_avx2(px, py, p);
         let live_mask = _mm256_castsi256_pd(_mm256_cmpgt_epi64(_mm256_set1_epi64x(live as i64), _mm256_setr_epi64x(0, 1, 2, 3)));
-        let inside = _mm256_and_pd(
-            _mm256_and_pd(live_mask, _mm256_cmp_pd::<_CMP_GT_OQ>(x2, set(1e-9))),
-            _mm256_and_pd(
-                _mm256_and_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(u, one), _mm256_cmp_pd::<_CMP_GE_OQ>(v, one)),
-                _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(u, right), _mm256_cmp_pd::<_CMP_LT_OQ>(v, bottom)),
-            ),
-        );
+        let inside = _mm256_and_pd(live_mask, in_bounds_avx2(x2, u, v, 1.0, right, bottom));
         let bits = _mm256_movemask_pd(inside);
         if bits == 0 {
             // Nothing to add: every lane would add zeros.
@@ -310,6 +281,51 @@ unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: &[f64], image: Im
         (l[0] + l[1]) + (l[2] + l[3])
     };
     Sums { h: hs.map(total), g: gs.map(total), cost: total(cost), points }
+}
+
+/// Whether a point at depth `z` (metres) projected to pixel `(u, v)` is in
+/// front of the camera and inside `[lo, right) x [lo, bottom)`; not when
+/// any is NaN.
+#[inline(always)]
+fn in_bounds(z: f64, u: f64, v: f64, lo: f64, right: f64, bottom: f64) -> bool {
+    z > 1e-9 && u >= lo && v >= lo && u < right && v < bottom
+}
+
+/// [`in_bounds`] of four points, as a lane mask.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn in_bounds_avx2(
+    z: std::arch::x86_64::__m256d,
+    u: std::arch::x86_64::__m256d,
+    v: std::arch::x86_64::__m256d,
+    lo: f64,
+    right: f64,
+    bottom: f64,
+) -> std::arch::x86_64::__m256d {
+    use std::arch::x86_64::*;
+    let lo = _mm256_set1_pd(lo);
+    let front = _mm256_cmp_pd::<_CMP_GT_OQ>(z, _mm256_set1_pd(1e-9));
+    let low = _mm256_and_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(u, lo), _mm256_cmp_pd::<_CMP_GE_OQ>(v, lo));
+    let high = _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(u, _mm256_set1_pd(right)), _mm256_cmp_pd::<_CMP_LT_OQ>(v, _mm256_set1_pd(bottom)));
+    _mm256_and_pd(front, _mm256_and_pd(low, high))
+}
+
+/// The [`LANES`] values of `v` from `c`, zeros past its end.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn load_avx2(v: &[f64], c: usize) -> std::arch::x86_64::__m256d {
+    use std::arch::x86_64::*;
+    match v.get(c..c + LANES) {
+        Some(whole) => _mm256_loadu_pd(whole.as_ptr()),
+        None => {
+            let mut l = [0.0; LANES];
+            let live = v.len() - c;
+            l[..live].copy_from_slice(&v[c..]);
+            _mm256_loadu_pd(l.as_ptr())
+        }
+    }
 }
 
 /// The grid points `(px, py)` in the camera frame and in pixels.
@@ -422,8 +438,7 @@ fn step(acc: &mut Acc, [px, py, tp]: [[f64; LANES]; 3], live: usize, image: Imag
     let Projected { y: [y0, y1, y2], xc: [x0, x1, x2], u, v } = project_lanes(px, py, p);
     let (w, h) = (image.w, image.h);
     let (right, bottom) = ((w - 2) as f64, (h - 2) as f64);
-    let inside: [bool; LANES] =
-        std::array::from_fn(|l| l < live && x2[l] > 1e-9 && u[l] >= 1.0 && v[l] >= 1.0 && u[l] < right && v[l] < bottom);
+    let inside: [bool; LANES] = std::array::from_fn(|l| l < live && in_bounds(x2[l], u[l], v[l], 1.0, right, bottom));
     // The 4 x 4 pixels around each point (a pixel in from the image's
     // edge, so every row read is inside it), the left-out lanes reading
     // the top-left ones.

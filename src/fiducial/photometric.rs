@@ -330,9 +330,8 @@ impl Aligner {
             &grid_pass::Projector::new(camera, &rot, &t),
             grid_pass::Residual { gain, offset, huber_k: HUBER_K * scale },
         );
-        let (hs, g) = (sums.h, sums.g);
-        let mut e = Eval { h: SMatrix::zeros(), g: SVector::zeros(), cost: sums.cost, points: sums.points };
-        e.g = SVector::from(g);
+        let hs = sums.h;
+        let mut e = Eval { h: SMatrix::zeros(), g: SVector::from(sums.g), cost: sums.cost, points: sums.points };
         let mut m = 0;
         for a in 0..8 {
             for b in a..8 {
