@@ -5,8 +5,8 @@
 //! back in the jobs' order, and every job works on its own state and
 //! buffers, so the output is the same for any number of threads (tested:
 //! `tests/pipeline.rs`). Across frames, a file's next frame has its tags
-//! searched beside the frame before's poses and wheels
-//! ([`crate::pipeline::Pipeline::process_ahead`]).
+//! searched beside the frame before's poses and wheels, a job of the same
+//! pool ([`Workers::join`], [`crate::pipeline::Pipeline::process_ahead`]).
 
 use crate::error::{Error, Result};
 
@@ -71,6 +71,20 @@ impl Workers {
             _ => items.into_iter().map(f).collect(),
         }
     }
+
+    /// `first` and `beside` at once, `beside` on another worker when one is
+    /// free (else after `first`, on this thread): `first`'s result, and
+    /// `beside`'s unless it panicked. With one thread, one after the other.
+    pub fn join<A: Send, B: Send>(&self, first: impl FnOnce() -> A + Send, beside: impl FnOnce() -> B + Send) -> (A, Option<B>) {
+        let beside = || std::panic::catch_unwind(std::panic::AssertUnwindSafe(beside)).ok();
+        match &self.pool {
+            Some(pool) => pool.install(|| rayon::join(first, beside)),
+            None => {
+                let a = first();
+                (a, beside())
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -89,5 +103,16 @@ mod tests {
             assert_eq!(w.map(items.clone(), |i| i * i), want);
         }
         assert!(resolve_threads(0) >= 1);
+    }
+
+    #[test]
+    fn a_job_beside_another_gives_its_result_or_none_when_it_panics() {
+        for threads in [1, 2] {
+            let w = Workers::new(threads).unwrap();
+            let (a, b) = w.join(|| (0..1000u64).sum::<u64>(), || (0..10u64).product::<u64>());
+            assert_eq!((a, b), (499_500, Some(0)));
+            let (a, b): (u32, Option<u32>) = w.join(|| 7, || panic!("a failed search"));
+            assert_eq!((a, b), (7, None), "{threads} threads");
+        }
     }
 }

@@ -144,7 +144,9 @@ fn erf(x: f64) -> f64 {
     y.copysign(x)
 }
 
-/// Fraction of a unit Gaussian of sigma `s` centred at `x` that falls in `[a, b]`.
+/// Fraction of a unit Gaussian of sigma `s` centred at `x` that falls in
+/// `[a, b]` (what [`Aligner::blur_pattern`] computes, edges shared).
+#[cfg(test)]
 fn cover(x: f64, a: f64, b: f64, s: f64) -> f64 {
     let k = std::f64::consts::FRAC_1_SQRT_2 / s;
     0.5 * (erf((b - x) * k) - erf((a - x) * k))
@@ -231,34 +233,45 @@ impl Aligner {
     fn blur_pattern_shifted(&mut self, tag: &TagTemplate, sigma_m: f64, shift: [f64; 2]) {
         let cell = tag.tag_size / 8.0;
         let s = sigma_m.max(1e-6 * cell);
+        let k = std::f64::consts::FRAC_1_SQRT_2 / s;
         let n = self.axis.len();
-        // Weights of the 10 cell columns at each x (cells left to right), and
-        // of the 10 cell rows at each y (rows top to bottom; the grid's rows
-        // run from the top, y = axis reversed).
-        let wx: Vec<[f64; 10]> = self
-            .axis
-            .iter()
-            .map(|&x| std::array::from_fn(|c| cover(x + shift[0], (c as f64 - 5.0) * cell, (c as f64 - 4.0) * cell, s)))
-            .collect();
-        let wy: Vec<[f64; 10]> = self
-            .axis
-            .iter()
-            .rev()
-            .map(|&y| std::array::from_fn(|r| cover(y + shift[1], (4.0 - r as f64) * cell, (5.0 - r as f64) * cell, s)))
-            .collect();
-        // Per column j and cell row r: sum over cell columns of reflectance x weight.
-        let rows: Vec<[f64; 10]> =
-            wx.iter().map(|w| std::array::from_fn(|r| (0..10).map(|c| tag.cells[r * 10 + c] * w[c]).sum())).collect();
-        let wxs: Vec<f64> = wx.iter().map(|w| w.iter().sum()).collect();
+        // A cell's weight at a point is the Gaussian's mass between the
+        // cell's edges ([`cover`]), a difference of erf at them: 11 edges
+        // serve the 10 cells. Cell columns run left to right, column c
+        // from (c - 5) to (c - 4) cells; cell rows top to bottom, row r
+        // from (4 - r) to (5 - r) cells (the grid's rows run from the
+        // top, y = axis reversed).
+        let erf_at = |edge: &dyn Fn(f64) -> f64, v: f64| -> [f64; 11] { std::array::from_fn(|m| erf((edge(m as f64) - v) * k)) };
+        let column_edge = |m: f64| (m - 5.0) * cell;
+        let row_edge = |m: f64| (5.0 - m) * cell;
+        // Per cell row r and grid column j: the sum over cell columns of
+        // reflectance x weight (r-major, so that each grid row below is a
+        // sum of 10 contiguous rows).
+        let mut rows = vec![0.0; 10 * n];
+        let mut wxs = vec![0.0; n];
+        for (j, &x) in self.axis.iter().enumerate() {
+            let e = erf_at(&column_edge, x + shift[0]);
+            let w: [f64; 10] = std::array::from_fn(|c| 0.5 * (e[c + 1] - e[c]));
+            for r in 0..10 {
+                rows[r * n + j] = (0..10).map(|c| tag.cells[r * 10 + c] * w[c]).sum();
+            }
+            wxs[j] = w.iter().sum();
+        }
         self.pattern.clear();
-        for wyi in &wy {
-            let wys: f64 = wyi.iter().sum();
-            for j in 0..n {
-                let sum: f64 = (0..10).map(|r| wyi[r] * rows[j][r]).sum();
-                let weight = wys * wxs[j];
+        let mut sum = vec![0.0; n];
+        for &y in self.axis.iter().rev() {
+            let e = erf_at(&row_edge, y + shift[1]);
+            let wy: [f64; 10] = std::array::from_fn(|r| 0.5 * (e[r] - e[r + 1]));
+            let wys: f64 = wy.iter().sum();
+            sum.iter_mut().for_each(|v| *v = -0.0);
+            for (r, &w) in wy.iter().enumerate() {
+                sum.iter_mut().zip(&rows[r * n..(r + 1) * n]).for_each(|(v, &t)| *v += w * t);
+            }
+            for (&v, &wx) in sum.iter().zip(&wxs) {
+                let weight = wys * wx;
                 // Outside the ring's outer edge the surface is unknown: the
                 // pattern is the mean of what the blur sees inside it.
-                self.pattern.push(if weight > 1e-9 { sum / weight } else { 1.0 });
+                self.pattern.push(if weight > 1e-9 { v / weight } else { 1.0 });
             }
         }
     }
@@ -569,6 +582,35 @@ mod tests {
     fn erf_matches_known_values() {
         for (x, v) in [(0.0, 0.0), (0.5, 0.520_499_877_8), (1.0, 0.842_700_792_9), (2.0, 0.995_322_265), (-1.0, -0.842_700_792_9)] {
             assert!((erf(x) - v).abs() < 2e-7, "erf({x}) = {} not {v}", erf(x));
+        }
+    }
+
+    #[test]
+    fn the_blurred_pattern_is_each_cell_covered_by_the_blur() {
+        // Cell by cell, as the blur's mass over each cell's square: the
+        // same bits as the shared-edge, row-major sums.
+        let tag = TagTemplate::new(7, 0.05).unwrap();
+        let cell = tag.tag_size / 8.0;
+        let mut a = Aligner::new();
+        for (tag_px, sigma_px, shift) in [(30.0, 0.5, [0.0, 0.0]), (55.0, 1.35, [1e-3, -2e-3]), (200.0, 2.4, [-4e-3, 5e-4])] {
+            a.lay_grid(&tag, tag_px);
+            let sigma_m = sigma_px * tag.tag_size / tag_px;
+            a.blur_pattern_shifted(&tag, sigma_m, shift);
+            let n = a.axis.len();
+            assert_eq!(a.pattern.len(), n * n);
+            for (i, &y) in a.axis.iter().rev().enumerate() {
+                for (j, &x) in a.axis.iter().enumerate() {
+                    let wx: [f64; 10] =
+                        std::array::from_fn(|c| cover(x + shift[0], (c as f64 - 5.0) * cell, (c as f64 - 4.0) * cell, sigma_m));
+                    let wy: [f64; 10] =
+                        std::array::from_fn(|r| cover(y + shift[1], (4.0 - r as f64) * cell, (5.0 - r as f64) * cell, sigma_m));
+                    let sum: f64 = (0..10).map(|r| wy[r] * (0..10).map(|c| tag.cells[r * 10 + c] * wx[c]).sum::<f64>()).sum();
+                    let weight = wy.iter().sum::<f64>() * wx.iter().sum::<f64>();
+                    let want = if weight > 1e-9 { sum / weight } else { 1.0 };
+                    let got = a.pattern[i * n + j];
+                    assert_eq!(got.to_bits(), want.to_bits(), "at ({x}, {y}), {tag_px} px, blur {sigma_px} px: {got} not {want}");
+                }
+            }
         }
     }
 

@@ -485,8 +485,8 @@ pub struct Pipeline {
     camera: Camera,
     rig: Rig,
     config: PipelineConfig,
-    /// The tag tracker; `None` only while [`Pipeline::process_ahead`] has
-    /// it on its second thread.
+    /// The tag tracker; `None` only while [`Pipeline::process_ahead`]'s
+    /// job beside has it.
     tags: Option<TagTracker>,
     /// The next frame's detections, made beside this frame's poses and wheels.
     ahead: Option<Ahead>,
@@ -626,7 +626,7 @@ impl Pipeline {
 
     /// [`Pipeline::process`], with the tags of `next`, the frame that
     /// comes next (its index and image), searched beside this frame's poses
-    /// and wheels on a second thread: a robot's frame is a chain (its
+    /// and wheels, as a job of the worker pool ([`Workers::join`]): a robot's frame is a chain (its
     /// tag's search, then its pose, then its wheels), and the search of the
     /// next frame needs only the searches before it. The readings are the
     /// same as [`Pipeline::process`]'s, frame by frame. The next call must
@@ -647,20 +647,16 @@ impl Pipeline {
         let mut tags = self.tags.take().ok_or_else(|| Error::InvalidParameter("the tag tracker was lost to a failed frame".into()))?;
         let workers = Arc::clone(&self.workers);
         let camera_size = (self.camera.width, self.camera.height);
-        let (readings, ahead) = std::thread::scope(|scope| {
-            let beside = std::thread::Builder::new().name("codewheel-ahead".into()).spawn_scoped(scope, || {
+        let (readings, ahead) = workers.join(
+            || self.process_detected(frame, time_s, image, detections),
+            || {
                 let t = Instant::now();
                 let detections = detect(&mut tags, &workers, camera_size, next_frame, next_image);
                 Ahead { frame: next_frame, detections, took: t.elapsed() }
-            });
-            let readings = self.process_detected(frame, time_s, image, detections);
-            let ahead = match beside {
-                Ok(handle) => handle.join().ok(),
-                Err(_) => None,
-            };
-            (readings, ahead)
-        });
+            },
+        );
         self.tags = Some(tags);
+        // A search that failed ahead is made again at its frame's turn.
         self.ahead = ahead;
         readings
     }
