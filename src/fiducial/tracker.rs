@@ -1,6 +1,7 @@
 //! Following a video's tags from frame to frame: each tag of the rig is
-//! looked for in a small region around its last corners (full resolution,
-//! edge refinement), and the whole frame is searched (possibly at reduced
+//! looked for in a small region around its last corners moved on by their
+//! last step (full resolution, edge refinement; around the last corners
+//! when that misses), and the whole frame is searched (possibly at reduced
 //! resolution, each tag then refined in its region) when a tag is lost,
 //! when one has not been seen, and every [`FULL_SCAN_EVERY`] frames.
 
@@ -22,8 +23,8 @@ const ROI_EDGE_PX: f64 = 4.0;
 /// Frames between whole-frame tag searches while every robot is tracked.
 pub const FULL_SCAN_EVERY: u32 = 90;
 
-/// The search region around a tag's last corners: the corners' box grown by
-/// 0.35 tag widths each way (room for the white border, 0.125, and motion,
+/// The search region around a tag's expected corners: the corners' box grown by
+/// 0.35 tag widths each way (room for the white border, 0.125, and a change of motion,
 /// while leaving out most of the wheels, whose code looks like tag cells),
 /// clipped to the image.
 fn roi(corners: &[[f64; 2]; 4], w: u32, h: u32) -> (u32, u32, u32, u32) {
@@ -117,6 +118,28 @@ impl RegionSearch {
     }
 }
 
+/// A tag followed: its corners in the last frame, and how far each moved
+/// from the frame before, when the tag was seen in both.
+#[derive(Clone, Copy, Debug)]
+struct Track {
+    corners: [[f64; 2]; 4],
+    step: Option<[[f64; 2]; 4]>,
+}
+
+impl Track {
+    /// Where the next frame's search looks: the corners moved on by their
+    /// last step (steady motion), and the last corners when that misses
+    /// (the robot stopped or turned), the same region when it has not moved.
+    fn regions(&self) -> ([[f64; 2]; 4], Option<[[f64; 2]; 4]>) {
+        match self.step {
+            Some(step) if step != [[0.0; 2]; 4] => {
+                (std::array::from_fn(|i| [self.corners[i][0] + step[i][0], self.corners[i][1] + step[i][1]]), Some(self.corners))
+            }
+            _ => (self.corners, None),
+        }
+    }
+}
+
 /// The rig's tags followed over a video's frames.
 pub struct TagTracker {
     /// Whole-frame searches.
@@ -133,8 +156,8 @@ pub struct TagTracker {
     tag_ids: Vec<i32>,
     /// Look near the last corners; off, every frame is searched whole.
     tracking: bool,
-    /// Per robot: its tag's corners in the last frame, if seen.
-    tracks: Vec<Option<[[f64; 2]; 4]>>,
+    /// Per robot: its tag in the last frame, if seen.
+    tracks: Vec<Option<Track>>,
     since_full_scan: u32,
     /// The whole-frame settings, for the noisy-frame search.
     whole: ApriltagConfig,
@@ -175,7 +198,8 @@ impl TagTracker {
     }
 
     /// Tags of the rig in `image`, the video's next frame. With tracking on, a robot seen in the
-    /// last frame is looked for only in a region around its last corners;
+    /// last frame is looked for only in a region around its last corners
+    /// moved on by their last step (around the last corners when not there);
     /// the whole frame is searched when one is lost, when a robot has not
     /// been seen, and every [`FULL_SCAN_EVERY`] frames (to find newcomers).
     ///
@@ -197,7 +221,7 @@ impl TagTracker {
         }
         let tracked = self.tracking && self.since_full_scan < FULL_SCAN_EVERY && self.tracks.iter().all(Option::is_some);
         if tracked {
-            let jobs: Vec<([[f64; 2]; 4], i32)> = self.tracks.iter().flatten().copied().zip(self.tag_ids.iter().copied()).collect();
+            let jobs: Vec<_> = self.tracks.iter().flatten().map(Track::regions).zip(self.tag_ids.iter().copied()).collect();
             let found: Vec<Detection> = self.near_all(image, jobs, workers)?.into_iter().map_while(|d| d).collect();
             if found.len() == self.tracks.len() {
                 self.since_full_scan += 1;
@@ -230,7 +254,7 @@ impl TagTracker {
         // The whole-frame search may run at reduced resolution: take each
         // rig tag's corners from a full-resolution search around it.
         let rig: Vec<usize> = (0..found.len()).filter(|&i| self.tag_ids.contains(&found[i].id)).collect();
-        let fine = self.near_all(image, rig.iter().map(|&i| (found[i].corners, found[i].id)).collect(), workers)?;
+        let fine = self.near_all(image, rig.iter().map(|&i| ((found[i].corners, None), found[i].id)).collect(), workers)?;
         for (i, fine) in rig.into_iter().zip(fine) {
             if let Some(fine) = fine {
                 found[i] = fine;
@@ -241,17 +265,27 @@ impl TagTracker {
         Ok(found)
     }
 
-    /// Each tag `(corners, id)` searched for in the region around its
-    /// corners, a job each on `workers`; the results in the jobs' order.
-    fn near_all(&self, image: &GrayImage, jobs: Vec<([[f64; 2]; 4], i32)>, workers: &Workers) -> Result<Vec<Option<Detection>>> {
+    /// Each tag `((corners, then), id)` searched for in the region around
+    /// `corners`, and around `then` when it is not there, a job each on
+    /// `workers`; the results in the jobs' order.
+    #[allow(clippy::type_complexity)]
+    fn near_all(
+        &self,
+        image: &GrayImage,
+        jobs: Vec<(([[f64; 2]; 4], Option<[[f64; 2]; 4]>), i32)>,
+        workers: &Workers,
+    ) -> Result<Vec<Option<Detection>>> {
         let roi = &self.roi;
         workers
-            .map(jobs, |(corners, id)| {
+            .map(jobs, |((corners, then), id)| {
                 // Each worker has its own search; a lock taken by nobody else.
                 let mut search = roi[workers.current() % roi.len()]
                     .lock()
                     .map_err(|_| Error::InvalidParameter("a tag search thread panicked".into()))?;
-                search.near(image, &corners, id)
+                match (search.near(image, &corners, id)?, then) {
+                    (None, Some(then)) => search.near(image, &then, id),
+                    (found, _) => Ok(found),
+                }
             })
             .into_iter()
             .collect()
@@ -264,7 +298,11 @@ impl TagTracker {
 
     fn update_tracks(&mut self, found: &[Detection]) {
         for (k, &id) in self.tag_ids.iter().enumerate() {
-            self.tracks[k] = best_of(found.iter(), id).map(|d| d.corners);
+            let last = self.tracks[k].map(|t| t.corners);
+            self.tracks[k] = best_of(found.iter(), id).map(|d| Track {
+                corners: d.corners,
+                step: last.map(|l| std::array::from_fn(|i| [d.corners[i][0] - l[i][0], d.corners[i][1] - l[i][1]])),
+            });
         }
     }
 }
@@ -336,6 +374,35 @@ mod tests {
         let truth = [[a, c], [b, c], [b, d], [a, d]];
         let (coarse, fine) = (largest_corner_gap(&tracked[0].corners, &truth), largest_corner_gap(&full, &truth));
         assert!(coarse < 0.2 && coarse < fine + 0.05, "corners {coarse} px from the truth, at full resolution {fine}");
+    }
+
+    #[test]
+    fn a_tag_moving_half_its_width_a_frame_is_followed_by_its_region_alone() {
+        // A 40-pixel square moving 20 pixels a frame (and 3 down): beyond
+        // the region around its last corners, inside the one moved on by its
+        // last step. Then it stops: the region around its last corners.
+        let mut t = tracker();
+        let xs = [40u32, 60, 80, 100, 120, 140, 160, 160, 160];
+        for (i, &x) in xs.iter().enumerate() {
+            let y = 100 + 3 * u32::min(i as u32, 6);
+            let found = t.detect(&frame(3, 5, x, y)).unwrap();
+            assert_eq!(found.len(), 1, "frame {i}");
+            let (a, c) = (f64::from(x) + 5.0 - 0.5, f64::from(y) + 5.0 - 0.5);
+            let (b, d) = (a + 40.0, c + 40.0);
+            let gap = largest_corner_gap(&found[0].corners, &[[a, c], [b, c], [b, d], [a, d]]);
+            assert!(gap < 0.3, "frame {i}: corners {gap} px from the truth");
+            // The first frame and the second (no step known yet) search the
+            // whole frame; every later one only the tag's region.
+            let want = (i as u32).saturating_sub(1);
+            assert_eq!(t.since_full_scan, want, "frame {i}: the frames since the last whole-frame search");
+        }
+        // Without the step, each frame's region misses the tag.
+        let mut t = tracker();
+        for &x in &xs[..4] {
+            t.detect(&frame(3, 5, x, 100)).unwrap();
+            t.tracks[0] = t.tracks[0].map(|k| Track { step: None, ..k });
+        }
+        assert_eq!(t.since_full_scan, 0, "a region around the last corners alone misses a tag moving this fast");
     }
 
     #[test]
