@@ -37,12 +37,10 @@ fn roi(corners: &[[f64; 2]; 4], w: u32, h: u32) -> (u32, u32, u32, u32) {
     }
     let grow = 0.35 * (x1 - x0).max(y1 - y0).max(16.0);
     let clamp = |v: f64, hi: u32| v.round().clamp(0.0, f64::from(hi)) as u32;
-    (
-        clamp(x0 - grow, w),
-        clamp(y0 - grow, h),
-        clamp(x1 + grow, w).max(clamp(x0 - grow, w) + 1),
-        clamp(y1 + grow, h).max(clamp(y0 - grow, h) + 1),
-    )
+    // At least a pixel, inside the image, wherever the corners are (an
+    // expected position may be off the image).
+    let (left, top) = (clamp(x0 - grow, w.saturating_sub(1)), clamp(y0 - grow, h.saturating_sub(1)));
+    (left, top, clamp(x1 + grow, w).max(left + 1), clamp(y1 + grow, h).max(top + 1))
 }
 
 /// Least edge (pixels, the shortest of the last corners') of a tag whose
@@ -374,6 +372,26 @@ mod tests {
         let truth = [[a, c], [b, c], [b, d], [a, d]];
         let (coarse, fine) = (largest_corner_gap(&tracked[0].corners, &truth), largest_corner_gap(&full, &truth));
         assert!(coarse < 0.2 && coarse < fine + 0.05, "corners {coarse} px from the truth, at full resolution {fine}");
+    }
+
+    #[test]
+    fn a_region_is_inside_the_image_wherever_the_corners_are() {
+        let (w, h) = (640, 480);
+        for (x, y) in [(-500.0, 100.0), (100.0, -500.0), (700.0, 100.0), (100.0, 900.0), (2000.0, 2000.0), (-80.0, -80.0), (320.0, 240.0)] {
+            let c = [[x, y], [x + 40.0, y], [x + 40.0, y + 40.0], [x, y + 40.0]];
+            let (x0, y0, x1, y1) = roi(&c, w, h);
+            assert!(x0 < x1 && x1 <= w && y0 < y1 && y1 <= h, "corners at ({x}, {y}): region {x0}..{x1} x {y0}..{y1}");
+        }
+    }
+
+    #[test]
+    fn a_tag_leaving_the_image_fast_is_searched_inside_it() {
+        // A 40-pixel tag moving 80 pixels a frame toward the right edge,
+        // stopped by it: its expected corners leave the 480-pixel image.
+        let mut t = tracker();
+        for x in [250u32, 330, 410, 430, 430] {
+            assert_eq!(t.detect(&frame(3, 5, x, 100)).unwrap().len(), 1, "the tag at x = {x}");
+        }
     }
 
     #[test]
