@@ -3,7 +3,8 @@
 //! last step (full resolution, edge refinement; around the last corners
 //! when that misses), and the whole frame is searched (possibly at reduced
 //! resolution, each tag then refined in its region) when a tag is lost,
-//! when one has not been seen, and every [`FULL_SCAN_EVERY`] frames.
+//! every [`UNSEEN_SCAN_EVERY`] frames while one is not seen, and every
+//! [`FULL_SCAN_EVERY`] frames.
 
 use super::{ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, MIN_IMAGE_SIDE};
 use crate::error::{Error, Result};
@@ -22,6 +23,11 @@ const ROI_EDGE_PX: f64 = 4.0;
 
 /// Frames between whole-frame tag searches while every robot is tracked.
 pub const FULL_SCAN_EVERY: u32 = 90;
+
+/// Frames between whole-frame tag searches while a robot of the rig is
+/// unseen: a robot coming into view is found within a third of a second
+/// at 30 frames/s, and one kept out of it costs a search every tenth frame.
+pub const UNSEEN_SCAN_EVERY: u32 = 10;
 
 /// The search region around a tag's expected corners: the corners' box grown by
 /// 0.35 tag widths each way (room for the white border, 0.125, and a change of motion,
@@ -156,6 +162,7 @@ pub struct TagTracker {
     tracking: bool,
     /// Per robot: its tag in the last frame, if seen.
     tracks: Vec<Option<Track>>,
+    /// Frames since the last whole-frame search (`u32::MAX`: none yet).
     since_full_scan: u32,
     /// The whole-frame settings, for the noisy-frame search.
     whole: ApriltagConfig,
@@ -189,7 +196,8 @@ impl TagTracker {
             tag_ids,
             tracking,
             tracks,
-            since_full_scan: 0,
+            // Never searched: the first frame is searched whole.
+            since_full_scan: u32::MAX,
             whole,
             noisy: None,
         })
@@ -198,8 +206,9 @@ impl TagTracker {
     /// Tags of the rig in `image`, the video's next frame. With tracking on, a robot seen in the
     /// last frame is looked for only in a region around its last corners
     /// moved on by their last step (around the last corners when not there);
-    /// the whole frame is searched when one is lost, when a robot has not
-    /// been seen, and every [`FULL_SCAN_EVERY`] frames (to find newcomers).
+    /// the whole frame is searched when one is lost, every
+    /// [`UNSEEN_SCAN_EVERY`] frames while a robot is not seen, and every
+    /// [`FULL_SCAN_EVERY`] frames (to find newcomers).
     ///
     /// # Errors
     /// When a detector fails.
@@ -217,12 +226,16 @@ impl TagTracker {
         while self.roi.len() < workers.threads() {
             self.roi.push(Mutex::new(RegionSearch::new(self.kind, self.region)?));
         }
-        let tracked = self.tracking && self.since_full_scan < FULL_SCAN_EVERY && self.tracks.iter().all(Option::is_some);
-        if tracked {
-            let jobs: Vec<_> = self.tracks.iter().flatten().map(Track::regions).zip(self.tag_ids.iter().copied()).collect();
+        // While a rig tag is unseen (off the view, hidden), the whole frame is
+        // searched for it every few frames, not every frame: the others
+        // are followed by their regions meanwhile.
+        let every = if self.tracks.iter().all(Option::is_some) { FULL_SCAN_EVERY } else { UNSEEN_SCAN_EVERY };
+        if self.tracking && self.since_full_scan < every {
+            let jobs: Vec<_> = self.tracks.iter().zip(&self.tag_ids).filter_map(|(t, &id)| t.as_ref().map(|t| (t.regions(), id))).collect();
+            let followed = jobs.len();
             let found: Vec<Detection> = self.near_all(image, jobs, workers)?.into_iter().map_while(|d| d).collect();
-            if found.len() == self.tracks.len() {
-                self.since_full_scan += 1;
+            if found.len() == followed {
+                self.since_full_scan = self.since_full_scan.saturating_add(1);
                 self.update_tracks(&found);
                 return Ok(found);
             }
@@ -421,6 +434,48 @@ mod tests {
             t.tracks[0] = t.tracks[0].map(|k| Track { step: None, ..k });
         }
         assert_eq!(t.since_full_scan, 0, "a region around the last corners alone misses a tag moving this fast");
+    }
+
+    #[test]
+    fn an_unseen_tag_is_looked_for_every_few_frames_while_the_others_are_followed() {
+        // The rig has tags 3 and 5; only 3 is in view, then 5 comes in too.
+        let with = |a: &GrayImage, b: &GrayImage| {
+            GrayImage::from_fn(a.width(), a.height(), |x, y| {
+                let p = *b.get_pixel(x, y);
+                if p[0] != 128 {
+                    p
+                } else {
+                    *a.get_pixel(x, y)
+                }
+            })
+        };
+        let mut t =
+            TagTracker::new(DetectorKind::Apriltag, ApriltagConfig { quad_decimate: 2.0, ..region() }, region(), vec![3, 5], true).unwrap();
+        let alone = frame(3, 5, 60, 60);
+        let mut whole = Vec::new();
+        for i in 0..25 {
+            let found = t.detect(&alone).unwrap();
+            assert!(found.iter().any(|d| d.id == 3), "frame {i}: tag 3 followed");
+            if t.since_full_scan == 0 {
+                whole.push(i);
+            }
+        }
+        let every = UNSEEN_SCAN_EVERY as usize + 1;
+        assert_eq!(whole, (0..25).step_by(every).collect::<Vec<_>>(), "the frames searched whole");
+        // Tag 5 comes into view: found by the next whole-frame search, and
+        // followed from then on with tag 3.
+        let both = with(&alone, &frame(5, 5, 300, 200));
+        let mut first = None;
+        for i in 0..every + 3 {
+            let found = t.detect(&both).unwrap();
+            if first.is_none() && found.iter().any(|d| d.id == 5) {
+                first = Some(i);
+            }
+            assert!(found.iter().any(|d| d.id == 3), "tag 3 still followed");
+        }
+        assert!(first.is_some_and(|f| f < every), "tag 5 found {first:?} frames after it came into view");
+        assert!(t.tracks.iter().all(Option::is_some));
+        assert!(t.since_full_scan >= 2, "both followed by their regions");
     }
 
     #[test]
