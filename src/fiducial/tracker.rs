@@ -1,7 +1,7 @@
 //! Following a video's tags from frame to frame: each tag of the rig is
-//! looked for in a small region around its last corners moved on by their
-//! last step (full resolution, edge refinement; around the last corners
-//! when that misses), and the whole frame is searched (possibly at reduced
+//! looked for in a small region around its last corners (full resolution,
+//! edge refinement; around them moved on by their last step when the tag
+//! has left it), and the whole frame is searched (possibly at reduced
 //! resolution, each tag then refined in its region) when a tag is lost,
 //! every [`UNSEEN_SCAN_EVERY`] frames while one is not seen, and every
 //! [`FULL_SCAN_EVERY`] frames.
@@ -131,13 +131,17 @@ struct Track {
 }
 
 impl Track {
-    /// Where the next frame's search looks: the corners moved on by their
-    /// last step (steady motion), and the last corners when that misses
-    /// (the robot stopped or turned), the same region when it has not moved.
+    /// Where the next frame's search looks: around the last corners, and,
+    /// when the tag has left that region (it moves faster than about a
+    /// fifth of its width a frame), around the corners moved on by their
+    /// last step (steady motion). The last corners come first: a region
+    /// moved elsewhere puts AprilTag's threshold tiles elsewhere, and the
+    /// corners move by up to a tenth of a pixel, which a slow tag has no
+    /// need of.
     fn regions(&self) -> ([[f64; 2]; 4], Option<[[f64; 2]; 4]>) {
         match self.step {
             Some(step) if step != [[0.0; 2]; 4] => {
-                (std::array::from_fn(|i| [self.corners[i][0] + step[i][0], self.corners[i][1] + step[i][1]]), Some(self.corners))
+                (self.corners, Some(std::array::from_fn(|i| [self.corners[i][0] + step[i][0], self.corners[i][1] + step[i][1]])))
             }
             _ => (self.corners, None),
         }
@@ -164,6 +168,9 @@ pub struct TagTracker {
     tracks: Vec<Option<Track>>,
     /// Frames since the last whole-frame search (`u32::MAX`: none yet).
     since_full_scan: u32,
+    /// Frames since the last whole-frame search with the searches again
+    /// for a missing tag (`u32::MAX`: none yet).
+    since_thorough: u32,
     /// The whole-frame settings, for the noisy-frame search.
     whole: ApriltagConfig,
     /// The whole-frame search with more blur ([`NOISY_QUAD_SIGMA`]), made when first needed.
@@ -198,6 +205,7 @@ impl TagTracker {
             tracks,
             // Never searched: the first frame is searched whole.
             since_full_scan: u32::MAX,
+            since_thorough: u32::MAX,
             whole,
             noisy: None,
         })
@@ -205,7 +213,7 @@ impl TagTracker {
 
     /// Tags of the rig in `image`, the video's next frame. With tracking on, a robot seen in the
     /// last frame is looked for only in a region around its last corners
-    /// moved on by their last step (around the last corners when not there);
+    /// (around them moved on by their last step when it is not there);
     /// the whole frame is searched when one is lost, every
     /// [`UNSEEN_SCAN_EVERY`] frames while a robot is not seen, and every
     /// [`FULL_SCAN_EVERY`] frames (to find newcomers).
@@ -230,6 +238,12 @@ impl TagTracker {
         // searched for it every few frames, not every frame: the others
         // are followed by their regions meanwhile.
         let every = if self.tracks.iter().all(Option::is_some) { FULL_SCAN_EVERY } else { UNSEEN_SCAN_EVERY };
+        // The searches again for a missing tag (at AprilTag's own contrast
+        // floor, with more blur) run when a followed tag is lost, on the
+        // first frame and at most FULL_SCAN_EVERY frames apart: a tag unseen
+        // since is looked for by the whole-frame search alone in between.
+        self.since_thorough = self.since_thorough.saturating_add(1);
+        let mut thorough = !self.tracking || self.since_thorough >= FULL_SCAN_EVERY;
         if self.tracking && self.since_full_scan < every {
             let jobs: Vec<_> = self.tracks.iter().zip(&self.tag_ids).filter_map(|(t, &id)| t.as_ref().map(|t| (t.regions(), id))).collect();
             let followed = jobs.len();
@@ -239,15 +253,19 @@ impl TagTracker {
                 self.update_tracks(&found);
                 return Ok(found);
             }
+            thorough = true;
+        }
+        if thorough {
+            self.since_thorough = 0;
         }
         let mut found = self.detector.detect(image.as_raw(), w, h)?;
         let floor = MinContrast::Fixed(APRILTAG_MIN_CONTRAST);
-        if self.detector.kind() == DetectorKind::Apriltag && self.min_contrast != floor && self.misses(&found) {
+        if thorough && self.detector.kind() == DetectorKind::Apriltag && self.min_contrast != floor && self.misses(&found) {
             // A rig tag is missing: it may be in shadow, under the frame's
             // contrast floor. Look again at AprilTag's own floor.
             found = self.detector.detect_with_min_contrast(image.as_raw(), w, h, floor)?;
         }
-        if self.detector.kind() == DetectorKind::Apriltag && self.whole.quad_sigma < NOISY_QUAD_SIGMA && self.misses(&found) {
+        if thorough && self.detector.kind() == DetectorKind::Apriltag && self.whole.quad_sigma < NOISY_QUAD_SIGMA && self.misses(&found) {
             // Still missing: a noisy frame splits the tag's edges into
             // fragments; a stronger blur before the quad search joins them.
             let noisy = match self.noisy.as_mut() {
@@ -476,6 +494,28 @@ mod tests {
         assert!(first.is_some_and(|f| f < every), "tag 5 found {first:?} frames after it came into view");
         assert!(t.tracks.iter().all(Option::is_some));
         assert!(t.since_full_scan >= 2, "both followed by their regions");
+    }
+
+    #[test]
+    fn a_tag_unseen_for_long_is_searched_again_harder_only_now_and_then() {
+        // Tag 5 never comes: the first frame's whole-frame search looks for it
+        // again with more blur (the noisy-frame detector is made then); the
+        // searches every few frames after it do not, until FULL_SCAN_EVERY
+        // frames have passed.
+        let mut t =
+            TagTracker::new(DetectorKind::Apriltag, ApriltagConfig { quad_decimate: 2.0, ..region() }, region(), vec![3, 5], true).unwrap();
+        let alone = frame(3, 5, 60, 60);
+        t.detect(&alone).unwrap();
+        assert!(t.noisy.is_some(), "the first frame searched again for the missing tag");
+        t.noisy = None;
+        for i in 1..FULL_SCAN_EVERY {
+            t.detect(&alone).unwrap();
+            assert!(t.noisy.is_none(), "frame {i} searched again");
+        }
+        for _ in 0..=UNSEEN_SCAN_EVERY {
+            t.detect(&alone).unwrap();
+        }
+        assert!(t.noisy.is_some(), "searched again after {FULL_SCAN_EVERY} frames");
     }
 
     #[test]
