@@ -73,8 +73,9 @@ impl Workers {
     }
 
     /// `first` and `beside` at once, `beside` on another worker when one is
-    /// free (else after `first`, on this thread): `first`'s result, and
-    /// `beside`'s unless it panicked. With one thread, one after the other.
+    /// free (else on this thread, when `first` waits for its own jobs or
+    /// is done): `first`'s result, and `beside`'s unless it panicked. With
+    /// one thread, one after the other.
     pub fn join<A: Send, B: Send>(&self, first: impl FnOnce() -> A + Send, beside: impl FnOnce() -> B + Send) -> (A, Option<B>) {
         let beside = || std::panic::catch_unwind(std::panic::AssertUnwindSafe(beside)).ok();
         match &self.pool {

@@ -136,7 +136,7 @@ impl TagDetector {
         height: u32,
         min_contrast: MinContrast,
     ) -> Result<Vec<Detection>> {
-        if pixels.len() != width as usize * height as usize || width == 0 || height == 0 {
+        if pixels.len() != width as usize * height as usize {
             return Err(Error::Detector(format!("image buffer of {} bytes is not {width}x{height}", pixels.len())));
         }
         if width < MIN_IMAGE_SIDE || height < MIN_IMAGE_SIDE {

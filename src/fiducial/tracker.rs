@@ -3,8 +3,8 @@
 //! edge refinement; around them moved on by their last step when the tag
 //! has left it), and the whole frame is searched (possibly at reduced
 //! resolution, each tag then refined in its region) when a tag is lost,
-//! every [`UNSEEN_SCAN_EVERY`] frames while one is not seen, and every
-//! [`FULL_SCAN_EVERY`] frames.
+//! after every [`UNSEEN_SCAN_EVERY`] frames followed while one is not seen,
+//! and after every [`FULL_SCAN_EVERY`].
 
 use super::{ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, MIN_IMAGE_SIDE};
 use crate::error::{Error, Result};
@@ -24,9 +24,10 @@ const ROI_EDGE_PX: f64 = 4.0;
 /// Frames between whole-frame tag searches while every robot is tracked.
 pub const FULL_SCAN_EVERY: u32 = 90;
 
-/// Frames between whole-frame tag searches while a robot of the rig is
-/// unseen: a robot coming into view is found within a third of a second
-/// at 30 frames/s, and one kept out of it costs a search every tenth frame.
+/// Frames followed by their regions between whole-frame tag searches
+/// while a robot of the rig is unseen (as [`FULL_SCAN_EVERY`] while all
+/// are seen): a robot coming into view is found within 11 frames, 0.37 s
+/// at 30 frames/s, and one kept out of it costs a search every 11th frame.
 pub const UNSEEN_SCAN_EVERY: u32 = 10;
 
 /// The search region around a tag's expected corners: the corners' box grown by
@@ -76,17 +77,18 @@ impl RegionSearch {
     fn near(&mut self, image: &GrayImage, corners: &[[f64; 2]; 4], id: i32) -> Result<Option<Detection>> {
         let w = image.width();
         let (x0, y0, x1, y1) = roi(corners, w, image.height());
+        let (cw, ch) = (x1 - x0, y1 - y0);
+        // A region cut down by the image's edge below what the detector
+        // takes holds no whole tag: not found here (the caller searches the
+        // whole frame, or keeps the whole-frame corners). So is any region
+        // of an image smaller than that.
+        if cw < MIN_IMAGE_SIDE || ch < MIN_IMAGE_SIDE || w < MIN_IMAGE_SIDE || image.height() < MIN_IMAGE_SIDE {
+            return Ok(None);
+        }
         self.crop.clear();
         for y in y0..y1 {
             let row = (y * w) as usize;
             self.crop.extend_from_slice(&image.as_raw()[row + x0 as usize..row + x1 as usize]);
-        }
-        let (cw, ch) = (x1 - x0, y1 - y0);
-        // A region cut down by the image's edge below what the detector
-        // takes holds no whole tag: not found here (the caller searches the
-        // whole frame, or keeps the whole-frame corners).
-        if cw < MIN_IMAGE_SIDE || ch < MIN_IMAGE_SIDE {
-            return Ok(None);
         }
         // A large tag at half resolution first; at full when that misses it.
         let mut hits = Vec::new();
@@ -214,9 +216,9 @@ impl TagTracker {
     /// Tags of the rig in `image`, the video's next frame. With tracking on, a robot seen in the
     /// last frame is looked for only in a region around its last corners
     /// (around them moved on by their last step when it is not there);
-    /// the whole frame is searched when one is lost, every
-    /// [`UNSEEN_SCAN_EVERY`] frames while a robot is not seen, and every
-    /// [`FULL_SCAN_EVERY`] frames (to find newcomers).
+    /// the whole frame is searched when one is lost, after every
+    /// [`UNSEEN_SCAN_EVERY`] frames followed while a robot is not seen, and
+    /// after every [`FULL_SCAN_EVERY`] (to find newcomers).
     ///
     /// # Errors
     /// When a detector fails.
@@ -239,9 +241,11 @@ impl TagTracker {
         // are followed by their regions meanwhile.
         let every = if self.tracks.iter().all(Option::is_some) { FULL_SCAN_EVERY } else { UNSEEN_SCAN_EVERY };
         // The searches again for a missing tag (at AprilTag's own contrast
-        // floor, with more blur) run when a followed tag is lost, on the
-        // first frame and at most FULL_SCAN_EVERY frames apart: a tag unseen
-        // since is looked for by the whole-frame search alone in between.
+        // floor, with more blur) run when a followed tag is lost, with
+        // tracking off, on the first frame, and at the first whole-frame
+        // search FULL_SCAN_EVERY frames or more after the last of them: a
+        // tag unseen since is looked for by the whole-frame search alone
+        // in between.
         self.since_thorough = self.since_thorough.saturating_add(1);
         let mut thorough = !self.tracking || self.since_thorough >= FULL_SCAN_EVERY;
         if self.tracking && self.since_full_scan < every {
@@ -311,8 +315,11 @@ impl TagTracker {
                 let mut search = roi[workers.current() % roi.len()]
                     .lock()
                     .map_err(|_| Error::InvalidParameter("a tag search thread panicked".into()))?;
+                // The second region only when it is another box of pixels (a
+                // step of under a pixel leaves it the same, and the same miss).
+                let (w, h) = image.dimensions();
                 match (search.near(image, &corners, id)?, then) {
-                    (None, Some(then)) => search.near(image, &then, id),
+                    (None, Some(then)) if self::roi(&then, w, h) != self::roi(&corners, w, h) => search.near(image, &then, id),
                     (found, _) => Ok(found),
                 }
             })
@@ -403,6 +410,20 @@ mod tests {
         let truth = [[a, c], [b, c], [b, d], [a, d]];
         let (coarse, fine) = (largest_corner_gap(&tracked[0].corners, &truth), largest_corner_gap(&full, &truth));
         assert!(coarse < 0.2 && coarse < fine + 0.05, "corners {coarse} px from the truth, at full resolution {fine}");
+    }
+
+    #[test]
+    fn an_image_too_small_for_a_region_holds_no_tag() {
+        // A tag followed, then a frame of no pixels, then one too small: no
+        // tag, or the whole-frame search's error for the size, not a panic.
+        let mut t = tracker();
+        t.detect(&frame(3, 5, 60, 60)).unwrap();
+        for (w, h) in [(0, 0), (0, 40), (5, 5)] {
+            match t.detect(&GrayImage::new(w, h)) {
+                Ok(found) => assert!(found.is_empty(), "{w}x{h}: {found:?}"),
+                Err(e) => assert!(e.to_string().contains("needs at least"), "{w}x{h}: {e}"),
+            }
+        }
     }
 
     #[test]
