@@ -4,7 +4,8 @@
 //! has left it), and the whole frame is searched (possibly at reduced
 //! resolution, each tag then refined in its region) when a tag is lost,
 //! after every [`UNSEEN_SCAN_EVERY`] frames followed while one is not seen,
-//! and after every [`FULL_SCAN_EVERY`].
+//! and after every [`FULL_SCAN_EVERY`]. A tag lost is still looked for
+//! around its last corners for [`LOST_REGION_FRAMES`].
 
 use super::{ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, MIN_IMAGE_SIDE};
 use crate::error::{Error, Result};
@@ -23,6 +24,11 @@ const ROI_EDGE_PX: f64 = 4.0;
 
 /// Frames between whole-frame tag searches while every robot is tracked.
 pub const FULL_SCAN_EVERY: u32 = 90;
+
+/// Frames a lost tag is still looked for in the region around its last
+/// corners, each frame, beside the whole-frame searches: a tag hidden for a
+/// moment (a hand, a highlight) is found again the frame it comes back.
+pub const LOST_REGION_FRAMES: u32 = 30;
 
 /// Frames followed by their regions between whole-frame tag searches
 /// while a robot of the rig is unseen (as [`FULL_SCAN_EVERY`] while all
@@ -130,6 +136,9 @@ impl RegionSearch {
 struct Track {
     corners: [[f64; 2]; 4],
     step: Option<[[f64; 2]; 4]>,
+    /// Frames since the tag was last found (0: in the last frame); a tag
+    /// lost is looked for around its last corners for [`LOST_REGION_FRAMES`].
+    lost: u32,
 }
 
 impl Track {
@@ -239,7 +248,7 @@ impl TagTracker {
         // While a rig tag is unseen (off the view, hidden), the whole frame is
         // searched for it every few frames, not every frame: the others
         // are followed by their regions meanwhile.
-        let every = if self.tracks.iter().all(Option::is_some) { FULL_SCAN_EVERY } else { UNSEEN_SCAN_EVERY };
+        let every = if self.tracks.iter().all(|t| t.is_some_and(|t| t.lost == 0)) { FULL_SCAN_EVERY } else { UNSEEN_SCAN_EVERY };
         // The searches again for a missing tag (at AprilTag's own contrast
         // floor, with more blur) run when a followed tag is lost, with
         // tracking off, on the first frame, and at the first whole-frame
@@ -249,10 +258,14 @@ impl TagTracker {
         self.since_thorough = self.since_thorough.saturating_add(1);
         let mut thorough = !self.tracking || self.since_thorough >= FULL_SCAN_EVERY;
         if self.tracking && self.since_full_scan < every {
-            let jobs: Vec<_> = self.tracks.iter().zip(&self.tag_ids).filter_map(|(t, &id)| t.as_ref().map(|t| (t.regions(), id))).collect();
-            let followed = jobs.len();
-            let found: Vec<Detection> = self.near_all(image, jobs, workers)?.into_iter().map_while(|d| d).collect();
-            if found.len() == followed {
+            // The tags found in the last frame, and those lost a while ago
+            // around their last corners.
+            let (jobs, seen): (Vec<_>, Vec<bool>) =
+                self.tracks.iter().zip(&self.tag_ids).filter_map(|(t, &id)| t.as_ref().map(|t| ((t.regions(), id), t.lost == 0))).unzip();
+            let results = self.near_all(image, jobs, workers)?;
+            // A tag found in the last frame and missed in its region is lost now.
+            if results.iter().zip(&seen).all(|(r, &s)| r.is_some() || !s) {
+                let found: Vec<Detection> = results.into_iter().flatten().collect();
                 self.since_full_scan = self.since_full_scan.saturating_add(1);
                 self.update_tracks(&found);
                 return Ok(found);
@@ -334,11 +347,18 @@ impl TagTracker {
 
     fn update_tracks(&mut self, found: &[Detection]) {
         for (k, &id) in self.tag_ids.iter().enumerate() {
-            let last = self.tracks[k].map(|t| t.corners);
-            self.tracks[k] = best_of(found.iter(), id).map(|d| Track {
-                corners: d.corners,
-                step: last.map(|l| std::array::from_fn(|i| [d.corners[i][0] - l[i][0], d.corners[i][1] - l[i][1]])),
-            });
+            let last = self.tracks[k];
+            self.tracks[k] = match best_of(found.iter(), id) {
+                // The step is known when the tag was found in the last frame too.
+                Some(d) => Some(Track {
+                    corners: d.corners,
+                    step: last
+                        .filter(|t| t.lost == 0)
+                        .map(|t| std::array::from_fn(|i| [d.corners[i][0] - t.corners[i][0], d.corners[i][1] - t.corners[i][1]])),
+                    lost: 0,
+                }),
+                None => last.filter(|t| t.lost < LOST_REGION_FRAMES).map(|t| Track { step: None, lost: t.lost + 1, ..t }),
+            };
         }
     }
 }
@@ -537,6 +557,31 @@ mod tests {
             t.detect(&alone).unwrap();
         }
         assert!(t.noisy.is_some(), "searched again after {FULL_SCAN_EVERY} frames");
+    }
+
+    #[test]
+    fn a_tag_hidden_for_a_moment_is_found_again_by_its_region_the_frame_it_comes_back() {
+        let mut t = tracker();
+        let tag = frame(3, 5, 120, 80);
+        let empty = GrayImage::from_pixel(tag.width(), tag.height(), image::Luma([128]));
+        for _ in 0..3 {
+            assert_eq!(t.detect(&tag).unwrap().len(), 1);
+        }
+        // Hidden for 4 frames: lost on the first (searched whole then), and
+        // not searched whole again within them.
+        for i in 0..4 {
+            assert!(t.detect(&empty).unwrap().is_empty());
+            assert_eq!(t.since_full_scan, i, "hidden frame {i}");
+        }
+        // Back: found in its region, with no whole-frame search.
+        assert_eq!(t.detect(&tag).unwrap().len(), 1);
+        assert_eq!(t.since_full_scan, 4, "found by its region");
+        assert!(t.tracks[0].is_some_and(|k| k.lost == 0));
+        // A tag gone for good is dropped after LOST_REGION_FRAMES.
+        for _ in 0..=LOST_REGION_FRAMES {
+            t.detect(&empty).unwrap();
+        }
+        assert!(t.tracks[0].is_none());
     }
 
     #[test]
