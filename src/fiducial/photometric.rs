@@ -241,7 +241,9 @@ impl Aligner {
         // from (c - 5) to (c - 4) cells; cell rows top to bottom, row r
         // from (4 - r) to (5 - r) cells (the grid's rows run from the
         // top, y = axis reversed).
-        let erf_at = |edge: &dyn Fn(f64) -> f64, v: f64| -> [f64; 11] { std::array::from_fn(|m| erf((edge(m as f64) - v) * k)) };
+        fn erf_at(edge: impl Fn(f64) -> f64, v: f64, k: f64) -> [f64; 11] {
+            std::array::from_fn(|m| erf((edge(m as f64) - v) * k))
+        }
         let column_edge = |m: f64| (m - 5.0) * cell;
         let row_edge = |m: f64| (5.0 - m) * cell;
         // Per cell row r and grid column j: the sum over cell columns of
@@ -250,7 +252,7 @@ impl Aligner {
         let mut rows = vec![0.0; 10 * n];
         let mut wxs = vec![0.0; n];
         for (j, &x) in self.axis.iter().enumerate() {
-            let e = erf_at(&column_edge, x + shift[0]);
+            let e = erf_at(column_edge, x + shift[0], k);
             let w: [f64; 10] = std::array::from_fn(|c| 0.5 * (e[c + 1] - e[c]));
             for r in 0..10 {
                 rows[r * n + j] = (0..10).map(|c| tag.cells[r * 10 + c] * w[c]).sum();
@@ -260,7 +262,7 @@ impl Aligner {
         self.pattern.clear();
         let mut sum = vec![0.0; n];
         for &y in self.axis.iter().rev() {
-            let e = erf_at(&row_edge, y + shift[1]);
+            let e = erf_at(row_edge, y + shift[1], k);
             let wy: [f64; 10] = std::array::from_fn(|r| 0.5 * (e[r] - e[r + 1]));
             let wys: f64 = wy.iter().sum();
             sum.iter_mut().for_each(|v| *v = -0.0);

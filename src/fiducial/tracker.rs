@@ -86,9 +86,9 @@ impl RegionSearch {
         let (cw, ch) = (x1 - x0, y1 - y0);
         // A region cut down by the image's edge below what the detector
         // takes holds no whole tag: not found here (the caller searches the
-        // whole frame, or keeps the whole-frame corners). So is any region
-        // of an image smaller than that.
-        if cw < MIN_IMAGE_SIDE || ch < MIN_IMAGE_SIDE || w < MIN_IMAGE_SIDE || image.height() < MIN_IMAGE_SIDE {
+        // whole frame, or keeps the whole-frame corners). Checked before the
+        // crop: the region of an empty image is a pixel outside it.
+        if cw < MIN_IMAGE_SIDE || ch < MIN_IMAGE_SIDE {
             return Ok(None);
         }
         self.crop.clear();
@@ -130,8 +130,9 @@ impl RegionSearch {
     }
 }
 
-/// A tag followed: its corners in the last frame, and how far each moved
-/// from the frame before, when the tag was seen in both.
+/// A tag followed: its corners when last found, and how far each moved
+/// from the frame before, when the tag was found in both that frame and
+/// the one before.
 #[derive(Clone, Copy, Debug)]
 struct Track {
     corners: [[f64; 2]; 4],
@@ -175,7 +176,8 @@ pub struct TagTracker {
     tag_ids: Vec<i32>,
     /// Look near the last corners; off, every frame is searched whole.
     tracking: bool,
-    /// Per robot: its tag in the last frame, if seen.
+    /// Per robot: its tag when last found, if found in the last
+    /// [`LOST_REGION_FRAMES`] frames.
     tracks: Vec<Option<Track>>,
     /// Frames since the last whole-frame search (`u32::MAX`: none yet).
     since_full_scan: u32,

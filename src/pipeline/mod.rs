@@ -644,7 +644,7 @@ impl Pipeline {
         let Some((next_frame, next_image)) = next else {
             return self.process_detected(frame, time_s, image, detections);
         };
-        let mut tags = self.tags.take().ok_or_else(|| Error::InvalidParameter("the tag tracker was lost to a failed frame".into()))?;
+        let mut tags = self.tags.take().ok_or_else(tracker_lost)?;
         let workers = Arc::clone(&self.workers);
         let camera_size = (self.camera.width, self.camera.height);
         let (readings, ahead) = workers.join(
@@ -670,7 +670,7 @@ impl Pipeline {
             return ahead.detections;
         }
         let t = Instant::now();
-        let tags = self.tags.as_mut().ok_or_else(|| Error::InvalidParameter("the tag tracker was lost to a failed frame".into()))?;
+        let tags = self.tags.as_mut().ok_or_else(tracker_lost)?;
         let detections = detect(tags, &self.workers, (self.camera.width, self.camera.height), frame, image);
         self.time(Stage::Detect, t);
         detections
@@ -804,6 +804,12 @@ impl Pipeline {
         }
         Some(out)
     }
+}
+
+/// The error of a pipeline whose tag tracker went with a frame that
+/// panicked while the search beside it had the tracker.
+fn tracker_lost() -> Error {
+    Error::InvalidParameter("the tag tracker was lost to a failed frame".into())
 }
 
 /// The tags of frame `frame`, checked first to be of the calibration's `size`.
