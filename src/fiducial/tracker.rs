@@ -8,7 +8,7 @@
 //! around its last corners for [`LOST_REGION_FRAMES`].
 
 use super::{ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, MIN_IMAGE_SIDE};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::workers::Workers;
 use image::GrayImage;
 use std::sync::Mutex;
@@ -152,12 +152,15 @@ impl Track {
     /// need of.
     fn regions(&self) -> ([[f64; 2]; 4], Option<[[f64; 2]; 4]>) {
         match self.step {
-            Some(step) if step != [[0.0; 2]; 4] => {
-                (self.corners, Some(std::array::from_fn(|i| [self.corners[i][0] + step[i][0], self.corners[i][1] + step[i][1]])))
-            }
+            Some(step) if step != [[0.0; 2]; 4] => (self.corners, Some(moved(&self.corners, &step, 1.0))),
             _ => (self.corners, None),
         }
     }
+}
+
+/// Each of `corners` plus `by` times the same corner of `step`.
+fn moved(corners: &[[f64; 2]; 4], step: &[[f64; 2]; 4], by: f64) -> [[f64; 2]; 4] {
+    std::array::from_fn(|i| [corners[i][0] + by * step[i][0], corners[i][1] + by * step[i][1]])
 }
 
 /// The rig's tags followed over a video's frames.
@@ -323,13 +326,23 @@ impl TagTracker {
         jobs: Vec<(([[f64; 2]; 4], Option<[[f64; 2]; 4]>), i32)>,
         workers: &Workers,
     ) -> Result<Vec<Option<Detection>>> {
-        let roi = &self.roi;
+        let (roi, kind, region) = (&self.roi, self.kind, self.region);
         workers
             .map(jobs, |((corners, then), id)| {
                 // Each worker has its own search; a lock taken by nobody else.
-                let mut search = roi[workers.current() % roi.len()]
-                    .lock()
-                    .map_err(|_| Error::InvalidParameter("a tag search thread panicked".into()))?;
+                let slot = &roi[workers.current() % roi.len()];
+                let mut search = match slot.lock() {
+                    Ok(search) => search,
+                    // A search that panicked (the frame it was for failed)
+                    // poisoned its lock: this one starts afresh, so the frames
+                    // after it are searched.
+                    Err(poisoned) => {
+                        let mut search = poisoned.into_inner();
+                        *search = RegionSearch::new(kind, region)?;
+                        slot.clear_poison();
+                        search
+                    }
+                };
                 // The second region only when it is another box of pixels (a
                 // step of under a pixel leaves it the same, and the same miss).
                 let (w, h) = image.dimensions();
@@ -354,9 +367,7 @@ impl TagTracker {
                 // The step is known when the tag was found in the last frame too.
                 Some(d) => Some(Track {
                     corners: d.corners,
-                    step: last
-                        .filter(|t| t.lost == 0)
-                        .map(|t| std::array::from_fn(|i| [d.corners[i][0] - t.corners[i][0], d.corners[i][1] - t.corners[i][1]])),
+                    step: last.filter(|t| t.lost == 0).map(|t| moved(&d.corners, &t.corners, -1.0)),
                     lost: 0,
                 }),
                 None => last.filter(|t| t.lost < LOST_REGION_FRAMES).map(|t| Track { step: None, lost: t.lost + 1, ..t }),
@@ -584,6 +595,29 @@ mod tests {
             t.detect(&empty).unwrap();
         }
         assert!(t.tracks[0].is_none());
+    }
+
+    #[test]
+    fn a_search_that_panicked_is_made_afresh_and_the_next_frames_are_searched() {
+        let mut t = tracker();
+        let tag = frame(3, 5, 120, 80);
+        assert_eq!(t.detect(&tag).unwrap().len(), 1);
+        // A panic while the region search is held poisons its lock.
+        let slot = &t.roi[0];
+        let _ = std::thread::scope(|s| {
+            s.spawn(|| {
+                let _held = slot.lock().unwrap();
+                panic!("a failed search");
+            })
+            .join()
+        });
+        assert!(t.roi[0].is_poisoned());
+        // Found by its region, where the poisoned lock made every frame an error.
+        for i in 1..=2 {
+            assert_eq!(t.detect(&tag).unwrap().len(), 1);
+            assert_eq!(t.since_full_scan, i, "frame {i} searched by its region");
+        }
+        assert!(!t.roi[0].is_poisoned());
     }
 
     #[test]
