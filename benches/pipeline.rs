@@ -7,7 +7,9 @@
 //!   against the junction pose it replaces, and AprilTag's own estimator;
 //! - the whole pipeline on a 300-frame 640x480 video with one robot, two
 //!   wheels, read as `read` reads a video (the temporal reader and pose),
-//!   against OpenCV decoding the same video and nothing else.
+//!   against OpenCV decoding the same video and nothing else;
+//! - an image file's RGB pixels made grey (a 1080p frame) against OpenCV's
+//!   `cvtColor`.
 
 use codewheel::camera::Camera;
 use codewheel::decode::{correlate_reference, Decoder};
@@ -225,5 +227,31 @@ fn end_to_end(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, decode_stage, detection, pose_stage, end_to_end);
+fn rgb_to_grey(c: &mut Criterion) {
+    use opencv::core::Mat;
+    use opencv::prelude::*;
+    use rand::Rng;
+    let (w, h) = (1920, 1080);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let rgb = image::RgbImage::from_fn(w, h, |_, _| image::Rgb(rng.gen()));
+    let mut group = c.benchmark_group("RGB to grey, a 1920x1080 frame");
+    group.bench_function("OpenCV cvtColor RGB2GRAY (baseline)", |b| {
+        let src = Mat::new_rows_cols_with_data(h as i32, (w * 3) as i32, rgb.as_raw()).unwrap();
+        let src = src.reshape(3, h as i32).unwrap();
+        let mut grey = Mat::default();
+        b.iter(|| {
+            opencv::imgproc::cvt_color(&src, &mut grey, opencv::imgproc::COLOR_RGB2GRAY, 0).unwrap();
+            black_box(grey.data_bytes().unwrap()[0])
+        })
+    });
+    group.bench_function("grey_of_pixels (as read takes an image file)", |b| {
+        b.iter(|| black_box(codewheel::source::still::grey_of_pixels::<3>(rgb.as_raw())))
+    });
+    group.bench_function("pixel by pixel through the image crate's iterator", |b| {
+        b.iter(|| black_box(rgb.pixels().map(|p| codewheel::source::still::grey_of_rgb(p[0], p[1], p[2])).collect::<Vec<u8>>()))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, decode_stage, detection, pose_stage, end_to_end, rgb_to_grey);
 criterion_main!(benches);
