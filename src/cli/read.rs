@@ -239,24 +239,25 @@ pub fn run(a: ReadArgs) -> Result<()> {
         stall_timeout: std::time::Duration::from_secs_f64(a.stall_timeout),
     };
     // A live source's frames flow from its opening on: the pipeline is
-    // made first. A file is opened (FFmpeg loaded, the stream probed)
-    // while the pipeline is made (the rig's codebooks, AprilTag's tables).
+    // made first. A file is opened (FFmpeg loaded, the stream probed) and
+    // its first frames decoded while the pipeline is made (the rig's
+    // codebooks, AprilTag's tables).
     let (w, h) = (camera.width, camera.height);
-    let (mut pipe, source) = if live {
-        let pipe = Pipeline::new(camera, rig, config)?;
-        (pipe, Source::open_with(&input, a.fps, options)?)
-    } else {
-        std::thread::scope(|s| {
-            let opening = s.spawn(|| Source::open_with(&input, a.fps, options));
-            let pipe = Pipeline::new(camera, rig, config);
-            let source = opening.join().map_err(|_| anyhow::anyhow!("{input_spec}: the thread opening it panicked"))?;
-            anyhow::Ok((pipe?, source?))
-        })?
-    };
-    let live_counts = source.live_counts();
-    let timebase = start_time.map_or_else(|| source.timebase(), |ns| Timebase::new(ns, StartOrigin::Given));
-    let (stated_frames, source_fps) = (source.len_hint(), source.fps());
-    let frames: Box<dyn Iterator<Item = Frame>> = if live { Box::new(source) } else { Box::new(source.prefetch(PREFETCH_FRAMES)) };
+    let (mut pipe, live_counts, source_timebase, stated_frames, source_fps, frames): (_, _, _, _, _, Box<dyn Iterator<Item = Frame>>) =
+        if live {
+            let pipe = Pipeline::new(camera, rig, config)?;
+            let source = Source::open_with(&input, a.fps, options)?;
+            (pipe, source.live_counts(), source.timebase(), source.len_hint(), source.fps(), Box::new(source))
+        } else {
+            let (pipe, ahead) = std::thread::scope(|s| {
+                let opening = s.spawn(|| Source::open_with(&input, a.fps, options).map(|source| source.prefetch(PREFETCH_FRAMES)));
+                let pipe = Pipeline::new(camera, rig, config);
+                let ahead = opening.join().map_err(|_| anyhow::anyhow!("{input_spec}: the thread opening it panicked"))?;
+                anyhow::Ok((pipe?, ahead?))
+            })?;
+            (pipe, None, ahead.timebase(), ahead.len_hint(), ahead.fps(), Box::new(ahead))
+        };
+    let timebase = start_time.map_or_else(|| source_timebase, |ns| Timebase::new(ns, StartOrigin::Given));
     let mut collected = Collect::default();
     // Each output locked before anything truncates it: a second run on the
     // same file is refused (held until the run ends). An annotated folder is
