@@ -234,6 +234,10 @@ fn rgb_to_grey(c: &mut Criterion) {
     let (w, h) = (1920, 1080);
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let rgb = image::RgbImage::from_fn(w, h, |_, _| image::Rgb(rng.gen()));
+    // One thread each: OpenCV's cvtColor would otherwise share the frame
+    // out among its threads. Ours makes a new frame each time, OpenCV's
+    // writes into the one it keeps.
+    opencv::core::set_num_threads(1).unwrap();
     let mut group = c.benchmark_group("RGB to grey, a 1920x1080 frame");
     group.bench_function("OpenCV cvtColor RGB2GRAY (baseline)", |b| {
         let src = Mat::new_rows_cols_with_data(h as i32, (w * 3) as i32, rgb.as_raw()).unwrap();
@@ -251,6 +255,7 @@ fn rgb_to_grey(c: &mut Criterion) {
         b.iter(|| black_box(rgb.pixels().map(|p| codewheel::source::still::grey_of_rgb(p[0], p[1], p[2])).collect::<Vec<u8>>()))
     });
     group.finish();
+    opencv::core::set_num_threads(-1).unwrap();
 }
 
 criterion_group!(benches, decode_stage, detection, pose_stage, end_to_end, rgb_to_grey);

@@ -37,6 +37,18 @@ fn the_demo_reads_and_scores_itself() {
 }
 
 #[test]
+fn a_setting_the_pipeline_refuses_is_said_for_a_video_being_decoded() {
+    // The video's frames are being decoded when the pipeline refuses the
+    // setting: the error, not a panic or a hang.
+    let dir = tempfile::tempdir().unwrap();
+    let o = codewheel(&["read", "--samples-per-bit", "0", "--out", s(&dir.path().join("r.jsonl"))]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("samples per bit 0"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
 fn image_directories_read_and_a_bad_frame_is_skipped() {
     let dir = tempfile::tempdir().unwrap();
     let frames = dir.path().join("frames");

@@ -20,7 +20,7 @@ use codewheel::read::{Progress, ReadOptions};
 use codewheel::rig::Rig;
 use codewheel::source::clock::{parse_start_time, StartOrigin, Timebase};
 use codewheel::source::live::{LiveOptions, LiveReport, Reconnect};
-use codewheel::source::{DeviceRequest, Frame, Input, Source};
+use codewheel::source::{DeviceRequest, Frame, Input, Prefetch, Source};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
@@ -253,7 +253,14 @@ pub fn run(a: ReadArgs) -> Result<()> {
                 let opening = s.spawn(|| Source::open_with(&input, a.fps, options).map(|source| source.prefetch(PREFETCH_FRAMES)));
                 let pipe = Pipeline::new(camera, rig, config);
                 let ahead = opening.join().map_err(|_| anyhow::anyhow!("{input_spec}: the thread opening it panicked"))?;
-                anyhow::Ok((pipe?, ahead?))
+                match pipe {
+                    Ok(pipe) => anyhow::Ok((pipe, ahead?)),
+                    // The settings' error now, not after the frames being decoded.
+                    Err(e) => {
+                        ahead.map(Prefetch::abandon).ok();
+                        Err(e.into())
+                    }
+                }
             })?;
             (pipe, None, ahead.timebase(), ahead.len_hint(), ahead.fps(), Box::new(ahead))
         };

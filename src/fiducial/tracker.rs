@@ -152,15 +152,20 @@ impl Track {
     /// need of.
     fn regions(&self) -> ([[f64; 2]; 4], Option<[[f64; 2]; 4]>) {
         match self.step {
-            Some(step) if step != [[0.0; 2]; 4] => (self.corners, Some(moved(&self.corners, &step, 1.0))),
+            Some(step) if step != [[0.0; 2]; 4] => (self.corners, Some(moved(&self.corners, &step))),
             _ => (self.corners, None),
         }
     }
 }
 
-/// Each of `corners` plus `by` times the same corner of `step`.
-fn moved(corners: &[[f64; 2]; 4], step: &[[f64; 2]; 4], by: f64) -> [[f64; 2]; 4] {
-    std::array::from_fn(|i| [corners[i][0] + by * step[i][0], corners[i][1] + by * step[i][1]])
+/// `corners` moved on by `step`, corner by corner.
+fn moved(corners: &[[f64; 2]; 4], step: &[[f64; 2]; 4]) -> [[f64; 2]; 4] {
+    std::array::from_fn(|i| [corners[i][0] + step[i][0], corners[i][1] + step[i][1]])
+}
+
+/// How far each corner moved from `from` to `to`.
+fn step_between(from: &[[f64; 2]; 4], to: &[[f64; 2]; 4]) -> [[f64; 2]; 4] {
+    std::array::from_fn(|i| [to[i][0] - from[i][0], to[i][1] - from[i][1]])
 }
 
 /// The rig's tags followed over a video's frames.
@@ -367,7 +372,7 @@ impl TagTracker {
                 // The step is known when the tag was found in the last frame too.
                 Some(d) => Some(Track {
                     corners: d.corners,
-                    step: last.filter(|t| t.lost == 0).map(|t| moved(&d.corners, &t.corners, -1.0)),
+                    step: last.filter(|t| t.lost == 0).map(|t| step_between(&t.corners, &d.corners)),
                     lost: 0,
                 }),
                 None => last.filter(|t| t.lost < LOST_REGION_FRAMES).map(|t| Track { step: None, lost: t.lost + 1, ..t }),

@@ -489,6 +489,14 @@ impl Prefetch {
     pub fn len_hint(&self) -> Option<u64> {
         self.len_hint
     }
+
+    /// Stops reading without waiting for the frame being decoded (dropping
+    /// waits for it): for an error before the first frame is wanted. The
+    /// thread ends when that frame is decoded, or with the process.
+    pub fn abandon(mut self) {
+        self.frames = None;
+        drop(self.thread.take());
+    }
 }
 
 impl Iterator for Prefetch {

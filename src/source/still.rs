@@ -34,9 +34,8 @@ pub fn grey_of_rgb(r: u8, g: u8, b: u8) -> u8 {
 /// The grey of each pixel of `raw`, `N` bytes a pixel of which the first
 /// three are R, G and B ([`grey_of_rgb`]). With AVX2 the same arithmetic
 /// compiled for it (the compiler vectorises the loop): the same bytes, a
-/// quarter of the time of the pixel-by-pixel iterator on a 1080p frame and
-/// 1.5 times OpenCV's `cvtColor` (`cargo bench --bench pipeline -- "RGB to
-/// grey"`).
+/// quarter of the time of the pixel-by-pixel iterator on a 1080p frame
+/// (`cargo bench --bench pipeline -- "RGB to grey"`).
 pub fn grey_of_pixels<const N: usize>(raw: &[u8]) -> Vec<u8> {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
@@ -46,9 +45,8 @@ pub fn grey_of_pixels<const N: usize>(raw: &[u8]) -> Vec<u8> {
     grey_of_pixels_plain::<N>(raw)
 }
 
-// A plain loop, not `map().collect()`: collect's own loop is a function of
-// the standard library, compiled without AVX2 even when called from the
-// AVX2 build below; this one is inlined into it and vectorised.
+// A plain loop, not `map().collect()`: in the release build that was not
+// vectorised even in the AVX2 build below (2.2 ms a 1080p frame), this is.
 #[inline(always)]
 fn grey_of_pixels_plain<const N: usize>(raw: &[u8]) -> Vec<u8> {
     let mut out = vec![0; raw.len() / N];
@@ -81,8 +79,9 @@ pub fn to_grey(img: DynamicImage) -> std::result::Result<GrayImage, String> {
     let data: Vec<u8> = match img {
         DynamicImage::ImageLuma8(g) => return Ok(g),
         DynamicImage::ImageLumaA8(g) => g.pixels().map(|p| p[0]).collect(),
-        DynamicImage::ImageRgb8(c) => grey_of_pixels::<3>(c.as_raw()),
-        DynamicImage::ImageRgba8(c) => grey_of_pixels::<4>(c.as_raw()),
+        // The image's own pixels: a buffer may hold more.
+        DynamicImage::ImageRgb8(c) => grey_of_pixels::<3>(&c.as_raw()[..3 * w as usize * h as usize]),
+        DynamicImage::ImageRgba8(c) => grey_of_pixels::<4>(&c.as_raw()[..4 * w as usize * h as usize]),
         DynamicImage::ImageLuma16(g) => g.pixels().map(|p| eight_of_sixteen(p[0])).collect(),
         DynamicImage::ImageLumaA16(g) => g.pixels().map(|p| eight_of_sixteen(p[0])).collect(),
         DynamicImage::ImageRgb16(c) => {
