@@ -22,6 +22,10 @@ impl std::fmt::Debug for Workers {
     }
 }
 
+/// The most worker threads a pipeline starts: far past any machine's
+/// cores, and far below the process ids a system runs out of.
+pub const MAX_THREADS: usize = 256;
+
 /// The threads `threads` stands for: itself, or with 0 one per core.
 pub fn resolve_threads(threads: usize) -> usize {
     match threads {
@@ -37,6 +41,12 @@ impl Workers {
     /// # Errors
     /// When the threads cannot be started.
     pub fn new(threads: usize) -> Result<Self> {
+        if threads > MAX_THREADS {
+            return Err(Error::InvalidParameter(format!(
+                "{threads} worker threads is more than the {MAX_THREADS} allowed (0: one per core, {} here)",
+                resolve_threads(0)
+            )));
+        }
         let threads = resolve_threads(threads);
         let pool = match threads {
             1 => None,
@@ -91,6 +101,13 @@ impl Workers {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn more_threads_than_the_cap_are_refused_before_any_starts() {
+        let e = Workers::new(100_000).unwrap_err().to_string();
+        assert!(e.contains("100000") && e.contains("256"), "{e}");
+        assert_eq!(Workers::new(MAX_THREADS).unwrap().threads(), MAX_THREADS);
+    }
 
     #[test]
     fn results_come_in_order_on_any_number_of_threads() {

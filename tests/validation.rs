@@ -372,3 +372,31 @@ fn a_video_ffmpeg_cannot_open_is_one_error_without_gstreamer_noise() {
     assert!(err.contains("notes.mp4: cannot open it: Invalid data"), "{err}");
     assert!(!err.contains("GStreamer") && !err.contains("WARN") && !err.contains("ERROR:"), "{err}");
 }
+
+#[test]
+fn a_printf_width_no_name_holds_and_too_many_threads_are_refused_without_a_panic() {
+    for pattern in ["f_%100000d.png", "f_%99999999999999999999d.png"] {
+        let err = fails(&["read", pattern, "--rig", s(&rig()), "--calib", s(&calib())]);
+        assert!(err.contains(pattern) && err.contains("digits wide"), "{err}");
+    }
+    let err = fails(&["read", "--threads", "100000"]);
+    assert!(err.contains("100000") && err.contains("256"), "{err}");
+}
+
+#[test]
+fn a_report_of_readings_timed_across_f64s_range_is_refused_not_endless() {
+    let dir = tempfile::tempdir().unwrap();
+    let readings = dir.path().join("r.jsonl");
+    let demo = std::fs::read_to_string(root("fixtures/demo/readings.jsonl")).unwrap();
+    let mut text = String::new();
+    for (line, t) in demo.lines().zip([-1e308, 1e308]) {
+        let mut v: serde_json::Value = serde_json::from_str(line).unwrap();
+        v["time_s"] = serde_json::json!(t);
+        text += &format!("{v}\n");
+    }
+    std::fs::write(&readings, text).unwrap();
+    let started = std::time::Instant::now();
+    let err = fails(&["report", s(&readings), "--out", s(&dir.path().join("r.html"))]);
+    assert!(err.contains("too wide"), "{err}");
+    assert!(started.elapsed() < std::time::Duration::from_secs(60));
+}

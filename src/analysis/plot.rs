@@ -63,6 +63,9 @@ pub(crate) fn register_font() {
     });
 }
 
+/// The widest span an axis may have.
+const MAX_SPAN: f64 = 1e100;
+
 fn plot_err(e: impl std::fmt::Display) -> Error {
     Error::InvalidParameter(format!("plotting failed: {e}"))
 }
@@ -75,6 +78,16 @@ where
     root.fill(&WHITE).map_err(plot_err)?;
     let (x0, x1) = chart.x_range;
     let (y0, y1) = chart.y_range;
+    // Plotters' ticks on a span past f64's range never end (readings
+    // timed -1e308 to 1e308): refused.
+    for ((a, b), axis) in [((x0, x1), &chart.x_label), ((y0, y1), &chart.y_label)] {
+        if !((b - a).is_finite() && (b - a).abs() <= MAX_SPAN) {
+            return Err(Error::InvalidParameter(format!(
+                "{}: the {axis} axis would span {a:e} to {b:e}, too wide to draw (at most {MAX_SPAN:e})",
+                chart.title
+            )));
+        }
+    }
     let mut c = ChartBuilder::on(&root)
         .caption(&chart.title, ("sans-serif", 22))
         .margin(12)
@@ -242,6 +255,16 @@ mod tests {
             .filter(|t| t.contains("text-anchor=\"end\""))
             .filter_map(|t| t.split_once('>').map(|(_, rest)| rest.split("</text>").next().unwrap_or("").trim().to_string()))
             .collect()
+    }
+
+    #[test]
+    fn a_span_past_f64s_range_is_refused_not_drawn_forever() {
+        let mut c = chart();
+        c.x_range = (-1e308, 1e308);
+        let e = svg(&c).unwrap_err().to_string();
+        assert!(e.contains("too wide"), "{e}");
+        c.x_range = (0.0, f64::NAN);
+        assert!(svg(&c).is_err());
     }
 
     #[test]

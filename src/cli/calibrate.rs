@@ -6,7 +6,7 @@ use clap::Args;
 use codewheel::calibration::{calibrate, Board, Corners, View, MIN_VIEWS};
 use codewheel::camera::Camera;
 use codewheel::source::{DeviceRequest, Input, Source};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Mean corner motion (pixels) between two frames under which a board counts as held steady.
 const STEADY_PX: f64 = 1.0;
@@ -67,8 +67,9 @@ fn mean_distance(a: &Corners, b: &Corners) -> f64 {
 }
 
 pub fn run(a: CalibrateArgs) -> Result<()> {
-    let inputs: Vec<&Path> = a.inputs.iter().map(Path::new).chain(a.convert.as_deref()).collect();
-    super::refuse_overwrite(&inputs, &[&a.out])?;
+    // A folder or a glob of views is checked as its images.
+    let files: Vec<PathBuf> = a.inputs.iter().flat_map(|spec| super::input_files(spec)).chain(a.convert.clone()).collect();
+    super::refuse_overwrite(&files.iter().map(PathBuf::as_path).collect::<Vec<_>>(), &[&a.out])?;
     if let Some(src) = &a.convert {
         if !a.inputs.is_empty() {
             bail!("--convert takes no INPUT");

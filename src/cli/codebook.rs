@@ -80,10 +80,15 @@ pub fn run(command: CodebookCommand) -> Result<()> {
     }
 }
 
+/// Whether a `--sequence` value is the sequence itself (else a file).
+fn is_digit_string(v: &str) -> bool {
+    !v.is_empty() && v.chars().all(|c| c.is_ascii_digit())
+}
+
 fn load_sequences(values: &[String], q: u8) -> Result<Vec<Sequence>> {
     let mut out = Vec::new();
     for v in values {
-        if !v.is_empty() && v.chars().all(|c| c.is_ascii_digit()) {
+        if is_digit_string(v) {
             out.push(Sequence::parse(q, v).with_context(|| format!("--sequence {v}"))?);
             continue;
         }
@@ -102,6 +107,9 @@ fn load_sequences(values: &[String], q: u8) -> Result<Vec<Sequence>> {
 }
 
 fn codebook_build(a: BuildArgs) -> Result<()> {
+    // A --sequence that is not a digit string is a file read.
+    let inputs: Vec<&Path> = a.sequences.iter().filter(|v| !is_digit_string(v)).map(Path::new).collect();
+    super::refuse_overwrite(&inputs, &[&a.out])?;
     let limit = seconds(a.time_limit)?;
     let (sequences, window, source) = match (&a.generate, a.sequences.is_empty()) {
         (Some(spec_text), _) => {

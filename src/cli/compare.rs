@@ -1,5 +1,6 @@
 //! `codewheel compare`: readings scored against a truth.
 
+use super::paths::same_file;
 use anyhow::{bail, Result};
 use clap::Args;
 use codewheel::analysis::compare::compare;
@@ -81,14 +82,4 @@ pub(super) fn load_frames(path: &Path) -> Result<Vec<FrameReadings>> {
         );
     }
     Ok(frames)
-}
-
-/// Whether two paths name one file (the same device and inode, through
-/// links and `..`).
-pub(super) fn same_file(a: &Path, b: &Path) -> bool {
-    use std::os::unix::fs::MetadataExt;
-    match (std::fs::metadata(a), std::fs::metadata(b)) {
-        (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
-        _ => false,
-    }
 }

@@ -7,6 +7,7 @@ use codewheel::analysis::evaluate::{self, breakdown, Cell, Encoder, EvalConfig, 
 use codewheel::analysis::motion_map;
 use codewheel::analysis::plot::{self, Chart, Series};
 use codewheel::camera::Camera;
+use codewheel::output::lock::OutputLock;
 use codewheel::pipeline::{ReaderOptions, READERS};
 use codewheel::rig::Rig;
 use codewheel::sim::{scene::camera_pose, DEFAULT_SUPERSAMPLE};
@@ -152,7 +153,8 @@ pub fn run(a: &EvaluateArgs) -> Result<()> {
     if let (Some(speeds), Some(exposures)) = (&a.speeds, &a.exposures) {
         return run_map(a, &config, speeds, exposures);
     }
-    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
+    // A second run into the same folder is refused, not mixed into this one's.
+    let _lock = OutputLock::acquire(&a.out, true)?;
     let total = (config.encoders.len() * config.trials) as u64;
     let bar = ProgressBar::new(total);
     if mode == Mode::Video {
@@ -188,7 +190,8 @@ fn run_map(a: &EvaluateArgs, config: &EvalConfig, speeds: &str, exposures: &str)
     }
     let speeds = evaluate::parse_levels(speeds).context("--speeds")?;
     let exposures = evaluate::parse_levels(exposures).context("--exposures")?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
+    // A second run into the same folder is refused, not mixed into this one's.
+    let _lock = OutputLock::acquire(&a.out, true)?;
     let total = (speeds.len() * exposures.len() * config.encoders.len() * config.trials) as u64;
     let bar = ProgressBar::new(total);
     bar.set_message(format!("x {} frames", a.frames));

@@ -16,6 +16,7 @@ mod codebook;
 mod compare;
 mod detect;
 mod evaluate;
+mod paths;
 mod print;
 mod read;
 mod report;
@@ -23,7 +24,7 @@ mod rig;
 mod sequence;
 mod simulate;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 
 /// Writes one line to standard output and flushes it.
 ///
@@ -38,7 +39,7 @@ pub fn write_line(args: std::fmt::Arguments<'_>) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("cannot write to standard output: {e}"))
 }
 use clap::{Parser, Subcommand};
-use std::path::{Path, PathBuf};
+pub(crate) use paths::{input_files, refuse_overwrite};
 
 #[derive(Parser, Debug)]
 #[command(name = "codewheel", version, about, long_about = None)]
@@ -126,25 +127,6 @@ impl std::fmt::Display for Interrupted {
 }
 
 impl std::error::Error for Interrupted {}
-
-/// Refuses an output path that names one of the inputs (after resolving
-/// links and `..`; an output that does not exist yet is resolved by its folder).
-pub(crate) fn refuse_overwrite(inputs: &[&Path], outputs: &[&Path]) -> Result<()> {
-    let resolve = |p: &Path| -> Option<PathBuf> {
-        if let Ok(c) = p.canonicalize() {
-            return Some(c);
-        }
-        let parent = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        Some(parent.canonicalize().ok()?.join(p.file_name()?))
-    };
-    for out in outputs {
-        let Some(o) = resolve(out) else { continue };
-        if let Some(i) = inputs.iter().find(|i| resolve(i).as_ref() == Some(&o)) {
-            bail!("{}: the output would overwrite the input {}", out.display(), i.display());
-        }
-    }
-    Ok(())
-}
 
 impl Cli {
     /// Runs the parsed command.

@@ -223,9 +223,11 @@ pub fn run(a: ReadArgs) -> Result<()> {
     let min_contrast = a.min_contrast.parse::<MinContrast>().context("--min-contrast")?;
     config.apriltag.min_contrast = min_contrast;
     config.apriltag_roi.min_contrast = min_contrast;
-    let inputs: Vec<&Path> = [Some(Path::new(&input_spec)), Some(rig_path.as_path()), Some(calib_path.as_path()), truth_path.as_deref()]
-        .into_iter()
-        .flatten()
+    let input_files = super::input_files(&input_spec);
+    let inputs: Vec<&Path> = input_files
+        .iter()
+        .map(PathBuf::as_path)
+        .chain([Some(rig_path.as_path()), Some(calib_path.as_path()), truth_path.as_deref()].into_iter().flatten())
         .collect();
     let outputs: Vec<&Path> = [&a.out, &a.csv, &a.mcap, &a.annotate].into_iter().flatten().map(PathBuf::as_path).collect();
     super::refuse_overwrite(&inputs, &outputs)?;

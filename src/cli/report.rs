@@ -1,6 +1,7 @@
 //! `codewheel report`: a self-contained HTML page of a readings file.
 
-use super::compare::{load_frames, same_file};
+use super::compare::load_frames;
+use super::paths::same_file;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::rig::Rig;

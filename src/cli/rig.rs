@@ -209,7 +209,8 @@ fn read_all(input: &Input, fps: f64, camera: &Camera, rig: &Rig, keep: bool, lab
 }
 
 fn fit(a: FitArgs) -> Result<()> {
-    let mut inputs: Vec<&Path> = vec![Path::new(&a.input), &a.rig, &a.calib];
+    let input_files = super::input_files(&a.input);
+    let mut inputs: Vec<&Path> = input_files.iter().map(PathBuf::as_path).chain([a.rig.as_path(), a.calib.as_path()]).collect();
     if let Some(t) = &a.truth {
         inputs.push(t);
     }

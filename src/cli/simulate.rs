@@ -4,6 +4,7 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::camera::Camera;
+use codewheel::output::lock::OutputLock;
 use codewheel::output::video::VideoFile;
 use codewheel::output::JsonLinesWriter;
 use codewheel::rig::Rig;
@@ -165,6 +166,11 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     if a.no_png && a.video.is_none() {
         bail!("--no-png needs --video, or nothing would be written");
     }
+    let truth_path = a.out.join("truth.jsonl");
+    let scene_file = Path::new(&a.scene);
+    let inputs = [Some(a.rig.as_path()), Some(a.calib.as_path()), scene_file.is_file().then_some(scene_file)];
+    let outputs = [Some(truth_path.as_path()), a.video.as_deref()];
+    super::refuse_overwrite(&inputs.into_iter().flatten().collect::<Vec<_>>(), &outputs.into_iter().flatten().collect::<Vec<_>>())?;
     let camera = Camera::load(&a.calib)?;
     let rig = Rig::load(&a.rig)?;
     let cfw = camera_pose(a.camera_height, a.camera_tilt.to_radians());
@@ -189,8 +195,14 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         "trajectory" => trajectory(&camera, &cfw, &rig, &options, a.frames, a.fps, a.speed, &mut rng)?,
         file => load_scene(Path::new(file), &rig)?,
     };
-    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
-    let mut truth = JsonLinesWriter::create(a.out.join("truth.jsonl"))?;
+    // A second run into the same folder (or video) is refused, not mixed
+    // into this one's frames and truth.
+    let _locks = [Some(&a.out), a.video.as_ref()]
+        .into_iter()
+        .flatten()
+        .map(|p| OutputLock::acquire(p, p == &a.out))
+        .collect::<codewheel::Result<Vec<_>>>()?;
+    let mut truth = JsonLinesWriter::create(&truth_path)?;
     let (w, h) = (camera.width, camera.height);
     let mut video = match &a.video {
         Some(path) => Some(VideoFile::create(path, a.fps, w, h).context("--video")?),

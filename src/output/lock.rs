@@ -32,6 +32,14 @@ impl OutputLock {
             OpenOptions::new().write(true).create(true).truncate(false).open(path)
         }
         .map_err(|e| Error::io(path, e))?;
+        // A device or a FIFO (`/dev/null` given as several outputs) is
+        // no file two runs could mix: it is not locked.
+        if file.metadata().is_ok_and(|m| {
+            use std::os::unix::fs::FileTypeExt;
+            m.file_type().is_char_device() || m.file_type().is_fifo()
+        }) {
+            return Ok(OutputLock { path: path.to_path_buf(), _file: file });
+        }
         // SAFETY: flock on a descriptor this function owns; no memory is shared.
         let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
         if rc != 0 {
@@ -70,6 +78,13 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "kept\n", "taking a lock must not truncate");
         drop(first);
         assert!(OutputLock::acquire(&p, false).is_ok());
+    }
+
+    #[test]
+    fn dev_null_is_not_locked() {
+        let null = Path::new("/dev/null");
+        let _first = OutputLock::acquire(null, false).unwrap();
+        assert!(OutputLock::acquire(null, false).is_ok());
     }
 
     #[test]

@@ -94,6 +94,10 @@ pub fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
 /// first file (its `start_number_range`): 0 to 4.
 const PRINTF_FIRST_NUMBERS: u64 = 5;
 
+/// The widest number a printf pattern may ask for (`%020d`: a `u64`
+/// has 20 digits).
+const MAX_PRINTF_WIDTH: usize = 20;
+
 /// A printf pattern's `%d` / `%0Nd` (the one number in a name such as
 /// `frame_%04d.png`; `%%` is a literal `%`): the text before it, the width,
 /// the text after. `None` when `spec` holds no such conversion.
@@ -113,7 +117,9 @@ fn printf_parts(spec: &str) -> Option<(String, usize, String)> {
                 j += 1;
             }
             if b.get(j) == Some(&b'd') {
-                let width = spec[i + 1..j].parse::<usize>().unwrap_or(0);
+                // `%d` has no width; a width past any file name's is kept
+                // as it is, for the caller to refuse.
+                let width = if j == i + 1 { 0 } else { spec[i + 1..j].parse::<usize>().unwrap_or(usize::MAX) };
                 return Some((before, width, spec[j + 1..].replace("%%", "%")));
             }
         }
@@ -129,6 +135,15 @@ fn printf_parts(spec: &str) -> Option<(String, usize, String)> {
 /// `None` when `spec` is no such pattern.
 fn printf_sequence(spec: &str) -> Option<Result<Vec<PathBuf>>> {
     let (before, width, after) = printf_parts(spec)?;
+    if width > MAX_PRINTF_WIDTH {
+        return Some(Err(Error::Source {
+            input: spec.into(),
+            reason: format!(
+                "the pattern's number is {} digits wide: at most {MAX_PRINTF_WIDTH} are read (frame_%06d.png is 6)",
+                if width == usize::MAX { "too many".to_string() } else { width.to_string() }
+            ),
+        }));
+    }
     let name = |n: u64| PathBuf::from(format!("{before}{n:0width$}{after}"));
     let Some(first) = (0..PRINTF_FIRST_NUMBERS).find(|&n| name(n).is_file()) else {
         return Some(Err(Error::Source {
@@ -563,6 +578,7 @@ mod tests {
         assert_eq!(printf_parts("a/f_%04d.png"), Some(("a/f_".into(), 4, ".png".into())));
         assert_eq!(printf_parts("100%%_%d.png"), Some(("100%_".into(), 0, ".png".into())));
         assert_eq!(printf_parts("plain.png"), None);
+        assert_eq!(printf_parts("f_%99999999999999999999d.png").map(|p| p.1), Some(usize::MAX));
         assert_eq!(printf_parts("50%%.png"), None);
         let dir = tempfile::tempdir().unwrap();
         // From 2 (within 0..4), on to the first gap.
@@ -578,6 +594,12 @@ mod tests {
         assert!(e.contains("g_0.png") && e.contains("g_4.png") && e.contains("ffmpeg"), "{e}");
         let e = Input::resolve("/nonexistent/x.mp4").unwrap_err().to_string();
         assert_eq!(e, "/nonexistent/x.mp4: no such file or directory");
+        // Widths no name holds are refused, not a panic or a width of 0.
+        for spec in ["f_%100000d.png", "f_%99999999999999999999d.png", "f_%021d.png"] {
+            let e = Input::resolve(spec).unwrap_err().to_string();
+            assert!(e.contains("digits wide"), "{spec}: {e}");
+        }
+        assert!(Input::resolve("f_%020d.png").unwrap_err().to_string().contains("no file of this pattern"));
     }
 
     #[test]
