@@ -64,6 +64,10 @@ pub enum Error {
     #[error("Foxglove server {addr}: {reason}")]
     Foxglove { addr: String, reason: String },
 
+    /// ROS 2 over Zenoh: a session, an endpoint or a message.
+    #[error("ROS 2 over Zenoh ({what}): {reason}")]
+    Zenoh { what: String, reason: String },
+
     /// A tag detector could not be created or failed on a frame.
     #[error("tag detector: {0}")]
     Detector(String),

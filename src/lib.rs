@@ -50,6 +50,7 @@ pub mod projection;
 pub mod read;
 pub mod rig;
 pub mod rig_fit;
+pub mod ros2;
 pub mod sampling;
 pub mod sequence;
 pub mod sim;

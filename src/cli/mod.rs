@@ -21,6 +21,7 @@ mod print;
 mod read;
 mod report;
 mod rig;
+mod ros2;
 mod sequence;
 mod simulate;
 
@@ -106,6 +107,11 @@ enum Command {
     ///
     /// Example: codewheel calibrate --board chessboard:9x6:0.025 'views/*.png' --out calib/cam.yaml
     Calibrate(calibrate::CalibrateArgs),
+    /// Print codewheel's ROS 2 topics as JSON Lines, read over rmw_zenoh
+    /// (the readings of `read --ros2`, on this machine or another), without ROS.
+    ///
+    /// Example: codewheel echo /codewheel/joint_states --zenoh-connect tcp/192.0.2.7:7447
+    Echo(ros2::EchoArgs),
     /// A self-contained HTML report of readings: per wheel the unwrapped angle
     /// and the confidence over time, status counts, and against a truth the error histogram.
     ///
@@ -143,6 +149,7 @@ impl Cli {
             Command::Evaluate(a) => evaluate::run(&a),
             Command::Calibrate(a) => calibrate::run(a),
             Command::Report(a) => report::run(a),
+            Command::Echo(a) => ros2::echo(a),
         }
     }
 }

@@ -11,6 +11,7 @@ use codewheel::output::csv::CsvWriter;
 use codewheel::output::foxglove::FoxgloveServer;
 use codewheel::output::lock::OutputLock;
 use codewheel::output::mcap::McapRecorder;
+use codewheel::output::ros2::Ros2Sink;
 use codewheel::output::udp::UdpSender;
 use codewheel::output::video::is_video;
 use codewheel::output::{read_json_lines, FrameReadings, JsonLinesWriter, Sink, SinkFrame};
@@ -154,6 +155,8 @@ pub struct ReadArgs {
     /// first frame.
     #[arg(long, requires = "foxglove")]
     foxglove_wait: bool,
+    #[command(flatten)]
+    ros2: super::ros2::Ros2Args,
 }
 
 /// A file of the source tree (the committed demo, fixtures, calibrations):
@@ -203,6 +206,8 @@ pub fn run(a: ReadArgs) -> Result<()> {
         bail!("--width, --height and --device-fps ask a V4L2 device; {input_spec} sends the size and rate its camera or pipeline makes");
     }
     let reconnect = a.reconnect.parse::<Reconnect>()?;
+    // The node's names and endpoints are checked before any frame is read.
+    let ros2 = a.ros2.options(&camera.name, a.annotate.is_some())?;
     if !(a.stall_timeout.is_finite() && (0.1..=3600.0).contains(&a.stall_timeout)) {
         bail!("--stall-timeout {} is outside 0.1 to 3600 seconds", a.stall_timeout);
     }
@@ -310,6 +315,13 @@ pub fn run(a: ReadArgs) -> Result<()> {
         // Its images are drawn with the sample points when a client watches them.
         pipe.keep_windows(true);
         sinks.push(Box::new(server));
+    }
+    if let Some(options) = ros2 {
+        let robots: Vec<String> = pipe.rig().robots.iter().map(|r| r.name.clone()).collect();
+        let mut node = Ros2Sink::start(options, &robots).context("--ros2")?;
+        node.set_timebase(timebase);
+        eprintln!("{} (ros2 topic list: /codewheel/joint_states, /codewheel/tags/..., /tf, /codewheel/readings)", node.description());
+        sinks.push(Box::new(node));
     }
     if let Some(ms) = a.slow_down_ms {
         sinks.insert(0, Box::new(SlowDown(std::time::Duration::from_millis(ms))));

@@ -9,6 +9,7 @@ pub mod jsonl;
 pub mod lock;
 pub mod mcap;
 pub mod ros;
+pub mod ros2;
 pub mod topics;
 pub mod udp;
 pub mod unwrap;

@@ -161,6 +161,176 @@ pub fn compressed_image(stamp: Time, frame_id: &str, format: &str, data: &[u8]) 
     CdrWriter::new().header(stamp, frame_id).string(format).bytes(data).finish()
 }
 
+/// One `geometry_msgs/msg/TransformStamped`: the parent frame is the header's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Transform {
+    /// The child frame.
+    pub child_frame_id: String,
+    /// Translation, metres.
+    pub translation: [f64; 3],
+    /// Rotation (x, y, z, w).
+    pub rotation: [f64; 4],
+}
+
+/// `tf2_msgs/msg/TFMessage` in CDR: every transform stamped `stamp` from `frame_id`.
+pub fn tf_message(stamp: Time, frame_id: &str, transforms: &[Transform]) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    w.u32(transforms.len() as u32);
+    for t in transforms {
+        w.header(stamp, frame_id).string(&t.child_frame_id);
+        for v in t.translation.iter().chain(&t.rotation) {
+            w.f64(*v);
+        }
+    }
+    w.finish()
+}
+
+/// `std_msgs/msg/String` in CDR.
+pub fn string_message(text: &str) -> Vec<u8> {
+    CdrWriter::new().string(text).finish()
+}
+
+/// A CDR (little endian) reader, the [`CdrWriter`]'s inverse.
+#[derive(Clone, Debug)]
+pub struct CdrReader<'a> {
+    buf: &'a [u8],
+    at: usize,
+}
+
+impl<'a> CdrReader<'a> {
+    /// Reads `msg`, which must start with the little-endian CDR header.
+    ///
+    /// # Errors
+    /// When it does not.
+    pub fn new(msg: &'a [u8]) -> crate::Result<Self> {
+        if msg.len() < 4 || msg[..2] != [0x00, 0x01] {
+            return Err(cdr_error("no little-endian CDR header (00 01)"));
+        }
+        Ok(CdrReader { buf: &msg[4..], at: 0 })
+    }
+
+    fn take(&mut self, n: usize, align: usize) -> crate::Result<&'a [u8]> {
+        self.at += (align - self.at % align) % align;
+        let end = self.at.checked_add(n).filter(|&e| e <= self.buf.len()).ok_or_else(|| cdr_error("the message ends early"))?;
+        let out = &self.buf[self.at..end];
+        self.at = end;
+        Ok(out)
+    }
+
+    /// A `uint32`.
+    ///
+    /// # Errors
+    /// When the message ends.
+    pub fn u32(&mut self) -> crate::Result<u32> {
+        Ok(u32::from_le_bytes(self.take(4, 4)?.try_into().expect("4 bytes")))
+    }
+
+    /// An `int32`.
+    ///
+    /// # Errors
+    /// When the message ends.
+    pub fn i32(&mut self) -> crate::Result<i32> {
+        Ok(i32::from_le_bytes(self.take(4, 4)?.try_into().expect("4 bytes")))
+    }
+
+    /// A `float64`.
+    ///
+    /// # Errors
+    /// When the message ends.
+    pub fn f64(&mut self) -> crate::Result<f64> {
+        Ok(f64::from_le_bytes(self.take(8, 8)?.try_into().expect("8 bytes")))
+    }
+
+    /// A count of elements, each at least `min_size` bytes (so a count
+    /// past the message is an error, not an allocation).
+    fn count(&mut self, min_size: usize) -> crate::Result<usize> {
+        let n = self.u32()? as usize;
+        if n.saturating_mul(min_size) > self.buf.len() - self.at {
+            return Err(cdr_error("a sequence longer than the message"));
+        }
+        Ok(n)
+    }
+
+    /// A `string`.
+    ///
+    /// # Errors
+    /// When the message ends or the string is not UTF-8 with its NUL.
+    pub fn string(&mut self) -> crate::Result<String> {
+        let n = self.count(1)?;
+        let b = self.take(n, 1)?;
+        let text = b.strip_suffix(&[0]).ok_or_else(|| cdr_error("a string without its NUL"))?;
+        String::from_utf8(text.to_vec()).map_err(|_| cdr_error("a string that is not UTF-8"))
+    }
+
+    /// A `float64[]`.
+    ///
+    /// # Errors
+    /// When the message ends.
+    pub fn f64_seq(&mut self) -> crate::Result<Vec<f64>> {
+        let n = self.count(8)?;
+        (0..n).map(|_| self.f64()).collect()
+    }
+
+    /// A `string[]`.
+    ///
+    /// # Errors
+    /// When the message ends.
+    pub fn string_seq(&mut self) -> crate::Result<Vec<String>> {
+        let n = self.count(5)?;
+        (0..n).map(|_| self.string()).collect()
+    }
+
+    /// A `uint8[]`.
+    ///
+    /// # Errors
+    /// When the message ends.
+    pub fn bytes(&mut self) -> crate::Result<&'a [u8]> {
+        let n = self.count(1)?;
+        self.take(n, 1)
+    }
+
+    /// A `std_msgs/Header`: its stamp and frame.
+    ///
+    /// # Errors
+    /// When the message ends.
+    pub fn header(&mut self) -> crate::Result<(Time, String)> {
+        let sec = self.i32()?;
+        let nanosec = self.u32()?;
+        Ok((Time { sec, nanosec }, self.string()?))
+    }
+
+    /// `n` `float64`s.
+    ///
+    /// # Errors
+    /// When the message ends.
+    pub fn f64s<const N: usize>(&mut self) -> crate::Result<[f64; N]> {
+        let mut out = [0.0; N];
+        for v in &mut out {
+            *v = self.f64()?;
+        }
+        Ok(out)
+    }
+
+    /// A `tf2_msgs/msg/TFMessage`'s transforms, each with its header.
+    ///
+    /// # Errors
+    /// When the message ends.
+    pub fn tf_message(&mut self) -> crate::Result<Vec<(Time, String, Transform)>> {
+        let n = self.count(4 + 4 + 4 + 4 + 56)?;
+        (0..n)
+            .map(|_| {
+                let (stamp, frame) = self.header()?;
+                let child_frame_id = self.string()?;
+                Ok((stamp, frame, Transform { child_frame_id, translation: self.f64s()?, rotation: self.f64s()? }))
+            })
+            .collect()
+    }
+}
+
+fn cdr_error(reason: &str) -> crate::Error {
+    crate::Error::InvalidParameter(format!("CDR message: {reason}"))
+}
+
 const SEPARATOR: &str = "================================================================================\n";
 
 const HEADER_MSG: &str = "builtin_interfaces/Time stamp\nstring frame_id\n";
@@ -183,6 +353,21 @@ pub fn pose_stamped_schema() -> String {
     )
 }
 
+const QUATERNION_MSG: &str = "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n";
+
+/// The `ros2msg` schema of `tf2_msgs/msg/TFMessage`.
+pub fn tf_message_schema() -> String {
+    format!(
+        "geometry_msgs/TransformStamped[] transforms\n{SEPARATOR}MSG: geometry_msgs/TransformStamped\n{}{SEPARATOR}MSG: geometry_msgs/Transform\ngeometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n{SEPARATOR}MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n{SEPARATOR}MSG: geometry_msgs/Quaternion\n{QUATERNION_MSG}",
+        with_header("std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/Transform transform\n")
+    )
+}
+
+/// The `ros2msg` schema of `std_msgs/msg/String`.
+pub fn string_schema() -> String {
+    "string data\n".to_string()
+}
+
 /// The `ros2msg` schema of `sensor_msgs/msg/CompressedImage`.
 pub fn compressed_image_schema() -> String {
     with_header("std_msgs/Header header\nstring format\nuint8[] data\n")
@@ -202,6 +387,38 @@ mod tests {
         assert_eq!(&msg[12..20], &1.5f64.to_le_bytes());
         assert_eq!(&msg[20..24], &3u32.to_le_bytes());
         assert_eq!(&msg[24..27], b"ab\0");
+    }
+
+    #[test]
+    fn the_reader_reads_what_the_writer_wrote_and_refuses_short_messages() {
+        let stamp = Time { sec: 5, nanosec: 7 };
+        let names = vec!["r/left".to_string(), "r/right".to_string()];
+        let msg = joint_state(stamp, "cam", &names, &[1.0, 2.0], &[0.5, f64::NAN]);
+        let mut r = CdrReader::new(&msg).unwrap();
+        assert_eq!(r.header().unwrap(), (stamp, "cam".to_string()));
+        assert_eq!(r.string_seq().unwrap(), names);
+        assert_eq!(r.f64_seq().unwrap(), [1.0, 2.0]);
+        assert!(r.f64_seq().unwrap()[1].is_nan());
+        assert!(r.f64_seq().unwrap().is_empty());
+        let t = Transform { child_frame_id: "r".into(), translation: [1.0, 2.0, 3.0], rotation: [0.0, 0.0, 0.0, 1.0] };
+        let tf = tf_message(stamp, "cam", std::slice::from_ref(&t));
+        assert_eq!(CdrReader::new(&tf).unwrap().tf_message().unwrap(), vec![(stamp, "cam".to_string(), t)]);
+        // Every field read, the last (effort, empty) included: any cut is an error.
+        let read_all = |m: &[u8]| -> crate::Result<()> {
+            let mut r = CdrReader::new(m)?;
+            r.header()?;
+            r.string_seq()?;
+            for _ in 0..3 {
+                r.f64_seq()?;
+            }
+            Ok(())
+        };
+        assert!(read_all(&msg).is_ok());
+        for cut in 0..msg.len() {
+            assert!(read_all(&msg[..cut]).is_err(), "cut at {cut}");
+        }
+        let huge = CdrWriter::new().u32(u32::MAX).finish();
+        assert!(CdrReader::new(&huge).unwrap().string_seq().is_err());
     }
 
     #[test]

@@ -80,8 +80,34 @@ pub fn tag_topic(robot: &str) -> String {
 
 /// A robot's tag pose as `geometry_msgs/msg/PoseStamped` in [`CAMERA_FRAME`].
 pub fn tag_pose(robot: &RobotReading, stamp: Time) -> Vec<u8> {
+    tag_pose_in(robot, stamp, CAMERA_FRAME)
+}
+
+/// A robot's tag pose, its orientation as a quaternion (x, y, z, w).
+fn pose_of(robot: &RobotReading) -> ([f64; 3], [f64; 4]) {
     let q = UnitQuaternion::from_scaled_axis(Vector3::from(robot.rvec));
-    ros::pose_stamped(stamp, CAMERA_FRAME, robot.tvec, [q.i, q.j, q.k, q.w])
+    (robot.tvec, [q.i, q.j, q.k, q.w])
+}
+
+/// A robot's tag pose as `geometry_msgs/msg/PoseStamped` in the camera frame `frame_id`.
+pub fn tag_pose_in(robot: &RobotReading, stamp: Time, frame_id: &str) -> Vec<u8> {
+    let (position, orientation) = pose_of(robot);
+    ros::pose_stamped(stamp, frame_id, position, orientation)
+}
+
+/// The frame's `tf2_msgs/msg/TFMessage`: from the camera frame `frame_id`
+/// to each robot seen (its tag's frame, named as the robot); `None` when
+/// no robot was seen.
+pub fn tf(frame: &FrameReadings, stamp: Time, frame_id: &str) -> Option<Vec<u8>> {
+    let transforms: Vec<ros::Transform> = frame
+        .robots
+        .iter()
+        .map(|r| {
+            let (translation, rotation) = pose_of(r);
+            ros::Transform { child_frame_id: r.name.clone(), translation, rotation }
+        })
+        .collect();
+    (!transforms.is_empty()).then(|| ros::tf_message(stamp, frame_id, &transforms))
 }
 
 /// An annotated frame (BGR) as a baseline JPEG at [`JPEG_QUALITY`].
@@ -95,7 +121,12 @@ pub fn jpeg(annotated: &opencv::core::Mat) -> Result<Vec<u8>> {
 
 /// A JPEG as `sensor_msgs/msg/CompressedImage` in [`CAMERA_FRAME`].
 pub fn image(jpeg: &[u8], stamp: Time) -> Vec<u8> {
-    ros::compressed_image(stamp, CAMERA_FRAME, "jpeg", jpeg)
+    image_in(jpeg, stamp, CAMERA_FRAME)
+}
+
+/// A JPEG as `sensor_msgs/msg/CompressedImage` in the camera frame `frame_id`.
+pub fn image_in(jpeg: &[u8], stamp: Time, frame_id: &str) -> Vec<u8> {
+    ros::compressed_image(stamp, frame_id, "jpeg", jpeg)
 }
 
 #[cfg(test)]
