@@ -46,6 +46,10 @@ deps:
 	fi
 	@python3 -c 'import mcap' 2>/dev/null || python3 -m pip install --quiet mcap 2>/dev/null \
 	  || python3 -m pip install --quiet --break-system-packages mcap
+	@# The outside ROS 2 listener of tests/ros2.rs: Zenoh's own Python package
+	@# (router and subscriber) and rosbags (CDR reader, RIHS01 type hashes).
+	@python3 -c 'import zenoh, rosbags.typesys' 2>/dev/null || python3 -m pip install --quiet eclipse-zenoh rosbags 2>/dev/null \
+	  || python3 -m pip install --quiet --break-system-packages eclipse-zenoh rosbags
 	@# The Foxglove client of tests/foxglove.rs: Node and the npm packages of tests/node.
 	@if ! command -v npm >/dev/null 2>&1; then \
 	  echo "installing system packages: nodejs npm"; \

@@ -94,7 +94,7 @@ enum Command {
     ///
     /// With no INPUT it reads the committed demo and compares with its truth.
     /// Example: codewheel read run.mp4 --rig rig.json --calib calib/cam.yaml --out readings.jsonl
-    Read(read::ReadArgs),
+    Read(Box<read::ReadArgs>),
     /// Fraction of readings within a tolerance of the truth, median and p95 error.
     ///
     /// Example: codewheel compare truth.jsonl readings.jsonl --rig rig.json
@@ -144,7 +144,7 @@ impl Cli {
             Command::Rig(c) => rig::run(c),
             Command::Simulate(a) => simulate::run(a),
             Command::Detect(a) => detect::run(a),
-            Command::Read(a) => read::run(a),
+            Command::Read(a) => read::run(*a),
             Command::Compare(a) => compare::run(a),
             Command::Evaluate(a) => evaluate::run(&a),
             Command::Calibrate(a) => calibrate::run(a),

@@ -18,8 +18,9 @@ pub struct ZenohArgs {
     /// rmw_zenohd`) or any zenohd listens. Multicast scouting is off.
     #[arg(long = "zenoh-connect", value_name = "ENDPOINT")]
     connect: Vec<String>,
-    /// A Zenoh endpoint to listen on for other nodes (repeatable). Default:
-    /// tcp/localhost:0 (a free port on the loopback address, as rmw_zenoh's nodes).
+    /// A Zenoh endpoint to listen on for other nodes (repeatable; `read`
+    /// only, `echo` is a client of its router). Default: tcp/localhost:0 (a
+    /// free port on the loopback address, as rmw_zenoh's nodes).
     #[arg(long = "zenoh-listen", value_name = "ENDPOINT")]
     listen: Vec<String>,
     /// The node's namespace (ROS 2's rules: / or /a/b). The topics but /tf are in it.
@@ -28,11 +29,14 @@ pub struct ZenohArgs {
 }
 
 impl ZenohArgs {
-    fn zenoh(&self) -> Result<ZenohOptions> {
+    fn zenoh(&self, client: bool) -> Result<ZenohOptions> {
+        if client && !self.listen.is_empty() {
+            bail!("--zenoh-listen: echo is a client of the router it connects to, and listens on nothing");
+        }
         for e in self.connect.iter().chain(&self.listen) {
             codewheel::ros2::node::validate_endpoint(e)?;
         }
-        Ok(ZenohOptions { connect: self.connect.clone(), listen: self.listen.clone() })
+        Ok(ZenohOptions { connect: self.connect.clone(), listen: self.listen.clone(), client })
     }
 }
 
@@ -83,7 +87,7 @@ impl Ros2Args {
             bail!("--frame-id: the camera frame needs a name (the calibration's camera_name is empty)");
         }
         Ok(Some(Ros2Options {
-            zenoh: self.zenoh.zenoh()?,
+            zenoh: self.zenoh.zenoh(false)?,
             domain: codewheel::ros2::domain_from_env()?,
             namespace,
             node: self.node.clone(),
@@ -191,9 +195,12 @@ pub fn echo(a: EchoArgs) -> Result<()> {
         bail!("--count 0 would print nothing");
     }
     let domain = codewheel::ros2::domain_from_env()?;
-    let node = Node::open(&a.zenoh.zenoh()?, domain, &namespace, "codewheel_echo")?;
+    let zenoh = a.zenoh.zenoh(true)?;
+    let node = Node::open(&zenoh, domain, &namespace, "codewheel_echo").with_context(|| {
+        format!("no Zenoh router at {} (start one: `ros2 run rmw_zenoh_cpp rmw_zenohd`, or zenohd)", zenoh.connect_text())
+    })?;
     let subscription = node.subscribe(&a.topic, message, STATE_QOS, 64)?;
-    eprintln!("echo: {} ({}) on domain {domain} over Zenoh ({})", subscription.topic(), message.name, a.zenoh.zenoh()?.connect_text());
+    eprintln!("echo: {} ({}) on domain {domain} over Zenoh ({})", subscription.topic(), message.name, zenoh.connect_text());
     codewheel::interrupt::install().context("cannot install the SIGINT and SIGTERM handlers")?;
     let mut printed = 0u64;
     let mut bad_said = false;

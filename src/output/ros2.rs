@@ -30,7 +30,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// Frames waiting for the publishing thread, at most.
-pub const QUEUE: usize = 8;
+pub const QUEUE: usize = 64;
 /// How long after the start a session with no router or peer is said to have none.
 const ROUTER_GRACE: Duration = Duration::from_secs(2);
 
@@ -271,8 +271,8 @@ impl Sink for Ros2Sink {
         let readings = frame.readings;
         let frame_id = self.options.frame_id.as_str();
         let (stamp, _) = self.messages.times(readings);
-        let line = serde_json::to_string(readings)
-            .map_err(|e| crate::Error::Zenoh { what: "readings line".into(), reason: e.to_string() })?;
+        let line =
+            serde_json::to_string(readings).map_err(|e| crate::Error::Zenoh { what: "readings line".into(), reason: e.to_string() })?;
         let image = match (self.options.images, frame.annotated) {
             (true, Some(a)) => Some(topics::image_in(&topics::jpeg(a)?, stamp, frame_id)),
             _ => None,

@@ -49,8 +49,7 @@ pub const TF_MESSAGE: MessageType = MessageType { name: "tf2_msgs/msg/TFMessage"
 /// `std_msgs/msg/String`.
 pub const STRING: MessageType = MessageType { name: "std_msgs/msg/String", schema: ros::string_schema };
 /// `sensor_msgs/msg/CompressedImage`.
-pub const COMPRESSED_IMAGE: MessageType =
-    MessageType { name: "sensor_msgs/msg/CompressedImage", schema: ros::compressed_image_schema };
+pub const COMPRESSED_IMAGE: MessageType = MessageType { name: "sensor_msgs/msg/CompressedImage", schema: ros::compressed_image_schema };
 
 /// Every type codewheel publishes.
 pub const MESSAGE_TYPES: [MessageType; 5] = [JOINT_STATE, POSE_STAMPED, TF_MESSAGE, STRING, COMPRESSED_IMAGE];

@@ -194,8 +194,7 @@ pub fn liveliness_token(node: &NodeInfo, id: u64, kind: EntityKind, endpoint: Op
         EntityKind::Subscription => "MS",
     };
     // The enclave is rcl's default, `/`.
-    let mut key =
-        format!("@ros2_lv/{}/{}/{}/{id}/{kind}/%/{}/{}", node.domain, node.zid, node.node_id, mangle(&node.namespace), node.name);
+    let mut key = format!("@ros2_lv/{}/{}/{}/{id}/{kind}/%/{}/{}", node.domain, node.zid, node.node_id, mangle(&node.namespace), node.name);
     if let Some(t) = endpoint {
         key += &format!("/{}/{}/{}/{}", mangle(t.topic), dds_type_name(t.type_name), t.type_hash, t.qos.token_part());
     }
@@ -238,7 +237,10 @@ mod tests {
             format!("@ros2_lv/2/8b20917502ee955ac4476e0266340d5c/0/10/MP/%/%/talker/%chatter/std_msgs::msg::dds_::String_/{STRING_HASH}/::,7:,:,:,,")
         );
         let listener = NodeInfo { zid: "aac3178e146ba6f1fc6e6a4085e77f21".into(), name: "listener".into(), ..node };
-        assert_eq!(liveliness_token(&listener, 0, EntityKind::Node, None), "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/0/NN/%/%/listener");
+        assert_eq!(
+            liveliness_token(&listener, 0, EntityKind::Node, None),
+            "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/0/NN/%/%/listener"
+        );
     }
 
     #[test]

@@ -29,6 +29,11 @@ pub struct ZenohOptions {
     pub connect: Vec<String>,
     /// Endpoints to listen on; empty: [`DEFAULT_LISTEN`].
     pub listen: Vec<String>,
+    /// A client of the router rather than a peer: it listens on nothing,
+    /// its router serves it every message (a peer takes other peers'
+    /// messages from them directly, where rmw_zenoh's router brokers none),
+    /// and opening fails when no router answers.
+    pub client: bool,
 }
 
 fn zenoh_error(what: &str, e: impl std::fmt::Display) -> Error {
@@ -65,12 +70,15 @@ impl ZenohOptions {
             serde_json::to_string(&endpoints).map_err(|e| zenoh_error("configuration", e))
         };
         let mut config = zenoh::Config::default();
-        for (key, value) in [
-            ("mode", "\"peer\"".to_string()),
+        let mut settings = vec![
+            ("mode", if self.client { "\"client\"" } else { "\"peer\"" }.to_string()),
             ("connect/endpoints", list(&self.connect, DEFAULT_ROUTER)?),
-            ("listen/endpoints", list(&self.listen, DEFAULT_LISTEN)?),
             ("scouting/multicast/enabled", "false".to_string()),
-        ] {
+        ];
+        if !self.client {
+            settings.push(("listen/endpoints", list(&self.listen, DEFAULT_LISTEN)?));
+        }
+        for (key, value) in settings {
             config.insert_json5(key, &value).map_err(|e| zenoh_error(&format!("configuration {key}"), e))?;
         }
         Ok(config)
@@ -127,7 +135,13 @@ impl Node {
         info.routers_zid().wait().count() + info.peers_zid().wait().count()
     }
 
-    fn endpoint(&self, topic: &str, message: MessageType, qos: Qos, kind: EntityKind) -> Result<(String, String, [u8; 16], zenoh::liveliness::LivelinessToken)> {
+    fn endpoint(
+        &self,
+        topic: &str,
+        message: MessageType,
+        qos: Qos,
+        kind: EntityKind,
+    ) -> Result<(String, String, [u8; 16], zenoh::liveliness::LivelinessToken)> {
         let topic = names::resolve_topic(&self.info.namespace, topic);
         names::validate_topic(&topic)?;
         let hash = message.hash();
