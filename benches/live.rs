@@ -10,7 +10,9 @@
 //!
 //! Each stream is the demo looped to `CODEWHEEL_LIVE_SECONDS` seconds (10
 //! by default). `cargo bench --bench live`; results go to
-//! docs/performance.md ("Live").
+//! docs/performance.md ("Live"). `cargo bench --bench live -- ros2`
+//! measures instead the latency from capture to ROS 2 publication of
+//! `read --ros2` on the 640x480 stream, heard by an outside Zenoh listener.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -56,18 +58,23 @@ struct Run {
 /// exposure, and take longer than a frame interval.
 const START_FRAMES: u64 = 10;
 
+/// ffmpeg serving `video` at `url` in real time, as HTTP MJPEG.
+fn serve(video: &Path, url: &str) -> std::process::Child {
+    Command::new("ffmpeg")
+        .args(["-hide_banner", "-loglevel", "error", "-re", "-i"])
+        .arg(video)
+        .args(["-c:v", "mjpeg", "-q:v", "3", "-f", "mpjpeg", "-listen", "1", url])
+        .stdin(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
 /// Serves `video` in real time and reads it; the summary's figures.
 fn run(label: &str, video: &Path, calib: &Path, dir: &Path) -> Run {
     let out = dir.join("r.jsonl");
     let port = free_port();
     let url = format!("http://127.0.0.1:{port}/cam");
-    let mut server = Command::new("ffmpeg")
-        .args(["-hide_banner", "-loglevel", "error", "-re", "-i"])
-        .arg(video)
-        .args(["-c:v", "mjpeg", "-q:v", "3", "-f", "mpjpeg", "-listen", "1", &url])
-        .stdin(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut server = serve(video, &url);
     let mut reader = Command::new(env!("CARGO_BIN_EXE_codewheel"))
         .args(["read", &url, "--rig"])
         .arg(root("fixtures/demo/rig.json"))
@@ -99,9 +106,67 @@ fn run(label: &str, video: &Path, calib: &Path, dir: &Path) -> Run {
     Run { label: label.into(), taken: before("frames"), read: before("read,"), dropped: before("dropped"), dropped_after_start, latency }
 }
 
+/// `read --ros2` on the 640x480 stream, an outside Zenoh listener
+/// (tests/ros2/listen.py, the router) taking its messages: the latency from
+/// capture (a joint state's stamp, the frame's wall-clock capture time) to
+/// publication (its attachment's source time), median and p95, over the
+/// frames heard.
+fn ros2_latency(video: &Path, calib: &Path, dir: &Path, seconds: f64) -> String {
+    let (zport, port) = (free_port(), free_port());
+    let heard = dir.join("heard.jsonl");
+    let mut listener = Command::new("python3")
+        .arg(root("tests/ros2/listen.py"))
+        .args([zport.to_string(), format!("{}", seconds + 30.0), "1000000".into()])
+        .arg(&heard)
+        .arg("0")
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("python3 with eclipse-zenoh and rosbags (make deps)");
+    let mut line = String::new();
+    BufReader::new(listener.stdout.as_mut().unwrap()).read_line(&mut line).unwrap();
+    let url = format!("http://127.0.0.1:{port}/cam");
+    let mut server = serve(video, &url);
+    let endpoint = format!("tcp/127.0.0.1:{zport}");
+    let mut reader = Command::new(env!("CARGO_BIN_EXE_codewheel"))
+        .args(["read", &url, "--rig"])
+        .arg(root("fixtures/demo/rig.json"))
+        .arg("--calib")
+        .arg(calib)
+        .args(["--reconnect", "5", "--out", "/dev/null", "--ros2", "--zenoh-connect", &endpoint, "--zenoh-listen", "tcp/127.0.0.1:0"])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    server.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    // SAFETY: signals to our own children.
+    unsafe { libc::kill(reader.id() as i32, libc::SIGINT) };
+    reader.wait().unwrap();
+    unsafe { libc::kill(listener.id() as i32, libc::SIGINT) };
+    listener.wait().unwrap();
+    let mut ms: Vec<f64> = std::fs::read_to_string(&heard)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|v| v["topic"] == "/codewheel/joint_states")
+        .filter_map(|v| {
+            let hex = v["attachment_hex"].as_str()?;
+            let sent = i64::from_str_radix(&(0..8).rev().map(|i| &hex[16 + 2 * i..18 + 2 * i]).collect::<String>(), 16).ok()?;
+            let stamp = &v["message"]["header"]["stamp"];
+            let captured = stamp["sec"].as_i64()? * 1_000_000_000 + stamp["nanosec"].as_i64()?;
+            Some((sent - captured) as f64 / 1e6)
+        })
+        .collect();
+    if ms.is_empty() {
+        return "no joint states heard".into();
+    }
+    ms.sort_by(f64::total_cmp);
+    let at = |q: f64| ms[((ms.len() - 1) as f64 * q).round() as usize];
+    format!("{} joint states: median {:.1} ms, p95 {:.1} ms, max {:.1} ms", ms.len(), at(0.5), at(0.95), at(1.0))
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
-    if !args.is_empty() && !args.iter().any(|a| "live".contains(a.as_str())) {
+    if !args.is_empty() && !args.iter().any(|a| "live".contains(a.as_str()) || a == "ros2") {
         return;
     }
     let seconds: f64 = std::env::var("CODEWHEEL_LIVE_SECONDS").ok().and_then(|v| v.parse().ok()).unwrap_or(10.0);
@@ -130,8 +195,16 @@ fn main() {
         ]);
         out
     };
+    let s30 = make("s30.avi", "null", 30);
+    if args.iter().any(|a| a == "ros2") {
+        println!(
+            "ROS 2 (read --ros2, 640x480 at 30 frames/s), capture -> publication: {}",
+            ros2_latency(&s30, &calib, dir.path(), seconds)
+        );
+        return;
+    }
     let mut runs = vec![
-        run("640x480, 30 frames/s", &make("s30.avi", "null", 30), &calib, dir.path()),
+        run("640x480, 30 frames/s", &s30, &calib, dir.path()),
         run("1920x1080, 30 frames/s", &make("s1080.avi", "scale=1440:1080,pad=1920:1080:240:0", 30), &calib_1080(dir.path()), dir.path()),
     ];
     for rate in [60u32, 90, 120, 180, 240] {

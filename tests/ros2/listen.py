@@ -16,6 +16,7 @@ object per line goes to OUT:
 """
 
 import json
+import signal
 import sys
 import threading
 import time
@@ -83,8 +84,12 @@ session = zenoh.open(config)
 subscriber = session.declare_subscriber(f"{DOMAIN}/**", on_sample)
 tokens = session.liveliness().declare_subscriber("@ros2_lv/**", on_token, history=True)
 print("listening", flush=True)
+# SIGINT or SIGTERM ends the listening early; what was heard is written.
+stop = [False]
+for sig in (signal.SIGINT, signal.SIGTERM):
+    signal.signal(sig, lambda *_: stop.__setitem__(0, True))
 deadline = time.monotonic() + SECONDS
-while time.monotonic() < deadline:
+while time.monotonic() < deadline and not stop[0]:
     with lock:
         if readings[0] >= COUNT:
             break
