@@ -236,6 +236,10 @@ mod tests {
             liveliness_token(&node, 10, EntityKind::Publisher, Some(&t)),
             format!("@ros2_lv/2/8b20917502ee955ac4476e0266340d5c/0/10/MP/%/%/talker/%chatter/std_msgs::msg::dds_::String_/{STRING_HASH}/::,7:,:,:,,")
         );
+        // The gid of that token, as the system's libxxhash (XXH3_128bits) gives it.
+        let token = liveliness_token(&node, 10, EntityKind::Publisher, Some(&t));
+        let hex: String = gid(&token).iter().map(|b| format!("{b:02x}")).collect();
+        assert_eq!(hex, "ac170f31eadcd9ff0cd86d7a17907d1c");
         let listener = NodeInfo { zid: "aac3178e146ba6f1fc6e6a4085e77f21".into(), name: "listener".into(), ..node };
         assert_eq!(
             liveliness_token(&listener, 0, EntityKind::Node, None),
