@@ -108,9 +108,9 @@ fn run(label: &str, video: &Path, calib: &Path, dir: &Path) -> Run {
 
 /// `read --ros2` on the 640x480 stream, an outside Zenoh listener
 /// (tests/ros2/listen.py, the router) taking its messages: the latency from
-/// capture (a joint state's stamp, the frame's wall-clock capture time) to
-/// publication (its attachment's source time), median and p95, over the
-/// frames heard.
+/// capture (the readings line's `capture_s`, the wall clock when the frame
+/// was taken from the source) to publication (its message's attachment
+/// time), median, p95 and max, over the frames heard.
 fn ros2_latency(video: &Path, calib: &Path, dir: &Path, seconds: f64) -> String {
     let (zport, port) = (free_port(), free_port());
     let heard = dir.join("heard.jsonl");
@@ -143,25 +143,37 @@ fn ros2_latency(video: &Path, calib: &Path, dir: &Path, seconds: f64) -> String 
     reader.wait().unwrap();
     unsafe { libc::kill(listener.id() as i32, libc::SIGINT) };
     listener.wait().unwrap();
-    let mut ms: Vec<f64> = std::fs::read_to_string(&heard)
-        .unwrap_or_default()
-        .lines()
-        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-        .filter(|v| v["topic"] == "/codewheel/joint_states")
+    let heard: Vec<serde_json::Value> =
+        std::fs::read_to_string(&heard).unwrap_or_default().lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    let of = |topic: &'static str| heard.iter().filter(move |v| v["topic"] == topic);
+    // Publication: a readings message's attachment time (bytes 8..16, little endian).
+    let published = |v: &serde_json::Value| -> Option<i64> {
+        let hex = v["attachment_hex"].as_str()?;
+        i64::from_str_radix(&(0..8).rev().map(|i| &hex[16 + 2 * i..18 + 2 * i]).collect::<String>(), 16).ok()
+    };
+    // Capture: the line's capture_s on the stamps' time base, whose wall
+    // clock at time 0 is a joint state's stamp less its frame's time_s.
+    let lines: Vec<(serde_json::Value, i64)> = of("/codewheel/readings")
+        .filter_map(|v| Some((serde_json::from_str(v["message"]["data"].as_str()?).ok()?, published(v)?)))
+        .collect();
+    let stamps: Vec<i64> = of("/codewheel/joint_states")
         .filter_map(|v| {
-            let hex = v["attachment_hex"].as_str()?;
-            let sent = i64::from_str_radix(&(0..8).rev().map(|i| &hex[16 + 2 * i..18 + 2 * i]).collect::<String>(), 16).ok()?;
-            let stamp = &v["message"]["header"]["stamp"];
-            let captured = stamp["sec"].as_i64()? * 1_000_000_000 + stamp["nanosec"].as_i64()?;
-            Some((sent - captured) as f64 / 1e6)
+            let s = &v["message"]["header"]["stamp"];
+            Some(s["sec"].as_i64()? * 1_000_000_000 + s["nanosec"].as_i64()?)
         })
+        .collect();
+    let Some((first, stamp)) = lines.first().zip(stamps.first()) else { return "no readings heard".into() };
+    let epoch = stamp - (first.0["time_s"].as_f64().unwrap_or(0.0) * 1e9).round() as i64;
+    let mut ms: Vec<f64> = lines
+        .iter()
+        .filter_map(|(line, sent)| Some((sent - epoch - (line["capture_s"].as_f64()? * 1e9).round() as i64) as f64 / 1e6))
         .collect();
     if ms.is_empty() {
         return "no joint states heard".into();
     }
     ms.sort_by(f64::total_cmp);
     let at = |q: f64| ms[((ms.len() - 1) as f64 * q).round() as usize];
-    format!("{} joint states: median {:.1} ms, p95 {:.1} ms, max {:.1} ms", ms.len(), at(0.5), at(0.95), at(1.0))
+    format!("{} readings messages: median {:.1} ms, p95 {:.1} ms, max {:.1} ms", ms.len(), at(0.5), at(0.95), at(1.0))
 }
 
 fn main() {
