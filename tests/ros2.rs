@@ -215,10 +215,10 @@ fn lines_in(path: &Path) -> usize {
 #[test]
 fn a_router_late_or_gone_loses_nothing_from_the_files_and_publishing_resumes() {
     let dir = tempfile::tempdir().unwrap();
-    let input = looped_demo(dir.path(), 20);
+    let input = looped_demo(dir.path(), 40);
     let (port, out) = (free_port(), dir.path().join("r.jsonl"));
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    // About 40 frames a second: 1200 frames, 30 s.
+    // About 40 frames a second: 2400 frames, 60 s, ended by SIGINT once both rounds are heard.
     let mut reader = Command::new(env!("CARGO_BIN_EXE_codewheel"))
         .args(["read", s(&input), "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml"))])
         .args(["--out", s(&out), "--ros2", "--zenoh-connect", &endpoint, "--zenoh-listen", "tcp/127.0.0.1:0", "--slow-down-ms", "25"])
