@@ -24,6 +24,21 @@ pub const MAX_READINGS_BYTES: u64 = 256 << 20;
 /// When the file cannot be opened or read, is longer than `cap` (the error
 /// names the file and the cap), or is not UTF-8.
 pub fn read_text(path: &Path, cap: u64, what: &'static str) -> Result<String> {
+    let bytes = read_bytes(path, cap, what)?;
+    String::from_utf8(bytes)
+        .map_err(|_| Error::io(path, std::io::Error::new(std::io::ErrorKind::InvalidData, "stream did not contain valid UTF-8")))
+}
+
+/// Most bytes read of an image file: 256 MiB (a 16-bit 8K TIFF is about
+/// 200 MB). An image symlinked to `/dev/zero` is refused at the cap.
+pub const MAX_IMAGE_BYTES: u64 = 256 << 20;
+
+/// Reads the bytes of `path`, at most `cap`; `what` names the kind of file
+/// in the error.
+///
+/// # Errors
+/// When the file cannot be opened or read, or is longer than `cap`.
+pub fn read_bytes(path: &Path, cap: u64, what: &'static str) -> Result<Vec<u8>> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     // A regular file too long is refused unread; a device or pipe is read up to the cap.
     if file.metadata().is_ok_and(|m| m.is_file() && m.len() > cap) {
@@ -34,13 +49,23 @@ pub fn read_text(path: &Path, cap: u64, what: &'static str) -> Result<String> {
     if bytes.len() as u64 > cap {
         return Err(Error::TooLarge { path: path.to_path_buf(), cap, what });
     }
-    String::from_utf8(bytes)
-        .map_err(|_| Error::io(path, std::io::Error::new(std::io::ErrorKind::InvalidData, "stream did not contain valid UTF-8")))
+    Ok(bytes)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_image_linked_to_dev_zero_is_refused_at_the_cap() {
+        let dir = tempfile::tempdir().unwrap();
+        let link = dir.path().join("frame.png");
+        std::os::unix::fs::symlink("/dev/zero", &link).unwrap();
+        let e = crate::source::still::read_grey(&link).unwrap_err().to_string();
+        assert!(e.contains("frame.png") && e.contains("image file"), "{e}");
+        let e = read_bytes(&link, 1 << 10, "image").unwrap_err().to_string();
+        assert!(e.contains("frame.png"), "{e}");
+    }
 
     #[test]
     fn an_endless_file_stops_at_the_cap_with_its_name() {

@@ -117,7 +117,7 @@ pub fn decode_grey(bytes: &[u8]) -> std::result::Result<GrayImage, String> {
 /// # Errors
 /// When the file cannot be read or decoded: the message names the file.
 pub fn read_grey(path: &Path) -> Result<GrayImage> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::files::read_bytes(path, crate::files::MAX_IMAGE_BYTES, "image")?;
     decode_grey(&bytes).map_err(|reason| Error::Source { input: path.to_string_lossy().into_owned(), reason })
 }
 
