@@ -118,4 +118,5 @@ fn bad_inputs_are_refused_by_name() {
     v.extend(["--video".into(), "x.gif".into()]);
     let err = run(v);
     assert!(err.contains("x.gif"), "{err}");
+    assert!(!root("x.gif").exists(), "a refused --video name is not made as an empty file");
 }

@@ -5,7 +5,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::camera::Camera;
 use codewheel::output::lock::OutputLock;
-use codewheel::output::video::VideoFile;
+use codewheel::output::video::{is_video, VideoFile};
 use codewheel::output::JsonLinesWriter;
 use codewheel::rig::Rig;
 use codewheel::sim::noise::{DEFAULT_AWGN, DEFAULT_BLUR_PX, DEFAULT_POSE_M, DEFAULT_RANGE_LOSS};
@@ -196,8 +196,9 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         file => load_scene(Path::new(file), &rig)?,
     };
     // A second run into the same folder (or video) is refused, not mixed
-    // into this one's frames and truth.
-    let _locks = [Some(&a.out), a.video.as_ref()]
+    // into this one's frames and truth. A --video name that is no video is
+    // left to its own error, not made as an empty file by its lock.
+    let _locks = [Some(&a.out), a.video.as_ref().filter(|v| is_video(v))]
         .into_iter()
         .flatten()
         .map(|p| OutputLock::acquire(p, p == &a.out))
