@@ -19,10 +19,9 @@ enum Identity {
 /// The identity of `p`, and whether it is a file that many outputs may
 /// share without harm (a character device or a FIFO: `/dev/null`).
 fn identity(p: &Path) -> Option<(Identity, bool)> {
-    use std::os::unix::fs::{FileTypeExt, MetadataExt};
+    use std::os::unix::fs::MetadataExt;
     if let Ok(m) = std::fs::metadata(p) {
-        let shared = m.file_type().is_char_device() || m.file_type().is_fifo();
-        return Some((Identity::Inode(m.dev(), m.ino()), shared));
+        return Some((Identity::Inode(m.dev(), m.ino()), codewheel::output::lock::is_shared_sink(&m)));
     }
     let parent = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     Some((Identity::Unwritten(parent.canonicalize().ok()?.join(p.file_name()?)), false))

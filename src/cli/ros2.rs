@@ -33,10 +33,9 @@ impl ZenohArgs {
         if client && !self.listen.is_empty() {
             bail!("--zenoh-listen: echo is a client of the router it connects to, and listens on nothing");
         }
-        for e in self.connect.iter().chain(&self.listen) {
-            codewheel::ros2::node::validate_endpoint(e)?;
-        }
-        Ok(ZenohOptions { connect: self.connect.clone(), listen: self.listen.clone(), client })
+        let options = ZenohOptions { connect: self.connect.clone(), listen: self.listen.clone(), client };
+        options.validate()?;
+        Ok(options)
     }
 }
 

@@ -9,6 +9,14 @@ use std::fs::{File, OpenOptions};
 use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
 
+/// Whether a file is a character device or a FIFO (`/dev/null`): no file
+/// two runs or two outputs could mix, so it is not locked and may take
+/// several outputs.
+pub fn is_shared_sink(m: &std::fs::Metadata) -> bool {
+    use std::os::unix::fs::FileTypeExt;
+    m.file_type().is_char_device() || m.file_type().is_fifo()
+}
+
 /// A held lock; dropping it releases the lock.
 #[derive(Debug)]
 pub struct OutputLock {
@@ -32,12 +40,7 @@ impl OutputLock {
             OpenOptions::new().write(true).create(true).truncate(false).open(path)
         }
         .map_err(|e| Error::io(path, e))?;
-        // A device or a FIFO (`/dev/null` given as several outputs) is
-        // no file two runs could mix: it is not locked.
-        if file.metadata().is_ok_and(|m| {
-            use std::os::unix::fs::FileTypeExt;
-            m.file_type().is_char_device() || m.file_type().is_fifo()
-        }) {
+        if file.metadata().is_ok_and(|m| is_shared_sink(&m)) {
             return Ok(OutputLock { path: path.to_path_buf(), _file: file });
         }
         // SAFETY: flock on a descriptor this function owns; no memory is shared.

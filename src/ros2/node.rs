@@ -57,16 +57,22 @@ pub fn validate_endpoint(endpoint: &str) -> Result<()> {
 }
 
 impl ZenohOptions {
+    /// Checks every endpoint given ([`validate_endpoint`]; the defaults are good).
+    ///
+    /// # Errors
+    /// When one is not `tcp/HOST:PORT`.
+    pub fn validate(&self) -> Result<()> {
+        self.connect.iter().chain(&self.listen).try_for_each(|e| validate_endpoint(e))
+    }
+
     /// The session's configuration.
     ///
     /// # Errors
     /// When an endpoint is not `tcp/HOST:PORT`.
     pub fn config(&self) -> Result<zenoh::Config> {
+        self.validate()?;
         let list = |given: &[String], default: &str| -> Result<String> {
             let endpoints: Vec<&str> = if given.is_empty() { vec![default] } else { given.iter().map(String::as_str).collect() };
-            for e in &endpoints {
-                validate_endpoint(e)?;
-            }
             serde_json::to_string(&endpoints).map_err(|e| zenoh_error("configuration", e))
         };
         let mut config = zenoh::Config::default();
