@@ -31,6 +31,8 @@ use std::time::{Duration, Instant};
 
 /// Frames waiting for the publishing thread, at most.
 pub const QUEUE: usize = 64;
+/// How often the publishing thread asks whether the session has a router or peer.
+const CHECK_EVERY: Duration = Duration::from_millis(200);
 /// How long after the start a session with no router or peer is said to have none.
 const ROUTER_GRACE: Duration = Duration::from_secs(2);
 
@@ -202,59 +204,69 @@ fn publish_loop(node: Node, mut p: Publishers, rx: Receiver<Outgoing>, shared: &
     let started = Instant::now();
     let (mut said_absent, mut was_connected) = (false, false);
     let mut failures_said = false;
+    // The session's links are asked after at most every CHECK_EVERY, not on every frame.
+    let mut checked: Option<Instant> = None;
     loop {
-        let next = rx.recv_timeout(Duration::from_millis(200));
-        let connected = node.connections() > 0;
-        if connected && !was_connected && said_absent {
-            shared.note(format!("ROS 2: connected to Zenoh at {connect}; publishing"));
+        let next = rx.recv_timeout(CHECK_EVERY);
+        if checked.is_none_or(|t| t.elapsed() >= CHECK_EVERY) {
+            checked = Some(Instant::now());
+            let connected = node.connections() > 0;
+            if connected && !was_connected && said_absent {
+                shared.note(format!("ROS 2: connected to Zenoh at {connect}; publishing"));
+            }
+            if !connected && !said_absent && started.elapsed() >= ROUTER_GRACE {
+                shared.note(format!(
+                    "ROS 2: no Zenoh router or node answers at {connect} (start one: `ros2 run rmw_zenoh_cpp rmw_zenohd`, or zenohd); reading goes on and the topics are published once it is there"
+                ));
+                said_absent = true;
+            }
+            if was_connected && !connected {
+                shared
+                    .note(format!("ROS 2: the Zenoh connection to {connect} is lost; reading goes on, publishing resumes when it is back"));
+                said_absent = true;
+            }
+            was_connected = connected;
         }
-        if !connected && !said_absent && started.elapsed() >= ROUTER_GRACE {
-            shared.note(format!(
-                "ROS 2: no Zenoh router or node answers at {connect} (start one: `ros2 run rmw_zenoh_cpp rmw_zenohd`, or zenohd); reading goes on and the topics are published once it is there"
-            ));
-            said_absent = true;
-        }
-        if was_connected && !connected {
-            shared.note(format!("ROS 2: the Zenoh connection to {connect} is lost; reading goes on, publishing resumes when it is back"));
-            said_absent = true;
-        }
-        was_connected = connected;
-        let out = match next {
-            Ok(out) => out,
-            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => continue,
+        match next {
+            Ok(out) => publish_frame(&node, &mut p, out, shared, &mut failures_said),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
-        };
-        let mut send = |publisher: &mut Publisher, msg: Vec<u8>| match publisher.publish(msg) {
-            Ok(()) => {
-                shared.sent.fetch_add(1, Ordering::Relaxed);
-            }
-            Err(e) => {
-                shared.failed.fetch_add(1, Ordering::Relaxed);
-                if !failures_said {
-                    shared.note(format!("ROS 2: {e}"));
-                    failures_said = true;
-                }
-            }
-        };
-        if let Some(m) = out.joint_state {
-            send(&mut p.joint_states, m);
-        }
-        for (robot, m) in out.tags {
-            match p.tag(&node, &robot) {
-                Ok(publisher) => send(publisher, m),
-                Err(e) => shared.note(format!("ROS 2: robot {robot}: {e}")),
-            }
-        }
-        if let Some(m) = out.tf {
-            send(&mut p.tf, m);
-        }
-        send(&mut p.readings, out.readings);
-        if let (Some(m), Some(publisher)) = (out.image, p.image.as_mut()) {
-            send(publisher, m);
         }
     }
     drop(p);
     node.close();
+}
+
+/// Publishes one frame's messages; the first failure is said.
+fn publish_frame(node: &Node, p: &mut Publishers, out: Outgoing, shared: &Shared, failures_said: &mut bool) {
+    let mut send = |publisher: &mut Publisher, msg: Vec<u8>| match publisher.publish(msg) {
+        Ok(()) => {
+            shared.sent.fetch_add(1, Ordering::Relaxed);
+        }
+        Err(e) => {
+            shared.failed.fetch_add(1, Ordering::Relaxed);
+            if !*failures_said {
+                shared.note(format!("ROS 2: {e}"));
+                *failures_said = true;
+            }
+        }
+    };
+    if let Some(m) = out.joint_state {
+        send(&mut p.joint_states, m);
+    }
+    for (robot, m) in out.tags {
+        match p.tag(node, &robot) {
+            Ok(publisher) => send(publisher, m),
+            Err(e) => shared.note(format!("ROS 2: robot {robot}: {e}")),
+        }
+    }
+    if let Some(m) = out.tf {
+        send(&mut p.tf, m);
+    }
+    send(&mut p.readings, out.readings);
+    if let (Some(m), Some(publisher)) = (out.image, p.image.as_mut()) {
+        send(publisher, m);
+    }
 }
 
 impl Sink for Ros2Sink {
