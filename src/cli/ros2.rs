@@ -10,6 +10,11 @@ use codewheel::ros2::node::{Node, ZenohOptions};
 use codewheel::ros2::{MessageType, COMPRESSED_IMAGE, JOINT_STATE, POSE_STAMPED, STRING, TF_MESSAGE};
 use std::time::{Duration, Instant};
 
+/// The namespace of a node given none.
+const ROOT_NAMESPACE: &str = "/";
+/// The node name of `read --ros2` given none.
+const DEFAULT_NODE: &str = "codewheel";
+
 /// How to reach the other ROS 2 nodes (shared by `read --ros2` and `echo`).
 #[derive(Args, Debug, Clone)]
 pub struct ZenohArgs {
@@ -24,7 +29,7 @@ pub struct ZenohArgs {
     #[arg(long = "zenoh-listen", value_name = "ENDPOINT")]
     listen: Vec<String>,
     /// The node's namespace (ROS 2's rules: / or /a/b). The topics but /tf are in it.
-    #[arg(long = "ros2-namespace", value_name = "NS", default_value = "/")]
+    #[arg(long = "ros2-namespace", value_name = "NS", default_value = ROOT_NAMESPACE)]
     namespace: String,
 }
 
@@ -53,7 +58,7 @@ pub struct Ros2Args {
     #[command(flatten)]
     zenoh: ZenohArgs,
     /// The node's name.
-    #[arg(long = "ros2-node", value_name = "NAME", default_value = "codewheel")]
+    #[arg(long = "ros2-node", value_name = "NAME", default_value = DEFAULT_NODE)]
     node: String,
     /// The camera frame of the poses, /tf and the images (default: the
     /// calibration's camera_name).
@@ -71,8 +76,8 @@ impl Ros2Args {
         if !self.ros2 {
             let given = !self.zenoh.connect.is_empty()
                 || !self.zenoh.listen.is_empty()
-                || self.zenoh.namespace != "/"
-                || self.node != "codewheel"
+                || self.zenoh.namespace != ROOT_NAMESPACE
+                || self.node != DEFAULT_NODE
                 || self.frame_id.is_some();
             if given {
                 bail!("--zenoh-connect, --zenoh-listen, --ros2-namespace, --ros2-node and --frame-id need --ros2");
