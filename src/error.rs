@@ -27,6 +27,18 @@ pub enum Error {
     #[error("invalid rig {}: {reason}", path.display())]
     InvalidRig { path: PathBuf, reason: String },
 
+    /// A world file (`codewheel-world/1`) that cannot be used.
+    #[error("invalid world file {}: {reason}", path.display())]
+    InvalidWorld { path: PathBuf, reason: String },
+
+    /// A camera pose file (`codewheel-camera-pose/1`) that cannot be used.
+    #[error("invalid camera pose {}: {reason}", path.display())]
+    InvalidCameraPose { path: PathBuf, reason: String },
+
+    /// The floor tags seen do not give the camera's pose.
+    #[error("cannot locate the camera: {0}")]
+    Locate(String),
+
     /// The recording does not determine a wheel's geometry (`codewheel rig fit`).
     #[error("cannot fit {wheel}: {reason}")]
     RigFit { wheel: String, reason: String },

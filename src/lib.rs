@@ -56,5 +56,6 @@ pub mod sequence;
 pub mod sim;
 pub mod source;
 pub mod workers;
+pub mod world;
 
 pub use error::{Error, Result};
