@@ -102,6 +102,15 @@ impl World {
         World::from_file(file).map_err(bad)
     }
 
+    /// A world from its file's text.
+    ///
+    /// # Errors
+    /// As [`World::load`], the reason alone.
+    pub fn from_yaml(text: &str) -> std::result::Result<World, String> {
+        let file: WorldFile = serde_yaml_ng::from_str(text).map_err(|e| format!("malformed YAML: {e}"))?;
+        World::from_file(file)
+    }
+
     fn from_file(file: WorldFile) -> std::result::Result<World, String> {
         if file.format != FORMAT {
             return Err(format!("format is {:?}, expected {FORMAT:?}", file.format));

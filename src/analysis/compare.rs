@@ -151,6 +151,9 @@ mod tests {
                 reader_rvec: None,
                 reader_tvec: None,
                 tag_fit: None,
+                position: None,
+                rotation: None,
+                views: None,
                 wheels: vec![WheelReading::with_angle("w", status, angle, 1.0)],
             }],
             ..FrameReadings::default()

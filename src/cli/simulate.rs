@@ -88,6 +88,22 @@ pub struct SimulateArgs {
     /// Pose noise at C = 1: rotation sigma, degrees.
     #[arg(long, default_value_t = 0.5)]
     pose_deg_max: f64,
+    /// Several cameras over one arena (1 to 16, in a grid), looking
+    /// straight down from --camera-height, their views overlapping by
+    /// --overlap, floor tags along the arena's border, the robots driving
+    /// one ellipse across every view. Writes OUT/world.yaml and OUT/truth.jsonl
+    /// (the world frame), and per camera OUT/camK/ with its calibration
+    /// (calib.yaml: --calib's, its focal length and centre varied by the
+    /// seed), its true pose (camera-pose.yaml), its truth (its own frame)
+    /// and its frames; --video NAME is each camera's OUT/camK/NAME.
+    #[arg(long, value_name = "N")]
+    cameras: Option<usize>,
+    /// With --cameras: how far neighbouring views overlap on the floor, metres.
+    #[arg(long, default_value_t = 0.2)]
+    overlap: f64,
+    /// With --cameras: edge of the floor tags, metres (ids from 100).
+    #[arg(long, default_value_t = 0.06)]
+    floor_tag_size: f64,
 }
 
 /// The maxima (values at C = 1) of the paper's three image noise sources.
@@ -131,6 +147,22 @@ impl ImageNoiseArgs {
     }
 }
 
+mod arena;
+
+/// The renderer's settings from the flags.
+fn sim_config(a: &SimulateArgs) -> Result<SimConfig> {
+    let noise = NoiseConfig { lighting: a.lighting, jpeg_quality: a.jpeg, ..a.image_noise.noise(a.noise, a.pose_m_max, a.pose_deg_max)? };
+    let exposure_s = match a.exposure {
+        Some(ms) if !(ms.is_finite() && ms >= 0.0 && ms / 1000.0 <= 1.0 / a.fps + 1e-12) => {
+            bail!("--exposure {ms} ms must be between 0 and the frame interval ({:.3} ms at --fps {})", 1000.0 / a.fps, a.fps)
+        }
+        Some(ms) => ms / 1000.0,
+        None => a.motion_blur / a.fps,
+    };
+    let config = SimConfig { supersample: a.supersample, noise, exposure_s };
+    Ok(config)
+}
+
 fn positive(v: f64, what: &str) -> Result<()> {
     if !(v > 0.0 && v.is_finite()) {
         bail!("{what} must be a positive number, not {v}");
@@ -166,6 +198,9 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     if a.no_png && a.video.is_none() {
         bail!("--no-png needs --video, or nothing would be written");
     }
+    if let Some(n) = a.cameras {
+        return arena::run(&a, n);
+    }
     let truth_path = a.out.join("truth.jsonl");
     let scene_file = Path::new(&a.scene);
     let inputs = [Some(a.rig.as_path()), Some(a.calib.as_path()), scene_file.is_file().then_some(scene_file)];
@@ -174,15 +209,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     let camera = Camera::load(&a.calib)?;
     let rig = Rig::load(&a.rig)?;
     let cfw = camera_pose(a.camera_height, a.camera_tilt.to_radians());
-    let noise = NoiseConfig { lighting: a.lighting, jpeg_quality: a.jpeg, ..a.image_noise.noise(a.noise, a.pose_m_max, a.pose_deg_max)? };
-    let exposure_s = match a.exposure {
-        Some(ms) if !(ms.is_finite() && ms >= 0.0 && ms / 1000.0 <= 1.0 / a.fps + 1e-12) => {
-            bail!("--exposure {ms} ms must be between 0 and the frame interval ({:.3} ms at --fps {})", 1000.0 / a.fps, a.fps)
-        }
-        Some(ms) => ms / 1000.0,
-        None => a.motion_blur / a.fps,
-    };
-    let config = SimConfig { supersample: a.supersample, noise, exposure_s };
+    let config = sim_config(&a)?;
     if !(0.0..=20.0).contains(&a.wobble) {
         bail!("--wobble {} must be in 0..=20 degrees", a.wobble);
     }

@@ -48,6 +48,13 @@ pub struct WheelReading {
     pub angle_deg: Option<f64>,
     /// Confidence in `[0, 1]`.
     pub confidence: f64,
+    /// Fused lines (`codewheel fuse`): the wheel's turn rate from the fused
+    /// track, rad/s, where it is known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_rad_s: Option<f64>,
+    /// Fused lines: the cameras whose readings gave this one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub views: Option<Vec<String>>,
 }
 
 /// One robot in one frame.
@@ -77,6 +84,16 @@ pub struct RobotReading {
     /// `photometric` and `floor` pose methods).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tag_fit: Option<f64>,
+    /// With a camera pose (`read --camera-pose`) and in fused lines: the
+    /// tag's centre in the world frame, metres.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position: Option<[f64; 3]>,
+    /// The same pose's rotation vector: the tag frame in the world frame.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotation: Option<[f64; 3]>,
+    /// Fused lines: the cameras that saw the robot.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub views: Option<Vec<String>>,
     /// Wheels.
     pub wheels: Vec<WheelReading>,
 }
@@ -106,13 +123,32 @@ pub struct FrameReadings {
     /// reopened: seconds since the last frame before the loss.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gap_before_s: Option<f64>,
+    /// With `read --camera-name`: the camera that took the frame.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<String>,
+    /// With `read --camera-name` and in fused lines: the frame's time in
+    /// seconds since the Unix epoch (the stamp of its ROS 2 messages), by
+    /// which `fuse` matches the cameras' frames.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stamp_s: Option<f64>,
+    /// Fused lines: the cameras whose frames made this one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub views: Option<Vec<String>>,
 }
 
 impl WheelReading {
     /// A wheel read at `angle_rad` (taken into `[0, 2 pi)`).
     pub fn with_angle(name: &str, status: WheelStatus, angle_rad: f64, confidence: f64) -> Self {
         let a = angle_rad.rem_euclid(std::f64::consts::TAU);
-        WheelReading { name: name.into(), status, angle_rad: Some(a), angle_deg: Some(a.to_degrees()), confidence }
+        WheelReading {
+            name: name.into(),
+            status,
+            angle_rad: Some(a),
+            angle_deg: Some(a.to_degrees()),
+            confidence,
+            rate_rad_s: None,
+            views: None,
+        }
     }
 
     /// The angle, when the wheel was read (`ok` or `low_confidence`); a
@@ -123,7 +159,15 @@ impl WheelReading {
 
     /// A wheel with no angle.
     pub fn not_visible(name: &str) -> Self {
-        WheelReading { name: name.into(), status: WheelStatus::NotVisible, angle_rad: None, angle_deg: None, confidence: 0.0 }
+        WheelReading {
+            name: name.into(),
+            status: WheelStatus::NotVisible,
+            angle_rad: None,
+            angle_deg: None,
+            confidence: 0.0,
+            rate_rad_s: None,
+            views: None,
+        }
     }
 }
 

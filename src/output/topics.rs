@@ -148,6 +148,9 @@ mod tests {
                 reader_rvec: None,
                 reader_tvec: None,
                 tag_fit: None,
+                position: None,
+                rotation: None,
+                views: None,
                 wheels: vec![WheelReading::with_angle("w", WheelStatus::Ok, angle, 1.0), WheelReading::not_visible("hidden")],
             }],
             ..FrameReadings::default()

@@ -740,6 +740,9 @@ impl Pipeline {
                 reader_rvec: None,
                 reader_tvec: None,
                 tag_fit: pose.fit.map(|f| (f.ncc * 1e4).round() / 1e4),
+                position: None,
+                rotation: None,
+                views: None,
                 wheels,
             });
         }

@@ -7,6 +7,7 @@
 //! conventions as everywhere (docs/design.md): wheel angle `theta`, code
 //! coordinate `s` at body angle `2 pi s / K - theta`, strip 0 at `x = -w/2`.
 
+pub mod arena;
 pub mod board;
 pub mod noise;
 mod render;
@@ -65,6 +66,7 @@ pub struct Simulator {
     bitmaps: Vec<Vec<u8>>,
     config: SimConfig,
     clean: Vec<f32>,
+    floor: Vec<render::FloorPaint>,
 }
 
 pub use crate::fiducial::tag_bitmap;
@@ -83,7 +85,20 @@ impl Simulator {
         }
         let bitmaps = rig.robots.iter().map(|r| tag_bitmap(r.tag_id)).collect::<Result<Vec<_>>>()?;
         let clean = vec![0.0; camera.width as usize * camera.height as usize];
-        Ok(Simulator { camera, camera_from_world, rig, bitmaps, config, clean })
+        Ok(Simulator { camera, camera_from_world, rig, bitmaps, config, clean, floor: Vec::new() })
+    }
+
+    /// Lays the floor tags of `world` on the ground from now on.
+    ///
+    /// # Errors
+    /// When a tag's image cannot be drawn.
+    pub fn set_floor(&mut self, world: &crate::world::World) -> Result<()> {
+        self.floor = world
+            .tags
+            .values()
+            .map(|t| Ok(render::FloorPaint { tag_from_world: t.world_from_tag.inverse(), size: t.size, bitmap: tag_bitmap(t.id)? }))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(())
     }
 
     /// Renders through `camera` from now on (same pose; e.g. a crop of the first).
@@ -128,6 +143,7 @@ impl Simulator {
             &self.camera_from_world,
             &self.rig,
             &self.bitmaps,
+            &self.floor,
             state,
             self.config.supersample,
             self.config.exposure_s,
@@ -184,6 +200,9 @@ impl Simulator {
                     reader_rvec: noisy.then_some(rr),
                     reader_tvec: noisy.then_some(rt),
                     tag_fit: None,
+                    position: None,
+                    rotation: None,
+                    views: None,
                     wheels,
                 }
             })

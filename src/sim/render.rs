@@ -50,6 +50,49 @@ struct RobotView<'a> {
     bbox: (u32, u32, u32, u32),
 }
 
+/// A tag lying on the floor (a world file's): printed paper on the ground.
+#[derive(Clone, Debug)]
+pub(super) struct FloorPaint {
+    pub tag_from_world: Transform<TagFrame, WorldFrame>,
+    pub size: f64,
+    pub bitmap: Vec<u8>,
+}
+
+impl FloorPaint {
+    /// Reflectance at world point `p` on the ground, if the tag covers it.
+    fn at(&self, p: &Point3<f64>) -> Option<f32> {
+        let q = self.tag_from_world.apply(p);
+        let half = self.size * TAG_WHITE_BORDER / 2.0;
+        (q.x.abs() < half && q.y.abs() < half && q.z.abs() < 1e-6)
+            .then(|| tag_pattern(self.size, &self.bitmap, q.x, q.y, reflectance::GROUND))
+    }
+
+    /// Pixels the tag may cover, grown by two pixels.
+    fn bbox(&self, camera: &Camera, cfw: &CameraFromWorld) -> (u32, u32, u32, u32) {
+        let half = self.size * TAG_WHITE_BORDER / 2.0;
+        let wft = self.tag_from_world.inverse();
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+            match camera.project(&cfw.apply(&wft.apply(&Point3::new(sx * half, sy * half, 0.0))).coords) {
+                Some(q) => {
+                    x0 = x0.min(q.x);
+                    x1 = x1.max(q.x);
+                    y0 = y0.min(q.y);
+                    y1 = y1.max(q.y);
+                }
+                None => return (0, 0, 0, 0),
+            }
+        }
+        let clamp = |v: f64, hi: u32| v.max(0.0).min(f64::from(hi)) as u32;
+        (clamp(x0 - 2.0, camera.width), clamp(x1 + 3.0, camera.width), clamp(y0 - 2.0, camera.height), clamp(y1 + 3.0, camera.height))
+    }
+}
+
+/// The ground's reflectance at world point `p`: a floor tag's where one lies.
+fn ground_at(floor: &[&FloorPaint], p: &Point3<f64>) -> f32 {
+    floor.iter().find_map(|f| f.at(p)).unwrap_or(reflectance::GROUND)
+}
+
 /// Draws a frame (clean: no image noise) into `out` (row major, `[0, 1]`).
 #[allow(clippy::too_many_arguments)] // the renderer's inputs, each used once
 pub(super) fn render(
@@ -57,11 +100,13 @@ pub(super) fn render(
     camera_from_world: &CameraFromWorld,
     rig: &Rig,
     bitmaps: &[Vec<u8>],
+    floor: &[FloorPaint],
     frame: &FrameState,
     supersample: u32,
     exposure_s: f64,
     out: &mut [f32],
 ) {
+    let floor_boxes: Vec<(u32, u32, u32, u32)> = floor.iter().map(|f| f.bbox(camera, camera_from_world)).collect();
     let w = camera.width as usize;
     let world_from_camera = camera_from_world.inverse();
     let origin = world_from_camera.apply(&Point3::origin());
@@ -105,7 +150,16 @@ pub(super) fn render(
                 }
             }
             let near = &near[..count];
-            if near.is_empty() {
+            let mut papers: [Option<&FloorPaint>; MAX_NEAR] = [None; MAX_NEAR];
+            let mut on_floor = 0;
+            for (f, b) in floor.iter().zip(&floor_boxes) {
+                if on_floor < MAX_NEAR && x >= b.0 && x < b.1 && y >= b.2 && y < b.3 {
+                    papers[on_floor] = Some(f);
+                    on_floor += 1;
+                }
+            }
+            let papers: Vec<&FloorPaint> = papers[..on_floor].iter().flatten().copied().collect();
+            if near.is_empty() && papers.is_empty() {
                 *px = if all_ground || sees_ground(x, y) { reflectance::GROUND } else { reflectance::SKY };
                 continue;
             }
@@ -119,7 +173,7 @@ pub(super) fn render(
                     let v = f64::from(y) - 0.5 + (f64::from(j) + 0.5) / f64::from(supersample);
                     let dir = world_from_camera.apply_vector(&camera.ray(u, v));
                     let bin = ((j * supersample + i) as usize + shift) % bins;
-                    acc += shade(&origin, &dir, near, bin);
+                    acc += shade(&origin, &dir, near, &papers, bin);
                 }
             }
             *px = acc / bins as f32;
@@ -128,9 +182,9 @@ pub(super) fn render(
 }
 
 /// The reflectance seen along one ray.
-fn shade(origin: &Point3<f64>, dir: &Vector3<f64>, near: &[Option<&RobotView>], bin: usize) -> f32 {
+fn shade(origin: &Point3<f64>, dir: &Vector3<f64>, near: &[Option<&RobotView>], floor: &[&FloorPaint], bin: usize) -> f32 {
     let mut best_t = if dir.z < 0.0 { -origin.z / dir.z } else { f64::INFINITY };
-    let mut value = if best_t.is_finite() { reflectance::GROUND } else { reflectance::SKY };
+    let mut value = if best_t.is_finite() { ground_at(floor, &(origin + dir * best_t)) } else { reflectance::SKY };
     for view in near.iter().flatten() {
         let inst = &view.instants[bin];
         let o = inst.tag_from_world.apply(origin);
@@ -180,10 +234,15 @@ fn hit_robot(o: &Point3<f64>, d: &Vector3<f64>, view: &RobotView, inst: &Instant
 /// (black square with the dictionary's bits) inside its white border, body
 /// colour outside.
 fn tag_top(robot: &Robot, bitmap: &[u8], x: f64, y: f64) -> f32 {
-    let s = robot.tag_size;
+    tag_pattern(robot.tag_size, bitmap, x, y, reflectance::BODY_TOP)
+}
+
+/// Reflectance of a tag of edge `s` at tag coordinates `(x, y)`, `outside`
+/// beyond its white border.
+fn tag_pattern(s: f64, bitmap: &[u8], x: f64, y: f64, outside: f32) -> f32 {
     let half = s * TAG_WHITE_BORDER / 2.0;
     if x.abs() >= half || y.abs() >= half {
-        return reflectance::BODY_TOP;
+        return outside;
     }
     let cell = s / 8.0;
     let col = ((x + half) / cell).floor() as i32;

@@ -144,7 +144,7 @@ fn ground_box(camera: &Camera, cfw: &CameraFromWorld) -> (f64, f64, f64, f64) {
 
 /// A pose standing on the ground at `(x, y)` with heading `yaw` and a tilt
 /// of `tilt` about the horizontal direction `tilt_dir`.
-fn standing_pose(rig: &Rig, robot: usize, x: f64, y: f64, yaw: f64, tilt: f64, tilt_dir: f64) -> WorldFromTag {
+pub(crate) fn standing_pose(rig: &Rig, robot: usize, x: f64, y: f64, yaw: f64, tilt: f64, tilt_dir: f64) -> WorldFromTag {
     let yaw_q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
     let axis = nalgebra::Unit::new_normalize(Vector3::new(tilt_dir.cos(), tilt_dir.sin(), 0.0));
     let tilt_q = UnitQuaternion::from_axis_angle(&axis, tilt);
