@@ -24,6 +24,7 @@ mod rig;
 mod ros2;
 mod sequence;
 mod simulate;
+mod world;
 
 use anyhow::Result;
 
@@ -107,6 +108,11 @@ enum Command {
     ///
     /// Example: codewheel calibrate --board chessboard:9x6:0.025 'views/*.png' --out calib/cam.yaml
     Calibrate(calibrate::CalibrateArgs),
+    /// Several cameras, one world: a camera located from the arena's floor tags.
+    ///
+    /// Example: codewheel world locate cam0.mp4 --world world.yaml --calib cam0.yaml --out cam0-pose.yaml
+    #[command(subcommand)]
+    World(world::WorldCommand),
     /// Print codewheel's ROS 2 topics as JSON Lines, read over rmw_zenoh
     /// (the readings of `read --ros2`, on this machine or another), without ROS.
     ///
@@ -150,6 +156,7 @@ impl Cli {
             Command::Calibrate(a) => calibrate::run(a),
             Command::Report(a) => report::run(a),
             Command::Echo(a) => ros2::echo(a),
+            Command::World(c) => world::run(c),
         }
     }
 }
