@@ -38,10 +38,41 @@ pub struct Quiet;
 impl Progress for Quiet {}
 
 /// Loop settings.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct ReadOptions {
     /// Stop after this many frames.
     pub max_frames: Option<u64>,
+    /// The camera's name and place in the world, for several cameras.
+    pub placement: Option<Placement>,
+}
+
+/// One camera of several (`read --camera-name`, `--camera-pose`): each line
+/// says which camera took it and when (`camera`, `stamp_s`), and with the
+/// camera's pose each robot's pose in the world (`position`, `rotation`).
+#[derive(Clone, Debug)]
+pub struct Placement {
+    /// The camera's name.
+    pub camera: String,
+    /// Camera to world, when the camera was located.
+    pub world_from_camera: Option<crate::world::WorldFromCamera>,
+    /// The frames' wall-clock time base (their `stamp_s`).
+    pub timebase: crate::source::clock::Timebase,
+}
+
+impl Placement {
+    /// Marks `readings` as this camera's, with its robots in the world.
+    pub fn apply(&self, readings: &mut FrameReadings) {
+        readings.camera = Some(self.camera.clone());
+        readings.stamp_s = Some(self.timebase.epoch_ns(readings.time_s) as f64 / 1e9);
+        if let Some(wfc) = &self.world_from_camera {
+            for r in &mut readings.robots {
+                let world: crate::geometry::WorldFromTag = *wfc * crate::geometry::CameraFromTag::from_rvec_tvec(r.rvec, r.tvec);
+                let (rotation, position) = world.rvec_tvec();
+                r.position = Some(position);
+                r.rotation = Some(rotation);
+            }
+        }
+    }
 }
 
 /// What a run did.
@@ -253,6 +284,9 @@ pub fn run(
                     (FrameReadings { frame: frame.index, time_s: frame.time_s, error, ..FrameReadings::default() }, None)
                 }
             };
+            if let Some(p) = &options.placement {
+                p.apply(&mut readings);
+            }
             if let Some(l) = &live {
                 readings.capture_s = Some(l.capture_s);
                 readings.dropped_before = Some(l.dropped_before);

@@ -17,11 +17,12 @@ use codewheel::output::video::is_video;
 use codewheel::output::{read_json_lines, FrameReadings, JsonLinesWriter, Sink, SinkFrame};
 use codewheel::pipeline::motion::Exposure;
 use codewheel::pipeline::{Pipeline, PipelineConfig, ReaderOptions, DEFAULT_SAMPLES_PER_BIT};
-use codewheel::read::{Progress, ReadOptions};
+use codewheel::read::{Placement, Progress, ReadOptions};
 use codewheel::rig::Rig;
 use codewheel::source::clock::{parse_start_time, StartOrigin, Timebase};
 use codewheel::source::live::{LiveOptions, LiveReport, Reconnect};
 use codewheel::source::{DeviceRequest, Frame, Input, Prefetch, Source};
+use codewheel::world::CameraPose;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
@@ -155,6 +156,19 @@ pub struct ReadArgs {
     /// first frame.
     #[arg(long, requires = "foxglove")]
     foxglove_wait: bool,
+    /// One of several cameras: its name, in every readings line (`camera`,
+    /// with the frame's wall-clock `stamp_s`), the ROS 2 camera frame and the
+    /// transforms (`NAME/ROBOT`), so that an arena's cameras share topics
+    /// and `codewheel fuse` tells them apart. Default with --camera-pose:
+    /// the pose file's camera_name.
+    #[arg(long, value_name = "NAME")]
+    camera_name: Option<String>,
+    /// The camera's pose in the world (`codewheel world locate`): each
+    /// robot's pose in the world too (`position`, `rotation` in the
+    /// readings; /tf world -> camera -> robot and /codewheel/world/ROBOT
+    /// over ROS 2).
+    #[arg(long, value_name = "FILE")]
+    camera_pose: Option<PathBuf>,
     #[command(flatten)]
     ros2: super::ros2::Ros2Args,
 }
@@ -206,8 +220,23 @@ pub fn run(a: ReadArgs) -> Result<()> {
         bail!("--width, --height and --device-fps ask a V4L2 device; {input_spec} sends the size and rate its camera or pipeline makes");
     }
     let reconnect = a.reconnect.parse::<Reconnect>()?;
+    let camera_pose =
+        a.camera_pose.as_ref().map(|p| CameraPose::load(p).and_then(|pose| pose.check_camera(&camera, p).map(|()| pose))).transpose()?;
+    let placement = match (&a.camera_name, &camera_pose) {
+        (Some(n), _) if codewheel::ros2::names::validate_node_name(n).is_err() => {
+            bail!("--camera-name {n:?}: letters, digits and _, not starting with a digit (it names ROS 2 frames)")
+        }
+        (Some(n), pose) => Some((n.clone(), pose.as_ref().map(|p| p.world_from_camera))),
+        (None, Some(pose)) => Some((pose.camera_name.clone(), Some(pose.world_from_camera))),
+        (None, None) => None,
+    };
     // The node's names and endpoints are checked before any frame is read.
-    let ros2 = a.ros2.options(&camera.name, a.annotate.is_some())?;
+    let ros2 = a.ros2.options(placement.as_ref().map_or(camera.name.as_str(), |p| p.0.as_str()), a.annotate.is_some())?.map(|mut o| {
+        if let Some((name, wfc)) = &placement {
+            o.placement = Some((name.clone(), *wfc));
+        }
+        o
+    });
     if !(a.stall_timeout.is_finite() && (0.1..=3600.0).contains(&a.stall_timeout)) {
         bail!("--stall-timeout {} is outside 0.1 to 3600 seconds", a.stall_timeout);
     }
@@ -327,7 +356,8 @@ pub fn run(a: ReadArgs) -> Result<()> {
         sinks.insert(0, Box::new(SlowDown(std::time::Duration::from_millis(ms))));
     }
     let mut progress = Bar::new(if a.out.is_some() && !live { Some(stated_frames.unwrap_or(0)) } else { None });
-    let summary = codewheel::read::run(frames, &mut pipe, &mut sinks, ReadOptions { max_frames: a.max_frames }, &mut progress);
+    let placement = placement.map(|(camera, world_from_camera)| Placement { camera, world_from_camera, timebase });
+    let summary = codewheel::read::run(frames, &mut pipe, &mut sinks, ReadOptions { max_frames: a.max_frames, placement }, &mut progress);
     progress.bar.finish_and_clear();
     drop(sinks);
     let summary = summary?;

@@ -97,6 +97,7 @@ impl Ros2Args {
             node: self.node.clone(),
             frame_id,
             images,
+            placement: None,
         }))
     }
 }

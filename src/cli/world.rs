@@ -111,7 +111,9 @@ fn run_locate(a: LocateArgs) -> Result<()> {
         }
         let found = detector.detect(image.as_raw(), image.width(), image.height())?;
         others.extend(found.iter().filter(|d| !world.tags.contains_key(&d.id)).map(|d| d.id));
-        frames.push(found.into_iter().filter(|d| world.tags.contains_key(&d.id)).map(|d| Sighting { id: d.id, corners: d.corners }).collect());
+        frames.push(
+            found.into_iter().filter(|d| world.tags.contains_key(&d.id)).map(|d| Sighting { id: d.id, corners: d.corners }).collect(),
+        );
     }
     if let Some(sig) = codewheel::interrupt::requested() {
         return Err(super::Interrupted(sig).into());

@@ -174,9 +174,15 @@ pub struct Transform {
 
 /// `tf2_msgs/msg/TFMessage` in CDR: every transform stamped `stamp` from `frame_id`.
 pub fn tf_message(stamp: Time, frame_id: &str, transforms: &[Transform]) -> Vec<u8> {
+    let parented: Vec<(&str, Transform)> = transforms.iter().map(|t| (frame_id, t.clone())).collect();
+    tf_message_from(stamp, &parented)
+}
+
+/// `tf2_msgs/msg/TFMessage` in CDR: every transform stamped `stamp`, each from its own parent frame.
+pub fn tf_message_from(stamp: Time, transforms: &[(&str, Transform)]) -> Vec<u8> {
     let mut w = CdrWriter::new();
     w.u32(transforms.len() as u32);
-    for t in transforms {
+    for (frame_id, t) in transforms {
         w.header(stamp, frame_id).string(&t.child_frame_id);
         for v in t.translation.iter().chain(&t.rotation) {
             w.f64(*v);

@@ -4,6 +4,8 @@
 //! - `/codewheel/joint_states` (`sensor_msgs/msg/JointState`), reliable, keep last 10;
 //! - `/codewheel/tags/<robot>` (`geometry_msgs/msg/PoseStamped`, in the camera frame), reliable, keep last 10;
 //! - `/tf` (`tf2_msgs/msg/TFMessage`, camera to each robot seen), reliable, keep last 100 (tf2's broadcaster);
+//! - `/codewheel/world/<robot>` (`geometry_msgs/msg/PoseStamped`, in `world`;
+//!   with `--camera-pose`, and from `fuse`), reliable, keep last 10;
 //! - `/codewheel/readings` (`std_msgs/msg/String`, the readings line), reliable, keep last 10;
 //! - `/codewheel/image_annotated` (`sensor_msgs/msg/CompressedImage`, JPEG,
 //!   with `--annotate`), best effort, keep last 5 (ROS 2's sensor-data profile).
@@ -40,6 +42,8 @@ const ROUTER_GRACE: Duration = Duration::from_secs(2);
 pub const JOINT_STATES: &str = "codewheel/joint_states";
 /// Topic prefix of the tag poses.
 pub const TAGS: &str = "codewheel/tags";
+/// Topic prefix of the robots' poses in the world (`read --camera-pose`, `fuse`).
+pub const WORLD: &str = "codewheel/world";
 /// Topic of the readings lines.
 pub const READINGS: &str = "codewheel/readings";
 /// Topic of the annotated images.
@@ -69,6 +73,10 @@ pub struct Ros2Options {
     pub frame_id: String,
     /// Whether to publish annotated images.
     pub images: bool,
+    /// One camera of several: its name (the transforms' children are
+    /// `NAME/ROBOT`) and, when located, its pose in the world (`/tf` from
+    /// `world` to the camera frame, and the robots' world poses).
+    pub placement: Option<(String, Option<crate::world::WorldFromCamera>)>,
 }
 
 /// A robot name as a topic name's last part: what is not a letter, digit
@@ -87,6 +95,7 @@ pub fn topic_part(robot: &str) -> String {
 struct Outgoing {
     joint_state: Option<Vec<u8>>,
     tags: Vec<(String, Vec<u8>)>,
+    world: Vec<(String, Vec<u8>)>,
     tf: Option<Vec<u8>>,
     readings: Vec<u8>,
     image: Option<Vec<u8>>,
@@ -177,6 +186,7 @@ struct Publishers {
     readings: Publisher,
     image: Option<Publisher>,
     tags: BTreeMap<String, Publisher>,
+    world: BTreeMap<String, Publisher>,
 }
 
 impl Publishers {
@@ -188,6 +198,7 @@ impl Publishers {
             readings: p(READINGS, STRING, STATE_QOS)?,
             image: images.then(|| p(IMAGE, COMPRESSED_IMAGE, IMAGE_QOS)).transpose()?,
             tags: BTreeMap::new(),
+            world: BTreeMap::new(),
         })
     }
 
@@ -197,6 +208,14 @@ impl Publishers {
             self.tags.insert(robot.to_string(), p);
         }
         Ok(self.tags.get_mut(robot).expect("inserted"))
+    }
+
+    fn world(&mut self, node: &Node, robot: &str) -> Result<&mut Publisher> {
+        if !self.world.contains_key(robot) {
+            let p = node.publisher(&format!("{WORLD}/{}", topic_part(robot)), POSE_STAMPED, STATE_QOS)?;
+            self.world.insert(robot.to_string(), p);
+        }
+        Ok(self.world.get_mut(robot).expect("inserted"))
     }
 }
 
@@ -260,6 +279,12 @@ fn publish_frame(node: &Node, p: &mut Publishers, out: Outgoing, shared: &Shared
             Err(e) => shared.note(format!("ROS 2: robot {robot}: {e}")),
         }
     }
+    for (robot, m) in out.world {
+        match p.world(node, &robot) {
+            Ok(publisher) => send(publisher, m),
+            Err(e) => shared.note(format!("ROS 2: robot {robot}: {e}")),
+        }
+    }
     if let Some(m) = out.tf {
         send(&mut p.tf, m);
     }
@@ -293,7 +318,11 @@ impl Sink for Ros2Sink {
             // Unwrapped here, in frame order, whether or not the frame is sent.
             joint_state: self.messages.joint_state(readings, stamp),
             tags: readings.robots.iter().map(|r| (r.name.clone(), topics::tag_pose_in(r, stamp, frame_id))).collect(),
-            tf: topics::tf(readings, stamp, frame_id),
+            tf: match &self.options.placement {
+                Some((name, wfc)) => topics::tf_placed(readings, stamp, frame_id, name, wfc.as_ref()),
+                None => topics::tf(readings, stamp, frame_id),
+            },
+            world: readings.robots.iter().filter_map(|r| topics::world_pose(r, stamp).map(|m| (r.name.clone(), m))).collect(),
             readings: crate::output::ros::string_message(&line),
             image,
         };

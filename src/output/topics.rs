@@ -110,6 +110,42 @@ pub fn tf(frame: &FrameReadings, stamp: Time, frame_id: &str) -> Option<Vec<u8>>
     (!transforms.is_empty()).then(|| ros::tf_message(stamp, frame_id, &transforms))
 }
 
+/// The world frame's name in ROS 2 messages.
+pub const WORLD_FRAME: &str = "world";
+
+/// `/tf` of one camera of several: from `world` to the camera frame
+/// `frame_id` (when the camera was located), and from the camera frame to
+/// each robot seen, named `camera/robot` so that the cameras' transforms
+/// never give one frame two parents.
+pub fn tf_placed(
+    frame: &FrameReadings,
+    stamp: Time,
+    frame_id: &str,
+    camera: &str,
+    world_from_camera: Option<&crate::world::WorldFromCamera>,
+) -> Option<Vec<u8>> {
+    let mut transforms: Vec<(&str, ros::Transform)> = Vec::new();
+    if let Some(wfc) = world_from_camera {
+        let (r, t) = wfc.rvec_tvec();
+        let q = UnitQuaternion::from_scaled_axis(Vector3::from(r));
+        transforms
+            .push((WORLD_FRAME, ros::Transform { child_frame_id: frame_id.to_string(), translation: t, rotation: [q.i, q.j, q.k, q.w] }));
+    }
+    for r in &frame.robots {
+        let (translation, rotation) = pose_of(r);
+        transforms.push((frame_id, ros::Transform { child_frame_id: format!("{camera}/{}", r.name), translation, rotation }));
+    }
+    (!transforms.is_empty()).then(|| ros::tf_message_from(stamp, &transforms))
+}
+
+/// A robot's pose in the world as `geometry_msgs/msg/PoseStamped` in
+/// `world`, when the readings give it.
+pub fn world_pose(robot: &RobotReading, stamp: Time) -> Option<Vec<u8>> {
+    let (position, rotation) = (robot.position?, robot.rotation?);
+    let q = UnitQuaternion::from_scaled_axis(Vector3::from(rotation));
+    Some(ros::pose_stamped(stamp, WORLD_FRAME, position, [q.i, q.j, q.k, q.w]))
+}
+
 /// An annotated frame (BGR) as a baseline JPEG at [`JPEG_QUALITY`].
 ///
 /// # Errors
