@@ -41,6 +41,7 @@ pub mod codebook;
 pub mod decode;
 pub mod error;
 pub mod fiducial;
+pub mod fuse;
 pub mod files;
 pub mod geometry;
 pub mod interrupt;
