@@ -51,7 +51,7 @@ impl std::fmt::Display for Note {
             Note::NoPose(c) => {
                 write!(f, "camera {c}'s robots have no world pose (run its `read` with --camera-pose): they are left out")
             }
-            Note::Late(c) => write!(f, "camera {c}: a line older than the frames already fused is dropped (it lags by more than --latency)"),
+            Note::Late(c) => write!(f, "camera {c}: a line older than the frames already fused is dropped (it lagged by more than --silence, or its clock runs behind)"),
             Note::Clock { behind, ahead, offset_s } => write!(
                 f,
                 "camera {behind}'s clock is {:.1} ms behind {ahead}'s (from the robots both see): synchronise them (NTP, PTP)",
@@ -81,6 +81,7 @@ pub struct Fuser {
     fused_until: f64,
     first_stamp: Option<f64>,
     frames: u64,
+    late: u64,
     notes: Vec<Note>,
 }
 
@@ -111,8 +112,14 @@ impl Fuser {
             fused_until: f64::NEG_INFINITY,
             first_stamp: None,
             frames: 0,
+            late: 0,
             notes: Vec::new(),
         }
+    }
+
+    /// Lines dropped because their moment was already fused.
+    pub fn late(&self) -> u64 {
+        self.late
     }
 
     /// What there is to say since the last call.
@@ -137,6 +144,7 @@ impl Fuser {
             return;
         }
         if stamp(&line) <= self.fused_until {
+            self.late += 1;
             self.note_once(2, &camera, Note::Late(camera.clone()));
             return;
         }

@@ -16,6 +16,7 @@ mod codebook;
 mod compare;
 mod detect;
 mod evaluate;
+mod fuse;
 mod paths;
 mod print;
 mod read;
@@ -113,6 +114,12 @@ enum Command {
     /// Example: codewheel world locate cam0.mp4 --world world.yaml --calib cam0.yaml --out cam0-pose.yaml
     #[command(subcommand)]
     World(world::WorldCommand),
+    /// Several cameras, one stream: the readings of each camera's `read
+    /// --ros2 --camera-pose`, received over Zenoh, fused per robot and wheel
+    /// into one arena stream (JSON Lines, and with --ros2 a ROS 2 node).
+    ///
+    /// Example: codewheel fuse --cameras cam0,cam1 --world world.yaml --out fused.jsonl --ros2
+    Fuse(fuse::FuseArgs),
     /// Print codewheel's ROS 2 topics as JSON Lines, read over rmw_zenoh
     /// (the readings of `read --ros2`, on this machine or another), without ROS.
     ///
@@ -157,6 +164,7 @@ impl Cli {
             Command::Report(a) => report::run(a),
             Command::Echo(a) => ros2::echo(a),
             Command::World(c) => world::run(c),
+            Command::Fuse(a) => fuse::run(a),
         }
     }
 }

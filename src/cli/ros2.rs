@@ -30,13 +30,13 @@ pub struct ZenohArgs {
     listen: Vec<String>,
     /// The node's namespace (ROS 2's rules: / or /a/b). The topics but /tf are in it.
     #[arg(long = "ros2-namespace", value_name = "NS", default_value = ROOT_NAMESPACE)]
-    namespace: String,
+    pub(super) namespace: String,
 }
 
 impl ZenohArgs {
-    fn zenoh(&self, client: bool) -> Result<ZenohOptions> {
+    pub(super) fn zenoh(&self, client: bool) -> Result<ZenohOptions> {
         if client && !self.listen.is_empty() {
-            bail!("--zenoh-listen: echo is a client of the router it connects to, and listens on nothing");
+            bail!("--zenoh-listen: echo and fuse are clients of the router they connect to, and listen on nothing");
         }
         let options = ZenohOptions { connect: self.connect.clone(), listen: self.listen.clone(), client };
         options.validate()?;

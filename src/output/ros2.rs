@@ -18,7 +18,7 @@
 //! once; Zenoh keeps trying, and publishing starts when it appears.
 
 use super::topics::{self, FrameMessages};
-use super::{Sink, SinkFrame};
+use super::{FrameReadings, Sink, SinkFrame};
 use crate::error::Result;
 use crate::ros2::names::Qos;
 use crate::ros2::node::{Node, Publisher, ZenohOptions};
@@ -171,6 +171,50 @@ impl Ros2Sink {
         &self.description
     }
 
+    /// Publishes one readings line (and its annotated frame, with images):
+    /// what [`Sink::write`] does, for a caller with no pipeline (`fuse`).
+    ///
+    /// # Errors
+    /// When the line cannot be written as JSON, the image cannot be
+    /// encoded, or the publishing thread stopped.
+    pub fn publish(&mut self, readings: &FrameReadings, annotated: Option<&opencv::core::Mat>, warn: &mut dyn FnMut(&str)) -> Result<()> {
+        if let Ok(mut notes) = self.shared.notes.lock() {
+            for n in notes.drain(..) {
+                warn(&n);
+            }
+        }
+        let frame_id = self.options.frame_id.as_str();
+        let (stamp, _) = self.messages.times(readings);
+        let line =
+            serde_json::to_string(readings).map_err(|e| crate::Error::Zenoh { what: "readings line".into(), reason: e.to_string() })?;
+        let image = match (self.options.images, annotated) {
+            (true, Some(a)) => Some(topics::image_in(&topics::jpeg(a)?, stamp, frame_id)),
+            _ => None,
+        };
+        let out = Outgoing {
+            // Unwrapped here, in frame order, whether or not the frame is sent.
+            joint_state: self.messages.joint_state(readings, stamp),
+            tags: readings.robots.iter().map(|r| (r.name.clone(), topics::tag_pose_in(r, stamp, frame_id))).collect(),
+            tf: match &self.options.placement {
+                Some((name, wfc)) => topics::tf_placed(readings, stamp, frame_id, name, wfc.as_ref()),
+                None => topics::tf(readings, stamp, frame_id),
+            },
+            world: readings.robots.iter().filter_map(|r| topics::world_pose(r, stamp).map(|m| (r.name.clone(), m))).collect(),
+            readings: crate::output::ros::string_message(&line),
+            image,
+        };
+        if let Some(q) = &self.queue {
+            match q.try_send(out) {
+                Ok(()) => {}
+                Err(TrySendError::Full(_)) => self.dropped += 1,
+                Err(TrySendError::Disconnected(_)) => {
+                    return Err(crate::Error::Zenoh { what: "publishing thread".into(), reason: "it stopped".into() })
+                }
+            }
+        }
+        Ok(())
+    }
+
     fn stop(&mut self) {
         drop(self.queue.take());
         if let Some(t) = self.thread.take() {
@@ -300,42 +344,7 @@ impl Sink for Ros2Sink {
     }
 
     fn write(&mut self, frame: &SinkFrame<'_>, warn: &mut dyn FnMut(&str)) -> Result<()> {
-        if let Ok(mut notes) = self.shared.notes.lock() {
-            for n in notes.drain(..) {
-                warn(&n);
-            }
-        }
-        let readings = frame.readings;
-        let frame_id = self.options.frame_id.as_str();
-        let (stamp, _) = self.messages.times(readings);
-        let line =
-            serde_json::to_string(readings).map_err(|e| crate::Error::Zenoh { what: "readings line".into(), reason: e.to_string() })?;
-        let image = match (self.options.images, frame.annotated) {
-            (true, Some(a)) => Some(topics::image_in(&topics::jpeg(a)?, stamp, frame_id)),
-            _ => None,
-        };
-        let out = Outgoing {
-            // Unwrapped here, in frame order, whether or not the frame is sent.
-            joint_state: self.messages.joint_state(readings, stamp),
-            tags: readings.robots.iter().map(|r| (r.name.clone(), topics::tag_pose_in(r, stamp, frame_id))).collect(),
-            tf: match &self.options.placement {
-                Some((name, wfc)) => topics::tf_placed(readings, stamp, frame_id, name, wfc.as_ref()),
-                None => topics::tf(readings, stamp, frame_id),
-            },
-            world: readings.robots.iter().filter_map(|r| topics::world_pose(r, stamp).map(|m| (r.name.clone(), m))).collect(),
-            readings: crate::output::ros::string_message(&line),
-            image,
-        };
-        if let Some(q) = &self.queue {
-            match q.try_send(out) {
-                Ok(()) => {}
-                Err(TrySendError::Full(_)) => self.dropped += 1,
-                Err(TrySendError::Disconnected(_)) => {
-                    return Err(crate::Error::Zenoh { what: "publishing thread".into(), reason: "it stopped".into() })
-                }
-            }
-        }
-        Ok(())
+        self.publish(frame.readings, frame.annotated, warn)
     }
 
     fn finish(&mut self) -> Result<Option<String>> {

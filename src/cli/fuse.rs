@@ -1,0 +1,194 @@
+//! `codewheel fuse`: the readings of several cameras' `read --ros2`,
+//! received over Zenoh, fused into one stream for the arena
+//! ([`codewheel::fuse`]), written as JSON Lines and published over ROS 2.
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use codewheel::fuse::{FuseOptions, Fuser};
+use codewheel::output::ros::CdrReader;
+use codewheel::output::ros2::{Ros2Options, Ros2Sink, READINGS, STATE_QOS};
+use codewheel::output::{FrameReadings, JsonLinesWriter};
+use codewheel::ros2::names;
+use codewheel::ros2::node::Node;
+use codewheel::ros2::STRING;
+use codewheel::source::clock::{StartOrigin, Timebase};
+use codewheel::world::World;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Readings lines waiting in the subscription, at most.
+const RECEIVE_QUEUE: usize = 1024;
+
+#[derive(Args, Debug)]
+pub struct FuseArgs {
+    /// The cameras to fuse, by the names their `read --camera-name` gives (NAME,NAME,...).
+    #[arg(long, value_delimiter = ',', required = true)]
+    cameras: Vec<String>,
+    /// The arena's floor tags (codewheel-world/1): the world the cameras were located in.
+    #[arg(long)]
+    world: PathBuf,
+    /// The fused readings, JSON Lines (the readings schema, poses in the
+    /// world, `views` naming the cameras).
+    #[arg(long)]
+    out: PathBuf,
+    /// Also publish the fused stream as a ROS 2 node (topics of `read
+    /// --ros2` in --publish-namespace, poses in `world`).
+    #[arg(long)]
+    ros2: bool,
+    /// The namespace of the cameras' topics (their `read --ros2-namespace`).
+    #[command(flatten)]
+    zenoh: super::ros2::ZenohArgs,
+    /// The namespace the fused topics are published in (with --ros2); not the cameras'.
+    #[arg(long, value_name = "NS", default_value = "/arena")]
+    publish_namespace: String,
+    /// Stop after this many seconds (default: at SIGINT or SIGTERM).
+    #[arg(long, value_name = "SECONDS")]
+    duration: Option<f64>,
+    /// A camera that sends nothing for this long is said to be silent and
+    /// the others are fused without it, seconds.
+    #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
+    silence: f64,
+    /// Lines whose stamps lie this close are one moment, seconds (half the
+    /// cameras' frame interval).
+    #[arg(long, value_name = "SECONDS", default_value_t = 1.0 / 60.0)]
+    tolerance: f64,
+}
+
+pub fn run(a: FuseArgs) -> Result<()> {
+    let mut cameras: Vec<String> = Vec::new();
+    for c in &a.cameras {
+        if c.is_empty() || cameras.contains(c) {
+            bail!("--cameras {}: each camera once, by name", a.cameras.join(","));
+        }
+        cameras.push(c.clone());
+    }
+    for (v, what, lo, hi) in [(a.silence, "--silence", 0.05, 3600.0), (a.tolerance, "--tolerance", 1e-4, 10.0)] {
+        if !(v.is_finite() && (lo..=hi).contains(&v)) {
+            bail!("{what} {v} must be between {lo} and {hi} seconds");
+        }
+    }
+    let deadline = match a.duration {
+        Some(d) if !(d.is_finite() && d > 0.0 && d <= 1e7) => bail!("--duration {d} must be a number of seconds above 0"),
+        Some(d) => Some(Instant::now() + Duration::from_secs_f64(d)),
+        None => None,
+    };
+    super::refuse_overwrite(&[a.world.as_path()], &[a.out.as_path()])?;
+    let world = World::load(&a.world)?;
+    let namespace = names::validate_namespace(&a.zenoh.namespace).context("--ros2-namespace")?;
+    let publish_namespace = names::validate_namespace(&a.publish_namespace).context("--publish-namespace")?;
+    if a.ros2 && publish_namespace == namespace {
+        bail!("--publish-namespace {publish_namespace} is the cameras' own: the fused topics would mix with theirs");
+    }
+    let domain = codewheel::ros2::domain_from_env()?;
+    let zenoh = a.zenoh.zenoh(true)?;
+    let node = Node::open(&zenoh, domain, &namespace, "codewheel_fuse_in").with_context(|| {
+        format!("no Zenoh router at {} (start one: `ros2 run rmw_zenoh_cpp rmw_zenohd`, or zenohd)", zenoh.connect_text())
+    })?;
+    let subscription = node.subscribe(READINGS, STRING, STATE_QOS, RECEIVE_QUEUE)?;
+    let _lock = codewheel::output::lock::OutputLock::acquire(&a.out, false)?;
+    let mut out = JsonLinesWriter::create(&a.out)?;
+    let mut publisher = if a.ros2 {
+        let options = Ros2Options {
+            zenoh: zenoh.clone(),
+            domain,
+            namespace: publish_namespace.clone(),
+            node: "codewheel_fuse".into(),
+            frame_id: codewheel::output::topics::WORLD_FRAME.into(),
+            images: false,
+            placement: None,
+        };
+        Some(Ros2Sink::start(options, &[]).context("--ros2")?)
+    } else {
+        None
+    };
+    eprintln!(
+        "fuse: cameras {} on {} over Zenoh ({}), {} floor tags in {}{}",
+        cameras.join(", "),
+        subscription.topic(),
+        zenoh.connect_text(),
+        world.tags.len(),
+        a.world.display(),
+        publisher.as_ref().map(|p| format!("; publishing as {}", p.description())).unwrap_or_default()
+    );
+    codewheel::interrupt::install().context("cannot install the SIGINT and SIGTERM handlers")?;
+    let mut fuser = Fuser::new(FuseOptions { cameras: cameras.clone(), tolerance_s: a.tolerance });
+    let mut heard: BTreeMap<String, Instant> = BTreeMap::new();
+    let mut silent: BTreeSet<String> = BTreeSet::new();
+    let (mut received, mut written, mut bad_said) = (0u64, 0u64, false);
+    let mut timebase_set = false;
+    let mut warn = |m: &str| eprintln!("warning: {m}");
+    let mut emit = |frames: Vec<FrameReadings>, out: &mut JsonLinesWriter, publisher: &mut Option<Ros2Sink>| -> Result<()> {
+        for f in frames {
+            out.write(&f)?;
+            if let Some(p) = publisher.as_mut() {
+                if !timebase_set {
+                    let start_ns = (f.stamp_s.unwrap_or(0.0).max(0.0) * 1e9) as u64;
+                    p.set_timebase(Timebase::new(start_ns, StartOrigin::Given));
+                    timebase_set = true;
+                }
+                p.publish(&f, None, &mut warn)?;
+            }
+            written += 1;
+        }
+        Ok(())
+    };
+    loop {
+        if codewheel::interrupt::requested().is_some() || deadline.is_some_and(|d| Instant::now() >= d) {
+            break;
+        }
+        if let Some(m) = subscription.recv_timeout(Duration::from_millis(50))? {
+            let line = CdrReader::new(&m.payload).and_then(|mut r| r.string());
+            match line.map(|l| serde_json::from_str::<FrameReadings>(&l)) {
+                Ok(Ok(f)) => {
+                    if let Some(c) = f.camera.clone() {
+                        heard.insert(c, Instant::now());
+                    }
+                    fuser.push(f);
+                    received += 1;
+                }
+                _ if !bad_said => {
+                    eprintln!("warning: {}: a message that is no readings line is left out", subscription.topic());
+                    bad_said = true;
+                }
+                _ => {}
+            }
+        }
+        // Silence: nothing heard for --silence; a camera never heard counts
+        // from the first line of any camera (cameras start one by one).
+        let first_heard = heard.values().min().copied();
+        for c in &cameras {
+            let Some(since) = heard.get(c).copied().or(first_heard) else { continue };
+            let quiet = since.elapsed() >= Duration::from_secs_f64(a.silence);
+            if quiet && silent.insert(c.clone()) {
+                let what = if heard.contains_key(c) { "has gone silent" } else { "has sent nothing yet" };
+                eprintln!("warning: camera {c} {what} ({} s): fusing the others", a.silence);
+            } else if !quiet && silent.remove(c) {
+                eprintln!("camera {c} is back");
+            }
+        }
+        for n in fuser.take_notes() {
+            eprintln!("warning: {n}");
+        }
+        let ready = fuser.ready(&silent, false);
+        emit(ready, &mut out, &mut publisher)?;
+    }
+    let rest = fuser.ready(&silent, true);
+    emit(rest, &mut out, &mut publisher)?;
+    for n in fuser.take_notes() {
+        eprintln!("warning: {n}");
+    }
+    if let Some(mut p) = publisher {
+        use codewheel::output::Sink;
+        if let Some(text) = p.finish()? {
+            eprintln!("{text}");
+        }
+    }
+    node.close();
+    let late = if fuser.late() > 0 { format!(" ({} too late to fuse)", fuser.late()) } else { String::new() };
+    eprintln!("fuse: {received} lines received{late}, {written} fused frames written to {}", a.out.display());
+    match codewheel::interrupt::requested() {
+        Some(sig) => Err(super::Interrupted(sig).into()),
+        None => Ok(()),
+    }
+}
