@@ -163,8 +163,7 @@ impl Fuser {
     /// moment held is fused (the end of the run).
     pub fn ready(&mut self, silent: &BTreeSet<String>, flush: bool) -> Vec<FrameReadings> {
         let mut out = Vec::new();
-        loop {
-            let Some(t0) = self.pending.values().filter_map(|q| q.front().map(stamp)).min_by(f64::total_cmp) else { break };
+        while let Some(t0) = self.pending.values().filter_map(|q| q.front().map(stamp)).min_by(f64::total_cmp) {
             let until = t0 + self.options.tolerance_s;
             let waiting = self.pending.iter().any(|(c, q)| q.is_empty() && !silent.contains(c));
             let overflowing = self.pending.values().any(|q| q.len() >= MAX_PENDING);

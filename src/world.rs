@@ -700,7 +700,7 @@ mod tests {
         let e = locate(&camera, &world, &[pair], &two).unwrap_err().to_string();
         assert!(e.contains("22 and 23 disagree"), "{e}");
         let exact: Vec<Sighting> = sightings(&camera, &world, &cfw, None).into_iter().filter(|s| s.id >= 22).collect();
-        assert!(locate(&camera, &world, &[exact.clone()], &two).is_ok());
+        assert!(locate(&camera, &world, std::slice::from_ref(&exact), &two).is_ok());
         let e = locate(&camera, &world, &[exact], &LocateOptions::default()).unwrap_err().to_string();
         assert!(e.contains("2 of the world's 4 floor tags") && e.contains("tag 22, 23") && e.contains("at least 3"), "{e}");
     }

@@ -49,7 +49,7 @@ pub fn run(a: &SimulateArgs, n: usize) -> Result<()> {
         );
     }
     for (v, what) in [(a.overlap, "--overlap"), (a.floor_tag_size, "--floor-tag-size")] {
-        if !(v.is_finite() && v >= 0.0 && v < 10.0) {
+        if !(v.is_finite() && (0.0..10.0).contains(&v)) {
             bail!("{what} {v} must be a number of metres from 0 to 10");
         }
     }
