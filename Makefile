@@ -17,6 +17,8 @@ APT_PACKAGES += libgstreamer1.0-dev libgstreamer-plugins-base1.0-dev gstreamer1.
 APT_PACKAGES += libavformat-dev libavcodec-dev libavutil-dev libswscale-dev libavdevice-dev
 TEST_APT_PACKAGES := chromium python3-pip
 CARGO ?= cargo
+# The port `fuse` listens on in the demo's two-camera part (127.0.0.1 only).
+ARENA_PORT ?= 7449
 
 .PHONY: deps build demo test bench lint clean
 
@@ -80,6 +82,18 @@ demo: build
 	    --out target/demo/2x10-2.svg --out target/demo/2x10-2.pdf --out target/demo/2x10-2.png
 	./target/release/codewheel print --codebook fixtures/codebooks/2x10-2.json \
 	    --radius 0.055 --width 0.012 --paper a4 --out target/demo/2x10-2-a4.pdf
+	@# Several cameras (fixtures/arena): locate both cameras from the floor
+	@# tags, run a reader per camera publishing over Zenoh and `fuse` (a
+	@# peer the readers reach on 127.0.0.1, no router), score the fused stream.
+	for k in 0 1; do ./target/release/codewheel world locate fixtures/arena/cam$$k/video.mp4 --world fixtures/arena/world.yaml \
+	    --calib fixtures/arena/cam$$k/calib.yaml --out target/demo/cam$$k-pose.yaml || exit 1; done
+	./target/release/codewheel fuse --cameras cam0,cam1 --world fixtures/arena/world.yaml --out target/demo/fused.jsonl \
+	    --zenoh-listen tcp/127.0.0.1:$(ARENA_PORT) --until-silent --duration 120 & fuse=$$!; \
+	for k in 0 1; do ./target/release/codewheel read fixtures/arena/cam$$k/video.mp4 --rig fixtures/demo/rig.json \
+	    --calib fixtures/arena/cam$$k/calib.yaml --camera-pose target/demo/cam$$k-pose.yaml --out target/demo/cam$$k.jsonl \
+	    --ros2 --zenoh-connect tcp/127.0.0.1:$(ARENA_PORT) --ros2-wait 30 & eval "read$$k=$$!"; done; \
+	wait $$read0 && wait $$read1 && wait $$fuse
+	./target/release/codewheel compare fixtures/arena/truth.jsonl target/demo/fused.jsonl --rig fixtures/demo/rig.json
 
 test: deps
 	@command -v rustup >/dev/null 2>&1 && rustup component add rustfmt clippy >/dev/null 2>&1 || true

@@ -42,6 +42,10 @@ pub struct FuseArgs {
     /// The namespace the fused topics are published in (with --ros2); not the cameras'.
     #[arg(long, value_name = "NS", default_value = "/arena")]
     publish_namespace: String,
+    /// Stop once every camera has been heard and all have gone silent
+    /// (recorded clips read to their end).
+    #[arg(long)]
+    until_silent: bool,
     /// Stop after this many seconds (default: at SIGINT or SIGTERM).
     #[arg(long, value_name = "SECONDS")]
     duration: Option<f64>,
@@ -81,7 +85,8 @@ pub fn run(a: FuseArgs) -> Result<()> {
         bail!("--publish-namespace {publish_namespace} is the cameras' own: the fused topics would mix with theirs");
     }
     let domain = codewheel::ros2::domain_from_env()?;
-    let zenoh = a.zenoh.zenoh(true)?;
+    // A client of its router; a peer the readers reach directly when it listens.
+    let zenoh = a.zenoh.zenoh(!a.zenoh.listens())?;
     let node = Node::open(&zenoh, domain, &namespace, "codewheel_fuse_in").with_context(|| {
         format!("no Zenoh router at {} (start one: `ros2 run rmw_zenoh_cpp rmw_zenohd`, or zenohd)", zenoh.connect_text())
     })?;
@@ -96,6 +101,7 @@ pub fn run(a: FuseArgs) -> Result<()> {
             node: "codewheel_fuse".into(),
             frame_id: codewheel::output::topics::WORLD_FRAME.into(),
             images: false,
+            wait_for_subscriber: None,
             placement: None,
         };
         Some(Ros2Sink::start(options, &[]).context("--ros2")?)
@@ -106,7 +112,7 @@ pub fn run(a: FuseArgs) -> Result<()> {
         "fuse: cameras {} on {} over Zenoh ({}), {} floor tags in {}{}",
         cameras.join(", "),
         subscription.topic(),
-        zenoh.connect_text(),
+        if a.zenoh.listens() { format!("a peer listening on {}", zenoh.listen.join(", ")) } else { zenoh.connect_text() },
         world.tags.len(),
         a.world.display(),
         publisher.as_ref().map(|p| format!("; publishing as {}", p.description())).unwrap_or_default()
@@ -172,6 +178,9 @@ pub fn run(a: FuseArgs) -> Result<()> {
         }
         let ready = fuser.ready(&silent, false);
         emit(ready, &mut out, &mut publisher)?;
+        if a.until_silent && heard.len() == cameras.len() && silent.len() == cameras.len() {
+            break;
+        }
     }
     let rest = fuser.ready(&silent, true);
     emit(rest, &mut out, &mut publisher)?;

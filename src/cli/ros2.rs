@@ -23,9 +23,10 @@ pub struct ZenohArgs {
     /// rmw_zenohd`) or any zenohd listens. Multicast scouting is off.
     #[arg(long = "zenoh-connect", value_name = "ENDPOINT")]
     connect: Vec<String>,
-    /// A Zenoh endpoint to listen on for other nodes (repeatable; `read`
-    /// only, `echo` is a client of its router). Default: tcp/localhost:0 (a
-    /// free port on the loopback address, as rmw_zenoh's nodes).
+    /// A Zenoh endpoint to listen on for other nodes (repeatable). `read`
+    /// listens on tcp/localhost:0 by default (a free port on the loopback
+    /// address, as rmw_zenoh's nodes); `echo` is a client of its router;
+    /// `fuse` given one is a peer the readers reach directly, with no router.
     #[arg(long = "zenoh-listen", value_name = "ENDPOINT")]
     listen: Vec<String>,
     /// The node's namespace (ROS 2's rules: / or /a/b). The topics but /tf are in it.
@@ -34,6 +35,11 @@ pub struct ZenohArgs {
 }
 
 impl ZenohArgs {
+    /// Whether endpoints to listen on were given.
+    pub(super) fn listens(&self) -> bool {
+        !self.listen.is_empty()
+    }
+
     pub(super) fn zenoh(&self, client: bool) -> Result<ZenohOptions> {
         if client && !self.listen.is_empty() {
             bail!("--zenoh-listen: echo and fuse are clients of the router they connect to, and listen on nothing");
@@ -64,6 +70,11 @@ pub struct Ros2Args {
     /// calibration's camera_name).
     #[arg(long = "frame-id", value_name = "FRAME")]
     frame_id: Option<String>,
+    /// Wait up to this long for a subscriber of /codewheel/readings (a
+    /// `fuse` or `echo`) before reading the first frame: a recorded clip
+    /// then loses none of its frames to the subscriber's late start.
+    #[arg(long = "ros2-wait", value_name = "SECONDS")]
+    wait: Option<f64>,
 }
 
 impl Ros2Args {
@@ -78,9 +89,10 @@ impl Ros2Args {
                 || !self.zenoh.listen.is_empty()
                 || self.zenoh.namespace != ROOT_NAMESPACE
                 || self.node != DEFAULT_NODE
-                || self.frame_id.is_some();
+                || self.frame_id.is_some()
+                || self.wait.is_some();
             if given {
-                bail!("--zenoh-connect, --zenoh-listen, --ros2-namespace, --ros2-node and --frame-id need --ros2");
+                bail!("--zenoh-connect, --zenoh-listen, --ros2-namespace, --ros2-node, --frame-id and --ros2-wait need --ros2");
             }
             return Ok(None);
         }
@@ -97,6 +109,10 @@ impl Ros2Args {
             node: self.node.clone(),
             frame_id,
             images,
+            wait_for_subscriber: match self.wait {
+                Some(w) if !(w.is_finite() && w > 0.0 && w <= 1e6) => bail!("--ros2-wait {w} must be a number of seconds above 0"),
+                w => w.map(Duration::from_secs_f64),
+            },
             placement: None,
         }))
     }

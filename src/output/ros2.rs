@@ -73,6 +73,9 @@ pub struct Ros2Options {
     pub frame_id: String,
     /// Whether to publish annotated images.
     pub images: bool,
+    /// Wait for a subscriber of the readings before the first frame (a
+    /// recorded clip published to `fuse`), at most this long.
+    pub wait_for_subscriber: Option<Duration>,
     /// One camera of several: its name (the transforms' children are
     /// `NAME/ROBOT`) and, when located, its pose in the world (`/tf` from
     /// `world` to the camera frame, and the robots' world poses).
@@ -140,6 +143,20 @@ impl Ros2Sink {
         let mut publishers = Publishers::declare(&node, options.images)?;
         for r in robots {
             publishers.tag(&node, r)?;
+        }
+        if let Some(limit) = options.wait_for_subscriber {
+            let since = Instant::now();
+            while !publishers.readings.has_subscribers() {
+                if since.elapsed() >= limit || crate::interrupt::requested().is_some() {
+                    return Err(crate::Error::Zenoh {
+                        what: "waiting for a subscriber".into(),
+                        reason: format!("none of {} came in {:.0} s", publishers.readings.topic(), limit.as_secs_f64()),
+                    });
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            // The subscriber's interest in every topic arrives together; give it a moment to settle.
+            std::thread::sleep(Duration::from_millis(100));
         }
         let description = format!(
             "ROS 2 node {}{} on domain {} over Zenoh ({})",

@@ -230,6 +230,11 @@ impl Publisher {
         self.gid
     }
 
+    /// Whether a subscriber anywhere in the session's reach matches the topic now.
+    pub fn has_subscribers(&self) -> bool {
+        self.publisher.matching_status().wait().is_ok_and(|m| m.matching())
+    }
+
     /// Publishes one CDR message with its attachment.
     ///
     /// # Errors
