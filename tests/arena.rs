@@ -308,3 +308,36 @@ fn bad_world_and_camera_pose_files_are_refused_with_the_file_named() {
     let err = fails(&["world", "locate", s(&video), "--world", s(&world), "--calib", s(&calib), "--out", s(&world)]);
     assert!(err.contains("input"), "{err}");
 }
+
+#[test]
+fn four_cameras_in_a_grid_are_each_located_within_two_millimetres() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("arena4");
+    let o = simulate_demo(&["--cameras", "4", "--frames", "3", "--noise", "0.3", "--supersample", "2", "--seed", "2", "--out", s(&out)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut centres = Vec::new();
+    for k in 0..4 {
+        let located = cam(&out, k, "located.yaml");
+        let frames = cam(&out, k, "frame_*.png");
+        ok(&[
+            "world",
+            "locate",
+            s(&frames),
+            "--world",
+            s(&out.join("world.yaml")),
+            "--calib",
+            s(&cam(&out, k, "calib.yaml")),
+            "--out",
+            s(&located),
+        ]);
+        let found = CameraPose::load(&located).unwrap();
+        let truth = CameraPose::load(cam(&out, k, "camera-pose.yaml")).unwrap();
+        let d = (found.world_from_camera.translation() - truth.world_from_camera.translation()).norm();
+        let a = found.world_from_camera.rotation_angle_to(&truth.world_from_camera).to_degrees();
+        assert!(d < 0.002 && a < 0.2, "cam{k}: {d} m, {a} deg");
+        centres.push(truth.world_from_camera.translation());
+    }
+    // A 2 x 2 grid: four distinct corners of one rectangle.
+    let (xs, ys): (Vec<f64>, Vec<f64>) = centres.iter().map(|c| (c.x, c.y)).unzip();
+    assert!(xs.iter().filter(|x| **x > 0.0).count() == 2 && ys.iter().filter(|y| **y > 0.0).count() == 2, "{centres:?}");
+}
