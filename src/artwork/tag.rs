@@ -126,6 +126,24 @@ impl TagArtwork {
         Ok(TagArtwork { page_w, page_h, shapes, id, size_m })
     }
 
+    /// The same tag with one more line of caption below the others: where
+    /// it goes (a floor tag of a world file).
+    pub fn with_note(mut self, note: &str) -> Self {
+        let y = self.page_h - MARGIN_M / 2.0 + TEXT_M * 1.1;
+        let x = self
+            .shapes
+            .iter()
+            .rev()
+            .find_map(|s| match s {
+                Shape::Text { x, .. } => Some(*x),
+                _ => None,
+            })
+            .unwrap_or(MARGIN_M);
+        self.shapes.push(Shape::Text { x, y, size: TEXT_M * 0.85, text: note.to_string() });
+        self.page_h += TEXT_M * 1.8;
+        self
+    }
+
     /// The page size `(width, height)` in metres.
     pub fn page_size_m(&self) -> (f64, f64) {
         (self.page_w, self.page_h)

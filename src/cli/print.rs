@@ -9,8 +9,14 @@ use std::path::PathBuf;
 #[derive(Args, Debug)]
 pub struct PrintArgs {
     /// Codebook file (a tread strip; needs --radius and --width).
-    #[arg(long, required_unless_present_any = ["board", "tag"], conflicts_with_all = ["board", "tag"])]
+    #[arg(long, required_unless_present_any = ["board", "tag", "world"], conflicts_with_all = ["board", "tag", "world"])]
     codebook: Option<PathBuf>,
+    /// Every floor tag of a world file (codewheel-world/1) instead, each at
+    /// its size on a page of its own that says where it goes (its centre in
+    /// the world, and which way its printed top points). Each output NAME.EXT
+    /// becomes NAME-tagID.EXT.
+    #[arg(long, conflicts_with_all = ["board", "tag"])]
+    world: Option<PathBuf>,
     /// An AprilTag instead: the tag36h11 id (0-586), drawn from AprilTag's own
     /// image with its white ring; needs --size. The margin gives the id, the
     /// size and the tag frame (origin at the centre, x right, y up) that rig
@@ -26,10 +32,10 @@ pub struct PrintArgs {
     #[arg(long)]
     board: Option<String>,
     /// Wheel radius in metres.
-    #[arg(long, required_unless_present_any = ["board", "tag"])]
+    #[arg(long, required_unless_present_any = ["board", "tag", "world"])]
     radius: Option<f64>,
     /// Tread width in metres.
-    #[arg(long, required_unless_present_any = ["board", "tag"])]
+    #[arg(long, required_unless_present_any = ["board", "tag", "world"])]
     width: Option<f64>,
     /// Margin around the strip in metres (marks and caption live there).
     #[arg(long, default_value_t = DEFAULT_MARGIN_M)]
@@ -102,8 +108,12 @@ fn write_all(art: &dyn Printable, paper: Option<&Paper>, outs: &[PathBuf], dpi: 
 
 pub fn run(a: PrintArgs) -> Result<()> {
     let outputs: Vec<&std::path::Path> = a.out.iter().map(PathBuf::as_path).collect();
-    super::refuse_overwrite(&a.codebook.iter().map(PathBuf::as_path).collect::<Vec<_>>(), &outputs)?;
+    let inputs: Vec<&std::path::Path> = a.codebook.iter().chain(&a.world).map(PathBuf::as_path).collect();
+    super::refuse_overwrite(&inputs, &outputs)?;
     let paper = a.paper.as_ref();
+    if let Some(path) = &a.world {
+        return print_world(path, &a);
+    }
     if let (Some(id), Some(size)) = (a.tag, a.size) {
         let art = codewheel::artwork::TagArtwork::new(id, size)?;
         return write_all(&art, paper, &a.out, a.dpi, "");
@@ -132,4 +142,37 @@ pub fn run(a: PrintArgs) -> Result<()> {
     let config = ArtworkConfig { radius_m: radius, width_m: width, margin_m: a.margin, marks: !a.no_marks };
     let art = Artwork::new(&book, &config)?;
     write_all(&art, paper, &a.out, a.dpi, "")
+}
+
+/// Each output's file for floor tag `id`: `NAME-tagID.EXT`.
+fn tag_path(out: &std::path::Path, id: i32) -> PathBuf {
+    let stem = out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let ext = out.extension().map(|s| format!(".{}", s.to_string_lossy())).unwrap_or_default();
+    out.with_file_name(format!("{stem}-tag{id}{ext}"))
+}
+
+/// `print --world`: a page for every floor tag, saying where it goes.
+fn print_world(path: &std::path::Path, a: &PrintArgs) -> Result<()> {
+    let world = codewheel::world::World::load(path)?;
+    let outs: Vec<Vec<PathBuf>> = world.tags.keys().map(|id| a.out.iter().map(|o| tag_path(o, *id)).collect()).collect();
+    let all: Vec<&std::path::Path> = outs.iter().flatten().map(PathBuf::as_path).collect();
+    super::refuse_overwrite(&[path], &all)?;
+    for (tag, outs) in world.tags.values().zip(&outs) {
+        let c = tag.centre();
+        // Where the printed top (the tag's +y) points, as a heading in the floor's plane.
+        let up = tag.world_from_tag.apply_vector(&nalgebra::Vector3::y());
+        let heading = up.y.atan2(up.x).to_degrees() - 90.0;
+        let face = tag.world_from_tag.apply_vector(&nalgebra::Vector3::z());
+        let lying = if face.z > 0.99 { "face up" } else { "tilted: see the world file's rotation" };
+        let note = format!(
+            "floor tag: centre at x {:.3}, y {:.3}, z {:.3} m (world); printed top towards +y turned {:.1} deg about z; {lying}",
+            c.x,
+            c.y,
+            c.z,
+            if heading.abs() < 0.05 { 0.0 } else { heading }
+        );
+        let art = codewheel::artwork::TagArtwork::new(tag.id, tag.size)?.with_note(&note);
+        write_all(&art, a.paper.as_ref(), outs, a.dpi, "")?;
+    }
+    Ok(())
 }
