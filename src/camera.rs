@@ -15,6 +15,9 @@ use std::path::Path;
 /// Iterations of the fixed-point undistortion (OpenCV's undistortPoints uses 5;
 /// more keep the round trip below 1e-9 px for the distortions we meet).
 const UNDISTORT_ITERATIONS: usize = 20;
+/// Focal lengths a calibration may give, pixels: from 1 px to ten million
+/// (past a telescope's).
+pub const FOCAL_PX: crate::number::Limits = crate::number::Limits::new(1.0, 1e7, "px");
 
 /// A calibrated camera.
 #[derive(Clone, Debug, PartialEq)]
@@ -225,8 +228,8 @@ impl Camera {
         if self.width == 0 || self.height == 0 {
             return Err(format!("image size {}x{} is empty", self.width, self.height));
         }
-        if !(self.fx > 0.0 && self.fy > 0.0 && self.fx.is_finite() && self.fy.is_finite()) {
-            return Err(format!("focal lengths fx = {}, fy = {} must be positive", self.fx, self.fy));
+        for (v, what) in [(self.fx, "fx"), (self.fy, "fy")] {
+            FOCAL_PX.check(v).map_err(|e| format!("focal length {what} {e}"))?;
         }
         if !(self.cx.is_finite() && self.cy.is_finite() && self.dist.iter().chain(&self.dist_rational).all(|v| v.is_finite())) {
             return Err("principal point and distortion must be finite".into());

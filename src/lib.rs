@@ -44,6 +44,7 @@ pub mod fiducial;
 pub mod files;
 pub mod geometry;
 pub mod interrupt;
+pub mod number;
 pub mod output;
 pub mod pipeline;
 pub mod projection;

@@ -11,6 +11,7 @@
 
 use crate::codebook::Codebook;
 use crate::error::{Error, Result};
+use crate::number::Limits;
 use nalgebra::{Point3, Unit, Vector3};
 use serde::Deserialize;
 use std::collections::{HashMap, HashSet};
@@ -29,6 +30,20 @@ const BODY_CLEARANCE_M: f64 = 0.003;
 /// Outer edge of a tag36h11 with its white border, relative to the tag size
 /// (the black square is 8 of the 10 cells).
 pub const TAG_WHITE_BORDER: f64 = 10.0 / 8.0;
+/// A wheel's radius (a rig's `radius`, `print --radius`): 1 mm to 10 m.
+pub const RADIUS_M: Limits = Limits::new(1e-3, 10.0, "m");
+/// A tread's width (a rig's `width`, `print --width`): 0.1 mm to 10 m.
+pub const WIDTH_M: Limits = Limits::new(1e-4, 10.0, "m");
+/// A tag's size (a rig's `tag_size`, `--tag-size`, `print --size`): 1 mm to 10 m.
+pub const TAG_SIZE_M: Limits = Limits::new(1e-3, 10.0, "m");
+/// A coordinate in the tag frame (a wheel's centre, a body's corners).
+pub const COORDINATE_M: Limits = Limits::new(-100.0, 100.0, "m");
+/// A wheel's zero offset: at most a turn either way.
+pub const ZERO_OFFSET_RAD: Limits = Limits::new(-TAU, TAU, "radians");
+/// The length of an axle or up vector as written (it is normalised):
+/// within six orders of magnitude of 1, so that its square neither
+/// overflows nor vanishes.
+pub const DIRECTION_LENGTH: Limits = Limits::new(1e-6, 1e6, "");
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -206,6 +221,25 @@ fn vec3(v: [f64; 3]) -> Vector3<f64> {
     Vector3::new(v[0], v[1], v[2])
 }
 
+/// The unit vector along `v`, a direction as a rig writes it: its
+/// components finite and its length within [`DIRECTION_LENGTH`]. The
+/// length is taken of `v` scaled by its largest component, so that no
+/// square overflows to infinity or vanishes to 0 on the way.
+fn direction(v: [f64; 3]) -> std::result::Result<Unit<Vector3<f64>>, String> {
+    let shown = || format!("[{}]", v.map(crate::number::shown).join(", "));
+    if !v.iter().all(|c| c.is_finite()) {
+        return Err(format!("{} must be three finite numbers", shown()));
+    }
+    let largest = v.iter().fold(0.0_f64, |m, c| m.max(c.abs()));
+    if largest == 0.0 {
+        return Err("is zero".into());
+    }
+    let scaled = vec3(v) / largest;
+    let length = scaled.norm() * largest;
+    DIRECTION_LENGTH.check(length).map_err(|e| format!("{}: its length {e} (write it with a length near 1)", shown()))?;
+    Ok(Unit::new_normalize(scaled))
+}
+
 impl Rig {
     /// The code length `K` of wheel `wheel` of robot `robot` (bits a
     /// turn; 170, the demo codebook's, when the rig has no such wheel).
@@ -263,9 +297,7 @@ impl Rig {
             if !ids.insert(r.tag_id) {
                 return Err(bad(format!("robot {:?}: tag_id {} is used twice (each robot needs a tag of its own)", r.name, r.tag_id)));
             }
-            if !(r.tag_size > 0.0 && r.tag_size.is_finite()) {
-                return Err(bad(format!("robot {:?}: tag_size {} must be positive", r.name, r.tag_size)));
-            }
+            TAG_SIZE_M.check(r.tag_size).map_err(|e| bad(format!("robot {:?}: tag_size {e}", r.name)))?;
             let mut wheel_names = HashSet::new();
             let mut wheels = Vec::new();
             for w in r.wheels {
@@ -273,23 +305,20 @@ impl Rig {
                 if !wheel_names.insert(w.name.clone()) {
                     return Err(bad(format!("{ctx}: the name appears twice")));
                 }
-                let axle = Unit::try_new(vec3(w.axle), 1e-9).ok_or_else(|| bad(format!("{ctx}: axle is zero")))?;
-                let up_raw = vec3(w.up);
-                if up_raw.norm() < 1e-9 || (up_raw.normalize().dot(&axle)).abs() > 1e-3 {
-                    return Err(bad(format!("{ctx}: up must be non-zero and perpendicular to the axle")));
+                let axle = direction(w.axle).map_err(|e| bad(format!("{ctx}: axle {e}")))?;
+                let up_unit = direction(w.up).map_err(|e| bad(format!("{ctx}: up {e}")))?;
+                if up_unit.dot(&axle).abs() > 1e-3 {
+                    return Err(bad(format!("{ctx}: up must be perpendicular to the axle")));
                 }
                 // Remove the tiny parallel part so the frame is exactly orthonormal.
-                let up = Unit::new_normalize(up_raw - axle.into_inner() * up_raw.dot(&axle));
+                let up = Unit::new_normalize(up_unit.into_inner() - axle.into_inner() * up_unit.dot(&axle));
                 let forward = Unit::new_normalize(up.cross(&axle));
-                if !(w.radius > 0.0 && w.width > 0.0 && w.radius.is_finite() && w.width.is_finite()) {
-                    return Err(bad(format!("{ctx}: radius and width must be positive")));
+                RADIUS_M.check(w.radius).map_err(|e| bad(format!("{ctx}: radius {e}")))?;
+                WIDTH_M.check(w.width).map_err(|e| bad(format!("{ctx}: width {e}")))?;
+                for c in w.center {
+                    COORDINATE_M.check(c).map_err(|e| bad(format!("{ctx}: center {e}")))?;
                 }
-                if !w.center.iter().all(|v| v.is_finite()) {
-                    return Err(bad(format!("{ctx}: center must be finite")));
-                }
-                if !w.zero_offset.is_finite() {
-                    return Err(bad(format!("{ctx}: zero_offset must be a finite angle in radians")));
-                }
+                ZERO_OFFSET_RAD.check(w.zero_offset).map_err(|e| bad(format!("{ctx}: zero_offset {e}")))?;
                 let codebook_path = base.join(&w.codebook);
                 // Each codebook file is read and checked once, however many wheels print it.
                 let codebook = match codebooks.get(&codebook_path) {
@@ -316,6 +345,9 @@ impl Rig {
             }
             let body = match r.body {
                 Some(b) => {
+                    for c in b.min.iter().chain(&b.max) {
+                        COORDINATE_M.check(*c).map_err(|e| bad(format!("robot {:?}: body {e}", r.name)))?;
+                    }
                     if (0..3).any(|i| b.min[i].partial_cmp(&b.max[i]) != Some(std::cmp::Ordering::Less)) {
                         return Err(bad(format!("robot {:?}: body min must be below max in x, y and z", r.name)));
                     }

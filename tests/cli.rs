@@ -93,7 +93,7 @@ fn bad_flags_are_refused() {
     let err = fails(&["sequence", "search", "--n", "6", "--d", "2", "--method", "magic"]);
     assert!(err.contains("unknown method"), "{err}");
     let err = fails(&["sequence", "search", "--n", "6", "--d", "2", "--time-limit", "0"]);
-    assert!(err.contains("time limit"), "{err}");
+    assert!(err.contains("--time-limit"), "{err}");
     let err = fails(&["sequence", "search", "--n", "30", "--d", "2"]);
     assert!(err.contains("bits a vertex"), "{err}");
     let err = fails(&["sequence", "table", "--n", "9..3"]);
@@ -172,11 +172,11 @@ fn absurd_limits_and_a_full_stdout_are_errors_not_panics() {
     for cmd in [&["sequence", "search", "--n", "8", "--d", "2", "--time-limit", "1e20"][..], &["sequence", "table", "--time-limit", "1e20"]]
     {
         let err = fails(cmd);
-        assert!(err.contains("too long"), "{cmd:?}: {err}");
+        assert!(err.contains("--time-limit") && err.contains("is outside"), "{cmd:?}: {err}");
     }
     for noise in ["0:1e300:1e-300", "0:1:1e-12"] {
         let err = fails(&["evaluate", "--noise", noise, "--trials", "1"]);
-        assert!(err.contains("levels"), "{noise}: {err}");
+        assert!(err.contains("levels") || err.contains("1e300 is outside"), "{noise}: {err}");
     }
     let full = std::fs::OpenOptions::new().write(true).open("/dev/full").expect("/dev/full");
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_codewheel"))

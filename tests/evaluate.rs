@@ -137,7 +137,7 @@ fn evaluate_refuses_bad_input() {
     let err = fails(&["evaluate", "--mode", "sideways", "--trials", "1"]);
     assert!(err.contains("sideways"), "{err}");
     let err = fails(&["evaluate", "--noise", "1:0:0.1", "--trials", "1"]);
-    assert!(err.contains("noise levels"), "{err}");
+    assert!(err.contains("--noise"), "{err}");
     let err = fails(&["evaluate", "--readers", "magic", "--trials", "1"]);
     assert!(err.contains("magic"), "{err}");
     let err = fails(&["evaluate", "--encoders", "no/such.json", "--trials", "1"]);

@@ -19,6 +19,7 @@ use codewheel::camera::Camera;
 use codewheel::codebook::{Codebook, Spec};
 use codewheel::fiducial::apriltag::MinContrast;
 use codewheel::fiducial::estimator::PoseMethod;
+use codewheel::number::Limits;
 use codewheel::output::{read_json_lines, read_json_lines_cut};
 use codewheel::pipeline::motion::Exposure;
 use codewheel::pipeline::ReaderOptions;
@@ -224,8 +225,8 @@ fn flag_values() {
     }
     fuzz_value("--board", "chessboard:9x6:0.025", |t| done(t.parse::<Board>()));
     fuzz_value("--board", "charuco:5x7:0.04:0.03", |t| done(t.parse::<Board>()));
-    fuzz_value("--noise", "0:1.5:0.1", |t| done(parse_levels(t)));
-    fuzz_value("--speeds", "0.1,0.2,0.4", |t| done(parse_levels(t)));
+    fuzz_value("--noise", "0:1.5:0.1", |t| done(parse_levels(t, "--noise", Limits::new(0.0, 10.0, ""))));
+    fuzz_value("--speeds", "0.1,0.2,0.4", |t| done(parse_levels(t, "--speeds", Limits::new(0.0, 10.0, "m/s"))));
     fuzz_value("--exposure", "auto", |t| done(t.parse::<Exposure>()));
     fuzz_value("--exposure", "12.5", |t| done(t.parse::<Exposure>()));
     fuzz_value("--pose", "photometric", |t| done(t.parse::<PoseMethod>()));
@@ -234,4 +235,171 @@ fn flag_values() {
     fuzz_value("--method", "auto", |t| done(t.parse::<Method>()));
     fuzz_value("--spec", "2x(10,2)", |t| done(t.parse::<Spec>()));
     fuzz_value("--sequence", "0011101000", |t| done(Sequence::parse(2, t)));
+}
+
+/// NaN, the infinities and 1e300: refused by every number flag and field.
+const NOT_NUMBERS: [&str; 4] = ["NaN", "inf", "-inf", "1e300"];
+
+/// Every `f64` flag of every subcommand: NaN, the infinities, 1e300 and
+/// the values that mean nothing for the flag (0 for a rate or a size, a
+/// negative speed, a probability above 1) are refused by the flag's
+/// parser, naming the flag and what it allows, before any file is read
+/// (the inputs named do not exist, so a value let through fails later with
+/// another message).
+#[test]
+fn number_flags_refuse_nan_infinities_huge_and_meaningless_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let svg = dir.path().join("x.svg");
+    let (o, svg) = (common::s(&out), common::s(&svg));
+    let m = "/nonexistent/codewheel-test";
+    let evaluate: &[&str] = &["evaluate", "--encoders", m, "--out", o];
+    let speeds: &[&str] = &["evaluate", "--mode", "video", "--exposures", "0", "--trials", "1", "--out", o];
+    let exposures: &[&str] = &["evaluate", "--mode", "video", "--speeds", "0.1", "--trials", "1", "--out", o];
+    let simulate: &[&str] = &["simulate", "--rig", m, "--calib", m, "--out", o];
+    let read: &[&str] = &["read", m, "--rig", m, "--calib", m];
+    let cases: &[(&[&str], &str, &[&str])] = &[
+        (evaluate, "--low-confidence", &["-0.1", "1.5"]),
+        (evaluate, "--occlusion", &["-1", "2"]),
+        (evaluate, "--camera-height", &["0", "-1"]),
+        (evaluate, "--blur-max", &["-1"]),
+        (evaluate, "--awgn-max", &["-1"]),
+        (evaluate, "--range-loss-max", &["-1", "2"]),
+        (evaluate, "--pose-m-max", &["-1"]),
+        (evaluate, "--pose-deg-max", &["-1"]),
+        (evaluate, "--speed", &["-1"]),
+        (evaluate, "--exposure", &["-1"]),
+        (evaluate, "--noise", &["-1", "0,1e300", "0:1e300:0.1"]),
+        (speeds, "--speeds", &["-1", "0.1,1e300"]),
+        (exposures, "--exposures", &["-1", "0,1e300"]),
+        (simulate, "--noise", &["-1"]),
+        (simulate, "--fps", &["0", "-1", "1e-320"]),
+        (simulate, "--wobble", &["-1", "21"]),
+        (simulate, "--speed", &["-1"]),
+        (simulate, "--camera-height", &["0", "-1"]),
+        (simulate, "--camera-tilt", &["81", "-81"]),
+        (simulate, "--motion-blur", &["-1", "2"]),
+        (simulate, "--exposure", &["-1"]),
+        (simulate, "--lighting", &["-1", "2"]),
+        (simulate, "--occlusion", &["-1", "2"]),
+        (simulate, "--pose-m-max", &["-1"]),
+        (simulate, "--pose-deg-max", &["-1"]),
+        (simulate, "--blur-max", &["-1"]),
+        (simulate, "--awgn-max", &["-1"]),
+        (simulate, "--range-loss-max", &["-1", "2"]),
+        (read, "--fps", &["0", "-1", "1e-320"]),
+        (read, "--device-fps", &["0", "-1"]),
+        (read, "--tilt-sigma", &["0", "-1"]),
+        (read, "--stall-timeout", &["0", "-1"]),
+        (&["rig", "fit", m, "--rig", m, "--calib", m, "--out", o], "--fps", &["0", "-1"]),
+        (&["rig", "perturb", m, "--out", o], "--center-mm", &["-1"]),
+        (&["rig", "perturb", m, "--out", o], "--axle-deg", &["-1"]),
+        (&["rig", "perturb", m, "--out", o], "--radius-percent", &["-1", "100"]),
+        (&["compare", m, m], "--tolerance-bits", &["-1"]),
+        (&["detect", m, "--calib", m], "--tag-size", &["0", "-1", "1e-300"]),
+        (&["print", "--codebook", m, "--width", "0.012", "--out", svg], "--radius", &["0", "-1", "1e-300"]),
+        (&["print", "--codebook", m, "--radius", "0.055", "--out", svg], "--width", &["0", "-1", "1e-300"]),
+        (&["print", "--codebook", m, "--radius", "0.055", "--width", "0.012", "--out", svg], "--margin", &["-1"]),
+        (&["print", "--codebook", m, "--radius", "0.055", "--width", "0.012", "--out", svg], "--dpi", &["0", "-1"]),
+        (&["print", "--tag", "0", "--out", svg], "--size", &["0", "-1"]),
+        (&["codebook", "build", "--sequence", m, "--window", "10", "--out", o], "--time-limit", &["0", "-1"]),
+        (&["sequence", "search", "--n", "10", "--d", "1"], "--time-limit", &["0", "-1"]),
+        (&["sequence", "table", "--n", "9", "--d", "1"], "--time-limit", &["0", "-1"]),
+        (&["echo", "/codewheel/readings"], "--timeout", &["0", "-1"]),
+    ];
+    for (base, flag, meaningless) in cases {
+        for value in NOT_NUMBERS.iter().chain(meaningless.iter()) {
+            let arg = format!("{flag}={value}");
+            let mut args = base.to_vec();
+            args.push(&arg);
+            let err = common::fails(&args);
+            assert!(
+                err.contains(flag) && (err.contains("not a finite number") || err.contains("is outside")),
+                "{args:?}: the error does not name the flag and what it allows: {err}"
+            );
+        }
+    }
+    // The one integer flag with a narrower range than its type: a JPEG quality.
+    for value in ["0", "101", "255"] {
+        let arg = format!("--jpeg={value}");
+        let mut args = simulate.to_vec();
+        args.push(&arg);
+        let err = common::fails(&args);
+        assert!(err.contains("--jpeg") && err.contains("1..=100"), "{args:?}: {err}");
+    }
+}
+
+/// The number fields of a rig and a calibration: NaN and the infinities
+/// (YAML can write them), 1e300 and 1e308, a radius of 1e-300, zero and
+/// negative sizes, a zero offset of many turns, and axle or up vectors
+/// whose length overflows or vanishes when squared are refused, naming the
+/// file and the field; a non-unit but sane direction is still taken.
+#[test]
+fn number_fields_of_rigs_and_calibrations_refuse_nan_infinities_huge_and_meaningless_values() {
+    let dir = tempfile::tempdir().unwrap();
+    rig_folder(dir.path());
+    let base: serde_json::Value = serde_json::from_slice(&text("fixtures/demo/rig.json")).unwrap();
+    // The demo rig with one field of its first wheel (or robot) set to `value`.
+    let write = |field: &str, value: serde_json::Value, yaml: bool| -> std::path::PathBuf {
+        let mut v = base.clone();
+        for w in v["robots"][0]["wheels"].as_array_mut().unwrap() {
+            w["codebook"] = "codebooks/2x10-2.json".into();
+        }
+        match field {
+            "tag_size" => v["robots"][0]["tag_size"] = value,
+            f => v["robots"][0]["wheels"][0][f] = value,
+        }
+        let path = dir.path().join(if yaml { "rig.yaml" } else { "rig.json" });
+        std::fs::write(&path, if yaml { serde_yaml_ng::to_string(&v).unwrap() } else { v.to_string() }).unwrap();
+        path
+    };
+    let rig_with = |field: &str, value: serde_json::Value| Rig::load(write(field, value, false)).map_err(|e| e.to_string());
+    use serde_json::json as j;
+    let cases: Vec<(&str, Vec<serde_json::Value>)> = vec![
+        ("radius", vec![j!(1e300), j!(1e-300), j!(0.0), j!(-0.055)]),
+        ("width", vec![j!(1e300), j!(1e-300), j!(0.0), j!(-0.012)]),
+        ("tag_size", vec![j!(1e300), j!(1e-300), j!(0.0), j!(-0.05)]),
+        ("zero_offset", vec![j!(1e308), j!(-1e308), j!(100.0)]),
+        ("center", vec![j!([0.0, 1e300, -0.03]), j!([1e308, 0.06, -0.03])]),
+        ("axle", vec![j!([0.0, 1e200, 1e200]), j!([0.0, 1e300, 0.0]), j!([0.0, 1e-200, 0.0]), j!([0.0, 0.0, 0.0])]),
+        ("up", vec![j!([0.0, 0.0, 1e300]), j!([0.0, 0.0, 1e-300])]),
+    ];
+    for (field, values) in &cases {
+        for value in values {
+            let e = rig_with(field, value.clone()).err().unwrap_or_else(|| panic!("{field} {value} was taken"));
+            assert!(e.contains("rig.json") && e.contains(field), "{field} {value}: {e}");
+        }
+    }
+    // YAML writes NaN and the infinities; a rig file's fields refuse them.
+    for field in ["radius", "width", "tag_size", "zero_offset"] {
+        for value in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let path = write(field, j!(0.0), true);
+            let yaml = std::fs::read_to_string(&path).unwrap();
+            let bad = if value.is_nan() {
+                ".nan"
+            } else if value > 0.0 {
+                ".inf"
+            } else {
+                "-.inf"
+            };
+            let edited = yaml.replacen(&format!("{field}: 0.0"), &format!("{field}: {bad}"), 1);
+            assert_ne!(edited, yaml, "{field}: not in the YAML");
+            std::fs::write(&path, edited).unwrap();
+            let e = Rig::load(&path).map_err(|e| e.to_string());
+            let e = e.err().unwrap_or_else(|| panic!("{field} {value} was taken"));
+            assert!(e.contains("rig.yaml") && e.contains(field), "{field} {value}: {e}");
+        }
+    }
+    // A direction of length 2 (or 1e-3) is a direction: normalised and taken.
+    let rig = rig_with("axle", j!([0.0, 2.0, 0.0])).unwrap();
+    assert!((rig.robots[0].wheels[0].axle.y - 1.0).abs() < 1e-12);
+    rig_with("up", j!([0.0, 0.0, 1e-3])).unwrap();
+    // A calibration's focal length of 1e300 px (or 0) is refused, naming the file.
+    let calib = String::from_utf8(text("calib/sim-640x480.yaml")).unwrap();
+    for fx in ["1e300", "0.0", "-700.0", ".nan", ".inf"] {
+        let path = dir.path().join("cam.yaml");
+        std::fs::write(&path, calib.replacen("data: [700.0,", &format!("data: [{fx},"), 1)).unwrap();
+        let e = Camera::load(&path).err().unwrap_or_else(|| panic!("fx {fx} was taken")).to_string();
+        assert!(e.contains("cam.yaml") && e.contains("fx"), "fx {fx}: {e}");
+    }
 }

@@ -140,7 +140,7 @@ fn bad_inputs_fail_clearly() {
     assert!(err.contains("port 0"), "{err}");
     let err =
         fails(&["compare", s(&root("fixtures/demo/truth.jsonl")), s(&root("fixtures/demo/readings.jsonl")), "--tolerance-bits", "inf"]);
-    assert!(err.contains("--tolerance-bits inf must be a finite number"), "{err}");
+    assert!(err.contains("--tolerance-bits") && err.contains("inf is not a finite number"), "{err}");
     // A file that is not an image.
     let txt = dir.path().join("notes.png");
     std::fs::write(&txt, "hello").unwrap();
@@ -174,7 +174,7 @@ fn bad_inputs_fail_clearly() {
     assert!(err.contains("--rig"), "{err}");
     // A pose method, a floor and a tilt spread that make no sense.
     for (flag, value, says) in
-        [("--pose", "guess", "floor"), ("--floor", "down", "X,Y,Z"), ("--floor", "0,0,0", "non-zero"), ("--tilt-sigma", "0", "positive")]
+        [("--pose", "guess", "floor"), ("--floor", "down", "X,Y,Z"), ("--floor", "0,0,0", "non-zero"), ("--tilt-sigma", "0", "is outside")]
     {
         let mut v = base(s(&root("fixtures/demo/demo.mp4")), &rig, &calib);
         v.extend([flag.into(), value.into()]);

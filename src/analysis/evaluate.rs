@@ -22,6 +22,7 @@ use crate::error::{Error, Result};
 use crate::fiducial::tracker::best_of;
 use crate::fiducial::{Floor, PoseEstimator, PoseMethod, TagTracker, DEFAULT_TILT_SIGMA_DEG};
 use crate::geometry::{CameraFromTag, CameraFromWorld};
+use crate::number::Limits;
 use crate::output::WheelStatus;
 use crate::pipeline::{read_wheel, PipelineConfig, ReaderOptions, Scratch, LONG_WINDOW_BITS};
 use crate::rig::Rig;
@@ -693,31 +694,33 @@ pub fn to_markdown(cells: &[Cell]) -> String {
 pub const MAX_LEVELS: usize = 1000;
 
 /// Parses `A:B:STEP` (inclusive of B up to rounding) or a comma-separated
-/// list, at most [`MAX_LEVELS`] levels.
+/// list, at most [`MAX_LEVELS`] levels, each within `limits`; `what` names
+/// the levels in the errors (`--speeds`, `noise levels`).
 ///
 /// # Errors
-/// When the text is neither, or the step is not positive.
-pub fn parse_levels(text: &str) -> Result<Vec<f64>> {
-    let bad = || Error::InvalidParameter(format!("noise levels {text:?}: expected A:B:STEP (e.g. 0:1.5:0.1) or a list (0,0.5,1)"));
+/// When the text is neither, a level is outside `limits`, or the step is not positive.
+pub fn parse_levels(text: &str, what: &str, limits: Limits) -> Result<Vec<f64>> {
+    let bad = || Error::InvalidParameter(format!("{what} {text:?}: expected A:B:STEP (e.g. 0:1.5:0.1) or a list (0,0.5,1)"));
+    let number = |p: &str| limits.parse(p).map_err(|e| Error::InvalidParameter(format!("{what} {text:?}: {e}")));
     let parts: Vec<&str> = text.split(':').collect();
-    let levels = if parts.len() == 3 {
-        let v: Vec<f64> = parts.iter().map(|p| p.trim().parse::<f64>()).collect::<std::result::Result<_, _>>().map_err(|_| bad())?;
-        let (a, b, step) = (v[0], v[1], v[2]);
-        if !(step > 0.0 && a.is_finite() && b.is_finite() && b >= a) {
+    let levels = if let [a, b, step] = parts[..] {
+        let (a, b) = (number(a)?, number(b)?);
+        let step = step.trim().parse::<f64>().map_err(|_| bad())?;
+        if !(step > 0.0 && step.is_finite() && b >= a) {
             return Err(bad());
         }
         let count = ((b - a) / step + 1e-9).floor();
         if count.is_nan() || count >= MAX_LEVELS as f64 {
             return Err(Error::InvalidParameter(format!(
-                "noise levels {text:?}: {count} levels, at most {MAX_LEVELS} (a larger step, or fewer levels)"
+                "{what} {text:?}: {count} levels, at most {MAX_LEVELS} (a larger step, or fewer levels)"
             )));
         }
         let n = count as usize;
         (0..=n).map(|i| ((a + i as f64 * step) * 1e9).round() / 1e9).collect()
     } else {
-        text.split(',').map(|p| p.trim().parse::<f64>()).collect::<std::result::Result<Vec<_>, _>>().map_err(|_| bad())?
+        text.split(',').map(number).collect::<Result<Vec<_>>>()?
     };
-    if levels.is_empty() || levels.len() > MAX_LEVELS || levels.iter().any(|c| !(c.is_finite() && *c >= 0.0)) {
+    if levels.is_empty() || levels.len() > MAX_LEVELS {
         return Err(bad());
     }
     Ok(levels)
@@ -729,13 +732,15 @@ mod tests {
 
     #[test]
     fn levels_parse_ranges_and_lists() {
-        assert_eq!(parse_levels("0:1.5:0.1").unwrap().len(), 16);
-        assert_eq!(parse_levels("0:1.5:0.1").unwrap()[15], 1.5);
-        assert_eq!(parse_levels("0, 0.5,1").unwrap(), vec![0.0, 0.5, 1.0]);
-        assert!(parse_levels("1:0:0.1").is_err());
-        assert!(parse_levels("0:1:0").is_err());
-        assert!(parse_levels("a,b").is_err());
-        assert!(parse_levels("-1").is_err());
+        let parse = |t: &str| parse_levels(t, "noise levels", Limits::new(0.0, 10.0, ""));
+        assert_eq!(parse("0:1.5:0.1").unwrap().len(), 16);
+        assert_eq!(parse("0:1.5:0.1").unwrap()[15], 1.5);
+        assert_eq!(parse("0, 0.5,1").unwrap(), vec![0.0, 0.5, 1.0]);
+        assert!(parse("1:0:0.1").is_err());
+        assert!(parse("0:1:0").is_err());
+        assert!(parse("a,b").is_err());
+        assert!(parse("-1").is_err());
+        assert!(parse("0,1e300").is_err());
     }
 
     #[test]

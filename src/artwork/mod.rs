@@ -72,12 +72,12 @@ impl Artwork {
     /// Lays out `book` on a wheel.
     ///
     /// # Errors
-    /// When the radius or width is not positive or the margin is negative.
+    /// When the radius or width is outside [`crate::rig::RADIUS_M`] or
+    /// [`crate::rig::WIDTH_M`], or the margin is negative.
     pub fn new(book: &Codebook, config: &ArtworkConfig) -> Result<Self> {
         let ArtworkConfig { radius_m, width_m, margin_m, marks } = *config;
-        if !(radius_m > 0.0 && radius_m.is_finite() && width_m > 0.0 && width_m.is_finite()) {
-            return Err(Error::InvalidParameter(format!("radius {radius_m} m and width {width_m} m must be positive")));
-        }
+        crate::rig::RADIUS_M.check(radius_m).map_err(|e| Error::InvalidParameter(format!("radius {e}")))?;
+        crate::rig::WIDTH_M.check(width_m).map_err(|e| Error::InvalidParameter(format!("width {e}")))?;
         if !(margin_m >= 0.0 && margin_m.is_finite()) {
             return Err(Error::InvalidParameter(format!("margin {margin_m} m must not be negative")));
         }

@@ -1,6 +1,7 @@
 //! `codewheel codebook`: parallel sequences phased into a codebook (the
 //! paper's Section 4), and its validation.
 
+use super::numbers::{number, TIME_LIMIT_S};
 use super::sequence::seconds;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
@@ -46,7 +47,7 @@ pub struct BuildArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Time limit per generated sequence and for phasing, in seconds.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = number(TIME_LIMIT_S))]
     time_limit: f64,
     /// Draw each symbol of a 4-, 8-, ...-ary sequence as bits side by side
     /// (q = 4: two binary strips); the codebook written is binary.

@@ -1,5 +1,6 @@
 //! `codewheel compare`: readings scored against a truth.
 
+use super::numbers::{number, TOLERANCE_BITS};
 use super::paths::same_file;
 use anyhow::{bail, Result};
 use clap::Args;
@@ -19,7 +20,7 @@ pub struct CompareArgs {
     #[arg(long)]
     rig: Option<PathBuf>,
     /// Tolerance in bits (1 = the paper's +-2 pi / K).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = number(TOLERANCE_BITS))]
     tolerance_bits: f64,
     /// Print the scores as JSON.
     #[arg(long)]
@@ -27,9 +28,6 @@ pub struct CompareArgs {
 }
 
 pub fn run(a: CompareArgs) -> Result<()> {
-    if !(a.tolerance_bits >= 0.0 && a.tolerance_bits.is_finite()) {
-        bail!("--tolerance-bits {} must be a finite number of bits >= 0", a.tolerance_bits);
-    }
     if same_file(&a.truth, &a.readings) {
         bail!("{} is given as both the truth and the readings: it would score itself", a.truth.display());
     }

@@ -1,6 +1,7 @@
 //! `codewheel detect`: tags of single images, with their poses when a
 //! calibration and the tag size are given (docs/design.md, "Tag detections").
 
+use super::numbers::number;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::camera::Camera;
@@ -18,7 +19,7 @@ pub struct DetectArgs {
     #[arg(long)]
     calib: Option<PathBuf>,
     /// Tag size in metres (the outer black square).
-    #[arg(long)]
+    #[arg(long, value_parser = number(codewheel::rig::TAG_SIZE_M))]
     tag_size: Option<f64>,
     /// One JSON line per image (docs/design.md's tag-detection schema).
     #[arg(long)]
@@ -42,11 +43,6 @@ pub struct DetectArgs {
 pub fn run(a: DetectArgs) -> Result<()> {
     if a.calib.is_some() != a.tag_size.is_some() {
         bail!("poses need both --calib and --tag-size");
-    }
-    if let Some(s) = a.tag_size {
-        if !(s > 0.0 && s.is_finite()) {
-            bail!("--tag-size must be positive");
-        }
     }
     let camera = a.calib.as_ref().map(Camera::load).transpose()?;
     if let (Some(c), Some(path)) = (&camera, &a.calib) {

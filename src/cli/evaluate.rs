@@ -15,6 +15,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use super::numbers::{number, CAMERA_HEIGHT_M, EXPOSURE_MS, FRACTION, NOISE_COEFFICIENT, POSE_DEG, POSE_M, SPEED_M_S};
 use super::read::tree_path;
 
 /// The paper's six encoders (Fig. 5), in its order.
@@ -52,10 +53,10 @@ pub struct EvaluateArgs {
     #[arg(long, default_value = "junctions,photometric")]
     poses: String,
     /// Confidence below which a reading counts as low_confidence (for the ok precision).
-    #[arg(long, default_value_t = codewheel::decode::LOW_CONFIDENCE)]
+    #[arg(long, default_value_t = codewheel::decode::LOW_CONFIDENCE, value_parser = number(FRACTION))]
     low_confidence: f64,
     /// Probability that a trial's wheel is partly hidden by an occluder the reader does not know about.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = number(FRACTION))]
     occlusion: f64,
     /// Rig whose first robot's wheels carry each encoder in turn.
     #[arg(long)]
@@ -64,17 +65,17 @@ pub struct EvaluateArgs {
     #[arg(long)]
     calib: Option<PathBuf>,
     /// Camera height above the ground, metres (0.8: about 1 px per mm on the tread, as in the paper).
-    #[arg(long, default_value_t = 0.8)]
+    #[arg(long, default_value_t = 0.8, value_parser = number(CAMERA_HEIGHT_M))]
     camera_height: f64,
     #[command(flatten)]
     image_noise: super::simulate::ImageNoiseArgs,
     /// Pose noise at C = 1 given to the paper-mode reader: translation
     /// sigma, metres ("minor", as in the paper; see the README for why it
     /// is smaller than `simulate`'s).
-    #[arg(long, default_value_t = evaluate::DEFAULT_POSE_M)]
+    #[arg(long, default_value_t = evaluate::DEFAULT_POSE_M, value_parser = number(POSE_M))]
     pose_m_max: f64,
     /// Pose noise at C = 1: rotation sigma, degrees.
-    #[arg(long, default_value_t = evaluate::DEFAULT_POSE_DEG)]
+    #[arg(long, default_value_t = evaluate::DEFAULT_POSE_DEG, value_parser = number(POSE_DEG))]
     pose_deg_max: f64,
     /// Renderer samples per pixel side.
     #[arg(long, default_value_t = DEFAULT_SUPERSAMPLE)]
@@ -83,11 +84,11 @@ pub struct EvaluateArgs {
     #[arg(long, default_value_t = 10)]
     frames: usize,
     /// Video mode: the robot's speed, m/s (0.1: the wheels turn about 1.6 bits a frame).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = number(SPEED_M_S))]
     speed: f64,
     /// Video mode: the camera's exposure, milliseconds (motion blur; at
     /// most the frame interval, 33.3 ms).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = number(EXPOSURE_MS))]
     exposure: f64,
     /// Video mode: a speed x exposure map instead of one drive. The
     /// speeds, m/s: A:B:STEP or a list; with --exposures. Writes
@@ -119,16 +120,13 @@ fn readers(spec: Option<&str>, mode: Mode) -> Result<Vec<(String, ReaderOptions)
 
 pub fn run(a: &EvaluateArgs) -> Result<()> {
     let mode: Mode = a.mode.parse()?;
-    let levels = evaluate::parse_levels(&a.noise)?;
+    let levels = evaluate::parse_levels(&a.noise, "--noise", NOISE_COEFFICIENT)?;
     let encoder_paths: Vec<PathBuf> = if a.encoders.is_empty() {
         PAPER_ENCODERS.iter().map(|e| tree_path(&format!("fixtures/codebooks/{e}.json"))).collect()
     } else {
         a.encoders.clone()
     };
     let encoders = encoder_paths.iter().map(|p| Encoder::load(p)).collect::<codewheel::error::Result<Vec<_>>>()?;
-    if !(a.camera_height > 0.0 && a.camera_height.is_finite()) {
-        bail!("--camera-height {} must be positive", a.camera_height);
-    }
     let camera = Camera::load(a.calib.clone().unwrap_or_else(|| tree_path("calib/sim-640x480.yaml")))?;
     let rig = Rig::load(a.rig.clone().unwrap_or_else(|| tree_path("fixtures/demo/rig.json")))?;
     let config = EvalConfig {
@@ -140,7 +138,7 @@ pub fn run(a: &EvaluateArgs) -> Result<()> {
         poses: a.poses.split(',').map(|p| p.trim().parse()).collect::<codewheel::error::Result<_>>()?,
         low_confidence: a.low_confidence,
         levels,
-        noise: a.image_noise.noise(1.0, a.pose_m_max, a.pose_deg_max)?,
+        noise: a.image_noise.noise(1.0, a.pose_m_max, a.pose_deg_max),
         trials: a.trials,
         seed: a.seed,
         mode,
@@ -188,8 +186,8 @@ fn run_map(a: &EvaluateArgs, config: &EvalConfig, speeds: &str, exposures: &str)
     if config.mode != Mode::Video {
         bail!("--speeds and --exposures need --mode video");
     }
-    let speeds = evaluate::parse_levels(speeds).context("--speeds")?;
-    let exposures = evaluate::parse_levels(exposures).context("--exposures")?;
+    let speeds = evaluate::parse_levels(speeds, "--speeds", SPEED_M_S)?;
+    let exposures = evaluate::parse_levels(exposures, "--exposures", EXPOSURE_MS)?;
     // A second run into the same folder is refused, not mixed into this one's.
     let _lock = OutputLock::acquire(&a.out, true)?;
     let total = (speeds.len() * exposures.len() * config.encoders.len() * config.trials) as u64;

@@ -16,6 +16,7 @@ mod codebook;
 mod compare;
 mod detect;
 mod evaluate;
+mod numbers;
 mod paths;
 mod print;
 mod read;

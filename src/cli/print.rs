@@ -1,5 +1,6 @@
 //! `codewheel print`: true-scale tread strips, tags and calibration boards.
 
+use super::numbers::{number, DPI, MARGIN_M};
 use anyhow::{bail, Result};
 use clap::Args;
 use codewheel::artwork::{Artwork, ArtworkConfig, Layout, Paper, Printable, DEFAULT_DPI, DEFAULT_MARGIN_M};
@@ -18,7 +19,7 @@ pub struct PrintArgs {
     #[arg(long, conflicts_with = "board", requires = "size")]
     tag: Option<i32>,
     /// The tag's size in metres: the edge of its outer black square (a rig's `tag_size`).
-    #[arg(long, requires = "tag")]
+    #[arg(long, requires = "tag", value_parser = number(codewheel::rig::TAG_SIZE_M))]
     size: Option<f64>,
     /// A calibration board instead: chessboard:COLSxROWS:SQUARE_M (inner
     /// corners) or charuco:COLSxROWS:SQUARE_M:MARKER_M, at true scale with a
@@ -26,19 +27,19 @@ pub struct PrintArgs {
     #[arg(long)]
     board: Option<String>,
     /// Wheel radius in metres.
-    #[arg(long, required_unless_present_any = ["board", "tag"])]
+    #[arg(long, required_unless_present_any = ["board", "tag"], value_parser = number(codewheel::rig::RADIUS_M))]
     radius: Option<f64>,
     /// Tread width in metres.
-    #[arg(long, required_unless_present_any = ["board", "tag"])]
+    #[arg(long, required_unless_present_any = ["board", "tag"], value_parser = number(codewheel::rig::WIDTH_M))]
     width: Option<f64>,
     /// Margin around the strip in metres (marks and caption live there).
-    #[arg(long, default_value_t = DEFAULT_MARGIN_M)]
+    #[arg(long, default_value_t = DEFAULT_MARGIN_M, value_parser = number(MARGIN_M))]
     margin: f64,
     /// Leave out the seam and crop marks.
     #[arg(long)]
     no_marks: bool,
     /// Resolution of PNG output.
-    #[arg(long, default_value_t = DEFAULT_DPI)]
+    #[arg(long, default_value_t = DEFAULT_DPI, value_parser = number(DPI))]
     dpi: f64,
     /// Print on sheets of this paper: a3, a4, a5, letter, legal, tabloid or
     /// WIDTHxHEIGHT in mm. A page that fits is centred on one sheet; a tread

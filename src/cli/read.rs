@@ -1,6 +1,7 @@
 //! `codewheel read`: flags -> pipeline configuration and sinks -> the
 //! library's reading loop ([`codewheel::read::run`]) -> the summary.
 
+use super::numbers::{number, FPS, STALL_TIMEOUT_S, TILT_SIGMA_DEG};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::analysis::compare::{compare, WheelScore};
@@ -86,7 +87,7 @@ pub struct ReadArgs {
     #[arg(long, default_value = "auto", value_name = "auto|X,Y,Z")]
     floor: String,
     /// How far the tags tilt about the floor's normal (robot wobble), degrees.
-    #[arg(long, default_value_t = codewheel::fiducial::DEFAULT_TILT_SIGMA_DEG)]
+    #[arg(long, default_value_t = codewheel::fiducial::DEFAULT_TILT_SIGMA_DEG, value_parser = number(TILT_SIGMA_DEG))]
     tilt_sigma: f64,
     /// The camera's exposure for the motion reader, milliseconds, or `auto`
     /// (found from the first frames in which the wheels move: the exposure
@@ -94,7 +95,7 @@ pub struct ReadArgs {
     #[arg(long, default_value = "auto", value_name = "auto|MS")]
     exposure: String,
     /// Frames per second of an image sequence (for time stamps).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = number(FPS))]
     fps: f64,
     /// Stop after this many frames.
     #[arg(long)]
@@ -111,7 +112,7 @@ pub struct ReadArgs {
     #[arg(long)]
     height: Option<u32>,
     /// V4L2: requested frame rate.
-    #[arg(long)]
+    #[arg(long, value_parser = number(FPS))]
     device_fps: Option<f64>,
     /// Live sources: how long to keep trying to open a source that cannot be
     /// opened or was lost (ended, stalled), before the run ends: seconds,
@@ -122,7 +123,7 @@ pub struct ReadArgs {
     reconnect: String,
     /// Live sources: seconds without a frame after which a stream counts as
     /// stalled (FFmpeg's open and read timeouts) and is reopened.
-    #[arg(long, default_value_t = 5.0, value_name = "SECONDS")]
+    #[arg(long, default_value_t = 5.0, value_name = "SECONDS", value_parser = number(STALL_TIMEOUT_S))]
     stall_timeout: f64,
     /// Testing: sleep this long on every frame, to read slower than the camera.
     #[arg(long, hide = true, value_name = "MS")]
@@ -187,10 +188,6 @@ pub fn run(a: ReadArgs) -> Result<()> {
         (None, false) => bail!("--calib is needed with an INPUT"),
     };
     let truth_path = a.truth.clone().or_else(|| demo.then(|| tree_path("fixtures/demo/truth.jsonl")));
-    check_fps(a.fps, "--fps")?;
-    if let Some(f) = a.device_fps {
-        check_fps(f, "--device-fps")?;
-    }
     let camera = Camera::load(&calib_path)?;
     for w in camera.warnings() {
         eprintln!("warning: {}: {w}", calib_path.display());
@@ -208,9 +205,6 @@ pub fn run(a: ReadArgs) -> Result<()> {
     let reconnect = a.reconnect.parse::<Reconnect>()?;
     // The node's names and endpoints are checked before any frame is read.
     let ros2 = a.ros2.options(&camera.name, a.annotate.is_some())?;
-    if !(a.stall_timeout.is_finite() && (0.1..=3600.0).contains(&a.stall_timeout)) {
-        bail!("--stall-timeout {} is outside 0.1 to 3600 seconds", a.stall_timeout);
-    }
     // Frames of a video or a stream follow one another; images need not.
     let reader_name = a.reader.clone().unwrap_or_else(|| if matches!(input, Input::Images(_)) { "blur" } else { "motion" }.to_string());
     let mut reader = ReaderOptions::parse(&reader_name).context("--reader")?;
@@ -537,19 +531,6 @@ fn parse_floor(text: &str) -> Result<Floor> {
 
 /// Robots named one by one in the warning of tags never seen.
 const UNSEEN_LISTED: usize = 5;
-
-/// Frame rates accepted by `--fps` flags: from one frame in 1000 s to a
-/// million frames a second (a subnormal such as 1e-320 would make every
-/// frame time infinite).
-const FPS_RANGE: std::ops::RangeInclusive<f64> = 1e-3..=1e6;
-
-/// Refuses a frame rate outside [`FPS_RANGE`], naming the flag.
-pub(super) fn check_fps(fps: f64, flag: &str) -> Result<()> {
-    if !FPS_RANGE.contains(&fps) {
-        bail!("{flag} {fps} is outside {} to {} frames per second", FPS_RANGE.start(), FPS_RANGE.end());
-    }
-    Ok(())
-}
 
 fn print_scores(scores: &[WheelScore], truth: &Path) {
     eprintln!("against {}:", truth.display());

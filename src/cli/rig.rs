@@ -1,5 +1,6 @@
 //! `codewheel rig`: rig files.
 
+use super::numbers::{number, FPS, PERTURB_MM, PERTURB_PERCENT, POSE_DEG};
 use super::refuse_overwrite;
 use anyhow::{bail, Context, Result};
 use clap::Subcommand;
@@ -70,13 +71,13 @@ pub enum RigCommand {
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Largest move of each centre coordinate, mm.
-        #[arg(long, default_value_t = 3.0)]
+        #[arg(long, default_value_t = 3.0, value_parser = number(PERTURB_MM))]
         center_mm: f64,
         /// Largest tilt of each axle, degrees.
-        #[arg(long, default_value_t = 3.0)]
+        #[arg(long, default_value_t = 3.0, value_parser = number(POSE_DEG))]
         axle_deg: f64,
         /// Largest change of each radius, percent.
-        #[arg(long, default_value_t = 2.0)]
+        #[arg(long, default_value_t = 2.0, value_parser = number(PERTURB_PERCENT))]
         radius_percent: f64,
     },
 }
@@ -109,7 +110,7 @@ pub struct FitArgs {
     #[arg(long, default_value_t = 48)]
     frames: usize,
     /// Frames per second of an image sequence.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = number(FPS))]
     fps: f64,
     /// The truth (JSON Lines, e.g. from `simulate`): the accuracy before and
     /// after is scored against it too.
@@ -137,11 +138,6 @@ pub fn run(command: RigCommand) -> Result<()> {
         RigCommand::Fit(a) => fit(a),
         RigCommand::Perturb { input, out, seed, center_mm, axle_deg, radius_percent } => {
             refuse_overwrite(&[&input], &[&out])?;
-            for (v, what) in [(center_mm, "--center-mm"), (axle_deg, "--axle-deg"), (radius_percent, "--radius-percent")] {
-                if !(v >= 0.0 && v.is_finite()) {
-                    bail!("{what} {v} must be a finite number of at least 0");
-                }
-            }
             let rig = Rig::load(&input)?;
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             let mut moved = rig.clone();
@@ -222,9 +218,6 @@ fn fit(a: FitArgs) -> Result<()> {
     }
     if a.frames < rig_fit::MIN_FRAMES {
         bail!("--frames {} is fewer than the {} a fit needs", a.frames, rig_fit::MIN_FRAMES);
-    }
-    if !(a.fps > 0.0 && a.fps.is_finite()) {
-        bail!("--fps {} must be positive", a.fps);
     }
     let rig = Rig::load(&a.rig)?;
     let camera = Camera::load(&a.calib)?;

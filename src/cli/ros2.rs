@@ -1,6 +1,7 @@
 //! The ROS 2 flags of `read` and the `codewheel echo` subcommand: codewheel's
 //! topics over rmw_zenoh ([`codewheel::ros2`]), published and read back.
 
+use super::numbers::{number, TIMEOUT_S};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::output::ros::CdrReader;
@@ -116,7 +117,7 @@ pub struct EchoArgs {
     #[arg(long)]
     count: Option<u64>,
     /// Stop after this many seconds.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", value_parser = number(TIMEOUT_S))]
     timeout: Option<f64>,
 }
 
@@ -190,11 +191,7 @@ pub fn echo(a: EchoArgs) -> Result<()> {
             a.topic
         );
     };
-    let deadline = match a.timeout {
-        Some(t) if !(t.is_finite() && t > 0.0 && t <= 1e7) => bail!("--timeout {t} must be a number of seconds above 0"),
-        Some(t) => Some(Instant::now() + Duration::from_secs_f64(t)),
-        None => None,
-    };
+    let deadline = a.timeout.map(|t| Instant::now() + Duration::from_secs_f64(t));
     if a.count == Some(0) {
         bail!("--count 0 would print nothing");
     }

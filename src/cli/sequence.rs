@@ -1,5 +1,6 @@
 //! `codewheel sequence`: (n,d)-sequences (the paper's Sections 2 and 3).
 
+use super::numbers::{number, TIME_LIMIT_S};
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 use codewheel::codebook::Codebook;
@@ -44,7 +45,7 @@ pub struct SearchArgs {
     #[arg(long, default_value = "auto")]
     method: String,
     /// Time limit in seconds.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = number(TIME_LIMIT_S))]
     time_limit: f64,
     /// Seed of the randomised methods.
     #[arg(long, default_value_t = 0)]
@@ -69,7 +70,7 @@ pub struct TableArgs {
     #[arg(long, default_value_t = 2)]
     alphabet: u8,
     /// Time limit per cell, in seconds.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, value_parser = number(TIME_LIMIT_S))]
     time_limit: f64,
     /// Seed of the randomised search.
     #[arg(long, default_value_t = 0)]
@@ -117,11 +118,9 @@ pub fn run(command: SequenceCommand) -> Result<()> {
     }
 }
 
+/// A `--time-limit` as a duration (its range checked by the flag's parser).
 pub(super) fn seconds(t: f64) -> Result<Duration> {
-    if !(t > 0.0 && t.is_finite()) {
-        bail!("time limit {t} s must be a positive number of seconds");
-    }
-    Duration::try_from_secs_f64(t).map_err(|_| anyhow::anyhow!("time limit {t} s is too long (at most about 5.8e11 years)"))
+    Duration::try_from_secs_f64(t).map_err(|_| anyhow::anyhow!("--time-limit {t} s is not a duration"))
 }
 
 /// Refuses a table with a cell that cannot exist or a row or column with

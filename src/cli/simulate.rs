@@ -1,6 +1,10 @@
 //! `codewheel simulate`: flags -> simulator configuration -> frames on disk
 //! (PNG and/or video) and `truth.jsonl`.
 
+use super::numbers::{
+    number, AWGN, BLUR_PX, CAMERA_HEIGHT_M, CAMERA_TILT_DEG, EXPOSURE_MS, FPS, FRACTION, NOISE_COEFFICIENT, POSE_DEG, POSE_M, SPEED_M_S,
+    WOBBLE_DEG,
+};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::camera::Camera;
@@ -31,7 +35,7 @@ pub struct SimulateArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Noise coefficient C: every source at C times its maximum (0 = clean).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = number(NOISE_COEFFICIENT))]
     noise: f64,
     /// Output directory for frame_NNNNNN.png and truth.jsonl.
     #[arg(long)]
@@ -43,50 +47,50 @@ pub struct SimulateArgs {
     #[arg(long)]
     no_png: bool,
     /// Frames per second (trajectory timing and video).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = number(FPS))]
     fps: f64,
     /// "random" (each frame drawn anew), "trajectory" (robots drive circles), or a scene file.
     #[arg(long, default_value = "random")]
     scene: String,
     /// Trajectories: the largest tilt of the robots' wobble as they drive, degrees (0 = flat).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = number(WOBBLE_DEG))]
     wobble: f64,
     /// Robot speed on a trajectory, m/s.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = number(SPEED_M_S))]
     speed: f64,
     /// Camera height above the ground, metres.
-    #[arg(long, default_value_t = 0.8)]
+    #[arg(long, default_value_t = 0.8, value_parser = number(CAMERA_HEIGHT_M))]
     camera_height: f64,
     /// Camera tilt from straight down, degrees (oblique views).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = number(CAMERA_TILT_DEG))]
     camera_tilt: f64,
     /// Samples per pixel side (4 = 16 samples a pixel).
     #[arg(long, default_value_t = DEFAULT_SUPERSAMPLE)]
     supersample: u32,
     /// Motion blur: the exposure as a fraction of the frame interval (0 = off).
-    #[arg(long, default_value_t = 0.0, conflicts_with = "exposure")]
+    #[arg(long, default_value_t = 0.0, conflicts_with = "exposure", value_parser = number(FRACTION))]
     motion_blur: f64,
     /// Motion blur: the exposure in milliseconds, at most the frame
     /// interval (instead of --motion-blur). Each pixel's samples are spread
     /// over the exposure; robots move and wheels roll during it.
-    #[arg(long, value_name = "MS")]
+    #[arg(long, value_name = "MS", value_parser = number(EXPOSURE_MS))]
     exposure: Option<f64>,
     /// Uneven lighting at C = 1: brightness change across the image (e.g. 0.3).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = number(FRACTION))]
     lighting: f64,
     /// JPEG compression: the quality at C = 1 (100 at C = 0).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=100))]
     jpeg: Option<u8>,
     /// Probability that a wheel gets an occluding object over its tread.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = number(FRACTION))]
     occlusion: f64,
     #[command(flatten)]
     image_noise: ImageNoiseArgs,
     /// Pose noise at C = 1: translation sigma, metres.
-    #[arg(long, default_value_t = DEFAULT_POSE_M)]
+    #[arg(long, default_value_t = DEFAULT_POSE_M, value_parser = number(POSE_M))]
     pose_m_max: f64,
     /// Pose noise at C = 1: rotation sigma, degrees.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, value_parser = number(POSE_DEG))]
     pose_deg_max: f64,
 }
 
@@ -94,31 +98,21 @@ pub struct SimulateArgs {
 #[derive(Args, Debug, Clone)]
 pub struct ImageNoiseArgs {
     /// Gaussian blur sigma at C = 1, pixels.
-    #[arg(long, default_value_t = DEFAULT_BLUR_PX)]
+    #[arg(long, default_value_t = DEFAULT_BLUR_PX, value_parser = number(BLUR_PX))]
     pub blur_max: f64,
     /// Additive white Gaussian noise sigma at C = 1 (1 = full range).
-    #[arg(long, default_value_t = DEFAULT_AWGN)]
+    #[arg(long, default_value_t = DEFAULT_AWGN, value_parser = number(AWGN))]
     pub awgn_max: f64,
     /// Contrast loss at C = 1 (fraction pulled to mid grey).
-    #[arg(long, default_value_t = DEFAULT_RANGE_LOSS)]
+    #[arg(long, default_value_t = DEFAULT_RANGE_LOSS, value_parser = number(FRACTION))]
     pub range_loss_max: f64,
 }
 
 impl ImageNoiseArgs {
-    /// Checks the values and gives the noise at `coefficient` with these
-    /// maxima, `pose_m` / `pose_deg` of pose noise, and nothing else.
-    pub fn noise(&self, coefficient: f64, pose_m: f64, pose_deg: f64) -> Result<NoiseConfig> {
-        for (v, what) in [
-            (coefficient, "--noise"),
-            (self.blur_max, "--blur-max"),
-            (self.awgn_max, "--awgn-max"),
-            (self.range_loss_max, "--range-loss-max"),
-            (pose_m, "--pose-m-max"),
-            (pose_deg, "--pose-deg-max"),
-        ] {
-            non_negative(v, what)?;
-        }
-        Ok(NoiseConfig {
+    /// The noise at `coefficient` with these maxima, `pose_m` / `pose_deg`
+    /// of pose noise, and nothing else (each value checked by its flag's parser).
+    pub fn noise(&self, coefficient: f64, pose_m: f64, pose_deg: f64) -> NoiseConfig {
+        NoiseConfig {
             coefficient,
             blur_px: self.blur_max,
             awgn: self.awgn_max,
@@ -127,42 +121,11 @@ impl ImageNoiseArgs {
             pose_rad: pose_deg.to_radians(),
             lighting: 0.0,
             jpeg_quality: None,
-        })
+        }
     }
-}
-
-fn positive(v: f64, what: &str) -> Result<()> {
-    if !(v > 0.0 && v.is_finite()) {
-        bail!("{what} must be a positive number, not {v}");
-    }
-    Ok(())
-}
-
-fn non_negative(v: f64, what: &str) -> Result<()> {
-    if !(v >= 0.0 && v.is_finite()) {
-        bail!("{what} must not be negative, not {v}");
-    }
-    Ok(())
 }
 
 pub fn run(a: SimulateArgs) -> Result<()> {
-    super::read::check_fps(a.fps, "--fps")?;
-    positive(a.camera_height, "--camera-height")?;
-    for (v, what) in [
-        (a.noise, "--noise"),
-        (a.motion_blur, "--motion-blur"),
-        (a.lighting, "--lighting"),
-        (a.occlusion, "--occlusion"),
-        (a.speed, "--speed"),
-    ] {
-        non_negative(v, what)?;
-    }
-    if a.occlusion > 1.0 || a.motion_blur > 1.0 {
-        bail!("--occlusion and --motion-blur are fractions in 0..=1");
-    }
-    if !(-80.0..=80.0).contains(&a.camera_tilt) {
-        bail!("--camera-tilt {} must be within +-80 degrees", a.camera_tilt);
-    }
     if a.no_png && a.video.is_none() {
         bail!("--no-png needs --video, or nothing would be written");
     }
@@ -174,18 +137,15 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     let camera = Camera::load(&a.calib)?;
     let rig = Rig::load(&a.rig)?;
     let cfw = camera_pose(a.camera_height, a.camera_tilt.to_radians());
-    let noise = NoiseConfig { lighting: a.lighting, jpeg_quality: a.jpeg, ..a.image_noise.noise(a.noise, a.pose_m_max, a.pose_deg_max)? };
+    let noise = NoiseConfig { lighting: a.lighting, jpeg_quality: a.jpeg, ..a.image_noise.noise(a.noise, a.pose_m_max, a.pose_deg_max) };
     let exposure_s = match a.exposure {
-        Some(ms) if !(ms.is_finite() && ms >= 0.0 && ms / 1000.0 <= 1.0 / a.fps + 1e-12) => {
+        Some(ms) if ms / 1000.0 > 1.0 / a.fps + 1e-12 => {
             bail!("--exposure {ms} ms must be between 0 and the frame interval ({:.3} ms at --fps {})", 1000.0 / a.fps, a.fps)
         }
         Some(ms) => ms / 1000.0,
         None => a.motion_blur / a.fps,
     };
     let config = SimConfig { supersample: a.supersample, noise, exposure_s };
-    if !(0.0..=20.0).contains(&a.wobble) {
-        bail!("--wobble {} must be in 0..=20 degrees", a.wobble);
-    }
     let options = SceneOptions { occlusion: a.occlusion, wobble: a.wobble.to_radians(), ..SceneOptions::default() };
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
     let frames = match a.scene.as_str() {
