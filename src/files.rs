@@ -18,16 +18,24 @@ pub const MAX_INPUT_BYTES: u64 = 16 << 20;
 pub const MAX_READINGS_BYTES: u64 = 256 << 20;
 
 /// Reads the UTF-8 text of `path`, at most `cap` bytes; `what` names the
-/// kind of file in the error ("rig", "readings", ...).
+/// kind of file in the error ("rig", "readings", ...). A byte-order mark
+/// at the start (which some Windows editors write) is dropped, so that the
+/// parsers see the text as written.
 ///
 /// # Errors
 /// When the file cannot be opened or read, is longer than `cap` (the error
 /// names the file and the cap), or is not UTF-8.
 pub fn read_text(path: &Path, cap: u64, what: &'static str) -> Result<String> {
-    let bytes = read_bytes(path, cap, what)?;
+    let mut bytes = read_bytes(path, cap, what)?;
+    if bytes.starts_with(UTF8_BOM) {
+        bytes.drain(..UTF8_BOM.len());
+    }
     String::from_utf8(bytes)
         .map_err(|_| Error::io(path, std::io::Error::new(std::io::ErrorKind::InvalidData, "stream did not contain valid UTF-8")))
 }
+
+/// The UTF-8 encoding of U+FEFF, the byte-order mark.
+const UTF8_BOM: &[u8] = b"\xEF\xBB\xBF";
 
 /// Most bytes read of an image file: 256 MiB (a 16-bit 8K TIFF is about
 /// 200 MB). An image symlinked to `/dev/zero` is refused at the cap.
@@ -80,6 +88,8 @@ mod tests {
         std::fs::write(&path, "0123456789").unwrap();
         assert_eq!(read_text(&path, 10, "rig").unwrap(), "0123456789");
         assert!(matches!(read_text(&path, 9, "rig"), Err(Error::TooLarge { cap: 9, .. })));
+        std::fs::write(&path, b"\xEF\xBB\xBF{}").unwrap();
+        assert_eq!(read_text(&path, 10, "rig").unwrap(), "{}");
         std::fs::write(&path, [0xff, 0xfe]).unwrap();
         assert!(read_text(&path, 10, "rig").unwrap_err().to_string().contains("UTF-8"));
         assert!(read_text(&dir.path().join("none"), 10, "rig").unwrap_err().to_string().contains("none"));

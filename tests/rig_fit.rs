@@ -247,3 +247,28 @@ fn bad_fit_requests_are_refused_by_name() {
     let err = fails(&["rig", "fit", s(&mcap), "--rig", s(&rig), "--calib", s(&calib), "--out", s(&out)]);
     assert!(err.contains("run.mcap") && err.contains("annotated frames") && err.contains("the video"), "{err}");
 }
+
+/// Issue 33, 19: `--zero-frame` may name any frame that shows the wheel,
+/// not only one of the `--frames` the fit spreads over the recording (15
+/// of 16 frames is not among the 8 taken); the wheel's zero_offset is its
+/// true angle there. A frame past the recording is refused as such.
+#[test]
+fn the_zero_frame_may_be_a_frame_the_fit_did_not_use() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("drive");
+    simulate(&frames, &["--scene", "trajectory", "--frames", "16", "--speed", "0.5", "--seed", "1"]);
+    let (rig, calib) = (root("fixtures/demo/rig.json"), root("calib/sim-640x480.yaml"));
+    let fitted = dir.path().join("fitted.json");
+    let fit = |zero: &'static str| {
+        ["rig", "fit", s(&frames), "--rig", s(&rig), "--calib", s(&calib), "--out", s(&fitted), "--frames", "8", "--zero-frame", zero]
+    };
+    ok(&fit("15"));
+    let truth = read_json_lines(frames.join("truth.jsonl")).unwrap();
+    let at = truth.iter().find(|f| f.frame == 15).unwrap();
+    for w in &Rig::load(&fitted).unwrap().robots[0].wheels {
+        let want = at.robots[0].wheels.iter().find(|t| t.name == w.name).and_then(|t| t.angle_rad).unwrap();
+        assert!(diff(w.zero_offset, want).abs() < TAU / 170.0, "{}: zero_offset {} for a true angle {want}", w.name, w.zero_offset);
+    }
+    let err = fails(&fit("99"));
+    assert!(err.contains("frame 99 (--zero-frame) is not in the recording"), "{err}");
+}

@@ -356,7 +356,7 @@ fn calibrate_on_a_video_without_a_board_shows_progress() {
     let o = simulate_demo(&["--frames", "12", "--seed", "2", "--video", s(&video), "--out", s(&dir.path().join("sim"))]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let err = fails(&["calibrate", "--board", "chessboard:9x6:0.025", s(&video), "--out", s(&out), "--max-views", "0"]);
-    assert!(err.contains("--max-views 0") && err.contains("at least 6"), "{err}");
+    assert!(err.contains("--max-views 0 is below the 6 views a calibration needs"), "{err}");
     let err = fails(&["calibrate", "--board", "chessboard:9x6:0.025", s(&video), "--out", s(&out)]);
     assert!(err.contains("frame 10 of 12, board seen in 0, 0 views taken"), "{err}");
     assert!(err.contains("12 frames read, board seen in 0, 0 views taken"), "{err}");
@@ -399,4 +399,49 @@ fn a_report_of_readings_timed_across_f64s_range_is_refused_not_endless() {
     let err = fails(&["report", s(&readings), "--out", s(&dir.path().join("r.html"))]);
     assert!(err.contains("too wide"), "{err}");
     assert!(started.elapsed() < std::time::Duration::from_secs(60));
+}
+
+/// Issue 33, 19: messages that misled. A rig or calibration that starts
+/// with a UTF-8 byte-order mark is read (it was "expected value at line 1
+/// column 1"); an image named with glob characters (`a[1].png`) is read as
+/// that file (it was "no images match"); `calibrate --max-views 1` on
+/// image files says what it needs without speaking of a video; `--speeds`
+/// errors name `--speeds`, not noise levels.
+#[test]
+fn messages_that_misled_say_what_happened() {
+    let dir = tempfile::tempdir().unwrap();
+    let bom = |from: &Path, name: &str| {
+        let path = dir.path().join(name);
+        let mut bytes = b"\xEF\xBB\xBF".to_vec();
+        bytes.extend(std::fs::read(from).unwrap());
+        std::fs::write(&path, bytes).unwrap();
+        path
+    };
+    let rig_json = bom(&edited_rig(dir.path(), "plain.json", |_| {}), "bom.json");
+    let calib_yaml = bom(&calib(), "bom.yaml");
+    let calib_xml = bom(&root("fixtures/calibrations/out_camera_data.xml"), "bom.xml");
+    codewheel::rig::Rig::load(&rig_json).unwrap();
+    codewheel::camera::Camera::load(&calib_yaml).unwrap();
+    codewheel::camera::Camera::load(&calib_xml).unwrap();
+    // A file named like a glob pattern is that file.
+    let frames = dir.path().join("frames");
+    let o = simulate_demo(&["--frames", "1", "--out", s(&frames)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let literal = dir.path().join("a[1].png");
+    std::fs::copy(frames.join("frame_000000.png"), &literal).unwrap();
+    let out = ok(&["read", s(&literal), "--rig", s(&rig()), "--calib", s(&calib())]);
+    assert_eq!(out.lines().count(), 1, "{out}");
+    assert!(out.contains("\"status\":\"ok\""), "{out}");
+    // --max-views on image files.
+    let err =
+        fails(&["calibrate", "--board", "chessboard:9x6:0.025", s(&literal), "--out", s(&dir.path().join("c.yaml")), "--max-views", "1"]);
+    assert!(err.contains("--max-views 1") && !err.contains("from a video"), "{err}");
+    // --speeds and --exposures name themselves.
+    for flag in ["--speeds", "--exposures"] {
+        let mut args = vec!["evaluate", "--mode", "video", "--trials", "1", "--out", s(dir.path()), "--speeds", "0.1", "--exposures", "0"];
+        let at = args.iter().position(|a| a == &flag).unwrap();
+        args[at + 1] = "a,b";
+        let err = fails(&args);
+        assert!(err.contains(flag) && !err.contains("noise levels"), "{err}");
+    }
 }

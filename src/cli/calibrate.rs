@@ -88,7 +88,7 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         bail!("no views: give image files, a directory, a glob, a video or a device");
     }
     if a.max_views < MIN_VIEWS {
-        bail!("--max-views {} would take too few views from a video: a calibration needs at least {MIN_VIEWS}", a.max_views);
+        bail!("--max-views {} is below the {MIN_VIEWS} views a calibration needs", a.max_views);
     }
     let mut views: Vec<View> = Vec::new();
     let mut size: Option<(u32, u32, String)> = None;

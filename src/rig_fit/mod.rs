@@ -472,13 +472,19 @@ pub fn fit_wheel(
     }
     let mut fitted = moved_wheel(rough, &full);
     if let Some(zf) = config.zero_frame {
-        let Some(at) = problem.frames.iter().position(|f| f.2 == zf) else {
-            return Err(refuse(format!(
-                "frame {zf} (--zero-frame) is not among the frames used for it; pick a frame that shows the wheel"
-            )));
+        // The zero frame need not be one of the frames the fit used: any
+        // frame that shows the tread is read with the fitted wheel.
+        let Some(zero) = shown.iter().find(|f| f.2 == zf) else {
+            let reason = if frames.iter().any(|f| f.index == zf) {
+                "does not show its tread (its tag not seen, or the tread not facing the camera)"
+            } else {
+                "is not in the recording"
+            };
+            return Err(refuse(format!("frame {zf} (--zero-frame) {reason}; pick a frame that shows the wheel")));
         };
-        problem.frames.swap(0, at);
-        let theta = problem.scores(&full, &[0])[0].map(|(_, a)| a);
+        problem.frames.push(*zero);
+        let theta = problem.scores(&full, &[problem.frames.len() - 1])[0].map(|(_, a)| a);
+        problem.frames.pop();
         let Some(theta) = theta else { return Err(refuse(format!("frame {zf} (--zero-frame) cannot be decoded"))) };
         fitted.zero_offset = theta.rem_euclid(TAU);
     }

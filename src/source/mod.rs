@@ -201,7 +201,8 @@ impl Input {
         if let Some(files) = printf_sequence(spec) {
             return files.map(Input::Images);
         }
-        if spec.contains(['*', '?', '[']) {
+        // A name with glob characters that is a file (`a[1].png`) is that file.
+        if spec.contains(['*', '?', '[']) && !path.exists() {
             let files: Vec<PathBuf> = glob::glob(spec)
                 .map_err(|e| Error::InvalidParameter(format!("{spec}: bad glob pattern: {e}")))?
                 .filter_map(|p| p.ok())
