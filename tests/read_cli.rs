@@ -234,3 +234,55 @@ fn no_output_may_overwrite_an_input() {
     assert!(err.contains("overwrite"), "{err}");
     assert_eq!(std::fs::read_to_string(&rig).unwrap(), text);
 }
+
+/// Issue 33, 18: `read --truth` scores as `compare` does, by one scoring:
+/// an empty truth and one that marks no wheel ok are refused (they gave
+/// "NaN%" with exit 0); a frame the truth repeats is counted once; a last
+/// line cut short is left out with a warning, not refused. Each `read`
+/// summary agrees with `compare` on the same readings and truth.
+#[test]
+fn read_truth_scores_as_compare_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let lines: Vec<String> =
+        std::fs::read_to_string(root("fixtures/demo/truth.jsonl")).unwrap().lines().take(10).map(String::from).collect();
+    let write = |name: &str, text: String| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let whole = lines.join("\n") + "\n";
+    let plain = write("plain.jsonl", whole.clone());
+    let twice = write("twice.jsonl", whole.clone() + &whole);
+    let cut = write("cut.jsonl", whole[..whole.len() - 40].to_string());
+    let empty = write("empty.jsonl", String::new());
+    let hidden = write("hidden.jsonl", whole.replace("\"status\":\"ok\"", "\"status\":\"not_visible\""));
+    let out = dir.path().join("r.jsonl");
+    let (video, rig, calib) = (root("fixtures/demo/demo.mp4"), root("fixtures/demo/rig.json"), root("calib/sim-640x480.yaml"));
+    let read = |truth: &Path| {
+        codewheel(&["read", s(&video), "--rig", s(&rig), "--calib", s(&calib), "--max-frames", "10", "--out", s(&out), "--truth", s(truth)])
+    };
+    let all_line = |err: &str| {
+        err.lines().find(|l| l.trim_start().starts_with("all ")).map(|l| l.split_whitespace().take(2).collect::<Vec<_>>().join(" "))
+    };
+    let o = read(&plain);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{err}");
+    assert_eq!(all_line(&err).as_deref(), Some("all 20"), "{err}");
+    // The same readings scored by compare: the same count.
+    let compared = ok(&["compare", s(&plain), s(&out)]);
+    assert!(compared.lines().any(|l| l.split_whitespace().take(2).eq(["all", "20"])), "{compared}");
+    let o = read(&twice);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success() && err.contains("counted once"), "{err}");
+    assert_eq!(all_line(&err).as_deref(), Some("all 20"), "a repeated frame counted twice: {err}");
+    let o = read(&cut);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success() && err.contains("cut short"), "{err}");
+    assert_eq!(all_line(&err).as_deref(), Some("all 18"), "{err}");
+    for (truth, says) in [(&empty, "holds no frames"), (&hidden, "marks no wheel ok")] {
+        let err = fails(&["read", s(&video), "--rig", s(&rig), "--calib", s(&calib), "--max-frames", "10", "--truth", s(truth)]);
+        assert!(err.contains(s(truth)) && err.contains(says) && !err.contains("NaN"), "{err}");
+        let err = fails(&["compare", s(truth), s(&out)]);
+        assert!(err.contains(says), "{err}");
+    }
+}

@@ -4,8 +4,8 @@ use super::numbers::{number, TOLERANCE_BITS};
 use super::paths::same_file;
 use anyhow::{bail, Result};
 use clap::Args;
-use codewheel::analysis::compare::compare;
-use codewheel::output::{read_json_lines_cut, FrameReadings};
+use codewheel::analysis::compare::{compare, WheelScore};
+use codewheel::output::{read_json_lines_cut, FrameReadings, WheelStatus};
 use codewheel::rig::Rig;
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -31,16 +31,10 @@ pub fn run(a: CompareArgs) -> Result<()> {
     if same_file(&a.truth, &a.readings) {
         bail!("{} is given as both the truth and the readings: it would score itself", a.truth.display());
     }
-    let truth = load_frames(&a.truth)?;
-    if truth.is_empty() {
-        bail!("{}: the truth holds no frames: nothing to compare with", a.truth.display());
-    }
+    let truth = load_truth(&a.truth)?;
     let readings = load_frames(&a.readings)?;
     let rig = a.rig.as_ref().map(Rig::load).transpose()?;
-    let scores = compare(&truth, &readings, |r, w| rig.as_ref().map_or(170, |rig| rig.bits_of(r, w)), a.tolerance_bits);
-    if scores.iter().all(|s| s.compared == 0) {
-        bail!("{}: the truth marks no wheel ok in any of its {} frames: nothing to score", a.truth.display(), truth.len());
-    }
+    let scores = score(&a.truth, &truth, &readings, |r, w| rig.as_ref().map_or(170, |rig| rig.bits_of(r, w)), a.tolerance_bits)?;
     if a.json {
         outln!("{}", serde_json::to_string_pretty(&scores)?);
     } else {
@@ -58,6 +52,39 @@ pub fn run(a: CompareArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// A truth file as `compare` and `read --truth` take it ([`load_frames`]),
+/// refused when it holds no frame or marks no wheel `ok` in any.
+pub(super) fn load_truth(path: &Path) -> Result<Vec<FrameReadings>> {
+    let truth = load_frames(path)?;
+    if truth.is_empty() {
+        bail!("{}: the truth holds no frames: nothing to compare with", path.display());
+    }
+    refuse_nothing_to_score(path, &truth)?;
+    Ok(truth)
+}
+
+fn refuse_nothing_to_score(path: &Path, truth: &[FrameReadings]) -> Result<()> {
+    if !truth.iter().flat_map(|f| &f.robots).flat_map(|r| &r.wheels).any(|w| w.status == WheelStatus::Ok) {
+        bail!("{}: the truth marks no wheel ok in any of its {} frames: nothing to score", path.display(), truth.len());
+    }
+    Ok(())
+}
+
+/// `readings` scored against `truth` (read from `path`, by [`load_truth`]),
+/// the one scoring of `compare` and `read --truth`; `bits_of(robot, wheel)`
+/// gives each wheel's `K`. Refused when no frame of `truth` marks a wheel
+/// `ok` (a fraction of nothing).
+pub(super) fn score(
+    path: &Path,
+    truth: &[FrameReadings],
+    readings: &[FrameReadings],
+    bits_of: impl Fn(&str, &str) -> usize,
+    tolerance_bits: f64,
+) -> Result<Vec<WheelScore>> {
+    refuse_nothing_to_score(path, truth)?;
+    Ok(compare(truth, readings, bits_of, tolerance_bits))
 }
 
 /// A readings or truth file for `compare` and `report`: a last line cut

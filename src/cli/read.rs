@@ -4,7 +4,7 @@
 use super::numbers::{number, FPS, STALL_TIMEOUT_S, TILT_SIGMA_DEG};
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use codewheel::analysis::compare::{compare, WheelScore};
+use codewheel::analysis::compare::WheelScore;
 use codewheel::camera::Camera;
 use codewheel::fiducial::{DetectorKind, Floor, MinContrast, PoseMethod};
 use codewheel::output::annotate::AnnotatedOutput;
@@ -15,7 +15,7 @@ use codewheel::output::mcap::McapRecorder;
 use codewheel::output::ros2::Ros2Sink;
 use codewheel::output::udp::UdpSender;
 use codewheel::output::video::is_video;
-use codewheel::output::{read_json_lines, FrameReadings, JsonLinesWriter, Sink, SinkFrame};
+use codewheel::output::{FrameReadings, JsonLinesWriter, Sink, SinkFrame};
 use codewheel::pipeline::motion::Exposure;
 use codewheel::pipeline::{Pipeline, PipelineConfig, ReaderOptions, DEFAULT_SAMPLES_PER_BIT};
 use codewheel::read::{Progress, ReadOptions};
@@ -231,7 +231,7 @@ pub fn run(a: ReadArgs) -> Result<()> {
     let outputs: Vec<&Path> = [&a.out, &a.csv, &a.mcap, &a.annotate].into_iter().flatten().map(PathBuf::as_path).collect();
     super::refuse_overwrite(&inputs, &outputs)?;
     // The truth is read and checked before the first frame, not after the run.
-    let truth = truth_path.as_deref().map(read_json_lines).transpose()?;
+    let truth = truth_path.as_deref().map(super::compare::load_truth).transpose()?;
     // Frames are decoded on a thread of their own while the pipeline reads
     // the one before; a live source's thread keeps only the newest frame.
     let options = LiveOptions {
@@ -394,7 +394,7 @@ pub fn run(a: ReadArgs) -> Result<()> {
         let stopped = a.max_frames.is_some_and(|m| summary.frames >= m);
         let asked = if stopped { summary.last_frame.unwrap_or(0) } else { u64::MAX };
         let truth: Vec<FrameReadings> = truth.into_iter().filter(|f| f.frame <= asked).collect();
-        let scores = compare(&truth, &collected.0, |r, w| pipe.rig().bits_of(r, w), 1.0);
+        let scores = super::compare::score(&tp, &truth, &collected.0, |r, w| pipe.rig().bits_of(r, w), 1.0)?;
         print_scores(&scores, &tp);
     }
     Ok(())
