@@ -166,11 +166,20 @@ impl Summary {
     /// A warning when a stream that states `stated` frames ended before
     /// them (both the frames read and the last frame's number fall short;
     /// `None` when it did not, or when the run stopped at `--max-frames`).
+    /// A run stopped by a signal says so, not that the file was cut short.
     pub fn short_stream_note(&self, stated: Option<u64>, max_frames: Option<u64>) -> Option<String> {
         let stated = stated?;
         let reached = self.last_frame.map_or(0, |f| f + 1);
         let stopped_early = max_frames.is_some_and(|m| self.frames >= m);
-        (!stopped_early && self.frames < stated && reached < stated).then(|| {
+        let short = !stopped_early && self.frames < stated && reached < stated;
+        if let (true, Some(sig)) = (short, self.interrupted) {
+            return Some(format!(
+                "interrupted by {} at frame {reached} of the {stated} its container states ({} frames read)",
+                crate::interrupt::signal_name(sig),
+                self.frames
+            ));
+        }
+        short.then(|| {
             format!(
                 "the stream ended at frame {reached} of the {stated} its container states ({} frames read): the rest could not be read (a damaged or truncated file?)",
                 self.frames
@@ -323,5 +332,16 @@ mod tests {
         assert!(l.quantile_s(1.0).unwrap() <= 42.0 && l.quantile_s(1.0).unwrap() >= 10.0);
         let d = l.describe().unwrap();
         assert!(d.starts_with("median 5") && d.contains(", p95 9") && d.ends_with(", max 42000.0 ms"), "{d}");
+    }
+
+    #[test]
+    fn a_stream_stopped_by_a_signal_is_not_called_damaged() {
+        let mut s = Summary { frames: 97, last_frame: Some(96), ..Summary::default() };
+        let note = s.short_stream_note(Some(600), None).unwrap();
+        assert!(note.contains("damaged or truncated"), "{note}");
+        s.interrupted = Some(signal_hook::consts::SIGTERM);
+        let note = s.short_stream_note(Some(600), None).unwrap();
+        assert!(note.starts_with("interrupted by SIGTERM at frame 97 of the 600") && !note.contains("damaged"), "{note}");
+        assert_eq!(s.short_stream_note(Some(600), Some(97)), None);
     }
 }

@@ -123,6 +123,8 @@ fn sigint_and_sigterm_finish_every_output() {
         let (status, err) = finish(child);
         assert_eq!(status, Some(code), "{err}");
         assert!(err.contains("interrupted by SIG") && err.contains("every output finished"), "{err}");
+        // Stopped by the signal, not by a damaged file.
+        assert!(!err.contains("damaged or truncated") && err.contains("of the 1800 its container states"), "{err}");
         let readings = codewheel::output::read_json_lines(&out).unwrap();
         let n = readings.len();
         assert!((45..1800).contains(&n), "{n} frames");
