@@ -176,3 +176,25 @@ fn boards_print_at_true_scale() {
     let err = fails(&["print", "--board", "charuco:5x7:0.04:0.03", "--out", s(&svg)]);
     assert!(err.contains("PDF or PNG"), "{err}");
 }
+
+/// Issue 33, 14: seven copies of one view leave the camera undetermined
+/// (it wrote fx 110746, fy 181228 with exit 0); the calibration is refused,
+/// saying why, by the library and by `calibrate`.
+#[test]
+fn identical_views_are_refused_as_undetermined() {
+    let truth = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let board: Board = "chessboard:9x6:0.025".parse().unwrap();
+    let image = renders(&truth, &board, 1, 12).remove(0);
+    let views = detect_views(&board, &vec![image.clone(); 7]);
+    assert_eq!(views.len(), 7);
+    let err = calibrate(&board, &views, truth.width, truth.height, true, "same").unwrap_err().to_string();
+    assert!(err.contains("do not determine the camera") && err.contains("only 1 of the 7 views differ"), "{err}");
+    let dir = tempfile::tempdir().unwrap();
+    for i in 0..7 {
+        image.save(dir.path().join(format!("same{i}.png"))).unwrap();
+    }
+    let out = dir.path().join("cam.yaml");
+    let err = fails(&["calibrate", "--board", "chessboard:9x6:0.025", s(dir.path()), "--out", s(&out)]);
+    assert!(err.contains("only 1 of the 7 views differ"), "{err}");
+    assert!(!out.exists(), "no calibration is written");
+}

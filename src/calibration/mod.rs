@@ -23,6 +23,19 @@ pub const MIN_VIEWS: usize = 6;
 pub const REJECT_FACTOR: f64 = 3.0;
 /// Errors under this (pixels) are never outliers.
 pub const REJECT_FLOOR_PX: f64 = 0.3;
+/// The largest standard deviation of a focal length, as a fraction of it,
+/// that a calibration is written with: views that barely differ in pose
+/// (seven copies of one view) leave the focal lengths undetermined, with a
+/// deviation of tens of percent, where a good set gives well under 1%.
+pub const MAX_FOCAL_SD_FRACTION: f64 = 0.05;
+/// Two views whose common corners lie within this many pixels of each
+/// other on average are one view twice (the same image, a camera and a
+/// board that did not move).
+pub const SAME_VIEW_PX: f64 = 1.0;
+/// The least spread of the board's orientation over the views, degrees:
+/// boards that all face the camera the same way (parallel planes) do not
+/// determine the focal lengths (Zhang's degenerate case).
+pub const MIN_TILT_SPREAD_DEG: f64 = 5.0;
 /// Fewest ChArUco corners for a view to count.
 pub const MIN_CHARUCO_CORNERS: usize = 8;
 /// Most inner corners a side of a chessboard: calibration boards have tens
@@ -434,6 +447,19 @@ pub struct ViewFit {
     pub used: bool,
 }
 
+/// One run of OpenCV's calibration.
+struct Fit {
+    camera: Camera,
+    /// RMS reprojection error, pixels.
+    rms: f64,
+    /// Each view's RMS reprojection error, pixels.
+    per_view: Vec<f64>,
+    /// The intrinsics' standard deviations (fx, fy, cx, cy, k1, ...).
+    sd: Vec<f64>,
+    /// Each view's board normal in the camera frame.
+    normals: Vec<[f64; 3]>,
+}
+
 /// Calibrates a `width x height` camera from `views` of `board`; `fix_k3`
 /// keeps k3 at 0 (the usual choice for lenses of moderate distortion).
 ///
@@ -446,8 +472,9 @@ pub fn calibrate(board: &Board, views: &[View], width: u32, height: u32, fix_k3:
             views.len()
         )));
     }
+    refuse_repeated_views(views)?;
     let object = board.object_points()?;
-    let run = |use_view: &[bool]| -> Result<(Camera, f64, Vec<f64>)> {
+    let run = |use_view: &[bool]| -> Result<Fit> {
         let mut obj = Vector::<Vector<Point3f>>::new();
         let mut img = Vector::<Vector<Point2f>>::new();
         for (v, _) in views.iter().zip(use_view).filter(|(_, &u)| u) {
@@ -495,17 +522,31 @@ pub fn calibrate(board: &Board, views: &[View], width: u32, height: u32, fix_k3:
             dist_rational: [0.0; 3],
         };
         let errs = per_view.data_typed::<f64>()?.to_vec();
-        Ok((camera, rms, errs))
+        // Each view's board normal in the camera frame (the board's z axis).
+        let mut normals = Vec::with_capacity(rvecs.len());
+        for r in &rvecs {
+            let r = r.data_typed::<f64>()?;
+            let axis_angle = nalgebra::Vector3::new(
+                r.first().copied().unwrap_or(0.0),
+                r.get(1).copied().unwrap_or(0.0),
+                r.get(2).copied().unwrap_or(0.0),
+            );
+            let n = nalgebra::Rotation3::new(axis_angle) * nalgebra::Vector3::z();
+            normals.push([n.x, n.y, n.z]);
+        }
+        Ok(Fit { camera, rms, per_view: errs, sd: sd_i.data_typed::<f64>()?.to_vec(), normals })
     };
     let all = vec![true; views.len()];
-    let (mut camera, mut rms, first) = run(&all)?;
+    let Fit { mut camera, mut rms, per_view: first, mut sd, normals } = run(&all)?;
+    refuse_parallel_boards(&normals)?;
     let mut sorted = first.clone();
     sorted.sort_by(f64::total_cmp);
     let median = sorted[sorted.len() / 2];
     let keep: Vec<bool> = first.iter().map(|&e| e <= (REJECT_FACTOR * median).max(REJECT_FLOOR_PX)).collect();
     if keep.iter().any(|k| !k) && keep.iter().filter(|k| **k).count() >= MIN_VIEWS {
-        (camera, rms, _) = run(&keep)?;
+        Fit { camera, rms, sd, .. } = run(&keep)?;
     }
+    refuse_undetermined(&camera, &sd)?;
     let used: Vec<bool> = if keep.iter().filter(|k| **k).count() >= MIN_VIEWS { keep } else { all };
     // Coverage: did any corner land in each outer corner region of the image?
     let (w, h) = (f64::from(width), f64::from(height));
@@ -531,6 +572,75 @@ pub fn calibrate(board: &Board, views: &[View], width: u32, height: u32, fix_k3:
     let uncovered = names.iter().zip(seen).filter(|(_, s)| !s).map(|(n, _)| *n).collect();
     let views = views.iter().zip(first).zip(used).map(|((v, e), u)| ViewFit { name: v.name.clone(), rms_px: e, used: u }).collect();
     Ok(Calibration { camera, rms_px: rms, views, uncovered })
+}
+
+/// Refuses views of which fewer than [`MIN_VIEWS`] differ: a view whose
+/// corners lie within [`SAME_VIEW_PX`] of an earlier one's repeats it.
+fn refuse_repeated_views(views: &[View]) -> Result<()> {
+    let same = |a: &Corners, b: &Corners| {
+        let (mut sum, mut n) = (0.0, 0usize);
+        for (i, p) in a {
+            if let Some((_, q)) = b.iter().find(|(j, _)| j == i) {
+                sum += (p[0] - q[0]).hypot(p[1] - q[1]);
+                n += 1;
+            }
+        }
+        n > 0 && sum / (n as f64) < SAME_VIEW_PX
+    };
+    let mut distinct: Vec<&View> = Vec::new();
+    for v in views {
+        if !distinct.iter().any(|d| same(&d.corners, &v.corners)) {
+            distinct.push(v);
+        }
+    }
+    if distinct.len() < MIN_VIEWS {
+        return Err(Error::InvalidParameter(format!(
+            "the views do not determine the camera: only {} of the {} views differ (the others repeat one, the board within \
+             {SAME_VIEW_PX} px of where it was: the same image twice, or a board and a camera that did not move); \
+             a calibration needs at least {MIN_VIEWS} views of different poses",
+            distinct.len(),
+            views.len()
+        )));
+    }
+    Ok(())
+}
+
+/// Refuses views whose boards all face the same way: the largest angle
+/// between two views' board normals below [`MIN_TILT_SPREAD_DEG`].
+fn refuse_parallel_boards(normals: &[[f64; 3]]) -> Result<()> {
+    let mut spread = 0.0_f64;
+    for (i, a) in normals.iter().enumerate() {
+        for b in &normals[i + 1..] {
+            let dot = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]).clamp(-1.0, 1.0);
+            spread = spread.max(dot.acos().to_degrees());
+        }
+    }
+    if spread < MIN_TILT_SPREAD_DEG {
+        return Err(Error::InvalidParameter(format!(
+            "the views do not determine the camera: the board faces the same way in every view (within {spread:.1} degrees, \
+             at least {MIN_TILT_SPREAD_DEG} are needed); take views with the board tilted by different angles"
+        )));
+    }
+    Ok(())
+}
+
+/// Refuses a calibration its views do not determine: OpenCV's standard
+/// deviation of fx or fy (`sd`, in the order fx, fy, cx, cy, ...) above
+/// [`MAX_FOCAL_SD_FRACTION`] of the value, or not finite.
+fn refuse_undetermined(camera: &Camera, sd: &[f64]) -> Result<()> {
+    for (i, (f, what)) in [(camera.fx, "fx"), (camera.fy, "fy")].into_iter().enumerate() {
+        let s = sd.get(i).copied().unwrap_or(f64::NAN);
+        if !(s.is_finite() && f.is_finite() && s <= MAX_FOCAL_SD_FRACTION * f.abs()) {
+            return Err(Error::InvalidParameter(format!(
+                "the views do not determine the camera: {what} = {f:.1} px with a standard deviation of {s:.1} px \
+                 ({:.0}%, at most {:.0}% is taken); their poses do not differ enough (the same view more than once?): \
+                 take views with the board tilted by different angles and in different parts of the image",
+                100.0 * s / f.abs(),
+                100.0 * MAX_FOCAL_SD_FRACTION
+            )));
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -577,6 +687,19 @@ mod tests {
         assert!(big.page_svg().is_ok());
         let small: Board = "chessboard:4x3:0.02".parse().unwrap();
         assert!(small.page_image(600.0).is_ok());
+    }
+
+    #[test]
+    fn boards_facing_one_way_and_focal_lengths_of_large_deviation_are_refused() {
+        let tilted = |deg: f64| [deg.to_radians().sin(), 0.0, deg.to_radians().cos()];
+        let e = refuse_parallel_boards(&[tilted(0.0), tilted(1.0), tilted(2.0)]).unwrap_err().to_string();
+        assert!(e.contains("faces the same way") && e.contains("within 2.0 degrees"), "{e}");
+        assert!(refuse_parallel_boards(&[tilted(0.0), tilted(20.0)]).is_ok());
+        let camera = Camera::load(concat!(env!("CARGO_MANIFEST_DIR"), "/calib/sim-640x480.yaml")).unwrap();
+        let e = refuse_undetermined(&camera, &[1.0, 140.0, 1.0, 1.0]).unwrap_err().to_string();
+        assert!(e.contains("fy = 700.0 px with a standard deviation of 140.0 px (20%"), "{e}");
+        assert!(refuse_undetermined(&camera, &[f64::NAN, 1.0]).is_err());
+        assert!(refuse_undetermined(&camera, &[3.0, 3.0, 1.0, 1.0]).is_ok());
     }
 
     #[test]
