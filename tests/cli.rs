@@ -274,3 +274,23 @@ fn endless_inputs_are_refused_at_their_cap() {
         assert!(err.contains("/dev/zero: larger than") && err.contains(expect), "{args:?}: {err}");
     }
 }
+
+/// Issue 33, 12: `sequence random` and `codebook build --generate` of an
+/// (n,1)-sequence hold their `--time-limit` for n >= 19 (n = 21 took about
+/// 41 s, n = 24 did not end in 30 s): they stop at the limit, saying so.
+#[test]
+fn random_sequences_hold_the_time_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cb.json");
+    for args in [
+        &["sequence", "random", "--n", "21", "--length", "2000000", "--time-limit", "1"][..],
+        &["codebook", "build", "--generate", "(21,1)", "--length", "2000000", "--time-limit", "1", "--out", s(&out)],
+    ] {
+        let started = std::time::Instant::now();
+        let err = fails(args);
+        let took = started.elapsed().as_secs_f64();
+        assert!(took < 10.0, "{args:?} took {took:.1} s with --time-limit 1");
+        assert!(err.contains("within the time limit"), "{args:?}: {err}");
+    }
+    assert!(!out.exists());
+}

@@ -4,7 +4,7 @@ use super::numbers::{number, TIME_LIMIT_S};
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 use codewheel::codebook::Codebook;
-use codewheel::sequence::heuristic::random_sequence;
+use codewheel::sequence::heuristic::random_sequence_until;
 use codewheel::sequence::table::{markdown, table};
 use codewheel::sequence::{search, Method, SearchConfig, Sequence};
 use std::path::PathBuf;
@@ -94,6 +94,9 @@ pub struct RandomArgs {
     /// Alphabet size q.
     #[arg(long, default_value_t = 2)]
     alphabet: u8,
+    /// Time limit in seconds.
+    #[arg(long, default_value_t = 10.0, value_parser = number(TIME_LIMIT_S))]
+    time_limit: f64,
     /// Write the sequence as a one-sequence codebook (JSON).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -105,7 +108,8 @@ pub fn run(command: SequenceCommand) -> Result<()> {
         SequenceCommand::Search(a) => sequence_search(a),
         SequenceCommand::Table(a) => sequence_table(a),
         SequenceCommand::Random(a) => {
-            let seq = random_sequence(a.alphabet, a.n, a.length, a.seed)?;
+            let deadline = std::time::Instant::now().checked_add(seconds(a.time_limit)?);
+            let seq = random_sequence_until(a.alphabet, a.n, a.length, a.seed, deadline)?;
             let delta = seq.delta(a.n).unwrap_or(0);
             eprintln!("({},{delta})-sequence of length {}, seed {}", a.n, seq.len(), a.seed);
             outln!("{seq}");

@@ -9,7 +9,7 @@
 pub mod phasing;
 
 use crate::error::{Error, Result};
-use crate::sequence::heuristic::random_sequence;
+use crate::sequence::heuristic::random_sequence_until;
 use crate::sequence::{search, Method, SearchConfig, Sequence};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -324,7 +324,8 @@ pub fn generate(spec: Spec, q: u8, length: usize, seed: u64, time_limit: Duratio
         let s = derive_seed(seed, draw);
         draw += 1;
         let seq = if spec.d == 1 {
-            random_sequence(q, spec.n, length, s)?
+            // Each sequence within the time limit, as the searches of d > 1.
+            random_sequence_until(q, spec.n, length, s, Instant::now().checked_add(time_limit))?
         } else {
             let config = SearchConfig {
                 alphabet_size: q,
@@ -352,8 +353,8 @@ mod tests {
     use super::*;
 
     fn sample() -> Codebook {
-        let a = random_sequence(2, 6, 40, 1).unwrap();
-        let b = random_sequence(2, 6, 40, 2).unwrap();
+        let a = crate::sequence::heuristic::random_sequence(2, 6, 40, 1).unwrap();
+        let b = crate::sequence::heuristic::random_sequence(2, 6, 40, 2).unwrap();
         Codebook::phased(vec![a, b], 6, None).unwrap().0
     }
 

@@ -76,12 +76,27 @@ pub fn heuristic(g: &DeBruijn, d: u32, goal: Goal, seed: u64, deadline: Option<I
 /// When `length` is below `n` or above `q^n`, or no cycle is found within
 /// the restart budget.
 pub fn random_sequence(q: u8, n: usize, length: usize, seed: u64) -> Result<Sequence> {
+    random_sequence_until(q, n, length, seed, None)
+}
+
+/// [`random_sequence`] that gives up at `deadline`.
+///
+/// # Errors
+/// As [`random_sequence`], and when the deadline passes before a cycle of
+/// `length` is found (the error says so).
+pub fn random_sequence_until(q: u8, n: usize, length: usize, seed: u64, deadline: Option<Instant>) -> Result<Sequence> {
     let g = DeBruijn::new(q, n)?;
     if length < n || length > g.vertex_count() {
         return Err(Error::InvalidParameter(format!("length {length} must be between n = {n} and q^n = {}", g.vertex_count())));
     }
-    let out = heuristic(&g, 1, Goal::Length(length), seed, None, 10_000)?;
-    out.sequence.ok_or_else(|| Error::NotFound(format!("no ({n},1)-sequence of length {length} found in {} restarts", out.restarts)))
+    let out = heuristic(&g, 1, Goal::Length(length), seed, deadline, 10_000)?;
+    match out.sequence.filter(|s| s.len() == length) {
+        Some(s) => Ok(s),
+        None if deadline.is_some_and(|t| Instant::now() >= t) => {
+            Err(Error::NotFound(format!("no ({n},1)-sequence of length {length} found within the time limit ({} restarts)", out.restarts)))
+        }
+        None => Err(Error::NotFound(format!("no ({n},1)-sequence of length {length} found in {} restarts", out.restarts))),
+    }
 }
 
 #[cfg(test)]
