@@ -224,3 +224,20 @@ fn mcap_log_times_start_at_the_given_or_the_containers_start_time() {
     ]);
     assert!(err.contains("--start-time") && err.contains("RFC 3339"), "{err}");
 }
+
+/// Issue 33, 17: a `--start-time` past what a ROS Time stamp holds (its
+/// seconds an i32: 2038-01-19T03:14:07Z) is refused, naming the limit: it
+/// was clamped to 2038 in the MCAP while the summary said 2065, and
+/// 9999-12-31 wrapped to 2400. The last second that fits is taken.
+#[test]
+fn start_times_past_ros_time_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let demo = root("fixtures/demo/demo.mp4");
+    let (rig, calib) = (root("fixtures/demo/rig.json"), root("calib/sim-640x480.yaml"));
+    let mcap = dir.path().join("late.mcap");
+    for late in ["2065-01-01T00:00:00Z", "9999-12-31T23:59:59Z", "2038-01-19T03:14:08Z", "3000000000"] {
+        let err = fails(&["read", s(&demo), "--rig", s(&rig), "--calib", s(&calib), "--mcap", s(&mcap), "--start-time", late]);
+        assert!(err.contains("--start-time") && err.contains(late) && err.contains("2038-01-19T03:14:07Z"), "{late}: {err}");
+    }
+    assert_eq!(codewheel::source::clock::parse_start_time("2038-01-19T03:14:07Z"), Ok(i32::MAX as u64 * 1_000_000_000));
+}

@@ -276,8 +276,24 @@ pub fn format_rfc3339(ns: u64) -> String {
 /// seconds (`1714564800`, `1714564800.5`); ns since the Unix epoch.
 ///
 /// # Errors
-/// When `text` is neither, or lies before 1970.
+/// When `text` is neither, lies before 1970, or after [`MAX_START_S`].
 pub fn parse_start_time(text: &str) -> std::result::Result<u64, String> {
+    let ns = parse_time(text)?;
+    if ns / 1_000_000_000 > MAX_START_S {
+        return Err(format!(
+            "{text:?}: after {}, the latest time a ROS Time stamp holds (its seconds an i32; MCAP and ROS 2 messages carry it)",
+            format_rfc3339(MAX_START_S * 1_000_000_000).replace(".000Z", "Z")
+        ));
+    }
+    Ok(ns)
+}
+
+/// The latest start time taken, seconds since the Unix epoch: ROS Time's
+/// `sec` is an `i32`, so its stamps end at 2038-01-19T03:14:07Z (MCAP's
+/// own u64 nanoseconds would hold until 2554).
+pub const MAX_START_S: u64 = i32::MAX as u64;
+
+fn parse_time(text: &str) -> std::result::Result<u64, String> {
     let t = text.trim();
     let bad =
         || format!("{text:?}: expected RFC 3339 (e.g. 2024-05-01T12:00:00Z, or with an offset +02:00) or Unix seconds (e.g. 1714564800.5)");
@@ -331,7 +347,8 @@ pub fn parse_start_time(text: &str) -> std::result::Result<u64, String> {
     if secs < 0 {
         return Err(format!("{text:?}: before 1970"));
     }
-    Ok(secs as u64 * 1_000_000_000 + frac_ns as u64)
+    // Past u64 nanoseconds (year 2554) is past any limit: saturate, do not wrap.
+    Ok((secs as u64).saturating_mul(1_000_000_000).saturating_add(frac_ns as u64))
 }
 
 #[cfg(test)]
