@@ -45,6 +45,7 @@ pub mod files;
 pub mod fuse;
 pub mod geometry;
 pub mod interrupt;
+pub mod number;
 pub mod output;
 pub mod pipeline;
 pub mod projection;

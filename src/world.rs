@@ -12,6 +12,7 @@ use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::fiducial::tag_corner_points;
 use crate::geometry::{CameraFrame, CameraFromWorld, Transform, WorldFrame, WorldFromTag};
+use crate::number::Limits;
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Point3, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -21,8 +22,14 @@ use std::path::Path;
 pub const FORMAT: &str = "codewheel-world/1";
 /// The camera pose file's format name.
 pub const CAMERA_POSE_FORMAT: &str = "codewheel-camera-pose/1";
-/// Largest coordinate of a floor tag or camera, metres: an arena, not a planet.
-pub const MAX_EXTENT_M: f64 = 1e4;
+/// A coordinate of a floor tag or camera, metres: an arena, not a planet.
+pub const COORDINATE_M: Limits = Limits::new(-1e4, 1e4, "m");
+/// A component of a rotation vector, radians (two turns either way at most).
+pub const ROTATION_RAD: Limits = Limits::new(-2.0 * std::f64::consts::TAU, 2.0 * std::f64::consts::TAU, "radians");
+/// A floor tag's size: the edge of its outer black square.
+pub const FLOOR_TAG_SIZE_M: Limits = Limits::new(0.005, 10.0, "m");
+/// An uncertainty or an error of a camera pose file.
+pub const UNCERTAINTY: Limits = Limits::new(0.0, 1e6, "");
 
 /// A camera's pose in the world: camera coordinates to world coordinates.
 pub type WorldFromCamera = Transform<WorldFrame, CameraFrame>;
@@ -77,12 +84,11 @@ struct TagEntry {
 
 /// Checks a position and a rotation vector as a file gives them.
 fn check_pose(position: &[f64; 3], rotation: &[f64; 3]) -> std::result::Result<(), String> {
-    if position.iter().any(|v| !v.is_finite() || v.abs() > MAX_EXTENT_M) {
-        return Err(format!("position {position:?} must be finite metres within +-{MAX_EXTENT_M}"));
+    for v in position {
+        COORDINATE_M.check(*v).map_err(|e| format!("position: {e}"))?;
     }
-    let angle = Vector3::from(*rotation).norm();
-    if !angle.is_finite() || angle > 2.0 * std::f64::consts::TAU {
-        return Err(format!("rotation {rotation:?} must be a rotation vector (axis times angle, radians)"));
+    for v in rotation {
+        ROTATION_RAD.check(*v).map_err(|e| format!("rotation (a rotation vector, axis times angle): {e}"))?;
     }
     Ok(())
 }
@@ -128,9 +134,7 @@ impl World {
             if !(0..count).contains(&t.id) {
                 return Err(format!("{at}: tag36h11 ids are 0..{}", count - 1));
             }
-            if !(t.size.is_finite() && t.size >= 0.005 && t.size <= 10.0) {
-                return Err(format!("{at}: size {} must be between 0.005 and 10 metres", t.size));
-            }
+            FLOOR_TAG_SIZE_M.check(t.size).map_err(|e| format!("{at}: size: {e}"))?;
             check_pose(&t.position, &t.rotation).map_err(|e| format!("{at}: {e}"))?;
             let tag = FloorTag { id: t.id, size: t.size, world_from_tag: WorldFromTag::from_rvec_tvec(t.rotation, t.position) };
             if tags.insert(t.id, tag).is_some() {

@@ -93,7 +93,7 @@ fn bad_flags_are_refused() {
     let err = fails(&["sequence", "search", "--n", "6", "--d", "2", "--method", "magic"]);
     assert!(err.contains("unknown method"), "{err}");
     let err = fails(&["sequence", "search", "--n", "6", "--d", "2", "--time-limit", "0"]);
-    assert!(err.contains("time limit"), "{err}");
+    assert!(err.contains("--time-limit"), "{err}");
     let err = fails(&["sequence", "search", "--n", "30", "--d", "2"]);
     assert!(err.contains("bits a vertex"), "{err}");
     let err = fails(&["sequence", "table", "--n", "9..3"]);
@@ -172,11 +172,11 @@ fn absurd_limits_and_a_full_stdout_are_errors_not_panics() {
     for cmd in [&["sequence", "search", "--n", "8", "--d", "2", "--time-limit", "1e20"][..], &["sequence", "table", "--time-limit", "1e20"]]
     {
         let err = fails(cmd);
-        assert!(err.contains("too long"), "{cmd:?}: {err}");
+        assert!(err.contains("--time-limit") && err.contains("is outside"), "{cmd:?}: {err}");
     }
     for noise in ["0:1e300:1e-300", "0:1:1e-12"] {
         let err = fails(&["evaluate", "--noise", noise, "--trials", "1"]);
-        assert!(err.contains("levels"), "{noise}: {err}");
+        assert!(err.contains("levels") || err.contains("1e300 is outside"), "{noise}: {err}");
     }
     let full = std::fs::OpenOptions::new().write(true).open("/dev/full").expect("/dev/full");
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_codewheel"))
@@ -273,4 +273,24 @@ fn endless_inputs_are_refused_at_their_cap() {
         let err = fails(args);
         assert!(err.contains("/dev/zero: larger than") && err.contains(expect), "{args:?}: {err}");
     }
+}
+
+/// Issue 33, 12: `sequence random` and `codebook build --generate` of an
+/// (n,1)-sequence hold their `--time-limit` for n >= 19 (n = 21 took about
+/// 41 s, n = 24 did not end in 30 s): they stop at the limit, saying so.
+#[test]
+fn random_sequences_hold_the_time_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cb.json");
+    for args in [
+        &["sequence", "random", "--n", "21", "--length", "2000000", "--time-limit", "1"][..],
+        &["codebook", "build", "--generate", "(21,1)", "--length", "2000000", "--time-limit", "1", "--out", s(&out)],
+    ] {
+        let started = std::time::Instant::now();
+        let err = fails(args);
+        let took = started.elapsed().as_secs_f64();
+        assert!(took < 10.0, "{args:?} took {took:.1} s with --time-limit 1");
+        assert!(err.contains("within the time limit"), "{args:?}: {err}");
+    }
+    assert!(!out.exists());
 }

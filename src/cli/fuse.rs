@@ -2,6 +2,7 @@
 //! received over Zenoh, fused into one stream for the arena
 //! ([`codewheel::fuse`]), written as JSON Lines and published over ROS 2.
 
+use super::numbers::{number, MOMENT_S, SILENCE_S, TIMEOUT_S};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::fuse::{FuseOptions, Fuser};
@@ -47,15 +48,15 @@ pub struct FuseArgs {
     #[arg(long)]
     until_silent: bool,
     /// Stop after this many seconds (default: at SIGINT or SIGTERM).
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", value_parser = number(TIMEOUT_S))]
     duration: Option<f64>,
     /// A camera that sends nothing for this long is said to be silent and
     /// the others are fused without it, seconds.
-    #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
+    #[arg(long, value_name = "SECONDS", default_value_t = 1.0, value_parser = number(SILENCE_S))]
     silence: f64,
     /// Lines whose stamps lie this close are one moment, seconds (half the
     /// cameras' frame interval).
-    #[arg(long, value_name = "SECONDS", default_value_t = 1.0 / 60.0)]
+    #[arg(long, value_name = "SECONDS", default_value_t = 1.0 / 60.0, value_parser = number(MOMENT_S))]
     tolerance: f64,
 }
 
@@ -67,16 +68,7 @@ pub fn run(a: FuseArgs) -> Result<()> {
         }
         cameras.push(c.clone());
     }
-    for (v, what, lo, hi) in [(a.silence, "--silence", 0.05, 3600.0), (a.tolerance, "--tolerance", 1e-4, 10.0)] {
-        if !(v.is_finite() && (lo..=hi).contains(&v)) {
-            bail!("{what} {v} must be between {lo} and {hi} seconds");
-        }
-    }
-    let deadline = match a.duration {
-        Some(d) if !(d.is_finite() && d > 0.0 && d <= 1e7) => bail!("--duration {d} must be a number of seconds above 0"),
-        Some(d) => Some(Instant::now() + Duration::from_secs_f64(d)),
-        None => None,
-    };
+    let deadline = a.duration.map(|d| Instant::now() + Duration::from_secs_f64(d));
     super::refuse_overwrite(&[a.world.as_path()], &[a.out.as_path()])?;
     let world = World::load(&a.world)?;
     let namespace = names::validate_namespace(&a.zenoh.namespace).context("--ros2-namespace")?;

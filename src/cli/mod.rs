@@ -17,6 +17,7 @@ mod compare;
 mod detect;
 mod evaluate;
 mod fuse;
+mod numbers;
 mod paths;
 mod print;
 mod read;

@@ -1,6 +1,7 @@
 //! The ROS 2 flags of `read` and the `codewheel echo` subcommand: codewheel's
 //! topics over rmw_zenoh ([`codewheel::ros2`]), published and read back.
 
+use super::numbers::{number, TIMEOUT_S};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::output::ros::CdrReader;
@@ -73,7 +74,7 @@ pub struct Ros2Args {
     /// Wait up to this long for a subscriber of /codewheel/readings (a
     /// `fuse` or `echo`) before reading the first frame: a recorded clip
     /// then loses none of its frames to the subscriber's late start.
-    #[arg(long = "ros2-wait", value_name = "SECONDS")]
+    #[arg(long = "ros2-wait", value_name = "SECONDS", value_parser = number(TIMEOUT_S))]
     wait: Option<f64>,
 }
 
@@ -109,10 +110,7 @@ impl Ros2Args {
             node: self.node.clone(),
             frame_id,
             images,
-            wait_for_subscriber: match self.wait {
-                Some(w) if !(w.is_finite() && w > 0.0 && w <= 1e6) => bail!("--ros2-wait {w} must be a number of seconds above 0"),
-                w => w.map(Duration::from_secs_f64),
-            },
+            wait_for_subscriber: self.wait.map(Duration::from_secs_f64),
             placement: None,
         }))
     }
@@ -133,7 +131,7 @@ pub struct EchoArgs {
     #[arg(long)]
     count: Option<u64>,
     /// Stop after this many seconds.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", value_parser = number(TIMEOUT_S))]
     timeout: Option<f64>,
 }
 
@@ -207,11 +205,7 @@ pub fn echo(a: EchoArgs) -> Result<()> {
             a.topic
         );
     };
-    let deadline = match a.timeout {
-        Some(t) if !(t.is_finite() && t > 0.0 && t <= 1e7) => bail!("--timeout {t} must be a number of seconds above 0"),
-        Some(t) => Some(Instant::now() + Duration::from_secs_f64(t)),
-        None => None,
-    };
+    let deadline = a.timeout.map(|t| Instant::now() + Duration::from_secs_f64(t));
     if a.count == Some(0) {
         bail!("--count 0 would print nothing");
     }

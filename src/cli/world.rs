@@ -1,6 +1,7 @@
 //! `codewheel world`: a camera located in the world of an arena's floor
 //! tags ([`codewheel::world`]).
 
+use super::numbers::{number, ERROR_PX};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use codewheel::camera::Camera;
@@ -45,7 +46,7 @@ pub struct LocateArgs {
     #[arg(long, default_value_t = 3)]
     min_tags: usize,
     /// Largest RMS error of one tag's corners against the pose of the others, pixels.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, value_parser = number(ERROR_PX))]
     max_error_px: f64,
 }
 
@@ -61,9 +62,6 @@ fn run_locate(a: LocateArgs) -> Result<()> {
     }
     if a.min_tags < 2 {
         bail!("--min-tags {}: at least 2, so that a tag that moved is noticed", a.min_tags);
-    }
-    if !(a.max_error_px.is_finite() && a.max_error_px > 0.0) {
-        bail!("--max-error-px {} must be a number of pixels above 0", a.max_error_px);
     }
     let mut inputs: Vec<PathBuf> = vec![a.world.clone(), a.calib.clone()];
     inputs.extend(super::input_files(&a.input));

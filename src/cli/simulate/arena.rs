@@ -48,14 +48,6 @@ pub fn run(a: &SimulateArgs, n: usize) -> Result<()> {
             "--cameras: the arena's cameras look straight down at robots driving flat; leave out --camera-tilt, --wobble and --occlusion"
         );
     }
-    for (v, what) in [(a.overlap, "--overlap"), (a.floor_tag_size, "--floor-tag-size")] {
-        if !(v.is_finite() && (0.0..10.0).contains(&v)) {
-            bail!("{what} {v} must be a number of metres from 0 to 10");
-        }
-    }
-    if a.floor_tag_size < 0.01 {
-        bail!("--floor-tag-size {} m is too small to be found; 0.04 m and up", a.floor_tag_size);
-    }
     let video_name = match &a.video {
         Some(v) if v.components().count() != 1 || !is_video(v) => {
             bail!("--video {}: with --cameras it is one file name (video.mp4), written in each camera's folder", v.display())
