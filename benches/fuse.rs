@@ -52,7 +52,7 @@ fn wire(robots: usize) -> (usize, usize) {
         sizes.push(topics::tag_pose_in(r, stamp, "cam0").len());
         sizes.push(topics::world_pose(r, stamp).map_or(0, |v| v.len()));
     }
-    let wfc = codewheel::world::WorldFromCamera::from_rvec_tvec([3.14, 0.0, 0.0], [0.0, 0.0, 0.8]);
+    let wfc = codewheel::world::WorldFromCamera::from_rvec_tvec([std::f64::consts::PI, 0.0, 0.0], [0.0, 0.0, 0.8]);
     sizes.push(topics::tf_placed(&f, stamp, "cam0", "cam0", Some(&wfc)).map_or(0, |v| v.len()));
     sizes.push(string_message(&serde_json::to_string(&f).unwrap()).len());
     // Each Zenoh sample also carries its key (about 110 bytes) and the 33-byte attachment.
@@ -69,7 +69,7 @@ fn bench(c: &mut Criterion) {
         );
     }
     let mut g = c.benchmark_group("fuse");
-    for (cameras, robots) in [(2, 1), (2, 8), (4, 8), (16, 50)] {
+    for (cameras, robots) in [(2usize, 1usize), (2, 8), (4, 8), (16, 50)] {
         // Each robot is seen by two neighbouring cameras (an overlap), so a moment holds 2 x robots robot readings.
         let names: Vec<String> = (0..cameras).map(|k| format!("cam{k}")).collect();
         let per_camera = (2 * robots).div_ceil(cameras);
