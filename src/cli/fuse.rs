@@ -6,6 +6,8 @@ use super::numbers::{number, MOMENT_S, SILENCE_S, TIMEOUT_S};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::fuse::{FuseOptions, Fuser};
+use codewheel::output::foxglove::FoxgloveServer;
+use codewheel::output::mcap::McapRecorder;
 use codewheel::output::ros::CdrReader;
 use codewheel::output::ros2::{Ros2Options, Ros2Sink, READINGS, STATE_QOS};
 use codewheel::output::{FrameReadings, JsonLinesWriter};
@@ -33,6 +35,13 @@ pub struct FuseArgs {
     /// world, `views` naming the cameras).
     #[arg(long)]
     out: PathBuf,
+    /// Also record the fused stream as MCAP (the topics of `read --mcap`, poses in `world`).
+    #[arg(long)]
+    mcap: Option<PathBuf>,
+    /// Serve the fused stream live to Foxglove on HOST:PORT (as `read
+    /// --foxglove`; poses in `world`): the whole arena in one view.
+    #[arg(long, value_name = "HOST:PORT")]
+    foxglove: Option<String>,
     /// Also publish the fused stream as a ROS 2 node (topics of `read
     /// --ros2` in --publish-namespace, poses in `world`).
     #[arg(long)]
@@ -60,6 +69,14 @@ pub struct FuseArgs {
     tolerance: f64,
 }
 
+/// Where the fused stream goes.
+struct Outputs {
+    jsonl: JsonLinesWriter,
+    mcap: Option<McapRecorder>,
+    foxglove: Option<FoxgloveServer>,
+    ros2: Option<Ros2Sink>,
+}
+
 pub fn run(a: FuseArgs) -> Result<()> {
     let mut cameras: Vec<String> = Vec::new();
     for c in &a.cameras {
@@ -69,7 +86,8 @@ pub fn run(a: FuseArgs) -> Result<()> {
         cameras.push(c.clone());
     }
     let deadline = a.duration.map(|d| Instant::now() + Duration::from_secs_f64(d));
-    super::refuse_overwrite(&[a.world.as_path()], &[a.out.as_path()])?;
+    let outputs: Vec<&std::path::Path> = std::iter::once(a.out.as_path()).chain(a.mcap.as_deref()).collect();
+    super::refuse_overwrite(&[a.world.as_path()], &outputs)?;
     let world = World::load(&a.world)?;
     let namespace = names::validate_namespace(&a.zenoh.namespace).context("--ros2-namespace")?;
     let publish_namespace = names::validate_namespace(&a.publish_namespace).context("--publish-namespace")?;
@@ -83,8 +101,18 @@ pub fn run(a: FuseArgs) -> Result<()> {
         format!("no Zenoh router at {} (start one: `ros2 run rmw_zenoh_cpp rmw_zenohd`, or zenohd)", zenoh.connect_text())
     })?;
     let subscription = node.subscribe(READINGS, STRING, STATE_QOS, RECEIVE_QUEUE)?;
-    let _lock = codewheel::output::lock::OutputLock::acquire(&a.out, false)?;
-    let mut out = JsonLinesWriter::create(&a.out)?;
+    let _locks = outputs.iter().map(|p| codewheel::output::lock::OutputLock::acquire(p, false)).collect::<codewheel::Result<Vec<_>>>()?;
+    let out = JsonLinesWriter::create(&a.out)?;
+    let world_frame = codewheel::output::topics::WORLD_FRAME;
+    let mut mcap = a.mcap.as_ref().map(|p| McapRecorder::create(p, false).map(|m| m.with_frame_id(world_frame))).transpose()?;
+    let mut foxglove = match &a.foxglove {
+        Some(addr) => {
+            let server = FoxgloveServer::start(addr, &[]).context("--foxglove")?.with_frame_id(world_frame);
+            eprintln!("Foxglove: serving {} (in Foxglove: Open connection)", server.url());
+            Some(server)
+        }
+        None => None,
+    };
     let mut publisher = if a.ros2 {
         let options = Ros2Options {
             zenoh: zenoh.clone(),
@@ -116,21 +144,33 @@ pub fn run(a: FuseArgs) -> Result<()> {
     let (mut received, mut written, mut bad_said) = (0u64, 0u64, false);
     let mut timebase_set = false;
     let mut warn = |m: &str| eprintln!("warning: {m}");
-    let mut emit = |frames: Vec<FrameReadings>, out: &mut JsonLinesWriter, publisher: &mut Option<Ros2Sink>| -> Result<()> {
+    let mut emit = |frames: Vec<FrameReadings>, outs: &mut Outputs| -> Result<()> {
         for f in frames {
-            out.write(&f)?;
-            if let Some(p) = publisher.as_mut() {
-                if !timebase_set {
-                    let start_ns = (f.stamp_s.unwrap_or(0.0).max(0.0) * 1e9) as u64;
-                    p.set_timebase(Timebase::new(start_ns, StartOrigin::Given));
-                    timebase_set = true;
+            if !timebase_set {
+                // Stamped as the cameras stamped them: time 0 is the first moment's stamp.
+                let timebase = Timebase::new((f.stamp_s.unwrap_or(0.0).max(0.0) * 1e9) as u64, StartOrigin::Given);
+                if let Some(p) = outs.ros2.as_mut() {
+                    p.set_timebase(timebase);
                 }
+                outs.mcap = outs.mcap.take().map(|m| m.with_timebase(timebase));
+                outs.foxglove = outs.foxglove.take().map(|s| s.with_timebase(timebase));
+                timebase_set = true;
+            }
+            outs.jsonl.write(&f)?;
+            if let Some(m) = outs.mcap.as_mut() {
+                m.write_frame(&f, None)?;
+            }
+            if let Some(s) = outs.foxglove.as_mut() {
+                s.publish(&f, None)?;
+            }
+            if let Some(p) = outs.ros2.as_mut() {
                 p.publish(&f, None, &mut warn)?;
             }
             written += 1;
         }
         Ok(())
     };
+    let mut outs = Outputs { jsonl: out, mcap: mcap.take(), foxglove: foxglove.take(), ros2: publisher.take() };
     loop {
         if codewheel::interrupt::requested().is_some() || deadline.is_some_and(|d| Instant::now() >= d) {
             break;
@@ -169,20 +209,27 @@ pub fn run(a: FuseArgs) -> Result<()> {
             eprintln!("warning: {n}");
         }
         let ready = fuser.ready(&silent, false);
-        emit(ready, &mut out, &mut publisher)?;
+        emit(ready, &mut outs)?;
         if a.until_silent && heard.len() == cameras.len() && silent.len() == cameras.len() {
             break;
         }
     }
     let rest = fuser.ready(&silent, true);
-    emit(rest, &mut out, &mut publisher)?;
+    emit(rest, &mut outs)?;
     for n in fuser.take_notes() {
         eprintln!("warning: {n}");
     }
-    if let Some(mut p) = publisher {
+    {
         use codewheel::output::Sink;
-        if let Some(text) = p.finish()? {
-            eprintln!("{text}");
+        let sinks: [Option<&mut dyn Sink>; 3] = [
+            outs.mcap.as_mut().map(|m| m as &mut dyn Sink),
+            outs.foxglove.as_mut().map(|s| s as &mut dyn Sink),
+            outs.ros2.as_mut().map(|p| p as &mut dyn Sink),
+        ];
+        for sink in sinks.into_iter().flatten() {
+            if let Some(text) = sink.finish()? {
+                eprintln!("{text}");
+            }
         }
     }
     node.close();

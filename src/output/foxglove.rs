@@ -25,7 +25,7 @@
 //! the handshake.
 
 use super::topics::{self, FrameMessages};
-use super::{Sink, SinkFrame};
+use super::{FrameReadings, Sink, SinkFrame};
 use crate::error::{Error, Result};
 use crate::output::mcap::{IMAGE, JOINT_STATES, READINGS, READINGS_SCHEMA};
 use crate::output::ros;
@@ -102,6 +102,7 @@ pub struct FoxgloveServer {
     image: Arc<RawChannel>,
     readings: Arc<RawChannel>,
     messages: FrameMessages,
+    frame_id: String,
 }
 
 /// A `ros2msg` schema.
@@ -157,7 +158,18 @@ impl FoxgloveServer {
             SocketAddr::V4(a) => format!("ws://{}:{}", a.ip(), handle.port()),
             SocketAddr::V6(a) => format!("ws://[{}]:{}", a.ip(), handle.port()),
         };
-        Ok(FoxgloveServer { url, context, handle: Some(handle), watch, joints, tags, image, readings, messages: FrameMessages::new() })
+        Ok(FoxgloveServer {
+            url,
+            context,
+            handle: Some(handle),
+            watch,
+            joints,
+            tags,
+            image,
+            readings,
+            messages: FrameMessages::new(),
+            frame_id: topics::CAMERA_FRAME.to_string(),
+        })
     }
 
     /// Stamps the messages at `timebase`'s wall-clock times, as the MCAP
@@ -165,6 +177,40 @@ impl FoxgloveServer {
     pub fn with_timebase(mut self, timebase: crate::source::clock::Timebase) -> Self {
         self.messages.set_timebase(timebase);
         self
+    }
+
+    /// Names the frame the tag poses are in (the camera's; `world` for a fused stream).
+    pub fn with_frame_id(mut self, frame_id: &str) -> Self {
+        self.frame_id = frame_id.to_string();
+        self
+    }
+
+    /// Serves one readings line and, when given, its annotated frame: what
+    /// [`Sink::write`] does, for a caller with no pipeline (`fuse`).
+    ///
+    /// # Errors
+    /// When a channel cannot be made, or the image or line cannot be encoded.
+    pub fn publish(&mut self, readings: &FrameReadings, annotated: Option<&opencv::core::Mat>) -> Result<()> {
+        let (stamp, time) = self.messages.times(readings);
+        let meta = || PartialMetadata { log_time: Some(time) };
+        if let Some(msg) = self.messages.joint_state(readings, stamp) {
+            self.joints.log_with_meta(&msg, meta());
+        }
+        for r in &readings.robots {
+            let c = self.channel_for(&r.name)?;
+            if c.has_sinks() {
+                c.log_with_meta(&topics::tag_pose_in(r, stamp, &self.frame_id), meta());
+            }
+        }
+        if let (true, Some(a)) = (self.image.has_sinks(), annotated) {
+            self.image.log_with_meta(&topics::image(&topics::jpeg(a)?, stamp), meta());
+        }
+        if self.readings.has_sinks() {
+            let line = serde_json::to_vec(readings)
+                .map_err(|e| Error::Foxglove { addr: self.url.clone(), reason: format!("readings line: {e}") })?;
+            self.readings.log_with_meta(&line, meta());
+        }
+        Ok(())
     }
 
     /// The address clients connect to, `ws://HOST:PORT` (the port taken
@@ -237,38 +283,17 @@ impl FoxgloveServer {
 
 impl Sink for FoxgloveServer {
     fn write(&mut self, frame: &SinkFrame<'_>, _warn: &mut dyn FnMut(&str)) -> Result<()> {
-        let readings = frame.readings;
-        let (stamp, time) = self.messages.times(readings);
-        let meta = || PartialMetadata { log_time: Some(time) };
-        if let Some(msg) = self.messages.joint_state(readings, stamp) {
-            self.joints.log_with_meta(&msg, meta());
-        }
-        for r in &readings.robots {
-            let c = self.channel_for(&r.name)?;
-            if c.has_sinks() {
-                c.log_with_meta(&topics::tag_pose(r, stamp), meta());
+        // The frame is drawn here only when a client watches the images and no other sink drew it.
+        let drawn;
+        let annotated = match (frame.annotated, frame.image) {
+            (Some(a), _) => Some(a),
+            (None, Some(img)) if self.image.has_sinks() => {
+                drawn = super::annotate::draw(img, frame.readings, frame.pipeline)?;
+                Some(&drawn)
             }
-        }
-        if self.image.has_sinks() {
-            let drawn;
-            let annotated = match (frame.annotated, frame.image) {
-                (Some(a), _) => Some(a),
-                (None, Some(img)) => {
-                    drawn = super::annotate::draw(img, readings, frame.pipeline)?;
-                    Some(&drawn)
-                }
-                (None, None) => None,
-            };
-            if let Some(a) = annotated {
-                self.image.log_with_meta(&topics::image(&topics::jpeg(a)?, stamp), meta());
-            }
-        }
-        if self.readings.has_sinks() {
-            let line = serde_json::to_vec(readings)
-                .map_err(|e| Error::Foxglove { addr: self.url.clone(), reason: format!("readings line: {e}") })?;
-            self.readings.log_with_meta(&line, meta());
-        }
-        Ok(())
+            _ => None,
+        };
+        self.publish(frame.readings, annotated)
     }
 
     fn finish(&mut self) -> Result<Option<String>> {

@@ -97,6 +97,8 @@ pub struct McapRecorder {
     joint_channel: u16,
     pose_schema: u16,
     tag_channels: BTreeMap<String, u16>,
+    world_channels: BTreeMap<String, u16>,
+    frame_id: String,
     image_channel: Option<u16>,
     readings_channel: u16,
     messages: FrameMessages,
@@ -135,12 +137,20 @@ impl McapRecorder {
             joint_channel,
             pose_schema,
             tag_channels: BTreeMap::new(),
+            world_channels: BTreeMap::new(),
+            frame_id: topics::CAMERA_FRAME.to_string(),
             image_channel,
             readings_channel,
             messages: FrameMessages::new(),
             sequence: 0,
             chunk: None,
         })
+    }
+
+    /// Names the frame the tag poses are in (the camera's; `world` for a fused stream).
+    pub fn with_frame_id(mut self, frame_id: &str) -> Self {
+        self.frame_id = frame_id.to_string();
+        self
     }
 
     /// Logs and stamps the frames at `timebase`'s wall-clock times (by
@@ -183,7 +193,22 @@ impl McapRecorder {
                     c
                 }
             };
-            self.write(channel, time, &topics::tag_pose(r, stamp))?;
+            self.write(channel, time, &topics::tag_pose_in(r, stamp, &self.frame_id))?;
+            // A robot with a world pose (a located camera's) also on /codewheel/world/<robot>.
+            if let Some(msg) = topics::world_pose(r, stamp) {
+                let channel = match self.world_channels.get(&r.name) {
+                    Some(&c) => c,
+                    None => {
+                        let c = self
+                            .writer
+                            .add_channel(self.pose_schema, &topics::world_topic(&r.name), "cdr", &ros_channel_metadata())
+                            .map_err(|e| self.err(e))?;
+                        self.world_channels.insert(r.name.clone(), c);
+                        c
+                    }
+                };
+                self.write(channel, time, &msg)?;
+            }
         }
         if let (Some(c), Some(data)) = (self.image_channel, jpeg) {
             self.write(c, time, &topics::image(data, stamp))?;

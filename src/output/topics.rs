@@ -78,6 +78,11 @@ pub fn tag_topic(robot: &str) -> String {
     format!("{}/{robot}", super::mcap::TAGS)
 }
 
+/// The topic of `robot`'s pose in the world.
+pub fn world_topic(robot: &str) -> String {
+    format!("/{}/{robot}", super::ros2::WORLD)
+}
+
 /// A robot's tag pose as `geometry_msgs/msg/PoseStamped` in [`CAMERA_FRAME`].
 pub fn tag_pose(robot: &RobotReading, stamp: Time) -> Vec<u8> {
     tag_pose_in(robot, stamp, CAMERA_FRAME)
