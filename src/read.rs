@@ -230,7 +230,7 @@ impl Summary {
 /// let source = Source::open(&Input::resolve("fixtures/demo/demo.mp4")?, 30.0, DeviceRequest::default())?;
 /// let out = std::env::temp_dir().join("codewheel-doc-readings.jsonl");
 /// let mut sinks: Vec<Box<dyn Sink>> = vec![Box::new(codewheel::output::JsonLinesWriter::create(&out)?)];
-/// let summary = run(source, &mut pipeline, &mut sinks, ReadOptions { max_frames: Some(5) }, &mut Quiet)?;
+/// let summary = run(source, &mut pipeline, &mut sinks, ReadOptions { max_frames: Some(5), ..ReadOptions::default() }, &mut Quiet)?;
 /// assert_eq!((summary.frames, summary.ok), (5, 10));
 /// assert_eq!(std::fs::read_to_string(&out)?.lines().count(), 5);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
