@@ -5,7 +5,7 @@ use super::numbers::{number, TIMEOUT_S};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use codewheel::output::ros::CdrReader;
-use codewheel::output::ros2::{Ros2Options, IMAGE, JOINT_STATES, READINGS, STATE_QOS, TAGS, TF};
+use codewheel::output::ros2::{Ros2Options, IMAGE, JOINT_STATES, READINGS, STATE_QOS, TAGS, TF, WORLD};
 use codewheel::ros2::names;
 use codewheel::ros2::node::{Node, ZenohOptions};
 use codewheel::ros2::{MessageType, COMPRESSED_IMAGE, JOINT_STATE, POSE_STAMPED, STRING, TF_MESSAGE};
@@ -121,7 +121,8 @@ impl Ros2Args {
 pub struct EchoArgs {
     /// The topic: /codewheel/readings (each readings line as it is),
     /// /codewheel/joint_states, /codewheel/tags/<robot> (or
-    /// /codewheel/tags/* for every robot), /tf, /codewheel/image_annotated
+    /// /codewheel/tags/* for every robot), /codewheel/world/<robot> (a
+    /// located camera's or `fuse`'s), /tf, /codewheel/image_annotated
     /// (its stamp and size). Relative names are in --ros2-namespace.
     #[arg(default_value = "/codewheel/readings")]
     topic: String,
@@ -147,7 +148,8 @@ fn topic_type(topic: &str, namespace: &str) -> Option<MessageType> {
         Some(TF_MESSAGE)
     } else if topic == full(IMAGE) {
         Some(COMPRESSED_IMAGE)
-    } else if topic.strip_prefix(&format!("{}/", full(TAGS))).is_some_and(|r| !r.is_empty() && !r.contains('/')) {
+    } else if [TAGS, WORLD].iter().any(|p| topic.strip_prefix(&format!("{}/", full(p))).is_some_and(|r| !r.is_empty() && !r.contains('/')))
+    {
         Some(POSE_STAMPED)
     } else {
         None
@@ -201,7 +203,7 @@ pub fn echo(a: EchoArgs) -> Result<()> {
     let namespace = names::validate_namespace(&a.zenoh.namespace).context("--ros2-namespace")?;
     let Some(message) = topic_type(&a.topic, &namespace) else {
         bail!(
-            "{}: not one of codewheel's topics (/codewheel/readings, /codewheel/joint_states, /codewheel/tags/<robot>, /tf, /codewheel/image_annotated)",
+            "{}: not one of codewheel's topics (/codewheel/readings, /codewheel/joint_states, /codewheel/tags/<robot>, /codewheel/world/<robot>, /tf, /codewheel/image_annotated)",
             a.topic
         );
     };
@@ -264,6 +266,7 @@ mod tests {
         assert_eq!(topic_type("codewheel/readings", "/lab").map(|t| t.name), Some(STRING.name));
         assert_eq!(topic_type("/lab/codewheel/tags/m3_1", "/lab").map(|t| t.name), Some(POSE_STAMPED.name));
         assert_eq!(topic_type("/codewheel/tags/*", "/").map(|t| t.name), Some(POSE_STAMPED.name));
+        assert_eq!(topic_type("/codewheel/world/m3_1", "/").map(|t| t.name), Some(POSE_STAMPED.name));
         assert_eq!(topic_type("/tf", "/lab").map(|t| t.name), Some(TF_MESSAGE.name));
         assert!(topic_type("/chatter", "/").is_none());
         assert!(topic_type("/codewheel/tags/", "/").is_none());
