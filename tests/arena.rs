@@ -55,14 +55,19 @@ fn signal(child: &Child, sig: &str) {
     assert!(Command::new("kill").args([sig, &child.id().to_string()]).status().unwrap().success());
 }
 
-/// The two-camera arena, made once per test binary run.
+/// The two-camera arena.
 fn arena(dir: &Path) -> PathBuf {
-    let out = dir.join("arena");
+    arena_of(dir, 2, FRAMES)
+}
+
+/// An arena of `cameras` cameras, `frames` frames, each camera's frames as a video.
+fn arena_of(dir: &Path, cameras: usize, frames: usize) -> PathBuf {
+    let out = dir.join(format!("arena{cameras}"));
     let o = simulate_demo(&[
         "--cameras",
-        "2",
+        &cameras.to_string(),
         "--frames",
-        &FRAMES.to_string(),
+        &frames.to_string(),
         "--speed",
         "0.4",
         "--noise",
@@ -113,8 +118,12 @@ fn reader(arena: &Path, k: usize, port: u16, out: &Path) -> Child {
 }
 
 fn fuse(arena: &Path, port: u16, out: &Path, err: &Path) -> Child {
+    fuse_of(arena, "cam0,cam1", port, out, err)
+}
+
+fn fuse_of(arena: &Path, cameras: &str, port: u16, out: &Path, err: &Path) -> Child {
     Command::new(env!("CARGO_BIN_EXE_codewheel"))
-        .args(["fuse", "--cameras", "cam0,cam1", "--world", s(&arena.join("world.yaml")), "--out", s(out), "--ros2"])
+        .args(["fuse", "--cameras", cameras, "--world", s(&arena.join("world.yaml")), "--out", s(out), "--ros2"])
         .args(["--zenoh-connect", &format!("tcp/127.0.0.1:{port}"), "--duration", "120", "--silence", "1.5"])
         .env_remove("ROS_DOMAIN_ID")
         .stderr(std::fs::File::create(err).unwrap())
@@ -340,4 +349,47 @@ fn four_cameras_in_a_grid_are_each_located_within_two_millimetres() {
     // A 2 x 2 grid: four distinct corners of one rectangle.
     let (xs, ys): (Vec<f64>, Vec<f64>) = centres.iter().map(|c| (c.x, c.y)).unzip();
     assert!(xs.iter().filter(|x| **x > 0.0).count() == 2 && ys.iter().filter(|y| **y > 0.0).count() == 2, "{centres:?}");
+}
+
+#[test]
+fn four_cameras_fuse_into_one_stream_with_every_robot_in_every_frame() {
+    const FOUR_FRAMES: usize = 60;
+    let dir = tempfile::tempdir().unwrap();
+    let arena = arena_of(dir.path(), 4, FOUR_FRAMES);
+    for k in 0..4 {
+        locate(&arena, k);
+    }
+    let port = free_port();
+    let heard = dir.path().join("heard.jsonl");
+    let mut listener = router(port, 120, &heard);
+    let (fused_path, fuse_err) = (dir.path().join("fused.jsonl"), dir.path().join("fuse.err"));
+    let mut fuser = fuse_of(&arena, "cam0,cam1,cam2,cam3", port, &fused_path, &fuse_err);
+    std::thread::sleep(Duration::from_millis(800));
+    let outs: Vec<PathBuf> = (0..4).map(|k| dir.path().join(format!("cam{k}.jsonl"))).collect();
+    let mut readers: Vec<Child> = (0..4).map(|k| reader(&arena, k, port, &outs[k])).collect();
+    for (k, r) in readers.iter_mut().enumerate() {
+        assert!(wait(r, "a reader").success(), "cam{k}'s read failed");
+    }
+    std::thread::sleep(Duration::from_millis(2500));
+    signal(&fuser, "-INT");
+    wait(&mut fuser, "fuse");
+    signal(&listener, "-INT");
+    wait(&mut listener, "the router");
+    let err = std::fs::read_to_string(&fuse_err).unwrap();
+    let truth = read_json_lines(arena.join("truth.jsonl")).unwrap();
+    let fused = read_json_lines(&fused_path).unwrap();
+    assert_eq!(fused.len(), FOUR_FRAMES, "{err}");
+    let mut cameras_seen = std::collections::BTreeSet::new();
+    for (t, f) in truth.iter().zip(&fused) {
+        for tr in t.robots.iter().filter(|r| !r.views.as_ref().unwrap().is_empty()) {
+            let fr = f.robots.iter().find(|r| r.name == tr.name).unwrap_or_else(|| panic!("frame {}: {} lost: {err}", t.frame, tr.name));
+            let d = (nalgebra::Vector3::from(fr.position.unwrap()) - nalgebra::Vector3::from(tr.position.unwrap())).norm();
+            assert!(d < 0.003, "frame {}: {d} m", t.frame);
+            cameras_seen.extend(fr.views.clone().unwrap());
+        }
+    }
+    assert!(cameras_seen.len() >= 2, "the robot stayed in one view: {cameras_seen:?}");
+    let fused_ok = within_one_bit(&truth, &fused);
+    let right = fused_ok.iter().filter(|x| **x == Some(true)).count();
+    assert!(right as f64 >= 0.99 * fused_ok.len() as f64, "{right} of {}", fused_ok.len());
 }

@@ -295,6 +295,10 @@ pub fn run(a: ReadArgs) -> Result<()> {
             (pipe, None, ahead.timebase(), ahead.len_hint(), ahead.fps(), Box::new(ahead))
         };
     let timebase = start_time.map_or_else(|| source_timebase, |ns| Timebase::new(ns, StartOrigin::Given));
+    if placement.is_some() {
+        // One camera of several: robots come in from the neighbouring views.
+        pipe.set_unseen_scan_every(codewheel::fiducial::tracker::ARENA_UNSEEN_SCAN_EVERY);
+    }
     let mut collected = Collect::default();
     // Each output locked before anything truncates it: a second run on the
     // same file is refused (held until the run ends). An annotated folder is

@@ -36,6 +36,12 @@ pub const LOST_REGION_FRAMES: u32 = 30;
 /// at 30 frames/s, and one kept out of it costs a search every 11th frame.
 pub const UNSEEN_SCAN_EVERY: u32 = 10;
 
+/// The same for one camera of several ([`TagTracker::set_unseen_scan_every`]):
+/// robots come into its view from the neighbouring views all the time, and
+/// are found within 3 frames (0.1 s at 30 frames/s) of coming in, for a
+/// whole-frame search every third frame.
+pub const ARENA_UNSEEN_SCAN_EVERY: u32 = 2;
+
 /// The search region around a tag's expected corners: the corners' box grown by
 /// 0.35 tag widths each way (room for the white border, 0.125, and a change of motion,
 /// while leaving out most of the wheels, whose code looks like tag cells),
@@ -196,6 +202,8 @@ pub struct TagTracker {
     whole: ApriltagConfig,
     /// The whole-frame search with more blur ([`NOISY_QUAD_SIGMA`]), made when first needed.
     noisy: Option<TagDetector>,
+    /// Frames followed between whole-frame searches while a robot is unseen.
+    unseen_scan_every: u32,
 }
 
 /// Blur (pixels of the decimated image) of the whole-frame search that
@@ -229,7 +237,14 @@ impl TagTracker {
             since_thorough: u32::MAX,
             whole,
             noisy: None,
+            unseen_scan_every: UNSEEN_SCAN_EVERY,
         })
+    }
+
+    /// Frames followed between whole-frame searches while a robot of the
+    /// rig is unseen (default [`UNSEEN_SCAN_EVERY`]; at least 1).
+    pub fn set_unseen_scan_every(&mut self, frames: u32) {
+        self.unseen_scan_every = frames.max(1);
     }
 
     /// Tags of the rig in `image`, the video's next frame. With tracking on, a robot seen in the
@@ -258,7 +273,7 @@ impl TagTracker {
         // While a rig tag is unseen (off the view, hidden), the whole frame is
         // searched for it every few frames, not every frame: the others
         // are followed by their regions meanwhile.
-        let every = if self.tracks.iter().all(|t| t.is_some_and(|t| t.lost == 0)) { FULL_SCAN_EVERY } else { UNSEEN_SCAN_EVERY };
+        let every = if self.tracks.iter().all(|t| t.is_some_and(|t| t.lost == 0)) { FULL_SCAN_EVERY } else { self.unseen_scan_every };
         // The searches again for a missing tag (at AprilTag's own contrast
         // floor, with more blur) run when a followed tag is lost, with
         // tracking off, on the first frame, and at the first whole-frame
@@ -553,6 +568,21 @@ mod tests {
         assert!(first.is_some_and(|f| f < every), "tag 5 found {first:?} frames after it came into view");
         assert!(t.tracks.iter().all(Option::is_some));
         assert!(t.since_full_scan >= 2, "both followed by their regions");
+    }
+
+    #[test]
+    fn one_camera_of_several_searches_for_an_unseen_tag_every_third_frame() {
+        let mut t =
+            TagTracker::new(DetectorKind::Apriltag, ApriltagConfig { quad_decimate: 2.0, ..region() }, region(), vec![3, 5], true).unwrap();
+        t.set_unseen_scan_every(ARENA_UNSEEN_SCAN_EVERY);
+        let alone = frame(3, 5, 60, 60);
+        let whole: Vec<usize> = (0..12)
+            .filter(|_| {
+                t.detect(&alone).unwrap();
+                t.since_full_scan == 0
+            })
+            .collect();
+        assert_eq!(whole, (0..12).step_by(ARENA_UNSEEN_SCAN_EVERY as usize + 1).collect::<Vec<_>>());
     }
 
     #[test]

@@ -556,6 +556,15 @@ impl Pipeline {
         })
     }
 
+    /// Frames followed between whole-frame tag searches while a robot of
+    /// the rig is unseen ([`crate::fiducial::tracker::ARENA_UNSEEN_SCAN_EVERY`]
+    /// for one camera of several, whose robots come and go).
+    pub fn set_unseen_scan_every(&mut self, frames: u32) {
+        if let Some(t) = self.tags.as_mut() {
+            t.set_unseen_scan_every(frames);
+        }
+    }
+
     /// Keeps each frame's reading windows (for annotated output).
     pub fn keep_windows(&mut self, keep: bool) {
         self.keep_windows = keep;
