@@ -222,6 +222,7 @@ typedef struct {
     int has_time;
     int luma_direct;  /* the Y plane is 8-bit grey as it is */
     int full_range;   /* luma 0-255 (JPEG) rather than 16-235 (MPEG) */
+    int damaged;      /* the decoder concealed errors in it, or in a frame it is predicted from */
 } cw_frame;
 
 typedef struct {
@@ -233,6 +234,7 @@ typedef struct {
     int stream;
     int64_t timeout_us, deadline;
     int flushing;
+    int tainted; /* a damaged frame since the last clean key frame */
 } cw_dec;
 
 static int timed_out(void *p) {
@@ -333,6 +335,18 @@ int cw_dec_next(cw_dec *d, cw_frame *f, char *err, size_t n) {
                                                       AV_PIX_FMT_FLAG_HWACCEL)) &&
                              desc->nb_components >= 1 && desc->comp[0].plane == 0 && desc->comp[0].step == 1 &&
                              desc->comp[0].offset == 0 && desc->comp[0].shift == 0 && desc->comp[0].depth == 8;
+            /* Damage the decoder concealed (decode_error_flags, or a frame
+             * flagged corrupt) spreads to the frames predicted from it, up
+             * to the next key frame that is itself whole. */
+            int hurt = d->frame->decode_error_flags != 0 || (d->frame->flags & AV_FRAME_FLAG_CORRUPT);
+#ifdef AV_FRAME_FLAG_KEY
+            int key = (d->frame->flags & AV_FRAME_FLAG_KEY) != 0;
+#else
+            int key = d->frame->key_frame;
+#endif
+            if (hurt) d->tainted = 1;
+            else if (key) d->tainted = 0;
+            f->damaged = hurt || d->tainted;
             f->full_range = d->frame->color_range == AVCOL_RANGE_JPEG || d->frame->format == AV_PIX_FMT_GRAY8 ||
                             d->frame->format == AV_PIX_FMT_YUVJ420P || d->frame->format == AV_PIX_FMT_YUVJ422P ||
                             d->frame->format == AV_PIX_FMT_YUVJ444P || d->frame->format == AV_PIX_FMT_YUVJ440P;

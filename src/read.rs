@@ -106,6 +106,8 @@ pub struct Summary {
     pub latency: Latency,
     /// Live frames: frames the source gave that were dropped while the pipeline was busy.
     pub dropped: u64,
+    /// Frames the video's decoder flagged as damaged (their wheels read `low_confidence` at best).
+    pub damaged: u64,
 }
 
 /// Width of a [`Latency`] bin (seconds): a tenth of a millisecond.
@@ -178,6 +180,17 @@ impl Summary {
     /// Frames per second of the loop.
     pub fn frames_per_second(&self) -> f64 {
         self.frames as f64 / self.elapsed.as_secs_f64().max(1e-9)
+    }
+
+    /// The damaged frames in a sentence, when there are any.
+    pub fn damaged_note(&self) -> Option<String> {
+        (self.damaged > 0).then(|| {
+            format!(
+                "{} frame{} the decoder flagged as damaged (concealed errors, or predicted from such a frame): their wheels are low_confidence at best",
+                self.damaged,
+                if self.damaged == 1 { "" } else { "s" }
+            )
+        })
     }
 
     /// The missing frames in a sentence ("12 frames missing in the source
@@ -276,6 +289,7 @@ pub fn run(
             summary.last_frame = Some(frame.index);
             last_time = frame.time_s;
             let live = frame.live;
+            let damaged = frame.damaged;
             // A file's next frame is searched for tags beside this one's
             // poses and wheels; a live source's is not waited for.
             let last = options.max_frames.is_some_and(|m| summary.frames >= m);
@@ -295,6 +309,22 @@ pub fn run(
             };
             if let Some(p) = &options.placement {
                 p.apply(&mut readings);
+            }
+            if damaged {
+                // What the decoder concealed may look like a tread: nothing of it is `ok`.
+                readings.damaged = Some(true);
+                for w in readings.robots.iter_mut().flat_map(|r| &mut r.wheels) {
+                    if w.status == WheelStatus::Ok {
+                        w.status = WheelStatus::LowConfidence;
+                    }
+                }
+                if summary.damaged == 0 {
+                    progress.warn(&format!(
+                        "frame {}: the decoder concealed damage in it (or in a frame it is predicted from); its wheels and those of the frames after it up to the next whole key frame are low_confidence",
+                        frame.index
+                    ));
+                }
+                summary.damaged += 1;
             }
             if let Some(l) = &live {
                 readings.capture_s = Some(l.capture_s);

@@ -19,7 +19,7 @@ fn decode(video: &Path) -> Vec<(Vec<u8>, Option<f64>)> {
     let mut out = Vec::new();
     while let Some(step) = d.next_frame() {
         match step {
-            Decoded::Frame { image, time_s } => out.push((image.into_raw(), time_s)),
+            Decoded::Frame { image, time_s, .. } => out.push((image.into_raw(), time_s)),
             Decoded::Bad { reason, .. } | Decoded::Lost(reason) => panic!("{}: {reason}", video.display()),
         }
     }
@@ -173,4 +173,70 @@ fn missing_ffmpeg_libraries_are_said_with_the_packages_to_install() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// The demo with 300 bytes in the middle of its picture data overwritten,
+/// as a damaged download or a bad sector leaves a file.
+fn damaged_demo(dir: &Path) -> std::path::PathBuf {
+    let mut bytes = std::fs::read(root("fixtures/demo/demo.mp4")).unwrap();
+    let at = bytes.len() * 35 / 100;
+    let mut x: u32 = 0x9e37_79b9;
+    for b in &mut bytes[at..at + 300] {
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        *b = (x >> 24) as u8;
+    }
+    let path = dir.join("damaged.mp4");
+    std::fs::write(&path, bytes).unwrap();
+    path
+}
+
+#[test]
+fn frames_the_decoder_flags_as_damaged_are_never_read_ok() {
+    let dir = tempfile::tempdir().unwrap();
+    let video = damaged_demo(dir.path());
+    // FFmpeg itself says the file is damaged.
+    let ffmpeg = Command::new("ffmpeg").args(["-v", "error", "-i", s(&video), "-f", "null", "-"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&ffmpeg.stderr).contains("Error at MB"), "the damage must be in the pictures");
+    let out = dir.path().join("r.jsonl");
+    let o = codewheel(
+        &["read", s(&video), "--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml"))]
+            .iter()
+            .copied()
+            .chain(["--out", s(&out)])
+            .collect::<Vec<_>>(),
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("flagged as damaged"), "{err}");
+    let readings = codewheel::output::read_json_lines(&out).unwrap();
+    let truth = codewheel::output::read_json_lines(root("fixtures/demo/truth.jsonl")).unwrap();
+    let damaged: Vec<u64> = readings.iter().filter(|f| f.damaged == Some(true)).map(|f| f.frame).collect();
+    assert!(!damaged.is_empty() && damaged.len() < 30, "{damaged:?}");
+    let bit = std::f64::consts::TAU
+        / codewheel::rig::Rig::load(root("fixtures/demo/rig.json")).unwrap().robots[0].wheels[0].codebook.length() as f64;
+    let mut wrong = 0;
+    for (f, t) in readings.iter().zip(&truth) {
+        for (w, tw) in f.robots.iter().flat_map(|r| &r.wheels).zip(t.robots.iter().flat_map(|r| &r.wheels)) {
+            if f.damaged == Some(true) {
+                assert_ne!(w.status, codewheel::output::WheelStatus::Ok, "frame {}: a damaged frame's wheel read ok", f.frame);
+            }
+            let e = w.read_angle().map(|a| {
+                ((a - tw.angle_rad.unwrap() + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI).abs()
+            });
+            if e.is_some_and(|e| e > bit) {
+                wrong += 1;
+                assert_ne!(w.status, codewheel::output::WheelStatus::Ok, "frame {}: {} bits off and ok", f.frame, e.unwrap() / bit);
+            }
+        }
+    }
+    assert!(wrong > 0, "the damage changed no reading: the test shows nothing");
+    // The frames before the damage are read as before.
+    let first = damaged[0];
+    assert!(readings.iter().take(first as usize).all(|f| f
+        .robots
+        .iter()
+        .flat_map(|r| &r.wheels)
+        .all(|w| w.status == codewheel::output::WheelStatus::Ok)));
 }

@@ -397,7 +397,9 @@ pub fn run(a: ReadArgs) -> Result<()> {
         }
     }
     if !live {
-        for note in [summary.missing_note(), summary.short_stream_note(stated_frames, a.max_frames)].into_iter().flatten() {
+        for note in
+            [summary.missing_note(), summary.damaged_note(), summary.short_stream_note(stated_frames, a.max_frames)].into_iter().flatten()
+        {
             eprintln!("warning: {note}");
         }
     }

@@ -123,6 +123,10 @@ pub struct FrameReadings {
     /// reopened: seconds since the last frame before the loss.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gap_before_s: Option<f64>,
+    /// The video's decoder concealed errors in this frame (or in one it is
+    /// predicted from): what it shows may be wrong, so no wheel of it is `ok`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damaged: Option<bool>,
     /// With `read --camera-name`: the camera that took the frame.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera: Option<String>,

@@ -64,6 +64,7 @@ mod ffi {
         pub has_time: c_int,
         pub luma_direct: c_int,
         pub full_range: c_int,
+        pub damaged: c_int,
     }
 
     extern "C" {
@@ -263,7 +264,16 @@ pub struct VideoInfo {
 pub enum Decoded {
     /// A frame: the grey image and its timestamp (s, the container's
     /// clock, not moved to start at 0), when it has one.
-    Frame { image: GrayImage, time_s: Option<f64> },
+    Frame {
+        /// The grey image.
+        image: GrayImage,
+        /// Its timestamp.
+        time_s: Option<f64>,
+        /// The decoder concealed errors in it, or in a frame it is
+        /// predicted from since the last whole key frame: what it shows
+        /// may be wrong.
+        damaged: bool,
+    },
     /// A packet or frame that did not decode (decoding goes on): why, and
     /// the packet's timestamp when known.
     Bad { reason: String, time_s: Option<f64> },
@@ -402,7 +412,7 @@ impl Decoder {
         // (the Y plane row by row, or swscale's whole grey picture).
         unsafe { data.set_len(len) };
         match GrayImage::from_raw(w, h, data) {
-            Some(image) => Some(Decoded::Frame { image, time_s }),
+            Some(image) => Some(Decoded::Frame { image, time_s, damaged: f.damaged != 0 }),
             None => Some(Decoded::Bad { reason: format!("a frame of {w}x{h} pixels"), time_s }),
         }
     }

@@ -299,7 +299,7 @@ impl Opened {
         let ended = || format!("the source ended or sent nothing for {:.1} s", stall_timeout.as_secs_f64());
         match &mut self.cap {
             Capture::Av(decoder) => match decoder.next_frame() {
-                Some(Decoded::Frame { image, time_s }) => Read::Frame(Ok(image), time_s.map(|t| t * 1000.0)),
+                Some(Decoded::Frame { image, time_s, .. }) => Read::Frame(Ok(image), time_s.map(|t| t * 1000.0)),
                 Some(Decoded::Bad { reason, .. }) => Read::Frame(Err(reason), None),
                 Some(Decoded::Lost(why)) => Read::Ended(why),
                 None => Read::Ended(ended()),
@@ -482,7 +482,7 @@ impl Reader {
             let name = self.input.name();
             let image = image.map_err(|e| Error::Source { input: name, reason: format!("frame {index}: {e}") });
             let live = LiveStamp { capture_s, captured, dropped_before: 0, gap_before_s };
-            let frame = Frame { index, time_s, image, warning: None, live: Some(live) };
+            let frame = Frame { index, time_s, image, warning: None, live: Some(live), damaged: false };
             let second = self.started.elapsed().as_secs() as usize;
             let mut s = self.shared.lock();
             s.report.taken += 1;

@@ -269,6 +269,10 @@ pub struct Frame {
     pub warning: Option<String>,
     /// A live frame's capture time, drops and gap ([`live`]); `None` for files.
     pub live: Option<LiveStamp>,
+    /// A video's decoder concealed errors in this frame, or in a frame it
+    /// is predicted from since the last whole key frame: what it shows may
+    /// be wrong (its wheels are not read as `ok`).
+    pub damaged: bool,
 }
 
 /// An open source of frames.
@@ -293,7 +297,7 @@ struct Capture {
     clock: Option<FrameClock>,
     /// Frames read ahead to find the interval: image (or why it did not
     /// decode) and timestamp (s).
-    pending: VecDeque<(std::result::Result<GrayImage, String>, Option<f64>)>,
+    pending: VecDeque<(std::result::Result<GrayImage, String>, Option<f64>, bool)>,
 }
 
 impl Source {
@@ -400,13 +404,13 @@ impl Capture {
     /// start); `None` at the end of the stream. A packet that does not
     /// decode is an error for its frame; a read that fails is an error
     /// and the end.
-    fn read(&mut self) -> Option<(std::result::Result<GrayImage, String>, Option<f64>)> {
+    fn read(&mut self) -> Option<(std::result::Result<GrayImage, String>, Option<f64>, bool)> {
         let start = self.decoder.info().start_s;
         let from_start = |t: Option<f64>| t.map(|t| t - start);
         match self.decoder.next_frame()? {
-            av::Decoded::Frame { image, time_s } => Some((Ok(image), from_start(time_s))),
-            av::Decoded::Bad { reason, time_s } => Some((Err(reason), from_start(time_s))),
-            av::Decoded::Lost(reason) => Some((Err(format!("{reason}; the rest of the file is not read")), None)),
+            av::Decoded::Frame { image, time_s, damaged } => Some((Ok(image), from_start(time_s), damaged)),
+            av::Decoded::Bad { reason, time_s } => Some((Err(reason), from_start(time_s), false)),
+            av::Decoded::Lost(reason) => Some((Err(format!("{reason}; the rest of the file is not read")), None, false)),
         }
     }
 
@@ -420,14 +424,14 @@ impl Capture {
             let times: Vec<f64> = self.pending.iter().filter_map(|f| f.1).collect();
             self.clock = Some(FrameClock::new(clock::frame_interval(fps, &times)));
         }
-        let (image, time) = match self.pending.pop_front() {
+        let (image, time, damaged) = match self.pending.pop_front() {
             Some(f) => f,
             None => self.read()?,
         };
         let stamp = self.clock.as_mut()?.stamp(time);
         let image = image.map_err(|e| Error::Source { input: self.name.clone(), reason: format!("frame {}: {e}", stamp.index) });
         let warning = stamp.warning.map(|w| format!("{}: {w}", self.name));
-        Some(Frame { index: stamp.index, time_s: stamp.time_s, image, warning, live: None })
+        Some(Frame { index: stamp.index, time_s: stamp.time_s, image, warning, live: None, damaged })
     }
 }
 
@@ -449,7 +453,7 @@ impl Iterator for Source {
             Kind::Live(l) => return l.next(),
         };
         self.index += 1;
-        Some(Frame { index, time_s, image, warning: None, live: None })
+        Some(Frame { index, time_s, image, warning: None, live: None, damaged: false })
     }
 }
 
@@ -535,6 +539,7 @@ impl Iterator for Prefetch {
             ))),
             warning: None,
             live: None,
+            damaged: false,
         })
     }
 }
@@ -638,7 +643,7 @@ mod tests {
     fn a_reader_that_panics_ends_with_an_error_frame_after_the_frames_it_read() {
         let frames = (0..5u64).map(|i| {
             assert!(i < 2, "a decoder bug");
-            Frame { index: i, time_s: i as f64, image: Ok(GrayImage::new(2, 2)), warning: None, live: None }
+            Frame { index: i, time_s: i as f64, image: Ok(GrayImage::new(2, 2)), warning: None, live: None, damaged: false }
         });
         let got: Vec<Frame> = Prefetch::new(frames, 1.0, None, 2).collect();
         assert_eq!(got.len(), 3);
