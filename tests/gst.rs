@@ -184,3 +184,41 @@ fn captures_move_to_other_threads() {
     .unwrap();
     assert_eq!(n, 3);
 }
+
+/// A pipeline that opens but ends before its first frame (no buffers,
+/// caps it cannot negotiate) is tried again within `--reconnect` and
+/// backing off, then the run ends with an error: not reopened forever,
+/// a thousand warnings a second.
+#[test]
+fn a_pipeline_that_ends_before_its_first_frame_is_given_up_within_the_reconnect_budget() {
+    for pipeline in [
+        "gst:videotestsrc num-buffers=0 ! video/x-raw,format=GRAY8,width=64,height=48 ! appsink",
+        "gst:audiotestsrc num-buffers=5 ! appsink",
+    ] {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_codewheel"))
+            .args(["read", pipeline, "--rig"])
+            .arg(common::root("fixtures/demo/rig.json"))
+            .arg("--calib")
+            .arg(common::root("calib/sim-640x480.yaml"))
+            .args(["--reconnect", "1", "--out", "/dev/null"])
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let started = Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break s;
+            }
+            if started.elapsed() > Duration::from_secs(20) {
+                child.kill().unwrap();
+                panic!("{pipeline}: still reopening after 20 s with --reconnect 1");
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        let mut err = String::new();
+        std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+        assert!(!status.success(), "{pipeline}: {err}");
+        assert!(err.lines().count() < 30, "{pipeline}: {} lines of messages:\n{err}", err.lines().count());
+        assert!(err.contains("(--reconnect)") || err.contains("no frames"), "{pipeline}: {err}");
+    }
+}

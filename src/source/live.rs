@@ -506,10 +506,32 @@ impl Reader {
         }
     }
 
+    /// The reconnect budget.
+    fn budget(&self) -> Duration {
+        match self.options.reconnect {
+            Reconnect::Off => Duration::ZERO,
+            Reconnect::For(d) => d,
+            Reconnect::Forever => Duration::MAX,
+        }
+    }
+
+    /// Sleeps `d` in short steps so that a stop is seen; `false` when stopped.
+    fn pause(&self, d: Duration) -> bool {
+        let until = Instant::now() + d;
+        while Instant::now() < until {
+            if self.shared.stopping() {
+                return false;
+            }
+            std::thread::sleep(POLL.min(until.saturating_duration_since(Instant::now())));
+        }
+        true
+    }
+
     /// Opens the source, trying again with a back-off within the reconnect
-    /// budget; `None` when the budget is spent or the consumer is gone.
-    fn open_with_backoff(&mut self, first: bool) -> std::result::Result<Opened, String> {
-        let since = Instant::now();
+    /// budget counted from `since` (the start of the outage; now when
+    /// `None`); `None` when the budget is spent or the consumer is gone.
+    fn open_with_backoff(&mut self, first: bool, since: Option<Instant>) -> std::result::Result<Opened, String> {
+        let since = since.unwrap_or_else(Instant::now);
         let mut wait = FIRST_BACKOFF;
         let mut attempts = 0u32;
         let mut said = false;
@@ -537,12 +559,7 @@ impl Reader {
                 Err(Error::Source { reason, .. }) => reason,
                 Err(e) => e.to_string(),
             };
-            let budget = match self.options.reconnect {
-                Reconnect::Off => Duration::ZERO,
-                Reconnect::For(d) => d,
-                Reconnect::Forever => Duration::MAX,
-            };
-            if since.elapsed() + wait > budget || self.shared.stopping() {
+            if since.elapsed() + wait > self.budget() || self.shared.stopping() {
                 av::flush_log();
                 return Err(why);
             }
@@ -551,14 +568,9 @@ impl Reader {
                 self.shared.say(format!("{name}: {why}; trying again for {} (--reconnect)", describe_budget(self.options.reconnect)));
                 said = true;
             }
-            // Sleep in short steps so that a stop is seen.
-            let until = Instant::now() + wait;
-            while Instant::now() < until {
-                if self.shared.stopping() {
-                    av::flush_log();
-                    return Err("stopped".into());
-                }
-                std::thread::sleep(POLL.min(until.saturating_duration_since(Instant::now())));
+            if !self.pause(wait) {
+                av::flush_log();
+                return Err("stopped".into());
             }
             wait = (wait * 2).min(MAX_BACKOFF);
         }
@@ -568,32 +580,54 @@ impl Reader {
     /// until the budget is spent or the consumer is gone.
     fn run(mut self, first: Opened) {
         let mut next = Some(first);
+        // An outage: since when no frame has come, and the wait before the
+        // next try of a source that opens but ends before its first frame.
+        let mut outage: Option<(Instant, Duration)> = None;
         let why = loop {
             let opened = match next.take() {
                 Some(o) => o,
-                None => match self.open_with_backoff(false) {
+                None => match self.open_with_backoff(false, outage.map(|o| o.0)) {
                     Ok(o) => o,
                     Err(why) => break why,
                 },
             };
+            let before = self.taken;
             let why = self.read_connection(opened);
             if self.shared.stopping() {
                 break why;
             }
-            let (last_s, last_frame) = (self.last_time_s, self.taken.checked_sub(1));
-            let at = last_frame.map_or("before its first frame".to_string(), |f| format!("after frame {f} at {last_s:.2} s"));
-            self.shared.say(format!("{}: lost {at}: {why}", self.input.name()));
-            if self.options.reconnect == Reconnect::Off {
-                break format!("{why} (--reconnect off)");
+            let gave_frames = self.taken > before;
+            if gave_frames || outage.is_none() {
+                let (last_s, last_frame) = (self.last_time_s, self.taken.checked_sub(1));
+                let at = last_frame.map_or("before its first frame".to_string(), |f| format!("after frame {f} at {last_s:.2} s"));
+                self.shared.say(format!("{}: lost {at}: {why}", self.input.name()));
+                if self.options.reconnect == Reconnect::Off {
+                    break format!("{why} (--reconnect off)");
+                }
+                self.shared.lock().report.gaps.push(Gap {
+                    after_s: last_s,
+                    after_frame: last_frame,
+                    why: why.clone(),
+                    resumed_s: None,
+                    attempts: 0,
+                });
+                self.lost = Some(last_s);
+                outage = Some((Instant::now(), FIRST_BACKOFF));
+                if gave_frames {
+                    continue;
+                }
             }
-            self.shared.lock().report.gaps.push(Gap {
-                after_s: last_s,
-                after_frame: last_frame,
-                why: why.clone(),
-                resumed_s: None,
-                attempts: 0,
-            });
-            self.lost = Some(last_s);
+            // It opened and ended again before a frame (a pipeline that
+            // ends at once, caps it cannot negotiate): the outage goes on,
+            // within the budget and backing off, and is not said again.
+            let Some((since, wait)) = outage else { continue };
+            if since.elapsed() + wait > self.budget() {
+                break format!("{why}; it opens but gives no frame, for {:.1} s (--reconnect)", since.elapsed().as_secs_f64());
+            }
+            if !self.pause(wait) {
+                break "stopped".into();
+            }
+            outage = Some((since, (wait * 2).min(MAX_BACKOFF)));
         };
         let mut s = self.shared.lock();
         s.ended = true;
@@ -624,7 +658,7 @@ impl LiveSource {
         let name = input.name();
         let mut reader =
             Reader { input, options, shared: shared.clone(), opened_ns, started: Instant::now(), taken: 0, last_time_s: -1e-6, lost: None };
-        let opened = reader.open_with_backoff(true).map_err(|why| {
+        let opened = reader.open_with_backoff(true, None).map_err(|why| {
             // No consumer yet to say what happened on the way: stderr.
             for said in shared.lock().events.drain(..) {
                 eprintln!("warning: {said}");
