@@ -72,7 +72,10 @@ void cw_apriltag_destroy(cw_detector *d) {
 }
 
 /* Detects tags in an 8-bit grey image; writes at most `max` detections to
- * `out` and returns how many there were (which may be more), or -1.
+ * `out` and returns how many there were (which may be more), -1 on a bad
+ * argument or a failed detection, or -2 when libapriltag could not start
+ * its worker threads (it then says so on stderr and finds nothing: out of
+ * memory or threads, as under `ulimit -v`).
  * `min_white_black_diff` is the contrast floor of this image: pixels whose
  * neighbourhood spans less are left out of the quad search. */
 int cw_apriltag_detect(cw_detector *d, const uint8_t *buf, int width, int height, int stride,
@@ -82,6 +85,12 @@ int cw_apriltag_detect(cw_detector *d, const uint8_t *buf, int width, int height
     image_u8_t im = {.width = width, .height = height, .stride = stride, .buf = (uint8_t *)buf};
     zarray_t *dets = apriltag_detector_detect(d->td, &im);
     if (!dets) return -1;
+    if (!d->td->wp) {
+        /* apriltag_detector_detect returns an empty list when its worker
+         * pool cannot be made: that is no "no tags". */
+        apriltag_detections_destroy(dets);
+        return -2;
+    }
     int n = zarray_size(dets);
     for (int i = 0; i < n && i < max; i++) {
         apriltag_detection_t *det;

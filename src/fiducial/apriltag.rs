@@ -297,6 +297,11 @@ impl Native {
                 MAX_DETECTIONS as c_int,
             )
         };
+        if n == -2 {
+            return Err(Error::Detector(
+                "libapriltag could not start its worker threads: the system is out of memory or threads (a ulimit -v or -u?)".into(),
+            ));
+        }
         if n < 0 {
             return Err(Error::Detector("AprilTag detection failed".into()));
         }
