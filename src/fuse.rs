@@ -8,6 +8,7 @@
 //! [`Fuser::push`], fused frames come out of [`Fuser::ready`], which is told
 //! which cameras have gone silent.
 
+use crate::analysis::compare::angle_diff;
 use crate::output::unwrap::Unwrapper;
 use crate::output::{FrameReadings, RobotReading, WheelKey, WheelReading, WheelStatus};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -325,7 +326,7 @@ pub fn fuse_wheel(candidates: &[(&str, &WheelReading)]) -> WheelReading {
         return w;
     };
     let a0 = lead.1.angle_rad.unwrap_or(0.0);
-    let diff = |a: f64| (a - a0 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    let diff = |a: f64| angle_diff(a, a0);
     let agreeing: Vec<&&(&str, &WheelReading)> =
         top.iter().filter(|(_, w)| w.angle_rad.is_some_and(|a| diff(a).abs() <= AGREE_RAD)).collect();
     let weight = |w: &WheelReading| w.confidence.max(1e-6);

@@ -11,7 +11,6 @@ use common::*;
 use codewheel::output::{read_json_lines, FrameReadings};
 use codewheel::world::CameraPose;
 use serde_json::Value;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -21,23 +20,9 @@ const PATIENCE: Duration = Duration::from_secs(150);
 /// Frames of the arena clip: the robot crosses from one view to the other.
 const FRAMES: usize = 90;
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
-
 /// Zenoh's Python router and listener (tests/ros2/listen.py) on `port`.
 fn router(port: u16, seconds: u32, out: &Path) -> Child {
-    let mut child = Command::new("python3")
-        .arg(root("tests/ros2/listen.py"))
-        .args([port.to_string(), seconds.to_string(), "1000000".into(), s(out).to_string(), "0".to_string()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("python3 (make deps installs it, with eclipse-zenoh and rosbags)");
-    let mut line = String::new();
-    BufReader::new(child.stdout.as_mut().unwrap()).read_line(&mut line).unwrap();
-    assert_eq!(line.trim(), "listening", "the router did not start");
-    child
+    zenoh_listener(port, seconds, 1_000_000, out)
 }
 
 fn wait(child: &mut Child, what: &str) -> std::process::ExitStatus {

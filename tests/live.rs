@@ -14,7 +14,7 @@ mod common;
 use codewheel::output::{read_json_lines, FrameReadings};
 use codewheel::source::live::{apply_request, request_differences};
 use codewheel::source::DeviceRequest;
-use common::{root, s};
+use common::{free_port, root, s};
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -30,11 +30,6 @@ const K: f64 = 170.0;
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {
     ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner())
-}
-
-/// A port nobody listens on now.
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
 /// ffmpeg serving `input` (with `pre` input options) as MJPEG over HTTP on `port`, in real time.

@@ -23,25 +23,10 @@ const PATIENCE: Duration = Duration::from_secs(120);
 const START: &str = "1714564800";
 const START_NS: u64 = 1_714_564_800_000_000_000;
 
-/// A free TCP port on 127.0.0.1.
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
-
 /// The Python router and listener on `port`, for at most `seconds` or
 /// until `count` readings messages; returns once it listens.
 fn listener(port: u16, seconds: u32, count: u32, out: &Path) -> Child {
-    let mut child = Command::new("python3")
-        .arg(root("tests/ros2/listen.py"))
-        .args([port.to_string(), seconds.to_string(), count.to_string(), s(out).to_string(), "0".to_string()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("python3 (make deps installs it, with eclipse-zenoh and rosbags)");
-    let mut line = String::new();
-    BufReader::new(child.stdout.as_mut().unwrap()).read_line(&mut line).unwrap();
-    assert_eq!(line.trim(), "listening", "the listener did not start");
-    child
+    zenoh_listener(port, seconds, count, out)
 }
 
 /// Waits for the listener to end and reads what it wrote.

@@ -143,6 +143,15 @@ impl ImageNoiseArgs {
 
 mod arena;
 
+/// The progress bar of a run of `frames` frames.
+fn frames_bar(frames: usize) -> ProgressBar {
+    let bar = ProgressBar::new(frames as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {per_sec}, eta {eta}").unwrap_or(ProgressStyle::default_bar()),
+    );
+    bar
+}
+
 /// The renderer's settings from the flags.
 fn sim_config(a: &SimulateArgs) -> Result<SimConfig> {
     let noise = NoiseConfig { lighting: a.lighting, jpeg_quality: a.jpeg, ..a.image_noise.noise(a.noise, a.pose_m_max, a.pose_deg_max) };
@@ -199,10 +208,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         eprintln!("warning: {warning}");
     }
     let mut sim = Simulator::new(camera, cfw, rig, config)?;
-    let bar = ProgressBar::new(frames.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {per_sec}, eta {eta}").unwrap_or(ProgressStyle::default_bar()),
-    );
+    let bar = frames_bar(frames.len());
     // SIGINT or SIGTERM stops after the current frame, the video closed.
     codewheel::interrupt::install().context("cannot install the SIGINT and SIGTERM handlers")?;
     let mut written = 0;

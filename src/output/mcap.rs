@@ -170,6 +170,19 @@ impl McapRecorder {
         self.writer.write_to_known_channel(&header, data).map_err(|e| self.err(e))
     }
 
+    /// The channel of `robot`'s tag pose (or, `in_world`, its world pose),
+    /// added the first time it is asked for.
+    fn pose_channel(&mut self, in_world: bool, robot: &str) -> Result<u16> {
+        let known = if in_world { &self.world_channels } else { &self.tag_channels };
+        if let Some(&c) = known.get(robot) {
+            return Ok(c);
+        }
+        let topic = if in_world { topics::world_topic(robot) } else { topics::tag_topic(robot) };
+        let c = self.writer.add_channel(self.pose_schema, &topic, "cdr", &ros_channel_metadata()).map_err(|e| self.err(e))?;
+        if in_world { &mut self.world_channels } else { &mut self.tag_channels }.insert(robot.to_string(), c);
+        Ok(c)
+    }
+
     /// Writes one frame's messages; `jpeg` is its annotated image. Frame
     /// times that go backwards are held at the last time, so the file stays
     /// in time order.
@@ -182,31 +195,11 @@ impl McapRecorder {
             self.write(self.joint_channel, time, &msg)?;
         }
         for r in &frame.robots {
-            let channel = match self.tag_channels.get(&r.name) {
-                Some(&c) => c,
-                None => {
-                    let c = self
-                        .writer
-                        .add_channel(self.pose_schema, &topics::tag_topic(&r.name), "cdr", &ros_channel_metadata())
-                        .map_err(|e| self.err(e))?;
-                    self.tag_channels.insert(r.name.clone(), c);
-                    c
-                }
-            };
+            let channel = self.pose_channel(false, &r.name)?;
             self.write(channel, time, &topics::tag_pose_in(r, stamp, &self.frame_id))?;
             // A robot with a world pose (a located camera's) also on /codewheel/world/<robot>.
             if let Some(msg) = topics::world_pose(r, stamp) {
-                let channel = match self.world_channels.get(&r.name) {
-                    Some(&c) => c,
-                    None => {
-                        let c = self
-                            .writer
-                            .add_channel(self.pose_schema, &topics::world_topic(&r.name), "cdr", &ros_channel_metadata())
-                            .map_err(|e| self.err(e))?;
-                        self.world_channels.insert(r.name.clone(), c);
-                        c
-                    }
-                };
+                let channel = self.pose_channel(true, &r.name)?;
                 self.write(channel, time, &msg)?;
             }
         }

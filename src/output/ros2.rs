@@ -264,19 +264,21 @@ impl Publishers {
     }
 
     fn tag(&mut self, node: &Node, robot: &str) -> Result<&mut Publisher> {
-        if !self.tags.contains_key(robot) {
-            let p = node.publisher(&format!("{TAGS}/{}", topic_part(robot)), POSE_STAMPED, STATE_QOS)?;
-            self.tags.insert(robot.to_string(), p);
-        }
-        Ok(self.tags.get_mut(robot).expect("inserted"))
+        pose_publisher(&mut self.tags, node, TAGS, robot)
     }
 
     fn world(&mut self, node: &Node, robot: &str) -> Result<&mut Publisher> {
-        if !self.world.contains_key(robot) {
-            let p = node.publisher(&format!("{WORLD}/{}", topic_part(robot)), POSE_STAMPED, STATE_QOS)?;
-            self.world.insert(robot.to_string(), p);
+        pose_publisher(&mut self.world, node, WORLD, robot)
+    }
+}
+
+/// `robot`'s pose publisher under `prefix` (`TAGS`, `WORLD`), declared the first time it is asked for.
+fn pose_publisher<'a>(map: &'a mut BTreeMap<String, Publisher>, node: &Node, prefix: &str, robot: &str) -> Result<&'a mut Publisher> {
+    match map.entry(robot.to_string()) {
+        std::collections::btree_map::Entry::Occupied(e) => Ok(e.into_mut()),
+        std::collections::btree_map::Entry::Vacant(e) => {
+            Ok(e.insert(node.publisher(&format!("{prefix}/{}", topic_part(robot)), POSE_STAMPED, STATE_QOS)?))
         }
-        Ok(self.world.get_mut(robot).expect("inserted"))
     }
 }
 

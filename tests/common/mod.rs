@@ -131,3 +131,27 @@ pub fn video_size(video: &Path) -> (u32, u32) {
     let mut it = wh.split(',').map(|v| v.trim().parse::<u32>().unwrap_or(0));
     (it.next().unwrap_or(0), it.next().unwrap_or(0))
 }
+
+/// A free TCP port on 127.0.0.1.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// Zenoh's Python package as the router and listener on 127.0.0.1:`port`
+/// (tests/ros2/listen.py: multicast and gossip off), for at most `seconds`
+/// or until `count` readings messages, recording into `out`; returns once
+/// it listens.
+pub fn zenoh_listener(port: u16, seconds: u32, count: u32, out: &Path) -> std::process::Child {
+    use std::io::BufRead;
+    let mut child = Command::new("python3")
+        .arg(root("tests/ros2/listen.py"))
+        .args([port.to_string(), seconds.to_string(), count.to_string(), s(out).to_string(), "0".to_string()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::inherit())
+        .spawn()
+        .expect("python3 (make deps installs it, with eclipse-zenoh and rosbags)");
+    let mut line = String::new();
+    std::io::BufReader::new(child.stdout.as_mut().unwrap()).read_line(&mut line).unwrap();
+    assert_eq!(line.trim(), "listening", "the listener did not start");
+    child
+}

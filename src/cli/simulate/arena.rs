@@ -13,7 +13,6 @@ use codewheel::sim::arena::{Arena, ArenaOptions};
 use codewheel::sim::scene::in_view;
 use codewheel::sim::Simulator;
 use codewheel::world::CameraPose;
-use indicatif::{ProgressBar, ProgressStyle};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::PathBuf;
@@ -120,10 +119,7 @@ pub fn run(a: &SimulateArgs, n: usize) -> Result<()> {
         });
     }
     let mut world_truth = JsonLinesWriter::create(&truth_path)?;
-    let bar = ProgressBar::new(frames.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {per_sec}, eta {eta}").unwrap_or(ProgressStyle::default_bar()),
-    );
+    let bar = super::frames_bar(frames.len());
     codewheel::interrupt::install().context("cannot install the SIGINT and SIGTERM handlers")?;
     let mut written = 0;
     for (i, state) in frames.iter().enumerate() {
