@@ -7,9 +7,9 @@
 //! ("Several cameras").
 
 use codewheel::fuse::{FuseOptions, Fuser};
-use codewheel::output::ros::{string_message, Time};
 use codewheel::output::topics::{self, FrameMessages};
-use codewheel::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
+use codewheel::readings::{FrameReadings, RobotReading, WheelReading, WheelStatus};
+use codewheel::ros2::msg::{string_message, Time};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::collections::BTreeSet;
 

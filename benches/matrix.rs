@@ -235,8 +235,8 @@ fn main() {
             start_png.push(first_readings(&png, &["--reader", "motion"]).as_secs_f64());
             // The decoder opening the file and decoding one frame.
             let t = Instant::now();
-            let mut decoder = codewheel::source::av::Decoder::open(video.to_str().unwrap(), &Default::default()).unwrap();
-            assert!(matches!(decoder.next_frame(), Some(codewheel::source::av::Decoded::Frame { .. })));
+            let mut decoder = codewheel::av::Decoder::open(video.to_str().unwrap(), &Default::default()).unwrap();
+            assert!(matches!(decoder.next_frame(), Some(codewheel::av::Decoded::Frame { .. })));
             first.push(t.elapsed().as_secs_f64());
         }
         let (r, f, o) = (median(r_fps), median(f_fps), median(o_fps));

@@ -16,8 +16,8 @@ use codewheel::decode::{correlate_reference, Decoder};
 use codewheel::fiducial::{
     ApriltagConfig, DetectorKind, Floor, MinContrast, PoseEstimator, PoseMethod, TagDetector, APRILTAG_MIN_CONTRAST, DEFAULT_TILT_SIGMA_DEG,
 };
-use codewheel::pipeline::{read_wheel, ReaderOptions, Scratch};
 use codewheel::pipeline::{Pipeline, PipelineConfig};
+use codewheel::pipeline::{ReaderOptions, WheelJob};
 use codewheel::projection::{reading_window, reading_window_with};
 use codewheel::rig::Rig;
 use codewheel::sampling::sample;
@@ -50,18 +50,14 @@ fn decode_stage(c: &mut Criterion) {
     let pose = frame.reader_poses[0];
     let robot = &rig.robots[0];
     let wheel = &robot.wheels[0];
-    let mut scratch = Scratch::default();
     let mut group = c.benchmark_group("decode one wheel (2x(10,2))");
     for (name, options) in [
         ("paper reader: window + sampling + correlation", ReaderOptions::PAPER),
         ("best reader: window + sampling + correlation", ReaderOptions::BEST),
     ] {
-        let mut state = options.wheel_state(wheel);
-        group.bench_function(name, |b| {
-            b.iter(|| {
-                black_box(read_wheel(&camera, &pose, robot, wheel, &options.window, &mut state, 0.2, 0.0, &frame.image, &mut scratch))
-            })
-        });
+        let mut reader = options.wheel_reader(wheel, 0.2);
+        let job = WheelJob { camera: &camera, pose: &pose, robot, wheel, image: &frame.image, time_s: 0.0 };
+        group.bench_function(name, |b| b.iter(|| black_box(reader.read(&job))));
     }
     let mut decoder = Decoder::new(&wheel.codebook, 5);
     let mut w = reading_window(&camera, &pose, robot, wheel, 5);
@@ -107,9 +103,9 @@ fn detection(c: &mut Criterion) {
     let mut group = c.benchmark_group("detect the 3 peer photos (47 tags)");
     let reference = ApriltagConfig { min_contrast: MinContrast::Fixed(APRILTAG_MIN_CONTRAST), ..ApriltagConfig::default() };
     for (name, kind, config) in [
-        ("apriltag, contrast floor auto (default)", DetectorKind::Apriltag, ApriltagConfig::default()),
-        ("apriltag, AprilTag's floor of 5", DetectorKind::Apriltag, reference),
-        ("aruco (baseline)", DetectorKind::Aruco, ApriltagConfig::default()),
+        ("apriltag, contrast floor auto (default)", DetectorKind::APRILTAG, ApriltagConfig::default()),
+        ("apriltag, AprilTag's floor of 5", DetectorKind::APRILTAG, reference),
+        ("aruco (baseline)", DetectorKind::ARUCO, ApriltagConfig::default()),
     ] {
         let mut det = TagDetector::with_config(kind, config).unwrap();
         let mut run = || photos.iter().map(|(bytes, w, h)| det.detect(bytes, *w, *h).unwrap().len()).sum::<usize>();
@@ -127,7 +123,7 @@ fn pose_stage(c: &mut Criterion) {
     let mut sim = Simulator::new(camera.clone(), camera_pose(0.8, 0.0), rig.clone(), config).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     let states = trajectory(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 30, 30.0, 0.2, &mut rng).unwrap();
-    let mut det = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig::default()).unwrap();
+    let mut det = TagDetector::with_config(DetectorKind::APRILTAG, ApriltagConfig::default()).unwrap();
     let (id, size) = (rig.robots[0].tag_id, rig.robots[0].tag_size);
     let frames: Vec<_> = states
         .iter()
@@ -217,7 +213,7 @@ fn end_to_end(c: &mut Criterion) {
                 let mut read = 0;
                 for f in frames {
                     if let Ok(img) = f.image {
-                        read += pipe.process(f.index, f.time_s, &img).unwrap().robots.len();
+                        read += pipe.process(f.index, f.time_s, &img).unwrap().readings.robots.len();
                     }
                 }
                 black_box(read)

@@ -1,10 +1,10 @@
 //! The decoder's cost per frame: `cargo run --release --example
-//! decode_cost -- VIDEO` opens VIDEO with `codewheel::source::av`, decodes
+//! decode_cost -- VIDEO` opens VIDEO with `codewheel::av`, decodes
 //! every frame to grey, and prints the time to the first frame (FFmpeg's
 //! libraries loaded, the file opened, one frame decoded) and the mean time
 //! a frame after it (docs/performance.md, "Grey frames" and "Start-up").
 
-use codewheel::source::av::{Decoded, Decoder, OpenOptions};
+use codewheel::av::{Decoded, Decoder, OpenOptions};
 use std::time::Instant;
 
 fn main() {

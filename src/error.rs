@@ -100,6 +100,21 @@ pub enum Error {
     #[error("{}: line {line}: {reason}", path.display())]
     Readings { path: PathBuf, line: usize, reason: String },
 
+    /// A name that is none of its kind's (a reader, a pose method, a
+    /// detector): `choices` lists those there are.
+    #[error("unknown {what} {given:?}: one of {choices}")]
+    Unknown { what: &'static str, given: String, choices: String },
+
+    /// The system ran out of what a stage needs (threads, memory): fewer
+    /// threads, a smaller input or a higher limit may do.
+    #[error("out of resources: {0}")]
+    Resources(String),
+
+    /// A fault of codewheel itself (a worker that panicked, a buffer of the
+    /// wrong size), not of its input: a bug to report.
+    #[error("internal error (a bug of codewheel): {0}")]
+    Internal(String),
+
     /// An OpenCV call failed (its text is in the message, not the source).
     #[error("OpenCV: {0}")]
     OpenCv(opencv::Error),

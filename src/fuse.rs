@@ -10,7 +10,7 @@
 
 use crate::analysis::compare::angle_diff;
 use crate::output::unwrap::Unwrapper;
-use crate::output::{FrameReadings, RobotReading, WheelKey, WheelReading, WheelStatus};
+use crate::readings::{FrameReadings, RobotReading, WheelKey, WheelReading, WheelStatus};
 use nalgebra::{UnitQuaternion, Vector3};
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 

@@ -8,13 +8,15 @@
 //! command line over it. Conventions and file formats: `docs/design.md`.
 //!
 //! ```text
-//! source ──frames──> pipeline ─────────────────────────────────> read::run ──> output sinks
-//!   files, video,      fiducial  detect + pose (+ tracker)          the loop     JSON Lines, CSV,
-//!   V4L2 device        projection  tread window in the image                      annotated video,
-//!                      sampling    samples along and across strips               MCAP, UDP
-//!                      decode      correlation -> angle (+ temporal)
+//! source ──frames──> pipeline ──FrameRead──> read::run ──SinkFrame──> output sinks
+//!   image files,       fiducial   detect (+ tracker), pose       the loop     JSON Lines, CSV, annotated
+//!   glob, pattern,     projection tread window in the image                   video or PNGs, MCAP, UDP,
+//!   video (av),        sampling   samples along and across                    Foxglove, ROS 2 (ros2)
+//!   V4L2, stream,      decode     correlation -> angle (+ temporal)
+//!   gst: pipeline      (pipeline::wheel: one wheel's reader)        readings: the schema they all share
 //!
-//! sequence, codebook ──> artwork (treads, tags, boards)     sim ──> frames + truth ──> analysis
+//! sequence, codebook ──> artwork (treads, tags, boards)     sim ──> frames + truth ──> analysis, rig_fit
+//! world (floor tags, camera poses) ──> read --camera-pose ──ROS 2──> fuse ──> one stream per arena
 //! ```
 //!
 //! | the paper | modules |
@@ -30,11 +32,14 @@
 //! Past the paper: the tag and its pose ([`fiducial`]: the corners, the
 //! whole tag aligned to the image in [`fiducial::photometric`], the floor
 //! prior and the pose methods in [`fiducial::estimator`]), the reading
-//! [`pipeline`] and its loop ([`read`]), camera [`calibration`], the outputs
-//! ([`output`]) and the printable [`artwork`].
+//! [`pipeline`] and its loop ([`read`]), the [`readings`] it makes, camera
+//! [`calibration`], the outputs ([`output`]) and the printable [`artwork`].
+//! docs/design.md's module map names every module and where a new detector,
+//! sink, pose method or subcommand goes.
 
 pub mod analysis;
 pub mod artwork;
+pub mod av;
 pub mod calibration;
 pub mod camera;
 pub mod codebook;
@@ -50,6 +55,7 @@ pub mod output;
 pub mod pipeline;
 pub mod projection;
 pub mod read;
+pub mod readings;
 pub mod rig;
 pub mod rig_fit;
 pub mod ros2;

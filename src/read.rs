@@ -17,8 +17,9 @@
 //! [`Summary::latency`].
 
 use crate::error::Result;
-use crate::output::{FrameReadings, Sink, SinkFrame, WheelStatus};
+use crate::output::{Sink, SinkFrame};
 use crate::pipeline::Pipeline;
+use crate::readings::{FrameRead, FrameReadings, WheelStatus};
 use crate::source::Frame;
 use std::time::{Duration, Instant};
 
@@ -51,10 +52,8 @@ pub struct ReadOptions {
 /// camera's pose each robot's pose in the world (`position`, `rotation`).
 #[derive(Clone, Debug)]
 pub struct Placement {
-    /// The camera's name.
-    pub camera: String,
-    /// Camera to world, when the camera was located.
-    pub world_from_camera: Option<crate::world::WorldFromCamera>,
+    /// The camera's name and pose.
+    pub camera: crate::world::CameraPlace,
     /// The frames' wall-clock time base (their `stamp_s`).
     pub timebase: crate::source::clock::Timebase,
 }
@@ -62,9 +61,9 @@ pub struct Placement {
 impl Placement {
     /// Marks `readings` as this camera's, with its robots in the world.
     pub fn apply(&self, readings: &mut FrameReadings) {
-        readings.camera = Some(self.camera.clone());
+        readings.camera = Some(self.camera.name.clone());
         readings.stamp_s = Some(self.timebase.epoch_ns(readings.time_s) as f64 / 1e9);
-        if let Some(wfc) = &self.world_from_camera {
+        if let Some(wfc) = &self.camera.world_from_camera {
             for r in &mut readings.robots {
                 let world: crate::geometry::WorldFromTag = *wfc * crate::geometry::CameraFromTag::from_rvec_tvec(r.rvec, r.tvec);
                 let (rotation, position) = world.rvec_tvec();
@@ -260,9 +259,6 @@ pub fn run(
     progress: &mut dyn Progress,
 ) -> Result<Summary> {
     let annotate = sinks.iter().any(|s| s.wants_annotation());
-    if annotate {
-        pipeline.keep_windows(true);
-    }
     let started = Instant::now();
     let mut summary = Summary::default();
     let mut last_time = 0.0;
@@ -298,13 +294,14 @@ pub fn run(
             let next =
                 if live.is_none() && !last { frames.peek().and_then(|n| n.image.as_ref().ok().map(|img| (n.index, img))) } else { None };
             let read = frame.image.and_then(|img| pipeline.process_ahead(frame.index, frame.time_s, &img, next).map(|r| (r, img)));
-            let (mut readings, image) = match read {
+            let (FrameRead { mut readings, windows }, image) = match read {
                 Ok((r, img)) => (r, Some(img)),
                 Err(e) => {
                     summary.skipped += 1;
                     progress.warn(&format!("frame {} skipped: {e}", frame.index));
                     let error = Some(e.to_string());
-                    (FrameReadings { frame: frame.index, time_s: frame.time_s, error, ..FrameReadings::default() }, None)
+                    let readings = FrameReadings { frame: frame.index, time_s: frame.time_s, error, ..FrameReadings::default() };
+                    (FrameRead { readings, windows: Vec::new() }, None)
                 }
             };
             if let Some(p) = &options.placement {
@@ -340,10 +337,17 @@ pub fn run(
                 }
             }
             let annotated = match (&image, annotate) {
-                (Some(img), true) => Some(crate::output::annotate::draw(img, &readings, pipeline)?),
+                (Some(img), true) => Some(crate::output::annotate::draw(img, &readings, pipeline.camera(), pipeline.rig(), &windows)?),
                 _ => None,
             };
-            let sink_frame = SinkFrame { readings: &readings, image: image.as_ref(), pipeline, annotated: annotated.as_ref() };
+            let sink_frame = SinkFrame {
+                readings: &readings,
+                image: image.as_ref(),
+                camera: pipeline.camera(),
+                rig: pipeline.rig(),
+                windows: &windows,
+                annotated: annotated.as_ref(),
+            };
             let mut warn = |m: &str| progress.warn(m);
             for sink in sinks.iter_mut() {
                 sink.write(&sink_frame, &mut warn)?;

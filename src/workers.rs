@@ -55,7 +55,7 @@ impl Workers {
                     .num_threads(n)
                     .thread_name(|i| format!("codewheel-worker-{i}"))
                     .build()
-                    .map_err(|e| Error::InvalidParameter(format!("cannot start {n} worker threads: {e}")))?,
+                    .map_err(|e| Error::Resources(format!("cannot start {n} worker threads: {e}")))?,
             ),
         };
         Ok(Workers { pool, threads })

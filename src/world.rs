@@ -34,6 +34,18 @@ pub const UNCERTAINTY: Limits = Limits::new(0.0, 1e6, "");
 /// A camera's pose in the world: camera coordinates to world coordinates.
 pub type WorldFromCamera = Transform<WorldFrame, CameraFrame>;
 
+/// One camera of several, as its readers name and place it: its name (the
+/// readings' `camera`, the ROS 2 camera frame and the transforms'
+/// children `NAME/ROBOT`) and, when it was located (`world locate`), its
+/// pose in the world.
+#[derive(Clone, Debug)]
+pub struct CameraPlace {
+    /// The camera's name.
+    pub name: String,
+    /// Camera to world, when the camera was located.
+    pub world_from_camera: Option<WorldFromCamera>,
+}
+
 /// One tag fixed in the world.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FloorTag {

@@ -8,7 +8,8 @@
 mod common;
 use common::*;
 
-use codewheel::output::{read_json_lines, FrameReadings};
+use codewheel::output::read_json_lines;
+use codewheel::readings::FrameReadings;
 use codewheel::world::CameraPose;
 use serde_json::Value;
 use std::path::{Path, PathBuf};

@@ -1,4 +1,4 @@
-//! The FFmpeg decoder of `codewheel::source::av` against outside readers of
+//! The FFmpeg decoder of `codewheel::av` against outside readers of
 //! the same files: its grey frames against ffmpeg's own grey output and
 //! against the BGR-then-grey conversion videos were read with before
 //! (ffmpeg's BGR output, OpenCV's `cvtColor`); its timestamps against
@@ -8,7 +8,7 @@
 mod common;
 use common::*;
 
-use codewheel::source::av::{Decoded, Decoder, OpenOptions};
+use codewheel::av::{Decoded, Decoder, OpenOptions};
 use opencv::prelude::*;
 use std::path::Path;
 use std::process::Command;
@@ -157,7 +157,7 @@ fn ffmpegs_own_messages_are_warnings_naming_ffmpeg_and_its_part() {
 fn missing_ffmpeg_libraries_are_said_with_the_packages_to_install() {
     let empty = tempfile::tempdir().unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_codewheel"))
-        .env(codewheel::source::av::LIBRARY_DIR_VAR, empty.path())
+        .env(codewheel::av::LIBRARY_DIR_VAR, empty.path())
         .args(["read", s(&root("fixtures/demo/demo.mp4")), "--max-frames", "1"])
         .args(["--rig", s(&root("fixtures/demo/rig.json")), "--calib", s(&root("calib/sim-640x480.yaml"))])
         .output()
@@ -168,7 +168,7 @@ fn missing_ffmpeg_libraries_are_said_with_the_packages_to_install() {
     assert!(err.contains("Debian: libavformat"), "{err}");
     // Commands that touch no video run without them.
     let o = Command::new(env!("CARGO_BIN_EXE_codewheel"))
-        .env(codewheel::source::av::LIBRARY_DIR_VAR, empty.path())
+        .env(codewheel::av::LIBRARY_DIR_VAR, empty.path())
         .args(["codebook", "check", s(&root("fixtures/codebooks/2x10-2.json"))])
         .output()
         .unwrap();
@@ -220,14 +220,14 @@ fn frames_the_decoder_flags_as_damaged_are_never_read_ok() {
     for (f, t) in readings.iter().zip(&truth) {
         for (w, tw) in f.robots.iter().flat_map(|r| &r.wheels).zip(t.robots.iter().flat_map(|r| &r.wheels)) {
             if f.damaged == Some(true) {
-                assert_ne!(w.status, codewheel::output::WheelStatus::Ok, "frame {}: a damaged frame's wheel read ok", f.frame);
+                assert_ne!(w.status, codewheel::readings::WheelStatus::Ok, "frame {}: a damaged frame's wheel read ok", f.frame);
             }
             let e = w.read_angle().map(|a| {
                 ((a - tw.angle_rad.unwrap() + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI).abs()
             });
             if e.is_some_and(|e| e > bit) {
                 wrong += 1;
-                assert_ne!(w.status, codewheel::output::WheelStatus::Ok, "frame {}: {} bits off and ok", f.frame, e.unwrap() / bit);
+                assert_ne!(w.status, codewheel::readings::WheelStatus::Ok, "frame {}: {} bits off and ok", f.frame, e.unwrap() / bit);
             }
         }
     }
@@ -238,5 +238,5 @@ fn frames_the_decoder_flags_as_damaged_are_never_read_ok() {
         .robots
         .iter()
         .flat_map(|r| &r.wheels)
-        .all(|w| w.status == codewheel::output::WheelStatus::Ok)));
+        .all(|w| w.status == codewheel::readings::WheelStatus::Ok)));
 }

@@ -76,7 +76,7 @@ fn accuracy(truth: &Camera, reader: &Camera) -> f64 {
     for f in 0..60 {
         let state = scene::random_frame(truth, &cfw, &rig, &SceneOptions::default(), 0.0, &mut rng).unwrap();
         let frame = sim.render(f, &state, &mut rng).unwrap();
-        let read = pipe.process(f, 0.0, &frame.image).unwrap();
+        let read = pipe.process(f, 0.0, &frame.image).unwrap().readings;
         for tr in &frame.truth.robots {
             let rr = read.robots.iter().find(|r| r.name == tr.name);
             for tw in &tr.wheels {

@@ -40,11 +40,11 @@ fn both_detectors_find_simulated_tags_at_the_truth_corners_in_order() {
             let f = sim.render(i, &state, &mut rng).unwrap();
             let truth = &f.truth.robots[0];
             let want = truth.tag_corners_px.unwrap();
-            for (kind, tol) in [(DetectorKind::Apriltag, 0.25), (DetectorKind::Aruco, 2.5)] {
+            for (kind, tol) in [(DetectorKind::APRILTAG, 0.25), (DetectorKind::ARUCO, 2.5)] {
                 let mut det = TagDetector::with_config(kind, ApriltagConfig { refine_edges: true, ..ApriltagConfig::default() }).unwrap();
                 let found = det.detect(f.image.as_raw(), 640, 480).unwrap();
                 // The baseline may miss a tag; AprilTag must not.
-                if kind == DetectorKind::Aruco && found.is_empty() {
+                if kind == DetectorKind::ARUCO && found.is_empty() {
                     continue;
                 }
                 assert_eq!(found.len(), 1, "{kind:?} tilt {tilt} frame {i}");
@@ -57,7 +57,7 @@ fn both_detectors_find_simulated_tags_at_the_truth_corners_in_order() {
                 let pose = tag_pose(&camera, &found[0].corners, 0.05).unwrap();
                 let t = pose.pose.translation();
                 let dt = ((t.x - truth.tvec[0]).powi(2) + (t.y - truth.tvec[1]).powi(2) + (t.z - truth.tvec[2]).powi(2)).sqrt();
-                if kind == DetectorKind::Apriltag {
+                if kind == DetectorKind::APRILTAG {
                     assert!(dt < 0.003, "tilt {tilt} frame {i}: translation off by {dt:.4} m");
                     assert!(pose.reprojection_error_px < 0.3);
                 }
@@ -134,7 +134,7 @@ fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<(usize, usize, f6
 fn native_apriltag_matches_apriltag_on_the_peer_photos() {
     // The default settings are those of the reference detections, but for
     // the contrast floor (auto), which must change nothing here.
-    let results = run_peer(DetectorKind::Apriltag, ApriltagConfig::default());
+    let results = run_peer(DetectorKind::APRILTAG, ApriltagConfig::default());
     let expected: usize = results.iter().map(|r| r.0).sum();
     let found: usize = results.iter().map(|r| r.1).sum();
     assert_eq!(expected, 47);
@@ -153,9 +153,9 @@ fn native_apriltag_matches_apriltag_on_the_peer_photos() {
 
 #[test]
 fn the_auto_contrast_floor_finds_the_same_peer_tags_at_the_same_corners_as_apriltags_floor() {
-    let auto = run_peer(DetectorKind::Apriltag, ApriltagConfig::default());
+    let auto = run_peer(DetectorKind::APRILTAG, ApriltagConfig::default());
     let reference = run_peer(
-        DetectorKind::Apriltag,
+        DetectorKind::APRILTAG,
         ApriltagConfig { min_contrast: MinContrast::Fixed(APRILTAG_MIN_CONTRAST), ..ApriltagConfig::default() },
     );
     for (a, r) in auto.iter().zip(&reference) {
@@ -210,7 +210,7 @@ fn the_pipeline_looks_again_at_apriltags_floor_for_a_rig_tag_in_shadow() {
 fn the_auto_contrast_floor_follows_a_dim_frame_and_misses_a_tag_in_deep_shadow() {
     let (frame, corners) = sim_frame(4);
     let count = |img: &image::GrayImage, min_contrast| {
-        TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig { min_contrast, ..ApriltagConfig::default() })
+        TagDetector::with_config(DetectorKind::APRILTAG, ApriltagConfig { min_contrast, ..ApriltagConfig::default() })
             .unwrap()
             .detect(img.as_raw(), img.width(), img.height())
             .unwrap()
@@ -246,7 +246,7 @@ fn min_contrast_parses_auto_and_grey_levels_and_names_a_bad_value() {
 
 #[test]
 fn aruco_baseline_finds_part_of_the_peer_tags() {
-    let results = run_peer(DetectorKind::Aruco, ApriltagConfig::default());
+    let results = run_peer(DetectorKind::ARUCO, ApriltagConfig::default());
     let found: usize = results.iter().map(|r| r.1).sum();
     // The shared notes measured about 20 of 47 with default parameters.
     assert!((12..=30).contains(&found), "aruco found {found}");
@@ -262,11 +262,11 @@ fn aruco_baseline_finds_part_of_the_peer_tags() {
 fn detectors_made_and_dropped_in_any_order_and_used_on_threads_find_the_same_tag() {
     let (frame, truth) = sim_frame(7);
     let detect = |det: &mut TagDetector| det.detect(frame.as_raw(), frame.width(), frame.height()).unwrap();
-    let mut first = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig::default()).unwrap();
+    let mut first = TagDetector::with_config(DetectorKind::APRILTAG, ApriltagConfig::default()).unwrap();
     let reference = detect(&mut first);
     assert_eq!(reference.len(), 1, "the simulated frame holds one tag");
     assert!(reference[0].corners.iter().zip(&truth).all(|(c, t)| dist(*c, *t) < 1.0));
-    let mut second = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig::default()).unwrap();
+    let mut second = TagDetector::with_config(DetectorKind::APRILTAG, ApriltagConfig::default()).unwrap();
     drop(first);
     assert_eq!(detect(&mut second), reference, "a detector outliving the one that built the table");
     drop(second);
@@ -274,7 +274,7 @@ fn detectors_made_and_dropped_in_any_order_and_used_on_threads_find_the_same_tag
         let jobs: Vec<_> = (0..4)
             .map(|_| {
                 s.spawn(|| {
-                    let mut det = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig::default()).unwrap();
+                    let mut det = TagDetector::with_config(DetectorKind::APRILTAG, ApriltagConfig::default()).unwrap();
                     (0..5).map(|_| detect(&mut det)).last().unwrap()
                 })
             })

@@ -140,7 +140,7 @@ fn a_foxglove_client_receives_every_topic_of_the_demo() {
 
     // The readings: every line, the same as the file's (as readings: the
     // client's JSON writes 1.0 as 1).
-    let as_readings = |v: &Value| serde_json::from_value::<codewheel::output::FrameReadings>(v.clone()).expect("a readings line");
+    let as_readings = |v: &Value| serde_json::from_value::<codewheel::readings::FrameReadings>(v.clone()).expect("a readings line");
     let readings = on("/codewheel/readings");
     assert_eq!(readings.iter().map(|m| as_readings(&m["msg"])).collect::<Vec<_>>(), lines.iter().map(as_readings).collect::<Vec<_>>());
 

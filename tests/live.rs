@@ -11,7 +11,8 @@
 
 mod common;
 
-use codewheel::output::{read_json_lines, FrameReadings};
+use codewheel::output::read_json_lines;
+use codewheel::readings::FrameReadings;
 use codewheel::source::live::{apply_request, request_differences};
 use codewheel::source::DeviceRequest;
 use common::{free_port, root, s};
@@ -358,7 +359,7 @@ fn inputs_that_are_not_there_fail_naming_the_input() {
 fn a_device_request_is_compared_with_what_the_capture_accepted() {
     // No V4L2 device here: the request is compared, as a device's is, with
     // what the opened stream gives: the demo video's size and rate.
-    let demo = codewheel::source::av::Decoder::open(s(&root("fixtures/demo/demo.mp4")), &Default::default()).unwrap();
+    let demo = codewheel::av::Decoder::open(s(&root("fixtures/demo/demo.mp4")), &Default::default()).unwrap();
     let asked = DeviceRequest { width: Some(1280), height: Some(480), fps: Some(60.0) };
     let w = apply_request(demo.info(), &asked);
     assert_eq!(w, ["asked for width 1280, the device gives 640", "asked for 60 frames/s, the device gives 30"], "{w:?}");

@@ -6,7 +6,8 @@
 mod common;
 use common::*;
 
-use codewheel::output::{read_json_lines, FrameReadings, WheelStatus};
+use codewheel::output::read_json_lines;
+use codewheel::readings::{FrameReadings, WheelStatus};
 use std::f64::consts::TAU;
 
 /// Per wheel of every frame: the error in bits and whether it was `ok`.

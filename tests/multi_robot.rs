@@ -5,7 +5,8 @@
 
 mod common;
 use codewheel::camera::Camera;
-use codewheel::output::{read_json_lines, FrameReadings, WheelStatus};
+use codewheel::output::read_json_lines;
+use codewheel::readings::{FrameReadings, WheelStatus};
 use codewheel::rig::Rig;
 use codewheel::sim::scene::{camera_pose, footprint, in_view, trajectory};
 use codewheel::sim::SceneOptions;

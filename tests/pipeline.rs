@@ -1,8 +1,8 @@
 //! The reading pipeline on the simulator's frames: angles against the truth.
 
 use codewheel::camera::Camera;
-use codewheel::output::WheelStatus;
 use codewheel::pipeline::{Pipeline, PipelineConfig};
+use codewheel::readings::WheelStatus;
 use codewheel::rig::Rig;
 use codewheel::sim::scene::{camera_pose, random_frame};
 use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator};
@@ -39,7 +39,7 @@ pub fn accuracy(noise: f64, tilt_deg: f64, frames: u64, seed: u64) -> (usize, us
     for i in 0..frames {
         let state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 0.0, &mut rng).unwrap();
         let f = sim.render(i, &state, &mut rng).unwrap();
-        let read = pipe.process(i, 0.0, &f.image).unwrap();
+        let read = pipe.process(i, 0.0, &f.image).unwrap().readings;
         for truth in &f.truth.robots {
             let got = read.robots.iter().find(|r| r.name == truth.name);
             for tw in truth.wheels.iter().filter(|w| w.status == WheelStatus::Ok) {
@@ -108,7 +108,7 @@ fn run(rig: &Rig, noise: f64, occlusion: f64, frames: u64, seed: u64) -> (usize,
     for i in 0..frames {
         let state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &options, 0.0, &mut rng).unwrap();
         let f = sim.render(i, &state, &mut rng).unwrap();
-        let read = pipe.process(i, 0.0, &f.image).unwrap();
+        let read = pipe.process(i, 0.0, &f.image).unwrap().readings;
         for truth in &f.truth.robots {
             let robot = rig.robots.iter().find(|r| r.name == truth.name).unwrap();
             for (tw, wheel) in truth.wheels.iter().zip(&robot.wheels).filter(|(w, _)| w.status == WheelStatus::Ok) {
@@ -164,7 +164,7 @@ fn junction_refinement_steadies_the_tag_pose() {
     let robot = &rig.robots[0];
     let mut sim = Simulator::new(camera.clone(), camera_pose(0.8, 0.0), rig.clone(), SimConfig::default()).unwrap();
     let mut det = TagDetector::with_config(
-        DetectorKind::Apriltag,
+        DetectorKind::APRILTAG,
         ApriltagConfig { refine_edges: true, quad_sigma: 0.8, ..ApriltagConfig::default() },
     )
     .unwrap();
@@ -217,11 +217,42 @@ fn frames_searched_ahead_read_as_frames_read_one_by_one() {
     let mut ahead = Pipeline::new(camera, rig, config()).unwrap();
     let mut read = 0;
     for (i, (index, time_s, image)) in frames.iter().enumerate() {
-        let want = one_by_one.process(*index, *time_s, image).map_err(|e| e.to_string());
+        let want = one_by_one.process(*index, *time_s, image).map(|r| r.readings).map_err(|e| e.to_string());
         let next = frames.get(i + 1).map(|(n, _, next)| (*n, next));
-        let got = ahead.process_ahead(*index, *time_s, image, next).map_err(|e| e.to_string());
+        let got = ahead.process_ahead(*index, *time_s, image, next).map(|r| r.readings).map_err(|e| e.to_string());
         assert_eq!(got, want, "frame {index}");
         read += usize::from(got.is_ok_and(|r| r.robots.iter().any(|r| !r.wheels.is_empty())));
     }
     assert_eq!(read, 39, "every frame but the wrong-sized one is read");
+}
+
+/// A sink lent to the reading loop is read back after it: the demo's first
+/// frames collected in memory are the lines the JSON Lines sink wrote
+/// beside it, in order, each with the demo's robot and its two wheels.
+#[test]
+fn the_reading_loop_hands_a_lent_sink_every_frame_in_order() {
+    use codewheel::output::memory::Collected;
+    use codewheel::output::{JsonLinesWriter, Sink};
+    use codewheel::read::{run, Quiet, ReadOptions};
+    use codewheel::source::{DeviceRequest, Input, Source};
+    let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    let mut pipe = Pipeline::new(camera, rig, PipelineConfig::default()).unwrap();
+    let source =
+        Source::open(&Input::resolve(root("fixtures/demo/demo.mp4").to_str().unwrap()).unwrap(), 30.0, DeviceRequest::default()).unwrap();
+    let out = std::env::temp_dir().join(format!("codewheel-lent-sink-{}.jsonl", std::process::id()));
+    let mut collected = Collected::default();
+    {
+        let mut sinks: Vec<Box<dyn Sink + '_>> = vec![Box::new(JsonLinesWriter::create(&out).unwrap()), Box::new(&mut collected)];
+        let summary =
+            run(source, &mut pipe, &mut sinks, ReadOptions { max_frames: Some(12), ..ReadOptions::default() }, &mut Quiet).unwrap();
+        assert_eq!(summary.frames, 12);
+    }
+    let written: Vec<codewheel::readings::FrameReadings> =
+        std::fs::read_to_string(&out).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    std::fs::remove_file(&out).ok();
+    assert_eq!(collected.frames.len(), 12);
+    assert_eq!(collected.frames.iter().map(|f| f.frame).collect::<Vec<_>>(), (0..12).collect::<Vec<u64>>());
+    assert_eq!(written, collected.frames);
+    assert!(collected.frames.iter().all(|f| f.robots.len() == 1 && f.robots[0].wheels.len() == 2), "{:?}", collected.frames[0]);
 }

@@ -38,7 +38,7 @@ fn frame(sim: &mut Simulator, seed: u64) -> (image::GrayImage, [[f64; 2]; 4], Ca
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 0.0, &mut rng).unwrap();
     let f = sim.render(seed, &state, &mut rng).unwrap();
-    let mut det = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig::default()).unwrap();
+    let mut det = TagDetector::with_config(DetectorKind::APRILTAG, ApriltagConfig::default()).unwrap();
     let found = det.detect(f.image.as_raw(), f.image.width(), f.image.height()).unwrap();
     let id = sim.rig().robots[0].tag_id;
     let d = found.iter().find(|d| d.id == id).expect("the tag is found");
@@ -69,7 +69,7 @@ fn apriltags_estimator_and_ours_agree_on_apriltags_photos() {
     let mut photos: Vec<PathBuf> =
         std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "jpg")).collect();
     photos.sort();
-    let mut det = TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig::default()).unwrap();
+    let mut det = TagDetector::with_config(DetectorKind::APRILTAG, ApriltagConfig::default()).unwrap();
     let (mut compared, mut agree) = (0, 0);
     for photo in &photos {
         let img = codewheel::source::still::read_grey(photo).unwrap();
@@ -164,7 +164,7 @@ fn the_automatic_floor_is_found_from_a_drive() {
     let mut known_at = None;
     for (i, state) in frames.iter().enumerate() {
         let f = sim.render(i as u64, state, &mut rng).unwrap();
-        let out = pipe.process(i as u64, state.time_s, &f.image).unwrap();
+        let out = pipe.process(i as u64, state.time_s, &f.image).unwrap().readings;
         assert!(out.robots.iter().all(|r| r.tag_fit.is_some_and(|v| v > 0.7)), "frame {i}: {:?}", out.robots);
         if known_at.is_none() && pipe.floor_prior().is_some() {
             known_at = Some(i);

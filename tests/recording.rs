@@ -6,7 +6,8 @@
 
 mod common;
 
-use codewheel::output::{read_json_lines, WheelStatus};
+use codewheel::output::read_json_lines;
+use codewheel::readings::WheelStatus;
 use common::{fails, read_demo, s};
 use std::collections::BTreeMap;
 use std::f64::consts::TAU;

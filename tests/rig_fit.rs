@@ -4,7 +4,8 @@
 
 mod common;
 
-use codewheel::output::{read_json_lines, FrameReadings};
+use codewheel::output::read_json_lines;
+use codewheel::readings::FrameReadings;
 use codewheel::rig::Rig;
 use common::{fails, ok, root, s, simulate_demo};
 use std::f64::consts::{PI, TAU};

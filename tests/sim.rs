@@ -5,7 +5,7 @@
 
 use codewheel::camera::Camera;
 use codewheel::geometry::CameraFromTag;
-use codewheel::output::WheelStatus;
+use codewheel::readings::WheelStatus;
 use codewheel::rig::Rig;
 use codewheel::sim::scene::{camera_pose, random_frame, trajectory};
 use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, SimFrame, Simulator};

@@ -10,7 +10,8 @@
 mod common;
 
 use codewheel::analysis::compare::compare;
-use codewheel::output::{read_json_lines, FrameReadings};
+use codewheel::output::read_json_lines;
+use codewheel::readings::FrameReadings;
 use common::{codewheel, fails, root, s};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};

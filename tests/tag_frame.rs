@@ -78,20 +78,20 @@ fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
 /// whether aruco found the tag (AprilTag must).
 fn require_printed_order(canvas: &GrayImage, id: i32, want: &[[f64; 2]; 4], tol: f64, what: &str) -> bool {
     let mut aruco_found = false;
-    for kind in [DetectorKind::Apriltag, DetectorKind::Aruco] {
+    for kind in [DetectorKind::APRILTAG, DetectorKind::ARUCO] {
         let mut det = TagDetector::new(kind).unwrap();
         let found = det.detect(canvas.as_raw(), canvas.width(), canvas.height()).unwrap();
-        if kind == DetectorKind::Aruco && found.is_empty() {
+        if kind == DetectorKind::ARUCO && found.is_empty() {
             continue;
         }
-        aruco_found |= kind == DetectorKind::Aruco;
+        aruco_found |= kind == DetectorKind::ARUCO;
         assert_eq!(found.len(), 1, "{kind:?} {what}: {found:?}");
         assert_eq!(found[0].id, id, "{kind:?} {what}");
         for c in 0..4 {
             let got = found[0].corners[c];
             let nearest = (0..4).min_by(|&a, &b| dist(got, want[a]).total_cmp(&dist(got, want[b]))).unwrap();
             assert_eq!(nearest, c, "{kind:?} {what}: corner {c} at {got:?} is the printed corner {nearest} ({want:?})");
-            if kind == DetectorKind::Apriltag {
+            if kind == DetectorKind::APRILTAG {
                 assert!(dist(got, want[c]) < tol, "{what}: corner {c} at {got:?}, printed at {:?}", want[c]);
             }
         }
@@ -190,7 +190,7 @@ fn the_pose_of_an_official_tag_has_x_to_the_printed_right_and_y_to_the_printed_t
         let mut canvas = GrayImage::from_pixel(640, 480, Luma([GREY]));
         paste(&mut canvas, &tag, (260, 180));
         let want = corners.map(|[x, y]| [x + 260.0, y + 180.0]);
-        let mut det = TagDetector::new(DetectorKind::Apriltag).unwrap();
+        let mut det = TagDetector::new(DetectorKind::APRILTAG).unwrap();
         let found = det.detect(canvas.as_raw(), 640, 480).unwrap();
         let tp = tag_pose(&camera, &found[0].corners, size).unwrap();
         // Face-on and square to the image: the case OpenCV 4.6's IPPE
@@ -286,8 +286,8 @@ fn the_simulator_paints_the_official_tag_upright_in_the_tag_frame() {
 
 #[test]
 fn a_robot_with_wheels_off_the_tag_axis_reads_each_wheel_by_name() {
-    use codewheel::output::WheelStatus;
     use codewheel::pipeline::{Pipeline, PipelineConfig};
+    use codewheel::readings::WheelStatus;
     use codewheel::sim::scene::{camera_pose, random_frame};
     use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator};
     use rand::SeedableRng;
@@ -307,7 +307,7 @@ fn a_robot_with_wheels_off_the_tag_axis_reads_each_wheel_by_name() {
     for frame in 0..16 {
         let state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 0.0, &mut rng).unwrap();
         let f = sim.render(frame, &state, &mut rng).unwrap();
-        let got = pipe.process(frame, 0.0, &f.image).unwrap();
+        let got = pipe.process(frame, 0.0, &f.image).unwrap().readings;
         let robot = got.robots.iter().find(|r| r.name == "m").unwrap_or_else(|| panic!("frame {frame}: robot not found"));
         for (k, wheel) in rig.robots[0].wheels.iter().enumerate() {
             let truth = f.truth.robots[0].wheels.iter().find(|w| w.name == wheel.name).unwrap();

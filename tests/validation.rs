@@ -128,7 +128,7 @@ fn a_truncated_jpeg_is_an_error_frame_and_16_bit_pngs_read() {
     let (a, b) = (codewheel::output::read_json_lines(&eight).unwrap(), codewheel::output::read_json_lines(&sixteen).unwrap());
     assert_eq!(a.len(), 4);
     for (x, y) in a.iter().zip(&b) {
-        let angles = |f: &codewheel::output::FrameReadings| -> Vec<Option<f64>> {
+        let angles = |f: &codewheel::readings::FrameReadings| -> Vec<Option<f64>> {
             f.robots.iter().flat_map(|r| r.wheels.iter().map(|w| w.angle_rad.map(|v| (v * 1e6).round()))).collect()
         };
         assert!(!x.robots.is_empty());

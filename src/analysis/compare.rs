@@ -3,7 +3,7 @@
 //! and 95th percentile of the angle error. Frames are matched by index,
 //! robots and wheels by name; only wheels the truth marks `ok` count.
 
-use crate::output::{FrameReadings, WheelKey, WheelStatus};
+use crate::readings::{FrameReadings, WheelKey, WheelStatus};
 use serde::Serialize;
 use std::collections::HashMap;
 use std::f64::consts::{PI, TAU};
@@ -135,7 +135,7 @@ pub fn compare(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::output::{RobotReading, WheelReading};
+    use crate::readings::{RobotReading, WheelReading};
 
     fn frame(i: u64, angle: f64, status: WheelStatus) -> FrameReadings {
         FrameReadings {

@@ -23,8 +23,8 @@ use crate::fiducial::tracker::best_of;
 use crate::fiducial::{Floor, PoseEstimator, PoseMethod, TagTracker, DEFAULT_TILT_SIGMA_DEG};
 use crate::geometry::{CameraFromTag, CameraFromWorld};
 use crate::number::Limits;
-use crate::output::WheelStatus;
-use crate::pipeline::{read_wheel, PipelineConfig, ReaderOptions, Scratch, LONG_WINDOW_BITS};
+use crate::pipeline::{PipelineConfig, ReaderOptions, WheelJob, LONG_WINDOW_BITS};
+use crate::readings::WheelStatus;
 use crate::rig::Rig;
 use crate::sim::noise::{self, perturb_pose};
 use crate::sim::{scene, NoiseConfig, SceneOptions, SimConfig, Simulator};
@@ -75,7 +75,7 @@ impl FromStr for Mode {
             "paper" => Ok(Mode::Paper),
             "pipeline" => Ok(Mode::Pipeline),
             "video" => Ok(Mode::Video),
-            _ => Err(Error::InvalidParameter(format!("mode {s:?} is not paper, pipeline or video"))),
+            _ => Err(Error::Unknown { what: "mode", given: s.into(), choices: "paper, pipeline, video".into() }),
         }
     }
 }
@@ -342,7 +342,7 @@ impl EvalConfig {
 }
 
 /// Error of a reading in bits, `None` when there is no angle.
-fn error_bits(reading: &crate::output::WheelReading, truth: f64, k: usize) -> Option<f64> {
+fn error_bits(reading: &crate::readings::WheelReading, truth: f64, k: usize) -> Option<f64> {
     reading.read_angle().map(|a| angle_diff(a, truth).abs() * k as f64 / TAU)
 }
 
@@ -376,7 +376,7 @@ impl EvalConfig {
     fn worker(&self) -> Result<Worker> {
         let defaults = PipelineConfig::default();
         let robot = &self.rig.robots[0];
-        let tags = TagTracker::new(defaults.detector, defaults.apriltag, defaults.apriltag_roi, vec![robot.tag_id], false)?;
+        let tags = TagTracker::new(defaults.tags, vec![robot.tag_id], false)?;
         // The floor of the floor prior: the simulator's ground, as a user
         // gives it (`read --floor`).
         let up = self.camera_from_world.isometry().rotation * nalgebra::Vector3::z();
@@ -483,18 +483,18 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, worker: &mut Opti
         *worker = Some(config.worker()?);
     }
     let n_poses = config.pose_names().len();
-    let mut scratch = Scratch::default();
     let mut out = Vec::with_capacity(config.levels.len());
     for (l, &level) in config.levels.iter().enumerate() {
-        // Per pose, per reader: the reading state over the trial's frames.
-        let mut states: Vec<Vec<_>> = (0..n_poses).map(|_| config.readers.iter().map(|(_, o)| o.wheel_state(wheel)).collect()).collect();
+        // Per pose, per reader: the wheel's reader over the trial's frames.
+        let mut states: Vec<Vec<_>> =
+            (0..n_poses).map(|_| config.readers.iter().map(|(_, o)| o.wheel_reader(wheel, config.low_confidence)).collect()).collect();
         let mut results: Vec<Vec<FrameResult>> = (0..n_poses).map(|_| Vec::with_capacity(draw.frames.len())).collect();
         let noise = NoiseConfig { coefficient: level, ..config.noise.clone() };
         for (f, (state, (camera, clean))) in draw.frames.iter().zip(&renders).enumerate() {
             let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(derive_seed(derive_seed(config.seed ^ NOISE_SALT, t), l), f));
             let pixels = noise::apply(clean, camera.width, camera.height, &noise, &mut rng)?;
             let image = GrayImage::from_raw(camera.width, camera.height, pixels)
-                .ok_or_else(|| Error::InvalidParameter("image buffer size mismatch".into()))?;
+                .ok_or_else(|| Error::Internal("image buffer size mismatch".into()))?;
             let true_pose: CameraFromTag = config.camera_from_world * state.robots[0].world_from_tag;
             let poses: Vec<Option<CameraFromTag>> = match (config.mode, worker.as_mut()) {
                 (Mode::Pipeline, Some(w)) => {
@@ -520,20 +520,10 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, worker: &mut Opti
                     .readers
                     .iter()
                     .zip(states.iter_mut())
-                    .map(|((_, options), ws)| {
+                    .map(|(_, reader)| {
                         pose.and_then(|pose| {
-                            let (reading, _) = read_wheel(
-                                camera,
-                                &pose,
-                                robot,
-                                wheel,
-                                &options.window,
-                                ws,
-                                config.low_confidence,
-                                state.time_s,
-                                &image,
-                                &mut scratch,
-                            );
+                            let job = WheelJob { camera, pose: &pose, robot, wheel, image: &image, time_s: state.time_s };
+                            let (reading, _) = reader.read(&job);
                             error_bits(&reading, truth, book.length()).map(|b| (b, reading.status == WheelStatus::Ok))
                         })
                     })

@@ -8,7 +8,7 @@ use crate::analysis::compare::{wheel_errors, FrameError};
 use crate::analysis::plot::{self, Chart, Series};
 use crate::error::Result;
 use crate::output::unwrap::series;
-use crate::output::{FrameReadings, WheelKey, WheelStatus};
+use crate::readings::{FrameReadings, WheelKey, WheelStatus};
 use std::collections::HashMap;
 
 /// Width of a histogram bin, bits.

@@ -9,6 +9,7 @@
 //! is wide enough, a caption. Three back ends draw the same layout: SVG and
 //! PDF as vector art, PNG rasterised with exact area coverage.
 
+pub mod board;
 pub mod paper;
 pub mod tag;
 

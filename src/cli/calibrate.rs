@@ -6,7 +6,7 @@ use clap::Args;
 use codewheel::calibration::{calibrate, Board, Corners, View, MIN_VIEWS};
 use codewheel::camera::Camera;
 use codewheel::source::{DeviceRequest, Input, Source};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Mean corner motion (pixels) between two frames under which a board counts as held steady.
 const STEADY_PX: f64 = 1.0;
@@ -71,16 +71,7 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     let files: Vec<PathBuf> = a.inputs.iter().flat_map(|spec| super::input_files(spec)).chain(a.convert.clone()).collect();
     super::refuse_overwrite(&files.iter().map(PathBuf::as_path).collect::<Vec<_>>(), &[&a.out])?;
     if let Some(src) = &a.convert {
-        if !a.inputs.is_empty() {
-            bail!("--convert takes no INPUT");
-        }
-        let camera = Camera::load(src)?;
-        for w in camera.warnings() {
-            eprintln!("warning: {}: {w}", src.display());
-        }
-        camera.save(&a.out)?;
-        outln!("wrote {} (from {})", a.out.display(), src.display());
-        return Ok(());
+        return convert(&a, src);
     }
     let Some(spec) = &a.board else { bail!("give --board SPEC and the views, or --convert FILE") };
     let board: Board = spec.parse()?;
@@ -90,10 +81,62 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     if a.max_views < MIN_VIEWS {
         bail!("--max-views {} is below the {MIN_VIEWS} views a calibration needs", a.max_views);
     }
-    let mut views: Vec<View> = Vec::new();
-    let mut size: Option<(u32, u32, String)> = None;
-    let (mut looked, mut unreadable) = (0usize, 0usize);
-    for spec in &a.inputs {
+    let mut found = Found::default();
+    for input in &a.inputs {
+        found.take_views(input, &a, &board)?;
+    }
+    let Found { views, size, looked, unreadable } = found;
+    let Some((width, height, _)) = size else { bail!("no image could be read from {} (unreadable: {unreadable})", a.inputs.join(" ")) };
+    if views.is_empty() {
+        bail!("no board ({spec}) found in any of the {looked} images or frames");
+    }
+    if views.len() < MIN_VIEWS {
+        bail!(
+            "the board ({spec}) was found in only {} of {looked} images or frames; a calibration needs at least {MIN_VIEWS}",
+            views.len()
+        );
+    }
+    let cal = calibrate(&board, &views, width, height, !a.k3, &a.name)?;
+    print_calibration(&cal, views.len(), looked)?;
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    cal.camera.save(&a.out)?;
+    outln!("wrote {}", a.out.display());
+    Ok(())
+}
+
+/// `--convert`: a calibration of another format written as ours.
+fn convert(a: &CalibrateArgs, src: &Path) -> Result<()> {
+    if !a.inputs.is_empty() {
+        bail!("--convert takes no INPUT");
+    }
+    let camera = Camera::load(src)?;
+    for w in camera.warnings() {
+        eprintln!("warning: {}: {w}", src.display());
+    }
+    camera.save(&a.out)?;
+    outln!("wrote {} (from {})", a.out.display(), src.display());
+    Ok(())
+}
+
+/// The views found so far, over every input.
+#[derive(Default)]
+struct Found {
+    views: Vec<View>,
+    /// The first image's size and name (every image must have it).
+    size: Option<(u32, u32, String)>,
+    /// Images and frames looked at.
+    looked: usize,
+    /// Images and frames that could not be read.
+    unreadable: usize,
+}
+
+impl Found {
+    /// Takes the views of one input: every image of a file list, or of a
+    /// video or device the frames where the board is steady and not where
+    /// it was in a view taken before.
+    fn take_views(&mut self, spec: &str, a: &CalibrateArgs, board: &Board) -> Result<()> {
         let input = Input::resolve(spec)?;
         let names: Option<Vec<String>> = match &input {
             Input::Images(files) => Some(files.iter().map(|f| f.display().to_string()).collect()),
@@ -119,22 +162,12 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
                 Ok(i) => i,
                 Err(e) => {
                     eprintln!("warning: {name}: skipped: {e}");
-                    unreadable += 1;
+                    self.unreadable += 1;
                     continue;
                 }
             };
-            match &size {
-                None => size = Some((image.width(), image.height(), name.clone())),
-                Some((w, h, first)) if (*w, *h) != (image.width(), image.height()) => {
-                    bail!(
-                        "mixed image sizes: {first} is {w}x{h}, {name} is {}x{}; one calibration is for one image size",
-                        image.width(),
-                        image.height()
-                    )
-                }
-                _ => {}
-            }
-            looked += 1;
+            self.check_size(&image, &name)?;
+            self.looked += 1;
             let Some(corners) = board.detect(&image)? else {
                 previous = None;
                 continue;
@@ -143,7 +176,7 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
             let take = if stream {
                 let diag = f64::from(image.width()).hypot(f64::from(image.height()));
                 let steady = previous.as_ref().is_some_and(|p| mean_distance(p, &corners) < STEADY_PX);
-                let distinct = views.iter().all(|v| mean_distance(&v.corners, &corners) > DISTINCT_FRACTION * diag);
+                let distinct = self.views.iter().all(|v| mean_distance(&v.corners, &corners) > DISTINCT_FRACTION * diag);
                 steady && distinct
             } else {
                 true
@@ -152,9 +185,9 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
             if take {
                 taken += 1;
                 if live || stream {
-                    eprintln!("view {} taken ({name}, {} corners)", views.len() + 1, corners.len());
+                    eprintln!("view {} taken ({name}, {} corners)", self.views.len() + 1, corners.len());
                 }
-                views.push(View { name, corners });
+                self.views.push(View { name, corners });
                 if stream && taken >= a.max_views {
                     break;
                 }
@@ -163,28 +196,40 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         if stream {
             eprintln!("{spec}: {frames} frames read, board seen in {with_board}, {taken} views taken");
         }
+        Ok(())
     }
-    let Some((width, height, _)) = size else { bail!("no image could be read from {} (unreadable: {unreadable})", a.inputs.join(" ")) };
-    if views.is_empty() {
-        bail!("no board ({spec}) found in any of the {looked} images or frames");
+
+    /// Refuses an image of another size than the first one's.
+    fn check_size(&mut self, image: &image::GrayImage, name: &str) -> Result<()> {
+        match &self.size {
+            None => self.size = Some((image.width(), image.height(), name.to_string())),
+            Some((w, h, first)) if (*w, *h) != (image.width(), image.height()) => {
+                bail!(
+                    "mixed image sizes: {first} is {w}x{h}, {name} is {}x{}; one calibration is for one image size",
+                    image.width(),
+                    image.height()
+                )
+            }
+            _ => {}
+        }
+        Ok(())
     }
-    if views.len() < MIN_VIEWS {
-        bail!(
-            "the board ({spec}) was found in only {} of {looked} images or frames; a calibration needs at least {MIN_VIEWS}",
-            views.len()
-        );
-    }
-    let cal = calibrate(&board, &views, width, height, !a.k3, &a.name)?;
+}
+
+/// The calibration's summary: the views used and rejected, each view's
+/// error, the camera's parameters, the corners the board never reached.
+fn print_calibration(cal: &codewheel::calibration::Calibration, with_board: usize, looked: usize) -> Result<()> {
     let used = cal.views.iter().filter(|v| v.used).count();
+    let c = &cal.camera;
     outln!(
-        "{} views with the board out of {looked} ({width}x{height}); {used} used, {} rejected as outliers",
-        views.len(),
-        views.len() - used
+        "{with_board} views with the board out of {looked} ({}x{}); {used} used, {} rejected as outliers",
+        c.width,
+        c.height,
+        with_board - used
     );
     for codewheel::calibration::ViewFit { name, rms_px: err, used: u } in &cal.views {
         outln!("  {:>7.3} px  {}{}", err, name, if *u { "" } else { "  (rejected)" });
     }
-    let c = &cal.camera;
     outln!("RMS reprojection error {:.3} px", cal.rms_px);
     outln!(
         "fx {:.2} fy {:.2} cx {:.2} cy {:.2}, k1 {:.5} k2 {:.5} p1 {:.5} p2 {:.5} k3 {:.5}",
@@ -205,10 +250,5 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
             if cal.uncovered.len() > 1 { "s" } else { "" }
         );
     }
-    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    }
-    c.save(&a.out)?;
-    outln!("wrote {}", a.out.display());
     Ok(())
 }

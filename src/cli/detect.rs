@@ -24,8 +24,8 @@ pub struct DetectArgs {
     /// One JSON line per image (docs/design.md's tag-detection schema).
     #[arg(long)]
     json: bool,
-    /// apriltag or aruco.
-    #[arg(long, default_value = "apriltag")]
+    /// Tag detector.
+    #[arg(long, default_value = "apriltag", help = format!("Tag detector: {}", codewheel::fiducial::DetectorKind::help()))]
     detector: String,
     /// Least tag contrast (grey levels) the apriltag detector looks for:
     /// `auto` is a quarter of each image's range (1st to 99th percentile),

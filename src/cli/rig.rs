@@ -6,8 +6,8 @@ use anyhow::{bail, Context, Result};
 use clap::Subcommand;
 use codewheel::camera::Camera;
 use codewheel::geometry::CameraFromTag;
-use codewheel::output::FrameReadings;
 use codewheel::pipeline::{Pipeline, PipelineConfig, ReaderOptions};
+use codewheel::readings::FrameReadings;
 use codewheel::rig::Rig;
 use codewheel::rig_fit::report::{Accuracy, FitReport};
 use codewheel::rig_fit::{self, FitConfig, PosedFrame, PARAMETERS};
@@ -187,7 +187,7 @@ fn read_all(input: &Input, fps: f64, camera: &Camera, rig: &Rig, keep: bool, lab
                 continue;
             }
         };
-        let r = pipe.process(frame.index, frame.time_s, &image)?;
+        let r = pipe.process(frame.index, frame.time_s, &image)?.readings;
         if keep {
             let poses = r
                 .robots

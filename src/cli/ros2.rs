@@ -4,8 +4,8 @@
 use super::numbers::{number, TIMEOUT_S};
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use codewheel::output::ros::CdrReader;
 use codewheel::output::ros2::{Ros2Options, IMAGE, JOINT_STATES, READINGS, STATE_QOS, TAGS, TF, WORLD};
+use codewheel::ros2::msg::CdrReader;
 use codewheel::ros2::names;
 use codewheel::ros2::node::{Node, ZenohOptions};
 use codewheel::ros2::{MessageType, COMPRESSED_IMAGE, JOINT_STATE, POSE_STAMPED, STRING, TF_MESSAGE};
@@ -156,7 +156,7 @@ fn topic_type(topic: &str, namespace: &str) -> Option<MessageType> {
     }
 }
 
-fn stamp_json(t: codewheel::output::ros::Time) -> serde_json::Value {
+fn stamp_json(t: codewheel::ros2::msg::Time) -> serde_json::Value {
     serde_json::json!({"sec": t.sec, "nanosec": t.nanosec})
 }
 

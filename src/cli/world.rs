@@ -79,7 +79,7 @@ fn run_locate(a: LocateArgs) -> Result<()> {
     }
     let input = Input::resolve(&a.input)?;
     let source = Source::open(&input, 30.0, DeviceRequest::default())?;
-    let mut detector = TagDetector::new(DetectorKind::Apriltag)?;
+    let mut detector = TagDetector::new(DetectorKind::APRILTAG)?;
     let mut frames: Vec<Vec<Sighting>> = Vec::new();
     let (mut skipped, mut others) = (0usize, std::collections::BTreeSet::new());
     codewheel::interrupt::install().context("cannot install the SIGINT and SIGTERM handlers")?;

@@ -2,7 +2,7 @@
 //! shim in `csrc/`, and AprilTag's own tag images: the reference for the tag
 //! and its frame (`docs/design.md`, "The tag and its frame").
 
-use super::Detection;
+use super::{Detection, Detector, DetectorEntry};
 use crate::error::{Error, Result};
 use std::ffi::c_int;
 use std::str::FromStr;
@@ -83,6 +83,24 @@ impl Drop for Native {
     fn drop(&mut self) {
         // SAFETY: `ptr` came from cw_apriltag_create and is destroyed once.
         unsafe { cw_apriltag_destroy(self.ptr) }
+    }
+}
+
+/// The back end's entry of [`super::DETECTORS`].
+pub const DETECTOR: DetectorEntry = DetectorEntry {
+    name: "apriltag",
+    about: "native AprilTag 3, the default",
+    apriltag_settings: true,
+    make: |config| Ok(Box::new(Native::new(*config)?)),
+};
+
+impl Detector for Native {
+    fn detect(&mut self, pixels: &[u8], width: u32, height: u32, min_contrast: MinContrast) -> Result<Vec<Detection>> {
+        Native::detect(self, pixels, width, height, min_contrast)
+    }
+
+    fn min_contrast(&self) -> Option<MinContrast> {
+        Some(Native::min_contrast(self))
     }
 }
 
@@ -241,7 +259,7 @@ pub fn tag_image(id: i32) -> Result<image::GrayImage> {
         return Err(Error::InvalidParameter(format!("tag id {id} is not in tag36h11 (ids 0 to {})", tag36h11_count().saturating_sub(1))));
     }
     image::GrayImage::from_raw(TAG_IMAGE_SIDE, TAG_IMAGE_SIDE, pixels)
-        .ok_or_else(|| Error::InvalidParameter("tag image buffer size mismatch".into()))
+        .ok_or_else(|| Error::Internal("tag image buffer size mismatch".into()))
 }
 
 /// The tag's 8 x 8 bitmap (black border, 6 x 6 data; 0 black, 255 white),
@@ -298,7 +316,7 @@ impl Native {
             )
         };
         if n == -2 {
-            return Err(Error::Detector(
+            return Err(Error::Resources(
                 "libapriltag could not start its worker threads: the system is out of memory or threads (a ulimit -v or -u?)".into(),
             ));
         }

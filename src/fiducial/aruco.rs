@@ -1,7 +1,7 @@
 //! OpenCV 4.6's aruco detector with `DICT_APRILTAG_36h11` and default
 //! parameters: the baseline the native detector is measured against.
 
-use super::Detection;
+use super::{Detection, Detector, DetectorEntry, MinContrast};
 use crate::error::Result;
 use opencv::core::{Mat, Point2f, Vector};
 
@@ -10,6 +10,10 @@ use opencv::core::{Mat, Point2f, Vector};
 /// AprilTag's own images, so aruco's first corner is the printed
 /// bottom-right of a real tag: ours are two places on.
 const ARUCO_ORDER: [usize; 4] = [2, 3, 0, 1];
+
+/// The back end's entry of [`super::DETECTORS`].
+pub const DETECTOR: DetectorEntry =
+    DetectorEntry { name: "aruco", about: "OpenCV's aruco, the baseline", apriltag_settings: false, make: |_| Ok(Box::new(Aruco::new()?)) };
 
 /// The aruco detector: its dictionary and parameters.
 pub(super) struct Aruco {
@@ -26,7 +30,7 @@ impl Aruco {
     }
 
     /// Tags in an 8-bit image of `width x height` (checked by the caller).
-    pub(super) fn detect(&self, pixels: &[u8], width: u32, height: u32) -> Result<Vec<Detection>> {
+    fn find(&self, pixels: &[u8], width: u32, height: u32) -> Result<Vec<Detection>> {
         let img = Mat::new_rows_cols_with_data(height as i32, width as i32, pixels)?;
         let mut corners: Vector<Vector<Point2f>> = Vector::new();
         let mut ids: Vector<i32> = Vector::new();
@@ -43,5 +47,11 @@ impl Aruco {
                 Detection { id, corners: ARUCO_ORDER.map(|k| theirs[k]), hamming: 0, margin: 0.0 }
             })
             .collect())
+    }
+}
+
+impl Detector for Aruco {
+    fn detect(&mut self, pixels: &[u8], width: u32, height: u32, _min_contrast: MinContrast) -> Result<Vec<Detection>> {
+        self.find(pixels, width, height)
     }
 }

@@ -51,8 +51,10 @@ impl PoseMethod {
 impl FromStr for PoseMethod {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        POSE_METHODS.into_iter().find(|m| m.name() == s).ok_or_else(|| {
-            Error::InvalidParameter(format!("unknown pose method {s:?}: one of {}", POSE_METHODS.map(PoseMethod::name).join(", ")))
+        POSE_METHODS.into_iter().find(|m| m.name() == s).ok_or_else(|| Error::Unknown {
+            what: "pose method",
+            given: s.into(),
+            choices: POSE_METHODS.map(PoseMethod::name).join(", "),
         })
     }
 }
@@ -254,7 +256,7 @@ impl PoseEstimator {
     /// When `k` is not one of the estimator's tags.
     pub fn estimate(&mut self, k: usize, camera: &Camera, image: &GrayImage, corners: &[[f64; 2]; 4]) -> Result<TagPose> {
         let mut poses = self.estimate_all(&[(k, *corners)], camera, image, &Workers::new(1)?)?;
-        poses.pop().ok_or_else(|| Error::InvalidParameter(format!("no pose of tag {k}")))
+        poses.pop().ok_or_else(|| Error::Internal(format!("no pose of tag {k}")))
     }
 
     /// The poses of the tags `(k, corners)` of one frame, a job a tag on

@@ -1,5 +1,6 @@
 //! AprilTag 36h11 detection and tag pose: the first stage of the reading
-//! pipeline. Two detectors, selectable (`--detector`):
+//! pipeline. Two detector back ends ([`Detector`], listed in [`DETECTORS`]),
+//! selectable (`--detector`):
 //!
 //! - `apriltag` (default): the native AprilTag 3 library through a small C
 //!   shim ([`apriltag`]); the reference detector;
@@ -34,23 +35,92 @@ pub use tracker::TagTracker;
 use crate::error::{Error, Result};
 use std::str::FromStr;
 
-/// Which detector.
+/// A tag detector back end: finds tag36h11 tags in an 8-bit grey image.
+/// One file of this folder implements it and registers it in [`DETECTORS`].
+pub trait Detector: Send {
+    /// Tags in `pixels`, `width x height`, row major (size checked by
+    /// [`TagDetector`]), with corners in docs/design.md's convention, in any
+    /// order; `min_contrast` is the contrast floor asked for (a back end
+    /// without one ignores it).
+    ///
+    /// # Errors
+    /// When the back end fails on the image.
+    fn detect(&mut self, pixels: &[u8], width: u32, height: u32, min_contrast: MinContrast) -> Result<Vec<Detection>>;
+
+    /// The contrast floor it was made with, when it has one.
+    fn min_contrast(&self) -> Option<MinContrast> {
+        None
+    }
+}
+
+/// A detector back end as `--detector` names it.
+pub struct DetectorEntry {
+    /// The name `--detector` takes.
+    pub name: &'static str,
+    /// What it is, for `--help`.
+    pub about: &'static str,
+    /// Whether it takes AprilTag's native settings ([`ApriltagConfig`]):
+    /// the decimation, the blur and the contrast floor that the tracker's
+    /// second looks change.
+    pub apriltag_settings: bool,
+    /// Makes one with `config` (a back end without AprilTag's settings ignores it).
+    pub make: fn(&ApriltagConfig) -> Result<Box<dyn Detector>>,
+}
+
+/// Every detector back end, the default first.
+pub const DETECTORS: [DetectorEntry; 2] = [apriltag::DETECTOR, aruco::DETECTOR];
+
+/// Which detector: one of [`DETECTORS`], by name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum DetectorKind {
-    /// Native AprilTag 3.
-    Apriltag,
-    /// OpenCV aruco, default parameters.
-    Aruco,
+pub struct DetectorKind(&'static str);
+
+impl DetectorKind {
+    /// Native AprilTag 3 (the default).
+    pub const APRILTAG: DetectorKind = DetectorKind(apriltag::DETECTOR.name);
+    /// OpenCV aruco, default parameters (the baseline).
+    pub const ARUCO: DetectorKind = DetectorKind(aruco::DETECTOR.name);
+
+    /// Its entry.
+    fn entry(self) -> &'static DetectorEntry {
+        DETECTORS.iter().find(|e| e.name == self.0).unwrap_or(&DETECTORS[0])
+    }
+
+    /// The name `--detector` takes.
+    pub fn name(self) -> &'static str {
+        self.0
+    }
+
+    /// Whether it takes AprilTag's native settings ([`DetectorEntry::apriltag_settings`]).
+    pub fn apriltag_settings(self) -> bool {
+        self.entry().apriltag_settings
+    }
+
+    /// The `--detector` help: each back end and what it is.
+    pub fn help() -> String {
+        DETECTORS.iter().map(|e| format!("{} ({})", e.name, e.about)).collect::<Vec<_>>().join(", ")
+    }
+}
+
+impl Default for DetectorKind {
+    fn default() -> Self {
+        DetectorKind::APRILTAG
+    }
 }
 
 impl FromStr for DetectorKind {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "apriltag" => Ok(DetectorKind::Apriltag),
-            "aruco" => Ok(DetectorKind::Aruco),
-            _ => Err(Error::InvalidParameter(format!("unknown detector {s:?} (apriltag or aruco)"))),
-        }
+        DETECTORS.iter().find(|e| e.name == s).map(|e| DetectorKind(e.name)).ok_or_else(|| Error::Unknown {
+            what: "detector",
+            given: s.into(),
+            choices: DETECTORS.map(|e| e.name).join(", "),
+        })
+    }
+}
+
+impl std::fmt::Display for DetectorKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.0)
     }
 }
 
@@ -67,15 +137,10 @@ pub struct Detection {
     pub margin: f64,
 }
 
-/// A detector's back end.
-enum Backend {
-    Native(apriltag::Native),
-    Aruco(aruco::Aruco),
-}
-
 /// A tag detector, configured once and reused frame after frame.
 pub struct TagDetector {
-    backend: Backend,
+    kind: DetectorKind,
+    backend: Box<dyn Detector>,
 }
 
 impl TagDetector {
@@ -92,19 +157,12 @@ impl TagDetector {
     /// # Errors
     /// When the underlying library cannot create its detector.
     pub fn with_config(kind: DetectorKind, config: ApriltagConfig) -> Result<Self> {
-        let backend = match kind {
-            DetectorKind::Apriltag => Backend::Native(apriltag::Native::new(config)?),
-            DetectorKind::Aruco => Backend::Aruco(aruco::Aruco::new()?),
-        };
-        Ok(TagDetector { backend })
+        Ok(TagDetector { kind, backend: (kind.entry().make)(&config)? })
     }
 
     /// The detector's kind.
     pub fn kind(&self) -> DetectorKind {
-        match self.backend {
-            Backend::Native(_) => DetectorKind::Apriltag,
-            Backend::Aruco(_) => DetectorKind::Aruco,
-        }
+        self.kind
     }
 
     /// Detects tags in an 8-bit grey image of `width x height` (row major,
@@ -116,10 +174,7 @@ impl TagDetector {
     /// When the buffer does not match the size, the image is smaller than
     /// [`MIN_IMAGE_SIDE`], or the detector fails.
     pub fn detect(&mut self, pixels: &[u8], width: u32, height: u32) -> Result<Vec<Detection>> {
-        let min_contrast = match &self.backend {
-            Backend::Native(n) => n.min_contrast(),
-            Backend::Aruco(_) => MinContrast::Fixed(APRILTAG_MIN_CONTRAST),
-        };
+        let min_contrast = self.backend.min_contrast().unwrap_or(MinContrast::Fixed(APRILTAG_MIN_CONTRAST));
         self.detect_with_min_contrast(pixels, width, height, min_contrast)
     }
 
@@ -147,10 +202,7 @@ impl TagDetector {
                 reason: format!("the tag detector needs at least {MIN_IMAGE_SIDE} x {MIN_IMAGE_SIDE} pixels"),
             });
         }
-        let mut found = match &mut self.backend {
-            Backend::Native(n) => n.detect(pixels, width, height, min_contrast)?,
-            Backend::Aruco(a) => a.detect(pixels, width, height)?,
-        };
+        let mut found = self.backend.detect(pixels, width, height, min_contrast)?;
         found.sort_by(|a, b| {
             a.id.cmp(&b.id).then(a.corners[0][1].total_cmp(&b.corners[0][1])).then(a.corners[0][0].total_cmp(&b.corners[0][0]))
         });

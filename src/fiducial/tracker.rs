@@ -104,12 +104,12 @@ impl RegionSearch {
         }
         // A large tag at half resolution first; at full when that misses it.
         let mut hits = Vec::new();
-        if super::pose::shortest_edge_px(corners) >= DECIMATE_ROI_MIN_EDGE_PX && self.detector.kind() == DetectorKind::Apriltag {
+        if super::pose::shortest_edge_px(corners) >= DECIMATE_ROI_MIN_EDGE_PX && self.detector.kind().apriltag_settings() {
             let coarse = match self.coarse.as_mut() {
                 Some(d) => d,
                 None => self
                     .coarse
-                    .insert(TagDetector::with_config(DetectorKind::Apriltag, ApriltagConfig { quad_decimate: 2.0, ..self.config })?),
+                    .insert(TagDetector::with_config(self.detector.kind(), ApriltagConfig { quad_decimate: 2.0, ..self.config })?),
             };
             hits = coarse.detect(&self.crop, cw, ch)?;
         }
@@ -213,13 +213,49 @@ pub struct TagTracker {
 /// under about 30 pixels away at half resolution.
 pub const NOISY_QUAD_SIGMA: f32 = 1.6;
 
+/// How tags are searched for: the detector back end, and AprilTag's
+/// settings of whole-frame searches and of the searches around followed
+/// tags (for back ends that take them, [`DetectorKind::apriltag_settings`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TagSearch {
+    /// The back end.
+    pub detector: DetectorKind,
+    /// Whole-frame searches.
+    pub whole: ApriltagConfig,
+    /// Searches around followed tags.
+    pub region: ApriltagConfig,
+}
+
+impl Default for TagSearch {
+    /// The reading pipeline's: whole frames at half resolution (4x faster on
+    /// noisy frames, and tags of 30 px and more are still found); the small
+    /// regions around tracked tags at full resolution with edge refinement,
+    /// for the corners. A little blur before segmentation (0.8 px) keeps
+    /// image noise from splitting into thousands of quads.
+    fn default() -> Self {
+        TagSearch {
+            detector: DetectorKind::APRILTAG,
+            whole: ApriltagConfig { quad_decimate: 2.0, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() },
+            region: ApriltagConfig { nthreads: 1, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() },
+        }
+    }
+}
+
+impl TagSearch {
+    /// The same with the contrast floor `min_contrast` in every search.
+    pub fn with_min_contrast(self, min_contrast: MinContrast) -> Self {
+        TagSearch { whole: ApriltagConfig { min_contrast, ..self.whole }, region: ApriltagConfig { min_contrast, ..self.region }, ..self }
+    }
+}
+
 impl TagTracker {
-    /// A tracker of the tags `tag_ids` (one per robot), with `kind` detectors:
-    /// `whole` for whole frames, `region` around tracked tags.
+    /// A tracker of the tags `tag_ids` (one per robot), searching as
+    /// `search` says.
     ///
     /// # Errors
     /// When a detector cannot be created.
-    pub fn new(kind: DetectorKind, whole: ApriltagConfig, region: ApriltagConfig, tag_ids: Vec<i32>, tracking: bool) -> Result<Self> {
+    pub fn new(search: TagSearch, tag_ids: Vec<i32>, tracking: bool) -> Result<Self> {
+        let TagSearch { detector: kind, whole, region } = search;
         let detector = TagDetector::with_config(kind, whole)?;
         let roi = vec![Mutex::new(RegionSearch::new(kind, region)?)];
         let tracks = vec![None; tag_ids.len()];
@@ -302,12 +338,12 @@ impl TagTracker {
         }
         let mut found = self.detector.detect(image.as_raw(), w, h)?;
         let floor = MinContrast::Fixed(APRILTAG_MIN_CONTRAST);
-        if thorough && self.detector.kind() == DetectorKind::Apriltag && self.min_contrast != floor && self.misses(&found) {
+        if thorough && self.detector.kind().apriltag_settings() && self.min_contrast != floor && self.misses(&found) {
             // A rig tag is missing: it may be in shadow, under the frame's
             // contrast floor. Look again at AprilTag's own floor.
             found = self.detector.detect_with_min_contrast(image.as_raw(), w, h, floor)?;
         }
-        if thorough && self.detector.kind() == DetectorKind::Apriltag && self.whole.quad_sigma < NOISY_QUAD_SIGMA && self.misses(&found) {
+        if thorough && self.detector.kind().apriltag_settings() && self.whole.quad_sigma < NOISY_QUAD_SIGMA && self.misses(&found) {
             // Still missing: a noisy frame splits the tag's edges into
             // fragments; a stronger blur before the quad search joins them.
             let noisy = match self.noisy.as_mut() {
@@ -433,9 +469,14 @@ mod tests {
         ApriltagConfig { nthreads: 1, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() }
     }
 
+    /// Whole frames at half resolution, regions at full.
+    fn coarse_search() -> TagSearch {
+        TagSearch { detector: DetectorKind::APRILTAG, whole: ApriltagConfig { quad_decimate: 2.0, ..region() }, region: region() }
+    }
+
     fn tracker() -> TagTracker {
         let whole = ApriltagConfig { quad_decimate: 2.0, ..region() };
-        TagTracker::new(DetectorKind::Apriltag, whole, region(), vec![3], true).unwrap()
+        TagTracker::new(TagSearch { detector: DetectorKind::APRILTAG, whole, region: region() }, vec![3], true).unwrap()
     }
 
     fn largest_corner_gap(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> f64 {
@@ -446,7 +487,7 @@ mod tests {
     fn a_large_tracked_tag_is_found_at_half_resolution_as_near_its_corners_as_at_full() {
         // A 9-pixel cell: the black square is 72 pixels across.
         let image = frame(3, 9, 151, 97);
-        let full = TagDetector::with_config(DetectorKind::Apriltag, region())
+        let full = TagDetector::with_config(DetectorKind::APRILTAG, region())
             .unwrap()
             .detect(image.as_raw(), image.width(), image.height())
             .unwrap();
@@ -541,8 +582,7 @@ mod tests {
                 }
             })
         };
-        let mut t =
-            TagTracker::new(DetectorKind::Apriltag, ApriltagConfig { quad_decimate: 2.0, ..region() }, region(), vec![3, 5], true).unwrap();
+        let mut t = TagTracker::new(coarse_search(), vec![3, 5], true).unwrap();
         let alone = frame(3, 5, 60, 60);
         let mut whole = Vec::new();
         for i in 0..25 {
@@ -572,8 +612,7 @@ mod tests {
 
     #[test]
     fn one_camera_of_several_searches_for_an_unseen_tag_every_third_frame() {
-        let mut t =
-            TagTracker::new(DetectorKind::Apriltag, ApriltagConfig { quad_decimate: 2.0, ..region() }, region(), vec![3, 5], true).unwrap();
+        let mut t = TagTracker::new(coarse_search(), vec![3, 5], true).unwrap();
         t.set_unseen_scan_every(ARENA_UNSEEN_SCAN_EVERY);
         let alone = frame(3, 5, 60, 60);
         let whole: Vec<usize> = (0..12)
@@ -591,8 +630,7 @@ mod tests {
         // again with more blur (the noisy-frame detector is made then); the
         // searches every few frames after it do not, until FULL_SCAN_EVERY
         // frames have passed.
-        let mut t =
-            TagTracker::new(DetectorKind::Apriltag, ApriltagConfig { quad_decimate: 2.0, ..region() }, region(), vec![3, 5], true).unwrap();
+        let mut t = TagTracker::new(coarse_search(), vec![3, 5], true).unwrap();
         let alone = frame(3, 5, 60, 60);
         t.detect(&alone).unwrap();
         assert!(t.noisy.is_some(), "the first frame searched again for the missing tag");

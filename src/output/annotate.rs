@@ -2,11 +2,13 @@
 //! points, written as a video ([`super::video`]) or a folder of PNGs.
 
 use super::video::{is_video, VideoFile, VIDEO_EXTENSIONS};
-use super::{FrameReadings, Sink, SinkFrame};
+use super::{Sink, SinkFrame};
+use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::fiducial::tag_corner_points;
 use crate::geometry::CameraFromTag;
-use crate::pipeline::Pipeline;
+use crate::readings::{FrameReadings, WheelWindow};
+use crate::rig::Rig;
 use image::ImageEncoder;
 use nalgebra::Point3;
 use opencv::core::{Mat, Point, Scalar};
@@ -15,19 +17,19 @@ use std::path::{Path, PathBuf};
 
 /// `image` (grey) drawn in colour with its readings: each tag's outline and
 /// axes (x red, y green, z blue), each wheel's angle, status and
-/// confidence, and every sample point of the last reading windows (yellow
-/// used, red masked; the pipeline must keep its windows).
+/// confidence, and every sample point of its reading `windows` (yellow
+/// used, red masked): the frame as [`SinkFrame`] has it, taken by `camera`
+/// and read for `rig`.
 ///
 /// # Errors
 /// When an OpenCV call fails.
-pub fn draw(image: &image::GrayImage, readings: &FrameReadings, pipe: &Pipeline) -> Result<Mat> {
+pub fn draw(image: &image::GrayImage, readings: &FrameReadings, camera: &Camera, rig: &Rig, windows: &[WheelWindow]) -> Result<Mat> {
     let grey = Mat::new_rows_cols_with_data(image.height() as i32, image.width() as i32, image.as_raw())?;
     let mut img = Mat::default();
     opencv::imgproc::cvt_color(&grey, &mut img, opencv::imgproc::COLOR_GRAY2BGR, 0)?;
-    let camera = pipe.camera();
     let pt = |p: &nalgebra::Point2<f64>| Point::new(p.x.round() as i32, p.y.round() as i32);
     for r in &readings.robots {
-        let Some(robot) = pipe.rig().robot_by_tag(r.tag_id) else { continue };
+        let Some(robot) = rig.robot_by_tag(r.tag_id) else { continue };
         let pose = CameraFromTag::from_rvec_tvec(r.rvec, r.tvec);
         let s = robot.tag_size;
         let proj = |x: f64, y: f64, z: f64| camera.project(&pose.apply(&Point3::new(x, y, z)).coords);
@@ -75,8 +77,8 @@ pub fn draw(image: &image::GrayImage, readings: &FrameReadings, pipe: &Pipeline)
             sizes.push((s.width, s.height + baseline));
         }
         // The robot's extent: its tag and the sample points of its wheels.
-        let index = pipe.rig().robots.iter().position(|x| x.name == r.name);
-        let samples = pipe.windows().iter().filter(|w| Some(w.robot) == index).flat_map(|w| &w.window.points);
+        let index = rig.robots.iter().position(|x| x.name == r.name);
+        let samples = windows.iter().filter(|w| Some(w.robot) == index).flat_map(|w| &w.window.points);
         let outline: Vec<(f64, f64)> = corners.iter().chain(samples).map(|p| (p.x, p.y)).collect();
         let boxes = label_boxes(&outline, &sizes, (image.width() as i32, image.height() as i32));
         for (text, b) in texts.iter().zip(&boxes) {
@@ -93,7 +95,7 @@ pub fn draw(image: &image::GrayImage, readings: &FrameReadings, pipe: &Pipeline)
             )?;
         }
     }
-    for window in pipe.windows().iter().map(|w| &w.window) {
+    for window in windows.iter().map(|w| &w.window) {
         for (p, ok) in window.points.iter().zip(&window.valid) {
             if p.x.is_finite() && p.y.is_finite() {
                 let colour = if *ok { Scalar::new(0.0, 220.0, 255.0, 0.0) } else { Scalar::new(0.0, 0.0, 255.0, 0.0) };
@@ -170,7 +172,7 @@ pub fn rgb_pixels(mat: &Mat) -> Result<image::RgbImage> {
         opencv::core::CV_8UC1 => bytes.iter().flat_map(|&v| [v, v, v]).collect(),
         t => return Err(Error::InvalidParameter(format!("an annotated frame of OpenCV type {t}: only 8-bit BGR or grey is encoded"))),
     };
-    image::RgbImage::from_raw(w, h, rgb).ok_or_else(|| Error::InvalidParameter(format!("a {w}x{h} frame without its pixels")))
+    image::RgbImage::from_raw(w, h, rgb).ok_or_else(|| Error::Internal(format!("a {w}x{h} frame without its pixels")))
 }
 
 /// Writes an annotated frame as a PNG at `path`: encoded in memory, then

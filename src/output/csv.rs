@@ -1,8 +1,9 @@
 //! Readings as CSV, a row per wheel and frame (the `csv` crate: names with
 //! commas or quotes are quoted), flushed after every frame.
 
-use super::{FrameReadings, Sink, SinkFrame};
+use super::{Sink, SinkFrame};
 use crate::error::{Error, Result};
+use crate::readings::FrameReadings;
 use std::path::{Path, PathBuf};
 
 /// The header row.

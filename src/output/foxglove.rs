@@ -4,7 +4,7 @@
 //! over the Foxglove WebSocket protocol, by the Foxglove SDK's server.
 //!
 //! - Channels: the ROS 2 messages as raw CDR with their `ros2msg` schema
-//!   texts ([`super::ros`], as in the MCAP file), the readings as `json` with
+//!   texts ([`crate::ros2::msg`], as in the MCAP file), the readings as `json` with
 //!   their JSON Schema. Every channel, a tag channel per robot of the rig
 //!   included, exists before the server starts, so a client is told of all
 //!   of them when it connects.
@@ -25,10 +25,11 @@
 //! the handshake.
 
 use super::topics::{self, FrameMessages};
-use super::{FrameReadings, Sink, SinkFrame};
+use super::{Sink, SinkFrame};
 use crate::error::{Error, Result};
 use crate::output::mcap::{IMAGE, JOINT_STATES, READINGS, READINGS_SCHEMA};
-use crate::output::ros;
+use crate::readings::FrameReadings;
+use crate::ros2::msg as ros;
 use foxglove::websocket::{ChannelView, Client, ServerListener};
 use foxglove::{Context, PartialMetadata, RawChannel, Schema, WebSocketServerHandle};
 use std::collections::BTreeMap;
@@ -288,7 +289,7 @@ impl Sink for FoxgloveServer {
         let annotated = match (frame.annotated, frame.image) {
             (Some(a), _) => Some(a),
             (None, Some(img)) if self.image.has_sinks() => {
-                drawn = super::annotate::draw(img, frame.readings, frame.pipeline)?;
+                drawn = super::annotate::draw(img, frame.readings, frame.camera, frame.rig, frame.windows)?;
                 Some(&drawn)
             }
             _ => None,

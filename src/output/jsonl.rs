@@ -1,8 +1,9 @@
 //! Readings as JSON Lines (docs/design.md, "Readings"): written one line a
 //! frame, flushed as it goes, to a file or to stdout; and read back.
 
-use super::{FrameReadings, Sink, SinkFrame};
+use super::{Sink, SinkFrame};
 use crate::error::{Error, Result};
+use crate::readings::FrameReadings;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 

@@ -17,9 +17,9 @@
 //! `offered_qos_profiles` ([`ros::offered_qos_profiles`]) for `ros2 bag play`.
 
 use crate::error::{Error, Result};
-use crate::output::ros;
 use crate::output::topics::{self, FrameMessages};
-use crate::output::FrameReadings;
+use crate::readings::FrameReadings;
+use crate::ros2::msg as ros;
 use crate::source::clock::Timebase;
 use mcap::records::MessageHeader;
 use std::collections::BTreeMap;

@@ -1,6 +1,6 @@
-//! Readings in the JSON Lines schema of docs/design.md: one line per frame, also
-//! for frames with no tag. The simulator writes its truth in the same schema
-//! (each robot with `tag_corners_px` added), so two files compare line by line.
+//! The sinks: where readings ([`crate::readings`]) go, one frame at a time
+//! (files, streams, sockets, ROS 2, Foxglove), and the JSON Lines reader
+//! that reads them back.
 
 pub mod annotate;
 pub mod csv;
@@ -8,7 +8,7 @@ pub mod foxglove;
 pub mod jsonl;
 pub mod lock;
 pub mod mcap;
-pub mod ros;
+pub mod memory;
 pub mod ros2;
 pub mod topics;
 pub mod udp;
@@ -17,186 +17,10 @@ pub mod video;
 
 pub use jsonl::{read_json_lines, read_json_lines_cut, JsonLines, JsonLinesWriter};
 
+use crate::camera::Camera;
 use crate::error::Result;
-use crate::pipeline::Pipeline;
-use serde::{Deserialize, Serialize};
-
-/// What became of one wheel in one frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum WheelStatus {
-    /// Decoded with a clear correlation margin.
-    Ok,
-    /// Decoded, but the margin says it may be wrong.
-    LowConfidence,
-    /// No angle: the tread is out of view or hidden.
-    NotVisible,
-}
-
-/// One wheel's reading.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct WheelReading {
-    /// Wheel name from the rig.
-    pub name: String,
-    /// Status.
-    pub status: WheelStatus,
-    /// Wheel angle in `[0, 2 pi)` radians (docs/design.md convention); absent when not visible.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub angle_rad: Option<f64>,
-    /// The same in degrees.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub angle_deg: Option<f64>,
-    /// Confidence in `[0, 1]`.
-    pub confidence: f64,
-    /// Fused lines (`codewheel fuse`): the wheel's turn rate from the fused
-    /// track, rad/s, where it is known.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rate_rad_s: Option<f64>,
-    /// Fused lines: the cameras whose readings gave this one.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub views: Option<Vec<String>>,
-}
-
-/// One robot in one frame.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RobotReading {
-    /// Robot name from the rig.
-    pub name: String,
-    /// Tag id.
-    pub tag_id: i32,
-    /// Pose: rotation vector of `CameraFromTag`.
-    pub rvec: [f64; 3],
-    /// Pose: translation of `CameraFromTag` (metres).
-    pub tvec: [f64; 3],
-    /// RMS reprojection error of the tag corners (pixels).
-    pub reprojection_error_px: f64,
-    /// Tag corners in pixels, in the order top-left, top-right, bottom-right, bottom-left of the printed tag (truth files only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tag_corners_px: Option<[[f64; 2]; 4]>,
-    /// The pose a paper-mode reader is given (truth with pose noise; truth files only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub reader_rvec: Option<[f64; 3]>,
-    /// Translation of that pose.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub reader_tvec: Option<[f64; 3]>,
-    /// How well the tag's pattern fits the image at this pose: the
-    /// correlation of the photometric alignment (1 = a perfect match; the
-    /// `photometric` and `floor` pose methods).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tag_fit: Option<f64>,
-    /// With a camera pose (`read --camera-pose`) and in fused lines: the
-    /// tag's centre in the world frame, metres.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub position: Option<[f64; 3]>,
-    /// The same pose's rotation vector: the tag frame in the world frame.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rotation: Option<[f64; 3]>,
-    /// Fused lines: the cameras that saw the robot.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub views: Option<Vec<String>>,
-    /// Wheels.
-    pub wheels: Vec<WheelReading>,
-}
-
-/// One frame's line.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct FrameReadings {
-    /// Frame index (0-based).
-    pub frame: u64,
-    /// Frame time in seconds.
-    pub time_s: f64,
-    /// Robots seen (or, in truth, rendered).
-    pub robots: Vec<RobotReading>,
-    /// Why the frame was skipped, when it was.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub error: Option<String>,
-    /// Live sources: the wall clock when the frame was taken from the
-    /// source, seconds on the same time base as `time_s` (equal to it when
-    /// the source has no clock of its own).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub capture_s: Option<f64>,
-    /// Live sources: frames the source gave since the frame before this
-    /// line that were replaced by newer ones while the pipeline was busy.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub dropped_before: Option<u64>,
-    /// Live sources, on the first frame after the source was lost and
-    /// reopened: seconds since the last frame before the loss.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub gap_before_s: Option<f64>,
-    /// The video's decoder concealed errors in this frame (or in one it is
-    /// predicted from): what it shows may be wrong, so no wheel of it is `ok`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub damaged: Option<bool>,
-    /// With `read --camera-name`: the camera that took the frame.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub camera: Option<String>,
-    /// With `read --camera-name` and in fused lines: the frame's time in
-    /// seconds since the Unix epoch (the stamp of its ROS 2 messages), by
-    /// which `fuse` matches the cameras' frames.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub stamp_s: Option<f64>,
-    /// Fused lines: the cameras whose frames made this one.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub views: Option<Vec<String>>,
-}
-
-impl WheelReading {
-    /// A wheel read at `angle_rad` (taken into `[0, 2 pi)`).
-    pub fn with_angle(name: &str, status: WheelStatus, angle_rad: f64, confidence: f64) -> Self {
-        let a = angle_rad.rem_euclid(std::f64::consts::TAU);
-        WheelReading {
-            name: name.into(),
-            status,
-            angle_rad: Some(a),
-            angle_deg: Some(a.to_degrees()),
-            confidence,
-            rate_rad_s: None,
-            views: None,
-        }
-    }
-
-    /// The angle, when the wheel was read (`ok` or `low_confidence`); a
-    /// `not_visible` wheel has none even where the simulator's truth records it.
-    pub fn read_angle(&self) -> Option<f64> {
-        self.angle_rad.filter(|_| self.status != WheelStatus::NotVisible)
-    }
-
-    /// A wheel with no angle.
-    pub fn not_visible(name: &str) -> Self {
-        WheelReading {
-            name: name.into(),
-            status: WheelStatus::NotVisible,
-            angle_rad: None,
-            angle_deg: None,
-            confidence: 0.0,
-            rate_rad_s: None,
-            views: None,
-        }
-    }
-}
-
-/// A wheel of the rig, named by its robot and its own name (the rig allows
-/// either to hold a `/`, so the pair is kept apart; it prints as `robot/wheel`).
-#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
-pub struct WheelKey {
-    /// Robot name.
-    pub robot: String,
-    /// Wheel name within the robot.
-    pub wheel: String,
-}
-
-impl WheelKey {
-    /// The key of `wheel` on `robot`.
-    pub fn new(robot: &str, wheel: &str) -> Self {
-        WheelKey { robot: robot.into(), wheel: wheel.into() }
-    }
-}
-
-impl std::fmt::Display for WheelKey {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}/{}", self.robot, self.wheel)
-    }
-}
+use crate::readings::{FrameReadings, WheelWindow};
+use crate::rig::Rig;
 
 /// What every sink is given for one frame.
 pub struct SinkFrame<'a> {
@@ -204,8 +28,12 @@ pub struct SinkFrame<'a> {
     pub readings: &'a FrameReadings,
     /// The frame's image, when it could be read.
     pub image: Option<&'a image::GrayImage>,
-    /// The pipeline that read it (its camera, rig and last reading windows).
-    pub pipeline: &'a Pipeline,
+    /// The camera that took it.
+    pub camera: &'a Camera,
+    /// The rig it was read for.
+    pub rig: &'a Rig,
+    /// The windows its wheels were read through.
+    pub windows: &'a [WheelWindow],
     /// The annotated frame (BGR), drawn once when a sink asks for it
     /// ([`Sink::wants_annotation`]) and the frame was read.
     pub annotated: Option<&'a opencv::core::Mat>,
@@ -214,8 +42,8 @@ pub struct SinkFrame<'a> {
 /// Where readings go: a file, a stream, a socket. The reading loop
 /// ([`crate::read::run`]) hands every sink every frame, in order.
 pub trait Sink {
-    /// Whether this sink needs [`SinkFrame::annotated`] (the pipeline then
-    /// keeps its reading windows and the frame is drawn once for all).
+    /// Whether this sink needs [`SinkFrame::annotated`] (the frame is then
+    /// drawn once for all).
     fn wants_annotation(&self) -> bool {
         false
     }
@@ -234,5 +62,21 @@ pub trait Sink {
     /// When the output cannot be completed.
     fn finish(&mut self) -> Result<Option<String>> {
         Ok(None)
+    }
+}
+
+/// A sink lent to the reading loop, kept by its owner for after the run
+/// (to read back what it gathered, as [`memory::Collected`]'s frames).
+impl<S: Sink + ?Sized> Sink for &mut S {
+    fn wants_annotation(&self) -> bool {
+        (**self).wants_annotation()
+    }
+
+    fn write(&mut self, frame: &SinkFrame<'_>, warn: &mut dyn FnMut(&str)) -> Result<()> {
+        (**self).write(frame, warn)
+    }
+
+    fn finish(&mut self) -> Result<Option<String>> {
+        (**self).finish()
     }
 }

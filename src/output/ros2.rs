@@ -18,8 +18,9 @@
 //! once; Zenoh keeps trying, and publishing starts when it appears.
 
 use super::topics::{self, FrameMessages};
-use super::{FrameReadings, Sink, SinkFrame};
+use super::{Sink, SinkFrame};
 use crate::error::Result;
+use crate::readings::FrameReadings;
 use crate::ros2::names::Qos;
 use crate::ros2::node::{Node, Publisher, ZenohOptions};
 use crate::ros2::{MessageType, COMPRESSED_IMAGE, JOINT_STATE, POSE_STAMPED, STRING, TF_MESSAGE};
@@ -79,7 +80,7 @@ pub struct Ros2Options {
     /// One camera of several: its name (the transforms' children are
     /// `NAME/ROBOT`) and, when located, its pose in the world (`/tf` from
     /// `world` to the camera frame, and the robots' world poses).
-    pub placement: Option<(String, Option<crate::world::WorldFromCamera>)>,
+    pub placement: Option<crate::world::CameraPlace>,
 }
 
 /// A robot name as a topic name's last part: what is not a letter, digit
@@ -213,11 +214,11 @@ impl Ros2Sink {
             joint_state: self.messages.joint_state(readings, stamp),
             tags: readings.robots.iter().map(|r| (r.name.clone(), topics::tag_pose_in(r, stamp, frame_id))).collect(),
             tf: match &self.options.placement {
-                Some((name, wfc)) => topics::tf_placed(readings, stamp, frame_id, name, wfc.as_ref()),
+                Some(p) => topics::tf_placed(readings, stamp, frame_id, &p.name, p.world_from_camera.as_ref()),
                 None => topics::tf(readings, stamp, frame_id),
             },
             world: readings.robots.iter().filter_map(|r| topics::world_pose(r, stamp).map(|m| (r.name.clone(), m))).collect(),
-            readings: crate::output::ros::string_message(&line),
+            readings: crate::ros2::msg::string_message(&line),
             image,
         };
         if let Some(q) = &self.queue {

@@ -2,16 +2,16 @@
 //! sink that publishes them: the MCAP recording ([`super::mcap`]) and the
 //! live Foxglove server ([`super::foxglove`]). The topics, their schemas and
 //! encodings are listed in [`super::mcap`]; the CDR and the schema texts are
-//! [`super::ros`]'s.
+//! [`crate::ros2::msg`]'s.
 //!
 //! Time: a message's stamp (its `header.stamp`) and its log time are the
 //! frame time, [`FrameReadings::time_s`], converted here and nowhere else
 //! ([`FrameMessages::times`]).
 
 use crate::error::Result;
-use crate::output::ros::{self, Time};
 use crate::output::unwrap::Unwrapper;
-use crate::output::{FrameReadings, RobotReading, WheelKey};
+use crate::readings::{FrameReadings, RobotReading, WheelKey};
+use crate::ros2::msg::{self as ros, Time};
 use crate::source::clock::Timebase;
 use nalgebra::{UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
@@ -173,7 +173,7 @@ pub fn image_in(jpeg: &[u8], stamp: Time, frame_id: &str) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::output::{WheelReading, WheelStatus};
+    use crate::readings::{WheelReading, WheelStatus};
 
     fn frame(index: u64, time_s: f64, angle: f64) -> FrameReadings {
         FrameReadings {

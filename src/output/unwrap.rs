@@ -9,7 +9,7 @@
 //! across frames where the wheel was not read, are flagged as possibly
 //! aliased.
 
-use crate::output::{FrameReadings, WheelKey, WheelStatus};
+use crate::readings::{FrameReadings, WheelKey, WheelStatus};
 use std::collections::BTreeMap;
 use std::f64::consts::{PI, TAU};
 

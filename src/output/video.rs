@@ -1,5 +1,5 @@
 //! Video files written with FFmpeg's encoders and muxers (through
-//! [`crate::source::av`]): one place that maps a file's extension to a
+//! [`crate::av`]): one place that maps a file's extension to a
 //! codec, for the simulator's frames and the annotated readings alike.
 //!
 //! - `.mp4`: H.264 (libx264, quality-based: CRF 18, preset `veryfast`),
@@ -15,8 +15,8 @@
 //! Every failed write (a full disk, a file-size limit) is an error naming
 //! the file, from the frame it happened on or from [`VideoFile::finish`].
 
+use crate::av::{EncodeOptions, Encoder, EncoderError};
 use crate::error::{Error, Result};
-use crate::source::av::{EncodeOptions, Encoder, EncoderError};
 use image::GrayImage;
 use opencv::core::Mat;
 use opencv::prelude::*;

@@ -4,424 +4,42 @@
 //! decoded ([`crate::decode`]) into the wheel angle of docs/design.md. The
 //! [`Pipeline`] owns its configuration, detector, decoders and buffers,
 //! allocated once; [`Pipeline::process`] runs the stages once per frame.
+//!
+//! - [`readers`]: how a wheel is read (the window and the decoder), and the
+//!   named readers `evaluate` compares;
+//! - [`wheel`]: the reader of one wheel ([`WheelReader`]), the stage after the tag;
+//! - [`motion`]: the smear of the samples over the exposure;
+//! - this module: the frame's stages, in order, on the worker threads.
 
 pub mod motion;
+pub mod readers;
+pub mod wheel;
+
+pub use readers::{
+    Reader, ReaderOptions, DEFAULT_SAMPLES_PER_BIT, LONG_SAMPLES_PER_BIT, LONG_WINDOW_BITS, READERS, TRACK_MAX_ACCEL_BITS,
+    TRACK_MAX_STEP_BITS, WIDE_LINES,
+};
+pub use wheel::{WheelJob, WheelReader, WheelState, MIN_FIT, MIN_VALID_FRACTION};
 
 use crate::camera::Camera;
-use crate::decode::temporal::AngleFilter;
-use crate::decode::{DecodeOptions, Decoder, Normalise, LOW_CONFIDENCE};
+use crate::decode::LOW_CONFIDENCE;
 use crate::error::{Error, Result};
-use crate::fiducial::tracker::best_of;
-use crate::fiducial::{
-    tag_pose, ApriltagConfig, Detection, DetectorKind, Floor, PoseEstimator, PoseMethod, TagDetector, TagPose, TagTracker,
-    DEFAULT_TILT_SIGMA_DEG,
-};
+use crate::fiducial::tracker::{best_of, TagSearch};
+use crate::fiducial::{tag_pose, Detection, Floor, PoseEstimator, PoseMethod, TagDetector, TagPose, TagTracker, DEFAULT_TILT_SIGMA_DEG};
 use crate::geometry::CameraFromTag;
-use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
-use crate::projection::{reading_window_with, Window, WindowOptions, MIN_FACING_COS};
-use crate::rig::{Rig, Robot, Wheel};
-use crate::sampling::sample;
+use crate::readings::{FrameRead, FrameReadings, RobotReading, WheelReading, WheelWindow};
+use crate::rig::Rig;
 use crate::workers::Workers;
 use image::GrayImage;
-use motion::{Exposure, WheelMotion, MAX_READABLE_SMEAR_BITS};
-use std::f64::consts::TAU;
+use motion::Exposure;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-/// Default samples per bit (the paper's `p`).
-pub const DEFAULT_SAMPLES_PER_BIT: usize = 5;
-/// Least fraction of usable samples for a wheel to be read at all.
-pub const MIN_VALID_FRACTION: f64 = 0.5;
-/// Least correlation of a wheel's samples with its code at the decoded
-/// shift ([`crate::decode::Decoded::fit`]) for an NCC reading to be `ok`.
-/// The margin alone ([`LOW_CONFIDENCE`]) lets noise through: past the
-/// decoder's breakdown a wrong peak can stand well clear of the others while
-/// matching the samples no better than chance. Calibrated in paper mode on
-/// two (10,2) sequences, noise 1.0 to 2.6, 200 trials a level: with 0.35
-/// every `ok` reading was within one bit at every level (0.25 let 82% and
-/// then 0% through past C = 1.8), and at C = 1.6, the breakdown, 179 of the
-/// 197 correct readings stay `ok`.
-pub const MIN_FIT: f64 = 0.35;
-/// Bits per strip of the long window (about 42 degrees either side of the
-/// reading point on a wheel of K = 170, where the tread is still
-/// foreshortened by less than 0.75), when the codebook's `n` is shorter.
-pub const LONG_WINDOW_BITS: usize = 40;
-/// Sample lines across each strip of the wide window.
-pub const WIDE_LINES: usize = 7;
-/// Samples per bit of the long window: 3 measured as good as 5 (a bit is
-/// about two pixels), and the correlation costs `p^2`.
-pub const LONG_SAMPLES_PER_BIT: usize = 3;
-
-/// How each wheel is read once its pose is known: the window and the decoder.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct ReaderOptions {
-    /// Window layout.
-    pub window: WindowOptions,
-    /// Decoder options.
-    pub decode: DecodeOptions,
-    /// Filter each wheel's angle over the frames of a video ([`AngleFilter`]);
-    /// needs NCC. Only for frames that follow one another.
-    pub temporal: bool,
-    /// Model the smear of each sample over the exposure from the robot's
-    /// and the wheel's motion between frames ([`motion`]); needs NCC. Only
-    /// for frames that follow one another.
-    pub motion: bool,
-}
-
-/// Largest wheel movement between frames before its rate is known: 8 bits
-/// (about 0.3 rad; 9 rad/s at 30 frames/s).
-pub const TRACK_MAX_STEP_BITS: usize = 8;
-/// Largest change of movement between frames once the rate is known: 1 bit.
-pub const TRACK_MAX_ACCEL_BITS: usize = 1;
-
-/// What reading one wheel keeps between frames: its decoder and, with
-/// temporal filtering, its filter.
-#[derive(Clone, Debug)]
-pub struct WheelState {
-    /// The decoder.
-    pub decoder: Decoder,
-    /// The angle filter (temporal readers).
-    pub filter: Option<AngleFilter>,
-    /// The motion between frames (motion-aware readers).
-    pub motion: Option<WheelMotion>,
-}
-
-impl WheelState {
-    /// Sets the exposure of a motion-aware reader (nothing otherwise).
-    pub fn set_exposure(&mut self, exposure: Exposure) {
-        if let Some(m) = self.motion.as_mut() {
-            *m = WheelMotion::new(exposure);
-        }
-    }
-
-    /// Forgets what follows from earlier frames (the robot was lost).
-    fn reset(&mut self) {
-        if let Some(f) = self.filter.as_mut() {
-            f.reset();
-        }
-        if let Some(m) = self.motion.as_mut() {
-            m.reset();
-        }
-    }
-}
-
-/// One wheel's reading window in the last frame.
-#[derive(Clone, Debug)]
-pub struct WheelWindow {
-    /// The robot (rig order).
-    pub robot: usize,
-    /// The wheel (the robot's order).
-    pub wheel: usize,
-    /// Its sample points and mask.
-    pub window: Window,
-}
-
-/// A named reader.
-#[derive(Clone, Copy, Debug)]
-pub struct Reader {
-    /// The name `--reader` takes.
-    pub name: &'static str,
-    /// What it adds to the reader before it.
-    pub adds: &'static str,
-    /// Its window and decoder.
-    pub options: ReaderOptions,
-}
-
-const fn reader(name: &'static str, adds: &'static str, options: ReaderOptions) -> Reader {
-    Reader { name, adds, options }
-}
-
-/// The readers `codewheel evaluate` compares, each adding one thing to the
-/// one before.
-pub const READERS: [Reader; 8] = [
-    reader("paper", "the paper's decoder: n bits of the centre line, min-max normalisation, best whole shift", ReaderOptions::PAPER),
-    reader(
-        "robust",
-        "+ percentile normalisation and parabolic peak refinement",
-        ReaderOptions::with(
-            WindowOptions::paper(DEFAULT_SAMPLES_PER_BIT),
-            DecodeOptions { normalise: Normalise::Percentile, ncc: false, refine: true, blur_aware: false },
-        ),
-    ),
-    reader(
-        "ncc",
-        "+ normalised cross-correlation (centred samples, per-shift template norms)",
-        ReaderOptions::with(
-            WindowOptions::paper(DEFAULT_SAMPLES_PER_BIT),
-            DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false },
-        ),
-    ),
-    reader(
-        "wide",
-        "+ seven sample lines across each strip, averaged",
-        ReaderOptions::with(
-            WindowOptions { per_bit: DEFAULT_SAMPLES_PER_BIT, bits: 0, lines: WIDE_LINES },
-            DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false },
-        ),
-    ),
-    reader(
-        "long",
-        "+ a window of 40 bits instead of n (3 samples a bit)",
-        ReaderOptions::with(
-            WindowOptions { per_bit: LONG_SAMPLES_PER_BIT, bits: LONG_WINDOW_BITS, lines: WIDE_LINES },
-            DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false },
-        ),
-    ),
-    reader("blur", "+ blur-aware matching (the best of six blurred templates)", ReaderOptions::BEST),
-    reader(
-        "track",
-        "+ temporal filtering over a video's frames (forward HMM over the scores; videos only)",
-        ReaderOptions { temporal: true, ..ReaderOptions::BEST },
-    ),
-    reader(
-        "motion",
-        "+ templates smeared by each sample's motion over the exposure (videos only)",
-        ReaderOptions { temporal: true, motion: true, ..ReaderOptions::BEST },
-    ),
-];
-
-impl ReaderOptions {
-    /// The paper's reader.
-    pub const PAPER: ReaderOptions = ReaderOptions::with(WindowOptions::paper(DEFAULT_SAMPLES_PER_BIT), DecodeOptions::PAPER);
-    /// Every improvement: the default of `read`.
-    pub const BEST: ReaderOptions = ReaderOptions::with(
-        WindowOptions { per_bit: LONG_SAMPLES_PER_BIT, bits: LONG_WINDOW_BITS, lines: WIDE_LINES },
-        DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: true },
-    );
-
-    /// A single-frame reader of `window` and `decode`.
-    pub const fn with(window: WindowOptions, decode: DecodeOptions) -> Self {
-        ReaderOptions { window, decode, temporal: false, motion: false }
-    }
-
-    /// The reader of [`READERS`] called `name`.
-    pub fn named(name: &str) -> Option<Self> {
-        READERS.iter().find(|r| r.name == name).map(|r| r.options)
-    }
-
-    /// The reader of [`READERS`] called `name`, or an error listing them.
-    ///
-    /// # Errors
-    /// When no reader has that name.
-    pub fn parse(name: &str) -> Result<Self> {
-        Self::named(name)
-            .ok_or_else(|| Error::InvalidParameter(format!("unknown reader {name:?}: one of {}", READERS.map(|r| r.name).join(", "))))
-    }
-
-    /// A decoder for `wheel` with these options.
-    pub fn decoder(&self, wheel: &Wheel) -> Decoder {
-        Decoder::with_options(&wheel.codebook, self.window.per_bit, self.window.bits_for(&wheel.codebook), self.decode)
-    }
-
-    /// A fresh reading state for `wheel`.
-    pub fn wheel_state(&self, wheel: &Wheel) -> WheelState {
-        self.wheel_state_with(wheel, self.decoder(wheel))
-    }
-
-    /// Fresh reading states for every wheel of `rig`, by robot: the wheels
-    /// of one codebook share one decoder's tables (built once, cloned), so
-    /// a rig of thousands of wheels starts in the time of its codebooks.
-    pub fn rig_states(&self, rig: &Rig) -> Vec<Vec<WheelState>> {
-        let mut decoders: Vec<(*const crate::codebook::Codebook, Decoder)> = Vec::new();
-        let mut state = |w: &Wheel| {
-            let key = std::sync::Arc::as_ptr(&w.codebook);
-            let decoder = match decoders.iter().find(|(k, _)| *k == key) {
-                Some((_, d)) => d.clone(),
-                None => {
-                    let d = self.decoder(w);
-                    decoders.push((key, d.clone()));
-                    d
-                }
-            };
-            self.wheel_state_with(w, decoder)
-        };
-        rig.robots.iter().map(|r| r.wheels.iter().map(&mut state).collect()).collect()
-    }
-
-    fn wheel_state_with(&self, wheel: &Wheel, decoder: Decoder) -> WheelState {
-        let p = self.window.per_bit.max(1);
-        let filter = (self.temporal && self.decode.ncc)
-            .then(|| AngleFilter::new(p * wheel.codebook.length(), p * TRACK_MAX_STEP_BITS, p * TRACK_MAX_ACCEL_BITS));
-        let motion = (self.motion && self.decode.ncc).then(|| WheelMotion::new(Exposure::Auto));
-        WheelState { decoder, filter, motion }
-    }
-}
-
-/// Scratch buffers of [`read_wheel`].
-#[derive(Default)]
-pub struct Scratch {
-    values: Vec<f32>,
-    mask: Vec<bool>,
-    likelihood: Vec<f32>,
-    rolled: Vec<f32>,
-    smear: Vec<f32>,
-}
-
-/// Reads one wheel of `robot` posed at `pose` in `image`, the frame at
-/// `time_s`, with its `state` (made by [`ReaderOptions::wheel_state`] for
-/// this wheel): the part of the pipeline after the tag. Returns the reading
-/// and its window. A wheel that cannot be read resets its filter.
-#[allow(clippy::too_many_arguments)]
-pub fn read_wheel(
-    camera: &Camera,
-    pose: &CameraFromTag,
-    robot: &Robot,
-    wheel: &Wheel,
-    window: &WindowOptions,
-    state: &mut WheelState,
-    low_confidence: f64,
-    time_s: f64,
-    image: &GrayImage,
-    scratch: &mut Scratch,
-) -> (WheelReading, Window) {
-    let mut window = reading_window_with(camera, pose, robot, wheel, window);
-    if window.facing < MIN_FACING_COS {
-        state.reset();
-        return (WheelReading::not_visible(&wheel.name), window);
-    }
-    sample(image, &mut window, &mut scratch.values, &mut scratch.mask);
-    let usable = scratch.mask.iter().filter(|&&v| v).count() as f64 / scratch.mask.len().max(1) as f64;
-    let (decoded, smear_bits) = decode_window(wheel, &window, pose, time_s, state, scratch);
-    let decoded = decoded.filter(|_| usable >= MIN_VALID_FRACTION);
-    let decoder = &mut state.decoder;
-    // `ok` needs the margin and, for NCC decoders, a match that noise alone
-    // does not make, from samples not smeared past reading.
-    let fit_ok = decoded.is_none_or(|d| d.fit.is_nan() || d.fit >= MIN_FIT) && smear_bits <= MAX_READABLE_SMEAR_BITS;
-    let status = |confidence: f64| if confidence < low_confidence || !fit_ok { WheelStatus::LowConfidence } else { WheelStatus::Ok };
-    let reading = match (decoded, state.filter.as_mut()) {
-        // Only NCC scores are likelihoods (the pipeline refuses temporal
-        // readers without NCC); without one the filter cannot go on.
-        (Some(d), Some(filter)) if decoder.log_likelihood(&mut scratch.likelihood).is_some() => {
-            // The scores over shifts rolled onto the wheel-angle grid:
-            // theta = 2 pi shift / (p K) - alpha_start.
-            let pk = decoder.scores().len();
-            let exact = window.alpha_start * pk as f64 / TAU;
-            let offset = exact.round();
-            let off = (offset as i64).rem_euclid(pk as i64) as usize;
-            scratch.rolled.clear();
-            scratch.rolled.extend((0..pk).map(|i| scratch.likelihood[(i + off) % pk]));
-            let Some((bin, confidence)) = filter.update(&scratch.rolled) else {
-                filter.reset();
-                return (
-                    WheelReading::with_angle(
-                        &wheel.name,
-                        status(d.confidence),
-                        wheel.reported_angle(decoder.angle(&d, window.alpha_start)),
-                        d.confidence,
-                    ),
-                    window,
-                );
-            };
-            let theta = (TAU * (bin + offset - exact) / pk as f64).rem_euclid(TAU);
-            let confidence = confidence.max(d.confidence);
-            WheelReading::with_angle(&wheel.name, status(confidence), wheel.reported_angle(theta), confidence)
-        }
-        (decoded, filter) => {
-            if let Some(f) = filter {
-                f.reset();
-            }
-            match decoded {
-                Some(d) => WheelReading::with_angle(
-                    &wheel.name,
-                    status(d.confidence),
-                    wheel.reported_angle(decoder.angle(&d, window.alpha_start)),
-                    d.confidence,
-                ),
-                None => WheelReading::not_visible(&wheel.name),
-            }
-        }
-    };
-    (reading, window)
-}
-
-/// Smears (bits, even along the window) a motion-aware reader tries when
-/// the motion is not known yet: from none to what 0.4 m/s gives over 20 ms
-/// on the demo's wheels.
-const UNKNOWN_MOTION_SMEARS_BITS: [f64; 6] = [0.0, 2.0, 4.0, 6.0, 9.0, 12.0];
-
-/// Decodes the sampled window: plainly, or with a motion-aware reader
-/// against templates smeared by the frame's motion (with every exposure
-/// still in the running while the auto exposure is being found, the best
-/// fitting one decoded last). Returns the decoded window and the smear at
-/// its centre (bits; 0 without a motion model).
-fn decode_window(
-    wheel: &Wheel,
-    window: &Window,
-    pose: &CameraFromTag,
-    time_s: f64,
-    state: &mut WheelState,
-    scratch: &mut Scratch,
-) -> (Option<crate::decode::Decoded>, f64) {
-    let WheelState { decoder, filter, motion } = state;
-    let pk = (decoder.scores().len()).max(1) as f64;
-    let filter_rate = filter.as_ref().and_then(AngleFilter::rate).map(|bins| bins * TAU / pk);
-    let Some(m) = motion.as_mut() else { return (decoder.decode(&scratch.values, &scratch.mask), 0.0) };
-    let Some(frame) = m.frame(wheel, window, time_s, pose, filter_rate) else {
-        // An exposure of zero smears nothing.
-        if m.exposure_s() == Some(0.0) {
-            return (decoder.decode(&scratch.values, &scratch.mask), 0.0);
-        }
-        // No motion known yet (the first frame, or after a gap): the best
-        // of a few smears even along the window, none among them.
-        let len = decoder.samples_per_strip();
-        let mut best: Option<(crate::decode::Decoded, f64)> = None;
-        for &l in &UNKNOWN_MOTION_SMEARS_BITS {
-            scratch.smear.clear();
-            scratch.smear.resize(len, l as f32);
-            if let Some(d) = decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear) {
-                if best.as_ref().is_none_or(|(b, _)| d.fit > b.fit) {
-                    best = Some((d, l));
-                }
-            }
-        }
-        let Some((d, l)) = best else { return (None, 0.0) };
-        if l != UNKNOWN_MOTION_SMEARS_BITS[UNKNOWN_MOTION_SMEARS_BITS.len() - 1] {
-            scratch.smear.iter_mut().for_each(|s| *s = l as f32);
-            return (decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear), l);
-        }
-        return (Some(d), l);
-    };
-    let smear_at = |e: f64, out: &mut Vec<f32>| {
-        out.clear();
-        out.extend(frame.rates.iter().map(|r| r * e as f32));
-    };
-    let mut best: Option<(usize, crate::decode::Decoded)> = None;
-    let mut fits = Vec::with_capacity(frame.exposures.len());
-    for (i, &e) in frame.exposures.iter().enumerate() {
-        smear_at(e, &mut scratch.smear);
-        let decoded = decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear);
-        let fit = decoded.map_or(f64::NAN, |d| d.fit);
-        fits.push(fit);
-        if let Some(d) = decoded.filter(|d| d.fit.is_finite() && best.is_none_or(|(_, b)| d.fit > b.fit)) {
-            best = Some((i, d));
-        }
-    }
-    if frame.counts {
-        m.add_fits(&fits);
-    }
-    let Some((i, mut decoded)) = best else { return (None, 0.0) };
-    smear_at(frame.exposures[i], &mut scratch.smear);
-    if i + 1 != frame.exposures.len() {
-        // Decoded again so that the decoder's scores (the filter's
-        // likelihood) are the best exposure's.
-        match decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear) {
-            Some(d) => decoded = d,
-            None => return (None, 0.0),
-        }
-    }
-    let centre = scratch.smear.get(scratch.smear.len() / 2).map_or(0.0, |s| f64::from(s.abs()));
-    (Some(decoded), centre)
-}
 
 /// Pipeline settings.
 #[derive(Clone, Debug)]
 pub struct PipelineConfig {
-    /// Tag detector.
-    pub detector: DetectorKind,
-    /// Native detector parameters of whole-frame searches.
-    pub apriltag: ApriltagConfig,
-    /// Native detector parameters of the searches around tracked tags.
-    pub apriltag_roi: ApriltagConfig,
+    /// How tags are searched for: the detector and its settings.
+    pub tags: TagSearch,
     /// How wheels are read (window and decoder).
     pub reader: ReaderOptions,
     /// Confidence below which a reading is `low_confidence`.
@@ -445,14 +63,7 @@ pub struct PipelineConfig {
 impl Default for PipelineConfig {
     fn default() -> Self {
         PipelineConfig {
-            detector: DetectorKind::Apriltag,
-            // Whole frames at half resolution: 4x faster on noisy frames, and
-            // tags of 30 px and more are still found; the small regions
-            // around tracked tags at full resolution with edge refinement,
-            // for the corners. A little blur before segmentation (0.8 px)
-            // keeps image noise from splitting into thousands of quads.
-            apriltag: ApriltagConfig { quad_decimate: 2.0, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() },
-            apriltag_roi: ApriltagConfig { nthreads: 1, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() },
+            tags: TagSearch::default(),
             reader: ReaderOptions::BEST,
             low_confidence: LOW_CONFIDENCE,
             tracking: true,
@@ -490,16 +101,21 @@ pub struct Pipeline {
     tags: Option<TagTracker>,
     /// The next frame's detections, made beside this frame's poses and wheels.
     ahead: Option<Ahead>,
-    /// Per robot, per wheel.
-    states: Vec<Vec<WheelState>>,
+    /// Per robot, per wheel: the wheel's reader.
+    readers: Vec<Vec<WheelReader>>,
     /// The tags' poses (robots in rig order).
     poses: PoseEstimator,
-    /// Per robot, per wheel: the buffers of the wheel's reading.
-    scratch: Vec<Vec<Scratch>>,
     workers: Arc<Workers>,
     timing: Option<TimingHook>,
-    keep_windows: bool,
-    windows: Vec<WheelWindow>,
+}
+
+/// A robot (rig index) whose tag is seen, and its tag's pose.
+#[derive(Clone, Debug)]
+pub struct PosedRobot {
+    /// The robot, rig order.
+    pub robot: usize,
+    /// Its tag's pose.
+    pub pose: TagPose,
 }
 
 /// A frame's tag detections made ahead of its turn, and how long they took.
@@ -521,39 +137,29 @@ impl Pipeline {
         if !(1..=9).contains(&config.reader.window.lines) {
             return Err(Error::InvalidParameter(format!("sample lines {} must be in 1..=9", config.reader.window.lines)));
         }
-        let tags = TagTracker::new(
-            config.detector,
-            config.apriltag,
-            config.apriltag_roi,
-            rig.robots.iter().map(|r| r.tag_id).collect(),
-            config.tracking,
-        )?;
+        let tags = TagTracker::new(config.tags, rig.robots.iter().map(|r| r.tag_id).collect(), config.tracking)?;
         if (config.reader.temporal || config.reader.motion) && !config.reader.decode.ncc {
             return Err(Error::InvalidParameter("temporal filtering and the motion model need the NCC decoder".into()));
         }
-        let mut states = config.reader.rig_states(&rig);
-        states.iter_mut().flatten().for_each(|s| s.set_exposure(config.exposure));
+        let readers = config
+            .reader
+            .rig_states(&rig)
+            .into_iter()
+            .map(|states| {
+                let reader = |mut state: WheelState| {
+                    state.set_exposure(config.exposure);
+                    WheelReader::new(&config.reader, state, config.low_confidence)
+                };
+                states.into_iter().map(reader).collect()
+            })
+            .collect();
         let tags_of: Vec<(i32, f64)> = rig.robots.iter().map(|r| (r.tag_id, r.tag_size)).collect();
         let mut poses = PoseEstimator::new(config.pose, &tags_of)?;
         poses.set_floor(config.floor, config.tilt_sigma_deg)?;
         // The temporal readers are for frames that follow one another; so is the pose's.
         poses.set_temporal(config.reader.temporal || config.reader.motion);
-        let scratch = rig.robots.iter().map(|r| r.wheels.iter().map(|_| Scratch::default()).collect()).collect();
         let workers = Arc::new(Workers::new(config.threads)?);
-        Ok(Pipeline {
-            camera,
-            rig,
-            config,
-            tags: Some(tags),
-            ahead: None,
-            states,
-            poses,
-            scratch,
-            workers,
-            timing: None,
-            keep_windows: false,
-            windows: Vec::new(),
-        })
+        Ok(Pipeline { camera, rig, config, tags: Some(tags), ahead: None, readers, poses, workers, timing: None })
     }
 
     /// Frames followed between whole-frame tag searches while a robot of
@@ -563,16 +169,6 @@ impl Pipeline {
         if let Some(t) = self.tags.as_mut() {
             t.set_unseen_scan_every(frames);
         }
-    }
-
-    /// Keeps each frame's reading windows (for annotated output).
-    pub fn keep_windows(&mut self, keep: bool) {
-        self.keep_windows = keep;
-    }
-
-    /// The last frame's reading windows, when kept.
-    pub fn windows(&self) -> &[WheelWindow] {
-        &self.windows
     }
 
     /// Sets (or clears) the timing hook.
@@ -603,10 +199,10 @@ impl Pipeline {
     /// exposure; a slow wheel tells it poorly); `None` without a motion
     /// reader or while none is found.
     pub fn exposure_s(&self) -> Option<f64> {
-        self.states
+        self.readers
             .iter()
             .flatten()
-            .filter_map(|s| s.motion.as_ref())
+            .filter_map(|r| r.state().motion.as_ref())
             .filter_map(|m| Some((m.found_s()?, m.evidence())))
             .max_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(e, _)| e)
@@ -629,7 +225,7 @@ impl Pipeline {
     ///
     /// # Errors
     /// When the frame's size differs from the calibration's, or a stage fails.
-    pub fn process(&mut self, frame: u64, time_s: f64, image: &GrayImage) -> Result<FrameReadings> {
+    pub fn process(&mut self, frame: u64, time_s: f64, image: &GrayImage) -> Result<FrameRead> {
         self.process_ahead(frame, time_s, image, None)
     }
 
@@ -646,8 +242,7 @@ impl Pipeline {
     /// # Errors
     /// As [`Pipeline::process`], for this frame; the next frame's errors
     /// come with it.
-    pub fn process_ahead(&mut self, frame: u64, time_s: f64, image: &GrayImage, next: Option<(u64, &GrayImage)>) -> Result<FrameReadings> {
-        self.windows.clear();
+    pub fn process_ahead(&mut self, frame: u64, time_s: f64, image: &GrayImage, next: Option<(u64, &GrayImage)>) -> Result<FrameRead> {
         let detections = self.detections(frame, image)?;
         let next = next.filter(|_| self.workers.threads() > 1);
         let Some((next_frame, next_image)) = next else {
@@ -686,91 +281,96 @@ impl Pipeline {
     }
 
     /// [`Pipeline::process`] after the tags are found.
-    fn process_detected(&mut self, frame: u64, time_s: f64, image: &GrayImage, detections: Vec<Detection>) -> Result<FrameReadings> {
-        let poses = self.poses_of(time_s, image, &detections)?;
+    fn process_detected(&mut self, frame: u64, time_s: f64, image: &GrayImage, detections: Vec<Detection>) -> Result<FrameRead> {
+        let posed = self.poses_of(time_s, image, &detections)?;
         let t = Instant::now();
+        let (wheels, windows) = self.read_wheels(posed.iter().map(|p| (p.robot, &p.pose.pose)), time_s, image);
+        self.time(Stage::Wheel, t);
+        let robots = posed
+            .iter()
+            .zip(wheels)
+            .map(|(p, wheels)| {
+                let robot = &self.rig.robots[p.robot];
+                let (rvec, tvec) = p.pose.pose.rvec_tvec();
+                RobotReading {
+                    name: robot.name.clone(),
+                    tag_id: robot.tag_id,
+                    rvec,
+                    tvec,
+                    reprojection_error_px: p.pose.reprojection_error_px,
+                    tag_corners_px: None,
+                    reader_rvec: None,
+                    reader_tvec: None,
+                    tag_fit: p.pose.fit.map(|f| (f.ncc * 1e4).round() / 1e4),
+                    position: None,
+                    rotation: None,
+                    views: None,
+                    wheels,
+                }
+            })
+            .collect();
+        Ok(FrameRead { readings: FrameReadings { frame, time_s, robots, ..FrameReadings::default() }, windows })
+    }
+
+    /// Reads the wheels of the robots `posed` (rig index and tag pose, in
+    /// rig order) in the frame `image` at `time_s`: a job a wheel on the
+    /// worker threads (each has its own reader, so one robot's two wheels
+    /// also keep two cores busy). Returns each robot's readings, in the
+    /// order given, and every wheel's window.
+    fn read_wheels<'p>(
+        &mut self,
+        posed: impl Iterator<Item = (usize, &'p CameraFromTag)>,
+        time_s: f64,
+        image: &GrayImage,
+    ) -> (Vec<Vec<WheelReading>>, Vec<WheelWindow>) {
         // One camera, one exposure: once a wheel has found it, the others
         // decode with it.
         let exposure = self.exposure_s();
-        self.states.iter_mut().flatten().filter_map(|s| s.motion.as_mut()).for_each(|m| m.adopt(exposure));
-        // A job a wheel: each has its own state and buffers, so one robot's
-        // two wheels also keep two cores busy.
+        self.readers.iter_mut().flatten().filter_map(|r| r.state_mut().motion.as_mut()).for_each(|m| m.adopt(exposure));
+        let (camera, rig) = (&self.camera, &self.rig);
+        let mut readers: Vec<Option<&mut Vec<WheelReader>>> = self.readers.iter_mut().map(Some).collect();
         let mut jobs = Vec::new();
-        let mut at = poses.iter().peekable();
-        for (k, (states, scratch)) in self.states.iter_mut().zip(self.scratch.iter_mut()).enumerate() {
-            if let Some((_, pose)) = at.next_if(|(j, _)| *j == k) {
-                jobs.extend(
-                    states.iter_mut().zip(scratch.iter_mut()).enumerate().map(|(wi, (state, scratch))| (k, wi, pose, state, scratch)),
-                );
-            }
-        }
-        let (camera, rig, config, keep) = (&self.camera, &self.rig, &self.config, self.keep_windows);
-        let read = self.workers.map(jobs, |(k, wi, pose, state, scratch)| {
+        let mut robots = 0;
+        for (k, pose) in posed {
+            let Some(wheel_readers) = readers.get_mut(k).and_then(Option::take) else { continue };
             let robot = &rig.robots[k];
-            let (reading, window) = read_wheel(
-                camera,
-                &pose.pose,
-                robot,
-                &robot.wheels[wi],
-                &config.reader.window,
-                state,
-                config.low_confidence,
-                time_s,
-                image,
-                scratch,
-            );
-            (k, wi, reading, keep.then_some(window))
+            let entry = robots;
+            jobs.extend(wheel_readers.iter_mut().zip(&robot.wheels).enumerate().map(|(wi, (reader, wheel))| WheelTask {
+                entry,
+                at: (k, wi),
+                job: WheelJob { camera, pose, robot, wheel, image, time_s },
+                reader,
+            }));
+            robots += 1;
+        }
+        let read = self.workers.map(jobs, |task| {
+            let (reading, window) = task.reader.read(&task.job);
+            (task.entry, reading, WheelWindow { robot: task.at.0, wheel: task.at.1, window })
         });
         // Back to one entry a posed robot (a robot without wheels too), in
-        // rig order: the jobs came in it.
-        let mut read_by_robot: Vec<(usize, Vec<WheelReading>, Vec<WheelWindow>)> =
-            poses.iter().map(|(k, _)| (*k, Vec::new(), Vec::new())).collect();
-        let mut entry = 0;
-        for (k, wi, reading, window) in read {
-            while read_by_robot[entry].0 != k {
-                entry += 1;
-            }
-            read_by_robot[entry].1.push(reading);
-            read_by_robot[entry].2.extend(window.map(|window| WheelWindow { robot: k, wheel: wi, window }));
+        // the order given: the jobs came in it.
+        let mut wheels: Vec<Vec<WheelReading>> = (0..robots).map(|_| Vec::new()).collect();
+        let mut windows = Vec::with_capacity(read.len());
+        for (entry, reading, window) in read {
+            wheels[entry].push(reading);
+            windows.push(window);
         }
-        let read = read_by_robot;
-        self.time(Stage::Wheel, t);
-        let mut robots = Vec::with_capacity(read.len());
-        for ((k, wheels, windows), (_, pose)) in read.into_iter().zip(&poses) {
-            self.windows.extend(windows);
-            let (rvec, tvec) = pose.pose.rvec_tvec();
-            robots.push(RobotReading {
-                name: self.rig.robots[k].name.clone(),
-                tag_id: self.rig.robots[k].tag_id,
-                rvec,
-                tvec,
-                reprojection_error_px: pose.reprojection_error_px,
-                tag_corners_px: None,
-                reader_rvec: None,
-                reader_tvec: None,
-                tag_fit: pose.fit.map(|f| (f.ncc * 1e4).round() / 1e4),
-                position: None,
-                rotation: None,
-                views: None,
-                wheels,
-            });
-        }
-        Ok(FrameReadings { frame, time_s, robots, ..FrameReadings::default() })
+        (wheels, windows)
     }
 
     /// The part of [`Pipeline::process`] before the wheels: the pose of
-    /// every robot (rig index) whose tag is seen in frame `frame`, taken at
-    /// `time_s` seconds, in rig order.
+    /// every robot whose tag is seen in frame `frame`, taken at `time_s`
+    /// seconds, in rig order.
     ///
     /// # Errors
     /// When the frame's size differs from the calibration's, or a stage fails.
-    pub fn robot_poses(&mut self, frame: u64, time_s: f64, image: &GrayImage) -> Result<Vec<(usize, TagPose)>> {
+    pub fn robot_poses(&mut self, frame: u64, time_s: f64, image: &GrayImage) -> Result<Vec<PosedRobot>> {
         let detections = self.detections(frame, image)?;
         self.poses_of(time_s, image, &detections)
     }
 
     /// The poses of the robots whose tags are among `detections`, in rig order.
-    fn poses_of(&mut self, time_s: f64, image: &GrayImage, detections: &[Detection]) -> Result<Vec<(usize, TagPose)>> {
+    fn poses_of(&mut self, time_s: f64, image: &GrayImage, detections: &[Detection]) -> Result<Vec<PosedRobot>> {
         // Followed tags are aligned smeared by their motion once the
         // motion reader knows the exposure.
         let exposure = if self.config.reader.motion { self.exposure_s() } else { None };
@@ -781,47 +381,44 @@ impl Pipeline {
         let t = Instant::now();
         let poses = self.poses.estimate_all(&jobs, &self.camera, image, &self.workers)?;
         self.time(Stage::Pose, t);
-        Ok(jobs.into_iter().map(|(k, _)| k).zip(poses).collect())
+        Ok(jobs.into_iter().zip(poses).map(|((robot, _), pose)| PosedRobot { robot, pose }).collect())
     }
 
     /// Reads the wheels of robot `k` (rig order) posed at `pose` in the frame
-    /// at `time_s` (seconds): the part of
-    /// the pipeline after the tag (the paper's evaluation gives the pose).
-    /// `None` when the rig has no robot `k`.
-    pub fn read_robot(&mut self, k: usize, pose: &CameraFromTag, time_s: f64, image: &GrayImage) -> Option<Vec<WheelReading>> {
-        let robot = self.rig.robots.get(k)?;
-        let mut out = Vec::with_capacity(robot.wheels.len());
-        for (wi, wheel) in robot.wheels.iter().enumerate() {
-            let t = Instant::now();
-            let state = &mut self.states[k][wi];
-            let (reading, window) = read_wheel(
-                &self.camera,
-                pose,
-                robot,
-                wheel,
-                &self.config.reader.window,
-                state,
-                self.config.low_confidence,
-                time_s,
-                image,
-                &mut self.scratch[k][wi],
-            );
-            out.push(reading);
-            if self.keep_windows {
-                self.windows.push(WheelWindow { robot: k, wheel: wi, window });
-            }
-            if let Some(hook) = self.timing.as_mut() {
-                hook(Stage::Wheel, t.elapsed());
-            }
+    /// at `time_s` (seconds): the part of the pipeline after the tag (the
+    /// paper's evaluation gives the pose). Returns the readings and the
+    /// wheels' windows; `None` when the rig has no robot `k`.
+    pub fn read_robot(
+        &mut self,
+        k: usize,
+        pose: &CameraFromTag,
+        time_s: f64,
+        image: &GrayImage,
+    ) -> Option<(Vec<WheelReading>, Vec<WheelWindow>)> {
+        if k >= self.rig.robots.len() {
+            return None;
         }
-        Some(out)
+        let t = Instant::now();
+        let (mut wheels, windows) = self.read_wheels(std::iter::once((k, pose)), time_s, image);
+        self.time(Stage::Wheel, t);
+        Some((wheels.pop().unwrap_or_default(), windows))
     }
+}
+
+/// One wheel's job of [`Pipeline::read_wheels`]: which posed robot it
+/// belongs to (the order given), the wheel (robot and wheel index), what to
+/// read and the reader.
+struct WheelTask<'a> {
+    entry: usize,
+    at: (usize, usize),
+    job: WheelJob<'a>,
+    reader: &'a mut WheelReader,
 }
 
 /// The error of a pipeline whose tag tracker went with a frame that
 /// panicked while the search beside it had the tracker.
 fn tracker_lost() -> Error {
-    Error::InvalidParameter("the tag tracker was lost to a failed frame".into())
+    Error::Internal("the tag tracker was lost to a failed frame".into())
 }
 
 /// The tags of frame `frame`, checked first to be of the calibration's `size`.

@@ -9,7 +9,7 @@ use crate::analysis::compare::{compare, wheel_errors};
 use crate::analysis::plot::{self, Chart, Series};
 use crate::analysis::report::{escape, page};
 use crate::error::Result;
-use crate::output::{FrameReadings, WheelKey, WheelStatus};
+use crate::readings::{FrameReadings, WheelKey, WheelStatus};
 use crate::rig::Rig;
 
 /// One wheel's readings of a recording, summed up.

@@ -11,17 +11,18 @@
 //!   message definitions;
 //! - [`attachment`]: the sequence number, source time and gid sent with
 //!   every message;
-//! - the payload: CDR with its 4-byte header ([`crate::output::ros`]);
+//! - [`msg`]: the messages, CDR with its 4-byte header, and their schema texts;
 //! - [`node`]: the Zenoh session (a peer that connects to a router, by
 //!   default `tcp/localhost:7447`, multicast scouting off), publishers and
 //!   subscriptions.
 
 pub mod attachment;
+pub mod msg;
 pub mod names;
 pub mod node;
 pub mod typehash;
 
-use crate::output::ros;
+use msg as ros;
 
 /// A message type: its name and its `ros2msg` definition with the types it uses.
 #[derive(Clone, Copy, Debug)]

@@ -1,5 +1,5 @@
 //! RIHS01 type hashes (REP 2011), computed from the message definitions
-//! codewheel writes into its MCAP schemas ([`crate::output::ros`]), not typed
+//! codewheel writes into its MCAP schemas ([`crate::ros2::msg`]), not typed
 //! in: the `ros2msg` text (the top type's fields, then each referenced type
 //! after a `MSG: pkg/Name` line) is parsed into ROS 2's type description
 //! (`type_description_interfaces/msg/TypeDescription`), that is written as

@@ -57,7 +57,10 @@ impl FromStr for Method {
             "lfsr" => Method::Lfsr,
             "heuristic" => Method::Heuristic,
             "auto" => Method::Auto,
-            _ => return Err(Error::InvalidParameter(format!("unknown method {s:?}"))),
+            _ => {
+                let choices = "bfs, exact, lfsr, heuristic, auto".into();
+                return Err(Error::Unknown { what: "sequence method", given: s.into(), choices });
+            }
         })
     }
 }

@@ -20,7 +20,7 @@ pub use scene::{FrameState, RobotState, SceneOptions};
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::geometry::{CameraFromTag, CameraFromWorld};
-use crate::output::{FrameReadings, RobotReading, WheelReading, WheelStatus};
+use crate::readings::{FrameReadings, RobotReading, WheelReading, WheelStatus};
 use crate::rig::Rig;
 use image::GrayImage;
 use rand::Rng;
@@ -128,8 +128,7 @@ impl Simulator {
         self.render_clean(state);
         let c = &self.camera;
         let pixels = noise::apply(&self.clean, c.width, c.height, &self.config.noise, rng)?;
-        let image =
-            GrayImage::from_raw(c.width, c.height, pixels).ok_or_else(|| Error::InvalidParameter("image buffer size mismatch".into()))?;
+        let image = GrayImage::from_raw(c.width, c.height, pixels).ok_or_else(|| Error::Internal("image buffer size mismatch".into()))?;
         let (truth, reader_poses) = self.truth(index, state, rng);
         Ok(SimFrame { image, truth, reader_poses })
     }

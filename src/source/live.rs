@@ -1,6 +1,6 @@
 //! Live sources: a V4L2 device (FFmpeg's libavdevice), a network stream
 //! that FFmpeg opens (`rtsp://`, `http(s)://`, `udp://`, `tcp://`, ...), both
-//! decoded through [`super::av`], or a GStreamer pipeline (`gst:` and a
+//! decoded through [`crate::av`], or a GStreamer pipeline (`gst:` and a
 //! pipeline ending in `appsink`, read through [`super::gst`]). Every one is
 //! read the same way (docs/design.md, "Live sources"):
 //!
@@ -21,10 +21,10 @@
 //! This module sits between the source's decoder and [`crate::read::run`]:
 //! [`super::Source::open`] hands it live inputs.
 
-use super::av::{self, Decoded, Decoder, OpenOptions, VideoInfo};
 use super::clock::{self, Timebase};
 use super::gst::{self, GstCapture, GstRead};
 use super::{DeviceRequest, Frame};
+use crate::av::{self, Decoded, Decoder, OpenOptions, VideoInfo};
 use crate::error::{Error, Result};
 use image::GrayImage;
 use std::collections::VecDeque;

@@ -8,13 +8,13 @@
 //! an image's from its place in the list and `--fps`); a frame that cannot
 //! be decoded comes out as an error for that frame, and the source goes on.
 
-pub mod av;
 pub mod clock;
 pub mod created;
 pub mod gst;
 pub mod live;
 pub mod still;
 
+use crate::av;
 use crate::error::{Error, Result};
 use clock::{FrameClock, StartOrigin, Timebase};
 use image::GrayImage;

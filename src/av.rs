@@ -5,8 +5,8 @@
 //! them. Frames come out of the decoder as 8-bit grey: the Y plane itself
 //! where the decoder gives planar 8-bit luma (with limited-range luma
 //! expanded to 0-255, as a YUV to RGB to grey conversion would), else
-//! through swscale. The decoder sits under [`super::Source`] (video files)
-//! and [`super::live`] (streams and devices); the encoder under
+//! through swscale. The decoder sits under [`crate::source::Source`] (video files)
+//! and [`crate::source::live`] (streams and devices); the encoder under
 //! [`crate::output::video`].
 //!
 //! The libraries are looked for under the sonames the shim was built

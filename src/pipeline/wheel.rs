@@ -1,0 +1,263 @@
+//! The wheel reader: one wheel of a posed robot in one frame, from its
+//! reading window in the image to its angle, with what it keeps between
+//! frames (the decoder's tables, the temporal filter, the motion model and
+//! the buffers).
+
+use super::motion::{Exposure, WheelMotion, MAX_READABLE_SMEAR_BITS};
+use super::readers::ReaderOptions;
+use crate::camera::Camera;
+use crate::decode::temporal::AngleFilter;
+use crate::decode::{Decoded, Decoder};
+use crate::geometry::CameraFromTag;
+use crate::projection::{reading_window_with, Window, WindowOptions, MIN_FACING_COS};
+use crate::readings::{WheelReading, WheelStatus};
+use crate::rig::{Robot, Wheel};
+use crate::sampling::sample;
+use image::GrayImage;
+use std::f64::consts::TAU;
+
+/// Least fraction of usable samples for a wheel to be read at all.
+pub const MIN_VALID_FRACTION: f64 = 0.5;
+/// Least correlation of a wheel's samples with its code at the decoded
+/// shift ([`Decoded::fit`]) for an NCC reading to be `ok`.
+/// The margin alone ([`crate::decode::LOW_CONFIDENCE`]) lets noise through: past the
+/// decoder's breakdown a wrong peak can stand well clear of the others while
+/// matching the samples no better than chance. Calibrated in paper mode on
+/// two (10,2) sequences, noise 1.0 to 2.6, 200 trials a level: with 0.35
+/// every `ok` reading was within one bit at every level (0.25 let 82% and
+/// then 0% through past C = 1.8), and at C = 1.6, the breakdown, 179 of the
+/// 197 correct readings stay `ok`.
+pub const MIN_FIT: f64 = 0.35;
+
+/// What reading one wheel keeps between frames: its decoder and, with
+/// temporal filtering, its filter.
+#[derive(Clone, Debug)]
+pub struct WheelState {
+    /// The decoder.
+    pub decoder: Decoder,
+    /// The angle filter (temporal readers).
+    pub filter: Option<AngleFilter>,
+    /// The motion between frames (motion-aware readers).
+    pub motion: Option<WheelMotion>,
+}
+
+impl WheelState {
+    /// Sets the exposure of a motion-aware reader (nothing otherwise).
+    pub fn set_exposure(&mut self, exposure: Exposure) {
+        if let Some(m) = self.motion.as_mut() {
+            *m = WheelMotion::new(exposure);
+        }
+    }
+
+    /// Forgets what follows from earlier frames (the robot was lost).
+    fn reset(&mut self) {
+        if let Some(f) = self.filter.as_mut() {
+            f.reset();
+        }
+        if let Some(m) = self.motion.as_mut() {
+            m.reset();
+        }
+    }
+}
+
+/// The buffers of one wheel's reading, kept between frames.
+#[derive(Default)]
+struct Scratch {
+    values: Vec<f32>,
+    mask: Vec<bool>,
+    likelihood: Vec<f32>,
+    rolled: Vec<f32>,
+    smear: Vec<f32>,
+}
+
+/// One wheel to read in one frame: the robot's pose and the frame.
+#[derive(Clone, Copy)]
+pub struct WheelJob<'a> {
+    /// The camera that took the frame.
+    pub camera: &'a Camera,
+    /// The robot's tag pose in the frame.
+    pub pose: &'a CameraFromTag,
+    /// The robot.
+    pub robot: &'a Robot,
+    /// The wheel, one of the robot's.
+    pub wheel: &'a Wheel,
+    /// The frame.
+    pub image: &'a GrayImage,
+    /// The frame's time, seconds.
+    pub time_s: f64,
+}
+
+/// Reads one wheel, frame after frame: the part of the pipeline after the
+/// tag. It owns what it keeps between frames ([`WheelState`]) and its
+/// buffers; one reader a wheel, made for it by
+/// [`ReaderOptions::wheel_reader`] (or [`WheelReader::new`]).
+pub struct WheelReader {
+    state: WheelState,
+    scratch: Scratch,
+    window: WindowOptions,
+    low_confidence: f64,
+}
+
+impl WheelReader {
+    /// A reader with `options`' window, starting from `state` (made by
+    /// [`ReaderOptions::wheel_state`] or [`ReaderOptions::rig_states`] for
+    /// the wheel), whose readings are `ok` from `low_confidence` up.
+    pub fn new(options: &ReaderOptions, state: WheelState, low_confidence: f64) -> Self {
+        WheelReader { state, scratch: Scratch::default(), window: options.window, low_confidence }
+    }
+
+    /// What it keeps between frames.
+    pub fn state(&self) -> &WheelState {
+        &self.state
+    }
+
+    /// The same, to change (the exposure of a motion-aware reader).
+    pub fn state_mut(&mut self) -> &mut WheelState {
+        &mut self.state
+    }
+
+    /// Reads `job`'s wheel. Returns the reading and its window. A wheel
+    /// that cannot be read resets its filter.
+    pub fn read(&mut self, job: &WheelJob<'_>) -> (WheelReading, Window) {
+        let WheelJob { camera, pose, robot, wheel, image, time_s } = *job;
+        let WheelReader { state, scratch, window, low_confidence } = self;
+        let low_confidence = *low_confidence;
+        let mut window = reading_window_with(camera, pose, robot, wheel, window);
+        if window.facing < MIN_FACING_COS {
+            state.reset();
+            return (WheelReading::not_visible(&wheel.name), window);
+        }
+        sample(image, &mut window, &mut scratch.values, &mut scratch.mask);
+        let usable = scratch.mask.iter().filter(|&&v| v).count() as f64 / scratch.mask.len().max(1) as f64;
+        let (decoded, smear_bits) = decode_window(wheel, &window, pose, time_s, state, scratch);
+        let decoded = decoded.filter(|_| usable >= MIN_VALID_FRACTION);
+        let decoder = &mut state.decoder;
+        // `ok` needs the margin and, for NCC decoders, a match that noise alone
+        // does not make, from samples not smeared past reading.
+        let fit_ok = decoded.is_none_or(|d| d.fit.is_nan() || d.fit >= MIN_FIT) && smear_bits <= MAX_READABLE_SMEAR_BITS;
+        let status = |confidence: f64| if confidence < low_confidence || !fit_ok { WheelStatus::LowConfidence } else { WheelStatus::Ok };
+        let reading = match (decoded, state.filter.as_mut()) {
+            // Only NCC scores are likelihoods (the pipeline refuses temporal
+            // readers without NCC); without one the filter cannot go on.
+            (Some(d), Some(filter)) if decoder.log_likelihood(&mut scratch.likelihood).is_some() => {
+                // The scores over shifts rolled onto the wheel-angle grid:
+                // theta = 2 pi shift / (p K) - alpha_start.
+                let pk = decoder.scores().len();
+                let exact = window.alpha_start * pk as f64 / TAU;
+                let offset = exact.round();
+                let off = (offset as i64).rem_euclid(pk as i64) as usize;
+                scratch.rolled.clear();
+                scratch.rolled.extend((0..pk).map(|i| scratch.likelihood[(i + off) % pk]));
+                let Some((bin, confidence)) = filter.update(&scratch.rolled) else {
+                    filter.reset();
+                    return (
+                        WheelReading::with_angle(
+                            &wheel.name,
+                            status(d.confidence),
+                            wheel.reported_angle(decoder.angle(&d, window.alpha_start)),
+                            d.confidence,
+                        ),
+                        window,
+                    );
+                };
+                let theta = (TAU * (bin + offset - exact) / pk as f64).rem_euclid(TAU);
+                let confidence = confidence.max(d.confidence);
+                WheelReading::with_angle(&wheel.name, status(confidence), wheel.reported_angle(theta), confidence)
+            }
+            (decoded, filter) => {
+                if let Some(f) = filter {
+                    f.reset();
+                }
+                match decoded {
+                    Some(d) => WheelReading::with_angle(
+                        &wheel.name,
+                        status(d.confidence),
+                        wheel.reported_angle(decoder.angle(&d, window.alpha_start)),
+                        d.confidence,
+                    ),
+                    None => WheelReading::not_visible(&wheel.name),
+                }
+            }
+        };
+        (reading, window)
+    }
+}
+
+/// Smears (bits, even along the window) a motion-aware reader tries when
+/// the motion is not known yet: from none to what 0.4 m/s gives over 20 ms
+/// on the demo's wheels.
+const UNKNOWN_MOTION_SMEARS_BITS: [f64; 6] = [0.0, 2.0, 4.0, 6.0, 9.0, 12.0];
+
+/// Decodes the sampled window: plainly, or with a motion-aware reader
+/// against templates smeared by the frame's motion (with every exposure
+/// still in the running while the auto exposure is being found, the best
+/// fitting one decoded last). Returns the decoded window and the smear at
+/// its centre (bits; 0 without a motion model).
+fn decode_window(
+    wheel: &Wheel,
+    window: &Window,
+    pose: &CameraFromTag,
+    time_s: f64,
+    state: &mut WheelState,
+    scratch: &mut Scratch,
+) -> (Option<Decoded>, f64) {
+    let WheelState { decoder, filter, motion } = state;
+    let pk = (decoder.scores().len()).max(1) as f64;
+    let filter_rate = filter.as_ref().and_then(AngleFilter::rate).map(|bins| bins * TAU / pk);
+    let Some(m) = motion.as_mut() else { return (decoder.decode(&scratch.values, &scratch.mask), 0.0) };
+    let Some(frame) = m.frame(wheel, window, time_s, pose, filter_rate) else {
+        // An exposure of zero smears nothing.
+        if m.exposure_s() == Some(0.0) {
+            return (decoder.decode(&scratch.values, &scratch.mask), 0.0);
+        }
+        // No motion known yet (the first frame, or after a gap): the best
+        // of a few smears even along the window, none among them.
+        let len = decoder.samples_per_strip();
+        let mut best: Option<(Decoded, f64)> = None;
+        for &l in &UNKNOWN_MOTION_SMEARS_BITS {
+            scratch.smear.clear();
+            scratch.smear.resize(len, l as f32);
+            if let Some(d) = decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear) {
+                if best.as_ref().is_none_or(|(b, _)| d.fit > b.fit) {
+                    best = Some((d, l));
+                }
+            }
+        }
+        let Some((d, l)) = best else { return (None, 0.0) };
+        if l != UNKNOWN_MOTION_SMEARS_BITS[UNKNOWN_MOTION_SMEARS_BITS.len() - 1] {
+            scratch.smear.iter_mut().for_each(|s| *s = l as f32);
+            return (decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear), l);
+        }
+        return (Some(d), l);
+    };
+    let smear_at = |e: f64, out: &mut Vec<f32>| {
+        out.clear();
+        out.extend(frame.rates.iter().map(|r| r * e as f32));
+    };
+    let mut best: Option<(usize, Decoded)> = None;
+    let mut fits = Vec::with_capacity(frame.exposures.len());
+    for (i, &e) in frame.exposures.iter().enumerate() {
+        smear_at(e, &mut scratch.smear);
+        let decoded = decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear);
+        let fit = decoded.map_or(f64::NAN, |d| d.fit);
+        fits.push(fit);
+        if let Some(d) = decoded.filter(|d| d.fit.is_finite() && best.is_none_or(|(_, b)| d.fit > b.fit)) {
+            best = Some((i, d));
+        }
+    }
+    if frame.counts {
+        m.add_fits(&fits);
+    }
+    let Some((i, mut decoded)) = best else { return (None, 0.0) };
+    smear_at(frame.exposures[i], &mut scratch.smear);
+    if i + 1 != frame.exposures.len() {
+        // Decoded again so that the decoder's scores (the filter's
+        // likelihood) are the best exposure's.
+        match decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear) {
+            Some(d) => decoded = d,
+            None => return (None, 0.0),
+        }
+    }
+    let centre = scratch.smear.get(scratch.smear.len() / 2).map_or(0.0, |s| f64::from(s.abs()));
+    (Some(decoded), centre)
+}
