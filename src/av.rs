@@ -187,9 +187,25 @@ fn load_device() -> Result<(), String> {
         .clone()
 }
 
-/// What loading FFmpeg failed on, said for `purpose` ("reading videos").
+/// What loading FFmpeg failed on, said for `purpose` ("reading videos"):
+/// libraries that are there but could not be mapped (the process is out of
+/// memory or address space, as under `ulimit -v`) said as such, not as
+/// missing.
 fn missing(purpose: &str, why: &str) -> String {
+    if out_of_memory(why) {
+        return format!(
+            "{purpose}: FFmpeg's libraries could not be loaded for want of memory ({why}): the process is out of memory or address space (a ulimit -v?)"
+        );
+    }
     format!("{purpose} needs FFmpeg's libraries ({why}): install ffmpeg's libraries (Debian: {})", debian_packages())
+}
+
+/// Whether the dynamic loader's message says a library was found but could
+/// not be mapped into memory (glibc's "failed to map segment", ENOMEM's
+/// "Cannot allocate memory").
+fn out_of_memory(loader_message: &str) -> bool {
+    let m = loader_message.to_ascii_lowercase();
+    m.contains("failed to map segment") || m.contains("cannot allocate memory") || m.contains("out of memory")
 }
 
 /// Says, on stderr, how often FFmpeg's last message came again since it
@@ -570,6 +586,14 @@ impl Drop for Encoder {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_library_that_cannot_be_mapped_is_out_of_memory_not_missing() {
+        let mapped = missing("reading videos", "libavcodec.so.59: libx265.so.199: failed to map segment from shared object");
+        assert!(mapped.contains("want of memory") && !mapped.contains("install"), "{mapped}");
+        let absent = missing("reading videos", "libavformat.so.59: cannot open shared object file: No such file or directory");
+        assert!(absent.contains("install ffmpeg's libraries") && !absent.contains("memory"), "{absent}");
+    }
 
     #[test]
     fn limited_range_luma_expands_to_full_range() {

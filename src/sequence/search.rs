@@ -59,7 +59,7 @@ impl FromStr for Method {
             "auto" => Method::Auto,
             _ => {
                 let choices = "bfs, exact, lfsr, heuristic, auto".into();
-                return Err(Error::Unknown { what: "sequence method", given: s.into(), choices });
+                return Err(Error::Unknown { what: "method", given: s.into(), choices });
             }
         })
     }
