@@ -72,6 +72,8 @@ pub(super) struct Native {
     ptr: *mut CwDetector,
     buffer: Vec<CwDetection>,
     min_contrast: MinContrast,
+    /// Refine the corners after the decode ([`super::refine`]).
+    refine_after: bool,
 }
 
 // The C detector is used from one thread at a time (behind &mut self); the
@@ -169,7 +171,13 @@ pub struct ApriltagConfig {
     pub quad_decimate: f32,
     /// Gaussian blur before quad detection (pixels; 0 = none).
     pub quad_sigma: f32,
-    /// Snap quad edges to strong gradients.
+    /// Refine the corners on the image's edges. At full resolution
+    /// (`quad_decimate` 1) the tag is decoded without AprilTag's
+    /// `refine_edges` and its corners are refined afterwards
+    /// ([`super::refine`]: a fit that keeps every tag AprilTag decodes and
+    /// is kept only where it fits the edges better); on a decimated search
+    /// AprilTag's own refinement runs, since its quads come from the
+    /// decimated image and it decodes them after refining.
     pub refine_edges: bool,
     /// Sharpening of the decoded bits.
     pub decode_sharpening: f64,
@@ -258,13 +266,14 @@ impl Native {
     /// A native detector with `config`.
     pub(super) fn new(config: ApriltagConfig) -> Result<Self> {
         let c = config;
+        let refine_after = c.refine_edges && c.quad_decimate <= 1.0;
         // SAFETY: plain values in; a null pointer is checked below.
         let ptr = unsafe {
             cw_apriltag_create(
                 c.nthreads.clamp(1, 64) as c_int,
                 c.quad_decimate,
                 c.quad_sigma,
-                c_int::from(c.refine_edges),
+                c_int::from(c.refine_edges && !refine_after),
                 c.decode_sharpening,
                 2,
             )
@@ -272,7 +281,7 @@ impl Native {
         if ptr.is_null() {
             return Err(Error::Detector("AprilTag could not create its detector".into()));
         }
-        Ok(Native { ptr, buffer: vec![CwDetection::default(); MAX_DETECTIONS], min_contrast: c.min_contrast })
+        Ok(Native { ptr, buffer: vec![CwDetection::default(); MAX_DETECTIONS], min_contrast: c.min_contrast, refine_after })
     }
 
     /// The configured contrast floor.
@@ -305,6 +314,18 @@ impl Native {
         if n < 0 {
             return Err(Error::Detector("AprilTag detection failed".into()));
         }
-        Ok(self.buffer[..(n as usize).min(MAX_DETECTIONS)].iter().map(from_apriltag).collect())
+        let (w, h) = (width as usize, height as usize);
+        Ok(self.buffer[..(n as usize).min(MAX_DETECTIONS)]
+            .iter()
+            .map(|d| {
+                let mut found = from_apriltag(d);
+                if self.refine_after {
+                    if let Some(refined) = super::refine::refine_corners(pixels, w, h, &found.corners) {
+                        found.corners = refined;
+                    }
+                }
+                found
+            })
+            .collect())
     }
 }

@@ -170,7 +170,7 @@ fn values_lanes(x: &[f64], y: &[f64], image: Image<'_>, p: &Projector, out: &mut
 
 /// The bilinear value at pixel `(u, v)` of a point at depth `z`, NaN off the image or behind the camera.
 #[inline(always)]
-fn bilinear(image: Image<'_>, z: f64, u: f64, v: f64) -> f64 {
+pub(super) fn bilinear(image: Image<'_>, z: f64, u: f64, v: f64) -> f64 {
     let (w, h) = (image.w, image.h);
     if !in_bounds(z, u, v, 0.0, (w - 1) as f64, (h - 1) as f64) {
         return f64::NAN;

@@ -18,6 +18,7 @@ pub mod estimator;
 mod grid_pass;
 pub mod photometric;
 pub mod pose;
+mod refine;
 pub mod tracker;
 
 pub use apriltag::{

@@ -1,0 +1,272 @@
+//! Sub-pixel refinement of a detected tag's corners on the full-resolution
+//! frame: the native detector's step after AprilTag's own decode, in place
+//! of AprilTag's `refine_edges` (docs/accuracy.md, "Tag detection on
+//! AprilTag's test photos").
+//!
+//! AprilTag refines a quad's edges before it decodes the quad, and looks
+//! for each edge a fixed `quad_decimate + 1` pixels either way of it,
+//! comparing pixels a pixel either side: 3 pixels in all at full
+//! resolution, whatever the tag's size. On a tag of 12 pixels (cells of
+//! 1.5 pixels) that reaches the data cells; where the ring outside the tag
+//! is dim, a data cell's edge outweighs the border's, the fitted side tilts,
+//! a corner moves by most of a cell, the bits are sampled a cell off and the
+//! tag is not decoded at all. Here the tag is decoded first (AprilTag
+//! without its refinement), and then each side is fitted to the edge found
+//! within a reach that scales with the tag's cell (and is AprilTag's for a
+//! tag of 27 pixels or more). The refined corners are kept only when the
+//! sides fit the image's edges better than the decoded corners' do, so a
+//! refinement never costs a tag and never makes its corners worse by its
+//! own measure.
+
+use super::grid_pass::{bilinear, Image};
+
+/// Farthest (pixels) the edge search looks from a side, the span of its
+/// brightness step included: AprilTag's at full resolution (a search of 2
+/// pixels either way, with steps between pixels a pixel either side).
+pub const EDGE_REACH_PX: f64 = 3.0;
+
+/// The same as a fraction of the tag's cell: the search stays inside the
+/// black border (one cell inwards) and the white ring (one cell outwards),
+/// off the data cells and off whatever surrounds the tag.
+pub const EDGE_REACH_CELLS: f64 = 0.9;
+
+/// Step (pixels) of the search along a side's normal (AprilTag's).
+const SEARCH_STEP_PX: f64 = 0.25;
+
+/// Least points of a side whose edge was found for the side to be fitted.
+const MIN_SIDE_POINTS: usize = 4;
+
+/// Farthest a refined corner may move from the decoded one, in cells: half
+/// a cell keeps every bit of the decode inside its cell.
+pub const MAX_CORNER_MOVE_CELLS: f64 = 0.5;
+
+/// `corners` (pixel-centre coordinates, any winding) refined on the grey
+/// image `raw` of `w x h` pixels, or `None` when the refinement does not fit
+/// the image's edges better than `corners` do (the caller keeps them): too
+/// few edge points on a side, a corner moved by more than
+/// [`MAX_CORNER_MOVE_CELLS`], or a larger edge-fit residual (the RMS
+/// distance from the sides to the edge points found around them).
+pub fn refine_corners(raw: &[u8], w: usize, h: usize, corners: &[[f64; 2]; 4]) -> Option<[[f64; 2]; 4]> {
+    if w < 2 || h < 2 || raw.len() < w * h || corners.iter().flatten().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let image = Image { raw, w, h };
+    let cell = super::pose::shortest_edge_px(corners) / 8.0;
+    if !(cell > 0.0) {
+        return None;
+    }
+    let reach = EDGE_REACH_PX.min(EDGE_REACH_CELLS * cell);
+    let before = EdgeFit::of(image, corners, reach)?;
+    let refined = before.corners()?;
+    let moved = refined.iter().zip(corners).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max);
+    if !(moved <= MAX_CORNER_MOVE_CELLS * cell) {
+        return None;
+    }
+    let after = EdgeFit::of(image, &refined, reach)?;
+    (after.residual() < before.residual()).then_some(refined)
+}
+
+/// The edge points found around a quad's four sides, and the lines fitted
+/// through them.
+struct EdgeFit {
+    /// Per side: the line's mean point and unit normal.
+    lines: [([f64; 2], [f64; 2]); 4],
+    /// Sum of squared distances from the sides searched to the edge points.
+    sum_sq: f64,
+    points: usize,
+}
+
+impl EdgeFit {
+    /// The edges found within `reach` of each side of `corners`, `None` when
+    /// a side has too few.
+    fn of(image: Image<'_>, corners: &[[f64; 2]; 4], reach: f64) -> Option<Self> {
+        let centre = [corners.iter().map(|c| c[0]).sum::<f64>() / 4.0, corners.iter().map(|c| c[1]).sum::<f64>() / 4.0];
+        // The brightness step is taken `half` either side of each position
+        // searched, the positions `reach - half` either way of the side.
+        let half = (reach / 2.0).min(1.0);
+        let range = reach - half;
+        let mut lines = [([0.0; 2], [0.0; 2]); 4];
+        let (mut sum_sq, mut points) = (0.0, 0);
+        let mut found = Vec::with_capacity(64);
+        for (side, line) in lines.iter_mut().enumerate() {
+            let (a, b) = (corners[side], corners[(side + 1) % 4]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len = dx.hypot(dy);
+            // The normal outwards: the ring outside the tag is the bright side.
+            let mut n = [dy / len, -dx / len];
+            let mid = [(a[0] + b[0]) / 2.0 - centre[0], (a[1] + b[1]) / 2.0 - centre[1]];
+            if n[0] * mid[0] + n[1] * mid[1] < 0.0 {
+                n = [-n[0], -n[1]];
+            }
+            // AprilTag's count of points, kept a search's reach off the corners,
+            // where the other side's edge crosses the search.
+            let count = ((len / 8.0) as usize).max(16);
+            let margin = (reach / len).min(0.25);
+            found.clear();
+            for s in 0..count {
+                let t = margin + (1.0 - 2.0 * margin) * (s as f64 + 0.5) / count as f64;
+                let p = [a[0] + t * dx, a[1] + t * dy];
+                if let Some(offset) = edge_offset(image, p, n, range, half) {
+                    found.push([p[0] + offset * n[0], p[1] + offset * n[1]]);
+                    sum_sq += offset * offset;
+                    points += 1;
+                }
+            }
+            if found.len() < MIN_SIDE_POINTS {
+                return None;
+            }
+            *line = fit_line(&found)?;
+        }
+        Some(EdgeFit { lines, sum_sq, points })
+    }
+
+    /// The RMS distance (pixels) from the sides searched to the edges found.
+    fn residual(&self) -> f64 {
+        (self.sum_sq / self.points.max(1) as f64).sqrt()
+    }
+
+    /// The corners where the fitted lines meet, in the order of the sides
+    /// (corner `k` between sides `k - 1` and `k`), `None` when two are
+    /// parallel.
+    fn corners(&self) -> Option<[[f64; 2]; 4]> {
+        let mut out = [[0.0; 2]; 4];
+        for (k, c) in out.iter_mut().enumerate() {
+            let (p, n) = self.lines[(k + 3) % 4];
+            let (q, m) = self.lines[k];
+            // n . x = n . p and m . x = m . q.
+            let det = n[0] * m[1] - n[1] * m[0];
+            if det.abs() < 1e-3 {
+                return None;
+            }
+            let (u, v) = (n[0] * p[0] + n[1] * p[1], m[0] * q[0] + m[1] * q[1]);
+            *c = [(u * m[1] - v * n[1]) / det, (v * n[0] - u * m[0]) / det];
+        }
+        Some(out)
+    }
+}
+
+/// Where (pixels along `n` from `p`, within `range`) the image brightens
+/// most across the edge at `p`: the mean position weighted by the squared
+/// step (AprilTag's weighting), steps that darken outwards left out. `None`
+/// when no position brightens or the search leaves the image.
+fn edge_offset(image: Image<'_>, p: [f64; 2], n: [f64; 2], range: f64, half: f64) -> Option<f64> {
+    let at = |k: f64| bilinear(image, 1.0, p[0] + k * n[0], p[1] + k * n[1]);
+    let (mut sum, mut weight) = (0.0, 0.0);
+    let steps = (range / SEARCH_STEP_PX).floor() as i32;
+    for i in -steps..=steps {
+        let k = f64::from(i) * SEARCH_STEP_PX;
+        let step = at(k + half) - at(k - half);
+        if step.is_nan() {
+            return None;
+        }
+        if step > 0.0 {
+            sum += step * step * k;
+            weight += step * step;
+        }
+    }
+    (weight > 0.0).then(|| sum / weight)
+}
+
+/// The total-least-squares line through `points`: its mean point and unit
+/// normal, `None` when the points do not fix a direction.
+fn fit_line(points: &[[f64; 2]]) -> Option<([f64; 2], [f64; 2])> {
+    let n = points.len() as f64;
+    let mean = [points.iter().map(|p| p[0]).sum::<f64>() / n, points.iter().map(|p| p[1]).sum::<f64>() / n];
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in points {
+        let (x, y) = (p[0] - mean[0], p[1] - mean[1]);
+        sxx += x * x;
+        sxy += x * y;
+        syy += y * y;
+    }
+    if sxx + syy <= 0.0 {
+        return None;
+    }
+    // The normal is the direction of least spread.
+    let theta = 0.5 * (-2.0 * sxy).atan2(syy - sxx);
+    Some((mean, [theta.cos(), theta.sin()]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A black square of `side` pixels with its top-left outer corner at
+    /// `(x0, y0)` (pixel-centre coordinates of the corner: `x0 - 0.5`) in a
+    /// white ring of a cell and on mid-grey, each pixel the area average of
+    /// 8 x 8 sub-samples; the square's corners in pixel-centre coordinates.
+    fn square(side: f64, x0: f64, y0: f64) -> (Vec<u8>, usize, usize, [[f64; 2]; 4]) {
+        let (w, h) = (96usize, 80usize);
+        let cell = side / 8.0;
+        let value = |x: f64, y: f64| {
+            let (u, v) = (x - x0, y - y0);
+            if (0.0..side).contains(&u) && (0.0..side).contains(&v) {
+                // A data cell of white inside the border, to tempt the search.
+                if (cell..2.0 * cell).contains(&v) && u > cell && u < side - cell {
+                    230.0
+                } else {
+                    20.0
+                }
+            } else if (-cell..side + cell).contains(&u) && (-cell..side + cell).contains(&v) {
+                230.0
+            } else {
+                120.0
+            }
+        };
+        let mut raw = vec![0u8; w * h];
+        for (i, px) in raw.iter_mut().enumerate() {
+            let (x, y) = ((i % w) as f64, (i / w) as f64);
+            let mut s = 0.0;
+            for k in 0..64 {
+                s += value(x + (f64::from(k % 8) + 0.5) / 8.0, y + (f64::from(k / 8) + 0.5) / 8.0);
+            }
+            *px = (s / 64.0).round() as u8;
+        }
+        let (a, b) = (x0 - 0.5, x0 + side - 0.5);
+        let (c, d) = (y0 - 0.5, y0 + side - 0.5);
+        (raw, w, h, [[a, c], [b, c], [b, d], [a, d]])
+    }
+
+    fn worst(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> f64 {
+        a.iter().zip(b).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn corners_a_few_tenths_off_come_back_to_the_square() {
+        for side in [12.0, 20.0, 40.0] {
+            let (raw, w, h, truth) = square(side, 20.3, 17.6);
+            let off = [[0.3, -0.2], [-0.25, 0.3], [0.2, 0.25], [-0.3, -0.3]];
+            let start: [[f64; 2]; 4] = std::array::from_fn(|k| [truth[k][0] + off[k][0], truth[k][1] + off[k][1]]);
+            let refined = refine_corners(&raw, w, h, &start).expect("refined");
+            let (e0, e1) = (worst(&start, &truth), worst(&refined, &truth));
+            assert!(e1 < 0.1 && e1 < e0 / 3.0, "side {side}: {e0:.3} px -> {e1:.3} px");
+        }
+    }
+
+    #[test]
+    fn a_refinement_that_fits_no_better_is_not_kept() {
+        // The corners already on the square: nothing to gain, kept as they are
+        // or refined to within a hundredth of a pixel.
+        let (raw, w, h, truth) = square(24.0, 30.0, 20.0);
+        if let Some(r) = refine_corners(&raw, w, h, &truth) {
+            assert!(worst(&r, &truth) < 0.02);
+        }
+        // A flat image has no edges.
+        let flat = vec![128u8; w * h];
+        assert_eq!(refine_corners(&flat, w, h, &truth), None);
+    }
+
+    #[test]
+    fn bad_corners_and_images_give_none_and_never_panic() {
+        let (raw, w, h, truth) = square(24.0, 30.0, 20.0);
+        let nan = [[f64::NAN, 0.0], truth[1], truth[2], truth[3]];
+        let off = truth.map(|c| [c[0] + 500.0, c[1] - 900.0]);
+        let point = [[40.0, 30.0]; 4];
+        let line = [[10.0, 10.0], [20.0, 20.0], [30.0, 30.0], [40.0, 40.0]];
+        for corners in [nan, off, point, line] {
+            assert_eq!(refine_corners(&raw, w, h, &corners), None, "{corners:?}");
+        }
+        assert_eq!(refine_corners(&raw[..10], w, h, &truth), None);
+        assert_eq!(refine_corners(&[], 0, 0, &truth), None);
+    }
+}
