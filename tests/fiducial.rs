@@ -3,8 +3,10 @@
 //! (`fixtures/apriltag-photos/`, CC BY-SA 2.0, see its SOURCE.md).
 
 use codewheel::camera::Camera;
+mod common;
+
 use codewheel::fiducial::{
-    tag_pose, ApriltagConfig, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, AUTO_CONTRAST_FRACTION,
+    tag_pose, ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, AUTO_CONTRAST_FRACTION,
 };
 use codewheel::pipeline::{Pipeline, PipelineConfig};
 use codewheel::rig::Rig;
@@ -95,17 +97,30 @@ fn jpeg_luma(path: &std::path::Path) -> (Vec<u8>, u32, u32) {
 }
 
 fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<(usize, usize, f64, Vec<f64>)> {
+    let mut det = TagDetector::with_config(kind, config).unwrap();
+    match_peer(|photo| {
+        let (img, w, h) = jpeg_luma(photo);
+        det.detect(&img, w, h).unwrap()
+    })
+}
+
+/// The three peer photos, in name order.
+fn peer_photos() -> Vec<PathBuf> {
     let dir = root("fixtures/apriltag-photos");
     let mut photos: Vec<PathBuf> =
         std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "jpg")).collect();
     photos.sort();
     assert_eq!(photos.len(), 3);
-    let mut det = TagDetector::with_config(kind, config).unwrap();
     photos
+}
+
+/// Per photo: (AprilTag's tags, those `detect` found, the worst corner
+/// error of the found ones, each found one's worst corner error).
+fn match_peer(mut detect: impl FnMut(&Path) -> Vec<Detection>) -> Vec<(usize, usize, f64, Vec<f64>)> {
+    peer_photos()
         .iter()
         .map(|photo| {
-            let (img, w, h) = jpeg_luma(photo);
-            let found = det.detect(&img, w, h).unwrap();
+            let found = detect(photo);
             let truth = peer_truth(&photo.with_extension("txt"));
             let mut errors = Vec::new();
             for (id, corners) in &truth {
@@ -128,6 +143,58 @@ fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<(usize, usize, f6
             (truth.len(), errors.len(), worst, errors)
         })
         .collect()
+}
+
+#[test]
+fn detect_with_its_default_settings_finds_all_47_peer_tags_within_a_pixel_of_apriltags_corners() {
+    // The binary's defaults (edge refinement on), its own JPEG reading.
+    let results = match_peer(|photo| {
+        let out = common::ok(&["detect", photo.to_str().unwrap(), "--json"]);
+        let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        v["tags"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| Detection {
+                id: t["id"].as_i64().unwrap() as i32,
+                corners: serde_json::from_value(t["corners"].clone()).unwrap(),
+                hamming: 0,
+                margin: 0.0,
+            })
+            .collect()
+    });
+    assert_eq!(results.iter().map(|r| r.0).sum::<usize>(), 47);
+    assert_eq!(results.iter().map(|r| r.1).sum::<usize>(), 47, "{results:?}");
+    // AprilTag's reference corners are unrefined: the refined ones move, but
+    // by under a pixel (a small tag's cell is 1.5 px).
+    let worst = results.iter().map(|r| r.2).fold(0.0, f64::max);
+    assert!(worst < 1.0, "a corner {worst:.3} px from AprilTag's");
+}
+
+#[test]
+fn edge_refinement_costs_no_peer_tag_in_any_of_the_pipelines_searches() {
+    // Each of read's searches (the whole frame at half resolution, the
+    // regions at full) finds with the refinement every tag that it finds
+    // without: the same id, its centre within 2 px.
+    let p = PipelineConfig::default();
+    let centre = |d: &Detection| [d.corners.iter().map(|c| c[0]).sum::<f64>() / 4.0, d.corners.iter().map(|c| c[1]).sum::<f64>() / 4.0];
+    for (name, config) in [("whole frame", p.apriltag), ("region", p.apriltag_roi)] {
+        assert!(config.refine_edges, "{name}: read refines the edges");
+        let plain = ApriltagConfig { refine_edges: false, ..config };
+        let mut with = TagDetector::with_config(DetectorKind::Apriltag, config).unwrap();
+        let mut without = TagDetector::with_config(DetectorKind::Apriltag, plain).unwrap();
+        let (mut n_with, mut n_without) = (0, 0);
+        for photo in peer_photos() {
+            let (img, w, h) = jpeg_luma(&photo);
+            let (refined, unrefined) = (with.detect(&img, w, h).unwrap(), without.detect(&img, w, h).unwrap());
+            (n_with, n_without) = (n_with + refined.len(), n_without + unrefined.len());
+            for u in &unrefined {
+                let kept = refined.iter().any(|r| r.id == u.id && dist(centre(r), centre(u)) < 2.0);
+                assert!(kept, "{name}, {}: the tag at {:?} is lost to the refinement", photo.display(), centre(u));
+            }
+        }
+        assert!(n_without > 0 && n_with >= n_without, "{name}: {n_with} tags refined, {n_without} not");
+    }
 }
 
 #[test]

@@ -176,8 +176,8 @@ pub struct ApriltagConfig {
     /// `refine_edges` and its corners are refined afterwards
     /// ([`super::refine`]: a fit that keeps every tag AprilTag decodes and
     /// is kept only where it fits the edges better); on a decimated search
-    /// AprilTag's own refinement runs, since its quads come from the
-    /// decimated image and it decodes them after refining.
+    /// AprilTag's own refinement runs too, before the decode, since its
+    /// quads come from the decimated image.
     pub refine_edges: bool,
     /// Sharpening of the decoded bits.
     pub decode_sharpening: f64,
@@ -266,14 +266,16 @@ impl Native {
     /// A native detector with `config`.
     pub(super) fn new(config: ApriltagConfig) -> Result<Self> {
         let c = config;
-        let refine_after = c.refine_edges && c.quad_decimate <= 1.0;
+        // AprilTag's refinement where its quads come from a decimated image
+        // (it decodes them after refining), and ours on the corners decoded.
+        let refine_after = c.refine_edges;
         // SAFETY: plain values in; a null pointer is checked below.
         let ptr = unsafe {
             cw_apriltag_create(
                 c.nthreads.clamp(1, 64) as c_int,
                 c.quad_decimate,
                 c.quad_sigma,
-                c_int::from(c.refine_edges && !refine_after),
+                c_int::from(c.refine_edges && c.quad_decimate > 1.0),
                 c.decode_sharpening,
                 2,
             )
