@@ -33,9 +33,10 @@ pub struct DetectArgs {
     /// AprilTag's own floor, for tags in deep shadow.
     #[arg(long, default_value = "auto")]
     min_contrast: String,
-    /// Leave AprilTag's edge refinement off (AprilTag's reference settings;
-    /// by default the quad edges are snapped to the image's gradients, which
-    /// puts corners about twice as close to the truth).
+    /// Leave the corners unrefined (AprilTag's reference settings; by
+    /// default each side is fitted to the image's edge after the decode,
+    /// which puts corners about four times as close to the truth at low noise and keeps
+    /// every tag AprilTag decodes).
     #[arg(long)]
     no_refine_edges: bool,
 }

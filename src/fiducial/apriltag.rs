@@ -193,9 +193,9 @@ impl Default for ApriltagConfig {
     /// tags at the same corners as AprilTag's floor, 1.7x faster; a
     /// tag with under a quarter of the frame's contrast (deep shadow in a
     /// sunny scene) needs `MinContrast::Fixed(5)`. On the simulator's frames
-    /// edge refinement brings the corners from about 0.25 px to under 0.1 px
-    /// of the truth, so the reading pipeline turns it on (see
-    /// `PipelineConfig`).
+    /// the corner refinement brings the corners from a median of 0.13 px to
+    /// 0.03 px of the truth, so `detect` and the reading pipeline turn it on
+    /// (see `PipelineConfig`).
     fn default() -> Self {
         ApriltagConfig {
             nthreads: 2,
