@@ -6,6 +6,7 @@
 //! in the same schema (each robot with `tag_corners_px` added), so two
 //! files compare line by line.
 
+use crate::fiducial::Corners;
 use crate::projection::Window;
 use serde::{Deserialize, Serialize};
 
@@ -60,7 +61,7 @@ pub struct RobotReading {
     pub reprojection_error_px: f64,
     /// Tag corners in pixels, in the order top-left, top-right, bottom-right, bottom-left of the printed tag (truth files only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tag_corners_px: Option<[[f64; 2]; 4]>,
+    pub tag_corners_px: Option<Corners>,
     /// The pose a paper-mode reader is given (truth with pose noise; truth files only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reader_rvec: Option<[f64; 3]>,

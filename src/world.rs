@@ -11,6 +11,7 @@
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::fiducial::tag_corner_points;
+use crate::fiducial::Corners;
 use crate::geometry::{CameraFrame, CameraFromWorld, Transform, WorldFrame, WorldFromTag};
 use crate::number::Limits;
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Point3, UnitQuaternion, Vector3, Vector6};
@@ -322,7 +323,7 @@ pub struct Sighting {
     /// Tag id.
     pub id: i32,
     /// Corners, pixels, top-left, top-right, bottom-right, bottom-left of the printed tag.
-    pub corners: [[f64; 2]; 4],
+    pub corners: Corners,
 }
 
 /// How strict [`locate`] is.
@@ -346,7 +347,7 @@ impl Default for LocateOptions {
 /// One floor tag's corners, averaged over the frames it was seen in.
 struct Seen<'a> {
     tag: &'a FloorTag,
-    corners: [[f64; 2]; 4],
+    corners: Corners,
     frames: usize,
 }
 
@@ -377,7 +378,7 @@ pub fn locate(camera: &Camera, world: &World, frames: &[Vec<Sighting>], options:
         .iter()
         .filter_map(|(id, (sum, n))| {
             let tag = world.tags.get(id)?;
-            let corners = sum.map(|c| [c[0] / *n as f64, c[1] / *n as f64]);
+            let corners = Corners(sum.map(|c| [c[0] / *n as f64, c[1] / *n as f64]));
             Some(Seen { tag, corners, frames: *n })
         })
         .collect();
@@ -651,7 +652,7 @@ mod tests {
                     let p = camera.project(&cfw.apply(&(w + shift)).coords).unwrap();
                     [p.x, p.y]
                 });
-                Sighting { id: t.id, corners }
+                Sighting { id: t.id, corners: Corners(corners) }
             })
             .collect()
     }

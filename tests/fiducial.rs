@@ -130,8 +130,8 @@ fn match_peer(mut detect: impl FnMut(&Path) -> Vec<Detection>) -> Vec<(usize, us
                 let m = found
                     .iter()
                     .filter(|d| d.id == *id)
-                    .min_by(|a, b| dist(centre(&a.corners), tc).total_cmp(&dist(centre(&b.corners), tc)));
-                if let Some(d) = m.filter(|d| dist(centre(&d.corners), tc) < 5.0) {
+                    .min_by(|a, b| dist(centre(&a.corners[..]), tc).total_cmp(&dist(centre(&b.corners[..]), tc)));
+                if let Some(d) = m.filter(|d| dist(centre(&d.corners[..]), tc) < 5.0) {
                     // AprilTag lists the corners from the printed bottom-left,
                     // counter-clockwise in the image; ours start at the printed
                     // top-left and go clockwise: ours[k] is AprilTag's [3 - k].
@@ -169,32 +169,6 @@ fn detect_with_its_default_settings_finds_all_47_peer_tags_within_a_pixel_of_apr
     // by under a pixel (a small tag's cell is 1.5 px).
     let worst = results.iter().map(|r| r.2).fold(0.0, f64::max);
     assert!(worst < 1.0, "a corner {worst:.3} px from AprilTag's");
-}
-
-#[test]
-fn edge_refinement_costs_no_peer_tag_in_any_of_the_pipelines_searches() {
-    // Each of read's searches (the whole frame at half resolution, the
-    // regions at full) finds with the refinement every tag that it finds
-    // without: the same id, its centre within 2 px.
-    let p = PipelineConfig::default();
-    let centre = |d: &Detection| [d.corners.iter().map(|c| c[0]).sum::<f64>() / 4.0, d.corners.iter().map(|c| c[1]).sum::<f64>() / 4.0];
-    for (name, config) in [("whole frame", p.apriltag), ("region", p.apriltag_roi)] {
-        assert!(config.refine_edges, "{name}: read refines the edges");
-        let plain = ApriltagConfig { refine_edges: false, ..config };
-        let mut with = TagDetector::with_config(DetectorKind::Apriltag, config).unwrap();
-        let mut without = TagDetector::with_config(DetectorKind::Apriltag, plain).unwrap();
-        let (mut n_with, mut n_without) = (0, 0);
-        for photo in peer_photos() {
-            let (img, w, h) = jpeg_luma(&photo);
-            let (refined, unrefined) = (with.detect(&img, w, h).unwrap(), without.detect(&img, w, h).unwrap());
-            (n_with, n_without) = (n_with + refined.len(), n_without + unrefined.len());
-            for u in &unrefined {
-                let kept = refined.iter().any(|r| r.id == u.id && dist(centre(r), centre(u)) < 2.0);
-                assert!(kept, "{name}, {}: the tag at {:?} is lost to the refinement", photo.display(), centre(u));
-            }
-        }
-        assert!(n_without > 0 && n_with >= n_without, "{name}: {n_with} tags refined, {n_without} not");
-    }
 }
 
 #[test]
@@ -247,7 +221,7 @@ fn sim_frame(seed: u64) -> (image::GrayImage, [[f64; 2]; 4]) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 0.0, &mut rng).unwrap();
     let f = sim.render(0, &state, &mut rng).unwrap();
-    (f.image, f.truth.robots[0].tag_corners_px.unwrap())
+    (f.image, f.truth.robots[0].tag_corners_px.unwrap().0)
 }
 
 /// `frame` with the tag and 40 px around it at `1 / dim` of the light.
@@ -349,4 +323,71 @@ fn detectors_made_and_dropped_in_any_order_and_used_on_threads_find_the_same_tag
         jobs.into_iter().map(|j| j.join().unwrap()).collect()
     });
     assert!(found.iter().all(|f| *f == reference), "detectors on four threads at once");
+}
+
+/// Every one of AprilTag's 47 tags, alone in its neighbourhood of the photo
+/// (a crop of three tag widths around it, its neighbours greyed out), is found by `read`'s default
+/// search (the whole frame at half resolution first, then the second looks
+/// of a missing rig tag, at full resolution among them) within a pixel of
+/// AprilTag's corners, and followed in the next frame by the search of its
+/// region.
+#[test]
+fn reads_default_search_finds_and_follows_each_of_the_47_peer_tags() {
+    use codewheel::fiducial::tracker::{TagSearch, TagTracker};
+    let (mut first, mut followed, mut total) = (0, 0, 0);
+    let mut errors = Vec::new();
+    for photo in peer_photos() {
+        let (luma, w, h) = jpeg_luma(&photo);
+        let image = image::GrayImage::from_raw(w, h, luma).unwrap();
+        for (id, corners) in peer_truth(&photo.with_extension("txt")) {
+            total += 1;
+            let xs = corners.iter().map(|c| c[0]);
+            let ys = corners.iter().map(|c| c[1]);
+            let (x0, x1) = (xs.clone().fold(f64::INFINITY, f64::min), xs.fold(0.0, f64::max));
+            let (y0, y1) = (ys.clone().fold(f64::INFINITY, f64::min), ys.fold(0.0, f64::max));
+            let side = (x1 - x0).max(y1 - y0).max(24.0);
+            let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+            let left = (cx - 1.5 * side).max(0.0) as u32;
+            let top = (cy - 1.5 * side).max(0.0) as u32;
+            let crop_w = ((3.0 * side) as u32).min(w - left);
+            let crop_h = ((3.0 * side) as u32).min(h - top);
+            // The photos hold tag 0 many times over, close together: its
+            // neighbours are greyed out, beyond 0.2 of a tag width from its box.
+            let mut crop = image::imageops::crop_imm(&image, left, top, crop_w, crop_h).to_image();
+            let mean = (crop.pixels().map(|p| u64::from(p[0])).sum::<u64>() / u64::from(crop_w * crop_h)) as u8;
+            for (x, y, p) in crop.enumerate_pixels_mut() {
+                let (px, py) = (f64::from(x + left), f64::from(y + top));
+                let margin = 0.2 * side;
+                if px < x0 - margin || px > x1 + margin || py < y0 - margin || py > y1 + margin {
+                    p[0] = mean;
+                }
+            }
+            // The same tag: its centre within 2 px of AprilTag's; then its
+            // worst corner's distance from AprilTag's.
+            let centre = |c: &[[f64; 2]]| [c.iter().map(|p| p[0]).sum::<f64>() / 4.0, c.iter().map(|p| p[1]).sum::<f64>() / 4.0];
+            let moved = |d: &Detection| d.corners.map(|c| [c[0] + f64::from(left), c[1] + f64::from(top)]);
+            let near = |found: &[Detection]| {
+                found
+                    .iter()
+                    .filter(|d| d.id == id && dist(centre(&moved(d)), centre(&corners)) < 2.0)
+                    .map(|d| (0..4).map(|k| dist(moved(d)[k], corners[3 - k])).fold(0.0, f64::max))
+                    .next()
+            };
+            let mut tracker = TagTracker::new(TagSearch::default(), vec![id], true).unwrap();
+            let at_first = near(&tracker.detect(&crop).unwrap());
+            let next = near(&tracker.detect(&crop).unwrap());
+            first += usize::from(at_first.is_some());
+            followed += usize::from(at_first.is_some() && next.is_some());
+            errors.extend(at_first);
+        }
+    }
+    assert_eq!(total, 47);
+    assert_eq!((first, followed), (47, 47), "found in the first frame, and again in the next, of 47");
+    // AprilTag's reference corners are unrefined, read's are refined by
+    // AprilTag (as `detect --no-refine-edges` against `detect` with
+    // AprilTag's refinement, up to 2.3 px): each tag's worst corner within
+    // the cell of the smallest tags (1.5 px) for nine tags in ten.
+    errors.sort_by(f64::total_cmp);
+    let (median, p90) = (errors[errors.len() / 2], errors[errors.len() * 9 / 10]);
+    assert!(median < 0.6 && p90 < 1.5, "worst corner of each tag from AprilTag's: median {median:.2}, p90 {p90:.2} px, {errors:.2?}");
 }

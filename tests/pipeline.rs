@@ -155,7 +155,7 @@ fn moderate_noise_still_reads_most_wheels() {
 }
 
 /// The tag's cross junctions hold its pose: on clean frames the refined
-/// pose is tilted no more than the four-corner one on average, and less at worst.
+/// pose is tilted less than the four-corner one, on average and at worst.
 #[test]
 fn junction_refinement_steadies_the_tag_pose() {
     use codewheel::fiducial::{refine_pose, tag_bitmap, tag_junctions, tag_pose, ApriltagConfig, DetectorKind, TagDetector};
@@ -194,10 +194,7 @@ fn junction_refinement_steadies_the_tag_pose() {
         mean(&refined),
         max(&refined)
     );
-    // With the detector's corners refined (0.03 px from the truth) the
-    // four-corner pose is already good on average: the junctions must not
-    // make it worse there, and must steady its worst frames.
-    assert!(mean(&refined) <= mean(&plain) && mean(&refined) < 0.3, "refined {} against {}", mean(&refined), mean(&plain));
+    assert!(mean(&refined) < 0.8 * mean(&plain), "refined {} against {}", mean(&refined), mean(&plain));
     assert!(max(&refined) < max(&plain) && max(&refined) < 2.0, "worst {} against {}", max(&refined), max(&plain));
 }
 
@@ -251,11 +248,11 @@ fn the_reading_loop_hands_a_lent_sink_every_frame_in_order() {
             run(source, &mut pipe, &mut sinks, ReadOptions { max_frames: Some(12), ..ReadOptions::default() }, &mut Quiet).unwrap();
         assert_eq!(summary.frames, 12);
     }
-    let written: Vec<codewheel::readings::FrameReadings> =
-        std::fs::read_to_string(&out).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let written: Vec<String> = std::fs::read_to_string(&out).unwrap().lines().map(str::to_string).collect();
     std::fs::remove_file(&out).ok();
     assert_eq!(collected.frames.len(), 12);
     assert_eq!(collected.frames.iter().map(|f| f.frame).collect::<Vec<_>>(), (0..12).collect::<Vec<u64>>());
-    assert_eq!(written, collected.frames);
+    // The same lines: what the JSON Lines sink wrote is the collected readings, serialised.
+    assert_eq!(written, collected.frames.iter().map(|f| serde_json::to_string(f).unwrap()).collect::<Vec<_>>());
     assert!(collected.frames.iter().all(|f| f.robots.len() == 1 && f.robots[0].wheels.len() == 2), "{:?}", collected.frames[0]);
 }

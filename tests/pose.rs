@@ -8,8 +8,8 @@
 use codewheel::analysis::evaluate::pose_rotation_error_deg;
 use codewheel::camera::Camera;
 use codewheel::fiducial::{
-    apriltag_tag_pose, tag_pose, AlignOptions, Aligner, ApriltagConfig, DetectorKind, Floor, FloorPrior, PoseEstimator, PoseMethod,
-    TagDetector, TagTemplate,
+    apriltag_tag_pose, tag_pose, AlignOptions, Aligner, ApriltagConfig, Corners, DetectorKind, Floor, FloorPrior, PoseEstimator,
+    PoseMethod, TagDetector, TagTemplate,
 };
 use codewheel::geometry::CameraFromTag;
 use codewheel::pipeline::{Pipeline, PipelineConfig, ReaderOptions};
@@ -34,7 +34,7 @@ fn simulator(noise: f64) -> Simulator {
 }
 
 /// Frame `seed` of `sim`: the image, the tag's corners as detected, and the true pose.
-fn frame(sim: &mut Simulator, seed: u64) -> (image::GrayImage, [[f64; 2]; 4], CameraFromTag) {
+fn frame(sim: &mut Simulator, seed: u64) -> (image::GrayImage, Corners, CameraFromTag) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 0.0, &mut rng).unwrap();
     let f = sim.render(seed, &state, &mut rng).unwrap();

@@ -83,7 +83,7 @@ fn truth_pose_reprojects_onto_truth_corners() {
         let r = &f.truth.robots[0];
         let pose = CameraFromTag::from_rvec_tvec(r.rvec, r.tvec);
         let h = 0.025;
-        for ((x, y), t) in [(-h, h), (h, h), (h, -h), (-h, -h)].into_iter().zip(r.tag_corners_px.unwrap()) {
+        for ((x, y), t) in [(-h, h), (h, h), (h, -h), (-h, -h)].into_iter().zip(r.tag_corners_px.unwrap().0) {
             let p = sim.camera().project(&pose.apply(&Point3::new(x, y, 0.0)).coords).unwrap();
             assert!((p.x - t[0]).abs() < 1e-6 && (p.y - t[1]).abs() < 1e-6);
         }

@@ -17,7 +17,7 @@ pub const MAX_BOARD_CORNERS: usize = 100;
 /// the widest roll printers take about 3 m, and a board must be flat.
 pub const MAX_BOARD_PAGE_M: f64 = 3.0;
 /// Detected corners: (index into [`Board::object_points`], pixel).
-pub type Corners = Vec<(usize, [f64; 2])>;
+pub type BoardCorners = Vec<(usize, [f64; 2])>;
 
 /// A calibration board.
 #[derive(Clone, Debug, PartialEq)]
@@ -210,7 +210,7 @@ impl Board {
     /// Where the board's corners are in a grey `image`: (index into
     /// [`Board::object_points`], pixel) pairs, `None` when the board is not
     /// found (a ChArUco view needs [`MIN_CHARUCO_CORNERS`]).
-    pub fn detect(&self, image: &image::GrayImage) -> Result<Option<Corners>> {
+    pub fn detect(&self, image: &image::GrayImage) -> Result<Option<BoardCorners>> {
         let mat = Mat::new_rows_cols_with_data(image.height() as i32, image.width() as i32, image.as_raw())?;
         match *self {
             Board::Chessboard { cols, rows, .. } => {

@@ -13,7 +13,7 @@
 
 pub mod board;
 
-pub use board::{Board, Corners, MAX_BOARD_CORNERS, MAX_BOARD_PAGE_M, MIN_CHARUCO_CORNERS};
+pub use board::{Board, BoardCorners, MAX_BOARD_CORNERS, MAX_BOARD_PAGE_M, MIN_CHARUCO_CORNERS};
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
@@ -46,7 +46,7 @@ pub struct View {
     /// Where it came from (a file name, a frame number).
     pub name: String,
     /// (object point index, pixel).
-    pub corners: Corners,
+    pub corners: BoardCorners,
 }
 
 /// A calibration's outcome.
@@ -204,7 +204,7 @@ pub fn calibrate(board: &Board, views: &[View], width: u32, height: u32, fix_k3:
 /// Refuses views of which fewer than [`MIN_VIEWS`] differ: a view whose
 /// corners lie within [`SAME_VIEW_PX`] of an earlier one's repeats it.
 fn refuse_repeated_views(views: &[View]) -> Result<()> {
-    let same = |a: &Corners, b: &Corners| {
+    let same = |a: &BoardCorners, b: &BoardCorners| {
         let (mut sum, mut n) = (0.0, 0usize);
         for (i, p) in a {
             if let Some((_, q)) = b.iter().find(|(j, _)| j == i) {

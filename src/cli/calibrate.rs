@@ -3,7 +3,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use codewheel::calibration::{calibrate, Board, Corners, View, MIN_VIEWS};
+use codewheel::calibration::{calibrate, Board, BoardCorners, View, MIN_VIEWS};
 use codewheel::camera::Camera;
 use codewheel::source::{DeviceRequest, Input, Source};
 use std::path::{Path, PathBuf};
@@ -50,7 +50,7 @@ pub struct CalibrateArgs {
     height: Option<u32>,
 }
 
-fn mean_distance(a: &Corners, b: &Corners) -> f64 {
+fn mean_distance(a: &BoardCorners, b: &BoardCorners) -> f64 {
     let mut sum = 0.0;
     let mut n = 0;
     for (i, p) in a {
@@ -145,7 +145,7 @@ impl Found {
         let stream = names.is_none();
         let live = matches!(input, Input::Device(_));
         let mut source = Source::open(&input, 30.0, DeviceRequest { width: a.width, height: a.height, fps: None })?;
-        let mut previous: Option<Corners> = None;
+        let mut previous: Option<BoardCorners> = None;
         let (mut taken, mut frames, mut with_board) = (0, 0u64, 0u64);
         let total = source.len_hint().map(|n| format!(" of {n}")).unwrap_or_default();
         for frame in source.by_ref() {

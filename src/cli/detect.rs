@@ -54,6 +54,7 @@ pub fn run(a: DetectArgs) -> Result<()> {
     let config = ApriltagConfig {
         min_contrast: a.min_contrast.parse::<MinContrast>().context("--min-contrast")?,
         refine_edges: !a.no_refine_edges,
+        refine_after_decode: true,
         ..ApriltagConfig::default()
     };
     let mut det = TagDetector::with_config(a.detector.parse::<DetectorKind>()?, config)?;

@@ -2,7 +2,7 @@
 //! shim in `csrc/`, and AprilTag's own tag images: the reference for the tag
 //! and its frame (`docs/design.md`, "The tag and its frame").
 
-use super::{Detection, Detector, DetectorEntry};
+use super::{Corners, Detection, Detector, DetectorEntry};
 use crate::error::{Error, Result};
 use std::ffi::c_int;
 use std::str::FromStr;
@@ -189,14 +189,18 @@ pub struct ApriltagConfig {
     pub quad_decimate: f32,
     /// Gaussian blur before quad detection (pixels; 0 = none).
     pub quad_sigma: f32,
-    /// Refine the corners on the image's edges. At full resolution
-    /// (`quad_decimate` 1) the tag is decoded without AprilTag's
-    /// `refine_edges` and its corners are refined afterwards
-    /// ([`super::refine`]: a fit that keeps every tag AprilTag decodes and
-    /// is kept only where it fits the edges better); on a decimated search
-    /// AprilTag's own refinement runs too, before the decode, since its
-    /// quads come from the decimated image.
+    /// Refine the corners on the image's edges: AprilTag's own
+    /// `refine_edges`, before the decode.
     pub refine_edges: bool,
+    /// With `refine_edges`: at full resolution (`quad_decimate` 1), decode
+    /// without AprilTag's refinement and refine the corners afterwards
+    /// (`fiducial::refine`: a fit that keeps every tag AprilTag decodes and
+    /// is kept only where it fits the edges better). AprilTag's refinement
+    /// reaches 3 px from each side whatever the tag's size, into the cells
+    /// of a tag of 1.5 px cells, and loses it. On a decimated search
+    /// AprilTag's refinement runs too (its quads come from the decimated
+    /// image), then this one.
+    pub refine_after_decode: bool,
     /// Sharpening of the decoded bits.
     pub decode_sharpening: f64,
     /// Contrast floor of the quad search.
@@ -220,6 +224,7 @@ impl Default for ApriltagConfig {
             quad_decimate: 1.0,
             quad_sigma: 0.0,
             refine_edges: false,
+            refine_after_decode: false,
             decode_sharpening: 0.25,
             min_contrast: MinContrast::Relative(AUTO_CONTRAST_FRACTION),
         }
@@ -232,7 +237,7 @@ impl Default for ApriltagConfig {
 /// printed top-left first, then top-right, bottom-right, bottom-left).
 fn from_apriltag(d: &CwDetection) -> Detection {
     let p = |k: usize| [d.corners[k][0] - 0.5, d.corners[k][1] - 0.5];
-    Detection { id: d.id, corners: APRILTAG_ORDER.map(p), hamming: d.hamming, margin: f64::from(d.decision_margin) }
+    Detection { id: d.id, corners: Corners(APRILTAG_ORDER.map(p)), hamming: d.hamming, margin: f64::from(d.decision_margin) }
 }
 
 /// Index into AprilTag's corners of our corners 0..4. AprilTag documents
@@ -285,15 +290,16 @@ impl Native {
     pub(super) fn new(config: ApriltagConfig) -> Result<Self> {
         let c = config;
         // AprilTag's refinement where its quads come from a decimated image
-        // (it decodes them after refining), and ours on the corners decoded.
-        let refine_after = c.refine_edges;
+        // (it decodes them after refining) or where it is asked for alone,
+        // and ours on the corners decoded.
+        let refine_after = c.refine_edges && c.refine_after_decode;
         // SAFETY: plain values in; a null pointer is checked below.
         let ptr = unsafe {
             cw_apriltag_create(
                 c.nthreads.clamp(1, 64) as c_int,
                 c.quad_decimate,
                 c.quad_sigma,
-                c_int::from(c.refine_edges && c.quad_decimate > 1.0),
+                c_int::from(c.refine_edges && (!refine_after || c.quad_decimate > 1.0)),
                 c.decode_sharpening,
                 2,
             )

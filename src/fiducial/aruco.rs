@@ -1,7 +1,7 @@
 //! OpenCV 4.6's aruco detector with `DICT_APRILTAG_36h11` and default
 //! parameters: the baseline the native detector is measured against.
 
-use super::{Detection, Detector, DetectorEntry, MinContrast};
+use super::{Corners, Detection, Detector, DetectorEntry, MinContrast};
 use crate::error::Result;
 use opencv::core::{Mat, Point2f, Vector};
 
@@ -44,7 +44,7 @@ impl Aruco {
                 for (k, p) in c.iter().take(4).enumerate() {
                     theirs[k] = [f64::from(p.x), f64::from(p.y)];
                 }
-                Detection { id, corners: ARUCO_ORDER.map(|k| theirs[k]), hamming: 0, margin: 0.0 }
+                Detection { id, corners: Corners(ARUCO_ORDER.map(|k| theirs[k])), hamming: 0, margin: 0.0 }
             })
             .collect())
     }

@@ -4,6 +4,7 @@
 
 use super::photometric::{AlignOptions, Aligner, FloorPrior, TagTemplate};
 use super::pose::{apriltag_tag_pose, best_solution, refine_pose, reprojection_error, tag_junctions, tag_pose_solutions, TagPose};
+use super::Corners;
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::geometry::CameraFromTag;
@@ -254,7 +255,7 @@ impl PoseEstimator {
     ///
     /// # Panics
     /// When `k` is not one of the estimator's tags.
-    pub fn estimate(&mut self, k: usize, camera: &Camera, image: &GrayImage, corners: &[[f64; 2]; 4]) -> Result<TagPose> {
+    pub fn estimate(&mut self, k: usize, camera: &Camera, image: &GrayImage, corners: &Corners) -> Result<TagPose> {
         let mut poses = self.estimate_all(&[(k, *corners)], camera, image, &Workers::new(1)?)?;
         poses.pop().ok_or_else(|| Error::Internal(format!("no pose of tag {k}")))
     }
@@ -273,7 +274,7 @@ impl PoseEstimator {
     /// When a `k` is not one of the estimator's tags.
     pub fn estimate_all(
         &mut self,
-        jobs: &[(usize, [[f64; 2]; 4])],
+        jobs: &[(usize, Corners)],
         camera: &Camera,
         image: &GrayImage,
         workers: &Workers,
@@ -325,7 +326,7 @@ fn with_normal(pose: &CameraFromTag, normal: &Vector3<f64>) -> Option<CameraFrom
 
 /// One tag's job of [`PoseEstimator::estimate_all`]: the tag, its
 /// alignment's buffers, its last fit and its corners in this frame.
-type Slot<'a> = (&'a Known, &'a mut Aligner, &'a mut Option<Previous>, [[f64; 2]; 4]);
+type Slot<'a> = (&'a Known, &'a mut Aligner, &'a mut Option<Previous>, Corners);
 
 /// What posing a frame's tags shares: the method, the frame and the floor.
 struct Frame {
@@ -345,7 +346,7 @@ fn pose_one(
     previous: &mut Option<Previous>,
     camera: &Camera,
     image: &GrayImage,
-    corners: &[[f64; 2]; 4],
+    corners: &Corners,
 ) -> Result<TagPose> {
     if frame.method == PoseMethod::Apriltag {
         return apriltag_tag_pose(camera, corners, tag.size);

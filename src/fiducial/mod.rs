@@ -15,6 +15,7 @@
 
 pub mod apriltag;
 pub mod aruco;
+pub mod corners;
 pub mod estimator;
 mod grid_pass;
 pub mod photometric;
@@ -25,6 +26,7 @@ pub mod tracker;
 pub use apriltag::{
     tag36h11_count, tag_bitmap, tag_image, ApriltagConfig, MinContrast, APRILTAG_MIN_CONTRAST, AUTO_CONTRAST_FRACTION, TAG_IMAGE_SIDE,
 };
+pub use corners::Corners;
 pub use estimator::{Floor, PoseEstimator, PoseMethod, DEFAULT_TILT_SIGMA_DEG, POSE_METHODS};
 pub use photometric::{AlignOptions, Aligner, FloorPrior, PhotometricFit, TagTemplate};
 pub use pose::{
@@ -131,7 +133,7 @@ pub struct Detection {
     /// Tag id.
     pub id: i32,
     /// Corners (pixels; the printed top-left, top-right, bottom-right, bottom-left).
-    pub corners: [[f64; 2]; 4],
+    pub corners: Corners,
     /// Bits corrected (AprilTag; 0 for aruco).
     pub hamming: i32,
     /// AprilTag's decision margin (0 for aruco).

@@ -4,6 +4,7 @@
 //! with the smaller reprojection error chosen, and its refinement on the
 //! tag's cross junctions.
 
+use super::Corners;
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::geometry::CameraFromTag;
@@ -61,11 +62,6 @@ pub const REFINE_MAX_RESIDUAL_PX: f64 = 0.2;
 /// Least cell size (pixels) at which [`refine_pose`] looks for junctions.
 pub const REFINE_MIN_CELL_PX: f64 = 4.0;
 
-/// The shortest edge (pixels) of a tag's four corners.
-pub fn shortest_edge_px(corners: &[[f64; 2]; 4]) -> f64 {
-    (0..4).map(|i| (corners[i][0] - corners[(i + 1) % 4][0]).hypot(corners[i][1] - corners[(i + 1) % 4][1])).fold(f64::INFINITY, f64::min)
-}
-
 /// Refines `initial` (from the four corners) with the tag's cross
 /// junctions ([`tag_junctions`]): each is found near where the pose puts it
 /// (`cornerSubPix`), and the pose is re-solved (Levenberg-Marquardt) over
@@ -81,11 +77,11 @@ pub fn refine_pose(
     camera: &Camera,
     image: &image::GrayImage,
     junctions: &[[f64; 3]],
-    corners: &[[f64; 2]; 4],
+    corners: &Corners,
     tag_size: f64,
     initial: &TagPose,
 ) -> Result<TagPose> {
-    let cell_px = shortest_edge_px(corners) / 8.0;
+    let cell_px = corners.shortest_edge_px() / 8.0;
     if cell_px < REFINE_MIN_CELL_PX || junctions.len() < 4 {
         return Ok(*initial);
     }
@@ -169,7 +165,7 @@ struct SolverFrame {
 
 impl SolverFrame {
     /// The solver frame for a tag with these corners (pixels, our order).
-    fn for_corners(corners: &[[f64; 2]; 4]) -> Self {
+    fn for_corners(corners: &Corners) -> Self {
         // The image direction of the tag's +x: the top and bottom edges, left to right.
         let dx = (corners[1][0] - corners[0][0]) + (corners[2][0] - corners[3][0]);
         let dy = (corners[1][1] - corners[0][1]) + (corners[2][1] - corners[3][1]);
@@ -215,7 +211,7 @@ impl SolverFrame {
 ///
 /// # Errors
 /// When OpenCV's solver fails or returns no solution.
-pub fn tag_pose(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64) -> Result<TagPose> {
+pub fn tag_pose(camera: &Camera, corners: &Corners, tag_size: f64) -> Result<TagPose> {
     Ok(best_solution(&tag_pose_solutions(camera, corners, tag_size)?))
 }
 
@@ -235,7 +231,7 @@ pub(super) fn best_solution(solutions: &[(CameraFromTag, f64)]) -> TagPose {
 ///
 /// # Errors
 /// When OpenCV's solver fails or returns no finite solution.
-pub fn tag_pose_solutions(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64) -> Result<Vec<(CameraFromTag, f64)>> {
+pub fn tag_pose_solutions(camera: &Camera, corners: &Corners, tag_size: f64) -> Result<Vec<(CameraFromTag, f64)>> {
     // IPPE_SQUARE's corner layout is the solver frame's.
     let frame = SolverFrame::for_corners(corners);
     let object: Vector<Point3d> = tag_corner_points(tag_size).iter().map(|p| Point3d::new(p.x, p.y, p.z)).collect();
@@ -287,7 +283,7 @@ pub fn tag_pose_solutions(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f6
 }
 
 /// RMS distance (pixels) between the corners and where `pose` puts them.
-pub fn reprojection_error(camera: &Camera, pose: &CameraFromTag, corners: &[[f64; 2]; 4], tag_size: f64) -> f64 {
+pub fn reprojection_error(camera: &Camera, pose: &CameraFromTag, corners: &Corners, tag_size: f64) -> f64 {
     let sum: f64 = tag_corner_points(tag_size)
         .iter()
         .zip(corners)
@@ -305,7 +301,7 @@ pub fn reprojection_error(camera: &Camera, pose: &CameraFromTag, corners: &[[f64
 ///
 /// # Errors
 /// When the corners are degenerate or libapriltag finds no pose.
-pub fn apriltag_tag_pose(camera: &Camera, corners: &[[f64; 2]; 4], tag_size: f64) -> Result<TagPose> {
+pub fn apriltag_tag_pose(camera: &Camera, corners: &Corners, tag_size: f64) -> Result<TagPose> {
     // AprilTag's p[k] is our corner 3 - k.
     let p: [[f64; 2]; 4] = std::array::from_fn(|k| {
         let c = corners[3 - k];

@@ -19,6 +19,7 @@
 //! own measure.
 
 use super::grid_pass::{bilinear, Image};
+use super::Corners;
 
 /// Farthest (pixels) the edge search looks from a side, the span of its
 /// brightness step included: AprilTag's at full resolution (a search of 2
@@ -48,13 +49,13 @@ pub const MAX_CORNER_MOVE_CELLS: f64 = 0.5;
 /// distance from the sides to the edge points found around them). The
 /// sides are fitted again around the refined corners while the residual
 /// falls, up to [`REFINE_PASSES`] times.
-pub fn refine_corners(raw: &[u8], w: usize, h: usize, corners: &[[f64; 2]; 4]) -> Option<[[f64; 2]; 4]> {
-    if w < 2 || h < 2 || raw.len() < w * h || corners.iter().flatten().any(|v| !v.is_finite()) {
+pub fn refine_corners(raw: &[u8], w: usize, h: usize, corners: &Corners) -> Option<Corners> {
+    if w < 2 || h < 2 || raw.len() < w * h || !corners.is_finite() {
         return None;
     }
     let image = Image { raw, w, h };
-    let cell = super::pose::shortest_edge_px(corners) / 8.0;
-    if !(cell > 0.0) {
+    let cell = corners.shortest_edge_px() / 8.0;
+    if cell.is_nan() || cell <= 0.0 {
         return None;
     }
     let reach = EDGE_REACH_PX.min(EDGE_REACH_CELLS * cell);
@@ -62,8 +63,8 @@ pub fn refine_corners(raw: &[u8], w: usize, h: usize, corners: &[[f64; 2]; 4]) -
     let (mut best, mut residual) = (None, fit.residual());
     for _ in 0..REFINE_PASSES {
         let Some(next) = fit.corners() else { break };
-        let moved = next.iter().zip(corners).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max);
-        if !(moved <= MAX_CORNER_MOVE_CELLS * cell) {
+        let moved = next.largest_gap_px(corners);
+        if moved.is_nan() || moved > MAX_CORNER_MOVE_CELLS * cell {
             break;
         }
         match EdgeFit::of(image, &next, reach) {
@@ -94,7 +95,7 @@ struct EdgeFit {
 impl EdgeFit {
     /// The edges found within `reach` of each side of `corners`, `None` when
     /// a side has too few.
-    fn of(image: Image<'_>, corners: &[[f64; 2]; 4], reach: f64) -> Option<Self> {
+    fn of(image: Image<'_>, corners: &Corners, reach: f64) -> Option<Self> {
         let centre = [corners.iter().map(|c| c[0]).sum::<f64>() / 4.0, corners.iter().map(|c| c[1]).sum::<f64>() / 4.0];
         // The brightness step is taken `half` either side of each position
         // searched, the positions `reach - half` either way of the side.
@@ -143,7 +144,7 @@ impl EdgeFit {
     /// The corners where the fitted lines meet, in the order of the sides
     /// (corner `k` between sides `k - 1` and `k`), `None` when two are
     /// parallel.
-    fn corners(&self) -> Option<[[f64; 2]; 4]> {
+    fn corners(&self) -> Option<Corners> {
         let mut out = [[0.0; 2]; 4];
         for (k, c) in out.iter_mut().enumerate() {
             let (p, n) = self.lines[(k + 3) % 4];
@@ -156,7 +157,7 @@ impl EdgeFit {
             let (u, v) = (n[0] * p[0] + n[1] * p[1], m[0] * q[0] + m[1] * q[1]);
             *c = [(u * m[1] - v * n[1]) / det, (v * n[0] - u * m[0]) / det];
         }
-        Some(out)
+        Some(Corners(out))
     }
 }
 
@@ -211,7 +212,7 @@ mod tests {
     /// `(x0, y0)` (pixel-centre coordinates of the corner: `x0 - 0.5`) in a
     /// white ring of a cell and on mid-grey, each pixel the area average of
     /// 8 x 8 sub-samples; the square's corners in pixel-centre coordinates.
-    fn square(side: f64, x0: f64, y0: f64) -> (Vec<u8>, usize, usize, [[f64; 2]; 4]) {
+    fn square(side: f64, x0: f64, y0: f64) -> (Vec<u8>, usize, usize, Corners) {
         let (w, h) = (96usize, 80usize);
         let cell = side / 8.0;
         let value = |x: f64, y: f64| {
@@ -240,10 +241,10 @@ mod tests {
         }
         let (a, b) = (x0 - 0.5, x0 + side - 0.5);
         let (c, d) = (y0 - 0.5, y0 + side - 0.5);
-        (raw, w, h, [[a, c], [b, c], [b, d], [a, d]])
+        (raw, w, h, Corners([[a, c], [b, c], [b, d], [a, d]]))
     }
 
-    fn worst(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> f64 {
+    fn worst(a: &Corners, b: &Corners) -> f64 {
         a.iter().zip(b).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f64::max)
     }
 
@@ -257,7 +258,7 @@ mod tests {
         for side in [12.0, 16.0, 20.0, 24.0, 40.0] {
             let (raw, w, h, truth) = square(side, 20.3, 17.6);
             let off = [[0.3, -0.2], [-0.25, 0.3], [0.2, 0.25], [-0.3, -0.3]];
-            let start: [[f64; 2]; 4] = std::array::from_fn(|k| [truth[k][0] + off[k][0], truth[k][1] + off[k][1]]);
+            let start = Corners(std::array::from_fn(|k| [truth[k][0] + off[k][0], truth[k][1] + off[k][1]]));
             let refined = refine_corners(&raw, w, h, &start).expect("refined");
             let (e0, e1) = (worst(&start, &truth), worst(&refined, &truth));
             let bound = if side >= 16.0 { 0.2 } else { 0.7 * e0 };
@@ -286,7 +287,7 @@ mod tests {
         let point = [[40.0, 30.0]; 4];
         let line = [[10.0, 10.0], [20.0, 20.0], [30.0, 30.0], [40.0, 40.0]];
         for corners in [nan, off, point, line] {
-            assert_eq!(refine_corners(&raw, w, h, &corners), None, "{corners:?}");
+            assert_eq!(refine_corners(&raw, w, h, &Corners(corners)), None, "{corners:?}");
         }
         assert_eq!(refine_corners(&raw[..10], w, h, &truth), None);
         assert_eq!(refine_corners(&[], 0, 0, &truth), None);

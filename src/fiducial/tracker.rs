@@ -7,6 +7,7 @@
 //! and after every [`FULL_SCAN_EVERY`]. A tag lost is still looked for
 //! around its last corners for [`LOST_REGION_FRAMES`].
 
+use super::Corners;
 use super::{ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, MIN_IMAGE_SIDE};
 use crate::error::Result;
 use crate::workers::Workers;
@@ -46,7 +47,7 @@ pub const ARENA_UNSEEN_SCAN_EVERY: u32 = 2;
 /// 0.35 tag widths each way (room for the white border, 0.125, and a change of motion,
 /// while leaving out most of the wheels, whose code looks like tag cells),
 /// clipped to the image.
-fn roi(corners: &[[f64; 2]; 4], w: u32, h: u32) -> (u32, u32, u32, u32) {
+fn roi(corners: &Corners, w: u32, h: u32) -> (u32, u32, u32, u32) {
     let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
     for c in corners {
         x0 = x0.min(c[0]);
@@ -69,24 +70,30 @@ fn roi(corners: &[[f64; 2]; 4], w: u32, h: u32) -> (u32, u32, u32, u32) {
 /// of a full-resolution search for a 70-pixel tag (docs/performance.md).
 pub const DECIMATE_ROI_MIN_EDGE_PX: f64 = 64.0;
 
+/// Largest edge (pixels) of a tag whose region is searched again without
+/// the blur when the search with it misses the tag: on AprilTag's own test
+/// photos the blur of 0.8 px loses 10 of the 47 tags, all under 30 pixels.
+pub const SHARP_ROI_MAX_EDGE_PX: f64 = 40.0;
+
 /// A detector of the regions around tracked tags, with its crop buffer:
-/// one at full resolution, and one at half for large tags (made when
-/// first needed).
+/// one at full resolution, one at half for large tags and one without the
+/// blur for small ones (each made when first needed).
 struct RegionSearch {
     detector: TagDetector,
     config: ApriltagConfig,
     coarse: Option<TagDetector>,
+    sharp: Option<TagDetector>,
     crop: Vec<u8>,
 }
 
 impl RegionSearch {
     /// A search of `kind` with the region settings `config`.
     fn new(kind: DetectorKind, config: ApriltagConfig) -> Result<Self> {
-        Ok(RegionSearch { detector: TagDetector::with_config(kind, config)?, config, coarse: None, crop: Vec::new() })
+        Ok(RegionSearch { detector: TagDetector::with_config(kind, config)?, config, coarse: None, sharp: None, crop: Vec::new() })
     }
 
     /// The tag `id` searched for in the region around `corners` only.
-    fn near(&mut self, image: &GrayImage, corners: &[[f64; 2]; 4], id: i32) -> Result<Option<Detection>> {
+    fn near(&mut self, image: &GrayImage, corners: &Corners, id: i32) -> Result<Option<Detection>> {
         let w = image.width();
         let (x0, y0, x1, y1) = roi(corners, w, image.height());
         let (cw, ch) = (x1 - x0, y1 - y0);
@@ -104,7 +111,7 @@ impl RegionSearch {
         }
         // A large tag at half resolution first; at full when that misses it.
         let mut hits = Vec::new();
-        if super::pose::shortest_edge_px(corners) >= DECIMATE_ROI_MIN_EDGE_PX && self.detector.kind().apriltag_settings() {
+        if corners.shortest_edge_px() >= DECIMATE_ROI_MIN_EDGE_PX && self.detector.kind().apriltag_settings() {
             let coarse = match self.coarse.as_mut() {
                 Some(d) => d,
                 None => self
@@ -116,6 +123,23 @@ impl RegionSearch {
         if !hits.iter().any(|d| d.id == id) {
             hits = self.detector.detect(&self.crop, cw, ch)?;
         }
+        if !hits.iter().any(|d| d.id == id)
+            && self.config.quad_sigma > 0.0
+            && corners.shortest_edge_px() < SHARP_ROI_MAX_EDGE_PX
+            && self.detector.kind().apriltag_settings()
+        {
+            // A small tag's edges blur into its cells, and AprilTag's edge
+            // refinement reaches into them: no blur, the corners refined
+            // after the decode.
+            let sharp = match self.sharp.as_mut() {
+                Some(d) => d,
+                None => self.sharp.insert(TagDetector::with_config(
+                    self.detector.kind(),
+                    ApriltagConfig { quad_sigma: 0.0, refine_after_decode: true, ..self.config },
+                )?),
+            };
+            hits = sharp.detect(&self.crop, cw, ch)?;
+        }
         // A tag cut by the region's edge gets extrapolated corners: only
         // tags well inside the region count (else the whole frame is searched).
         let inside = |d: &Detection| {
@@ -126,13 +150,8 @@ impl RegionSearch {
                     && c[1] <= f64::from(ch) - 1.0 - ROI_EDGE_PX
             })
         };
-        Ok(best_of(hits.iter().filter(|d| inside(d)), id).cloned().map(|mut d| {
-            for c in &mut d.corners {
-                c[0] += f64::from(x0);
-                c[1] += f64::from(y0);
-            }
-            d
-        }))
+        Ok(best_of(hits.iter().filter(|d| inside(d)), id)
+            .map(|d| Detection { corners: d.corners.shifted(f64::from(x0), f64::from(y0)), ..d.clone() }))
     }
 }
 
@@ -141,8 +160,8 @@ impl RegionSearch {
 /// the one before.
 #[derive(Clone, Copy, Debug)]
 struct Track {
-    corners: [[f64; 2]; 4],
-    step: Option<[[f64; 2]; 4]>,
+    corners: Corners,
+    step: Option<Corners>,
     /// Frames since the tag was last found (0: in the last frame); a tag
     /// lost is looked for around its last corners for [`LOST_REGION_FRAMES`].
     lost: u32,
@@ -156,22 +175,12 @@ impl Track {
     /// moved elsewhere puts AprilTag's threshold tiles elsewhere, and the
     /// corners move by up to a tenth of a pixel, which a slow tag has no
     /// need of.
-    fn regions(&self) -> ([[f64; 2]; 4], Option<[[f64; 2]; 4]>) {
+    fn regions(&self) -> (Corners, Option<Corners>) {
         match self.step {
-            Some(step) if step != [[0.0; 2]; 4] => (self.corners, Some(moved(&self.corners, &step))),
+            Some(step) if step != Corners::default() => (self.corners, Some(self.corners.moved_by(&step))),
             _ => (self.corners, None),
         }
     }
-}
-
-/// `corners` moved on by `step`, corner by corner.
-fn moved(corners: &[[f64; 2]; 4], step: &[[f64; 2]; 4]) -> [[f64; 2]; 4] {
-    std::array::from_fn(|i| [corners[i][0] + step[i][0], corners[i][1] + step[i][1]])
-}
-
-/// How far each corner moved from `from` to `to`.
-fn step_between(from: &[[f64; 2]; 4], to: &[[f64; 2]; 4]) -> [[f64; 2]; 4] {
-    std::array::from_fn(|i| [to[i][0] - from[i][0], to[i][1] - from[i][1]])
 }
 
 /// The rig's tags followed over a video's frames.
@@ -202,6 +211,9 @@ pub struct TagTracker {
     whole: ApriltagConfig,
     /// The whole-frame search with more blur ([`NOISY_QUAD_SIGMA`]), made when first needed.
     noisy: Option<TagDetector>,
+    /// The whole-frame detector at full resolution, without blur (made
+    /// when a thorough search first misses a rig tag).
+    full: Option<TagDetector>,
     /// Frames followed between whole-frame searches while a robot is unseen.
     unseen_scan_every: u32,
 }
@@ -273,6 +285,7 @@ impl TagTracker {
             since_thorough: u32::MAX,
             whole,
             noisy: None,
+            full: None,
             unseen_scan_every: UNSEEN_SCAN_EVERY,
         })
     }
@@ -358,6 +371,25 @@ impl TagTracker {
                 }
             }
         }
+        if thorough && self.detector.kind().apriltag_settings() && self.whole.quad_decimate > 1.0 && self.misses(&found) {
+            // Still missing: a tag under about 30 pixels is not found at
+            // half resolution at all. Look at full resolution, at AprilTag's
+            // own settings (no decimation, no blur), the corners refined
+            // after the decode (a tag of 1.5 px cells is lost to AprilTag's
+            // refinement).
+            let full = match self.full.as_mut() {
+                Some(d) => d,
+                None => self.full.insert(TagDetector::with_config(
+                    self.detector.kind(),
+                    ApriltagConfig { quad_decimate: 1.0, quad_sigma: 0.0, refine_after_decode: true, ..self.whole },
+                )?),
+            };
+            for d in full.detect(image.as_raw(), w, h)? {
+                if !found.iter().any(|f| f.id == d.id) {
+                    found.push(d);
+                }
+            }
+        }
         // The whole-frame search may run at reduced resolution: take each
         // rig tag's corners from a full-resolution search around it.
         let rig: Vec<usize> = (0..found.len()).filter(|&i| self.tag_ids.contains(&found[i].id)).collect();
@@ -379,7 +411,7 @@ impl TagTracker {
     fn near_all(
         &self,
         image: &GrayImage,
-        jobs: Vec<(([[f64; 2]; 4], Option<[[f64; 2]; 4]>), i32)>,
+        jobs: Vec<((Corners, Option<Corners>), i32)>,
         workers: &Workers,
     ) -> Result<Vec<Option<Detection>>> {
         let (roi, kind, region) = (&self.roi, self.kind, self.region);
@@ -421,11 +453,9 @@ impl TagTracker {
             let last = self.tracks[k];
             self.tracks[k] = match best_of(found.iter(), id) {
                 // The step is known when the tag was found in the last frame too.
-                Some(d) => Some(Track {
-                    corners: d.corners,
-                    step: last.filter(|t| t.lost == 0).map(|t| step_between(&t.corners, &d.corners)),
-                    lost: 0,
-                }),
+                Some(d) => {
+                    Some(Track { corners: d.corners, step: last.filter(|t| t.lost == 0).map(|t| d.corners.step_from(&t.corners)), lost: 0 })
+                }
                 None => last.filter(|t| t.lost < LOST_REGION_FRAMES).map(|t| Track { step: None, lost: t.lost + 1, ..t }),
             };
         }
@@ -479,10 +509,6 @@ mod tests {
         TagTracker::new(TagSearch { detector: DetectorKind::APRILTAG, whole, region: region() }, vec![3], true).unwrap()
     }
 
-    fn largest_corner_gap(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> f64 {
-        a.iter().zip(b).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f64::max)
-    }
-
     #[test]
     fn a_large_tracked_tag_is_found_at_half_resolution_as_near_its_corners_as_at_full() {
         // A 9-pixel cell: the black square is 72 pixels across.
@@ -501,8 +527,8 @@ mod tests {
         // The black square's corners, pixel-centre coordinates (printed top-left first).
         let (a, b) = (151.0 + 9.0 - 0.5, 151.0 + 81.0 - 0.5);
         let (c, d) = (97.0 + 9.0 - 0.5, 97.0 + 81.0 - 0.5);
-        let truth = [[a, c], [b, c], [b, d], [a, d]];
-        let (coarse, fine) = (largest_corner_gap(&tracked[0].corners, &truth), largest_corner_gap(&full, &truth));
+        let truth = Corners([[a, c], [b, c], [b, d], [a, d]]);
+        let (coarse, fine) = (tracked[0].corners.largest_gap_px(&truth), full.largest_gap_px(&truth));
         assert!(coarse < 0.2 && coarse < fine + 0.05, "corners {coarse} px from the truth, at full resolution {fine}");
     }
 
@@ -524,7 +550,7 @@ mod tests {
     fn a_region_is_inside_the_image_wherever_the_corners_are() {
         let (w, h) = (640, 480);
         for (x, y) in [(-500.0, 100.0), (100.0, -500.0), (700.0, 100.0), (100.0, 900.0), (2000.0, 2000.0), (-80.0, -80.0), (320.0, 240.0)] {
-            let c = [[x, y], [x + 40.0, y], [x + 40.0, y + 40.0], [x, y + 40.0]];
+            let c = Corners([[x, y], [x + 40.0, y], [x + 40.0, y + 40.0], [x, y + 40.0]]);
             let (x0, y0, x1, y1) = roi(&c, w, h);
             assert!(x0 < x1 && x1 <= w && y0 < y1 && y1 <= h, "corners at ({x}, {y}): region {x0}..{x1} x {y0}..{y1}");
         }
@@ -553,7 +579,7 @@ mod tests {
             assert_eq!(found.len(), 1, "frame {i}");
             let (a, c) = (f64::from(x) + 5.0 - 0.5, f64::from(y) + 5.0 - 0.5);
             let (b, d) = (a + 40.0, c + 40.0);
-            let gap = largest_corner_gap(&found[0].corners, &[[a, c], [b, c], [b, d], [a, d]]);
+            let gap = found[0].corners.largest_gap_px(&Corners([[a, c], [b, c], [b, d], [a, d]]));
             assert!(gap < 0.3, "frame {i}: corners {gap} px from the truth");
             // The first frame and the second (no step known yet) search the
             // whole frame; every later one only the tag's region.

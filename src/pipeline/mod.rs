@@ -25,6 +25,7 @@ use crate::camera::Camera;
 use crate::decode::LOW_CONFIDENCE;
 use crate::error::{Error, Result};
 use crate::fiducial::tracker::{best_of, TagSearch};
+use crate::fiducial::Corners;
 use crate::fiducial::{tag_pose, Detection, Floor, PoseEstimator, PoseMethod, TagDetector, TagPose, TagTracker, DEFAULT_TILT_SIGMA_DEG};
 use crate::geometry::CameraFromTag;
 use crate::readings::{FrameRead, FrameReadings, RobotReading, WheelReading, WheelWindow};
@@ -375,7 +376,7 @@ impl Pipeline {
         // motion reader knows the exposure.
         let exposure = if self.config.reader.motion { self.exposure_s() } else { None };
         self.poses.set_frame(time_s, exposure);
-        let jobs: Vec<(usize, [[f64; 2]; 4])> = (0..self.rig.robots.len())
+        let jobs: Vec<(usize, Corners)> = (0..self.rig.robots.len())
             .filter_map(|k| best_of(detections.iter(), self.rig.robots[k].tag_id).map(|det| (k, det.corners)))
             .collect();
         let t = Instant::now();

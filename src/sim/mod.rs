@@ -19,6 +19,7 @@ pub use scene::{FrameState, RobotState, SceneOptions};
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
+use crate::fiducial::Corners;
 use crate::geometry::{CameraFromTag, CameraFromWorld};
 use crate::readings::{FrameReadings, RobotReading, WheelReading, WheelStatus};
 use crate::rig::Rig;
@@ -195,7 +196,7 @@ impl Simulator {
                     rvec,
                     tvec,
                     reprojection_error_px: 0.0,
-                    tag_corners_px: Some(corners),
+                    tag_corners_px: Some(Corners(corners)),
                     reader_rvec: noisy.then_some(rr),
                     reader_tvec: noisy.then_some(rt),
                     tag_fit: None,
