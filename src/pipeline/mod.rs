@@ -149,7 +149,7 @@ impl Pipeline {
             .map(|states| {
                 let reader = |mut state: WheelState| {
                     state.set_exposure(config.exposure);
-                    WheelReader::new(&config.reader, state, config.low_confidence)
+                    WheelReader::new(config.reader.window, state, config.low_confidence)
                 };
                 states.into_iter().map(reader).collect()
             })

@@ -162,7 +162,7 @@ impl ReaderOptions {
     /// A reader of `wheel` with these options, whose readings are `ok` from
     /// `low_confidence` up.
     pub fn wheel_reader(&self, wheel: &Wheel, low_confidence: f64) -> WheelReader {
-        WheelReader::new(self, self.wheel_state(wheel), low_confidence)
+        WheelReader::new(self.window, self.wheel_state(wheel), low_confidence)
     }
 
     fn wheel_state_with(&self, wheel: &Wheel, decoder: Decoder) -> WheelState {

@@ -4,7 +4,6 @@
 //! the buffers).
 
 use super::motion::{Exposure, WheelMotion, MAX_READABLE_SMEAR_BITS};
-use super::readers::ReaderOptions;
 use crate::camera::Camera;
 use crate::decode::temporal::AngleFilter;
 use crate::decode::{Decoded, Decoder};
@@ -90,7 +89,7 @@ pub struct WheelJob<'a> {
 /// Reads one wheel, frame after frame: the part of the pipeline after the
 /// tag. It owns what it keeps between frames ([`WheelState`]) and its
 /// buffers; one reader a wheel, made for it by
-/// [`ReaderOptions::wheel_reader`] (or [`WheelReader::new`]).
+/// [`super::ReaderOptions::wheel_reader`] (or [`WheelReader::new`]).
 pub struct WheelReader {
     state: WheelState,
     scratch: Scratch,
@@ -99,11 +98,12 @@ pub struct WheelReader {
 }
 
 impl WheelReader {
-    /// A reader with `options`' window, starting from `state` (made by
-    /// [`ReaderOptions::wheel_state`] or [`ReaderOptions::rig_states`] for
-    /// the wheel), whose readings are `ok` from `low_confidence` up.
-    pub fn new(options: &ReaderOptions, state: WheelState, low_confidence: f64) -> Self {
-        WheelReader { state, scratch: Scratch::default(), window: options.window, low_confidence }
+    /// A reader through windows laid out as `window`, starting from
+    /// `state` (made by [`super::ReaderOptions::wheel_state`] or
+    /// [`super::ReaderOptions::rig_states`] for the wheel), whose readings
+    /// are `ok` from `low_confidence` up.
+    pub fn new(window: WindowOptions, state: WheelState, low_confidence: f64) -> Self {
+        WheelReader { state, scratch: Scratch::default(), window, low_confidence }
     }
 
     /// What it keeps between frames.

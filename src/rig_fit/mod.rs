@@ -341,15 +341,7 @@ pub fn fit_wheel(
         values: Vec::new(),
         mask: Vec::new(),
     };
-    // The frames whose pose puts the rough wheel's tread in view.
-    let mut shown: Vec<(&GrayImage, CameraFromTag, u64)> = Vec::new();
-    for f in frames {
-        let Some((_, pose)) = f.poses.iter().find(|(k, _)| *k == r) else { continue };
-        let win = reading_window_with(camera, pose, robot, rough, &config.window);
-        if win.facing >= MIN_FACING_COS && win.valid_fraction() >= MIN_VALID_FRACTION {
-            shown.push((&f.image, *pose, f.index));
-        }
-    }
+    let shown = showing_the_tread(camera, frames, r, rough, robot, config);
     if shown.len() < MIN_FRAMES {
         return Err(refuse(format!(
             "only {} frames show its tread (its tag seen, the tread facing the camera); at least {MIN_FRAMES} are needed: \
@@ -407,29 +399,7 @@ pub fn fit_wheel(
     let (x2, best, _) = search::nelder_mead(&mut f, &x1, NM_STEP / 2.0, NM_EVALS, NM_F_TOL, NM_X_TOL);
     // Curvature along each parameter: a flat objective does not constrain it.
     progress(&name, "uncertainty", evals.load(std::sync::atomic::Ordering::Relaxed));
-    let mut j = 0;
-    for (i, &m) in mask.iter().enumerate() {
-        if !m {
-            continue;
-        }
-        let mut xs = x2.clone();
-        xs[j] += CURVATURE_STEP;
-        let up = eval(&problem, &xs, &all);
-        xs[j] -= 2.0 * CURVATURE_STEP;
-        let down = eval(&problem, &xs, &all);
-        let drop = best - 0.5 * (up + down);
-        if drop < MIN_CURVATURE_DROP {
-            return Err(refuse(format!(
-                "the recording does not constrain its {} ({}): the decoder's fit changes by {drop:.1e} over {CURVATURE_STEP} {} either side \
-                 (at least {MIN_CURVATURE_DROP:.0e} is needed); record a drive that shows the wheel from more directions{}",
-                PARAMETERS[i].0,
-                PARAMETERS[i].1,
-                PARAMETERS[i].1,
-                if i == 5 { ", or leave the radius out" } else { "" }
-            )));
-        }
-        j += 1;
-    }
+    check_curvature(&mask, &x2, best, |xs| eval(&problem, xs, &all)).map_err(refuse)?;
     // The spread over four interleaved quarters, each refitted from the full fit.
     let quarters: Vec<Vec<f64>> = quarter_subsets(&all)
         .iter()
@@ -472,21 +442,7 @@ pub fn fit_wheel(
     }
     let mut fitted = moved_wheel(rough, &full);
     if let Some(zf) = config.zero_frame {
-        // The zero frame need not be one of the frames the fit used: any
-        // frame that shows the tread is read with the fitted wheel.
-        let Some(zero) = shown.iter().find(|f| f.2 == zf) else {
-            let reason = if frames.iter().any(|f| f.index == zf) {
-                "does not show its tread (its tag not seen, or the tread not facing the camera)"
-            } else {
-                "is not in the recording"
-            };
-            return Err(refuse(format!("frame {zf} (--zero-frame) {reason}; pick a frame that shows the wheel")));
-        };
-        problem.frames.push(*zero);
-        let theta = problem.scores(&full, &[problem.frames.len() - 1])[0].map(|(_, a)| a);
-        problem.frames.pop();
-        let Some(theta) = theta else { return Err(refuse(format!("frame {zf} (--zero-frame) cannot be decoded"))) };
-        fitted.zero_offset = theta.rem_euclid(TAU);
+        fitted.zero_offset = zero_offset(&mut problem, &full, &shown, frames, zf).map_err(refuse)?;
     }
     progress(&name, "done", evals.load(std::sync::atomic::Ordering::Relaxed));
     Ok(WheelFit {
@@ -502,6 +458,82 @@ pub fn fit_wheel(
         turn_deg: turn.to_degrees(),
         evaluations: evals.load(std::sync::atomic::Ordering::Relaxed),
     })
+}
+
+/// The frames whose pose puts the rough wheel's tread in view: each frame's
+/// image, the robot's pose and the frame's index.
+fn showing_the_tread<'f>(
+    camera: &Camera,
+    frames: &'f [PosedFrame],
+    r: usize,
+    rough: &Wheel,
+    robot: &Robot,
+    config: &FitConfig,
+) -> Vec<(&'f GrayImage, CameraFromTag, u64)> {
+    let mut shown = Vec::new();
+    for f in frames {
+        let Some((_, pose)) = f.poses.iter().find(|(k, _)| *k == r) else { continue };
+        let win = reading_window_with(camera, pose, robot, rough, &config.window);
+        if win.facing >= MIN_FACING_COS && win.valid_fraction() >= MIN_VALID_FRACTION {
+            shown.push((&f.image, *pose, f.index));
+        }
+    }
+    shown
+}
+
+/// Refuses a fit at `x` (free parameters of `mask`, objective `best`)
+/// along whose parameters the objective `eval` is flat: the recording does
+/// not constrain them.
+fn check_curvature(mask: &[bool; 6], x: &[f64], best: f64, mut eval: impl FnMut(&[f64]) -> f64) -> std::result::Result<(), String> {
+    let mut j = 0;
+    for (i, &m) in mask.iter().enumerate() {
+        if !m {
+            continue;
+        }
+        let mut xs = x.to_vec();
+        xs[j] += CURVATURE_STEP;
+        let up = eval(&xs);
+        xs[j] -= 2.0 * CURVATURE_STEP;
+        let down = eval(&xs);
+        let drop = best - 0.5 * (up + down);
+        if drop < MIN_CURVATURE_DROP {
+            return Err(format!(
+                "the recording does not constrain its {} ({}): the decoder's fit changes by {drop:.1e} over {CURVATURE_STEP} {} either side \
+                 (at least {MIN_CURVATURE_DROP:.0e} is needed); record a drive that shows the wheel from more directions{}",
+                PARAMETERS[i].0,
+                PARAMETERS[i].1,
+                PARAMETERS[i].1,
+                if i == 5 { ", or leave the radius out" } else { "" }
+            ));
+        }
+        j += 1;
+    }
+    Ok(())
+}
+
+/// The wheel's angle at frame `zf` (`--zero-frame`) read with the fitted
+/// geometry `full`: the zero frame need not be one of the frames the fit
+/// used, any frame of `shown` (those that show the tread) will do.
+fn zero_offset<'a>(
+    problem: &mut Problem<'a>,
+    full: &[f64; 6],
+    shown: &[(&'a GrayImage, CameraFromTag, u64)],
+    frames: &[PosedFrame],
+    zf: u64,
+) -> std::result::Result<f64, String> {
+    let Some(zero) = shown.iter().find(|f| f.2 == zf) else {
+        let reason = if frames.iter().any(|f| f.index == zf) {
+            "does not show its tread (its tag not seen, or the tread not facing the camera)"
+        } else {
+            "is not in the recording"
+        };
+        return Err(format!("frame {zf} (--zero-frame) {reason}; pick a frame that shows the wheel"));
+    };
+    problem.frames.push(*zero);
+    let theta = problem.scores(full, &[problem.frames.len() - 1])[0].map(|(_, a)| a);
+    problem.frames.pop();
+    let Some(theta) = theta else { return Err(format!("frame {zf} (--zero-frame) cannot be decoded")) };
+    Ok(theta.rem_euclid(TAU))
 }
 
 /// The four interleaved quarters of the frames `all` (every fourth, from each of the first four).

@@ -460,7 +460,10 @@ impl Iterator for Source {
 /// A source read ahead on a thread of its own: the next frames are decoded
 /// while the caller processes this one, so on two cores a video is read at
 /// nearly the rate FFmpeg decodes it. At most `depth` frames wait, so memory
-/// stays flat; dropping it stops the thread.
+/// stays flat; dropping it stops the thread. A reader that gives no frame
+/// for [`DECODER_STALL`] (FFmpeg's frame threads can deadlock when memory
+/// runs out) ends the frames with an error frame saying so, and a signal
+/// (Ctrl-C, SIGTERM) ends them while it is waited for.
 pub struct Prefetch {
     frames: Option<std::sync::mpsc::Receiver<Frame>>,
     thread: Option<std::thread::JoinHandle<()>>,
@@ -468,7 +471,15 @@ pub struct Prefetch {
     len_hint: Option<u64>,
     next_index: u64,
     timebase: Timebase,
+    stall: std::time::Duration,
 }
+
+/// How long a file's reader may go without giving a frame before it is
+/// taken as stalled: far longer than any frame of a video takes to decode.
+pub const DECODER_STALL: std::time::Duration = std::time::Duration::from_secs(30);
+
+/// How often a wait for the reader's next frame looks for a signal.
+const PREFETCH_POLL: std::time::Duration = std::time::Duration::from_millis(100);
 
 impl Source {
     /// This source read ahead by up to `depth` frames ([`Prefetch`]).
@@ -492,7 +503,21 @@ impl Prefetch {
                 }
             }
         });
-        Prefetch { frames: Some(rx), thread: Some(thread), fps, len_hint, next_index: 0, timebase: Timebase::default() }
+        Prefetch {
+            frames: Some(rx),
+            thread: Some(thread),
+            fps,
+            len_hint,
+            next_index: 0,
+            timebase: Timebase::default(),
+            stall: DECODER_STALL,
+        }
+    }
+
+    /// The same, taking the reader as stalled after `stall` without a frame.
+    pub fn with_stall(mut self, stall: std::time::Duration) -> Prefetch {
+        self.stall = stall;
+        self
     }
 
     /// The wall-clock time the frame times start at ([`Source::timebase`]).
@@ -522,9 +547,37 @@ impl Prefetch {
 impl Iterator for Prefetch {
     type Item = Frame;
     fn next(&mut self) -> Option<Frame> {
-        if let Ok(frame) = self.frames.as_ref()?.recv() {
-            self.next_index = frame.index + 1;
-            return Some(frame);
+        use std::sync::mpsc::RecvTimeoutError;
+        let waiting = std::time::Instant::now();
+        loop {
+            match self.frames.as_ref()?.recv_timeout(PREFETCH_POLL) {
+                Ok(frame) => {
+                    self.next_index = frame.index + 1;
+                    return Some(frame);
+                }
+                Err(RecvTimeoutError::Disconnected) => break,
+                Err(RecvTimeoutError::Timeout) if crate::interrupt::requested().is_some() => return None,
+                Err(RecvTimeoutError::Timeout) if waiting.elapsed() >= self.stall => {
+                    // The reader is stuck in the decoder: it is left behind
+                    // (joining it would hang too), and the run goes on to
+                    // finish its outputs.
+                    self.frames = None;
+                    self.thread = None;
+                    return Some(Frame {
+                        index: self.next_index,
+                        time_s: self.next_index as f64 / self.fps,
+                        image: Err(Error::Resources(format!(
+                            "frame {}: the video decoder gave no frame in {:.0} s (stalled: out of memory or threads?); the frames before it were read, the rest of the file is not",
+                            self.next_index,
+                            self.stall.as_secs_f64()
+                        ))),
+                        warning: None,
+                        live: None,
+                        damaged: false,
+                    });
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+            }
         }
         // The reader is done: at the end of the source, or because it
         // panicked, which is said as an error for the frame it was reading.
@@ -637,6 +690,24 @@ mod tests {
         assert_eq!(early.next().map(|f| f.index), Some(0));
         assert_eq!(early.next().map(|f| f.index), Some(1));
         drop(early);
+    }
+
+    #[test]
+    fn a_reader_that_stalls_ends_with_an_error_frame_after_the_frames_it_read() {
+        let frames = (0..5u64).map(|i| {
+            if i == 2 {
+                // A decoder that never returns (bounded here, for the test's sake).
+                std::thread::sleep(std::time::Duration::from_secs(20));
+            }
+            Frame { index: i, time_s: i as f64, image: Ok(GrayImage::new(2, 2)), warning: None, live: None, damaged: false }
+        });
+        let started = std::time::Instant::now();
+        let got: Vec<Frame> = Prefetch::new(frames, 1.0, None, 2).with_stall(std::time::Duration::from_millis(400)).collect();
+        assert!(started.elapsed() < std::time::Duration::from_secs(5), "waited {:?}", started.elapsed());
+        assert_eq!(got.len(), 3);
+        assert!(got[0].image.is_ok() && got[1].image.is_ok());
+        let e = got[2].image.as_ref().err().unwrap().to_string();
+        assert!(got[2].index == 2 && e.contains("gave no frame") && e.contains("stalled"), "{e}");
     }
 
     #[test]
