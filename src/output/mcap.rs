@@ -29,8 +29,6 @@ use std::path::{Path, PathBuf};
 
 /// Topic of the joint states.
 pub const JOINT_STATES: &str = "/codewheel/joint_states";
-/// Topic prefix of the tag poses (one channel per robot).
-pub const TAGS: &str = "/codewheel/tags";
 /// Topic of the annotated images.
 pub const IMAGE: &str = "/codewheel/image_annotated";
 /// Topic of the readings lines.

@@ -41,10 +41,7 @@ const ROUTER_GRACE: Duration = Duration::from_secs(2);
 
 /// Topic of the joint states (relative to the namespace).
 pub const JOINT_STATES: &str = "codewheel/joint_states";
-/// Topic prefix of the tag poses.
-pub const TAGS: &str = "codewheel/tags";
-/// Topic prefix of the robots' poses in the world (`read --camera-pose`, `fuse`).
-pub const WORLD: &str = "codewheel/world";
+pub use super::topics::{TAGS, WORLD};
 /// Topic of the readings lines.
 pub const READINGS: &str = "codewheel/readings";
 /// Topic of the annotated images.

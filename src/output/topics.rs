@@ -73,14 +73,19 @@ impl FrameMessages {
     }
 }
 
+/// Topic prefix of the tag poses, relative to the namespace (a topic per robot).
+pub const TAGS: &str = "codewheel/tags";
+/// Topic prefix of the robots' poses in the world (`read --camera-pose`, `fuse`).
+pub const WORLD: &str = "codewheel/world";
+
 /// The topic of `robot`'s tag pose.
 pub fn tag_topic(robot: &str) -> String {
-    format!("{}/{robot}", super::mcap::TAGS)
+    format!("/{TAGS}/{robot}")
 }
 
 /// The topic of `robot`'s pose in the world.
 pub fn world_topic(robot: &str) -> String {
-    format!("/{}/{robot}", super::ros2::WORLD)
+    format!("/{WORLD}/{robot}")
 }
 
 /// A robot's tag pose as `geometry_msgs/msg/PoseStamped` in [`CAMERA_FRAME`].
