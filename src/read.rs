@@ -249,8 +249,10 @@ impl Summary {
 /// ```
 ///
 /// # Errors
-/// When a sink fails (the others are finished first) or the annotated frame
-/// cannot be drawn. A frame that cannot be read is not an error.
+/// When a sink fails (the others are finished first), the annotated frame
+/// cannot be drawn, or a frame cannot be read for want of memory or threads
+/// ([`crate::Error::Resources`]; its line is written first). Any other
+/// frame that cannot be read is not an error: its line says why.
 pub fn run(
     frames: impl Iterator<Item = Frame>,
     pipeline: &mut Pipeline,
@@ -294,6 +296,11 @@ pub fn run(
             let next =
                 if live.is_none() && !last { frames.peek().and_then(|n| n.image.as_ref().ok().map(|img| (n.index, img))) } else { None };
             let read = frame.image.and_then(|img| pipeline.process_ahead(frame.index, frame.time_s, &img, next).map(|r| (r, img)));
+            // A frame that could not be read for want of memory or threads
+            // ends the run (its line written, every output finished): the
+            // frames after it would fail the same way, and a run of skipped
+            // frames is no success.
+            let mut out_of_resources = None;
             let (FrameRead { mut readings, windows }, image) = match read {
                 Ok((r, img)) => (r, Some(img)),
                 Err(e) => {
@@ -301,6 +308,7 @@ pub fn run(
                     progress.warn(&format!("frame {} skipped: {e}", frame.index));
                     let error = Some(e.to_string());
                     let readings = FrameReadings { frame: frame.index, time_s: frame.time_s, error, ..FrameReadings::default() };
+                    out_of_resources = matches!(e, crate::Error::Resources(_)).then_some(e);
                     (FrameRead { readings, windows: Vec::new() }, None)
                 }
             };
@@ -356,6 +364,9 @@ pub fn run(
                 summary.latency.add(l.captured.elapsed().as_secs_f64());
             }
             progress.frame(&readings);
+            if let Some(e) = out_of_resources {
+                return Err(e);
+            }
         }
         // A live source ends its frames when a signal comes while it waits.
         if summary.interrupted.is_none() {

@@ -256,3 +256,40 @@ fn the_reading_loop_hands_a_lent_sink_every_frame_in_order() {
     assert_eq!(written, collected.frames.iter().map(|f| serde_json::to_string(f).unwrap()).collect::<Vec<_>>());
     assert!(collected.frames.iter().all(|f| f.robots.len() == 1 && f.robots[0].wheels.len() == 2), "{:?}", collected.frames[0]);
 }
+
+/// A frame that cannot be read for want of memory ends the run with that
+/// error, its line written and every line before it kept; a frame that
+/// cannot be read for another reason is skipped.
+#[test]
+fn a_frame_out_of_resources_ends_the_run_after_its_line() {
+    use codewheel::output::memory::Collected;
+    use codewheel::output::Sink;
+    use codewheel::read::{run, Quiet, ReadOptions};
+    use codewheel::source::Frame;
+    let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+    let rig = Rig::load(root("fixtures/demo/rig.json")).unwrap();
+    let mut pipe = Pipeline::new(camera, rig, PipelineConfig::default()).unwrap();
+    let bad = |index: u64, error: codewheel::Error| Frame {
+        index,
+        time_s: index as f64 / 30.0,
+        image: Err(error),
+        warning: None,
+        live: None,
+        damaged: false,
+    };
+    let frames = vec![
+        bad(0, codewheel::Error::Source { input: "clip.mp4".into(), reason: "a damaged packet".into() }),
+        bad(1, codewheel::Error::Resources("the video decoder gave no frame in 30 s".into())),
+        bad(2, codewheel::Error::Source { input: "clip.mp4".into(), reason: "never read".into() }),
+    ];
+    let mut collected = Collected::default();
+    let result = {
+        let mut sinks: Vec<Box<dyn Sink + '_>> = vec![Box::new(&mut collected)];
+        run(frames.into_iter(), &mut pipe, &mut sinks, ReadOptions::default(), &mut Quiet)
+    };
+    let Err(e) = result else { panic!("the run ends with the error") };
+    let e = e.to_string();
+    assert!(e.contains("out of resources") && e.contains("no frame in 30 s"), "{e}");
+    assert_eq!(collected.frames.iter().map(|f| f.frame).collect::<Vec<_>>(), vec![0, 1]);
+    assert!(collected.frames.iter().all(|f| f.error.is_some()));
+}
