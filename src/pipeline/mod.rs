@@ -27,7 +27,6 @@ use crate::error::{Error, Result};
 use crate::fiducial::tracker::{best_of, TagSearch};
 use crate::fiducial::Corners;
 use crate::fiducial::{tag_pose, Detection, Floor, PoseEstimator, PoseMethod, TagDetector, TagPose, TagTracker, DEFAULT_TILT_SIGMA_DEG};
-use crate::geometry::CameraFromTag;
 use crate::readings::{FrameRead, FrameReadings, RobotReading, WheelReading, WheelWindow};
 use crate::rig::Rig;
 use crate::workers::Workers;
@@ -285,7 +284,7 @@ impl Pipeline {
     fn process_detected(&mut self, frame: u64, time_s: f64, image: &GrayImage, detections: Vec<Detection>) -> Result<FrameRead> {
         let posed = self.poses_of(time_s, image, &detections)?;
         let t = Instant::now();
-        let (wheels, windows) = self.read_wheels(posed.iter().map(|p| (p.robot, &p.pose.pose)), time_s, image);
+        let (wheels, windows) = self.read_wheels(&posed, time_s, image);
         self.time(Stage::Wheel, t);
         let robots = posed
             .iter()
@@ -294,55 +293,37 @@ impl Pipeline {
                 let robot = &self.rig.robots[p.robot];
                 let (rvec, tvec) = p.pose.pose.rvec_tvec();
                 RobotReading {
-                    name: robot.name.clone(),
-                    tag_id: robot.tag_id,
-                    rvec,
-                    tvec,
                     reprojection_error_px: p.pose.reprojection_error_px,
-                    tag_corners_px: None,
-                    reader_rvec: None,
-                    reader_tvec: None,
                     tag_fit: p.pose.fit.map(|f| (f.ncc * 1e4).round() / 1e4),
-                    position: None,
-                    rotation: None,
-                    views: None,
-                    wheels,
+                    ..RobotReading::posed(&robot.name, robot.tag_id, rvec, tvec, wheels)
                 }
             })
             .collect();
         Ok(FrameRead { readings: FrameReadings { frame, time_s, robots, ..FrameReadings::default() }, windows })
     }
 
-    /// Reads the wheels of the robots `posed` (rig index and tag pose, in
-    /// rig order) in the frame `image` at `time_s`: a job a wheel on the
-    /// worker threads (each has its own reader, so one robot's two wheels
-    /// also keep two cores busy). Returns each robot's readings, in the
-    /// order given, and every wheel's window.
-    fn read_wheels<'p>(
-        &mut self,
-        posed: impl Iterator<Item = (usize, &'p CameraFromTag)>,
-        time_s: f64,
-        image: &GrayImage,
-    ) -> (Vec<Vec<WheelReading>>, Vec<WheelWindow>) {
+    /// Reads the wheels of the robots `posed` (in rig order, each once) in
+    /// the frame `image` at `time_s`: a job a wheel on the worker threads
+    /// (each has its own reader, so one robot's two wheels also keep two
+    /// cores busy). Returns each posed robot's readings, in its order, and
+    /// every wheel's window.
+    fn read_wheels(&mut self, posed: &[PosedRobot], time_s: f64, image: &GrayImage) -> (Vec<Vec<WheelReading>>, Vec<WheelWindow>) {
         // One camera, one exposure: once a wheel has found it, the others
         // decode with it.
         let exposure = self.exposure_s();
         self.readers.iter_mut().flatten().filter_map(|r| r.state_mut().motion.as_mut()).for_each(|m| m.adopt(exposure));
         let (camera, rig) = (&self.camera, &self.rig);
-        let mut readers: Vec<Option<&mut Vec<WheelReader>>> = self.readers.iter_mut().map(Some).collect();
         let mut jobs = Vec::new();
-        let mut robots = 0;
-        for (k, pose) in posed {
-            let Some(wheel_readers) = readers.get_mut(k).and_then(Option::take) else { continue };
+        let mut at = posed.iter().enumerate().peekable();
+        for (k, wheel_readers) in self.readers.iter_mut().enumerate() {
+            let Some((entry, p)) = at.next_if(|(_, p)| p.robot == k) else { continue };
             let robot = &rig.robots[k];
-            let entry = robots;
             jobs.extend(wheel_readers.iter_mut().zip(&robot.wheels).enumerate().map(|(wi, (reader, wheel))| WheelTask {
                 entry,
                 at: (k, wi),
-                job: WheelJob { camera, pose, robot, wheel, image, time_s },
+                job: WheelJob { camera, pose: &p.pose.pose, robot, wheel, image, time_s },
                 reader,
             }));
-            robots += 1;
         }
         let read = self.workers.map(jobs, |task| {
             let (reading, window) = task.reader.read(&task.job);
@@ -350,7 +331,7 @@ impl Pipeline {
         });
         // Back to one entry a posed robot (a robot without wheels too), in
         // the order given: the jobs came in it.
-        let mut wheels: Vec<Vec<WheelReading>> = (0..robots).map(|_| Vec::new()).collect();
+        let mut wheels: Vec<Vec<WheelReading>> = posed.iter().map(|_| Vec::new()).collect();
         let mut windows = Vec::with_capacity(read.len());
         for (entry, reading, window) in read {
             wheels[entry].push(reading);
@@ -383,26 +364,6 @@ impl Pipeline {
         let poses = self.poses.estimate_all(&jobs, &self.camera, image, &self.workers)?;
         self.time(Stage::Pose, t);
         Ok(jobs.into_iter().zip(poses).map(|((robot, _), pose)| PosedRobot { robot, pose }).collect())
-    }
-
-    /// Reads the wheels of robot `k` (rig order) posed at `pose` in the frame
-    /// at `time_s` (seconds): the part of the pipeline after the tag (the
-    /// paper's evaluation gives the pose). Returns the readings and the
-    /// wheels' windows; `None` when the rig has no robot `k`.
-    pub fn read_robot(
-        &mut self,
-        k: usize,
-        pose: &CameraFromTag,
-        time_s: f64,
-        image: &GrayImage,
-    ) -> Option<(Vec<WheelReading>, Vec<WheelWindow>)> {
-        if k >= self.rig.robots.len() {
-            return None;
-        }
-        let t = Instant::now();
-        let (mut wheels, windows) = self.read_wheels(std::iter::once((k, pose)), time_s, image);
-        self.time(Stage::Wheel, t);
-        Some((wheels.pop().unwrap_or_default(), windows))
     }
 }
 
