@@ -19,23 +19,16 @@ fn line(camera: &str, stamp: f64, robots: usize, offset: usize) -> FrameReadings
         .map(|k| {
             let k = k + offset;
             let x = 0.05 * k as f64;
+            let wheels = ["left", "right"]
+                .iter()
+                .map(|w| WheelReading::with_angle(w, WheelStatus::Ok, 1.0 + stamp * 3.0 + k as f64, 0.95))
+                .collect();
             RobotReading {
-                name: format!("r{k}"),
-                tag_id: k as i32,
-                rvec: [0.01, -3.1, 0.0],
-                tvec: [x, 0.1, 0.7],
                 reprojection_error_px: 0.1,
-                tag_corners_px: None,
-                reader_rvec: None,
-                reader_tvec: None,
                 tag_fit: Some(0.99),
                 position: Some([x, 0.1, 0.085]),
                 rotation: Some([0.0, 0.0, 0.3 + 0.01 * k as f64]),
-                views: None,
-                wheels: ["left", "right"]
-                    .iter()
-                    .map(|w| WheelReading::with_angle(w, WheelStatus::Ok, 1.0 + stamp * 3.0 + k as f64, 0.95))
-                    .collect(),
+                ..RobotReading::posed(&format!("r{k}"), k as i32, [0.01, -3.1, 0.0], [x, 0.1, 0.7], wheels)
             }
         })
         .collect();

@@ -295,19 +295,12 @@ impl Fuser {
         let p = [position.x, position.y, position.z];
         let r = [rotation.x, rotation.y, rotation.z];
         RobotReading {
-            name: first.name.clone(),
-            tag_id: first.tag_id,
-            rvec: r,
-            tvec: p,
             reprojection_error_px: seen.iter().map(|(_, r)| r.reprojection_error_px).fold(f64::INFINITY, f64::min),
-            tag_corners_px: None,
-            reader_rvec: None,
-            reader_tvec: None,
             tag_fit: seen.iter().filter_map(|(_, r)| r.tag_fit).reduce(f64::max),
             position: Some(p),
             rotation: Some(r),
             views: Some(seen.iter().map(|(c, _)| c.to_string()).collect()),
-            wheels,
+            ..RobotReading::posed(&first.name, first.tag_id, r, p, wheels)
         }
     }
 }
@@ -354,19 +347,10 @@ mod tests {
             stamp_s: Some(stamp),
             camera: Some(camera.into()),
             robots: vec![RobotReading {
-                name: "r".into(),
-                tag_id: 0,
-                rvec: [0.0; 3],
-                tvec: [0.0; 3],
                 reprojection_error_px: 0.1,
-                tag_corners_px: None,
-                reader_rvec: None,
-                reader_tvec: None,
-                tag_fit: None,
                 position: Some([x, 0.0, 0.08]),
                 rotation: Some([0.0, 0.0, 0.5]),
-                views: None,
-                wheels,
+                ..RobotReading::posed("r", 0, [0.0; 3], [0.0; 3], wheels)
             }],
             ..FrameReadings::default()
         }

@@ -129,6 +129,29 @@ pub struct FrameReadings {
     pub views: Option<Vec<String>>,
 }
 
+impl RobotReading {
+    /// Robot `name` (tag `tag_id`) posed at `rvec`, `tvec` (`CameraFromTag`)
+    /// with its `wheels`: no reprojection error and every optional field
+    /// empty, the others set with struct update syntax.
+    pub fn posed(name: &str, tag_id: i32, rvec: [f64; 3], tvec: [f64; 3], wheels: Vec<WheelReading>) -> Self {
+        RobotReading {
+            name: name.into(),
+            tag_id,
+            rvec,
+            tvec,
+            reprojection_error_px: 0.0,
+            tag_corners_px: None,
+            reader_rvec: None,
+            reader_tvec: None,
+            tag_fit: None,
+            position: None,
+            rotation: None,
+            views: None,
+            wheels,
+        }
+    }
+}
+
 impl WheelReading {
     /// A wheel read at `angle_rad` (taken into `[0, 2 pi)`).
     pub fn with_angle(name: &str, status: WheelStatus, angle_rad: f64, confidence: f64) -> Self {

@@ -117,6 +117,42 @@ fn fuse_of(arena: &Path, cameras: &str, port: u16, out: &Path, err: &Path) -> Ch
         .unwrap()
 }
 
+/// What a whole run of an arena's cameras gave: `fuse`'s exit status and
+/// stderr, the paths of the fused lines, of each reader's lines and of what
+/// the router heard.
+struct ArenaRun {
+    fuse_status: std::process::ExitStatus,
+    fuse_err: String,
+    fused: PathBuf,
+    outs: Vec<PathBuf>,
+    heard: PathBuf,
+}
+
+/// Runs `cameras` located cameras of `arena` over Zenoh on 127.0.0.1: the
+/// router (recording what it hears, at most `router_s` seconds), `fuse`,
+/// then one reader a camera; `fuse` is stopped by SIGINT once the readers
+/// are done and its last lines are in.
+fn run_arena(dir: &Path, arena: &Path, cameras: usize, router_s: u32) -> ArenaRun {
+    let port = free_port();
+    let heard = dir.join("heard.jsonl");
+    let mut listener = router(port, router_s, &heard);
+    let (fused, err) = (dir.join("fused.jsonl"), dir.join("fuse.err"));
+    let names: Vec<String> = (0..cameras).map(|k| format!("cam{k}")).collect();
+    let mut fuser = fuse_of(arena, &names.join(","), port, &fused, &err);
+    std::thread::sleep(Duration::from_millis(800));
+    let outs: Vec<PathBuf> = (0..cameras).map(|k| dir.join(format!("cam{k}.jsonl"))).collect();
+    let mut readers: Vec<Child> = (0..cameras).map(|k| reader(arena, k, port, &outs[k])).collect();
+    for (k, r) in readers.iter_mut().enumerate() {
+        assert!(wait(r, "a reader").success(), "cam{k}'s read failed");
+    }
+    std::thread::sleep(Duration::from_millis(2500));
+    signal(&fuser, "-INT");
+    let fuse_status = wait(&mut fuser, "fuse");
+    signal(&listener, "-INT");
+    wait(&mut listener, "the router");
+    ArenaRun { fuse_status, fuse_err: std::fs::read_to_string(&err).unwrap(), fused, outs, heard }
+}
+
 /// A wheel's error against the truth, radians on the circle.
 fn angle_error(a: f64, b: f64) -> f64 {
     ((a - b + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI).abs()
@@ -161,24 +197,8 @@ fn two_cameras_locate_read_and_fuse_into_one_world_stream() {
         assert!(found.position_sigma_m > 0.0 && found.position_sigma_m < 0.005, "{}", found.position_sigma_m);
         assert!(found.tags.len() >= 6, "{:?}", found.tags);
     }
-    let port = free_port();
-    let heard = dir.path().join("heard.jsonl");
-    let mut listener = router(port, 100, &heard);
-    let (fused_path, fuse_err) = (dir.path().join("fused.jsonl"), dir.path().join("fuse.err"));
-    let mut fuser = fuse(&arena, port, &fused_path, &fuse_err);
-    std::thread::sleep(Duration::from_millis(800));
-    let outs: Vec<PathBuf> = (0..2).map(|k| dir.path().join(format!("cam{k}.jsonl"))).collect();
-    let mut readers: Vec<Child> = (0..2).map(|k| reader(&arena, k, port, &outs[k])).collect();
-    for (k, r) in readers.iter_mut().enumerate() {
-        assert!(wait(r, "a reader").success(), "cam{k}'s read failed");
-    }
-    std::thread::sleep(Duration::from_millis(2500));
-    signal(&fuser, "-INT");
-    let status = wait(&mut fuser, "fuse");
-    let err = std::fs::read_to_string(&fuse_err).unwrap();
-    assert_eq!(status.code(), Some(130), "{err}");
-    signal(&listener, "-INT");
-    wait(&mut listener, "the router");
+    let ArenaRun { fuse_status, fuse_err: err, fused: fused_path, outs, heard } = run_arena(dir.path(), &arena, 2, 100);
+    assert_eq!(fuse_status.code(), Some(130), "{err}");
 
     let truth = read_json_lines(arena.join("truth.jsonl")).unwrap();
     let fused = read_json_lines(&fused_path).unwrap();
@@ -345,23 +365,7 @@ fn four_cameras_fuse_into_one_stream_with_every_robot_in_every_frame() {
     for k in 0..4 {
         locate(&arena, k);
     }
-    let port = free_port();
-    let heard = dir.path().join("heard.jsonl");
-    let mut listener = router(port, 120, &heard);
-    let (fused_path, fuse_err) = (dir.path().join("fused.jsonl"), dir.path().join("fuse.err"));
-    let mut fuser = fuse_of(&arena, "cam0,cam1,cam2,cam3", port, &fused_path, &fuse_err);
-    std::thread::sleep(Duration::from_millis(800));
-    let outs: Vec<PathBuf> = (0..4).map(|k| dir.path().join(format!("cam{k}.jsonl"))).collect();
-    let mut readers: Vec<Child> = (0..4).map(|k| reader(&arena, k, port, &outs[k])).collect();
-    for (k, r) in readers.iter_mut().enumerate() {
-        assert!(wait(r, "a reader").success(), "cam{k}'s read failed");
-    }
-    std::thread::sleep(Duration::from_millis(2500));
-    signal(&fuser, "-INT");
-    wait(&mut fuser, "fuse");
-    signal(&listener, "-INT");
-    wait(&mut listener, "the router");
-    let err = std::fs::read_to_string(&fuse_err).unwrap();
+    let ArenaRun { fuse_err: err, fused: fused_path, .. } = run_arena(dir.path(), &arena, 4, 120);
     let truth = read_json_lines(arena.join("truth.jsonl")).unwrap();
     let fused = read_json_lines(&fused_path).unwrap();
     assert_eq!(fused.len(), FOUR_FRAMES, "{err}");

@@ -141,21 +141,7 @@ mod tests {
         FrameReadings {
             frame: i,
             time_s: 0.0,
-            robots: vec![RobotReading {
-                name: "r".into(),
-                tag_id: 0,
-                rvec: [0.0; 3],
-                tvec: [0.0; 3],
-                reprojection_error_px: 0.0,
-                tag_corners_px: None,
-                reader_rvec: None,
-                reader_tvec: None,
-                tag_fit: None,
-                position: None,
-                rotation: None,
-                views: None,
-                wheels: vec![WheelReading::with_angle("w", status, angle, 1.0)],
-            }],
+            robots: vec![RobotReading::posed("r", 0, [0.0; 3], [0.0; 3], vec![WheelReading::with_angle("w", status, angle, 1.0)])],
             ..FrameReadings::default()
         }
     }

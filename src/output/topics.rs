@@ -185,19 +185,14 @@ mod tests {
             frame: index,
             time_s,
             robots: vec![RobotReading {
-                name: "r".into(),
-                tag_id: 0,
-                rvec: [0.0, 0.0, 0.5],
-                tvec: [0.1, 0.2, 0.7],
                 reprojection_error_px: 0.1,
-                tag_corners_px: None,
-                reader_rvec: None,
-                reader_tvec: None,
-                tag_fit: None,
-                position: None,
-                rotation: None,
-                views: None,
-                wheels: vec![WheelReading::with_angle("w", WheelStatus::Ok, angle, 1.0), WheelReading::not_visible("hidden")],
+                ..RobotReading::posed(
+                    "r",
+                    0,
+                    [0.0, 0.0, 0.5],
+                    [0.1, 0.2, 0.7],
+                    vec![WheelReading::with_angle("w", WheelStatus::Ok, angle, 1.0), WheelReading::not_visible("hidden")],
+                )
             }],
             ..FrameReadings::default()
         }

@@ -191,19 +191,10 @@ impl Simulator {
                 let noisy = noise.coefficient > 0.0 && (noise.pose_m > 0.0 || noise.pose_rad > 0.0);
                 let (rr, rt) = reader.rvec_tvec();
                 RobotReading {
-                    name: robot.name.clone(),
-                    tag_id: robot.tag_id,
-                    rvec,
-                    tvec,
-                    reprojection_error_px: 0.0,
                     tag_corners_px: Some(Corners(corners)),
                     reader_rvec: noisy.then_some(rr),
                     reader_tvec: noisy.then_some(rt),
-                    tag_fit: None,
-                    position: None,
-                    rotation: None,
-                    views: None,
-                    wheels,
+                    ..RobotReading::posed(&robot.name, robot.tag_id, rvec, tvec, wheels)
                 }
             })
             .collect();

@@ -199,19 +199,9 @@ fn world_robots(rig: &Rig, state: &codewheel::sim::FrameState) -> Vec<RobotReadi
                 .map(|(w, &body)| WheelReading::with_angle(&w.name, WheelStatus::Ok, w.reported_angle(body), 1.0))
                 .collect();
             RobotReading {
-                name: robot.name.clone(),
-                tag_id: robot.tag_id,
-                rvec,
-                tvec,
-                reprojection_error_px: 0.0,
-                tag_corners_px: None,
-                reader_rvec: None,
-                reader_tvec: None,
-                tag_fit: None,
                 position: Some(tvec),
                 rotation: Some(rvec),
-                views: None,
-                wheels,
+                ..RobotReading::posed(&robot.name, robot.tag_id, rvec, tvec, wheels)
             }
         })
         .collect()
