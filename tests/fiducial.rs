@@ -334,6 +334,12 @@ fn detectors_made_and_dropped_in_any_order_and_used_on_threads_find_the_same_tag
 #[test]
 fn reads_default_search_finds_and_follows_each_of_the_47_peer_tags() {
     use codewheel::fiducial::tracker::{TagSearch, TagTracker};
+    // Read's search with libapriltag on one thread (its detections are the
+    // same on any number): libapriltag 3.3's worker pool can call a stale
+    // task as its threads start (AprilRobotics/apriltag#339), and the test
+    // starts a tracker 47 times over.
+    let defaults = TagSearch::default();
+    let search = TagSearch { whole: ApriltagConfig { nthreads: 1, ..defaults.whole }, ..defaults };
     let (mut first, mut followed, mut total) = (0, 0, 0);
     let mut errors = Vec::new();
     for photo in peer_photos() {
@@ -373,7 +379,7 @@ fn reads_default_search_finds_and_follows_each_of_the_47_peer_tags() {
                     .map(|d| (0..4).map(|k| dist(moved(d)[k], corners[3 - k])).fold(0.0, f64::max))
                     .next()
             };
-            let mut tracker = TagTracker::new(TagSearch::default(), vec![id], true).unwrap();
+            let mut tracker = TagTracker::new(search, vec![id], true).unwrap();
             let at_first = near(&tracker.detect(&crop).unwrap());
             let next = near(&tracker.detect(&crop).unwrap());
             first += usize::from(at_first.is_some());

@@ -381,7 +381,10 @@ impl TagTracker {
                 Some(d) => d,
                 None => self.full.insert(TagDetector::with_config(
                     self.detector.kind(),
-                    ApriltagConfig { quad_decimate: 1.0, quad_sigma: 0.0, refine_after_decode: true, ..self.whole },
+                    // One thread: libapriltag 3.3's worker pool can call a
+                    // stale task as its threads start (AprilRobotics/apriltag#339),
+                    // and this rare look is not worth a pool of its own.
+                    ApriltagConfig { nthreads: 1, quad_decimate: 1.0, quad_sigma: 0.0, refine_after_decode: true, ..self.whole },
                 )?),
             };
             for d in full.detect(image.as_raw(), w, h)? {
