@@ -73,6 +73,12 @@ pub struct RobotReading {
     /// `photometric` and `floor` pose methods).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tag_fit: Option<f64>,
+    /// The tag was not found in this frame (a cable or a hand over it): its
+    /// pose is its pattern aligned from where its motion put it, what is
+    /// seen of it outvoting what covers it, and `reprojection_error_px`
+    /// is 0 (no corners were found). Written only when true.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub tag_hidden: bool,
     /// With a camera pose (`read --camera-pose`) and in fused lines: the
     /// tag's centre in the world frame, metres.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -144,6 +150,7 @@ impl RobotReading {
             reader_rvec: None,
             reader_tvec: None,
             tag_fit: None,
+            tag_hidden: false,
             position: None,
             rotation: None,
             views: None,

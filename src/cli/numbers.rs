@@ -24,6 +24,8 @@ pub(super) const SPEED_M_S: Limits = Limits::new(0.0, 10.0, "m/s");
 pub(super) const EXPOSURE_MS: Limits = Limits::new(0.0, 1000.0, "ms");
 /// The camera's height above the ground.
 pub(super) const CAMERA_HEIGHT_M: Limits = Limits::new(0.01, 100.0, "m");
+/// A cable's height over the floor.
+pub(super) const CABLE_HEIGHT_M: Limits = Limits::new(0.01, 100.0, "m");
 /// The camera's tilt from straight down.
 pub(super) const CAMERA_TILT_DEG: Limits = Limits::new(-80.0, 80.0, "degrees");
 /// The noise coefficient C (1 = every source at its maximum).

@@ -2,8 +2,8 @@
 //! (PNG and/or video) and `truth.jsonl`.
 
 use super::numbers::{
-    number, AWGN, BLUR_PX, CAMERA_HEIGHT_M, CAMERA_TILT_DEG, EXPOSURE_MS, FLOOR_TAG_M, FPS, FRACTION, NOISE_COEFFICIENT, OVERLAP_M,
-    POSE_DEG, POSE_M, SPEED_M_S, WOBBLE_DEG,
+    number, AWGN, BLUR_PX, CABLE_HEIGHT_M, CAMERA_HEIGHT_M, CAMERA_TILT_DEG, EXPOSURE_MS, FLOOR_TAG_M, FPS, FRACTION, NOISE_COEFFICIENT,
+    OVERLAP_M, POSE_DEG, POSE_M, SPEED_M_S, WOBBLE_DEG,
 };
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -13,7 +13,7 @@ use codewheel::output::video::{is_video, VideoFile};
 use codewheel::output::JsonLinesWriter;
 use codewheel::rig::Rig;
 use codewheel::sim::noise::{DEFAULT_AWGN, DEFAULT_BLUR_PX, DEFAULT_POSE_M, DEFAULT_RANGE_LOSS};
-use codewheel::sim::scene::{camera_pose, load_scene, random_frame, trajectory};
+use codewheel::sim::scene::{camera_pose, load_scene, random_frame, trajectory, Cable, FrameState, CABLE_DIAMETER_M};
 use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator, DEFAULT_SUPERSAMPLE};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
@@ -84,6 +84,14 @@ pub struct SimulateArgs {
     /// Probability that a wheel gets an occluding object over its tread.
     #[arg(long, default_value_t = 0.0, value_parser = number(FRACTION))]
     occlusion: f64,
+    /// A black cable 8 mm thick strung level across the view, HEIGHT_M
+    /// metres over the floor (0.25 unless given): it runs across the middle
+    /// of the first robot's path at a heading drawn from the seed, so a
+    /// robot driving a circle passes under it twice a lap, and hides the tag,
+    /// the treads and the floor beneath it (the truth stays the wheels'
+    /// true angles).
+    #[arg(long, value_name = "HEIGHT_M", num_args = 0..=1, default_missing_value = "0.25", value_parser = number(CABLE_HEIGHT_M))]
+    cable: Option<f64>,
     #[command(flatten)]
     image_noise: ImageNoiseArgs,
     /// Pose noise at C = 1: translation sigma, metres.
@@ -165,6 +173,19 @@ fn sim_config(a: &SimulateArgs) -> Result<SimConfig> {
     Ok(SimConfig { supersample: a.supersample, noise, exposure_s })
 }
 
+/// The cable of `--cable`: `height` over the floor, across the middle of
+/// the first robot's path (the mean of its places over the frames: the
+/// centre of its circle on a trajectory of a lap or more, about the view's
+/// centre in random frames), at a heading drawn from `rng`.
+fn cable(height: f64, camera_height: f64, frames: &[FrameState], rng: &mut impl rand::Rng) -> Result<Cable> {
+    if height >= camera_height {
+        bail!("--cable {height} m: the cable must hang below the camera (--camera-height {camera_height} m)");
+    }
+    let places: Vec<_> = frames.iter().filter_map(|f| f.robots.first()).map(|r| r.world_from_tag.isometry().translation.vector).collect();
+    let mean = places.iter().sum::<nalgebra::Vector3<f64>>() / places.len().max(1) as f64;
+    Ok(Cable::across(mean.x, mean.y, rng.gen_range(0.0..std::f64::consts::PI), height, CABLE_DIAMETER_M))
+}
+
 pub fn run(a: SimulateArgs) -> Result<()> {
     if a.no_png && a.video.is_none() {
         bail!("--no-png needs --video, or nothing would be written");
@@ -208,6 +229,9 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         eprintln!("warning: {warning}");
     }
     let mut sim = Simulator::new(camera, cfw, rig, config)?;
+    if let Some(height) = a.cable {
+        sim.set_cables(vec![cable(height, a.camera_height, &frames, &mut rng)?]);
+    }
     let bar = frames_bar(frames.len());
     // SIGINT or SIGTERM stops after the current frame, the video closed.
     codewheel::interrupt::install().context("cannot install the SIGINT and SIGTERM handlers")?;

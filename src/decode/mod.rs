@@ -25,6 +25,7 @@
 //! shifts are summed a sample at a time (vectorised across the shifts);
 //! [`correlate_reference`] is the plain version the tests hold it to.
 
+pub mod occlusion;
 pub mod smear;
 pub mod temporal;
 
@@ -277,6 +278,11 @@ impl Decoder {
         Arc::ptr_eq(&self.templates, &other.templates)
             && Arc::ptr_eq(&self.blurs, &other.blurs)
             && Arc::ptr_eq(&self.smeared, &other.smeared)
+    }
+
+    /// Samples per bit (`p`).
+    pub fn samples_per_bit(&self) -> usize {
+        self.per_bit
     }
 
     /// Samples per strip (`p` times the window's bits).

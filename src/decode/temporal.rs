@@ -29,6 +29,8 @@ pub struct AngleFilter {
     prior: Vec<f32>,
     last: Option<f64>,
     rate: Option<f64>,
+    /// The last update's estimate left the motion's prediction.
+    jumped: bool,
 }
 
 impl AngleFilter {
@@ -36,7 +38,16 @@ impl AngleFilter {
     /// between frames before the rate is known, and `max_accel` bins of
     /// change of movement after.
     pub fn new(bins: usize, max_step: usize, max_accel: usize) -> Self {
-        AngleFilter { bins: bins.max(1), max_step, max_accel, log_post: Vec::new(), prior: Vec::new(), last: None, rate: None }
+        AngleFilter {
+            bins: bins.max(1),
+            max_step,
+            max_accel,
+            log_post: Vec::new(),
+            prior: Vec::new(),
+            last: None,
+            rate: None,
+            jumped: false,
+        }
     }
 
     /// Forgets everything (the next frame starts afresh).
@@ -44,12 +55,27 @@ impl AngleFilter {
         self.log_post.clear();
         self.last = None;
         self.rate = None;
+        self.jumped = false;
+    }
+
+    /// Whether the last update's estimate left the motion's prediction
+    /// (the frame's evidence overruled it): the estimate and the motion
+    /// cannot both be right, so a reading there is not to be trusted.
+    pub fn jumped(&self) -> bool {
+        self.jumped
     }
 
     /// The wheel's movement between the last two frames (bins a frame,
     /// smoothed), once the filter has followed it.
     pub fn rate(&self) -> Option<f64> {
         self.rate
+    }
+
+    /// Where the wheel is expected in the next frame (bins): the last
+    /// estimate moved on by the rate, once the filter follows the wheel.
+    pub fn predicted(&self) -> Option<f64> {
+        let last = self.last.filter(|_| self.is_tracking())?;
+        Some((last + self.rate.unwrap_or(0.0)).rem_euclid(self.bins as f64))
     }
 
     /// Whether the filter has evidence from earlier frames.
@@ -107,6 +133,12 @@ impl AngleFilter {
             .map(|(_, &v)| v)
             .fold(f32::NEG_INFINITY, f32::max);
         let confidence = f64::from((-far / 10.0).clamp(0.0, 1.0));
+        let predicted = self.predicted();
+        self.jumped = predicted.is_some_and(|p| {
+            let off = (estimate - p).rem_euclid(n as f64);
+            let reach = if self.rate.is_some() { self.max_accel } else { self.max_step };
+            off.min(n as f64 - off) > (reach + 1) as f64
+        });
         if let Some(last) = self.last {
             // The rate from steps the motion model allows; a jump (the
             // evidence overruled the prediction) says nothing about it.

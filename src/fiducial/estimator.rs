@@ -2,7 +2,7 @@
 //! before it plus one thing, with AprilTag's own estimator beside them as
 //! the outside baseline.
 
-use super::photometric::{AlignOptions, Aligner, FloorPrior, TagTemplate};
+use super::photometric::{AlignOptions, Aligner, FloorPrior, PhotometricFit, TagTemplate};
 use super::pose::{apriltag_tag_pose, best_solution, refine_pose, reprojection_error, tag_junctions, tag_pose_solutions, TagPose};
 use super::Corners;
 use crate::camera::Camera;
@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::geometry::CameraFromTag;
 use crate::workers::Workers;
 use image::GrayImage;
-use nalgebra::Vector3;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::collections::VecDeque;
 use std::str::FromStr;
 
@@ -157,7 +157,47 @@ struct Previous {
     blur_px: f64,
     /// Frames since every start and the blur were last searched.
     since_full: u32,
+    /// Its motion since the fit before (camera frame): translation, m/s,
+    /// and rotation vector, rad/s; `None` after a gap.
+    velocity: Option<(Vector3<f64>, Vector3<f64>)>,
+    /// The tag's contrast then (grey levels).
+    contrast: f64,
+    /// When its tag was last found (seconds); later fits followed it hidden.
+    seen_s: f64,
 }
+
+impl Previous {
+    /// The fit `fit` at `time_s`, following `last` (the fit before it, if any).
+    fn after(last: Option<Previous>, fit: &PhotometricFit, time_s: f64, since_full: u32, seen_s: f64) -> Self {
+        let velocity = last.filter(|p| time_s - p.time_s > 1e-6 && time_s - p.time_s <= MAX_MOTION_GAP_S).map(|p| {
+            let dt = time_s - p.time_s;
+            let turn = fit.pose.isometry().rotation * p.pose.isometry().rotation.inverse();
+            ((fit.pose.translation() - p.pose.translation()) / dt, turn.scaled_axis() / dt)
+        });
+        Previous { pose: fit.pose, time_s, blur_px: fit.blur_px, since_full, velocity, contrast: fit.contrast, seen_s }
+    }
+
+    /// The pose `dt` seconds on, at its last motion (where it was without one).
+    fn predicted(&self, dt: f64) -> CameraFromTag {
+        let Some((v, w)) = self.velocity else { return self.pose };
+        let iso = self.pose.isometry();
+        let rotation = UnitQuaternion::from_scaled_axis(w * dt) * iso.rotation;
+        CameraFromTag::from_isometry(Isometry3::from_parts(Translation3::from(iso.translation.vector + v * dt), rotation))
+    }
+}
+
+/// Longest a tag is followed hidden (seconds since it was last found): a
+/// cable or a hand over it for a second.
+pub const MAX_HIDDEN_S: f64 = 1.0;
+/// Iterations of a hidden tag's alignment from its predicted pose.
+const HIDDEN_ITERATIONS: usize = 6;
+/// Least contrast of a hidden tag's fit, as a fraction of its last one:
+/// below it the pattern is not where the prediction put it.
+pub const HIDDEN_MIN_CONTRAST: f64 = 0.6;
+/// Largest robust spread of a hidden tag's residuals, as a fraction of its
+/// contrast: the spread is the median's, so up to half the tag may be
+/// covered, and a pattern aligned to anything else leaves it large.
+pub const HIDDEN_MAX_SPREAD: f64 = 0.2;
 
 /// Frames between full alignments (every IPPE start, the blur estimated) while a tag is followed.
 pub const FULL_ALIGN_EVERY: u32 = 30;
@@ -310,6 +350,40 @@ impl PoseEstimator {
     }
 }
 
+impl PoseEstimator {
+    /// The poses of the tags `ks` (increasing), followed though their
+    /// detection was missed in this frame: each from its last fit, while
+    /// it was fitted in the frame before and found within [`MAX_HIDDEN_S`],
+    /// its pattern aligned from where its motion puts it (a cable or a hand
+    /// over part of it is outvoted by the rest). A job a tag on `workers`,
+    /// in the order given; `None` for a tag not followed (which then needs
+    /// to be found again). Only the aligning methods with frames that
+    /// follow one another ([`PoseEstimator::set_temporal`]) follow tags.
+    pub fn follow_hidden(&mut self, ks: &[usize], camera: &Camera, image: &GrayImage, workers: &Workers) -> Vec<Option<TagPose>> {
+        let aligns = matches!(self.method, PoseMethod::Photometric | PoseMethod::Floor);
+        if !aligns || !self.temporal || ks.windows(2).any(|w| w[0] >= w[1]) {
+            return ks.iter().map(|_| None).collect();
+        }
+        let frame = Frame {
+            method: self.method,
+            temporal: self.temporal,
+            time_s: self.frame.0,
+            exposure_s: self.frame.1,
+            floor: self.floor_prior(),
+        };
+        let mut slots = Vec::with_capacity(ks.len());
+        let mut wanted = ks.iter().peekable();
+        for (k, ((tag, aligner), previous)) in self.tags.iter().zip(self.aligners.iter_mut()).zip(self.previous.iter_mut()).enumerate() {
+            if wanted.next_if(|&&j| j == k).is_some() {
+                slots.push((tag, aligner, previous));
+            }
+        }
+        let mut poses = workers.map(slots, |(tag, aligner, previous)| follow_hidden(&frame, tag, aligner, previous, camera, image));
+        poses.resize(ks.len(), None);
+        poses
+    }
+}
+
 /// The angle (radians) between the tag's normal under `pose` and `normal` (camera frame, unit).
 fn tilt_to(pose: &CameraFromTag, normal: &Vector3<f64>) -> f64 {
     (pose.isometry().rotation * Vector3::z()).angle(normal)
@@ -392,6 +466,7 @@ fn pose_one(
                 iterations: 0,
                 floor,
                 smear_m,
+                covered: false,
             };
         }
         None => {
@@ -417,13 +492,52 @@ fn pose_one(
         },
         _ => refined,
     };
-    *previous = pose.fit.map(|f| Previous {
-        pose: f.pose,
-        time_s: frame.time_s,
-        blur_px: f.blur_px,
-        since_full: previous.filter(|_| !options.estimate_blur).map_or(0, |p| p.since_full + 1),
-    });
+    let since_full = previous.filter(|_| !options.estimate_blur).map_or(0, |p| p.since_full + 1);
+    *previous = pose.fit.map(|f| Previous::after(*previous, &f, frame.time_s, since_full, frame.time_s));
     Ok(pose)
+}
+
+/// The pose of `tag`, not found in `image`, from its last fit `previous`
+/// (updated when it is followed): its pattern aligned from where its
+/// motion puts it, kept when what is seen of it fits ([`HIDDEN_MIN_CONTRAST`],
+/// [`HIDDEN_MAX_SPREAD`]); `None`, `previous` as it was, otherwise.
+fn follow_hidden(
+    frame: &Frame,
+    tag: &Known,
+    aligner: &mut Aligner,
+    previous: &mut Option<Previous>,
+    camera: &Camera,
+    image: &GrayImage,
+) -> Option<TagPose> {
+    let prev = (*previous)?;
+    let dt = frame.time_s - prev.time_s;
+    if !(frame.temporal && dt > 1e-6 && dt <= MAX_MOTION_GAP_S && frame.time_s - prev.seen_s <= MAX_HIDDEN_S) {
+        return None;
+    }
+    let start = prev.predicted(dt);
+    let smear_m = match (prev.velocity, frame.exposure_s) {
+        (Some((v, _)), Some(e)) => {
+            let v = start.inverse().apply_vector(&v);
+            [v.x * e, v.y * e]
+        }
+        _ => [0.0; 2],
+    };
+    let options = AlignOptions {
+        estimate_blur: false,
+        blur_px: prev.blur_px,
+        start_iterations: HIDDEN_ITERATIONS,
+        iterations: 0,
+        floor: frame.floor,
+        smear_m,
+        covered: true,
+    };
+    let fit = aligner.align(camera, image, &tag.template, &[start], &options)?;
+    let fits = fit.contrast >= HIDDEN_MIN_CONTRAST * prev.contrast && fit.sigma <= HIDDEN_MAX_SPREAD * fit.contrast;
+    if !fits {
+        return None;
+    }
+    *previous = Some(Previous::after(Some(prev), &fit, frame.time_s, prev.since_full, prev.seen_s));
+    Some(TagPose { pose: fit.pose, reprojection_error_px: 0.0, ambiguous: false, fit: Some(fit) })
 }
 
 #[cfg(test)]

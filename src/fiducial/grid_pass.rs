@@ -64,12 +64,32 @@ impl Projector {
 
 /// The residual at a grid point: the image's value less `gain` times the
 /// pattern and `offset`, weighted by Huber's function of threshold `huber_k`
-/// (grey levels).
+/// (grey levels); past `reject` (infinite: never) a point is an outlier,
+/// weight 0 and a constant loss, Huber's at `reject`.
 #[derive(Clone, Copy, Debug)]
 pub struct Residual {
     pub gain: f64,
     pub offset: f64,
     pub huber_k: f64,
+    pub reject: f64,
+}
+
+impl Residual {
+    /// Huber's weight and loss of the absolute residual `a`, outliers past `reject` weightless.
+    #[inline(always)]
+    pub fn weight_loss(&self, a: f64) -> (f64, f64) {
+        let k = self.huber_k;
+        let a_loss = a.min(self.reject);
+        let loss = if a_loss <= k { 0.5 * a_loss * a_loss } else { k * (a_loss - 0.5 * k) };
+        let weight = if a > self.reject {
+            0.0
+        } else if a <= k {
+            1.0
+        } else {
+            k / a
+        };
+        (weight, loss)
+    }
 }
 
 /// The grey image the pass samples.
@@ -200,7 +220,7 @@ unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: &[f64], image: Im
     );
     let (one, half) = (set(1.0), set(0.5));
     let (right, bottom) = ((image.w - 2) as f64, (image.h - 2) as f64);
-    let (kv, gainv, offsetv) = (set(model.huber_k), set(model.gain), set(model.offset));
+    let (kv, gainv, offsetv, rejectv) = (set(model.huber_k), set(model.gain), set(model.offset), set(model.reject));
     let sign = set(-0.0);
     let (w, raw) = (image.w, image.raw);
     for c in (0..x.len()).step_by(LANES) {
@@ -244,9 +264,12 @@ unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: &[f64], image: Im
         let gy = lerp(d(px_at(2, 1), px_at(0, 1)), d(px_at(2, 2), px_at(0, 2)), d(px_at(3, 1), px_at(1, 1)), d(px_at(3, 2), px_at(1, 2)));
         let res = sub(sub(value, mul(gainv, tp)), offsetv);
         let a = _mm256_andnot_pd(sign, res);
-        let small = _mm256_cmp_pd::<_CMP_LE_OQ>(a, kv);
-        let weight = _mm256_and_pd(_mm256_blendv_pd(div(kv, a), one, small), inside);
-        let loss = _mm256_and_pd(_mm256_blendv_pd(mul(kv, sub(a, mul(half, kv))), mul(mul(half, a), a), small), inside);
+        // Outliers past `reject`: no weight, the loss held at reject's.
+        let kept = _mm256_cmp_pd::<_CMP_LE_OQ>(a, rejectv);
+        let al = _mm256_min_pd(a, rejectv);
+        let small = _mm256_cmp_pd::<_CMP_LE_OQ>(al, kv);
+        let weight = _mm256_and_pd(_mm256_and_pd(_mm256_blendv_pd(div(kv, al), one, small), inside), kept);
+        let loss = _mm256_and_pd(_mm256_blendv_pd(mul(kv, sub(al, mul(half, kv))), mul(mul(half, al), al), small), inside);
         let iz = div(one, x2);
         let gu = mul(mul(gx, set(p.fx)), iz);
         let gv = mul(mul(gy, set(p.fy)), iz);
@@ -434,7 +457,7 @@ fn each(f: impl Fn(usize) -> f64) -> [f64; LANES] {
 /// One step of the pass: the first `live` of the points `(px, py)` with pattern `tp`.
 #[inline(always)]
 fn step(acc: &mut Acc, [px, py, tp]: [[f64; LANES]; 3], live: usize, image: Image<'_>, p: &Projector, model: Residual) {
-    let Residual { gain, offset, huber_k: k } = model;
+    let Residual { gain, offset, .. } = model;
     let Projected { y: [y0, y1, y2], xc: [x0, x1, x2], u, v } = project_lanes(px, py, p);
     let (w, h) = (image.w, image.h);
     let (right, bottom) = ((w - 2) as f64, (h - 2) as f64);
@@ -483,24 +506,8 @@ fn step(acc: &mut Acc, [px, py, tp]: [[f64; LANES]; 3], live: usize, image: Imag
     let res = each(|l| value[l] - gain * tp[l] - offset);
     let a = each(|l| res[l].abs());
     // Huber's weight and loss, zero for the lanes left out.
-    let weight = each(|l| {
-        if !inside[l] {
-            0.0
-        } else if a[l] <= k {
-            1.0
-        } else {
-            k / a[l]
-        }
-    });
-    let loss = each(|l| {
-        if !inside[l] {
-            0.0
-        } else if a[l] <= k {
-            0.5 * a[l] * a[l]
-        } else {
-            k * (a[l] - 0.5 * k)
-        }
-    });
+    let weight = each(|l| if inside[l] { model.weight_loss(a[l]).0 } else { 0.0 });
+    let loss = each(|l| if inside[l] { model.weight_loss(a[l]).1 } else { 0.0 });
     // d pixel / d camera point (pinhole; the distortion's own derivative
     // is left out: it changes the step, not the optimum), then d value /
     // d camera point, and a rotation w about the tag centre moving the
@@ -572,7 +579,8 @@ mod tests {
                 let (raw, x, y, pattern, camera, rot, t) = case(seed, points);
                 let image = Image { raw: &raw, w: 64, h: 48 };
                 let p = Projector::new(&camera, &rot, &t);
-                let model = Residual { gain: 180.0, offset: 30.0, huber_k: 9.0 };
+                let reject = if seed % 2 == 0 { f64::INFINITY } else { 25.0 };
+                let model = Residual { gain: 180.0, offset: 30.0, huber_k: 9.0, reject };
                 let lanes = normal_equations_lanes(&x, &y, &pattern, image, &p, model);
                 // SAFETY: this CPU has AVX2 (checked above).
                 let avx2 = unsafe { normal_equations_avx2(&x, &y, &pattern, image, &p, model) };
@@ -588,14 +596,14 @@ mod tests {
         // one at a time: the sums agree to rounding.
         let (raw, x, y, pattern, camera, rot, t) = case(7, 301);
         let (w, h) = (64usize, 48usize);
-        let (gain, offset, k) = (150.0, 40.0, 12.0);
+        let (gain, offset, k, reject) = (150.0, 40.0, 12.0, 30.0);
         let sums = normal_equations(
             &x,
             &y,
             &pattern,
             Image { raw: &raw, w, h },
             &Projector::new(&camera, &rot, &t),
-            Residual { gain, offset, huber_k: k },
+            Residual { gain, offset, huber_k: k, reject },
         );
         let pix = |c: usize, r: usize| f64::from(raw[r * w + c]);
         let (mut hs, mut g, mut cost, mut points) = ([0.0; 36], [0.0; 8], 0.0, 0);
@@ -617,7 +625,16 @@ mod tests {
             let gx = bil(&|c, r| 0.5 * (pix(c + 1, r) - pix(c - 1, r)));
             let gy = bil(&|c, r| 0.5 * (pix(c, r + 1) - pix(c, r - 1)));
             let r = value - gain * tp - offset;
-            let (weight, loss) = if r.abs() <= k { (1.0, 0.5 * r * r) } else { (k / r.abs(), k * (r.abs() - 0.5 * k)) };
+            // Huber's, and past `reject` no weight and the loss held.
+            let (a, held) = (r.abs(), r.abs().min(reject));
+            let loss = if held <= k { 0.5 * held * held } else { k * (held - 0.5 * k) };
+            let weight = if a > reject {
+                0.0
+            } else if a <= k {
+                1.0
+            } else {
+                k / a
+            };
             let iz = 1.0 / xc.z;
             let dp =
                 Vector3::new(gx * camera.fx * iz, gy * camera.fy * iz, -(gx * camera.fx * iz * xc.x + gy * camera.fy * iz * xc.y) * iz);

@@ -61,12 +61,29 @@ pub struct AlignOptions {
     /// exposure, in the tag's plane (metres along its x and y); the
     /// template is the pattern averaged along it.
     pub smear_m: [f64; 2],
+    /// Part of the tag may be covered (a cable, a hand): points whose
+    /// residual passes [`OUTLIER_SIGMAS`] robust standard deviations are
+    /// outliers, given no weight, and the gain and offset are fitted to
+    /// the rest. Huber's weight alone still lets a covered stretch pull
+    /// the pose by millimetres.
+    pub covered: bool,
 }
+
+/// Residuals past this many robust standard deviations are outliers when
+/// part of the tag may be covered ([`AlignOptions::covered`]).
+pub const OUTLIER_SIGMAS: f64 = 3.5;
 
 impl AlignOptions {
     /// Single frames: every start fitted, the blur estimated, up to 10 iterations after it, no floor.
-    pub const FRAME: AlignOptions =
-        AlignOptions { start_iterations: 3, iterations: 10, estimate_blur: true, blur_px: START_BLUR_PX, floor: None, smear_m: [0.0; 2] };
+    pub const FRAME: AlignOptions = AlignOptions {
+        start_iterations: 3,
+        iterations: 10,
+        estimate_blur: true,
+        blur_px: START_BLUR_PX,
+        floor: None,
+        smear_m: [0.0; 2],
+        covered: false,
+    };
 }
 
 /// Robots drive on a flat floor: a tag mounted face up has its z axis
@@ -155,6 +172,8 @@ fn cover(x: f64, a: f64, b: f64, s: f64) -> f64 {
 /// Aligns tags to images; holds its buffers between calls.
 #[derive(Default)]
 pub struct Aligner {
+    /// The alignment under way takes covered points as outliers ([`AlignOptions::covered`]).
+    covered: bool,
     /// The grid's coordinates along each axis (metres, ascending).
     axis: Vec<f64>,
     /// Grid points on the tag (tag frame, z = 0), row by row from the
@@ -167,6 +186,8 @@ pub struct Aligner {
     values: Vec<f64>,
     residuals: Vec<f64>,
     scratch: Vec<f64>,
+    /// Scratch: absolute residuals for a robust scale.
+    abs: Vec<f64>,
     /// The floor's normal and the prior's weight per squared grey level of residual scale.
     floor: Option<(Vector3<f64>, f64)>,
     /// The motion smear of [`AlignOptions::smear_m`] and its steps.
@@ -320,11 +341,44 @@ impl Aligner {
         let gain = cov / var;
         let vi = sii - si * si / n;
         let ncc = if vi > 1e-12 { cov / (var * vi).sqrt() } else { 0.0 };
-        let offset = (si - gain * st) / n;
+        let mut offset = (si - gain * st) / n;
+        let mut gain = gain;
+        if self.covered {
+            // The gain and offset again from the points within the
+            // outliers' bound of the first fit.
+            let residual_scale = {
+                self.abs.clear();
+                self.abs.extend(self.residuals.iter().zip(&self.scratch).map(|(v, t)| (v - gain * t - offset).abs()));
+                robust_scale(&mut self.abs)
+            };
+            let bound = OUTLIER_SIGMAS * scale.unwrap_or(residual_scale);
+            let (mut m, mut st, mut si, mut stt, mut sti) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+            for (&v, &tp) in self.residuals.iter().zip(&self.scratch) {
+                if (v - gain * tp - offset).abs() <= bound {
+                    m += 1.0;
+                    st += tp;
+                    si += v;
+                    stt += tp * tp;
+                    sti += tp * v;
+                }
+            }
+            let var = stt - st * st / m.max(1.0);
+            if m >= 16.0 && var > 1e-9 {
+                gain = (sti - st * si / m) / var;
+                offset = (si - gain * st) / m;
+            }
+        }
         for (r, t) in self.residuals.iter_mut().zip(&self.scratch) {
             *r = (*r - gain * t - offset).abs();
         }
-        let loss = |scale: f64, residuals: &[f64]| residuals.iter().map(|&a| huber(a, HUBER_K * scale).1).sum::<f64>();
+        let covered = self.covered;
+        let residual = |scale: f64| grid_pass::Residual {
+            gain,
+            offset,
+            huber_k: HUBER_K * scale,
+            reject: if covered { OUTLIER_SIGMAS * scale } else { f64::INFINITY },
+        };
+        let loss = |scale: f64, residuals: &[f64]| residuals.iter().map(|&a| residual(scale).weight_loss(a).1).sum::<f64>();
         let given = scale.map(|s| loss(s, &self.residuals));
         let robust = robust_scale(&mut self.residuals);
         let scale = scale.unwrap_or(robust);
@@ -343,7 +397,12 @@ impl Aligner {
             &self.pattern,
             image,
             &grid_pass::Projector::new(camera, &rot, &t),
-            grid_pass::Residual { gain, offset, huber_k: HUBER_K * scale },
+            grid_pass::Residual {
+                gain,
+                offset,
+                huber_k: HUBER_K * scale,
+                reject: if self.covered { OUTLIER_SIGMAS * scale } else { f64::INFINITY },
+            },
         );
         let hs = sums.h;
         let mut e = Eval { h: SMatrix::zeros(), g: SVector::from(sums.g), cost: sums.cost, points: sums.points };
@@ -432,6 +491,7 @@ impl Aligner {
         options: &AlignOptions,
     ) -> Option<PhotometricFit> {
         let first = starts.first()?;
+        self.covered = options.covered;
         // The gradient needs a pixel each side of a 2 x 2 neighbourhood.
         if image.width() < 4 || image.height() < 4 {
             return None;
@@ -544,16 +604,6 @@ struct State {
     scale: f64,
     /// Mean Huber loss.
     cost: f64,
-}
-
-/// Huber's weight and loss of an absolute residual `a` with threshold `k`.
-#[inline(always)]
-fn huber(a: f64, k: f64) -> (f64, f64) {
-    if a <= k {
-        (1.0, 0.5 * a * a)
-    } else {
-        (k / a, k * (a - 0.5 * k))
-    }
 }
 
 /// Robust standard deviation of absolute residuals (1.4826 x median), at least one grey level.

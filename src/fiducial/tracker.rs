@@ -446,6 +446,18 @@ impl TagTracker {
             .collect()
     }
 
+    /// Tag `id`, not found, is at `corners` all the same (its pose was
+    /// followed by its pattern under a cable or a hand): its region
+    /// searches look there from now on, and it stays lost, so that the
+    /// whole-frame searches for it go on.
+    pub fn place_hidden(&mut self, id: i32, corners: Corners) {
+        let Some(k) = self.tag_ids.iter().position(|&t| t == id) else { return };
+        if let Some(t) = self.tracks[k].as_mut().filter(|t| t.lost > 0) {
+            t.corners = corners;
+            t.step = None;
+        }
+    }
+
     /// Whether a rig tag is not among `found`.
     fn misses(&self, found: &[Detection]) -> bool {
         self.tag_ids.iter().any(|&id| !found.iter().any(|d| d.id == id))

@@ -107,6 +107,11 @@ pub struct Pipeline {
     poses: PoseEstimator,
     workers: Arc<Workers>,
     timing: Option<TimingHook>,
+    /// Tags followed hidden in the last frame posed, and their corners
+    /// there: given to the tracker after the next frame's search, so that
+    /// it looks for them where they are (one frame late with any number of
+    /// threads, so that the readings do not depend on it).
+    hidden: Vec<(i32, Corners)>,
 }
 
 /// A robot (rig index) whose tag is seen, and its tag's pose.
@@ -116,6 +121,9 @@ pub struct PosedRobot {
     pub robot: usize,
     /// Its tag's pose.
     pub pose: TagPose,
+    /// Its tag was not found in the frame: the pose is its pattern aligned
+    /// from where its motion put it ([`PoseEstimator::follow_hidden`]).
+    pub hidden: bool,
 }
 
 /// A frame's tag detections made ahead of its turn, and how long they took.
@@ -159,7 +167,7 @@ impl Pipeline {
         // The temporal readers are for frames that follow one another; so is the pose's.
         poses.set_temporal(config.reader.temporal || config.reader.motion);
         let workers = Arc::new(Workers::new(config.threads)?);
-        Ok(Pipeline { camera, rig, config, tags: Some(tags), ahead: None, readers, poses, workers, timing: None })
+        Ok(Pipeline { camera, rig, config, tags: Some(tags), ahead: None, readers, poses, workers, timing: None, hidden: Vec::new() })
     }
 
     /// Frames followed between whole-frame tag searches while a robot of
@@ -260,9 +268,19 @@ impl Pipeline {
             },
         );
         self.tags = Some(tags);
+        self.place_hidden();
         // A search that failed ahead is made again at its frame's turn.
         self.ahead = ahead;
         readings
+    }
+
+    /// Tells the tracker where the tags followed hidden are.
+    fn place_hidden(&mut self) {
+        if let Some(tags) = self.tags.as_mut() {
+            for (id, corners) in self.hidden.drain(..) {
+                tags.place_hidden(id, corners);
+            }
+        }
     }
 
     /// Frame `frame`'s detections: made ahead, or now.
@@ -277,6 +295,7 @@ impl Pipeline {
         let tags = self.tags.as_mut().ok_or_else(tracker_lost)?;
         let detections = detect(tags, &self.workers, (self.camera.width, self.camera.height), frame, image);
         self.time(Stage::Detect, t);
+        self.place_hidden();
         detections
     }
 
@@ -295,6 +314,7 @@ impl Pipeline {
                 RobotReading {
                     reprojection_error_px: p.pose.reprojection_error_px,
                     tag_fit: p.pose.fit.map(|f| (f.ncc * 1e4).round() / 1e4),
+                    tag_hidden: p.hidden,
                     ..RobotReading::posed(&robot.name, robot.tag_id, rvec, tvec, wheels)
                 }
             })
@@ -362,8 +382,26 @@ impl Pipeline {
             .collect();
         let t = Instant::now();
         let poses = self.poses.estimate_all(&jobs, &self.camera, image, &self.workers)?;
+        // The robots followed before whose tags were not found: followed
+        // by their patterns while what is seen of them fits.
+        let mut found = jobs.iter().map(|j| j.0).peekable();
+        let missed: Vec<usize> = (0..self.rig.robots.len()).filter(|&k| found.next_if_eq(&k).is_none()).collect();
+        let followed = self.poses.follow_hidden(&missed, &self.camera, image, &self.workers);
         self.time(Stage::Pose, t);
-        Ok(jobs.into_iter().zip(poses).map(|((robot, _), pose)| PosedRobot { robot, pose }).collect())
+        let mut posed: Vec<PosedRobot> =
+            jobs.into_iter().zip(poses).map(|((robot, _), pose)| PosedRobot { robot, pose, hidden: false }).collect();
+        for (robot, pose) in missed.into_iter().zip(followed) {
+            let Some(pose) = pose else { continue };
+            let r = &self.rig.robots[robot];
+            let corners = crate::fiducial::tag_corner_points(r.tag_size)
+                .map(|c| self.camera.project(&pose.pose.apply(&c).coords).map_or([f64::NAN; 2], |p| [p.x, p.y]));
+            if corners.iter().flatten().all(|v| v.is_finite()) {
+                self.hidden.push((r.tag_id, Corners(corners)));
+            }
+            posed.push(PosedRobot { robot, pose, hidden: true });
+        }
+        posed.sort_by_key(|p| p.robot);
+        Ok(posed)
     }
 }
 

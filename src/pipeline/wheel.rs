@@ -5,6 +5,7 @@
 
 use super::motion::{Exposure, WheelMotion, MAX_READABLE_SMEAR_BITS};
 use crate::camera::Camera;
+use crate::decode::occlusion::{Occlusion, RIVALS};
 use crate::decode::temporal::AngleFilter;
 use crate::decode::{Decoded, Decoder};
 use crate::geometry::CameraFromTag;
@@ -27,6 +28,15 @@ pub const MIN_VALID_FRACTION: f64 = 0.5;
 /// then 0% through past C = 1.8), and at C = 1.6, the breakdown, 179 of the
 /// 197 correct readings stay `ok`.
 pub const MIN_FIT: f64 = 0.35;
+
+/// Most of a window's usable samples an occluder may be taken to cover: past
+/// it, what is left is too little to trust the hypothesis that found it.
+pub const MAX_COVERED_FRACTION: f64 = 0.4;
+/// Most of the known samples outside an occluder that may contradict the
+/// hypothesis for the window to be read from what it leaves: a wrong shift
+/// contradicts about half of them, the right one at noise 1.0 a few in a
+/// hundred.
+pub const MAX_STRAY_FRACTION: f64 = 0.15;
 
 /// What reading one wheel keeps between frames: its decoder and, with
 /// temporal filtering, its filter.
@@ -67,6 +77,9 @@ struct Scratch {
     likelihood: Vec<f32>,
     rolled: Vec<f32>,
     smear: Vec<f32>,
+    covered: Vec<bool>,
+    rival_covered: Vec<bool>,
+    kept: Vec<bool>,
 }
 
 /// One wheel to read in one frame: the robot's pose and the frame.
@@ -129,8 +142,14 @@ impl WheelReader {
         }
         sample(image, &mut window, &mut scratch.values, &mut scratch.mask);
         let usable = scratch.mask.iter().filter(|&&v| v).count() as f64 / scratch.mask.len().max(1) as f64;
-        let (decoded, smear_bits) = decode_window(wheel, &window, pose, time_s, state, scratch);
-        let decoded = decoded.filter(|_| usable >= MIN_VALID_FRACTION);
+        let (decoded, smear_bits, smeared) = decode_window(wheel, &window, pose, time_s, state, scratch);
+        // The filter's expectation, on the decoder's shifts (its bins are
+        // the shifts rolled by the window's start, as below).
+        let pk = state.decoder.scores().len() as f64;
+        let expected =
+            state.filter.as_ref().and_then(AngleFilter::predicted).map(|bin| (bin + window.alpha_start * pk / TAU).rem_euclid(pk));
+        let decoded =
+            decoded.filter(|_| usable >= MIN_VALID_FRACTION).map(|d| read_past_occluder(d, expected, smeared, &mut state.decoder, scratch));
         let decoder = &mut state.decoder;
         // `ok` needs the margin and, for NCC decoders, a match that noise alone
         // does not make, from samples not smeared past reading.
@@ -162,7 +181,10 @@ impl WheelReader {
                 };
                 let theta = (TAU * (bin + offset - exact) / pk as f64).rem_euclid(TAU);
                 let confidence = confidence.max(d.confidence);
-                WheelReading::with_angle(&wheel.name, status(confidence), wheel.reported_angle(theta), confidence)
+                // An estimate that left the motion's prediction is the
+                // frame's evidence against the frames before: not `ok`.
+                let status = if filter.jumped() { WheelStatus::LowConfidence } else { status(confidence) };
+                WheelReading::with_angle(&wheel.name, status, wheel.reported_angle(theta), confidence)
             }
             (decoded, filter) => {
                 if let Some(f) = filter {
@@ -200,15 +222,15 @@ fn decode_window(
     time_s: f64,
     state: &mut WheelState,
     scratch: &mut Scratch,
-) -> (Option<Decoded>, f64) {
+) -> (Option<Decoded>, f64, bool) {
     let WheelState { decoder, filter, motion } = state;
     let pk = (decoder.scores().len()).max(1) as f64;
     let filter_rate = filter.as_ref().and_then(AngleFilter::rate).map(|bins| bins * TAU / pk);
-    let Some(m) = motion.as_mut() else { return (decoder.decode(&scratch.values, &scratch.mask), 0.0) };
+    let Some(m) = motion.as_mut() else { return (decoder.decode(&scratch.values, &scratch.mask), 0.0, false) };
     let Some(frame) = m.frame(wheel, window, time_s, pose, filter_rate) else {
         // An exposure of zero smears nothing.
         if m.exposure_s() == Some(0.0) {
-            return (decoder.decode(&scratch.values, &scratch.mask), 0.0);
+            return (decoder.decode(&scratch.values, &scratch.mask), 0.0, false);
         }
         // No motion known yet (the first frame, or after a gap): the best
         // of a few smears even along the window, none among them.
@@ -223,12 +245,12 @@ fn decode_window(
                 }
             }
         }
-        let Some((d, l)) = best else { return (None, 0.0) };
+        let Some((d, l)) = best else { return (None, 0.0, false) };
         if l != UNKNOWN_MOTION_SMEARS_BITS[UNKNOWN_MOTION_SMEARS_BITS.len() - 1] {
             scratch.smear.iter_mut().for_each(|s| *s = l as f32);
-            return (decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear), l);
+            return (decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear), l, true);
         }
-        return (Some(d), l);
+        return (Some(d), l, true);
     };
     let smear_at = |e: f64, out: &mut Vec<f32>| {
         out.clear();
@@ -248,16 +270,65 @@ fn decode_window(
     if frame.counts {
         m.add_fits(&fits);
     }
-    let Some((i, mut decoded)) = best else { return (None, 0.0) };
+    let Some((i, mut decoded)) = best else { return (None, 0.0, false) };
     smear_at(frame.exposures[i], &mut scratch.smear);
     if i + 1 != frame.exposures.len() {
         // Decoded again so that the decoder's scores (the filter's
         // likelihood) are the best exposure's.
         match decoder.decode_smeared(&scratch.values, &scratch.mask, &scratch.smear) {
             Some(d) => decoded = d,
-            None => return (None, 0.0),
+            None => return (None, 0.0, false),
         }
     }
     let centre = scratch.smear.get(scratch.smear.len() / 2).map_or(0.0, |s| f64::from(s.abs()));
-    (Some(decoded), centre)
+    (Some(decoded), centre, true)
+}
+
+/// Reads a window past an occluder ([`crate::decode::occlusion`]): the
+/// decoded peak, the temporal filter's `expected` shift and the peak's
+/// rivals are checked against the samples, and when the
+/// one that fits best leaves runs of contradictions, the window is decoded
+/// again without them, as it was decoded (`smeared`: over `scratch.smear`).
+/// That reading is kept when it lands within a bit of the hypothesis;
+/// otherwise `decoded` stands, and the decoder's scores are its again.
+fn read_past_occluder(decoded: Decoded, expected: Option<f64>, smeared: bool, decoder: &mut Decoder, scratch: &mut Scratch) -> Decoded {
+    let Scratch { values, mask, smear, covered, rival_covered, kept, .. } = scratch;
+    let smear = smeared.then_some(&smear[..]);
+    let Some(mut best) = decoder.occlusion(values, mask, decoded.shift, smear, covered) else { return decoded };
+    if best.contradictions == 0 {
+        return decoded;
+    }
+    for shift in expected.into_iter().chain(decoder.rival_shifts(RIVALS)) {
+        match decoder.occlusion(values, mask, shift, smear, rival_covered) {
+            // A rival judged on half the samples or fewer is not judged.
+            Some(o) if 2 * o.known >= best.known && o.contradicted() < best.contradicted() => {
+                best = o;
+                std::mem::swap(covered, rival_covered);
+            }
+            _ => {}
+        }
+    }
+    let usable = mask.iter().filter(|&&v| v).count();
+    let Occlusion { shift, masked, .. } = best;
+    if masked == 0 || masked as f64 > MAX_COVERED_FRACTION * usable as f64 || best.stray_fraction() > MAX_STRAY_FRACTION {
+        return decoded;
+    }
+    kept.clear();
+    kept.extend(mask.iter().zip(covered.iter()).map(|(&v, &c)| v && !c));
+    let decode = |decoder: &mut Decoder, valid: &[bool]| match smear {
+        Some(s) => decoder.decode_smeared(values, valid, s),
+        None => decoder.decode(values, valid),
+    };
+    let pk = decoder.scores().len() as f64;
+    match decode(decoder, kept) {
+        Some(d)
+            if {
+                let off = (d.shift - shift).rem_euclid(pk);
+                off.min(pk - off) <= decoder.samples_per_bit() as f64
+            } =>
+        {
+            d
+        }
+        _ => decode(decoder, mask).unwrap_or(decoded),
+    }
 }

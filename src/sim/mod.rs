@@ -15,7 +15,7 @@ pub mod scene;
 
 pub use noise::NoiseConfig;
 pub use render::reflectance;
-pub use scene::{FrameState, RobotState, SceneOptions};
+pub use scene::{Cable, FrameState, RobotState, SceneOptions};
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
@@ -67,7 +67,7 @@ pub struct Simulator {
     bitmaps: Vec<Vec<u8>>,
     config: SimConfig,
     clean: Vec<f32>,
-    floor: Vec<render::FloorPaint>,
+    surroundings: render::Surroundings,
 }
 
 pub use crate::fiducial::tag_bitmap;
@@ -86,7 +86,7 @@ impl Simulator {
         }
         let bitmaps = rig.robots.iter().map(|r| tag_bitmap(r.tag_id)).collect::<Result<Vec<_>>>()?;
         let clean = vec![0.0; camera.width as usize * camera.height as usize];
-        Ok(Simulator { camera, camera_from_world, rig, bitmaps, config, clean, floor: Vec::new() })
+        Ok(Simulator { camera, camera_from_world, rig, bitmaps, config, clean, surroundings: render::Surroundings::default() })
     }
 
     /// Lays the floor tags of `world` on the ground from now on.
@@ -94,12 +94,18 @@ impl Simulator {
     /// # Errors
     /// When a tag's image cannot be drawn.
     pub fn set_floor(&mut self, world: &crate::world::World) -> Result<()> {
-        self.floor = world
+        self.surroundings.floor = world
             .tags
             .values()
             .map(|t| Ok(render::FloorPaint { tag_from_world: t.world_from_tag.inverse(), size: t.size, bitmap: tag_bitmap(t.id)? }))
             .collect::<Result<Vec<_>>>()?;
         Ok(())
+    }
+
+    /// Strings `cables` across the arena from now on (they hide what
+    /// passes under them; the truth does not change).
+    pub fn set_cables(&mut self, cables: Vec<scene::Cable>) {
+        self.surroundings.cables = cables;
     }
 
     /// Renders through `camera` from now on (same pose; e.g. a crop of the first).
@@ -143,7 +149,7 @@ impl Simulator {
             &self.camera_from_world,
             &self.rig,
             &self.bitmaps,
-            &self.floor,
+            &self.surroundings,
             state,
             self.config.supersample,
             self.config.exposure_s,

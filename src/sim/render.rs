@@ -1,10 +1,10 @@
 //! Ray casting of the scene: ground plane, robot bodies (boxes carrying the
 //! tag on top), wheels (finite cylinders whose tread carries the codebook's
-//! strips) and occluders (spheres). Each pixel averages `S x S` stratified
+//! strips), occluders (spheres) and cables strung across the arena. Each pixel averages `S x S` stratified
 //! samples; with motion blur each sample also has its own instant in the
 //! exposure, so moving edges smear as they would on a sensor.
 
-use super::scene::{FrameState, RobotState};
+use super::scene::{Cable, FrameState, RobotState};
 use crate::camera::Camera;
 use crate::geometry::{CameraFromWorld, TagFrame, Transform, WorldFrame};
 use crate::rig::{Rig, Robot, TAG_WHITE_BORDER};
@@ -27,6 +27,8 @@ pub mod reflectance {
     pub const WHEEL_SIDE: f32 = 0.15;
     /// Occluding objects.
     pub const OCCLUDER: f32 = 0.6;
+    /// Cables (black insulation).
+    pub const CABLE: f32 = 0.1;
     /// Above the horizon (oblique views).
     pub const SKY: f32 = 0.2;
 }
@@ -88,6 +90,17 @@ impl FloorPaint {
     }
 }
 
+/// What stands in the arena apart from the robots: tags on the floor and
+/// cables over it.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Surroundings {
+    pub floor: Vec<FloorPaint>,
+    pub cables: Vec<Cable>,
+}
+
+/// Pixels either side of a cable's outline that are ray cast closely.
+const CABLE_SLACK_PX: f64 = 2.0;
+
 /// The ground's reflectance at world point `p`: a floor tag's where one lies.
 fn ground_at(floor: &[&FloorPaint], p: &Point3<f64>) -> f32 {
     floor.iter().find_map(|f| f.at(p)).unwrap_or(reflectance::GROUND)
@@ -100,12 +113,13 @@ pub(super) fn render(
     camera_from_world: &CameraFromWorld,
     rig: &Rig,
     bitmaps: &[Vec<u8>],
-    floor: &[FloorPaint],
+    surroundings: &Surroundings,
     frame: &FrameState,
     supersample: u32,
     exposure_s: f64,
     out: &mut [f32],
 ) {
+    let (floor, cables) = (&surroundings.floor, &surroundings.cables[..]);
     let floor_boxes: Vec<(u32, u32, u32, u32)> = floor.iter().map(|f| f.bbox(camera, camera_from_world)).collect();
     let w = camera.width as usize;
     let world_from_camera = camera_from_world.inverse();
@@ -136,6 +150,17 @@ pub(super) fn render(
     let (wc, hc) = (camera.width - 1, camera.height - 1);
     let all_ground =
         [(0, 0), (wc, 0), (0, hc), (wc, hc), (wc / 2, 0), (wc / 2, hc), (0, hc / 2), (wc, hc / 2)].iter().all(|&(x, y)| sees_ground(x, y));
+    // A pixel's angle (radians) at the image centre: how far a cable's
+    // outline may reach past a pixel's centre ray.
+    let (a, b) = (camera.ray(camera.cx, camera.cy), camera.ray(camera.cx + 1.0, camera.cy));
+    let pixel_rad = a.angle(&b);
+    let near_cable = |x: u32, y: u32| {
+        if cables.is_empty() {
+            return false;
+        }
+        let dir = world_from_camera.apply_vector(&camera.ray(f64::from(x), f64::from(y)));
+        cables.iter().any(|c| c.passes_near(&origin, &dir, CABLE_SLACK_PX * pixel_rad))
+    };
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         let y = y as u32;
         for (x, px) in row.iter_mut().enumerate() {
@@ -159,7 +184,7 @@ pub(super) fn render(
                 }
             }
             let papers: Vec<&FloorPaint> = papers[..on_floor].iter().flatten().copied().collect();
-            if near.is_empty() && papers.is_empty() {
+            if near.is_empty() && papers.is_empty() && !near_cable(x, y) {
                 *px = if all_ground || sees_ground(x, y) { reflectance::GROUND } else { reflectance::SKY };
                 continue;
             }
@@ -173,7 +198,7 @@ pub(super) fn render(
                     let v = f64::from(y) - 0.5 + (f64::from(j) + 0.5) / f64::from(supersample);
                     let dir = world_from_camera.apply_vector(&camera.ray(u, v));
                     let bin = ((j * supersample + i) as usize + shift) % bins;
-                    acc += shade(&origin, &dir, near, &papers, bin);
+                    acc += shade(&origin, &dir, near, &papers, cables, bin);
                 }
             }
             *px = acc / bins as f32;
@@ -182,9 +207,22 @@ pub(super) fn render(
 }
 
 /// The reflectance seen along one ray.
-fn shade(origin: &Point3<f64>, dir: &Vector3<f64>, near: &[Option<&RobotView>], floor: &[&FloorPaint], bin: usize) -> f32 {
+fn shade(
+    origin: &Point3<f64>,
+    dir: &Vector3<f64>,
+    near: &[Option<&RobotView>],
+    floor: &[&FloorPaint],
+    cables: &[Cable],
+    bin: usize,
+) -> f32 {
     let mut best_t = if dir.z < 0.0 { -origin.z / dir.z } else { f64::INFINITY };
     let mut value = if best_t.is_finite() { ground_at(floor, &(origin + dir * best_t)) } else { reflectance::SKY };
+    for t in cables.iter().filter_map(|c| c.hit(origin, dir)) {
+        if t < best_t {
+            best_t = t;
+            value = reflectance::CABLE;
+        }
+    }
     for view in near.iter().flatten() {
         let inst = &view.instants[bin];
         let o = inst.tag_from_world.apply(origin);

@@ -31,6 +31,68 @@ pub struct Sphere {
     pub radius: f64,
 }
 
+/// Height of a cable over the floor unless told (metres): above the
+/// robots, below the camera.
+pub const CABLE_HEIGHT_M: f64 = 0.25;
+/// Thickness of a cable (metres): a mains or USB lead.
+pub const CABLE_DIAMETER_M: f64 = 0.008;
+
+/// A straight cable strung across the arena (world frame), hiding whatever
+/// passes under it: the tag, the treads, the floor.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cable {
+    /// A point on its axis (metres).
+    pub point: Point3<f64>,
+    /// Its direction (horizontal).
+    pub direction: nalgebra::Unit<Vector3<f64>>,
+    /// Its radius (metres).
+    pub radius: f64,
+}
+
+impl Cable {
+    /// A cable of `diameter` strung level at `height` over the floor point
+    /// `(x, y)`, running along `heading` (radians from the world's x axis).
+    pub fn across(x: f64, y: f64, heading: f64, height: f64, diameter: f64) -> Self {
+        Cable {
+            point: Point3::new(x, y, height),
+            direction: nalgebra::Unit::new_normalize(Vector3::new(heading.cos(), heading.sin(), 0.0)),
+            radius: diameter / 2.0,
+        }
+    }
+
+    /// Where the ray `o + t d` (world frame) enters the cable: `t > 0`.
+    pub fn hit(&self, o: &Point3<f64>, d: &Vector3<f64>) -> Option<f64> {
+        let u = self.direction.into_inner();
+        let rel = o - self.point;
+        let rp = rel - u * rel.dot(&u);
+        let dp = d - u * d.dot(&u);
+        let a = dp.dot(&dp);
+        if a <= 1e-18 {
+            return None;
+        }
+        let b = 2.0 * rp.dot(&dp);
+        let c = rp.dot(&rp) - self.radius * self.radius;
+        let disc = b * b - 4.0 * a * c;
+        (disc >= 0.0).then(|| (-b - disc.sqrt()) / (2.0 * a)).filter(|&t| t > 0.0)
+    }
+
+    /// Whether the ray `o + t d` passes within `radius + slack * t |d|` of
+    /// the cable's axis: `slack` is an angle (radians), a few pixels' worth,
+    /// so that every pixel the cable may touch is looked at closely.
+    pub fn passes_near(&self, o: &Point3<f64>, d: &Vector3<f64>, slack: f64) -> bool {
+        let u = self.direction.into_inner();
+        let w0 = o - self.point;
+        let (a, b, dd, e) = (d.dot(d), d.dot(&u), d.dot(&w0), u.dot(&w0));
+        let denom = a - b * b;
+        if denom <= 1e-18 {
+            return (w0 - u * e).norm() <= self.radius;
+        }
+        let t = ((b * e - dd) / denom).max(0.0);
+        let s = (a * e - b * dd) / denom;
+        (w0 + d * t - u * s).norm() <= self.radius + slack * t * a.sqrt()
+    }
+}
+
 /// One robot at one frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RobotState {

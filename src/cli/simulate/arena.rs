@@ -43,9 +43,9 @@ pub fn run(a: &SimulateArgs, n: usize) -> Result<()> {
     if !matches!(a.scene.as_str(), "random" | "trajectory") {
         bail!("--cameras: the robots drive the arena's own ellipse, so --scene {} is not used; leave it out", a.scene);
     }
-    if a.camera_tilt != 0.0 || a.wobble != 0.0 || a.occlusion != 0.0 {
+    if a.camera_tilt != 0.0 || a.wobble != 0.0 || a.occlusion != 0.0 || a.cable.is_some() {
         bail!(
-            "--cameras: the arena's cameras look straight down at robots driving flat; leave out --camera-tilt, --wobble and --occlusion"
+            "--cameras: the arena's cameras look straight down at robots driving flat; leave out --camera-tilt, --wobble, --occlusion and --cable"
         );
     }
     let video_name = match &a.video {
