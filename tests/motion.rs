@@ -27,9 +27,14 @@ fn errors(truth: &[FrameReadings], readings: &[FrameReadings]) -> Vec<(f64, bool
 /// Simulates a drive of `frames` frames at `speed` m/s and `exposure` ms
 /// (noise 0.3) as a video; returns the directory, the video and the truth.
 fn drive(speed: &str, exposure: &str, frames: &str) -> (tempfile::TempDir, std::path::PathBuf, Vec<FrameReadings>) {
+    drive_with(speed, exposure, frames, &[])
+}
+
+/// [`drive`] with more flags of `simulate`.
+fn drive_with(speed: &str, exposure: &str, frames: &str, extra: &[&str]) -> (tempfile::TempDir, std::path::PathBuf, Vec<FrameReadings>) {
     let dir = tempfile::tempdir().unwrap();
     let video = dir.path().join("drive.mp4");
-    let o = simulate_demo(&[
+    let mut args = vec![
         "--scene",
         "trajectory",
         "--frames",
@@ -49,7 +54,9 @@ fn drive(speed: &str, exposure: &str, frames: &str) -> (tempfile::TempDir, std::
         "--no-png",
         "--out",
         s(dir.path()),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let o = simulate_demo(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let truth = read_json_lines(dir.path().join("truth.jsonl")).unwrap();
     (dir, video, truth)
@@ -111,4 +118,27 @@ fn a_smear_too_long_to_read_is_never_ok() {
     let errors = errors(&truth, &read_json_lines(&out).unwrap());
     let wrong_ok = errors.iter().filter(|e| e.1 && e.0 > 1.0).count();
     assert_eq!(wrong_ok, 0, "{errors:?}");
+}
+
+#[test]
+fn a_drive_under_a_cable_keeps_the_robot_and_reads_past_it() {
+    // A black cable 8 mm thick, 0.25 m over the floor, across the robot's
+    // circle: in about half the frames it lies over the tag, which
+    // AprilTag then cannot decode, and over a tread. Read as before this
+    // was built, the robot was lost in 42 of the 90 frames (96 of 180
+    // wheels within one bit); now its tag is followed under the cable.
+    let (dir, video, truth) = drive_with("0.25", "20", "90", &["--cable"]);
+    let out = dir.path().join("cable.jsonl");
+    read(&video, &out, &[]);
+    let readings = read_json_lines(&out).unwrap();
+    let hidden = readings.iter().filter(|r| r.robots.first().is_some_and(|r| r.tag_hidden)).count();
+    let posed = readings.iter().filter(|r| !r.robots.is_empty()).count();
+    assert!(hidden >= 20, "the cable hid the tag in {hidden} frames");
+    assert_eq!(posed, 90, "the robot was posed in {posed} of 90 frames");
+    let e = errors(&truth, &readings);
+    let within = e.iter().filter(|e| e.0 <= 1.0).count();
+    let ok: Vec<_> = e.iter().filter(|e| e.1).collect();
+    let wrong = ok.iter().filter(|e| e.0 > 1.0).count();
+    assert!(within >= 160, "{within} of {} wheels within one bit", e.len());
+    assert!(ok.len() >= 140 && wrong * 100 <= 2 * ok.len(), "{wrong} of {} ok readings wrong", ok.len());
 }

@@ -3,26 +3,27 @@
 //! the correlation, a sum over every sample, is pulled by them. These are
 //! outliers to the code, and the code itself says which they are.
 //!
-//! Given a hypothesis (a shift), each sample whose neighbourhood on the code
-//! holds one symbol only — far enough from every bit edge that blur, smear
-//! and a fraction of a sample of shift error cannot mix in its neighbour —
-//! has a known level. Its strip's white and black are the medians of those
-//! samples, robust to anything covering less than half of either. A sample
-//! that lies nearer the other level than its own contradicts the
-//! hypothesis. An occluder makes such contradictions in a run (it hides a
-//! stretch of the tread), noise makes them one at a time; runs of at least a
-//! bit's worth are masked, a bit either side with them, and the window is
-//! decoded again from the rest.
+//! Given a hypothesis (a shift), each sample has an expected level: the
+//! code's mean over the sample's smear (its symbol when unsmeared). The
+//! level is known where it changes little within blur and a fraction of a
+//! bit of shift error either way. Each strip's black and contrast come from
+//! a resistant line through those samples (the medians of the darkest and
+//! of the brightest third: for unsmeared samples, of the black and of the
+//! white ones), which anything covering less than half of either leaves
+//! alone. A sample off its expected level by more than [`CONTRADICTION`] of
+//! the contrast contradicts the hypothesis. An occluder makes such
+//! contradictions in a run (it hides a stretch of the tread), noise makes
+//! them one at a time; runs of at least a bit's worth are masked, a bit
+//! either side with them, and the window is decoded again from the rest.
 //!
 //! A wrong hypothesis contradicts about half of its known samples, all
-//! along the window; the right one only under the occluder. So the decoder's
-//! best peak and its strongest rivals are each checked, and the one with the
-//! fewest contradictions is the hypothesis whose runs are masked.
+//! along the window; the right one only under the occluder. The reader
+//! (`pipeline::wheel`) checks the decoded peak and, in a video, the temporal
+//! filter's expectation, and masks the runs of the one that contradicts
+//! less.
 
 use super::Decoder;
 
-/// Rival peaks of the scores checked beside the best one.
-pub const RIVALS: usize = 2;
 /// Room kept from a bit edge beyond blur and smear for a sample's level to
 /// count as known (bits): a sample's own reach in the image (about a pixel,
 /// half a bit) and a fraction of a sample of shift error.
@@ -76,37 +77,6 @@ impl Occlusion {
 }
 
 impl Decoder {
-    /// The best shifts of the last decode's scores other than its peak: up
-    /// to `n` local maxima more than a bit from the peak and from each
-    /// other, best first.
-    pub fn rival_shifts(&self, n: usize) -> Vec<f64> {
-        let (pk, p) = (self.scores.len(), self.per_bit);
-        if pk == 0 {
-            return Vec::new();
-        }
-        let apart = |a: usize, b: usize| {
-            let d = (a + pk - b) % pk;
-            d.min(pk - d) > p
-        };
-        let mut order: Vec<usize> = (0..pk)
-            .filter(|&b| {
-                let s = self.scores[b];
-                s >= self.scores[(b + pk - 1) % pk] && s > self.scores[(b + 1) % pk]
-            })
-            .collect();
-        order.sort_by(|&a, &b| self.scores[b].total_cmp(&self.scores[a]));
-        let mut kept: Vec<usize> = Vec::new();
-        for b in order {
-            if kept.iter().all(|&k| apart(k, b)) {
-                kept.push(b);
-            }
-            if kept.len() > n {
-                break;
-            }
-        }
-        kept.into_iter().skip(1).map(|b| b as f64).collect()
-    }
-
     /// Checks the samples (`values`, `valid` as for [`Decoder::decode`])
     /// against the code at `shift`, with sample `j` of each strip smeared
     /// over `smear_bits[j]` bits (none when `None`), and marks in `covered`
@@ -372,26 +342,5 @@ mod tests {
         let noisy = d.occlusion(&x, &valid, 15.0, None, &mut covered).unwrap();
         assert!(noisy.contradictions > 0);
         assert_eq!(noisy.masked, 0, "{noisy:?}");
-    }
-
-    #[test]
-    fn rivals_are_apart_from_the_peak_and_each_other() {
-        let b = book();
-        let p = 3;
-        let mut d = Decoder::with_options(&b, p, 40, DecodeOptions { ncc: true, ..DecodeOptions::default() });
-        let x = window(&b, p, 40, 90, 0..0, 0.0);
-        let peak = d.decode(&x, &vec![true; x.len()]).unwrap().shift.round() as usize;
-        let rivals = d.rival_shifts(RIVALS);
-        assert_eq!(rivals.len(), RIVALS);
-        let pk = d.scores().len();
-        let mut all = vec![peak];
-        all.extend(rivals.iter().map(|&r| r as usize));
-        for (i, &a) in all.iter().enumerate() {
-            for &c in &all[i + 1..] {
-                let dist = (a + pk - c) % pk;
-                assert!(dist.min(pk - dist) > p, "{all:?}");
-            }
-        }
-        assert!(d.scores()[all[1]] >= d.scores()[all[2]]);
     }
 }

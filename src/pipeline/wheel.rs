@@ -5,7 +5,7 @@
 
 use super::motion::{Exposure, WheelMotion, MAX_READABLE_SMEAR_BITS};
 use crate::camera::Camera;
-use crate::decode::occlusion::{Occlusion, RIVALS};
+use crate::decode::occlusion::Occlusion;
 use crate::decode::temporal::AngleFilter;
 use crate::decode::{Decoded, Decoder};
 use crate::geometry::CameraFromTag;
@@ -78,7 +78,7 @@ struct Scratch {
     rolled: Vec<f32>,
     smear: Vec<f32>,
     covered: Vec<bool>,
-    rival_covered: Vec<bool>,
+    other_covered: Vec<bool>,
     kept: Vec<bool>,
 }
 
@@ -285,25 +285,26 @@ fn decode_window(
 }
 
 /// Reads a window past an occluder ([`crate::decode::occlusion`]): the
-/// decoded peak, the temporal filter's `expected` shift and the peak's
-/// rivals are checked against the samples, and when the
-/// one that fits best leaves runs of contradictions, the window is decoded
-/// again without them, as it was decoded (`smeared`: over `scratch.smear`).
-/// That reading is kept when it lands within a bit of the hypothesis;
-/// otherwise `decoded` stands, and the decoder's scores are its again.
+/// decoded peak and the temporal filter's `expected` shift are checked
+/// against the samples, and when the one that fits better leaves runs of
+/// contradictions, the window is decoded again without them, as it was
+/// decoded (`smeared`: over `scratch.smear`). That reading is kept when it
+/// lands within a bit of the hypothesis and either moves the reading there
+/// or is surer than `decoded`; otherwise `decoded` stands, and the
+/// decoder's scores are its again.
 fn read_past_occluder(decoded: Decoded, expected: Option<f64>, smeared: bool, decoder: &mut Decoder, scratch: &mut Scratch) -> Decoded {
-    let Scratch { values, mask, smear, covered, rival_covered, kept, .. } = scratch;
+    let Scratch { values, mask, smear, covered, other_covered, kept, .. } = scratch;
     let smear = smeared.then_some(&smear[..]);
     let Some(mut best) = decoder.occlusion(values, mask, decoded.shift, smear, covered) else { return decoded };
     if best.contradictions == 0 {
         return decoded;
     }
-    for shift in expected.into_iter().chain(decoder.rival_shifts(RIVALS)) {
-        match decoder.occlusion(values, mask, shift, smear, rival_covered) {
-            // A rival judged on half the samples or fewer is not judged.
+    if let Some(shift) = expected {
+        match decoder.occlusion(values, mask, shift, smear, other_covered) {
+            // An expectation judged on half the samples or fewer is not judged.
             Some(o) if 2 * o.known >= best.known && o.contradicted() < best.contradicted() => {
                 best = o;
-                std::mem::swap(covered, rival_covered);
+                std::mem::swap(covered, other_covered);
             }
             _ => {}
         }
@@ -319,16 +320,16 @@ fn read_past_occluder(decoded: Decoded, expected: Option<f64>, smeared: bool, de
         Some(s) => decoder.decode_smeared(values, valid, s),
         None => decoder.decode(values, valid),
     };
-    let pk = decoder.scores().len() as f64;
+    let (pk, p) = (decoder.scores().len() as f64, decoder.samples_per_bit() as f64);
+    let apart = |a: f64, b: f64| {
+        let off = (a - b).rem_euclid(pk);
+        off.min(pk - off)
+    };
     match decode(decoder, kept) {
-        Some(d)
-            if {
-                let off = (d.shift - shift).rem_euclid(pk);
-                off.min(pk - off) <= decoder.samples_per_bit() as f64
-            } =>
-        {
-            d
-        }
+        // Kept when it lands on the hypothesis, and either moves the
+        // reading there (the occluder had pulled the peak off it) or reads
+        // the same place more surely than with the covered samples.
+        Some(d) if apart(d.shift, shift) <= p && (apart(shift, decoded.shift) > p || d.confidence >= decoded.confidence) => d,
         _ => decode(decoder, mask).unwrap_or(decoded),
     }
 }
