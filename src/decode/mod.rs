@@ -105,6 +105,9 @@ pub struct Decoder {
     used: usize,
     /// The codebook's sequences and top symbol (for the smeared templates).
     symbols: Vec<Vec<u8>>,
+    /// Per sequence, the running sums of its symbols over two cycles (the
+    /// code's mean over a smear, [`occlusion`]). Shared by the clones.
+    level_sums: Arc<Vec<Vec<f64>>>,
     top: f32,
     /// Smeared templates by smear length ([`smear::SMEAR_STEP_BITS`] steps),
     /// made when first needed. Shared by the clones, as `templates` is: a
@@ -266,6 +269,7 @@ impl Decoder {
             energy: 0.0,
             used: 0,
             symbols: book.sequences().iter().map(|s| s.symbols().to_vec()).collect(),
+            level_sums: Arc::new(book.sequences().iter().map(|s| occlusion::prefix_sums(s.symbols())).collect()),
             top,
             smeared: Arc::default(),
         }

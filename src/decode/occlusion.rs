@@ -101,15 +101,14 @@ impl Decoder {
         let mut levels: Vec<Option<f32>> = Vec::with_capacity(len);
         let (mut wrong, mut known): (Vec<usize>, Vec<usize>) = (Vec::new(), Vec::new());
         let mut scratch = Vec::new();
-        for (l, symbols) in self.symbols.iter().enumerate() {
+        for (l, (symbols, prefix)) in self.symbols.iter().zip(self.level_sums.iter()).enumerate() {
             let (x, ok) = (&values[l * len..(l + 1) * len], &valid[l * len..(l + 1) * len]);
-            let prefix = prefix_sums(symbols);
             levels.clear();
             levels.extend((0..len).map(|j| {
                 let smear = smear_bits.map_or(0.0, |s| f64::from(s[j].abs()));
                 let centre = (shift + j as f64 + 0.5) / p as f64;
                 let margin = blur + EDGE_MARGIN_BITS;
-                let at = |c: f64| level(symbols, &prefix, c, smear);
+                let at = |c: f64| level(symbols, prefix, c, smear);
                 let e = at(centre);
                 let steady = (at(centre - margin) - e).abs().max((at(centre + margin) - e).abs()) <= LEVEL_TOLERANCE;
                 steady.then(|| (e / f64::from(self.top)) as f32)
@@ -168,7 +167,7 @@ impl Decoder {
 }
 
 /// `prefix[i]`: the sum of the first `i` symbols, over two cycles.
-fn prefix_sums(symbols: &[u8]) -> Vec<f64> {
+pub(super) fn prefix_sums(symbols: &[u8]) -> Vec<f64> {
     let mut prefix = Vec::with_capacity(2 * symbols.len() + 1);
     prefix.push(0.0);
     for i in 0..2 * symbols.len() {
