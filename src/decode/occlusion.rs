@@ -45,7 +45,7 @@ const LEVEL_TOLERANCE: f64 = 0.15;
 /// A sample contradicts the hypothesis past this fraction of the strip's
 /// contrast from its expected level: a black occluder over a white bit is a
 /// whole contrast off, over a smeared grey one half of it.
-const CONTRADICTION: f32 = 0.4;
+pub const CONTRADICTION: f32 = 0.4;
 
 /// What a hypothesis leaves of the window.
 #[derive(Clone, Copy, Debug, PartialEq)]
