@@ -162,3 +162,47 @@ fn sixteen_robots_read_the_same_on_one_thread_and_on_two_and_within_one_bit() {
     assert!(n >= 16 * 32 * 9 / 10, "{n} visible wheels");
     assert!(good as f64 >= 0.95 * n as f64, "{good} of {n} wheels within one bit");
 }
+
+#[test]
+fn thirty_two_robots_are_simulated_with_the_camera_raised_until_they_fit() {
+    // 32 robots do not fit the 640x480 view from 0.8 m: without
+    // --camera-height the camera goes up until they do, and says so.
+    let dir = tempfile::tempdir().unwrap();
+    let (rig, calib) = (many_robots_rig(dir.path(), 32), scaled_calibration(dir.path(), 640, 480));
+    let out = dir.path().join("sim");
+    let args = [
+        "simulate",
+        "--rig",
+        s(&rig),
+        "--calib",
+        s(&calib),
+        "--scene",
+        "trajectory",
+        "--frames",
+        "2",
+        "--supersample",
+        "1",
+        "--out",
+        s(&out),
+    ];
+    let o = codewheel(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let raised: f64 = err
+        .split("raised to ")
+        .nth(1)
+        .and_then(|t| t.split(" m").next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no height said: {err}"));
+    assert!(raised > 0.8, "{err}");
+    let truth = codewheel::output::read_json_lines(out.join("truth.jsonl")).unwrap();
+    assert!(truth.len() == 2 && truth.iter().all(|f| f.robots.len() == 32), "{} frames", truth.len());
+    // Given, the height is kept, and a view too small is refused.
+    let low = dir.path().join("low");
+    let mut given = args.to_vec();
+    let last = given.len() - 1;
+    given[last] = s(&low);
+    given.extend(["--camera-height", "0.8"]);
+    let o = codewheel(&given);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("raise the camera"));
+}

@@ -58,9 +58,11 @@ pub struct SimulateArgs {
     /// Robot speed on a trajectory, m/s.
     #[arg(long, default_value_t = 0.1, value_parser = number(SPEED_M_S))]
     speed: f64,
-    /// Camera height above the ground, metres.
-    #[arg(long, default_value_t = 0.8, value_parser = number(CAMERA_HEIGHT_M))]
-    camera_height: f64,
+    /// Camera height above the ground, metres. Unless given: 0.8 m, or
+    /// the lowest height above it (10% steps) at which the robots fit the
+    /// view (said on stderr).
+    #[arg(long, value_parser = number(CAMERA_HEIGHT_M))]
+    camera_height: Option<f64>,
     /// Camera tilt from straight down, degrees (oblique views).
     #[arg(long, default_value_t = 0.0, value_parser = number(CAMERA_TILT_DEG))]
     camera_tilt: f64,
@@ -173,6 +175,34 @@ fn sim_config(a: &SimulateArgs) -> Result<SimConfig> {
     Ok(SimConfig { supersample: a.supersample, noise, exposure_s })
 }
 
+/// The camera's height unless given (metres).
+pub(super) const DEFAULT_CAMERA_HEIGHT_M: f64 = 0.8;
+/// Highest the camera is raised to fit the robots (metres).
+const MAX_RAISED_HEIGHT_M: f64 = 20.0;
+
+/// The scene of `scene` at the default camera height, or at the lowest
+/// height above it, in steps of 10%, at which it can be made (the robots
+/// fit the view): the height, the camera pose and the frames. Each try
+/// starts from the same draws of `rng`, so a scene that fits at the
+/// default height is the one it always was.
+fn raised_until_fit<T>(
+    rng: &mut ChaCha8Rng,
+    mut scene: impl FnMut(f64, &mut ChaCha8Rng) -> codewheel::Result<T>,
+) -> codewheel::Result<(f64, T)> {
+    let mut height = DEFAULT_CAMERA_HEIGHT_M;
+    loop {
+        let mut attempt = rng.clone();
+        match scene(height, &mut attempt) {
+            Ok(made) => {
+                *rng = attempt;
+                return Ok((height, made));
+            }
+            Err(e) if height * 1.1 > MAX_RAISED_HEIGHT_M => return Err(e),
+            Err(_) => height *= 1.1,
+        }
+    }
+}
+
 /// The cable of `--cable`: `height` over the floor, across the middle of
 /// the first robot's path (the mean of its places over the frames: the
 /// centre of its circle on a trajectory of a lap or more, about the view's
@@ -200,17 +230,32 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     super::refuse_overwrite(&inputs.into_iter().flatten().collect::<Vec<_>>(), &outputs.into_iter().flatten().collect::<Vec<_>>())?;
     let camera = Camera::load(&a.calib)?;
     let rig = Rig::load(&a.rig)?;
-    let cfw = camera_pose(a.camera_height, a.camera_tilt.to_radians());
     let config = sim_config(&a)?;
     let options = SceneOptions { occlusion: a.occlusion, wobble: a.wobble.to_radians(), ..SceneOptions::default() };
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
-    let frames = match a.scene.as_str() {
-        "random" => (0..a.frames)
-            .map(|f| random_frame(&camera, &cfw, &rig, &options, f as f64 / a.fps, &mut rng))
-            .collect::<codewheel::Result<Vec<_>>>()?,
-        "trajectory" => trajectory(&camera, &cfw, &rig, &options, a.frames, a.fps, a.speed, &mut rng)?,
-        file => load_scene(Path::new(file), &rig)?,
+    let scene = |height: f64, rng: &mut ChaCha8Rng| {
+        let cfw = camera_pose(height, a.camera_tilt.to_radians());
+        let frames = match a.scene.as_str() {
+            "random" => (0..a.frames)
+                .map(|f| random_frame(&camera, &cfw, &rig, &options, f as f64 / a.fps, rng))
+                .collect::<codewheel::Result<Vec<_>>>(),
+            "trajectory" => trajectory(&camera, &cfw, &rig, &options, a.frames, a.fps, a.speed, rng),
+            file => load_scene(Path::new(file), &rig),
+        };
+        frames.map(|f| (cfw, f))
     };
+    // A scene file's places are given: the camera is not moved for them.
+    let (camera_height, (cfw, frames)) = match a.camera_height {
+        Some(h) => (h, scene(h, &mut rng)?),
+        None if matches!(a.scene.as_str(), "random" | "trajectory") => raised_until_fit(&mut rng, scene)?,
+        None => (DEFAULT_CAMERA_HEIGHT_M, scene(DEFAULT_CAMERA_HEIGHT_M, &mut rng)?),
+    };
+    if a.camera_height.is_none() && camera_height > DEFAULT_CAMERA_HEIGHT_M {
+        eprintln!(
+            "the camera is raised to {camera_height:.2} m, the lowest height from {DEFAULT_CAMERA_HEIGHT_M} m at which the {} robots fit the view (--camera-height to choose)",
+            rig.robots.len()
+        );
+    }
     // A second run into the same folder (or video) is refused, not mixed
     // into this one's frames and truth. A --video name that is no video is
     // left to its own error, not made as an empty file by its lock.
@@ -230,7 +275,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     }
     let mut sim = Simulator::new(camera, cfw, rig, config)?;
     if let Some(height) = a.cable {
-        sim.set_cables(vec![cable(height, a.camera_height, &frames, &mut rng)?]);
+        sim.set_cables(vec![cable(height, camera_height, &frames, &mut rng)?]);
     }
     let bar = frames_bar(frames.len());
     // SIGINT or SIGTERM stops after the current frame, the video closed.

@@ -62,7 +62,7 @@ pub fn run(a: &SimulateArgs, n: usize) -> Result<()> {
     }
     let options = ArenaOptions {
         cameras: n,
-        height: a.camera_height,
+        height: a.camera_height.unwrap_or(super::DEFAULT_CAMERA_HEIGHT_M),
         overlap: a.overlap,
         floor_tag_size: a.floor_tag_size,
         first_floor_id: FIRST_FLOOR_ID,
