@@ -15,7 +15,8 @@ use opencv::core::{Mat, Point, Scalar};
 use opencv::prelude::*;
 use std::path::{Path, PathBuf};
 
-/// `image` (grey) drawn in colour with its readings: each tag's outline and
+/// `image` (grey) drawn in colour with its readings: each tag's outline
+/// (green, or orange for a tag followed hidden, `tag_hidden`) and
 /// axes (x red, y green, z blue), each wheel's angle, status and
 /// confidence, and every sample point of its reading `windows` (yellow
 /// used, red masked): the frame as [`SinkFrame`] has it, taken by `camera`
@@ -34,12 +35,13 @@ pub fn draw(image: &image::GrayImage, readings: &FrameReadings, camera: &Camera,
         let s = robot.tag_size;
         let proj = |x: f64, y: f64, z: f64| camera.project(&pose.apply(&Point3::new(x, y, z)).coords);
         let corners: Vec<_> = tag_corner_points(s).iter().filter_map(|p| proj(p.x, p.y, p.z)).collect();
+        let outline = if r.tag_hidden { Scalar::new(0.0, 165.0, 255.0, 0.0) } else { Scalar::new(0.0, 255.0, 0.0, 0.0) };
         for i in 0..corners.len() {
             opencv::imgproc::line(
                 &mut img,
                 pt(&corners[i]),
                 pt(&corners[(i + 1) % corners.len()]),
-                Scalar::new(0.0, 255.0, 0.0, 0.0),
+                outline,
                 1,
                 opencv::imgproc::LINE_AA,
                 0,

@@ -53,6 +53,8 @@ pub const READINGS_SCHEMA: &str = r#"{
         "rvec": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3 },
         "tvec": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3 },
         "reprojection_error_px": { "type": "number" },
+        "tag_fit": { "type": "number" },
+        "tag_hidden": { "type": "boolean" },
         "wheels": { "type": "array", "items": {
           "type": "object",
           "required": ["name", "status", "confidence"],
