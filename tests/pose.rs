@@ -226,3 +226,54 @@ fn a_smeared_template_aligns_a_tag_that_moved_during_the_exposure() {
     assert_eq!(better_fits, 6, "the smeared template fits every moving tag better");
     assert!(smeared_err < plain_err, "smeared {smeared_err:.5}, plain {plain_err:.5}");
 }
+
+#[test]
+fn a_tag_hidden_under_a_bar_is_followed_by_its_pattern_and_a_tag_gone_is_not() {
+    // A robot driving at 0.2 m/s, posed from its corners in four frames;
+    // in the fifth a dark bar a quarter of the tag wide lies across its
+    // middle (AprilTag cannot decode it); in the sixth the robot is gone.
+    let mut sim = simulator(0.3);
+    let rig = sim.rig().clone();
+    let (id, size) = (rig.robots[0].tag_id, rig.robots[0].tag_size);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let states = trajectory(sim.camera(), sim.camera_from_world(), &rig, &SceneOptions::default(), 6, 30.0, 0.2, &mut rng).unwrap();
+    let camera = sim.camera().clone();
+    let mut estimator = PoseEstimator::new(PoseMethod::Floor, &[(id, size)]).unwrap();
+    estimator.set_temporal(true);
+    let mut detector = TagDetector::with_config(DetectorKind::APRILTAG, ApriltagConfig::default()).unwrap();
+    let workers = codewheel::workers::Workers::new(1).unwrap();
+    for (i, state) in states.iter().enumerate().take(4) {
+        let f = sim.render(i as u64, state, &mut rng).unwrap();
+        let found = detector.detect(f.image.as_raw(), f.image.width(), f.image.height()).unwrap();
+        let d = found.iter().find(|d| d.id == id).expect("the tag is found");
+        estimator.set_frame(state.time_s, None);
+        estimator.estimate(0, &camera, &f.image, &d.corners).unwrap();
+    }
+    let mut f = sim.render(4, &states[4], &mut rng).unwrap();
+    let c = f.truth.robots[0].tag_corners_px.unwrap().0;
+    // The bar runs from the middle of edge 0-3 to the middle of edge 1-2.
+    let mid = |a: [f64; 2], b: [f64; 2]| [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
+    let (p, q) = (mid(c[0], c[3]), mid(c[1], c[2]));
+    let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+    let len = dx.hypot(dy);
+    let half_width = len / 8.0;
+    for (x, y, px) in f.image.enumerate_pixels_mut() {
+        let (u, v) = (f64::from(x) - p[0], f64::from(y) - p[1]);
+        let along = (u * dx + v * dy) / len;
+        let across = (u * dy - v * dx).abs() / len;
+        if across <= half_width && (-0.3 * len..=1.3 * len).contains(&along) {
+            px.0[0] = 25;
+        }
+    }
+    let found = detector.detect(f.image.as_raw(), f.image.width(), f.image.height()).unwrap();
+    assert!(found.iter().all(|d| d.id != id), "AprilTag found the covered tag");
+    estimator.set_frame(states[4].time_s, None);
+    let followed = estimator.follow_hidden(&[0], &camera, &f.image, &workers).pop().flatten().expect("the hidden tag is followed");
+    let truth = *sim.camera_from_world() * states[4].robots[0].world_from_tag;
+    let (moved, turned) = ((followed.pose.translation() - truth.translation()).norm(), pose_rotation_error_deg(&followed.pose, &truth));
+    assert!(moved < 0.0015 && turned < 2.0, "followed {:.2} mm and {turned:.2} degrees from the truth", moved * 1000.0);
+    // The robot gone: bare floor where its tag would be.
+    let floor = image::GrayImage::from_pixel(camera.width, camera.height, image::Luma([128]));
+    estimator.set_frame(states[5].time_s, None);
+    assert!(estimator.follow_hidden(&[0], &camera, &floor, &workers).pop().flatten().is_none(), "a tag that is gone is followed");
+}
