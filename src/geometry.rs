@@ -108,6 +108,24 @@ impl<A, B, C> Mul<Transform<B, C>> for Transform<A, B> {
     }
 }
 
+/// Where the ray `rel + t d` enters the infinite cylinder of `radius` about
+/// the line through the origin along the unit `axis` (the ray's start
+/// given relative to a point of the axis): the nearer root, `None` when the
+/// ray misses it or runs along it. The caller decides what counts (in
+/// front, within a width).
+pub fn ray_cylinder(rel: &Vector3<f64>, d: &Vector3<f64>, axis: &Vector3<f64>, radius: f64) -> Option<f64> {
+    let rp = rel - axis * rel.dot(axis);
+    let dp = d - axis * d.dot(axis);
+    let qa = dp.dot(&dp);
+    if qa <= 1e-18 {
+        return None;
+    }
+    let qb = 2.0 * rp.dot(&dp);
+    let qc = rp.dot(&rp) - radius * radius;
+    let disc = qb * qb - 4.0 * qa * qc;
+    (disc >= 0.0).then(|| (-qb - disc.sqrt()) / (2.0 * qa))
+}
+
 /// Slab test of the ray `o + t d` against the axis-aligned box `[min, max]`:
 /// `(t_enter, t_exit, axis of the entry face)`, or `None` when the line
 /// misses the box. The caller decides what counts (in front, inside).

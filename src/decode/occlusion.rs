@@ -100,7 +100,7 @@ impl Decoder {
         let blur = BLUR_SIGMAS * self.blur_bits;
         let mut levels: Vec<Option<f32>> = Vec::with_capacity(len);
         let (mut wrong, mut known): (Vec<usize>, Vec<usize>) = (Vec::new(), Vec::new());
-        let mut scratch = Vec::new();
+        let (mut scratch, mut points) = (Vec::new(), Vec::<(f32, f32)>::new());
         for (l, (symbols, prefix)) in self.symbols.iter().zip(self.level_sums.iter()).enumerate() {
             let (x, ok) = (&values[l * len..(l + 1) * len], &valid[l * len..(l + 1) * len]);
             levels.clear();
@@ -115,8 +115,8 @@ impl Decoder {
             }));
             // The strip's black and its contrast: a resistant line through
             // the samples of known level.
-            let points: Vec<(f32, f32)> =
-                x.iter().zip(ok).zip(&levels).filter_map(|((&v, &o), lv)| lv.filter(|_| o).map(|e| (e, v))).collect();
+            points.clear();
+            points.extend(x.iter().zip(ok).zip(&levels).filter_map(|((&v, &o), lv)| lv.filter(|_| o).map(|e| (e, v))));
             let Some((black, contrast)) = resistant_line(&points, &mut scratch) else { continue };
             if contrast < super::MIN_CONTRAST {
                 // Its white is not brighter than its black: the hypothesis

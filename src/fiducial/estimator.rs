@@ -323,13 +323,7 @@ impl PoseEstimator {
             // Not in increasing order, or a tag twice: one after another.
             return jobs.iter().map(|(k, c)| self.estimate(*k, camera, image, c)).collect();
         }
-        let frame = Frame {
-            method: self.method,
-            temporal: self.temporal,
-            time_s: self.frame.0,
-            exposure_s: self.frame.1,
-            floor: self.floor_prior(),
-        };
+        let frame = self.frame_shared();
         let mut slots: Vec<Slot<'_>> = Vec::with_capacity(jobs.len());
         let mut wanted = jobs.iter().peekable();
         for (k, ((tag, aligner), previous)) in self.tags.iter().zip(self.aligners.iter_mut()).zip(self.previous.iter_mut()).enumerate() {
@@ -351,6 +345,11 @@ impl PoseEstimator {
 }
 
 impl PoseEstimator {
+    /// What posing the frame under way shares between its tags.
+    fn frame_shared(&self) -> Frame {
+        Frame { method: self.method, temporal: self.temporal, time_s: self.frame.0, exposure_s: self.frame.1, floor: self.floor_prior() }
+    }
+
     /// The poses of the tags `ks` (increasing), followed though their
     /// detection was missed in this frame: each from its last fit, while
     /// it was fitted in the frame before and found within [`MAX_HIDDEN_S`],
@@ -364,13 +363,7 @@ impl PoseEstimator {
         if !aligns || !self.temporal || ks.windows(2).any(|w| w[0] >= w[1]) {
             return ks.iter().map(|_| None).collect();
         }
-        let frame = Frame {
-            method: self.method,
-            temporal: self.temporal,
-            time_s: self.frame.0,
-            exposure_s: self.frame.1,
-            floor: self.floor_prior(),
-        };
+        let frame = self.frame_shared();
         let mut slots = Vec::with_capacity(ks.len());
         let mut wanted = ks.iter().peekable();
         for (k, ((tag, aligner), previous)) in self.tags.iter().zip(self.aligners.iter_mut()).zip(self.previous.iter_mut()).enumerate() {

@@ -346,12 +346,12 @@ impl Aligner {
         if self.covered {
             // The gain and offset again from the points within the
             // outliers' bound of the first fit.
-            let residual_scale = {
-                self.abs.clear();
-                self.abs.extend(self.residuals.iter().zip(&self.scratch).map(|(v, t)| (v - gain * t - offset).abs()));
-                robust_scale(&mut self.abs)
-            };
-            let bound = OUTLIER_SIGMAS * scale.unwrap_or(residual_scale);
+            let bound = OUTLIER_SIGMAS
+                * scale.unwrap_or_else(|| {
+                    self.abs.clear();
+                    self.abs.extend(self.residuals.iter().zip(&self.scratch).map(|(v, t)| (v - gain * t - offset).abs()));
+                    robust_scale(&mut self.abs)
+                });
             let (mut m, mut st, mut si, mut stt, mut sti) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
             for (&v, &tp) in self.residuals.iter().zip(&self.scratch) {
                 if (v - gain * tp - offset).abs() <= bound {
@@ -372,13 +372,10 @@ impl Aligner {
             *r = (*r - gain * t - offset).abs();
         }
         let covered = self.covered;
-        let residual = |scale: f64| grid_pass::Residual {
-            gain,
-            offset,
-            huber_k: HUBER_K * scale,
-            reject: if covered { OUTLIER_SIGMAS * scale } else { f64::INFINITY },
+        let loss = |scale: f64, residuals: &[f64]| {
+            let model = residual_model(covered, gain, offset, scale);
+            residuals.iter().map(|&a| model.weight_loss(a).1).sum::<f64>()
         };
-        let loss = |scale: f64, residuals: &[f64]| residuals.iter().map(|&a| residual(scale).weight_loss(a).1).sum::<f64>();
         let given = scale.map(|s| loss(s, &self.residuals));
         let robust = robust_scale(&mut self.residuals);
         let scale = scale.unwrap_or(robust);
@@ -397,12 +394,7 @@ impl Aligner {
             &self.pattern,
             image,
             &grid_pass::Projector::new(camera, &rot, &t),
-            grid_pass::Residual {
-                gain,
-                offset,
-                huber_k: HUBER_K * scale,
-                reject: if self.covered { OUTLIER_SIGMAS * scale } else { f64::INFINITY },
-            },
+            residual_model(self.covered, gain, offset, scale),
         );
         let hs = sums.h;
         let mut e = Eval { h: SMatrix::zeros(), g: SVector::from(sums.g), cost: sums.cost, points: sums.points };
@@ -604,6 +596,13 @@ struct State {
     scale: f64,
     /// Mean Huber loss.
     cost: f64,
+}
+
+/// The residuals' model of an alignment at photometry `(gain, offset)` and
+/// Huber scale `scale`: past [`OUTLIER_SIGMAS`] scales outliers when part of
+/// the tag may be `covered`.
+fn residual_model(covered: bool, gain: f64, offset: f64, scale: f64) -> grid_pass::Residual {
+    grid_pass::Residual { gain, offset, huber_k: HUBER_K * scale, reject: if covered { OUTLIER_SIGMAS * scale } else { f64::INFINITY } }
 }
 
 /// Robust standard deviation of absolute residuals (1.4826 x median), at least one grey level.

@@ -324,19 +324,9 @@ fn hit_wheel(o: &Point3<f64>, d: &Vector3<f64>, wheel: &crate::rig::Wheel) -> Op
     let dp = d - a * da;
     let half = wheel.width / 2.0;
     let r2 = wheel.radius * wheel.radius;
-    let mut best: Option<(f64, bool)> = None;
-    let qa = dp.dot(&dp);
-    if qa > 1e-18 {
-        let qb = 2.0 * rp.dot(&dp);
-        let qc = rp.dot(&rp) - r2;
-        let disc = qb * qb - 4.0 * qa * qc;
-        if disc >= 0.0 {
-            let t = (-qb - disc.sqrt()) / (2.0 * qa);
-            if t > 0.0 && (ra + t * da).abs() <= half {
-                best = Some((t, true));
-            }
-        }
-    }
+    // The tread: the cylinder's surface within the wheel's width.
+    let mut best =
+        crate::geometry::ray_cylinder(&rel, d, &a, wheel.radius).filter(|&t| t > 0.0 && (ra + t * da).abs() <= half).map(|t| (t, true));
     if da.abs() > 1e-15 {
         for side in [-half, half] {
             let t = (side - ra) / da;

@@ -62,18 +62,7 @@ impl Cable {
 
     /// Where the ray `o + t d` (world frame) enters the cable: `t > 0`.
     pub fn hit(&self, o: &Point3<f64>, d: &Vector3<f64>) -> Option<f64> {
-        let u = self.direction.into_inner();
-        let rel = o - self.point;
-        let rp = rel - u * rel.dot(&u);
-        let dp = d - u * d.dot(&u);
-        let a = dp.dot(&dp);
-        if a <= 1e-18 {
-            return None;
-        }
-        let b = 2.0 * rp.dot(&dp);
-        let c = rp.dot(&rp) - self.radius * self.radius;
-        let disc = b * b - 4.0 * a * c;
-        (disc >= 0.0).then(|| (-b - disc.sqrt()) / (2.0 * a)).filter(|&t| t > 0.0)
+        crate::geometry::ray_cylinder(&(o - self.point), d, &self.direction, self.radius).filter(|&t| t > 0.0)
     }
 
     /// Whether the ray `o + t d` passes within `radius + slack * t |d|` of
