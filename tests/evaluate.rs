@@ -10,7 +10,7 @@ use codewheel::decode::LOW_CONFIDENCE;
 use codewheel::fiducial::PoseMethod;
 use codewheel::pipeline::ReaderOptions;
 use codewheel::rig::Rig;
-use codewheel::sim::{scene::camera_pose, NoiseConfig, DEFAULT_SUPERSAMPLE};
+use codewheel::sim::{scene::camera_pose, NoiseConfig, SceneOptions, DEFAULT_SUPERSAMPLE};
 use common::{codewheel, fails, ok, root, s};
 
 const ENCODERS: [&str; 6] = ["10-1", "8-1", "10-2", "2x8-1", "3x8-1", "2x10-2"];
@@ -30,6 +30,7 @@ fn config(trials: usize, levels: Vec<f64>, seed: u64) -> EvalConfig {
         seed,
         mode: Mode::Paper,
         occlusion: 0.0,
+        tilt: SceneOptions::default().tilt,
         supersample: DEFAULT_SUPERSAMPLE,
         video_frames: 10,
         speed_m_s: 0.1,

@@ -2,7 +2,9 @@
 //! implementation) agrees with the simulator's truth and with ours on
 //! AprilTag's test photos, so both use one tag frame; the whole-tag
 //! alignment converges from a pose degrees off and never fits worse than it
-//! started; the floor prior removes the planar flip; the automatic floor
+//! started; the floor prior removes the planar flip, and the treads pick
+//! the true pose over it without a floor; tilted robots in noisy single
+//! frames are posed within the targets; the automatic floor
 //! is found from a drive's own poses.
 
 use codewheel::analysis::evaluate::pose_rotation_error_deg;
@@ -15,7 +17,7 @@ use codewheel::geometry::CameraFromTag;
 use codewheel::pipeline::{Pipeline, PipelineConfig, ReaderOptions};
 use codewheel::rig::Rig;
 use codewheel::sim::scene::{camera_pose, random_frame, trajectory};
-use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator};
+use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator, Tilt};
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -147,6 +149,43 @@ fn the_floor_prior_removes_the_flip_on_noisy_frames() {
     }
     assert!(worst_floor < 5.0, "with the floor the worst frame is {worst_floor:.1} degrees off");
     assert!(worst_plain > worst_floor, "without it {worst_plain:.1}, with it {worst_floor:.1}");
+}
+
+/// Rotation errors (degrees) of `pose` on `frames` single frames of a robot
+/// tilted by up to 4 degrees about each of the floor's axes at noise 1,
+/// read one after another as `read` reads stills (the default floor learned
+/// from the frames' own poses), in frame order; `None` for a frame whose tag
+/// was not posed.
+fn tilted_stills(pose: PoseMethod, frames: u64) -> Vec<Option<f64>> {
+    let mut sim = simulator(1.0);
+    let mut pipe = Pipeline::new(sim.camera().clone(), sim.rig().clone(), PipelineConfig { pose, ..PipelineConfig::default() }).unwrap();
+    let options = SceneOptions { tilt: Tilt::PerAxis(4f64.to_radians()), ..SceneOptions::default() };
+    (0..frames)
+        .map(|i| {
+            let mut rng = ChaCha8Rng::seed_from_u64(100 + i);
+            let state = random_frame(sim.camera(), sim.camera_from_world(), sim.rig(), &options, 0.0, &mut rng).unwrap();
+            let f = sim.render(i, &state, &mut rng).unwrap();
+            let truth = *sim.camera_from_world() * state.robots[0].world_from_tag;
+            let out = pipe.process(i, i as f64 / 30.0, &f.image).unwrap().readings;
+            out.robots.first().map(|r| pose_rotation_error_deg(&CameraFromTag::from_rvec_tvec(r.rvec, r.tvec), &truth))
+        })
+        .collect()
+}
+
+#[test]
+fn tilted_robots_in_noisy_single_frames_are_posed_and_never_flipped() {
+    // The default pose: within the targets (median 1.5, p95 4 degrees),
+    // and no planar flip (15 to 30 degrees off) among them.
+    let errors: Vec<f64> = tilted_stills(PoseMethod::Floor, 60).into_iter().map(|e| e.expect("every tag is posed")).collect();
+    let mut sorted = errors.clone();
+    sorted.sort_by(f64::total_cmp);
+    let (median, p95, max) = (sorted[sorted.len() / 2], sorted[sorted.len() * 95 / 100], sorted[sorted.len() - 1]);
+    assert!(median <= 1.5 && p95 <= 4.0 && max < 8.0, "median {median:.2}, p95 {p95:.2}, max {max:.2} degrees: {errors:.1?}");
+    // Without the floor the tag's pixels alone take the flip in about one
+    // frame in twenty (13 and 18 of 300 on two drawn sets); the treads,
+    // off the tag's plane, pick the true pose back.
+    let flipped = tilted_stills(PoseMethod::Photometric, 60).into_iter().flatten().filter(|e| *e > 8.0).count();
+    assert!(flipped <= 1, "{flipped} of 60 frames more than 8 degrees off without the floor");
 }
 
 #[test]

@@ -23,11 +23,12 @@ use crate::fiducial::tracker::best_of;
 use crate::fiducial::{Floor, PoseEstimator, PoseMethod, TagTracker, DEFAULT_TILT_SIGMA_DEG};
 use crate::geometry::{CameraFromTag, CameraFromWorld};
 use crate::number::Limits;
-use crate::pipeline::{PipelineConfig, ReaderOptions, WheelJob, LONG_WINDOW_BITS};
+use crate::pipeline::wheel::treads_prefer;
+use crate::pipeline::{PipelineConfig, ReaderOptions, WheelJob, WheelReader, LONG_WINDOW_BITS};
 use crate::readings::WheelStatus;
 use crate::rig::Rig;
 use crate::sim::noise::{self, perturb_pose};
-use crate::sim::{scene, NoiseConfig, SceneOptions, SimConfig, Simulator};
+use crate::sim::{scene, NoiseConfig, SceneOptions, SimConfig, Simulator, Tilt};
 use image::GrayImage;
 use nalgebra::Point3;
 use rand::SeedableRng;
@@ -130,6 +131,8 @@ pub struct EvalConfig {
     pub mode: Mode,
     /// Probability that a trial's wheel gets an occluder the reader does not know about.
     pub occlusion: f64,
+    /// How far the robot tilts in the random frames of paper and pipeline modes.
+    pub tilt: Tilt,
     /// Renderer samples per pixel side.
     pub supersample: u32,
     /// Video mode: frames per trial, at 30 frames/s.
@@ -275,7 +278,7 @@ impl EvalConfig {
         let one = self.first_robot();
         let robot = &one.robots[0];
         let wheel = t % robot.wheels.len();
-        let options = SceneOptions { occlusion: self.occlusion, ..SceneOptions::default() };
+        let options = SceneOptions { occlusion: self.occlusion, tilt: self.tilt, ..SceneOptions::default() };
         for _ in 0..VISIBLE_TRIES {
             let frames = match self.mode {
                 Mode::Video => scene::trajectory(
@@ -483,6 +486,8 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, worker: &mut Opti
         *worker = Some(config.worker()?);
     }
     let n_poses = config.pose_names().len();
+    // The treads' readers of the rival check, in this trial's codebook.
+    let mut treads: Vec<WheelReader> = robot.wheels.iter().map(|w| ReaderOptions::BEST.wheel_reader(w, config.low_confidence)).collect();
     let mut out = Vec::with_capacity(config.levels.len());
     for (l, &level) in config.levels.iter().enumerate() {
         // Per pose, per reader: the wheel's reader over the trial's frames.
@@ -503,7 +508,13 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, worker: &mut Opti
                         Some(det) => w
                             .estimators
                             .iter_mut()
-                            .map(|est| Ok(est.estimate(0, camera, &image, &det.corners).ok().map(|p| p.pose)))
+                            .map(|est| {
+                                // As the pipeline does: a rival minimum of the alignment is picked by the treads.
+                                Ok(est.estimate(0, camera, &image, &det.corners).ok().map(|p| match p.fit.and_then(|f| f.rival) {
+                                    Some(rival) if treads_prefer(&mut treads, camera, robot, &image, &p.pose, &rival) => rival,
+                                    _ => p.pose,
+                                }))
+                            })
                             .collect::<Result<_>>()?,
                         None => vec![None; n_poses],
                     }

@@ -10,12 +10,12 @@ use codewheel::camera::Camera;
 use codewheel::output::lock::OutputLock;
 use codewheel::pipeline::{ReaderOptions, READERS};
 use codewheel::rig::Rig;
-use codewheel::sim::{scene::camera_pose, DEFAULT_SUPERSAMPLE};
+use codewheel::sim::{scene::camera_pose, SceneOptions, Tilt, DEFAULT_SUPERSAMPLE};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use super::numbers::{number, CAMERA_HEIGHT_M, EXPOSURE_MS, FRACTION, NOISE_COEFFICIENT, POSE_DEG, POSE_M, SPEED_M_S};
+use super::numbers::{number, CAMERA_HEIGHT_M, EXPOSURE_MS, FRACTION, NOISE_COEFFICIENT, POSE_DEG, POSE_M, SPEED_M_S, TILT_DEG};
 use super::read::tree_path;
 
 /// The paper's six encoders (Fig. 5), in its order.
@@ -58,6 +58,11 @@ pub struct EvaluateArgs {
     /// Probability that a trial's wheel is partly hidden by an occluder the reader does not know about.
     #[arg(long, default_value_t = 0.0, value_parser = number(FRACTION))]
     occlusion: f64,
+    /// Pipeline and paper modes: the robot tilted by up to DEG about each of
+    /// the floor's two axes (uniform from -DEG to DEG). Unless given, by up
+    /// to 4 degrees about one random axis.
+    #[arg(long, value_name = "DEG", value_parser = number(TILT_DEG))]
+    tilt: Option<f64>,
     /// Rig whose first robot's wheels carry each encoder in turn.
     #[arg(long)]
     rig: Option<PathBuf>,
@@ -143,6 +148,7 @@ pub fn run(a: &EvaluateArgs) -> Result<()> {
         seed: a.seed,
         mode,
         occlusion: a.occlusion,
+        tilt: a.tilt.map_or(SceneOptions::default().tilt, |d| Tilt::PerAxis(d.to_radians())),
         supersample: a.supersample,
         video_frames: a.frames,
         speed_m_s: a.speed,
@@ -275,11 +281,12 @@ fn write_outputs(out: &Path, config: &EvalConfig, cells: &[Cell], secs: f64) -> 
     write(
         "results.md",
         format!(
-            "# Percent correct within one bit (+-2pi/K)\n\n{} trials per cell, seed {}, {:?} mode, occlusion {}, {:.1} s.\nNoise at C = 1: blur {} px, AWGN {}, range loss {}, pose {} m and {:.3} deg.\n\nReaders:\n{}\n{}\n```\n{}```\n",
+            "# Percent correct within one bit (+-2pi/K)\n\n{} trials per cell, seed {}, {:?} mode, occlusion {}, tilt {}, {:.1} s.\nNoise at C = 1: blur {} px, AWGN {}, range loss {}, pose {} m and {:.3} deg.\n\nReaders:\n{}\n{}\n```\n{}```\n",
             config.trials,
             config.seed,
             config.mode,
             config.occlusion,
+            config.tilt,
             secs,
             config.noise.blur_px,
             config.noise.awgn,

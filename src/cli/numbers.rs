@@ -41,6 +41,8 @@ pub(super) const POSE_DEG: Limits = Limits::new(0.0, 90.0, "degrees");
 /// How far the tags tilt about the floor's normal (0 is refused: the
 /// floor prior needs a spread).
 pub(super) const TILT_SIGMA_DEG: Limits = Limits::new(1e-3, 90.0, "degrees");
+/// A random robot's tilt about each of the floor's axes.
+pub(super) const TILT_DEG: Limits = Limits::new(0.0, 20.0, "degrees");
 /// The robots' wobble on a trajectory.
 pub(super) const WOBBLE_DEG: Limits = Limits::new(0.0, 20.0, "degrees");
 /// A tolerance in bits of a code.

@@ -3,7 +3,7 @@
 
 use super::numbers::{
     number, AWGN, BLUR_PX, CABLE_HEIGHT_M, CAMERA_HEIGHT_M, CAMERA_TILT_DEG, EXPOSURE_MS, FLOOR_TAG_M, FPS, FRACTION, NOISE_COEFFICIENT,
-    OVERLAP_M, POSE_DEG, POSE_M, SPEED_M_S, WOBBLE_DEG,
+    OVERLAP_M, POSE_DEG, POSE_M, SPEED_M_S, TILT_DEG, WOBBLE_DEG,
 };
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -14,7 +14,7 @@ use codewheel::output::JsonLinesWriter;
 use codewheel::rig::Rig;
 use codewheel::sim::noise::{DEFAULT_AWGN, DEFAULT_BLUR_PX, DEFAULT_POSE_M, DEFAULT_RANGE_LOSS};
 use codewheel::sim::scene::{camera_pose, load_scene, random_frame, trajectory, Cable, FrameState, CABLE_DIAMETER_M};
-use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator, DEFAULT_SUPERSAMPLE};
+use codewheel::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator, Tilt, DEFAULT_SUPERSAMPLE};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -52,6 +52,11 @@ pub struct SimulateArgs {
     /// "random" (each frame drawn anew), "trajectory" (robots drive circles), or a scene file.
     #[arg(long, default_value = "random")]
     scene: String,
+    /// Random scenes: each robot tilted by up to DEG about each of the
+    /// floor's two axes (uniform from -DEG to DEG: an uneven floor, a ramp's
+    /// edge). Unless given, by up to 4 degrees about one random axis.
+    #[arg(long, value_name = "DEG", value_parser = number(TILT_DEG))]
+    tilt: Option<f64>,
     /// Trajectories: the largest tilt of the robots' wobble as they drive, degrees (0 = flat).
     #[arg(long, default_value_t = 0.0, value_parser = number(WOBBLE_DEG))]
     wobble: f64,
@@ -231,7 +236,11 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     let camera = Camera::load(&a.calib)?;
     let rig = Rig::load(&a.rig)?;
     let config = sim_config(&a)?;
-    let options = SceneOptions { occlusion: a.occlusion, wobble: a.wobble.to_radians(), ..SceneOptions::default() };
+    let options = SceneOptions {
+        occlusion: a.occlusion,
+        wobble: a.wobble.to_radians(),
+        tilt: a.tilt.map_or(SceneOptions::default().tilt, |d| Tilt::PerAxis(d.to_radians())),
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
     let scene = |height: f64, rng: &mut ChaCha8Rng| {
         let cfw = camera_pose(height, a.camera_tilt.to_radians());

@@ -201,8 +201,6 @@ pub const HIDDEN_MAX_SPREAD: f64 = 0.2;
 
 /// Frames between full alignments (every IPPE start, the blur estimated) while a tag is followed.
 pub const FULL_ALIGN_EVERY: u32 = 30;
-/// Least ratio of IPPE's two corner errors for the second solution to be a start of the alignment.
-pub const FLIP_START_RATIO: f64 = 0.25;
 /// Tilt (degrees) from the last frame's pose within which a start counts as the same pose.
 const SAME_POSE_DEG: f64 = 5.0;
 /// Iterations of a followed tag's alignment from its start: past three
@@ -280,7 +278,7 @@ impl PoseEstimator {
             Floor::Given(n) => Some(n.normalize()),
             Floor::Auto => self.estimate.current,
         }?;
-        Some(FloorPrior { normal, sigma_rad: self.tilt_sigma_rad })
+        Some(FloorPrior { normal, sigma_rad: self.tilt_sigma_rad, heavy_tail: true })
     }
 
     /// The method.
@@ -348,6 +346,19 @@ impl PoseEstimator {
     /// What posing the frame under way shares between its tags.
     fn frame_shared(&self) -> Frame {
         Frame { method: self.method, temporal: self.temporal, time_s: self.frame.0, exposure_s: self.frame.1, floor: self.floor_prior() }
+    }
+
+    /// Tag `k`'s pose in the frame just posed is `pose` after all (its
+    /// fit's rival, which something off the tag told apart): its fit moves
+    /// there, and the next frame follows it from there.
+    ///
+    /// # Panics
+    /// When `k` is not one of the estimator's tags.
+    pub fn adopt(&mut self, k: usize, pose: &CameraFromTag) {
+        if let Some(p) = self.previous[k].as_mut() {
+            p.pose = *pose;
+            p.velocity = None;
+        }
     }
 
     /// The poses of the tags `ks` (increasing), followed though their
@@ -420,7 +431,6 @@ fn pose_one(
     }
     let solutions = tag_pose_solutions(camera, corners, tag.size)?;
     let corner_pose = best_solution(&solutions);
-    let err = corner_pose.reprojection_error_px;
     if frame.method == PoseMethod::Corners {
         return Ok(corner_pose);
     }
@@ -457,22 +467,21 @@ fn pose_one(
                 blur_px: prev.blur_px,
                 start_iterations: FOLLOWED_ITERATIONS,
                 iterations: 0,
-                floor,
+                // The last fit has picked the tilt's basin: the Gaussian
+                // holds the loose tilt against the noise better (on the
+                // drives of docs/accuracy.md), and no flip is left to rule out.
+                floor: floor.map(|f| FloorPrior { heavy_tail: false, ..f }),
                 smear_m,
                 covered: false,
             };
         }
         None => {
-            // IPPE's other solution when the corners cannot tell them
-            // apart, and not when the floor rules it out.
+            // IPPE's other solution too, unless the floor rules it out:
+            // on a small noisy tag the corners often fit the flip several
+            // times better than the truth. Where the two alignments both
+            // fit, the fit's rival is the other, and the treads pick.
             let plausible = |p: &CameraFromTag| floor.is_none_or(|f| tilt_to(p, &f.normal) <= (4.0 * f.sigma_rad).max(10f64.to_radians()));
-            starts.extend(
-                solutions
-                    .iter()
-                    .enumerate()
-                    .filter(|&(i, s)| i == 0 || (err / s.1.max(1e-12) > FLIP_START_RATIO && plausible(&s.0)))
-                    .map(|(_, s)| s.0),
-            );
+            starts.extend(solutions.iter().enumerate().filter(|&(i, s)| i == 0 || plausible(&s.0)).map(|(_, s)| s.0));
         }
     }
     // The alignment is kept only when it fits the pixels better than the junction pose.
@@ -520,7 +529,7 @@ fn follow_hidden(
         blur_px: prev.blur_px,
         start_iterations: HIDDEN_ITERATIONS,
         iterations: 0,
-        floor: frame.floor,
+        floor: frame.floor.map(|f| FloorPrior { heavy_tail: false, ..f }),
         smear_m,
         covered: true,
     };

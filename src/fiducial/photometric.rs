@@ -90,14 +90,20 @@ impl AlignOptions {
 /// along the floor's normal, give or take the robot's wobble. The prior
 /// adds `|z x n|^2 / (2 sigma^2)` to the fit's negative log-likelihood
 /// (the photometric residuals counted as independent only once per blur
-/// area), which removes the planar flip and holds the tilt a small tag
-/// leaves loose.
+/// area), which holds the tilt a small tag leaves loose. With
+/// [`FloorPrior::heavy_tail`] it is Cauchy's instead, `ln(1 + |z x n|^2 /
+/// sigma^2) / 2` in units of `sigma^2`: the same near the floor, growing
+/// only with the log past `sigma`, so that a robot that really tilts (an
+/// uneven floor, a ramp's edge) is pulled back far less, while the planar
+/// flip, 15 degrees or more off, still costs several times a real tilt.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FloorPrior {
     /// The floor's up direction in the camera frame (unit).
     pub normal: Vector3<f64>,
     /// The spread of the tags' tilt about it, radians.
     pub sigma_rad: f64,
+    /// Cauchy's tail instead of the Gaussian's.
+    pub heavy_tail: bool,
 }
 
 /// A tag's pattern: its 10 x 10 reflectance (AprilTag's own image, white
@@ -151,7 +157,18 @@ pub struct PhotometricFit {
     pub points: usize,
     /// The Huber scale `cost` is measured in (grey levels).
     pub huber_scale: f64,
+    /// Full alignments: the best fit of another start that ended tilted
+    /// more than [`RIVAL_MIN_DEG`] from `pose`, iterated as far, when its
+    /// cost is within [`RIVAL_MAX_COST`] times this one's (a small tag's
+    /// planar flip fits its pixels about as well; something off the tag's
+    /// plane, the treads, tells the two apart).
+    pub rival: Option<CameraFromTag>,
 }
+
+/// Least angle (degrees) between two minima of an alignment for the second to be a rival.
+pub const RIVAL_MIN_DEG: f64 = 5.0;
+/// Largest cost of a rival minimum, as a multiple of the best one's.
+pub const RIVAL_MAX_COST: f64 = 1.25;
 
 /// Error function, Abramowitz and Stegun 7.1.26 (absolute error under 1.5e-7).
 fn erf(x: f64) -> f64 {
@@ -188,8 +205,10 @@ pub struct Aligner {
     scratch: Vec<f64>,
     /// Scratch: absolute residuals for a robust scale.
     abs: Vec<f64>,
-    /// The floor's normal and the prior's weight per squared grey level of residual scale.
-    floor: Option<(Vector3<f64>, f64)>,
+    /// The floor prior: the floor's normal, the prior's weight per squared
+    /// grey level of residual scale, and the squared sine of its spread
+    /// (infinite for the Gaussian: Cauchy's cost with an infinite spread).
+    floor: Option<(Vector3<f64>, f64, f64)>,
     /// The motion smear of [`AlignOptions::smear_m`] and its steps.
     smear: ([f64; 2], usize),
 }
@@ -406,10 +425,12 @@ impl Aligner {
                 m += 1;
             }
         }
-        if let Some((n, w)) = self.floor {
-            let wp = w * scale * scale;
+        if let Some((n, w, sigma2)) = self.floor {
             let z = rot * Vector3::z();
             let a = z.cross(&n);
+            // Cauchy's cost as iteratively reweighted least squares: the
+            // Gaussian's normal equations weighted by 1 / (1 + |a|^2 / sigma^2).
+            let wp = w * scale * scale / (1.0 + a.norm_squared() / sigma2);
             // a(w) = (z + w x z) x n: d a / d w = z n^T - (n . z) I.
             let j = z * n.transpose() - Matrix3::identity() * n.dot(&z);
             let jt = j.transpose();
@@ -421,7 +442,7 @@ impl Aligner {
                     e.h[(r, c)] += hp[(r, c)];
                 }
             }
-            e.cost += 0.5 * wp * a.norm_squared();
+            e.cost += prior(w * scale * scale, sigma2, a.norm_squared());
         }
         e.cost /= e.points.max(1) as f64;
         e
@@ -429,7 +450,9 @@ impl Aligner {
 
     /// The floor prior's cost at `pose` (grey-level units of Huber scale `scale`).
     fn prior_cost(&self, pose: &CameraFromTag, scale: f64) -> f64 {
-        self.floor.map_or(0.0, |(n, w)| 0.5 * w * scale * scale * (pose.isometry().rotation * Vector3::z()).cross(&n).norm_squared())
+        self.floor.map_or(0.0, |(n, w, sigma2)| {
+            prior(w * scale * scale, sigma2, (pose.isometry().rotation * Vector3::z()).cross(&n).norm_squared())
+        })
     }
 
     /// Up to `iterations` Levenberg-Marquardt steps from `state`, one pass over the grid each.
@@ -502,11 +525,15 @@ impl Aligner {
         let n = (self.grid_x.len() as f64).sqrt();
         let spacing_px = tag_px * 2.0 * SAMPLE_HALF_CELLS / 8.0 / n;
         let per_area = 1.0 + std::f64::consts::TAU * (options.blur_px / spacing_px).powi(2);
-        self.floor = options.floor.filter(|f| f.sigma_rad > 0.0).map(|f| (f.normal.normalize(), per_area / (f.sigma_rad * f.sigma_rad)));
+        self.floor = options.floor.filter(|f| f.sigma_rad > 0.0).map(|f| {
+            let sigma2 = f.sigma_rad.sin().powi(2).max(1e-12);
+            (f.normal.normalize(), per_area / sigma2, if f.heavy_tail { sigma2 } else { f64::INFINITY })
+        });
         let mut blur = options.blur_px;
         self.blur_pattern(tag, blur / px_per_m);
         // Each start fitted a little, all in the first start's Huber scale; the best goes on.
         let mut best: Option<State> = None;
+        let mut ends: Vec<State> = Vec::with_capacity(starts.len());
         let mut scale = None;
         let mut start_cost = None;
         for (i, start) in starts.iter().enumerate() {
@@ -527,8 +554,14 @@ impl Aligner {
             if best.as_ref().is_none_or(|b| state.cost < b.cost) {
                 best = Some(state);
             }
+            ends.push(state);
         }
         let mut state = best?;
+        // The best other minimum, when the alignment goes on from here.
+        let mut rival = ends
+            .into_iter()
+            .filter(|e| options.iterations > 0 && e.pose.rotation_angle_to(&state.pose) > RIVAL_MIN_DEG.to_radians())
+            .min_by(|a, b| a.cost.total_cmp(&b.cost));
         if options.estimate_blur {
             let mut pick = (f64::INFINITY, blur);
             for &b in &BLUR_CANDIDATES_PX {
@@ -546,6 +579,16 @@ impl Aligner {
         if options.iterations > 0 {
             self.iterate(camera, image, &mut state, options.iterations);
         }
+        if let Some(r) = rival.as_mut() {
+            // In the blur picked for the best.
+            if let Some(ph) = self.photometry(camera, image, &r.pose, Some(r.scale)) {
+                *r = State { gain: ph.gain, offset: ph.offset, cost: ph.cost, ..*r };
+                self.iterate(camera, image, r, options.iterations);
+            }
+        }
+        let rival = rival
+            .filter(|r| r.cost <= RIVAL_MAX_COST * state.cost && r.pose.rotation_angle_to(&state.pose) > RIVAL_MIN_DEG.to_radians())
+            .map(|r| r.pose);
         let end = self.photometry(camera, image, &state.pose, Some(state.scale))?;
         // The first start's cost in the end's blur and scale, for the caller's test.
         let start_cost = match start_cost {
@@ -562,7 +605,20 @@ impl Aligner {
             blur_px: blur,
             contrast: state.gain,
             huber_scale: state.scale,
+            rival,
         })
+    }
+}
+
+/// The floor prior's cost of a tilt whose squared sine is `tilt2`, at
+/// weight `w` per squared sine: Cauchy's of spread `sigma2` (a squared
+/// sine), `w tilt2 / 2` near the floor and growing with the log past
+/// `sigma2`; the Gaussian's, `w tilt2 / 2`, when `sigma2` is infinite.
+fn prior(w: f64, sigma2: f64, tilt2: f64) -> f64 {
+    if sigma2.is_infinite() {
+        0.5 * w * tilt2
+    } else {
+        0.5 * w * sigma2 * (tilt2 / sigma2).ln_1p()
     }
 }
 

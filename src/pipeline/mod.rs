@@ -26,7 +26,9 @@ use crate::decode::LOW_CONFIDENCE;
 use crate::error::{Error, Result};
 use crate::fiducial::tracker::{best_of, TagSearch};
 use crate::fiducial::Corners;
-use crate::fiducial::{tag_pose, Detection, Floor, PoseEstimator, PoseMethod, TagDetector, TagPose, TagTracker, DEFAULT_TILT_SIGMA_DEG};
+use crate::fiducial::{
+    tag_pose, Detection, Floor, PhotometricFit, PoseEstimator, PoseMethod, TagDetector, TagPose, TagTracker, DEFAULT_TILT_SIGMA_DEG,
+};
 use crate::readings::{FrameRead, FrameReadings, RobotReading, WheelReading, WheelWindow};
 use crate::rig::Rig;
 use crate::workers::Workers;
@@ -381,7 +383,19 @@ impl Pipeline {
             .filter_map(|k| best_of(detections.iter(), self.rig.robots[k].tag_id).map(|det| (k, det.corners)))
             .collect();
         let t = Instant::now();
-        let poses = self.poses.estimate_all(&jobs, &self.camera, image, &self.workers)?;
+        let mut poses = self.poses.estimate_all(&jobs, &self.camera, image, &self.workers)?;
+        // A tag whose alignment left a rival minimum (its planar flip):
+        // the treads, off the tag's plane, pick between the two.
+        for ((k, corners), pose) in jobs.iter().zip(poses.iter_mut()) {
+            let Some(rival) = pose.fit.and_then(|f| f.rival) else { continue };
+            let robot = &self.rig.robots[*k];
+            if wheel::treads_prefer(&mut self.readers[*k], &self.camera, robot, image, &pose.pose, &rival) {
+                self.poses.adopt(*k, &rival);
+                pose.reprojection_error_px = crate::fiducial::pose::reprojection_error(&self.camera, &rival, corners, robot.tag_size);
+                pose.fit = pose.fit.map(|f| PhotometricFit { pose: rival, rival: Some(f.pose), ..f });
+                pose.pose = rival;
+            }
+        }
         // The robots followed before whose tags were not found: followed
         // by their patterns while what is seen of them fits.
         let mut found = jobs.iter().map(|j| j.0).peekable();

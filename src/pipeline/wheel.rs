@@ -129,6 +129,30 @@ impl WheelReader {
         &mut self.state
     }
 
+    /// How well `job`'s tread, where its pose puts it, fits the wheel's
+    /// code at its best turn: the NCC decoder's correlation at its peak
+    /// (1 a perfect match, about 0 for noise alone). A pose that puts the
+    /// reading window off the tread fits worse, whatever the wheel's angle:
+    /// the treads stand off the tag's plane, so they tell apart poses that
+    /// fit the tag alike (its planar flip). The window is decoded plainly;
+    /// what the reader keeps between frames is not touched. `None` when
+    /// the wheel faces away, too little of its window is in the image, or
+    /// the decoder is not NCC's.
+    pub fn tread_fit(&mut self, job: &WheelJob<'_>) -> Option<f64> {
+        let WheelJob { camera, pose, robot, wheel, image, .. } = *job;
+        let WheelReader { state, scratch, window, .. } = self;
+        let mut window = reading_window_with(camera, pose, robot, wheel, window);
+        if window.facing < MIN_FACING_COS {
+            return None;
+        }
+        sample(image, &mut window, &mut scratch.values, &mut scratch.mask);
+        let usable = scratch.mask.iter().filter(|&&v| v).count() as f64 / scratch.mask.len().max(1) as f64;
+        if usable < MIN_VALID_FRACTION {
+            return None;
+        }
+        state.decoder.decode(&scratch.values, &scratch.mask).map(|d| d.fit).filter(|f| f.is_finite())
+    }
+
     /// Reads `job`'s wheel. Returns the reading and its window. A wheel
     /// that cannot be read resets its filter.
     pub fn read(&mut self, job: &WheelJob<'_>) -> (WheelReading, Window) {
@@ -203,6 +227,38 @@ impl WheelReader {
         };
         (reading, window)
     }
+}
+
+/// Least gain of the treads' fit ([`WheelReader::tread_fit`], summed over
+/// the wheels) for a tag's rival pose to replace its own: about four
+/// times the spread of that sum between two poses a degree apart on noisy
+/// frames (0.01), where a planar flip 8 to 30 degrees off loses 0.05 to 0.9
+/// (docs/accuracy.md, "Tilted robots").
+pub const RIVAL_TREAD_GAIN: f64 = 0.04;
+
+/// Whether `robot`'s treads, read by `readers` (one a wheel, in the rig's
+/// order), fit their codes better where `rival` puts them than where
+/// `pose` does, by [`RIVAL_TREAD_GAIN`] summed over the wheels seen under
+/// both. What the readers keep between frames is not touched.
+pub fn treads_prefer(
+    readers: &mut [WheelReader],
+    camera: &Camera,
+    robot: &Robot,
+    image: &GrayImage,
+    pose: &CameraFromTag,
+    rival: &CameraFromTag,
+) -> bool {
+    let mut gain = 0.0;
+    let mut seen = 0;
+    for (reader, wheel) in readers.iter_mut().zip(&robot.wheels) {
+        let fit =
+            |reader: &mut WheelReader, pose: &CameraFromTag| reader.tread_fit(&WheelJob { camera, pose, robot, wheel, image, time_s: 0.0 });
+        if let (Some(a), Some(b)) = (fit(reader, pose), fit(reader, rival)) {
+            gain += b - a;
+            seen += 1;
+        }
+    }
+    seen > 0 && gain > RIVAL_TREAD_GAIN
 }
 
 /// Smears (bits, even along the window) a motion-aware reader tries when

@@ -15,7 +15,7 @@ pub mod scene;
 
 pub use noise::NoiseConfig;
 pub use render::reflectance;
-pub use scene::{Cable, FrameState, RobotState, SceneOptions};
+pub use scene::{Cable, FrameState, RobotState, SceneOptions, Tilt};
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};

@@ -196,11 +196,54 @@ fn ground_box(camera: &Camera, cfw: &CameraFromWorld) -> (f64, f64, f64, f64) {
 /// A pose standing on the ground at `(x, y)` with heading `yaw` and a tilt
 /// of `tilt` about the horizontal direction `tilt_dir`.
 pub(crate) fn standing_pose(rig: &Rig, robot: usize, x: f64, y: f64, yaw: f64, tilt: f64, tilt_dir: f64) -> WorldFromTag {
-    let yaw_q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
     let axis = nalgebra::Unit::new_normalize(Vector3::new(tilt_dir.cos(), tilt_dir.sin(), 0.0));
-    let tilt_q = UnitQuaternion::from_axis_angle(&axis, tilt);
+    tilted_pose(rig, robot, x, y, yaw, UnitQuaternion::from_axis_angle(&axis, tilt))
+}
+
+/// A pose standing on the ground at `(x, y)` with heading `yaw`, then
+/// turned by `tilt` (world frame) about its place.
+fn tilted_pose(rig: &Rig, robot: usize, x: f64, y: f64, yaw: f64, tilt: UnitQuaternion<f64>) -> WorldFromTag {
+    let yaw_q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
     let z = rig.robots[robot].ride_height();
-    WorldFromTag::from_isometry(Isometry3::from_parts(Translation3::new(x, y, z), tilt_q * yaw_q))
+    WorldFromTag::from_isometry(Isometry3::from_parts(Translation3::new(x, y, z), tilt * yaw_q))
+}
+
+/// How far a random frame's robots tilt from upright.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Tilt {
+    /// Up to this angle (radians, uniform) about a random horizontal axis.
+    Cone(f64),
+    /// Up to this angle (radians, uniform from minus to plus) about each of
+    /// the floor's x and y axes: an uneven floor, a ramp's edge, a cable
+    /// under a wheel. The whole tilt reaches the angle times the square
+    /// root of two.
+    PerAxis(f64),
+}
+
+impl std::fmt::Display for Tilt {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Tilt::Cone(max) => write!(f, "up to {} degrees about a random axis", max.to_degrees()),
+            Tilt::PerAxis(max) => write!(f, "up to {} degrees about each axis", max.to_degrees()),
+        }
+    }
+}
+
+impl Tilt {
+    /// A tilt drawn from `rng` (two draws either way).
+    fn draw(self, rng: &mut impl Rng) -> UnitQuaternion<f64> {
+        match self {
+            Tilt::Cone(max) => {
+                let tilt = rng.gen_range(0.0..=max);
+                let dir: f64 = rng.gen_range(0.0..TAU);
+                UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(dir.cos(), dir.sin(), 0.0)), tilt)
+            }
+            Tilt::PerAxis(max) => {
+                let (about_x, about_y) = (rng.gen_range(-max..=max), rng.gen_range(-max..=max));
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), about_x) * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), about_y)
+            }
+        }
+    }
 }
 
 /// Options of the random and trajectory scenes.
@@ -208,8 +251,8 @@ pub(crate) fn standing_pose(rig: &Rig, robot: usize, x: f64, y: f64, yaw: f64, t
 pub struct SceneOptions {
     /// Probability that a wheel gets an occluder.
     pub occlusion: f64,
-    /// Largest tilt (radians).
-    pub max_tilt: f64,
+    /// Random frames: how far the robots tilt.
+    pub tilt: Tilt,
     /// Trajectories: the largest tilt of the robots' wobble as they drive
     /// (radians; 0 = driving flat). Each robot rocks with its own amplitude
     /// (half to all of this), period (1 to 3 s) and slowly turning direction.
@@ -218,7 +261,7 @@ pub struct SceneOptions {
 
 impl Default for SceneOptions {
     fn default() -> Self {
-        SceneOptions { occlusion: 0.0, max_tilt: MAX_TILT_RAD, wobble: 0.0 }
+        SceneOptions { occlusion: 0.0, tilt: Tilt::Cone(MAX_TILT_RAD), wobble: 0.0 }
     }
 }
 
@@ -259,12 +302,11 @@ pub fn random_frame(
         for _ in 0..PLACEMENT_TRIES {
             let (x, y) = (rng.gen_range(x0..x1), rng.gen_range(y0..y1));
             let yaw = rng.gen_range(0.0..TAU);
-            let tilt = rng.gen_range(0.0..=options.max_tilt);
-            let tilt_dir = rng.gen_range(0.0..TAU);
+            let tilt = options.tilt.draw(rng);
             if placed.iter().any(|&(px, py, pr)| ((px - x).powi(2) + (py - y).powi(2)).sqrt() < pr + radius) {
                 continue;
             }
-            let pose = standing_pose(rig, k, x, y, yaw, tilt, tilt_dir);
+            let pose = tilted_pose(rig, k, x, y, yaw, tilt);
             if in_view(camera, cfw, rig, k, &pose) {
                 found = Some(pose);
                 placed.push((x, y, radius));
