@@ -155,10 +155,14 @@ fn the_floor_prior_removes_the_flip_on_noisy_frames() {
 /// tilted by up to 4 degrees about each of the floor's axes at noise 1,
 /// read one after another as `read` reads stills (the default floor learned
 /// from the frames' own poses), in frame order; `None` for a frame whose tag
-/// was not posed.
-fn tilted_stills(pose: PoseMethod, frames: u64) -> Vec<Option<f64>> {
+/// was not posed. Beside each, the error of the same method without the
+/// treads' check: the estimator alone on AprilTag's corners.
+fn tilted_stills(pose: PoseMethod, frames: u64) -> Vec<(Option<f64>, Option<f64>)> {
     let mut sim = simulator(1.0);
     let mut pipe = Pipeline::new(sim.camera().clone(), sim.rig().clone(), PipelineConfig { pose, ..PipelineConfig::default() }).unwrap();
+    let (id, size) = (sim.rig().robots[0].tag_id, sim.rig().robots[0].tag_size);
+    let mut alone = PoseEstimator::new(pose, &[(id, size)]).unwrap();
+    let mut det = TagDetector::with_config(DetectorKind::APRILTAG, ApriltagConfig::default()).unwrap();
     let options = SceneOptions { tilt: Tilt::PerAxis(4f64.to_radians()), ..SceneOptions::default() };
     (0..frames)
         .map(|i| {
@@ -167,7 +171,14 @@ fn tilted_stills(pose: PoseMethod, frames: u64) -> Vec<Option<f64>> {
             let f = sim.render(i, &state, &mut rng).unwrap();
             let truth = *sim.camera_from_world() * state.robots[0].world_from_tag;
             let out = pipe.process(i, i as f64 / 30.0, &f.image).unwrap().readings;
-            out.robots.first().map(|r| pose_rotation_error_deg(&CameraFromTag::from_rvec_tvec(r.rvec, r.tvec), &truth))
+            let read = out.robots.first().map(|r| pose_rotation_error_deg(&CameraFromTag::from_rvec_tvec(r.rvec, r.tvec), &truth));
+            let found = det.detect(f.image.as_raw(), f.image.width(), f.image.height()).unwrap();
+            let plain = found
+                .iter()
+                .find(|d| d.id == id)
+                .and_then(|d| alone.estimate(0, sim.camera(), &f.image, &d.corners).ok())
+                .map(|p| pose_rotation_error_deg(&p.pose, &truth));
+            (read, plain)
         })
         .collect()
 }
@@ -176,16 +187,18 @@ fn tilted_stills(pose: PoseMethod, frames: u64) -> Vec<Option<f64>> {
 fn tilted_robots_in_noisy_single_frames_are_posed_and_never_flipped() {
     // The default pose: within the targets (median 1.5, p95 4 degrees),
     // and no planar flip (15 to 30 degrees off) among them.
-    let errors: Vec<f64> = tilted_stills(PoseMethod::Floor, 60).into_iter().map(|e| e.expect("every tag is posed")).collect();
+    let errors: Vec<f64> = tilted_stills(PoseMethod::Floor, 60).into_iter().map(|e| e.0.expect("every tag is posed")).collect();
     let mut sorted = errors.clone();
     sorted.sort_by(f64::total_cmp);
     let (median, p95, max) = (sorted[sorted.len() / 2], sorted[sorted.len() * 95 / 100], sorted[sorted.len() - 1]);
     assert!(median <= 1.5 && p95 <= 4.0 && max < 8.0, "median {median:.2}, p95 {p95:.2}, max {max:.2} degrees: {errors:.1?}");
     // Without the floor the tag's pixels alone take the flip in about one
-    // frame in twenty (13 and 18 of 300 on two drawn sets); the treads,
-    // off the tag's plane, pick the true pose back.
-    let flipped = tilted_stills(PoseMethod::Photometric, 60).into_iter().flatten().filter(|e| *e > 8.0).count();
-    assert!(flipped <= 1, "{flipped} of 60 frames more than 8 degrees off without the floor");
+    // frame in twenty; the treads, off the tag's plane, pick the true pose back.
+    let plain = tilted_stills(PoseMethod::Photometric, 60);
+    let flips = |e: &mut dyn Iterator<Item = Option<f64>>| e.flatten().filter(|e| *e > 8.0).count();
+    let (with_treads, alone) = (flips(&mut plain.iter().map(|p| p.0)), flips(&mut plain.iter().map(|p| p.1)));
+    assert!(alone >= 2, "the frames must hold flips for the check to catch: {alone} of 60 without the treads");
+    assert!(with_treads <= 1, "{with_treads} of 60 frames more than 8 degrees off with the treads, {alone} without");
 }
 
 #[test]

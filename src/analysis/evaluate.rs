@@ -23,7 +23,7 @@ use crate::fiducial::tracker::best_of;
 use crate::fiducial::{Floor, PoseEstimator, PoseMethod, TagTracker, DEFAULT_TILT_SIGMA_DEG};
 use crate::geometry::{CameraFromTag, CameraFromWorld};
 use crate::number::Limits;
-use crate::pipeline::wheel::treads_prefer;
+use crate::pipeline::wheel::pick_by_treads;
 use crate::pipeline::{PipelineConfig, ReaderOptions, WheelJob, WheelReader, LONG_WINDOW_BITS};
 use crate::readings::WheelStatus;
 use crate::rig::Rig;
@@ -248,6 +248,10 @@ impl EvalConfig {
                 self.exposure_s * 1e3,
                 1e3 / VIDEO_FPS
             ));
+        }
+        let (Tilt::Cone(t) | Tilt::PerAxis(t)) = self.tilt;
+        if !(0.0..=std::f64::consts::FRAC_PI_2).contains(&t) {
+            return bad(format!("tilt {t} radians must be from 0 to pi/2"));
         }
         if !(0.0..=1.0).contains(&self.occlusion) {
             return bad(format!("occlusion {} must be a probability in [0, 1]", self.occlusion));
@@ -486,8 +490,11 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, worker: &mut Opti
         *worker = Some(config.worker()?);
     }
     let n_poses = config.pose_names().len();
-    // The treads' readers of the rival check, in this trial's codebook.
-    let mut treads: Vec<WheelReader> = robot.wheels.iter().map(|w| ReaderOptions::BEST.wheel_reader(w, config.low_confidence)).collect();
+    // The treads' readers of the rival check (pipeline mode), in this trial's codebook.
+    let mut treads: Vec<WheelReader> = match config.mode {
+        Mode::Pipeline => robot.wheels.iter().map(|w| ReaderOptions::BEST.wheel_reader(w, config.low_confidence)).collect(),
+        Mode::Paper | Mode::Video => Vec::new(),
+    };
     let mut out = Vec::with_capacity(config.levels.len());
     for (l, &level) in config.levels.iter().enumerate() {
         // Per pose, per reader: the wheel's reader over the trial's frames.
@@ -510,10 +517,10 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, worker: &mut Opti
                             .iter_mut()
                             .map(|est| {
                                 // As the pipeline does: a rival minimum of the alignment is picked by the treads.
-                                Ok(est.estimate(0, camera, &image, &det.corners).ok().map(|p| match p.fit.and_then(|f| f.rival) {
-                                    Some(rival) if treads_prefer(&mut treads, camera, robot, &image, &p.pose, &rival) => rival,
-                                    _ => p.pose,
-                                }))
+                                Ok(est
+                                    .estimate(0, camera, &image, &det.corners)
+                                    .ok()
+                                    .map(|p| pick_by_treads(&mut treads, camera, robot, &image, &p).unwrap_or(p.pose)))
                             })
                             .collect::<Result<_>>()?,
                         None => vec![None; n_poses],

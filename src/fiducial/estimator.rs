@@ -103,6 +103,19 @@ impl FloorEstimate {
             self.normals.pop_front();
         }
         self.normals.push_back(z);
+        self.update();
+    }
+
+    /// The latest normal equal to `old` becomes `new` (a pose given up for
+    /// its rival); nothing when `old` was not learned.
+    fn replace(&mut self, old: &Vector3<f64>, new: Vector3<f64>) {
+        if let Some(z) = self.normals.iter_mut().rev().find(|z| *z == old) {
+            *z = new;
+            self.update();
+        }
+    }
+
+    fn update(&mut self) {
         self.current = None;
         if self.normals.len() < FLOOR_MIN_POSES {
             return;
@@ -256,8 +269,8 @@ impl PoseEstimator {
     /// # Errors
     /// When the spread is not positive or a given normal is zero or not finite.
     pub fn set_floor(&mut self, floor: Floor, tilt_sigma_deg: f64) -> Result<()> {
-        if !(tilt_sigma_deg > 0.0 && tilt_sigma_deg.is_finite()) {
-            return Err(Error::InvalidParameter(format!("tilt spread {tilt_sigma_deg} degrees must be positive")));
+        if !(tilt_sigma_deg > 0.0 && tilt_sigma_deg <= 90.0) {
+            return Err(Error::InvalidParameter(format!("tilt spread {tilt_sigma_deg} degrees must be above 0 and at most 90")));
         }
         if let Floor::Given(n) = floor {
             if !(n.iter().all(|v| v.is_finite()) && n.norm() > 1e-9) {
@@ -349,13 +362,16 @@ impl PoseEstimator {
     }
 
     /// Tag `k`'s pose in the frame just posed is `pose` after all (its
-    /// fit's rival, which something off the tag told apart): its fit moves
-    /// there, and the next frame follows it from there.
+    /// fit's rival, which something off the tag told apart): the next frame
+    /// follows it from there (with no motion known), and the automatic
+    /// floor, if it learned the pose given up, learns this one instead.
     ///
     /// # Panics
     /// When `k` is not one of the estimator's tags.
     pub fn adopt(&mut self, k: usize, pose: &CameraFromTag) {
+        let normal = |p: &CameraFromTag| p.isometry().rotation * Vector3::z();
         if let Some(p) = self.previous[k].as_mut() {
+            self.estimate.replace(&normal(&p.pose), normal(pose));
             p.pose = *pose;
             p.velocity = None;
         }

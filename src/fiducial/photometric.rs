@@ -18,6 +18,9 @@
 //! the flip a small or frontal tag allows) is fitted a little and the best
 //! kept. The fit is reported ([`PhotometricFit::ncc`]) and a caller keeps
 //! the result only when it fits the pixels better than where it started.
+//! Where two starts end in two minima that fit about as well (the planar
+//! flip), the other is reported too ([`PhotometricFit::rival`]) for
+//! something off the tag's plane to pick between them.
 
 use super::grid_pass;
 use crate::camera::Camera;
@@ -88,11 +91,11 @@ impl AlignOptions {
 
 /// Robots drive on a flat floor: a tag mounted face up has its z axis
 /// along the floor's normal, give or take the robot's wobble. The prior
-/// adds `|z x n|^2 / (2 sigma^2)` to the fit's negative log-likelihood
+/// adds `|z x n|^2 / (2 sin^2 sigma)` to the fit's negative log-likelihood
 /// (the photometric residuals counted as independent only once per blur
 /// area), which holds the tilt a small tag leaves loose. With
 /// [`FloorPrior::heavy_tail`] it is Cauchy's instead, `ln(1 + |z x n|^2 /
-/// sigma^2) / 2` in units of `sigma^2`: the same near the floor, growing
+/// sin^2 sigma) / 2`: the same near the floor, growing
 /// only with the log past `sigma`, so that a robot that really tilts (an
 /// uneven floor, a ramp's edge) is pulled back far less, while the planar
 /// flip, 15 degrees or more off, still costs several times a real tilt.
@@ -157,11 +160,12 @@ pub struct PhotometricFit {
     pub points: usize,
     /// The Huber scale `cost` is measured in (grey levels).
     pub huber_scale: f64,
-    /// Full alignments: the best fit of another start that ended tilted
+    /// Full alignments: the best fit of another start that ended turned
     /// more than [`RIVAL_MIN_DEG`] from `pose`, iterated as far, when its
     /// cost is within [`RIVAL_MAX_COST`] times this one's (a small tag's
     /// planar flip fits its pixels about as well; something off the tag's
-    /// plane, the treads, tells the two apart).
+    /// plane, the treads, tells the two apart). The fit's other figures
+    /// are `pose`'s.
     pub rival: Option<CameraFromTag>,
 }
 
@@ -558,7 +562,7 @@ impl Aligner {
         }
         let mut state = best?;
         // The best other minimum, when the alignment goes on from here.
-        let mut rival = ends
+        let rival = ends
             .into_iter()
             .filter(|e| options.iterations > 0 && e.pose.rotation_angle_to(&state.pose) > RIVAL_MIN_DEG.to_radians())
             .min_by(|a, b| a.cost.total_cmp(&b.cost));
@@ -579,22 +583,28 @@ impl Aligner {
         if options.iterations > 0 {
             self.iterate(camera, image, &mut state, options.iterations);
         }
-        if let Some(r) = rival.as_mut() {
-            // In the blur picked for the best.
-            if let Some(ph) = self.photometry(camera, image, &r.pose, Some(r.scale)) {
-                *r = State { gain: ph.gain, offset: ph.offset, cost: ph.cost, ..*r };
-                self.iterate(camera, image, r, options.iterations);
-            }
+        // The rival in the blur picked for the best, iterated as far; the
+        // cheaper of the two ends as the fit.
+        let mut rival = rival.and_then(|r| {
+            let ph = self.photometry(camera, image, &r.pose, Some(r.scale))?;
+            let mut r = State { gain: ph.gain, offset: ph.offset, cost: ph.cost, ..r };
+            self.iterate(camera, image, &mut r, options.iterations);
+            Some(r)
+        });
+        if let Some(r) = rival.as_mut().filter(|r| r.cost < state.cost) {
+            std::mem::swap(r, &mut state);
         }
-        let rival = rival
-            .filter(|r| r.cost <= RIVAL_MAX_COST * state.cost && r.pose.rotation_angle_to(&state.pose) > RIVAL_MIN_DEG.to_radians())
-            .map(|r| r.pose);
         let end = self.photometry(camera, image, &state.pose, Some(state.scale))?;
         // The first start's cost in the end's blur and scale, for the caller's test.
         let start_cost = match start_cost {
             Some(c) if blur == options.blur_px => c,
             _ => self.photometry(camera, image, first, Some(state.scale)).map_or(f64::INFINITY, |p| p.cost),
         };
+        // A rival must fit about as well. (It may fit worse than the first
+        // start, the junction pose, which is often the flip itself.)
+        let rival = rival
+            .filter(|r| r.cost <= RIVAL_MAX_COST * state.cost && r.pose.rotation_angle_to(&state.pose) > RIVAL_MIN_DEG.to_radians())
+            .map(|r| r.pose);
         Some(PhotometricFit {
             pose: state.pose,
             ncc: end.ncc,

@@ -24,6 +24,7 @@ pub use wheel::{WheelJob, WheelReader, WheelState, MIN_FIT, MIN_VALID_FRACTION};
 use crate::camera::Camera;
 use crate::decode::LOW_CONFIDENCE;
 use crate::error::{Error, Result};
+use crate::fiducial::pose::reprojection_error;
 use crate::fiducial::tracker::{best_of, TagSearch};
 use crate::fiducial::Corners;
 use crate::fiducial::{
@@ -387,11 +388,10 @@ impl Pipeline {
         // A tag whose alignment left a rival minimum (its planar flip):
         // the treads, off the tag's plane, pick between the two.
         for ((k, corners), pose) in jobs.iter().zip(poses.iter_mut()) {
-            let Some(rival) = pose.fit.and_then(|f| f.rival) else { continue };
             let robot = &self.rig.robots[*k];
-            if wheel::treads_prefer(&mut self.readers[*k], &self.camera, robot, image, &pose.pose, &rival) {
+            if let Some(rival) = wheel::pick_by_treads(&mut self.readers[*k], &self.camera, robot, image, pose) {
                 self.poses.adopt(*k, &rival);
-                pose.reprojection_error_px = crate::fiducial::pose::reprojection_error(&self.camera, &rival, corners, robot.tag_size);
+                pose.reprojection_error_px = reprojection_error(&self.camera, &rival, corners, robot.tag_size);
                 pose.fit = pose.fit.map(|f| PhotometricFit { pose: rival, rival: Some(f.pose), ..f });
                 pose.pose = rival;
             }

@@ -8,6 +8,7 @@ use crate::camera::Camera;
 use crate::decode::occlusion::Occlusion;
 use crate::decode::temporal::AngleFilter;
 use crate::decode::{Decoded, Decoder};
+use crate::fiducial::TagPose;
 use crate::geometry::CameraFromTag;
 use crate::projection::{reading_window_with, Window, WindowOptions, MIN_FACING_COS};
 use crate::readings::{WheelReading, WheelStatus};
@@ -236,10 +237,27 @@ impl WheelReader {
 /// (docs/accuracy.md, "Tilted robots").
 pub const RIVAL_TREAD_GAIN: f64 = 0.04;
 
+/// The rival of `pose`'s alignment ([`crate::fiducial::PhotometricFit::rival`])
+/// when `robot`'s treads, read by `readers` (one a wheel, in the rig's
+/// order), fit their codes better where it puts them ([`treads_prefer`]);
+/// `None` to keep `pose`.
+pub fn pick_by_treads(
+    readers: &mut [WheelReader],
+    camera: &Camera,
+    robot: &Robot,
+    image: &GrayImage,
+    pose: &TagPose,
+) -> Option<CameraFromTag> {
+    let rival = pose.fit.and_then(|f| f.rival)?;
+    treads_prefer(readers, camera, robot, image, &pose.pose, &rival).then_some(rival)
+}
+
 /// Whether `robot`'s treads, read by `readers` (one a wheel, in the rig's
 /// order), fit their codes better where `rival` puts them than where
-/// `pose` does, by [`RIVAL_TREAD_GAIN`] summed over the wheels seen under
-/// both. What the readers keep between frames is not touched.
+/// `pose` does, by [`RIVAL_TREAD_GAIN`] a pair of wheels (the noise of the
+/// sum grows with the root of their number) over the wheels seen under
+/// both. The readers' decoders must be NCC's ([`WheelReader::tread_fit`]);
+/// what they keep between frames is not touched.
 pub fn treads_prefer(
     readers: &mut [WheelReader],
     camera: &Camera,
@@ -249,7 +267,7 @@ pub fn treads_prefer(
     rival: &CameraFromTag,
 ) -> bool {
     let mut gain = 0.0;
-    let mut seen = 0;
+    let mut seen = 0u32;
     for (reader, wheel) in readers.iter_mut().zip(&robot.wheels) {
         let fit =
             |reader: &mut WheelReader, pose: &CameraFromTag| reader.tread_fit(&WheelJob { camera, pose, robot, wheel, image, time_s: 0.0 });
@@ -258,7 +276,7 @@ pub fn treads_prefer(
             seen += 1;
         }
     }
-    seen > 0 && gain > RIVAL_TREAD_GAIN
+    seen > 0 && gain > RIVAL_TREAD_GAIN * (f64::from(seen) / 2.0).sqrt()
 }
 
 /// Smears (bits, even along the window) a motion-aware reader tries when

@@ -223,8 +223,8 @@ pub enum Tilt {
 impl std::fmt::Display for Tilt {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Tilt::Cone(max) => write!(f, "up to {} degrees about a random axis", max.to_degrees()),
-            Tilt::PerAxis(max) => write!(f, "up to {} degrees about each axis", max.to_degrees()),
+            Tilt::Cone(max) => write!(f, "up to {:.1} degrees about a random axis", max.to_degrees()),
+            Tilt::PerAxis(max) => write!(f, "up to {:.1} degrees about each axis", max.to_degrees()),
         }
     }
 }
