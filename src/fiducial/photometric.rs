@@ -703,6 +703,27 @@ mod tests {
     }
 
     #[test]
+    fn cauchys_floor_prior_is_the_gaussian_near_the_floor_and_its_weight_its_slope() {
+        let (w, sigma2) = (2.0, 3f64.to_radians().sin().powi(2));
+        // Near the floor the two agree; past the spread Cauchy's grows with the log.
+        let t2 = (0.3f64).to_radians().sin().powi(2);
+        assert!((prior(w, sigma2, t2) / prior(w, f64::INFINITY, t2) - 1.0).abs() < 0.01);
+        let flip = (17f64).to_radians().sin().powi(2);
+        let real = (5f64).to_radians().sin().powi(2);
+        assert!(prior(w, sigma2, flip) < 0.25 * prior(w, f64::INFINITY, flip));
+        assert!(prior(w, sigma2, flip) > 1.5 * prior(w, sigma2, real), "a flip still costs well above a real tilt");
+        // The normal equations weight the Gaussian's by 1 / (1 + t^2 / sigma^2):
+        // the slope of Cauchy's cost in t^2 over the Gaussian's.
+        for deg in [1.0f64, 3.0, 6.0, 20.0] {
+            let t2 = deg.to_radians().sin().powi(2);
+            let h = 1e-7 * t2;
+            let slope = (prior(w, sigma2, t2 + h) - prior(w, sigma2, t2 - h)) / (2.0 * h);
+            let weight = 1.0 / (1.0 + t2 / sigma2);
+            assert!((slope / (0.5 * w) - weight).abs() < 1e-5, "{deg} degrees: slope {slope}, weight {weight}");
+        }
+    }
+
+    #[test]
     fn the_blurred_pattern_is_each_cell_covered_by_the_blur() {
         // Cell by cell, as the blur's mass over each cell's square: the
         // same bits as the shared-edge, row-major sums.
