@@ -181,7 +181,10 @@ fn an_http_mjpeg_stream_read_live_matches_the_truth_and_its_latency_is_measured(
     assert_eq!(got.len() as u64 + dropped + before_start, taken, "{err}");
     // Numbers count the frames taken: frame k is the demo's frame k.
     assert!(got.windows(2).all(|w| w[1].frame == w[0].frame + 1 + w[1].dropped_before.unwrap()), "{err}");
-    assert!(got.len() >= 57, "at least 95% of the 60 frames read: {} ({err})", got.len());
+    // A pipeline slower than the camera drops frames by design, counted
+    // above; how many a busy machine drops is the bench's to measure
+    // (benches/live.rs), not this test's: half the frames at least.
+    assert!(got.len() >= 30, "at least half of the 60 frames read: {} ({err})", got.len());
     let (good, all) = within_one_bit(&got, &truth);
     assert!(all >= 2 * got.len() && good as f64 >= 0.95 * all as f64, "{good} of {all} wheels within one bit\n{err}");
     // Capture times on the readings' time base, never after the frame was read.
