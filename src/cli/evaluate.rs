@@ -10,7 +10,7 @@ use codewheel::camera::Camera;
 use codewheel::output::lock::OutputLock;
 use codewheel::pipeline::{ReaderOptions, READERS};
 use codewheel::rig::Rig;
-use codewheel::sim::{scene::camera_pose, SceneOptions, Tilt, DEFAULT_SUPERSAMPLE};
+use codewheel::sim::{scene::camera_pose, DEFAULT_SUPERSAMPLE};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -148,7 +148,7 @@ pub fn run(a: &EvaluateArgs) -> Result<()> {
         seed: a.seed,
         mode,
         occlusion: a.occlusion,
-        tilt: a.tilt.map_or(SceneOptions::default().tilt, |d| Tilt::PerAxis(d.to_radians())),
+        tilt: super::simulate::tilt(a.tilt),
         supersample: a.supersample,
         video_frames: a.frames,
         speed_m_s: a.speed,

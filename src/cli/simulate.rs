@@ -167,6 +167,12 @@ fn frames_bar(frames: usize) -> ProgressBar {
     bar
 }
 
+/// The random scenes' tilt of `--tilt DEG` (`simulate` and `evaluate`):
+/// up to DEG about each of the floor's axes; unless given, the default.
+pub(super) fn tilt(deg: Option<f64>) -> Tilt {
+    deg.map_or(SceneOptions::default().tilt, |d| Tilt::PerAxis(d.to_radians()))
+}
+
 /// The renderer's settings from the flags.
 fn sim_config(a: &SimulateArgs) -> Result<SimConfig> {
     let noise = NoiseConfig { lighting: a.lighting, jpeg_quality: a.jpeg, ..a.image_noise.noise(a.noise, a.pose_m_max, a.pose_deg_max) };
@@ -236,11 +242,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     let camera = Camera::load(&a.calib)?;
     let rig = Rig::load(&a.rig)?;
     let config = sim_config(&a)?;
-    let options = SceneOptions {
-        occlusion: a.occlusion,
-        wobble: a.wobble.to_radians(),
-        tilt: a.tilt.map_or(SceneOptions::default().tilt, |d| Tilt::PerAxis(d.to_radians())),
-    };
+    let options = SceneOptions { occlusion: a.occlusion, wobble: a.wobble.to_radians(), tilt: tilt(a.tilt) };
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
     let scene = |height: f64, rng: &mut ChaCha8Rng| {
         let cfw = camera_pose(height, a.camera_tilt.to_radians());

@@ -537,7 +537,9 @@ impl Aligner {
         self.blur_pattern(tag, blur / px_per_m);
         // Each start fitted a little, all in the first start's Huber scale; the best goes on.
         let mut best: Option<State> = None;
-        let mut ends: Vec<State> = Vec::with_capacity(starts.len());
+        // Every start's end, for a rival, when the alignment goes on from the best.
+        let rivals = options.iterations > 0;
+        let mut ends: Vec<State> = Vec::with_capacity(if rivals { starts.len() } else { 0 });
         let mut scale = None;
         let mut start_cost = None;
         for (i, start) in starts.iter().enumerate() {
@@ -558,13 +560,15 @@ impl Aligner {
             if best.as_ref().is_none_or(|b| state.cost < b.cost) {
                 best = Some(state);
             }
-            ends.push(state);
+            if rivals {
+                ends.push(state);
+            }
         }
         let mut state = best?;
-        // The best other minimum, when the alignment goes on from here.
+        // The best other minimum.
         let rival = ends
             .into_iter()
-            .filter(|e| options.iterations > 0 && e.pose.rotation_angle_to(&state.pose) > RIVAL_MIN_DEG.to_radians())
+            .filter(|e| e.pose.rotation_angle_to(&state.pose) > RIVAL_MIN_DEG.to_radians())
             .min_by(|a, b| a.cost.total_cmp(&b.cost));
         if options.estimate_blur {
             let mut pick = (f64::INFINITY, blur);

@@ -140,15 +140,9 @@ impl WheelReader {
     /// the wheel faces away, too little of its window is in the image, or
     /// the decoder is not NCC's.
     pub fn tread_fit(&mut self, job: &WheelJob<'_>) -> Option<f64> {
-        let WheelJob { camera, pose, robot, wheel, image, .. } = *job;
         let WheelReader { state, scratch, window, .. } = self;
-        let mut window = reading_window_with(camera, pose, robot, wheel, window);
-        if window.facing < MIN_FACING_COS {
-            return None;
-        }
-        sample(image, &mut window, &mut scratch.values, &mut scratch.mask);
-        let usable = scratch.mask.iter().filter(|&&v| v).count() as f64 / scratch.mask.len().max(1) as f64;
-        if usable < MIN_VALID_FRACTION {
+        let (_, usable) = sample_job(job, window, scratch);
+        if usable? < MIN_VALID_FRACTION {
             return None;
         }
         state.decoder.decode(&scratch.values, &scratch.mask).map(|d| d.fit).filter(|f| f.is_finite())
@@ -157,16 +151,14 @@ impl WheelReader {
     /// Reads `job`'s wheel. Returns the reading and its window. A wheel
     /// that cannot be read resets its filter.
     pub fn read(&mut self, job: &WheelJob<'_>) -> (WheelReading, Window) {
-        let WheelJob { camera, pose, robot, wheel, image, time_s } = *job;
+        let WheelJob { pose, wheel, time_s, .. } = *job;
         let WheelReader { state, scratch, window, low_confidence } = self;
         let low_confidence = *low_confidence;
-        let mut window = reading_window_with(camera, pose, robot, wheel, window);
-        if window.facing < MIN_FACING_COS {
+        let (window, usable) = sample_job(job, window, scratch);
+        let Some(usable) = usable else {
             state.reset();
             return (WheelReading::not_visible(&wheel.name), window);
-        }
-        sample(image, &mut window, &mut scratch.values, &mut scratch.mask);
-        let usable = scratch.mask.iter().filter(|&&v| v).count() as f64 / scratch.mask.len().max(1) as f64;
+        };
         let (decoded, smear_bits, smeared) = decode_window(wheel, &window, pose, time_s, state, scratch);
         // The filter's expectation, on the decoder's shifts (its bins are
         // the shifts rolled by the window's start, as below).
@@ -228,6 +220,20 @@ impl WheelReader {
         };
         (reading, window)
     }
+}
+
+/// `job`'s reading window laid out as `options`, and when it faces the
+/// camera its samples (into `scratch`) and the fraction of them in the
+/// image; `None` for a window facing away, which is not sampled.
+fn sample_job(job: &WheelJob<'_>, options: &WindowOptions, scratch: &mut Scratch) -> (Window, Option<f64>) {
+    let WheelJob { camera, pose, robot, wheel, image, .. } = *job;
+    let mut window = reading_window_with(camera, pose, robot, wheel, options);
+    if window.facing < MIN_FACING_COS {
+        return (window, None);
+    }
+    sample(image, &mut window, &mut scratch.values, &mut scratch.mask);
+    let usable = scratch.mask.iter().filter(|&&v| v).count() as f64 / scratch.mask.len().max(1) as f64;
+    (window, Some(usable))
 }
 
 /// Least gain of the treads' fit ([`WheelReader::tread_fit`], summed over

@@ -196,8 +196,12 @@ fn ground_box(camera: &Camera, cfw: &CameraFromWorld) -> (f64, f64, f64, f64) {
 /// A pose standing on the ground at `(x, y)` with heading `yaw` and a tilt
 /// of `tilt` about the horizontal direction `tilt_dir`.
 pub(crate) fn standing_pose(rig: &Rig, robot: usize, x: f64, y: f64, yaw: f64, tilt: f64, tilt_dir: f64) -> WorldFromTag {
-    let axis = nalgebra::Unit::new_normalize(Vector3::new(tilt_dir.cos(), tilt_dir.sin(), 0.0));
-    tilted_pose(rig, robot, x, y, yaw, UnitQuaternion::from_axis_angle(&axis, tilt))
+    tilted_pose(rig, robot, x, y, yaw, tilt_about(tilt, tilt_dir))
+}
+
+/// A tilt of `tilt` (radians) about the horizontal direction `dir` (radians from the world's x).
+fn tilt_about(tilt: f64, dir: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(dir.cos(), dir.sin(), 0.0)), tilt)
 }
 
 /// A pose standing on the ground at `(x, y)` with heading `yaw`, then
@@ -235,8 +239,7 @@ impl Tilt {
         match self {
             Tilt::Cone(max) => {
                 let tilt = rng.gen_range(0.0..=max);
-                let dir: f64 = rng.gen_range(0.0..TAU);
-                UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(dir.cos(), dir.sin(), 0.0)), tilt)
+                tilt_about(tilt, rng.gen_range(0.0..TAU))
             }
             Tilt::PerAxis(max) => {
                 let (about_x, about_y) = (rng.gen_range(-max..=max), rng.gen_range(-max..=max));
