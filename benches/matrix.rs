@@ -1,8 +1,12 @@
 //! The throughput matrix (docs/performance.md, "The matrix"): for each
 //! resolution (640x480, 1280x720, 1920x1080, 3840x2160), robot count (1, 4,
-//! 16) and noise (0, 0.5), a simulated H.264 clip of the robots driving, and
-//! on it, paired in the same run (alternating, the median of the runs):
+//! 16, 32) and noise (0, 0.3), a simulated H.264 clip of the robots driving,
+//! encoded again as a camera sends it (libx264, CRF 23), and on it, paired
+//! in the same run (alternating, the median of the runs):
 //! - `codewheel read` as a whole process (start-up included): frames/s;
+//! - the cost of one more robot: `read`'s CPU (user and system, every
+//!   thread) beyond the decoder's own CPU on the same clip, in milliseconds
+//!   per robot-frame and per wheel-frame;
 //! - FFmpeg's single-threaded decode-only (`ffmpeg -threads 1 ... -f null -`):
 //!   frames/s, and the ratio of the two;
 //! - the decoder alone, as `read` decodes (the library's `Source`, grey
@@ -18,9 +22,9 @@
 //!   `--version`.
 //!
 //! `cargo bench --bench matrix` runs it all (long: the clips are rendered
-//! first). `CODEWHEEL_MATRIX=quick` runs the two targets only
-//! (640x480 one robot at noise 0.3, 1920x1080 four robots at noise 0 and
-//! 0.3); `CODEWHEEL_MATRIX_CELLS` names cells instead, as
+//! first). `CODEWHEEL_MATRIX=quick` runs the targets only (640x480 one
+//! robot at noise 0 and 0.3, 1920x1080 four robots at noise 0 and 0.3, and
+//! 1920x1080 32 robots at noise 0.3); `CODEWHEEL_MATRIX_CELLS` names cells instead, as
 //! `WIDTHxHEIGHT:ROBOTS:NOISE` separated by commas (`3840x2160:16:0`);
 //! `CODEWHEEL_MATRIX_FRAMES` sets the clip length (default 300),
 //! `CODEWHEEL_MATRIX_RUNS` the runs of each command (default 3). A table in
@@ -63,10 +67,17 @@ fn rig(dir: &Path, n: usize) -> PathBuf {
     path
 }
 
-/// The simulator's camera at `w x h`, the same field of view across.
-fn calib(dir: &Path, w: u32, h: u32) -> PathBuf {
-    let path = dir.join(format!("sim-{w}x{h}.yaml"));
-    codewheel::camera::Camera::centred(w, h, 700.0 * f64::from(w) / 640.0, [-0.05, 0.01, 0.0, 0.0, 0.0]).save(&path).unwrap();
+/// Robots past which the matrix's camera has a wider lens ([`calib`]).
+const WIDE_LENS_PAST: usize = 16;
+
+/// The simulator's camera at `w x h`: `sim-640x480.yaml` scaled, the same
+/// field of view across; for more than [`WIDE_LENS_PAST`] robots a wider
+/// lens, its focal length scaled by the height instead (1181 px at
+/// 1920x1080: 27-pixel tags from 2.2 m, as an arena camera sees them).
+fn calib(dir: &Path, w: u32, h: u32, n: usize) -> PathBuf {
+    let path = dir.join(format!("sim-{w}x{h}-{n}.yaml"));
+    let f = if n > WIDE_LENS_PAST { 700.0 * f64::from(h) / 640.0 } else { 700.0 * f64::from(w) / 640.0 };
+    codewheel::camera::Camera::centred(w, h, f, [-0.05, 0.01, 0.0, 0.0, 0.0]).save(&path).unwrap();
     path
 }
 
@@ -79,15 +90,39 @@ fn camera_height(n: usize, w: u32, h: u32) -> f64 {
         (1, _) => 0.8,
         (2..=4, true) => 1.5,
         (2..=4, false) => 1.3,
-        (_, true) => 2.4,
-        (_, false) => 2.2,
+        (5..=WIDE_LENS_PAST, true) => 2.4,
+        (5..=WIDE_LENS_PAST, false) => 2.2,
+        // The wider lens.
+        (_, _) => 2.2,
     }
 }
 
-/// A whole process's wall time, peak resident set (MB) and stderr.
+/// The CPU time (user and system, every thread) this process has used.
+fn own_cpu() -> Duration {
+    // SAFETY: getrusage fills the rusage it is given.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) };
+    cpu_of(&usage)
+}
+
+fn cpu_of(usage: &libc::rusage) -> Duration {
+    let t = |v: libc::timeval| Duration::new(v.tv_sec as u64, v.tv_usec as u32 * 1000);
+    t(usage.ru_utime) + t(usage.ru_stime)
+}
+
+/// A whole process's run: its wall time, CPU time (user and system, every
+/// thread), peak resident set (MB) and stderr.
+struct Ran {
+    wall: Duration,
+    cpu: Duration,
+    rss_mb: f64,
+    stderr: String,
+}
+
+/// Runs a whole process to its end.
 // The child is reaped by `wait4` (for its own rusage), which clippy does not see.
 #[allow(clippy::zombie_processes)]
-fn run(cmd: &mut Command) -> (Duration, f64, String) {
+fn run(cmd: &mut Command) -> Ran {
     let started = Instant::now();
     let child = cmd.stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
     let pid = child.id() as libc::pid_t;
@@ -104,7 +139,7 @@ fn run(cmd: &mut Command) -> (Duration, f64, String) {
     let wall = started.elapsed();
     let err = reader.join().unwrap_or_default();
     assert!(libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0, "{cmd:?} failed: {err}");
-    (wall, usage.ru_maxrss as f64 / 1024.0, err)
+    Ran { wall, cpu: cpu_of(&usage), rss_mb: usage.ru_maxrss as f64 / 1024.0, stderr: err }
 }
 
 /// The time from the start of `cmd` to its first line on stdout (the first
@@ -154,12 +189,12 @@ fn main() {
     let cells: Vec<(u32, u32, usize, f64)> = if let Ok(list) = std::env::var("CODEWHEEL_MATRIX_CELLS") {
         list.split(',').map(parse_cell).collect()
     } else if quick {
-        vec![(640, 480, 1, 0.3), (1920, 1080, 4, 0.0), (1920, 1080, 4, 0.3)]
+        vec![(640, 480, 1, 0.0), (640, 480, 1, 0.3), (1920, 1080, 4, 0.0), (1920, 1080, 4, 0.3), (1920, 1080, 32, 0.3)]
     } else {
         let mut v = Vec::new();
         for (w, h) in [(640, 480), (1280, 720), (1920, 1080), (3840, 2160)] {
-            for n in [1, 4, 16] {
-                for noise in [0.0, 0.5] {
+            for n in [1, 4, 16, 32] {
+                for noise in [0.0, 0.3] {
                     v.push((w, h, n, noise));
                 }
             }
@@ -169,12 +204,13 @@ fn main() {
     let bin = env!("CARGO_BIN_EXE_codewheel");
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let version: Vec<f64> = (0..runs.max(5)).map(|_| run(Command::new(bin).arg("--version")).0.as_secs_f64()).collect();
+    let version: Vec<f64> = (0..runs.max(5)).map(|_| run(Command::new(bin).arg("--version")).wall.as_secs_f64()).collect();
     println!("`codewheel --version`: {:.0} ms (median of {})\n", 1e3 * median(version.clone()), version.len());
-    println!("| frames | robots | noise | read, frames/s | ffmpeg -threads 1 decode-only, frames/s | read / ffmpeg | decoder alone (grey), frames/s | read / decoder | wheels ok | read VmHWM, MB | VmHWM, first half, MB | start-up: first readings | start-up, first frame as PNG | decoder's first frame |");
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("| frames | robots | noise | read, frames/s | ffmpeg -threads 1 decode-only, frames/s | read / ffmpeg | decoder alone (grey), frames/s | read / decoder | read CPU, ms a frame | decoder's CPU, ms a frame | beyond decoding, CPU ms per robot-frame | per wheel-frame | wheels ok | read VmHWM, MB | VmHWM, first half, MB | start-up: first readings | start-up, first frame as PNG | decoder's first frame |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for (w, h, n, noise) in cells {
-        let (rig, calib) = (rig(d, n), calib(d, w, h));
+        let (rig, calib) = (rig(d, n), calib(d, w, h, n));
+        let rendered = d.join(format!("{w}x{h}-{n}-{noise}-rendered.mp4"));
         let video = d.join(format!("{w}x{h}-{n}-{noise}.mp4"));
         let made = Instant::now();
         run(Command::new(bin)
@@ -187,7 +223,7 @@ fn main() {
                 "--out".as_ref(),
                 d.join("sim").as_os_str(),
                 "--video".as_ref(),
-                video.as_os_str(),
+                rendered.as_os_str(),
             ])
             .args([
                 "--no-png",
@@ -198,7 +234,16 @@ fn main() {
                 "--camera-height",
                 &camera_height(n, w, h).to_string(),
             ]));
-        eprintln!("{w}x{h}, {n} robots, noise {noise}: {frames} frames rendered in {:.0} s", made.elapsed().as_secs_f64());
+        // As a real camera sends it: H.264 at CRF 23 (about 10 Mbit/s at
+        // 1080p with 32 robots at noise 0.3), where the simulator's own
+        // encoding keeps nearly every detail.
+        run(Command::new("ffmpeg")
+            .args(["-loglevel", "error", "-y", "-i"])
+            .arg(&rendered)
+            .args(["-c:v", "libx264", "-pix_fmt", "yuv420p", "-crf", "23"])
+            .arg(&video));
+        std::fs::remove_file(&rendered).ok();
+        eprintln!("{w}x{h}, {n} robots, noise {noise}: {frames} frames rendered and encoded in {:.0} s", made.elapsed().as_secs_f64());
         let out = d.join("r.jsonl");
         let read = |extra: &[&str]| {
             let mut c = Command::new(bin);
@@ -213,23 +258,29 @@ fn main() {
         };
         let (mut r_fps, mut f_fps, mut o_fps, mut hwm, mut half, mut start, mut start_png, mut first) =
             (vec![], vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+        let (mut r_cpu, mut o_cpu, mut beyond) = (vec![], vec![], vec![]);
         let mut ok_wheels = String::new();
         for _ in 0..runs {
-            let (wall, rss, err) = read(&[]);
-            r_fps.push(frames as f64 / wall.as_secs_f64());
-            hwm.push(rss);
-            if let Some(line) = err.lines().find(|l| l.contains("wheels ok")) {
+            let ran = read(&[]);
+            r_fps.push(frames as f64 / ran.wall.as_secs_f64());
+            hwm.push(ran.rss_mb);
+            if let Some(line) = ran.stderr.lines().find(|l| l.contains("wheels ok")) {
                 let ok: f64 = line.split("wheels ok ").nth(1).and_then(|t| t.split(',').next()).and_then(|t| t.parse().ok()).unwrap_or(0.0);
                 ok_wheels = format!("{:.1}%", 100.0 * ok / (frames * n * 2) as f64);
             }
-            let (wall, _, _) =
+            let ffmpeg =
                 run(Command::new("ffmpeg").args(["-threads", "1", "-loglevel", "error", "-i"]).arg(&video).args(["-f", "null", "-"]));
-            f_fps.push(frames as f64 / wall.as_secs_f64());
-            let t = Instant::now();
+            f_fps.push(frames as f64 / ffmpeg.wall.as_secs_f64());
+            let (t, cpu) = (Instant::now(), own_cpu());
             let input = Input::Video(video.clone());
             let decoded = Source::open(&input, 30.0, DeviceRequest::default()).unwrap().filter(|f| f.image.is_ok()).count();
             o_fps.push(decoded as f64 / t.elapsed().as_secs_f64());
-            half.push(read(&["--max-frames", &(frames / 2).max(1).to_string()]).1);
+            // The decoder's CPU as `read` spends it (its decoder thread and FFmpeg's).
+            let decoding = own_cpu().saturating_sub(cpu);
+            r_cpu.push(1e3 * ran.cpu.as_secs_f64() / frames as f64);
+            o_cpu.push(1e3 * decoding.as_secs_f64() / frames as f64);
+            beyond.push(1e3 * (ran.cpu.as_secs_f64() - decoding.as_secs_f64()) / (frames * n) as f64);
+            half.push(read(&["--max-frames", &(frames / 2).max(1).to_string()]).rss_mb);
             start.push(first_readings(&video, &[]).as_secs_f64());
             // The reader a video gets (an image alone gets `blur`).
             start_png.push(first_readings(&png, &["--reader", "motion"]).as_secs_f64());
@@ -240,10 +291,14 @@ fn main() {
             first.push(t.elapsed().as_secs_f64());
         }
         let (r, f, o) = (median(r_fps), median(f_fps), median(o_fps));
+        let per_robot = median(beyond);
         println!(
-            "| {w}x{h}, {frames} | {n} | {noise} | {r:.1} | {f:.1} | {:.2} | {o:.1} | {:.2} | {ok_wheels} | {:.0} | {:.0} | {:.0} ms | {:.0} ms | {:.0} ms |",
+            "| {w}x{h}, {frames} | {n} | {noise} | {r:.1} | {f:.1} | {:.2} | {o:.1} | {:.2} | {:.1} | {:.1} | {per_robot:.3} | {:.3} | {ok_wheels} | {:.0} | {:.0} | {:.0} ms | {:.0} ms | {:.0} ms |",
             r / f,
             r / o,
+            median(r_cpu),
+            median(o_cpu),
+            per_robot / 2.0,
             median(hwm),
             median(half),
             1e3 * median(start),

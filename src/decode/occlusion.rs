@@ -180,18 +180,35 @@ pub(super) fn prefix_sums(symbols: &[u8]) -> Vec<f64> {
 /// coordinates, cyclically), the symbol at `c` without a smear.
 fn level(symbols: &[u8], prefix: &[f64], c: f64, smear: f64) -> f64 {
     let k = symbols.len() as f64;
-    let c = c.rem_euclid(k);
+    let c = cyclic(c, k);
     if smear < 1e-6 {
         return f64::from(symbols[(c as usize).min(symbols.len() - 1)]);
     }
     let smear = smear.min(k);
-    // The running sum up to x in [0, 2k): whole symbols, then a part of one.
+    // The running sum up to x in [0, 2k): whole symbols, then a part of one
+    // (x is not negative, so truncation is its floor).
     let upto = |x: f64| {
-        let i = (x.floor() as usize).min(2 * symbols.len() - 1);
+        let i = (x as usize).min(2 * symbols.len() - 1);
         prefix[i] + (x - i as f64) * f64::from(symbols[i % symbols.len()])
     };
-    let a = (c - smear / 2.0).rem_euclid(k);
+    let a = cyclic(c - smear / 2.0, k);
     (upto(a + smear) - upto(a)) / smear
+}
+
+/// `x.rem_euclid(k)` without its division where `x` is within a turn of
+/// `[0, k)`, as it is here: the same value, bit for bit (`x - k` is exact
+/// for `x` in `[k, 2k)`, and `rem_euclid` adds `k` to a negative remainder
+/// as this does).
+fn cyclic(x: f64, k: f64) -> f64 {
+    if (0.0..k).contains(&x) {
+        x
+    } else if x >= k && x < 2.0 * k {
+        x - k
+    } else if x < 0.0 && x > -k {
+        x + k
+    } else {
+        x.rem_euclid(k)
+    }
 }
 
 /// A line `v = black + contrast e` through `(e, v)` points, resistant to
@@ -253,6 +270,25 @@ mod tests {
                 })
             })
             .collect()
+    }
+
+    #[test]
+    fn the_cyclic_coordinate_is_rem_euclids_bit_for_bit() {
+        let k = 341.0;
+        let mut state = 99u64;
+        for i in 0..200_000 {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let u = (state >> 11) as f64 / (1u64 << 53) as f64;
+            // Within a turn either side, exact turns and their neighbours, and far.
+            let x = match i % 4 {
+                0 => (u * 3.0 - 1.0) * k,
+                1 => ((i / 4) % 7) as f64 * k - 2.0 * k,
+                2 => ((i / 4) % 7) as f64 * k - 2.0 * k + (u - 0.5) * 1e-9,
+                _ => (u - 0.5) * 1e6,
+            };
+            assert_eq!(cyclic(x, k).to_bits(), x.rem_euclid(k).to_bits(), "{x}");
+        }
+        assert!(cyclic(f64::NAN, k).is_nan());
     }
 
     #[test]

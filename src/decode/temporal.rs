@@ -27,6 +27,8 @@ pub struct AngleFilter {
     max_accel: usize,
     log_post: Vec<f32>,
     prior: Vec<f32>,
+    /// The prediction's buffer ([`window_max`]).
+    block: Vec<f32>,
     last: Option<f64>,
     rate: Option<f64>,
     /// The last update's estimate left the motion's prediction.
@@ -44,6 +46,7 @@ impl AngleFilter {
             max_accel,
             log_post: Vec::new(),
             prior: Vec::new(),
+            block: Vec::new(),
             last: None,
             rate: None,
             jumped: false,
@@ -102,12 +105,13 @@ impl AngleFilter {
                 Some(r) => (r.round() as i64, self.max_accel as i64),
                 None => (0, self.max_step as i64),
             };
-            self.prior.clear();
-            self.prior.extend((0..n as i64).map(|b| {
-                (centre - half..=centre + half)
-                    .map(|d| self.log_post[(b - d).rem_euclid(n as i64) as usize])
-                    .fold(f32::NEG_INFINITY, f32::max)
-            }));
+            window_max(
+                &self.log_post,
+                (-centre - half).rem_euclid(n as i64) as usize,
+                (2 * half + 1) as usize,
+                &mut self.prior,
+                &mut self.block,
+            );
             for ((p, prior), ll) in self.log_post.iter_mut().zip(&self.prior).zip(log_likelihood) {
                 *p = prior + ll;
             }
@@ -157,6 +161,53 @@ impl AngleFilter {
     }
 }
 
+/// The maximum of every `width` cyclically consecutive values of `v`,
+/// the window of `out[b]` starting at `v[(b + start) % n]` (every value's
+/// maximum for a window of `n` or more), into `out`. Van Herk's and Gil and
+/// Werman's running maxima over blocks of `width` (`block` holds the
+/// backward ones): three comparisons a value, whatever the width, where a
+/// window's own scan takes `width`; the maximum is exact, so the values are
+/// the scan's.
+fn window_max(v: &[f32], start: usize, width: usize, out: &mut Vec<f32>, block: &mut Vec<f32>) {
+    let n = v.len();
+    out.clear();
+    if n == 0 {
+        return;
+    }
+    if width >= n {
+        let top = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        out.resize(n, top);
+        return;
+    }
+    let width = width.max(1);
+    // The values from `start` on, cyclically, long enough for the last
+    // window: value `i` is `v[(i + start) % n]`, its index kept by wrapping.
+    let len = n + width - 1;
+    // Backward maxima within each block: from `i` to its block's end.
+    block.clear();
+    block.resize(len, f32::NEG_INFINITY);
+    let mut j = (len - 1 + start) % n;
+    for i in (0..len).rev() {
+        let end = i % width == width - 1 || i == len - 1;
+        block[i] = if end { v[j] } else { v[j].max(block[i + 1]) };
+        j = if j == 0 { n - 1 } else { j - 1 };
+    }
+    // Forward maxima, from a block's start to `i`, met with the backward
+    // ones: the window `b..b + width` is the end of one block and the start
+    // of the next.
+    let mut forward = f32::NEG_INFINITY;
+    out.reserve(n);
+    let mut j = start % n;
+    for i in 0..len {
+        forward = if i.is_multiple_of(width) { v[j] } else { forward.max(v[j]) };
+        j = if j + 1 == n { 0 } else { j + 1 };
+        if i + 1 >= width {
+            let b = i + 1 - width;
+            out.push(if b.is_multiple_of(width) { block[b] } else { block[b].max(forward) });
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -174,6 +225,29 @@ mod tests {
                 v
             })
             .collect()
+    }
+
+    #[test]
+    fn the_running_window_maximum_is_every_windows_own_scan() {
+        // Against the scan of each window, for windows shorter than a
+        // block, as long as one, longer, and past the whole turn.
+        let mut state = 7u64;
+        let v: Vec<f32> = (0..97)
+            .map(|_| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (state >> 40) as f32 / 1e3 - 8.0
+            })
+            .collect();
+        let n = v.len();
+        let (mut out, mut block) = (Vec::new(), Vec::new());
+        for width in [1, 2, 3, 7, 49, 96, 97, 200] {
+            for start in [0, 1, 5, 50, 96, 300] {
+                window_max(&v, start, width, &mut out, &mut block);
+                let want: Vec<f32> =
+                    (0..n).map(|b| (0..width.min(n)).map(|d| v[(b + start + d) % n]).fold(f32::NEG_INFINITY, f32::max)).collect();
+                assert_eq!(out, want, "width {width}, start {start}");
+            }
+        }
     }
 
     #[test]

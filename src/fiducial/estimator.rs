@@ -98,12 +98,20 @@ struct FloorEstimate {
 }
 
 impl FloorEstimate {
-    fn add(&mut self, z: Vector3<f64>) {
-        if self.normals.len() == FLOOR_WINDOW {
-            self.normals.pop_front();
+    /// Learns the normals `zs` (one frame's), in order.
+    fn add(&mut self, zs: impl IntoIterator<Item = Vector3<f64>>) {
+        let mut added = false;
+        for z in zs {
+            if self.normals.len() == FLOOR_WINDOW {
+                self.normals.pop_front();
+            }
+            self.normals.push_back(z);
+            added = true;
         }
-        self.normals.push_back(z);
-        self.update();
+        // One median a frame: the floor is read between frames only.
+        if added {
+            self.update();
+        }
     }
 
     /// The latest normal equal to `old` becomes `new` (a pose given up for
@@ -345,11 +353,9 @@ impl PoseEstimator {
         assert!(wanted.next().is_none(), "a tag index past the estimator's {} tags", self.tags.len());
         let poses =
             workers.map(slots, |(tag, aligner, previous, corners)| pose_one(&frame, tag, aligner, previous, camera, image, &corners));
-        let learns = self.method == PoseMethod::Floor && self.floor == Floor::Auto;
-        for pose in poses.iter().flatten() {
-            if learns && pose.fit.is_some_and(|f| f.ncc >= FLOOR_MIN_NCC) {
-                self.estimate.add(pose.pose.isometry().rotation * Vector3::z());
-            }
+        if self.method == PoseMethod::Floor && self.floor == Floor::Auto {
+            let confident = poses.iter().flatten().filter(|p| p.fit.is_some_and(|f| f.ncc >= FLOOR_MIN_NCC));
+            self.estimate.add(confident.map(|p| p.pose.isometry().rotation * Vector3::z()));
         }
         poses.into_iter().collect()
     }

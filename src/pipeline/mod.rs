@@ -34,7 +34,7 @@ use crate::readings::{FrameRead, FrameReadings, RobotReading, WheelReading, Whee
 use crate::rig::Rig;
 use crate::workers::Workers;
 use image::GrayImage;
-use motion::Exposure;
+use motion::{Exposure, WheelMotion};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -335,6 +335,9 @@ impl Pipeline {
         // decode with it.
         let exposure = self.exposure_s();
         self.readers.iter_mut().flatten().filter_map(|r| r.state_mut().motion.as_mut()).for_each(|m| m.adopt(exposure));
+        if exposure.is_none() {
+            self.share_exposure_search(posed);
+        }
         let (camera, rig) = (&self.camera, &self.rig);
         let mut jobs = Vec::new();
         let mut at = posed.iter().enumerate().peekable();
@@ -361,6 +364,33 @@ impl Pipeline {
             windows.push(window);
         }
         (wheels, windows)
+    }
+
+    /// While the exposure is being found: a few of the wheels about to be
+    /// read search for it ([`motion::exposure_searchers`]), the others
+    /// decode with the exposure leading the search on the wheel that moved
+    /// most so far.
+    fn share_exposure_search(&mut self, posed: &[PosedRobot]) {
+        let leading = self
+            .readers
+            .iter()
+            .flatten()
+            .filter_map(|r| r.state().motion.as_ref())
+            .filter_map(|m| Some((m.leading_s()?, m.evidence())))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(e, _)| e);
+        let mut read = posed.iter().map(|p| p.robot).peekable();
+        let mut motions: Vec<(bool, Option<&mut WheelMotion>)> = Vec::new();
+        for (k, wheels) in self.readers.iter_mut().enumerate() {
+            let is_read = read.next_if_eq(&k).is_some();
+            motions.extend(wheels.iter_mut().map(|r| (is_read, r.state_mut().motion.as_mut())));
+        }
+        let searches = motion::exposure_searchers(&motions.iter().map(|(read, m)| m.as_deref().filter(|_| *read)).collect::<Vec<_>>());
+        for ((_, m), search) in motions.into_iter().zip(searches) {
+            if let Some(m) = m {
+                m.follow((!search).then_some(leading));
+            }
+        }
     }
 
     /// The part of [`Pipeline::process`] before the wheels: the pose of

@@ -165,6 +165,25 @@ pub fn code_rates(wheel: &Wheel, window: &Window, last: &CameraFromTag, now: &Ca
     Some(out)
 }
 
+/// Wheels of a camera that search for its exposure at once
+/// ([`exposure_searchers`]): decoding every exposure of the search is most
+/// of a wheel's cost while it lasts, and the camera has one exposure.
+pub const EXPOSURE_SEARCHERS: usize = 4;
+
+/// Which of `wheels` (each wheel's motion, or `None` for a wheel not read
+/// in the frame to come) search for the camera's exposure in that frame:
+/// the [`EXPOSURE_SEARCHERS`] that have moved most in the frames that tell
+/// it ([`WheelMotion::moved`]), the first in order among equals. The
+/// others decode with the exposure leading the search. Decided from the
+/// frames before, so it is the same for any number of threads.
+pub fn exposure_searchers(wheels: &[Option<&WheelMotion>]) -> Vec<bool> {
+    let mut order: Vec<usize> = (0..wheels.len()).filter(|&i| wheels[i].is_some()).collect();
+    order.sort_by(|&a, &b| wheels[b].map_or(0.0, WheelMotion::moved).total_cmp(&wheels[a].map_or(0.0, WheelMotion::moved)).then(a.cmp(&b)));
+    let mut searches = vec![false; wheels.len()];
+    order.iter().take(EXPOSURE_SEARCHERS).for_each(|&i| searches[i] = true);
+    searches
+}
+
 /// What one wheel keeps about motion between frames.
 #[derive(Clone, Debug)]
 pub struct WheelMotion {
@@ -179,8 +198,17 @@ pub struct WheelMotion {
     evidence: f64,
     /// Auto exposure once found (seconds).
     found: Option<f64>,
-    /// Auto exposure found on another wheel of the camera (seconds).
+    /// Auto exposure found on another wheel of the camera, or the one
+    /// leading the search there (seconds).
     adopted: Option<f64>,
+    /// Summed smear (bits over a frame interval, at the window's centre)
+    /// of every frame that would count, searched or not: how well this
+    /// wheel could tell the exposure ([`exposure_searchers`]).
+    moved: f64,
+    /// While the exposure is being found on other wheels, this one decodes
+    /// with the exposure leading there (`Some(None)`: none leads yet, so
+    /// none) instead of searching itself.
+    following: Option<Option<f64>>,
 }
 
 /// The motion of one frame: each sample's code rate (bits/s) and the
@@ -199,7 +227,17 @@ pub struct FrameMotion {
 impl WheelMotion {
     /// Motion of a wheel seen with `exposure`.
     pub fn new(exposure: Exposure) -> Self {
-        WheelMotion { exposure, last: None, trials: Vec::new(), fits: Vec::new(), evidence: 0.0, found: None, adopted: None }
+        WheelMotion {
+            exposure,
+            last: None,
+            trials: Vec::new(),
+            fits: Vec::new(),
+            evidence: 0.0,
+            found: None,
+            adopted: None,
+            moved: 0.0,
+            following: None,
+        }
     }
 
     /// The exposure in use (seconds): the given one, the one found on
@@ -229,6 +267,31 @@ impl WheelMotion {
     /// that moved most tells the camera's exposure best.
     pub fn evidence(&self) -> f64 {
         self.evidence
+    }
+
+    /// How much this wheel has moved in the frames that tell an exposure,
+    /// whether it searched in them or not: the summed smear of those frames
+    /// over a frame interval, bits.
+    pub fn moved(&self) -> f64 {
+        self.moved
+    }
+
+    /// While the exposure is being found, whether this wheel searches
+    /// (`None`) or decodes with `Some(leading)`, the exposure leading the
+    /// search on other wheels ([`WheelMotion::leading_s`]; `None`: no
+    /// smear) and leaves its own search as it stands.
+    pub fn follow(&mut self, leading: Option<Option<f64>>) {
+        self.following = leading;
+    }
+
+    /// While the exposure is being found: the exposure whose fits lead on
+    /// this wheel so far (seconds); `None` before its first counted frame
+    /// or once the search is over.
+    pub fn leading_s(&self) -> Option<f64> {
+        if self.found_s().is_some() || self.fits.is_empty() {
+            return None;
+        }
+        self.trials.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map(|t| t.0)
     }
 
     /// Forgets the last pose (the robot was lost); the exposure found is kept.
@@ -263,11 +326,17 @@ impl WheelMotion {
         if let Some(s) = self.exposure_s() {
             return Some(FrameMotion { rates, exposures: vec![s], counts: false });
         }
+        let centre = f64::from(rates.get(rates.len() / 2).copied().unwrap_or(0.0)).abs() * dt;
+        let counts = centre >= EXPOSURE_MIN_SMEAR_BITS;
+        if counts {
+            self.moved += centre;
+        }
+        if let Some(leading) = self.following {
+            return Some(FrameMotion { rates, exposures: vec![leading.unwrap_or(0.0)], counts: false });
+        }
         if self.trials.is_empty() {
             self.trials = (0..=EXPOSURE_STEPS).map(|i| (dt * i as f64 / EXPOSURE_STEPS as f64, 0.0)).collect();
         }
-        let centre = f64::from(rates.get(rates.len() / 2).copied().unwrap_or(0.0)).abs() * dt;
-        let counts = centre >= EXPOSURE_MIN_SMEAR_BITS && self.found.is_none();
         if counts {
             self.evidence += centre;
         }
@@ -414,6 +483,49 @@ mod tests {
         motion.adopt(None);
         let m = motion.frame(wheel, &window, 3.0 * dt, &moved(&pose, 0.6 * dt), None).unwrap();
         assert_eq!(m.exposures.len(), EXPOSURE_STEPS + 1);
+    }
+
+    #[test]
+    fn the_wheels_that_moved_most_search_and_the_others_follow_the_lead() {
+        let (rig, now, window) = setup();
+        let wheel = &rig.robots[0].wheels[0];
+        let dt = 1.0 / 30.0;
+        // Six wheels, the k-th driving at 0.25 + 0.05 k m/s but the first, which stands still.
+        let mut wheels: Vec<WheelMotion> = (0..6).map(|_| WheelMotion::new(Exposure::Auto)).collect();
+        wheels.iter_mut().for_each(|m| assert!(m.frame(wheel, &window, 0.0, &now, None).is_none()));
+        let searchers = |wheels: &[WheelMotion], read: &[bool]| {
+            exposure_searchers(&wheels.iter().zip(read).map(|(m, &r)| r.then_some(m)).collect::<Vec<_>>())
+        };
+        // Before anything moved: the first in order.
+        assert_eq!(searchers(&wheels, &[true; 6]), [true, true, true, true, false, false]);
+        for (k, m) in wheels.iter_mut().enumerate() {
+            let speed = if k == 0 { 0.0 } else { 0.25 + 0.05 * k as f64 };
+            let f = m.frame(wheel, &window, dt, &moved(&now, speed * dt), None).unwrap();
+            assert_eq!(f.exposures.len(), EXPOSURE_STEPS + 1, "all search while none follows");
+        }
+        assert!(wheels[0].moved() == 0.0 && wheels[1].moved() > 0.0 && wheels[5].moved() > wheels[4].moved());
+        // Now the four that moved most, the wheels not read left out.
+        assert_eq!(searchers(&wheels, &[true; 6]), [false, false, true, true, true, true]);
+        assert_eq!(searchers(&wheels, &[true, true, true, false, true, true]), [false, true, true, false, true, true]);
+        // A follower decodes with the lead (none yet: no smear), counts
+        // nothing towards its own search, and still adds up its motion.
+        let m = &mut wheels[1];
+        let before = (m.moved(), m.evidence());
+        m.follow(Some(None));
+        let f = m.frame(wheel, &window, 2.0 * dt, &moved(&now, 0.6 * dt), None).unwrap();
+        assert_eq!((f.exposures, f.counts), (vec![0.0], false));
+        m.follow(Some(Some(0.004)));
+        let f = m.frame(wheel, &window, 3.0 * dt, &moved(&now, 0.9 * dt), None).unwrap();
+        assert_eq!((f.exposures, f.counts), (vec![0.004], false));
+        assert!(m.moved() > before.0 && m.evidence() == before.1);
+        // Searching again, it tries every exposure; the lead is its best so far.
+        m.follow(None);
+        let f = m.frame(wheel, &window, 4.0 * dt, &moved(&now, 1.2 * dt), None).unwrap();
+        assert_eq!(f.exposures.len(), EXPOSURE_STEPS + 1);
+        assert_eq!(m.leading_s(), None, "no fits added yet");
+        let fits: Vec<f64> = f.exposures.iter().map(|&e| 1.0 - (e / dt - 0.3).powi(2)).collect();
+        m.add_fits(&fits);
+        assert!((m.leading_s().unwrap() / dt - 0.3).abs() < 1e-9);
     }
 
     #[test]
