@@ -6,13 +6,19 @@
 //! - the demo at 30 frames/s, 640x480, and scaled to 1920x1080 (1440x1080
 //!   padded, with the calibration scaled to match);
 //! - the 640x480 demo re-timed to 60, 90, 120, 180 and 240 frames/s, to find
-//!   the highest rate read without a drop.
+//!   the highest rate read without a drop;
+//! - an arena at scale: 32 robots at 1920x1080 and 60 frames/s (the
+//!   simulator's trajectories, noise 0.3, the matrix's rig and wide lens;
+//!   `CODEWHEEL_LIVE_ROBOTS` sets the count, 0 leaves it out).
 //!
 //! Each stream is the demo looped to `CODEWHEEL_LIVE_SECONDS` seconds (10
 //! by default). `cargo bench --bench live`; results go to
 //! docs/performance.md ("Live"). `cargo bench --bench live -- ros2`
 //! measures instead the latency from capture to ROS 2 publication of
 //! `read --ros2` on the 640x480 stream, heard by an outside Zenoh listener.
+
+#[path = "common/mod.rs"]
+mod common;
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -21,6 +27,48 @@ use std::time::Duration;
 
 fn root(p: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+/// A simulated clip of `n` robots driving at 1920x1080, its rig and its
+/// calibration (the matrix's), `seconds` long at `rate` frames/s: 150
+/// frames rendered at 30 frames/s, re-timed and looped.
+fn arena(dir: &Path, n: usize, rate: u32, seconds: f64) -> (PathBuf, PathBuf, PathBuf) {
+    let (rig, calib) = (common::rig(dir, n), common::calib(dir, 1920, 1080, n));
+    let rendered = dir.join("arena.mp4");
+    let st = Command::new(env!("CARGO_BIN_EXE_codewheel"))
+        .args(["simulate", "--scene", "trajectory", "--supersample", "2", "--seed", "5", "--speed", "0.2", "--wobble", "3"])
+        .args(["--frames", "150", "--noise", "0.3", "--camera-height", "2.2", "--no-png", "--rig"])
+        .arg(&rig)
+        .arg("--calib")
+        .arg(&calib)
+        .arg("--out")
+        .arg(dir.join("arena"))
+        .arg("--video")
+        .arg(&rendered)
+        .stderr(Stdio::null())
+        .status()
+        .expect("codewheel simulate");
+    assert!(st.success(), "simulate failed");
+    let f = f64::from(rate) / 30.0;
+    let loops = ((seconds * 30.0 / 150.0 * f).ceil() as i64 - 1).max(0).to_string();
+    let out = dir.join(format!("arena{n}-{rate}.avi"));
+    let (pts, r) = (format!("setpts=PTS/{f}"), rate.to_string());
+    ffmpeg(&[
+        "-stream_loop",
+        &loops,
+        "-i",
+        rendered.to_str().unwrap(),
+        "-vf",
+        &pts,
+        "-r",
+        &r,
+        "-c:v",
+        "mjpeg",
+        "-q:v",
+        "3",
+        out.to_str().unwrap(),
+    ]);
+    (out, rig, calib)
 }
 
 fn ffmpeg(args: &[&str]) {
@@ -69,15 +117,20 @@ fn serve(video: &Path, url: &str) -> std::process::Child {
         .unwrap()
 }
 
-/// Serves `video` in real time and reads it; the summary's figures.
+/// Serves `video` in real time and reads it with the demo's rig; the summary's figures.
 fn run(label: &str, video: &Path, calib: &Path, dir: &Path) -> Run {
+    run_rig(label, video, &root("fixtures/demo/rig.json"), calib, dir)
+}
+
+/// Serves `video` in real time and reads it with `rig`; the summary's figures.
+fn run_rig(label: &str, video: &Path, rig: &Path, calib: &Path, dir: &Path) -> Run {
     let out = dir.join("r.jsonl");
     let port = free_port();
     let url = format!("http://127.0.0.1:{port}/cam");
     let mut server = serve(video, &url);
     let mut reader = Command::new(env!("CARGO_BIN_EXE_codewheel"))
         .args(["read", &url, "--rig"])
-        .arg(root("fixtures/demo/rig.json"))
+        .arg(rig)
         .arg("--calib")
         .arg(calib)
         .args(["--reconnect", "5", "--out"])
@@ -228,6 +281,11 @@ fn main() {
         if dropped > 0 && rate >= 120 {
             break;
         }
+    }
+    let robots: usize = std::env::var("CODEWHEEL_LIVE_ROBOTS").ok().and_then(|v| v.parse().ok()).unwrap_or(32);
+    if robots > 0 {
+        let (video, rig, calib) = arena(dir.path(), robots, 60, seconds);
+        runs.push(run_rig(&format!("1920x1080, {robots} robots, 60 frames/s"), &video, &rig, &calib, dir.path()));
     }
     println!("| stream (loopback HTTP MJPEG, {seconds} s) | frames taken | read | dropped | dropped after frame {START_FRAMES} | latency capture -> readings line |");
     println!("|---|---:|---:|---:|---:|---|");
