@@ -146,6 +146,70 @@ fn four_robots_read_the_same_on_one_thread_and_on_three_and_within_one_bit() {
 }
 
 #[test]
+fn four_robots_with_a_long_exposure_find_it_on_four_wheels_and_read_as_with_it_given() {
+    // Eight wheels, four of which search for the exposure while the others
+    // decode with the one leading the search: the exposure is still found,
+    // the readings are the same for any thread count, and the wheels read
+    // as well as with the exposure given.
+    let dir = tempfile::tempdir().unwrap();
+    let (rig, calib) = (many_robots_rig(dir.path(), 4), scaled_calibration(dir.path(), 640, 480));
+    let video = dir.path().join("drive.mp4");
+    ok(&[
+        "simulate",
+        "--rig",
+        s(&rig),
+        "--calib",
+        s(&calib),
+        "--scene",
+        "trajectory",
+        "--frames",
+        "60",
+        "--noise",
+        "0.3",
+        "--speed",
+        "0.25",
+        "--exposure",
+        "20",
+        "--camera-height",
+        "1.3",
+        "--supersample",
+        "2",
+        "--seed",
+        "3",
+        "--out",
+        s(dir.path()),
+        "--video",
+        s(&video),
+        "--no-png",
+    ]);
+    let truth = read_json_lines(dir.path().join("truth.jsonl")).unwrap();
+    let read = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec!["read", s(&video), "--rig", s(&rig), "--calib", s(&calib), "--out", s(&out)];
+        args.extend_from_slice(extra);
+        let o = codewheel(&args);
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(o.status.success(), "{err}");
+        (std::fs::read(&out).unwrap(), read_json_lines(&out).unwrap(), err)
+    };
+    let (bytes, auto, summary) = read("auto.jsonl", &["--threads", "2"]);
+    let found: f64 = summary
+        .split("exposure ")
+        .nth(1)
+        .and_then(|t| t.split(" ms (found)").next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no exposure found in: {summary}"));
+    assert!((found - 20.0).abs() < 3.0, "exposure found {found} ms for 20 ms");
+    assert!(read("one.jsonl", &["--threads", "1"]).0 == bytes, "the readings of --threads 1 and --threads 2 differ");
+    let (_, given, _) = read("given.jsonl", &["--exposure", "20"]);
+    let ((n, good_auto), (m, good_given)) = (within_one_bit(&truth, &auto), within_one_bit(&truth, &given));
+    assert_eq!(n, m);
+    assert!(n >= 60 * 8 * 9 / 10, "{n} visible wheels");
+    assert!(good_given as f64 >= 0.95 * n as f64, "{good_given} of {n} wheels within one bit with the exposure given");
+    assert!(good_auto + n / 100 >= good_given, "found: {good_auto} of {n} within one bit, given: {good_given}");
+}
+
+#[test]
 fn sixteen_robots_read_the_same_on_one_thread_and_on_two_and_within_one_bit() {
     let dir = tempfile::tempdir().unwrap();
     let [rig, calib, video] = clip(dir.path(), 16, 1920, 1080, 2.4, 16);
