@@ -81,12 +81,7 @@ fn a_fast_drive_with_a_long_exposure_is_read_and_its_exposure_found() {
     let out = dir.path().join("motion.jsonl");
     let summary = read(&video, &out, &[]);
     assert!(summary.contains("reader motion"), "{summary}");
-    let found: f64 = summary
-        .split("exposure ")
-        .nth(1)
-        .and_then(|t| t.split(" ms (found)").next())
-        .and_then(|t| t.parse().ok())
-        .unwrap_or_else(|| panic!("no exposure found in: {summary}"));
+    let found = found_exposure_ms(&summary);
     assert!((found - 20.0).abs() < 3.0, "exposure found {found} ms for 20 ms");
     let motion = errors(&truth, &read_json_lines(&out).unwrap());
     assert_eq!(motion.len(), 120);

@@ -73,12 +73,17 @@ fn trajectories_of_up_to_16_robots_stay_apart_and_in_view() {
 /// Simulates `frames` frames of `n` robots driving at `w x h` from
 /// `height` metres (noise 0.3) into `dir`: (rig, calibration, video).
 fn clip(dir: &Path, n: usize, w: u32, h: u32, height: f64, frames: usize) -> [String; 3] {
+    clip_with(dir, n, w, h, height, frames, &["--speed", "0.15", "--seed", "4"])
+}
+
+/// [`clip`] with the speed, the seed and any more of `simulate`'s flags in `extra`.
+fn clip_with(dir: &Path, n: usize, w: u32, h: u32, height: f64, frames: usize, extra: &[&str]) -> [String; 3] {
     let rig = many_robots_rig(dir, n);
     let calib = scaled_calibration(dir, w, h);
     let video = dir.join(format!("{n}.mp4"));
     let frames = frames.to_string();
     let height = height.to_string();
-    ok(&[
+    let mut args = vec![
         "simulate",
         "--rig",
         s(&rig),
@@ -90,20 +95,18 @@ fn clip(dir: &Path, n: usize, w: u32, h: u32, height: f64, frames: usize) -> [St
         &frames,
         "--noise",
         "0.3",
-        "--speed",
-        "0.15",
         "--camera-height",
         &height,
         "--supersample",
         "2",
-        "--seed",
-        "4",
         "--out",
         s(dir),
         "--video",
         s(&video),
         "--no-png",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    ok(&args);
     [s(&rig).to_string(), s(&calib).to_string(), s(&video).to_string()]
 }
 
@@ -152,40 +155,11 @@ fn four_robots_with_a_long_exposure_find_it_on_four_wheels_and_read_as_with_it_g
     // the readings are the same for any thread count, and the wheels read
     // as well as with the exposure given.
     let dir = tempfile::tempdir().unwrap();
-    let (rig, calib) = (many_robots_rig(dir.path(), 4), scaled_calibration(dir.path(), 640, 480));
-    let video = dir.path().join("drive.mp4");
-    ok(&[
-        "simulate",
-        "--rig",
-        s(&rig),
-        "--calib",
-        s(&calib),
-        "--scene",
-        "trajectory",
-        "--frames",
-        "60",
-        "--noise",
-        "0.3",
-        "--speed",
-        "0.25",
-        "--exposure",
-        "20",
-        "--camera-height",
-        "1.3",
-        "--supersample",
-        "2",
-        "--seed",
-        "3",
-        "--out",
-        s(dir.path()),
-        "--video",
-        s(&video),
-        "--no-png",
-    ]);
+    let [rig, calib, video] = clip_with(dir.path(), 4, 640, 480, 1.3, 60, &["--speed", "0.25", "--seed", "3", "--exposure", "20"]);
     let truth = read_json_lines(dir.path().join("truth.jsonl")).unwrap();
     let read = |name: &str, extra: &[&str]| {
         let out = dir.path().join(name);
-        let mut args = vec!["read", s(&video), "--rig", s(&rig), "--calib", s(&calib), "--out", s(&out)];
+        let mut args = vec!["read", &video, "--rig", &rig, "--calib", &calib, "--out", s(&out)];
         args.extend_from_slice(extra);
         let o = codewheel(&args);
         let err = String::from_utf8_lossy(&o.stderr).into_owned();
@@ -193,12 +167,7 @@ fn four_robots_with_a_long_exposure_find_it_on_four_wheels_and_read_as_with_it_g
         (std::fs::read(&out).unwrap(), read_json_lines(&out).unwrap(), err)
     };
     let (bytes, auto, summary) = read("auto.jsonl", &["--threads", "2"]);
-    let found: f64 = summary
-        .split("exposure ")
-        .nth(1)
-        .and_then(|t| t.split(" ms (found)").next())
-        .and_then(|t| t.parse().ok())
-        .unwrap_or_else(|| panic!("no exposure found in: {summary}"));
+    let found = found_exposure_ms(&summary);
     assert!((found - 20.0).abs() < 3.0, "exposure found {found} ms for 20 ms");
     assert!(read("one.jsonl", &["--threads", "1"]).0 == bytes, "the readings of --threads 1 and --threads 2 differ");
     let (_, given, _) = read("given.jsonl", &["--exposure", "20"]);

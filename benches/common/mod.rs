@@ -3,32 +3,13 @@
 
 use std::path::{Path, PathBuf};
 
-fn root(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
-}
+// The tests' own helpers: the rig of many robots is theirs.
+#[path = "../../tests/common/mod.rs"]
+mod tests_common;
 
 /// A rig of `n` copies of the demo's robot, tags 0 to n - 1.
 pub fn rig(dir: &Path, n: usize) -> PathBuf {
-    let codebook = root("fixtures/codebooks/2x10-2.json");
-    let wheel = |name: &str, y: f64| {
-        format!(
-            r#"{{ "name": "{name}", "center": [0.0, {y}, -0.03], "axle": [0.0, 1.0, 0.0], "up": [0.0, 0.0, 1.0], "radius": 0.055, "width": 0.012, "codebook": {:?} }}"#,
-            codebook.to_str().unwrap()
-        )
-    };
-    let robots: Vec<String> = (0..n)
-        .map(|k| {
-            format!(
-                r#"{{ "name": "r{k}", "tag_id": {k}, "tag_size": 0.05, "wheels": [{}, {}] }}"#,
-                wheel("left", 0.06),
-                wheel("right", -0.06)
-            )
-        })
-        .collect();
-    let path = dir.join(format!("rig-{n}.json"));
-    std::fs::write(&path, format!(r#"{{ "format": "codewheel-rig/2", "tag_family": "tag36h11", "robots": [{}] }}"#, robots.join(", ")))
-        .unwrap();
-    path
+    tests_common::many_robots_rig(dir, n)
 }
 
 /// Robots past which the matrix's camera has a wider lens ([`calib`]).

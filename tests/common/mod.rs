@@ -155,3 +155,14 @@ pub fn zenoh_listener(port: u16, seconds: u32, count: u32, out: &Path) -> std::p
     assert_eq!(line.trim(), "listening", "the listener did not start");
     child
 }
+
+/// The exposure `read`'s summary says it found (`exposure 20.1 ms (found)`),
+/// in milliseconds; panics with the summary when it found none.
+pub fn found_exposure_ms(summary: &str) -> f64 {
+    summary
+        .split("exposure ")
+        .nth(1)
+        .and_then(|t| t.split(" ms (found)").next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no exposure found in: {summary}"))
+}
