@@ -169,11 +169,17 @@ pub fn code_rates(wheel: &Wheel, window: &Window, last: &CameraFromTag, now: &Ca
 /// ([`exposure_searchers`]): decoding every exposure of the search is most
 /// of a wheel's cost while it lasts, and the camera has one exposure.
 pub const EXPOSURE_SEARCHERS: usize = 4;
+/// What a frame of a wheel's motion still weighs a frame later, for the
+/// choice of the wheels that search ([`WheelMotion::moved`]): after 10
+/// frames about a third, so a wheel that parks is outranked by one still
+/// driving within a few frames.
+pub const MOVED_MEMORY: f64 = 0.9;
 
 /// Which of `wheels` (each wheel's motion, or `None` for a wheel not read
 /// in the frame to come) search for the camera's exposure in that frame:
-/// the [`EXPOSURE_SEARCHERS`] that have moved most in the frames that tell
-/// it ([`WheelMotion::moved`]), the first in order among equals. The
+/// the [`EXPOSURE_SEARCHERS`] that have moved most lately in the frames
+/// that tell it ([`WheelMotion::moved`]), the first in order among equals
+/// (a wheel that parks gives its place up within a few frames). The
 /// others decode with the exposure leading the search. Decided from the
 /// frames before, so it is the same for any number of threads.
 pub fn exposure_searchers(wheels: &[Option<&WheelMotion>]) -> Vec<bool> {
@@ -198,12 +204,12 @@ pub struct WheelMotion {
     evidence: f64,
     /// Auto exposure once found (seconds).
     found: Option<f64>,
-    /// Auto exposure found on another wheel of the camera, or the one
-    /// leading the search there (seconds).
+    /// Auto exposure found on another wheel of the camera (seconds).
     adopted: Option<f64>,
-    /// Summed smear (bits over a frame interval, at the window's centre)
-    /// of every frame that would count, searched or not: how well this
-    /// wheel could tell the exposure ([`exposure_searchers`]).
+    /// The smear (bits over a frame interval, at the window's centre) of
+    /// the frames that would count, searched or not, summed with a
+    /// memory of [`MOVED_MEMORY`] a frame: how well this wheel tells the
+    /// exposure lately ([`exposure_searchers`]).
     moved: f64,
     /// While the exposure is being found on other wheels, this one decodes
     /// with the exposure leading there (`Some(None)`: none leads yet, so
@@ -269,9 +275,10 @@ impl WheelMotion {
         self.evidence
     }
 
-    /// How much this wheel has moved in the frames that tell an exposure,
-    /// whether it searched in them or not: the summed smear of those frames
-    /// over a frame interval, bits.
+    /// How much this wheel has moved lately in the frames that tell an
+    /// exposure, whether it searched in them or not: the smear of those
+    /// frames over a frame interval (bits), summed with a memory of
+    /// [`MOVED_MEMORY`] a frame.
     pub fn moved(&self) -> f64 {
         self.moved
     }
@@ -328,9 +335,7 @@ impl WheelMotion {
         }
         let centre = f64::from(rates.get(rates.len() / 2).copied().unwrap_or(0.0)).abs() * dt;
         let counts = centre >= EXPOSURE_MIN_SMEAR_BITS;
-        if counts {
-            self.moved += centre;
-        }
+        self.moved = MOVED_MEMORY * self.moved + if counts { centre } else { 0.0 };
         if let Some(leading) = self.following {
             return Some(FrameMotion { rates, exposures: vec![leading.unwrap_or(0.0)], counts: false });
         }
@@ -507,6 +512,16 @@ mod tests {
         // Now the four that moved most, the wheels not read left out.
         assert_eq!(searchers(&wheels, &[true; 6]), [false, false, true, true, true, true]);
         assert_eq!(searchers(&wheels, &[true, true, true, false, true, true]), [false, true, true, false, true, true]);
+        // The fastest parks: within a few frames it gives its place up to
+        // the slowest that still drives.
+        let mut parked = wheels.clone();
+        for f in 2..8 {
+            for (k, m) in parked.iter_mut().enumerate().skip(1) {
+                let at = if k == 5 { 1.0 } else { f as f64 };
+                m.frame(wheel, &window, f as f64 * dt, &moved(&now, (0.25 + 0.05 * k as f64) * at * dt), None);
+            }
+        }
+        assert_eq!(searchers(&parked, &[true; 6]), [false, true, true, true, true, false], "wheel 5 parked");
         // A follower decodes with the lead (none yet: no smear), counts
         // nothing towards its own search, and still adds up its motion.
         let m = &mut wheels[1];
