@@ -210,11 +210,17 @@ impl Pipeline {
     /// exposure; a slow wheel tells it poorly); `None` without a motion
     /// reader or while none is found.
     pub fn exposure_s(&self) -> Option<f64> {
+        self.most_evidence(WheelMotion::found_s)
+    }
+
+    /// `exposure` of the wheel with the most evidence
+    /// ([`WheelMotion::evidence`]) among those that have one.
+    fn most_evidence(&self, exposure: impl Fn(&WheelMotion) -> Option<f64>) -> Option<f64> {
         self.readers
             .iter()
             .flatten()
             .filter_map(|r| r.state().motion.as_ref())
-            .filter_map(|m| Some((m.found_s()?, m.evidence())))
+            .filter_map(|m| Some((exposure(m)?, m.evidence())))
             .max_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(e, _)| e)
     }
@@ -366,27 +372,21 @@ impl Pipeline {
         (wheels, windows)
     }
 
-    /// While the exposure is being found: a few of the wheels about to be
-    /// read search for it ([`motion::exposure_searchers`]), the others
-    /// decode with the exposure leading the search on the wheel that moved
-    /// most so far.
+    /// While the exposure is being found: a few of the wheels of `posed`
+    /// search for it ([`motion::exposure_searchers`]), the others decode
+    /// with the exposure leading on the searching wheel with the most
+    /// evidence. (A wheel not read in this frame is decided again before
+    /// it is.)
     fn share_exposure_search(&mut self, posed: &[PosedRobot]) {
-        let leading = self
-            .readers
-            .iter()
-            .flatten()
-            .filter_map(|r| r.state().motion.as_ref())
-            .filter_map(|m| Some((m.leading_s()?, m.evidence())))
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-            .map(|(e, _)| e);
+        let leading = self.most_evidence(WheelMotion::leading_s);
         let mut read = posed.iter().map(|p| p.robot).peekable();
-        let mut motions: Vec<(bool, Option<&mut WheelMotion>)> = Vec::new();
+        let mut motions: Vec<Option<&mut WheelMotion>> = Vec::new();
         for (k, wheels) in self.readers.iter_mut().enumerate() {
             let is_read = read.next_if_eq(&k).is_some();
-            motions.extend(wheels.iter_mut().map(|r| (is_read, r.state_mut().motion.as_mut())));
+            motions.extend(wheels.iter_mut().map(|r| r.state_mut().motion.as_mut().filter(|_| is_read)));
         }
-        let searches = motion::exposure_searchers(&motions.iter().map(|(read, m)| m.as_deref().filter(|_| *read)).collect::<Vec<_>>());
-        for ((_, m), search) in motions.into_iter().zip(searches) {
+        let searches = motion::exposure_searchers(&motions.iter().map(Option::as_deref).collect::<Vec<_>>());
+        for (m, search) in motions.into_iter().zip(searches) {
             if let Some(m) = m {
                 m.follow((!search).then_some(leading));
             }

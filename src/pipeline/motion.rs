@@ -183,10 +183,10 @@ pub const MOVED_MEMORY: f64 = 0.9;
 /// others decode with the exposure leading the search. Decided from the
 /// frames before, so it is the same for any number of threads.
 pub fn exposure_searchers(wheels: &[Option<&WheelMotion>]) -> Vec<bool> {
-    let mut order: Vec<usize> = (0..wheels.len()).filter(|&i| wheels[i].is_some()).collect();
-    order.sort_by(|&a, &b| wheels[b].map_or(0.0, WheelMotion::moved).total_cmp(&wheels[a].map_or(0.0, WheelMotion::moved)).then(a.cmp(&b)));
+    let mut order: Vec<(usize, f64)> = wheels.iter().enumerate().filter_map(|(i, m)| Some((i, m.as_ref()?.moved()))).collect();
+    order.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
     let mut searches = vec![false; wheels.len()];
-    order.iter().take(EXPOSURE_SEARCHERS).for_each(|&i| searches[i] = true);
+    order.iter().take(EXPOSURE_SEARCHERS).for_each(|&(i, _)| searches[i] = true);
     searches
 }
 
