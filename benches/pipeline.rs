@@ -62,13 +62,13 @@ fn decode_stage(c: &mut Criterion) {
     let mut decoder = Decoder::new(&wheel.codebook, 5);
     let mut w = reading_window(&camera, &pose, robot, wheel, 5);
     let (mut values, mut mask) = (Vec::new(), Vec::new());
-    sample(&frame.image, &mut w, &mut values, &mut mask);
+    sample(&frame.image, &mut w, &mut values, &mut mask, camera.response);
     let centred: Vec<f64> = values.iter().map(|v| f64::from(*v) / 255.0 - 0.5).collect();
     group.bench_function("correlation only (p = 5, n bits)", |b| b.iter(|| black_box(decoder.decode(&values, &mask))));
     let mut best = ReaderOptions::BEST.decoder(wheel);
     let mut wb = reading_window_with(&camera, &pose, robot, wheel, &ReaderOptions::BEST.window);
     let (mut vb, mut mb) = (Vec::new(), Vec::new());
-    sample(&frame.image, &mut wb, &mut vb, &mut mb);
+    sample(&frame.image, &mut wb, &mut vb, &mut mb, camera.response);
     group.bench_function("correlation only (best: p = 3, 40 bits, six blurs)", |b| b.iter(|| black_box(best.decode(&vb, &mb))));
     // The motion reader's decode of a fast wheel: smears of 9 bits at the
     // window's centre to 15 at its ends (0.25 m/s, 20 ms, the outer wheel
@@ -83,7 +83,7 @@ fn decode_stage(c: &mut Criterion) {
     });
     group.bench_function("sampling only (best)", |b| {
         b.iter(|| {
-            sample(&frame.image, &mut wb, &mut vb, &mut mb);
+            sample(&frame.image, &mut wb, &mut vb, &mut mb, camera.response);
             black_box(vb.len())
         })
     });

@@ -18,3 +18,4 @@ projection_matrix:
   rows: 3
   cols: 4
   data: [700.0, 0.0, 319.5, 0.0, 0.0, 700.0, 239.5, 0.0, 0.0, 0.0, 1.0, 0.0]
+camera_response: linear

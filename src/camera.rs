@@ -6,6 +6,7 @@
 //! cast rays and by the reader to project tread sample points.
 
 use crate::error::{Error, Result};
+pub use crate::response::Response;
 use nalgebra::{Point2, Vector3};
 use opencv::core::{FileStorage, FileStorage_MEMORY, FileStorage_READ, Mat};
 use opencv::prelude::*;
@@ -41,6 +42,8 @@ pub struct Camera {
     /// The denominator `k4 k5 k6` of rational_polynomial distortion
     /// (OpenCV's 8 coefficients); zero for plumb_bob.
     pub dist_rational: [f64; 3],
+    /// How light becomes pixel values (the file's `camera_response`; sRGB when it says none).
+    pub response: Response,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -64,6 +67,10 @@ struct RosCameraInfo {
     rectification_matrix: Option<RosMatrix>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     projection_matrix: Option<RosMatrix>,
+    /// codewheel's own key (ROS's readers look keys up by name and pass
+    /// over it): `linear` or `srgb`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    camera_response: Option<String>,
 }
 
 fn plumb_bob() -> String {
@@ -78,7 +85,8 @@ impl Camera {
     }
 
     /// A camera of `width x height` with focal length `f` pixels, the
-    /// principal point at the image centre, and distortion `dist`.
+    /// principal point at the image centre, and distortion `dist`; its
+    /// response linear, as the simulator renders.
     pub fn centred(width: u32, height: u32, f: f64, dist: [f64; 5]) -> Self {
         Camera {
             width,
@@ -90,6 +98,7 @@ impl Camera {
             cy: (f64::from(height) - 1.0) / 2.0,
             dist,
             dist_rational: [0.0; 3],
+            response: Response::Linear,
         }
     }
 
@@ -161,7 +170,20 @@ impl Camera {
         let (dist, dist_rational) =
             if rational { eight(&d.data) } else { five(&d.data).map(|d| (d, [0.0; 3])) }.map_err(|r| Error::calibration(path, r))?;
         let (fx, fy, cx, cy) = intrinsics(&k.data).map_err(|r| Error::calibration(path, r))?;
-        Ok(Camera { width: info.image_width, height: info.image_height, name: info.camera_name, fx, fy, cx, cy, dist, dist_rational })
+        let response =
+            info.camera_response.as_deref().map_or(Ok(Response::Srgb), Response::parse).map_err(|r| Error::calibration(path, r))?;
+        Ok(Camera {
+            width: info.image_width,
+            height: info.image_height,
+            name: info.camera_name,
+            fx,
+            fy,
+            cx,
+            cy,
+            dist,
+            dist_rational,
+            response,
+        })
     }
 
     fn from_opencv(path: &Path, text: &str) -> Result<Self> {
@@ -211,6 +233,11 @@ impl Camera {
             _ => eight(&d).map_err(bad)?,
         };
         let (fx, fy, cx, cy) = intrinsics(&k).map_err(bad)?;
+        let response = match node(&["camera_response"])? {
+            Some((_, n)) if n.is_string()? => Response::parse(&n.to_string()?).map_err(bad)?,
+            Some(_) => return Err(bad("camera_response is not a name (linear or srgb)".into())),
+            None => Response::Srgb,
+        };
         Ok(Camera {
             width: size(&["image_width", "image_Width"])?,
             height: size(&["image_height", "image_Height"])?,
@@ -221,6 +248,7 @@ impl Camera {
             cy,
             dist,
             dist_rational,
+            response,
         })
     }
 
@@ -252,6 +280,7 @@ impl Camera {
                 cols: 4,
                 data: vec![self.fx, 0., self.cx, 0., 0., self.fy, self.cy, 0., 0., 0., 1., 0.],
             }),
+            camera_response: Some(self.response.name().into()),
         };
         serde_yaml_ng::to_string(&info).unwrap_or_default()
     }
@@ -552,5 +581,31 @@ mod tests {
         let c = Camera::load(&path).unwrap();
         assert_eq!((c.width, c.height, c.fx, c.fy, c.cx, c.cy), (640, 480, 800.0, 801.0, 319.5, 239.5));
         assert_eq!(c.dist, [-0.1, 0.02, 0.0, 0.0, 0.0]);
+        assert_eq!(c.response, Response::Srgb, "a real camera's file, which says no response");
+        std::fs::write(&path, format!("{OPENCV_YAML}camera_response: linear\n")).unwrap();
+        assert_eq!(Camera::load(&path).unwrap().response, Response::Linear);
+        std::fs::write(&path, format!("{OPENCV_YAML}camera_response: log\n")).unwrap();
+        let e = Camera::load(&path).unwrap_err().to_string();
+        assert!(e.contains("cv.yaml") && e.contains("\"log\""), "{e}");
+    }
+
+    #[test]
+    fn the_camera_response_is_written_read_back_and_srgb_when_a_file_says_none() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("cam.yaml");
+        for response in [Response::Linear, Response::Srgb] {
+            Camera { response, ..camera() }.save(&path).unwrap();
+            let text = std::fs::read_to_string(&path).unwrap();
+            assert!(text.contains(&format!("camera_response: {}", response.name())), "{text}");
+            assert_eq!(Camera::load(&path).unwrap().response, response);
+        }
+        // ROS's own files have no such key: their cameras encode sRGB.
+        let text = std::fs::read_to_string(&path).unwrap();
+        let ros: String = text.lines().filter(|l| !l.starts_with("camera_response")).map(|l| format!("{l}\n")).collect();
+        std::fs::write(&path, &ros).unwrap();
+        assert_eq!(Camera::load(&path).unwrap().response, Response::Srgb);
+        std::fs::write(&path, format!("{ros}camera_response: gamma\n")).unwrap();
+        let e = Camera::load(&path).unwrap_err().to_string();
+        assert!(e.contains("cam.yaml") && e.contains("camera_response \"gamma\""), "{e}");
     }
 }

@@ -56,6 +56,7 @@ pub mod pipeline;
 pub mod projection;
 pub mod read;
 pub mod readings;
+pub mod response;
 pub mod rig;
 pub mod rig_fit;
 pub mod ros2;

@@ -4,6 +4,7 @@
 //! clipping is kept: ink is dark, and a clipped dark pixel still says so.
 
 use crate::projection::Window;
+use crate::response::Response;
 use image::GrayImage;
 
 /// Grey level at which a pixel counts as saturated.
@@ -13,12 +14,13 @@ const SATURATED: u8 = 255;
 /// the image or when one of the four pixels is saturated.
 #[inline]
 pub fn bilinear(img: &GrayImage, x: f64, y: f64) -> Option<f32> {
-    bilinear_raw(img.as_raw(), img.width() as usize, img.height() as usize, x, y)
+    bilinear_raw(img.as_raw(), img.width() as usize, img.height() as usize, x, y, None)
 }
 
-/// [`bilinear`] on a row-major buffer of `w x h` pixels.
+/// [`bilinear`] on a row-major buffer of `w x h` pixels, of the pixels'
+/// light through `light` (the light of each value) when given.
 #[inline(always)]
-fn bilinear_raw(raw: &[u8], w: usize, h: usize, x: f64, y: f64) -> Option<f32> {
+fn bilinear_raw(raw: &[u8], w: usize, h: usize, x: f64, y: f64, light: Option<&[f32; 256]>) -> Option<f32> {
     if !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f64 && y <= (h - 1) as f64) {
         return None;
     }
@@ -35,7 +37,10 @@ fn bilinear_raw(raw: &[u8], w: usize, h: usize, x: f64, y: f64) -> Option<f32> {
     if a.max(b).max(c).max(d) == SATURATED {
         return None;
     }
-    let (a, b, c, d) = (f32::from(a), f32::from(b), f32::from(c), f32::from(d));
+    let (a, b, c, d) = match light {
+        None => (f32::from(a), f32::from(b), f32::from(c), f32::from(d)),
+        Some(l) => (l[usize::from(a)], l[usize::from(b)], l[usize::from(c)], l[usize::from(d)]),
+    };
     Some((a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy)
 }
 
@@ -43,7 +48,10 @@ fn bilinear_raw(raw: &[u8], w: usize, h: usize, x: f64, y: f64) -> Option<f32> {
 /// cannot be used) and averages each sample's lines across the strip into
 /// `values` (grey levels 0..255, `p n` a strip, strip-major); `mask` says
 /// which samples are usable: those with at least half their lines usable.
-pub fn sample(img: &GrayImage, window: &mut Window, values: &mut Vec<f32>, mask: &mut Vec<bool>) {
+/// The values are the light the camera saw, its `response` undone: a
+/// motion-smeared tread mixes its code's light, not its pixel values.
+pub fn sample(img: &GrayImage, window: &mut Window, values: &mut Vec<f32>, mask: &mut Vec<bool>, response: Response) {
+    let light = response.curve().map(|c| c.light());
     values.clear();
     mask.clear();
     let lines = window.lines.max(1);
@@ -54,7 +62,7 @@ pub fn sample(img: &GrayImage, window: &mut Window, values: &mut Vec<f32>, mask:
             if !*ok {
                 continue;
             }
-            match bilinear_raw(raw, w, h, p.x, p.y) {
+            match bilinear_raw(raw, w, h, p.x, p.y, light) {
                 Some(v) => {
                     sum += v;
                     used += 1;

@@ -6,7 +6,7 @@
 mod common;
 
 use codewheel::calibration::{calibrate, Board, View};
-use codewheel::camera::Camera;
+use codewheel::camera::{Camera, Response};
 use codewheel::sim::board::{random_pose, BoardScene};
 use codewheel::sim::noise::{self, NoiseConfig};
 use common::{fails, ok, root, s};
@@ -22,7 +22,7 @@ fn renders(camera: &Camera, board: &Board, n: usize, seed: u64) -> Vec<GrayImage
         .map(|_| {
             let pose = random_pose(camera, board, &mut rng).expect("a pose in view");
             let clean = scene.render(camera, &pose, 3);
-            let px = noise::apply(&clean, camera.width, camera.height, &noise, &mut rng).unwrap();
+            let px = noise::apply(&clean, camera.width, camera.height, &noise, camera.response, &mut rng).unwrap();
             GrayImage::from_raw(camera.width, camera.height, px).unwrap()
         })
         .collect()
@@ -123,6 +123,7 @@ fn calibrate_command_writes_ros_yaml_and_refuses_bad_views() {
     let cam = Camera::load(&out).unwrap();
     assert_eq!((cam.width, cam.height, cam.name.as_str()), (640, 480, "simcam"));
     assert!((cam.fx - truth.fx).abs() / truth.fx < 0.01, "fx {}", cam.fx);
+    assert_eq!(cam.response, Response::Srgb, "a real camera's response unless told");
     // --convert: OpenCV FileStorage in, ROS layout out.
     let cv = dir.path().join("cv.yaml");
     std::fs::write(&cv, "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 600., 0., 320., 0., 610., 240., 0., 0., 1. ]\ndistortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n   data: [ -0.1, 0.02, 0., 0., 0. ]\n").unwrap();
@@ -132,6 +133,13 @@ fn calibrate_command_writes_ros_yaml_and_refuses_bad_views() {
     assert!(text.contains("camera_matrix:") && text.contains("distortion_model: plumb_bob"), "{text}");
     let c = Camera::load(&ros).unwrap();
     assert_eq!((c.fx, c.fy, c.dist[0]), (600.0, 610.0, -0.1));
+    assert!(text.contains("camera_response: srgb"), "{text}");
+    // --response says how the camera encodes light.
+    let linear = dir.path().join("linear.yaml");
+    ok(&["calibrate", "--convert", s(&cv), "--out", s(&linear), "--response", "linear"]);
+    assert_eq!(Camera::load(&linear).unwrap().response, Response::Linear);
+    let err = fails(&["calibrate", "--convert", s(&cv), "--out", s(&linear), "--response", "log"]);
+    assert!(err.contains("\"log\"") && err.contains("linear, srgb"), "{err}");
     // No board anywhere.
     let blank = dir.path().join("blank");
     std::fs::create_dir(&blank).unwrap();

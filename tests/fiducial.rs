@@ -96,7 +96,12 @@ fn jpeg_luma(path: &std::path::Path) -> (Vec<u8>, u32, u32) {
     (pixels, w as u32, h as u32)
 }
 
-fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<(usize, usize, f64, Vec<f64>)> {
+/// A photo's tags matched with AprilTag's detections: the tags it lists,
+/// those matched, the worst corner (pixels), and each matched tag's worst
+/// corner and cell (pixels).
+type PhotoMatch = (usize, usize, f64, Vec<f64>, Vec<f64>);
+
+fn run_peer(kind: DetectorKind, config: ApriltagConfig) -> Vec<PhotoMatch> {
     let mut det = TagDetector::with_config(kind, config).unwrap();
     match_peer(|photo| {
         let (img, w, h) = jpeg_luma(photo);
@@ -116,13 +121,13 @@ fn peer_photos() -> Vec<PathBuf> {
 
 /// Per photo: (AprilTag's tags, those `detect` found, the worst corner
 /// error of the found ones, each found one's worst corner error).
-fn match_peer(mut detect: impl FnMut(&Path) -> Vec<Detection>) -> Vec<(usize, usize, f64, Vec<f64>)> {
+fn match_peer(mut detect: impl FnMut(&Path) -> Vec<Detection>) -> Vec<PhotoMatch> {
     peer_photos()
         .iter()
         .map(|photo| {
             let found = detect(photo);
             let truth = peer_truth(&photo.with_extension("txt"));
-            let mut errors = Vec::new();
+            let (mut errors, mut cells) = (Vec::new(), Vec::new());
             for (id, corners) in &truth {
                 let centre = |c: &[[f64; 2]]| [c.iter().map(|p| p[0]).sum::<f64>() / 4.0, c.iter().map(|p| p[1]).sum::<f64>() / 4.0];
                 let tc = centre(corners);
@@ -136,17 +141,19 @@ fn match_peer(mut detect: impl FnMut(&Path) -> Vec<Detection>) -> Vec<(usize, us
                     // counter-clockwise in the image; ours start at the printed
                     // top-left and go clockwise: ours[k] is AprilTag's [3 - k].
                     let worst = (0..4).map(|k| dist(d.corners[k], corners[3 - k])).fold(0.0, f64::max);
+                    let cell = (0..4).map(|k| dist(corners[k], corners[(k + 1) % 4])).fold(f64::INFINITY, f64::min) / 8.0;
                     errors.push(worst);
+                    cells.push(cell);
                 }
             }
             let worst = errors.iter().copied().fold(0.0, f64::max);
-            (truth.len(), errors.len(), worst, errors)
+            (truth.len(), errors.len(), worst, errors, cells)
         })
         .collect()
 }
 
 #[test]
-fn detect_with_its_default_settings_finds_all_47_peer_tags_within_a_pixel_of_apriltags_corners() {
+fn detect_with_its_default_settings_finds_all_47_peer_tags_within_half_a_cell_of_apriltags_corners() {
     // The binary's defaults (edge refinement on), its own JPEG reading.
     let results = match_peer(|photo| {
         let out = common::ok(&["detect", photo.to_str().unwrap(), "--json"]);
@@ -165,10 +172,13 @@ fn detect_with_its_default_settings_finds_all_47_peer_tags_within_a_pixel_of_apr
     });
     assert_eq!(results.iter().map(|r| r.0).sum::<usize>(), 47);
     assert_eq!(results.iter().map(|r| r.1).sum::<usize>(), 47, "{results:?}");
-    // AprilTag's reference corners are unrefined: the refined ones move, but
-    // by under a pixel (a small tag's cell is 1.5 px).
-    let worst = results.iter().map(|r| r.2).fold(0.0, f64::max);
-    assert!(worst < 1.0, "a corner {worst:.3} px from AprilTag's");
+    // AprilTag's reference corners are unrefined: the refined ones move
+    // (outwards: the edges are found in the light, not in the photos' sRGB
+    // values, whose blurred edges seem to lie inside the black square), but
+    // by at most the refinement's half a cell.
+    let moved: Vec<f64> = results.iter().flat_map(|r| r.3.iter().zip(&r.4).map(|(e, cell)| e / cell)).collect();
+    let worst = moved.iter().copied().fold(0.0, f64::max);
+    assert!(worst <= 0.5 + 1e-9, "a corner {worst:.3} cells from AprilTag's: {moved:.2?}");
 }
 
 #[test]

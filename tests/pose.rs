@@ -8,7 +8,7 @@
 //! is found from a drive's own poses.
 
 use codewheel::analysis::evaluate::pose_rotation_error_deg;
-use codewheel::camera::Camera;
+use codewheel::camera::{Camera, Response};
 use codewheel::fiducial::{
     apriltag_tag_pose, tag_pose, AlignOptions, Aligner, ApriltagConfig, Corners, DetectorKind, Floor, FloorPrior, PoseEstimator,
     PoseMethod, TagDetector, TagTemplate,
@@ -129,6 +129,38 @@ fn the_alignment_converges_from_a_pose_degrees_off() {
         assert!((fit.pose.translation() - truth.translation()).norm() < 0.001, "seed {seed}");
         assert!(fit.ncc > 0.95, "seed {seed}: a clean frame fits, ncc {}", fit.ncc);
     }
+}
+
+#[test]
+fn the_alignment_fits_through_the_cameras_response() {
+    // Frames rendered as a real camera sends them: blurred in linear light,
+    // then sRGB-encoded. Aligned through the sRGB curve the tag is where it
+    // is; taken as linear, a blurred edge's half-way value lies on its dark
+    // side, the black square looks small and the tag far. (Blender's
+    // renders, tests/blender.rs, show the same on frames we did not make.)
+    let mut sim = simulator(0.6);
+    sim.set_camera(Camera { response: Response::Srgb, ..sim.camera().clone() });
+    let (id, size) = (sim.rig().robots[0].tag_id, sim.rig().robots[0].tag_size);
+    let template = TagTemplate::new(id, size).unwrap();
+    let mut aligner = Aligner::new();
+    let (mut range, mut moved) = ([0.0f64; 2], [0.0f64; 2]);
+    let n = 8;
+    for seed in 0..n {
+        let (image, corners, truth) = frame(&mut sim, 40 + seed);
+        let start = tag_pose(sim.camera(), &corners, size).unwrap().pose;
+        for (k, response) in [Response::Srgb, Response::Linear].into_iter().enumerate() {
+            let camera = Camera { response, ..sim.camera().clone() };
+            let fit = aligner.align(&camera, &image, &template, &[start], &AlignOptions::FRAME).expect("a fit");
+            range[k] += (fit.pose.translation().norm() / truth.translation().norm() - 1.0) / n as f64;
+            moved[k] += (fit.pose.translation() - truth.translation()).norm() / n as f64;
+        }
+    }
+    let [(srgb, linear), (srgb_mm, linear_mm)] = [(range[0], range[1]), (moved[0] * 1e3, moved[1] * 1e3)];
+    // Measured: -0.08% and +0.19%; 0.60 and 1.33 mm.
+    let shown = format!("range off by {:.3}% through the response, {:.3}% taken as linear", srgb * 100.0, linear * 100.0);
+    assert!(linear > 0.001, "taken as linear the tag reads far: {shown}");
+    assert!(srgb.abs() < 0.6 * linear, "{shown}");
+    assert!(srgb_mm < 0.7 * linear_mm, "the tag's centre {srgb_mm:.2} mm off through the response, {linear_mm:.2} mm taken as linear");
 }
 
 #[test]

@@ -20,6 +20,8 @@ fn the_demo_reads_and_scores_itself() {
     // floor found from the tags' own poses.
     assert!(err.contains("reader motion, pose floor, floor estimated"), "{err}");
     assert!(err.contains("ms (found)"), "the exposure found is reported: {err}");
+    // The simulator's calibration says its frames are linear.
+    assert!(err.contains("camera response linear"), "{err}");
     let readings = codewheel::output::read_json_lines(&out).unwrap();
     assert_eq!(readings.len(), 60);
     let truth = codewheel::output::read_json_lines(root("fixtures/demo/truth.jsonl")).unwrap();

@@ -19,7 +19,8 @@ fn a_printed_tag_reads_back_with_its_printed_top_left_as_corner_0() {
     assert!(std::fs::read(&pdf).unwrap().starts_with(b"%PDF-"));
     // The page read back: one tag, id 4, 40 mm at 300 dpi is 472 px a side,
     // its first corner the top-left one (smallest x + y) and clockwise.
-    let v: serde_json::Value = serde_json::from_str(&ok(&["detect", s(&png), "--json"])).unwrap();
+    // The page's pixels are the ink's cover (linear), not a camera's sRGB.
+    let v: serde_json::Value = serde_json::from_str(&ok(&["detect", s(&png), "--json", "--response", "linear"])).unwrap();
     let tags = v["tags"].as_array().unwrap();
     assert_eq!(tags.len(), 1, "{v}");
     assert_eq!(tags[0]["id"], 4);

@@ -383,7 +383,7 @@ impl EvalConfig {
     fn worker(&self) -> Result<Worker> {
         let defaults = PipelineConfig::default();
         let robot = &self.rig.robots[0];
-        let tags = TagTracker::new(defaults.tags, vec![robot.tag_id], false)?;
+        let tags = TagTracker::new(defaults.tags.with_response(self.camera.response), vec![robot.tag_id], false)?;
         // The floor of the floor prior: the simulator's ground, as a user
         // gives it (`read --floor`).
         let up = self.camera_from_world.isometry().rotation * nalgebra::Vector3::z();
@@ -504,7 +504,7 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, worker: &mut Opti
         let noise = NoiseConfig { coefficient: level, ..config.noise.clone() };
         for (f, (state, (camera, clean))) in draw.frames.iter().zip(&renders).enumerate() {
             let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(derive_seed(derive_seed(config.seed ^ NOISE_SALT, t), l), f));
-            let pixels = noise::apply(clean, camera.width, camera.height, &noise, &mut rng)?;
+            let pixels = noise::apply(clean, camera.width, camera.height, &noise, camera.response, &mut rng)?;
             let image = GrayImage::from_raw(camera.width, camera.height, pixels)
                 .ok_or_else(|| Error::Internal("image buffer size mismatch".into()))?;
             let true_pose: CameraFromTag = config.camera_from_world * state.robots[0].world_from_tag;

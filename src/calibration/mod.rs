@@ -147,6 +147,8 @@ pub fn calibrate(board: &Board, views: &[View], width: u32, height: u32, fix_k3:
             cy: kv(1, 2)?,
             dist: dist5,
             dist_rational: [0.0; 3],
+            // A real camera's frames (calibrate's caller says otherwise).
+            response: crate::camera::Response::Srgb,
         };
         let errs = per_view.data_typed::<f64>()?.to_vec();
         // Each view's board normal in the camera frame (the board's z axis).

@@ -48,6 +48,12 @@ pub struct CalibrateArgs {
     /// V4L2: requested frame height.
     #[arg(long)]
     height: Option<u32>,
+    /// The camera's response, written as the file's camera_response: srgb
+    /// (nearly every USB, IP and phone camera: the default, and a
+    /// converted file's unless it says) or linear (a machine-vision camera
+    /// sending raw values). The tag's pose is fitted through it.
+    #[arg(long, value_parser = crate::cli::parse_response)]
+    response: Option<codewheel::camera::Response>,
 }
 
 fn mean_distance(a: &BoardCorners, b: &BoardCorners) -> f64 {
@@ -96,7 +102,8 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
             views.len()
         );
     }
-    let cal = calibrate(&board, &views, width, height, !a.k3, &a.name)?;
+    let mut cal = calibrate(&board, &views, width, height, !a.k3, &a.name)?;
+    cal.camera.response = a.response.unwrap_or_default();
     print_calibration(&cal, views.len(), looked)?;
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -111,7 +118,8 @@ fn convert(a: &CalibrateArgs, src: &Path) -> Result<()> {
     if !a.inputs.is_empty() {
         bail!("--convert takes no INPUT");
     }
-    let camera = Camera::load(src)?;
+    let mut camera = Camera::load(src)?;
+    camera.response = a.response.unwrap_or(camera.response);
     for w in camera.warnings() {
         eprintln!("warning: {}: {w}", src.display());
     }

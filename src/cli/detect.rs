@@ -39,6 +39,12 @@ pub struct DetectArgs {
     /// every tag AprilTag decodes).
     #[arg(long)]
     no_refine_edges: bool,
+    /// How the images encode light, for the edges the refinement finds:
+    /// srgb (photos and camera frames: the default, or the calibration's
+    /// camera_response) or linear (renders whose values are the light,
+    /// such as `print`'s own PNG of a tag).
+    #[arg(long, value_parser = crate::cli::parse_response)]
+    response: Option<codewheel::camera::Response>,
 }
 
 pub fn run(a: DetectArgs) -> Result<()> {
@@ -55,6 +61,8 @@ pub fn run(a: DetectArgs) -> Result<()> {
         min_contrast: a.min_contrast.parse::<MinContrast>().context("--min-contrast")?,
         refine_edges: !a.no_refine_edges,
         refine_after_decode: true,
+        // Photos are sRGB; a calibration says its camera's.
+        response: a.response.or(camera.as_ref().map(|c| c.response)).unwrap_or_default(),
         ..ApriltagConfig::default()
     };
     let mut det = TagDetector::with_config(a.detector.parse::<DetectorKind>()?, config)?;

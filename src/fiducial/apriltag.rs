@@ -4,6 +4,7 @@
 
 use super::{Corners, Detection, Detector, DetectorEntry};
 use crate::error::{Error, Result};
+use crate::response::Response;
 use std::ffi::c_int;
 use std::str::FromStr;
 
@@ -74,6 +75,8 @@ pub(super) struct Native {
     min_contrast: MinContrast,
     /// Refine the corners after the decode ([`super::refine`]).
     refine_after: bool,
+    /// The camera's response, which the refinement undoes.
+    response: Response,
 }
 
 // The C detector is used from one thread at a time (behind &mut self); the
@@ -205,6 +208,10 @@ pub struct ApriltagConfig {
     pub decode_sharpening: f64,
     /// Contrast floor of the quad search.
     pub min_contrast: MinContrast,
+    /// The camera's response: the corners' refinement after the decode
+    /// finds the edges in the light the camera saw (sRGB by default, as
+    /// photos are; the pipeline gives its camera's).
+    pub response: Response,
 }
 
 impl Default for ApriltagConfig {
@@ -227,6 +234,7 @@ impl Default for ApriltagConfig {
             refine_after_decode: false,
             decode_sharpening: 0.25,
             min_contrast: MinContrast::Relative(AUTO_CONTRAST_FRACTION),
+            response: Response::Srgb,
         }
     }
 }
@@ -307,7 +315,13 @@ impl Native {
         if ptr.is_null() {
             return Err(Error::Detector("AprilTag could not create its detector".into()));
         }
-        Ok(Native { ptr, buffer: vec![CwDetection::default(); MAX_DETECTIONS], min_contrast: c.min_contrast, refine_after })
+        Ok(Native {
+            ptr,
+            buffer: vec![CwDetection::default(); MAX_DETECTIONS],
+            min_contrast: c.min_contrast,
+            refine_after,
+            response: c.response,
+        })
     }
 
     /// The configured contrast floor.
@@ -346,7 +360,7 @@ impl Native {
             .map(|d| {
                 let mut found = from_apriltag(d);
                 if self.refine_after {
-                    if let Some(refined) = super::refine::refine_corners(pixels, w, h, &found.corners) {
+                    if let Some(refined) = super::refine::refine_corners(pixels, w, h, &found.corners, self.response) {
                         found.corners = refined;
                     }
                 }

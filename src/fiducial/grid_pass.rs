@@ -92,6 +92,20 @@ impl Residual {
     }
 }
 
+/// What the pass compares the image with at each grid point: the model's
+/// `value[i]`, which the residual's gain scales and its offset shifts, and
+/// the model's derivatives by the gain (`d_gain[i]`) and by the offset
+/// (`d_offset[i]`, or 1 everywhere). A linear camera's model is the
+/// pattern itself (`d_gain` the pattern, `d_offset` none); through a
+/// camera's response it is the response of the pattern's light, with gain
+/// 1 and offset 0 and the response's slope in the derivatives.
+#[derive(Clone, Copy)]
+pub struct Template<'a> {
+    pub value: &'a [f64],
+    pub d_gain: &'a [f64],
+    pub d_offset: Option<&'a [f64]>,
+}
+
 /// The grey image the pass samples.
 #[derive(Clone, Copy)]
 pub struct Image<'a> {
@@ -102,16 +116,20 @@ pub struct Image<'a> {
 }
 
 /// The sums of one pass over the grid points `(x[i], y[i])` (the tag's
-/// plane, metres) with the blurred pattern `pattern[i]`, the photometry
-/// residual `model`. Points
+/// plane, metres) with the model `pattern` and the photometry residual
+/// `model`. Points
 /// outside the image (a pixel in from its edge) or behind the camera are
 /// left out.
 ///
 /// # Panics
-/// When the three slices differ in length or the image is smaller than 4 x 4
-/// or than `w * h`.
-pub fn normal_equations(x: &[f64], y: &[f64], pattern: &[f64], image: Image<'_>, p: &Projector, model: Residual) -> Sums {
-    assert!(x.len() == y.len() && x.len() == pattern.len(), "grid and pattern differ in length");
+/// When the grid's and the template's slices differ in length or the image
+/// is smaller than 4 x 4 or than `w * h`.
+pub fn normal_equations(x: &[f64], y: &[f64], pattern: Template<'_>, image: Image<'_>, p: &Projector, model: Residual) -> Sums {
+    let n = x.len();
+    assert!(
+        y.len() == n && pattern.value.len() == n && pattern.d_gain.len() == n && pattern.d_offset.is_none_or(|d| d.len() == n),
+        "grid and pattern differ in length"
+    );
     assert!(image.w >= 4 && image.h >= 4 && image.raw.len() >= image.w * image.h, "image smaller than 4 x 4 or than its size");
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
@@ -207,7 +225,7 @@ pub(super) fn bilinear(image: Image<'_>, z: f64, u: f64, v: f64) -> f64 {
 /// [`normal_equations_lanes`] in AVX2 registers, operation for operation.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: &[f64], image: Image<'_>, p: &Projector, model: Residual) -> Sums {
+unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: Template<'_>, image: Image<'_>, p: &Projector, model: Residual) -> Sums {
     use std::arch::x86_64::*;
     let zero = _mm256_setzero_pd();
     let (mut hs, mut gs, mut cost, mut points) = ([zero; 36], [zero; 8], zero, 0usize);
@@ -225,7 +243,9 @@ unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: &[f64], image: Im
     let (w, raw) = (image.w, image.raw);
     for c in (0..x.len()).step_by(LANES) {
         let live = (x.len() - c).min(LANES);
-        let (px, py, tp) = (load_avx2(x, c), load_avx2(y, c), load_avx2(pattern, c));
+        let (px, py, tp) = (load_avx2(x, c), load_avx2(y, c), load_avx2(pattern.value, c));
+        let d_gain = load_avx2(pattern.d_gain, c);
+        let d_offset = pattern.d_offset.map_or(one, |d| load_avx2(d, c));
         let Projected { y: [y0, y1, y2], xc: [x0, x1, x2], u, v } = project_avx2(px, py, p);
         let live_mask = _mm256_castsi256_pd(_mm256_cmpgt_epi64(_mm256_set1_epi64x(live as i64), _mm256_setr_epi64x(0, 1, 2, 3)));
         let inside = _mm256_and_pd(live_mask, in_bounds_avx2(x2, u, v, 1.0, right, bottom));
@@ -282,8 +302,8 @@ unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: &[f64], image: Im
             masked(gu),
             masked(gv),
             masked(dp2),
-            masked(_mm256_xor_pd(tp, sign)),
-            masked(set(-1.0)),
+            masked(_mm256_xor_pd(d_gain, sign)),
+            masked(_mm256_xor_pd(d_offset, sign)),
         ];
         let res = masked(res);
         let mut m = 0;
@@ -423,17 +443,20 @@ fn project_lanes(px: [f64; LANES], py: [f64; LANES], p: &Projector) -> Projected
 
 /// The pass without the CPU check (the reference the AVX2 build is tested against).
 #[inline(always)]
-fn normal_equations_lanes(x: &[f64], y: &[f64], pattern: &[f64], image: Image<'_>, p: &Projector, model: Residual) -> Sums {
+fn normal_equations_lanes(x: &[f64], y: &[f64], pattern: Template<'_>, image: Image<'_>, p: &Projector, model: Residual) -> Sums {
     let mut acc = Acc { h: [[0.0; LANES]; 36], g: [[0.0; LANES]; 8], cost: [0.0; LANES], points: 0 };
     let full = x.len() / LANES * LANES;
+    let offsets = |lanes: &dyn Fn(&[f64]) -> [f64; LANES]| pattern.d_offset.map_or([1.0; LANES], lanes);
     for c in (0..full).step_by(LANES) {
         let lanes = |v: &[f64]| -> [f64; LANES] { std::array::from_fn(|l| v[c + l]) };
-        step(&mut acc, [lanes(x), lanes(y), lanes(pattern)], LANES, image, p, model);
+        let t = [lanes(pattern.value), lanes(pattern.d_gain), offsets(&lanes)];
+        step(&mut acc, [lanes(x), lanes(y)], t, LANES, image, p, model);
     }
     if full < x.len() {
         let live = x.len() - full;
         let lanes = |v: &[f64]| -> [f64; LANES] { std::array::from_fn(|l| if l < live { v[full + l] } else { 0.0 }) };
-        step(&mut acc, [lanes(x), lanes(y), lanes(pattern)], live, image, p, model);
+        let t = [lanes(pattern.value), lanes(pattern.d_gain), offsets(&lanes)];
+        step(&mut acc, [lanes(x), lanes(y)], t, live, image, p, model);
     }
     // The lanes summed in one fixed order.
     let total = |v: &[f64; LANES]| (v[0] + v[1]) + (v[2] + v[3]);
@@ -454,9 +477,18 @@ fn each(f: impl Fn(usize) -> f64) -> [f64; LANES] {
     std::array::from_fn(f)
 }
 
-/// One step of the pass: the first `live` of the points `(px, py)` with pattern `tp`.
+/// One step of the pass: the first `live` of the points `(px, py)` with
+/// the template's value `tp` and derivatives `d_gain`, `d_offset`.
 #[inline(always)]
-fn step(acc: &mut Acc, [px, py, tp]: [[f64; LANES]; 3], live: usize, image: Image<'_>, p: &Projector, model: Residual) {
+fn step(
+    acc: &mut Acc,
+    [px, py]: [[f64; LANES]; 2],
+    [tp, d_gain, d_offset]: [[f64; LANES]; 3],
+    live: usize,
+    image: Image<'_>,
+    p: &Projector,
+    model: Residual,
+) {
     let Residual { gain, offset, .. } = model;
     let Projected { y: [y0, y1, y2], xc: [x0, x1, x2], u, v } = project_lanes(px, py, p);
     let (w, h) = (image.w, image.h);
@@ -524,8 +556,8 @@ fn step(acc: &mut Acc, [px, py, tp]: [[f64; LANES]; 3], live: usize, image: Imag
         masked(gu),
         masked(gv),
         masked(dp2),
-        masked(each(|l| -tp[l])),
-        masked([-1.0; LANES]),
+        masked(each(|l| -d_gain[l])),
+        masked(each(|l| -d_offset[l])),
     ];
     let res = masked(res);
     let mut m = 0;
@@ -571,6 +603,12 @@ mod tests {
         (raw, x, y, pattern, camera, rot, t)
     }
 
+    /// Derivatives by the gain and the offset as a response's would be: the pattern times a slope, and the slope.
+    fn slopes(pattern: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let slope: Vec<f64> = pattern.iter().map(|t| 0.4 + 2.0 * (1.0 - t)).collect();
+        (pattern.iter().zip(&slope).map(|(t, s)| t * s).collect(), slope)
+    }
+
     #[test]
     fn the_avx2_build_gives_the_same_bits_as_the_baseline_build() {
         #[cfg(target_arch = "x86_64")]
@@ -581,9 +619,16 @@ mod tests {
                 let p = Projector::new(&camera, &rot, &t);
                 let reject = if seed % 2 == 0 { f64::INFINITY } else { 25.0 };
                 let model = Residual { gain: 180.0, offset: 30.0, huber_k: 9.0, reject };
-                let lanes = normal_equations_lanes(&x, &y, &pattern, image, &p, model);
+                // A linear camera's template, and one through a response (derivatives of their own).
+                let (d_gain, d_offset) = slopes(&pattern);
+                let template = if seed % 2 == 0 {
+                    Template { value: &pattern, d_gain: &pattern, d_offset: None }
+                } else {
+                    Template { value: &pattern, d_gain: &d_gain, d_offset: Some(&d_offset) }
+                };
+                let lanes = normal_equations_lanes(&x, &y, template, image, &p, model);
                 // SAFETY: this CPU has AVX2 (checked above).
-                let avx2 = unsafe { normal_equations_avx2(&x, &y, &pattern, image, &p, model) };
+                let avx2 = unsafe { normal_equations_avx2(&x, &y, template, image, &p, model) };
                 assert!(points < 100 || (lanes.points > 0 && lanes.points < points), "some points inside, some outside ({})", lanes.points);
                 assert_eq!(lanes, avx2, "seed {seed}");
             }
@@ -597,17 +642,18 @@ mod tests {
         let (raw, x, y, pattern, camera, rot, t) = case(7, 301);
         let (w, h) = (64usize, 48usize);
         let (gain, offset, k, reject) = (150.0, 40.0, 12.0, 30.0);
+        let (d_gain, d_offset) = slopes(&pattern);
         let sums = normal_equations(
             &x,
             &y,
-            &pattern,
+            Template { value: &pattern, d_gain: &d_gain, d_offset: Some(&d_offset) },
             Image { raw: &raw, w, h },
             &Projector::new(&camera, &rot, &t),
             Residual { gain, offset, huber_k: k, reject },
         );
         let pix = |c: usize, r: usize| f64::from(raw[r * w + c]);
         let (mut hs, mut g, mut cost, mut points) = ([0.0; 36], [0.0; 8], 0.0, 0);
-        for ((&px, &py), &tp) in x.iter().zip(&y).zip(&pattern) {
+        for (i, ((&px, &py), &tp)) in x.iter().zip(&y).zip(&pattern).enumerate() {
             let yv = rot * Vector3::new(px, py, 0.0);
             let xc = yv + t;
             let Some(uv) = camera.project(&xc) else { continue };
@@ -639,7 +685,7 @@ mod tests {
             let dp =
                 Vector3::new(gx * camera.fx * iz, gy * camera.fy * iz, -(gx * camera.fx * iz * xc.x + gy * camera.fy * iz * xc.y) * iz);
             let dw = yv.cross(&dp);
-            let j = [dw.x, dw.y, dw.z, dp.x, dp.y, dp.z, -tp, -1.0];
+            let j = [dw.x, dw.y, dw.z, dp.x, dp.y, dp.z, -d_gain[i], -d_offset[i]];
             let mut m = 0;
             for a in 0..8 {
                 g[a] += weight * j[a] * r;

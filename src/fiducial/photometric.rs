@@ -25,6 +25,7 @@
 use super::grid_pass;
 use crate::camera::Camera;
 use crate::geometry::CameraFromTag;
+use crate::response::Curve;
 use image::GrayImage;
 use nalgebra::{Isometry3, Matrix3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
 
@@ -215,6 +216,14 @@ pub struct Aligner {
     floor: Option<(Vector3<f64>, f64, f64)>,
     /// The motion smear of [`AlignOptions::smear_m`] and its steps.
     smear: ([f64; 2], usize),
+    /// The camera's response (`None`: linear), through which the pattern's
+    /// light becomes the model's pixel values.
+    response: Option<&'static Curve>,
+    /// Through a response: the model's value at each grid point, and its
+    /// derivatives by the gain and the offset.
+    model: Vec<f64>,
+    d_gain: Vec<f64>,
+    d_offset: Vec<f64>,
 }
 
 /// One evaluation of the fit at a pose.
@@ -331,6 +340,14 @@ impl Aligner {
             return None;
         }
         let (rot, t) = rotation_translation(pose);
+        // Through a response the gain and offset are the light's: fitted
+        // to the values turned back into light, the residuals in values.
+        let curve = self.response;
+        let light = |v: f64| curve.map_or(v, |c| c.decode(v));
+        let residual = |v: f64, t: f64, gain: f64, offset: f64| match curve {
+            None => v - gain * t - offset,
+            Some(c) => v - c.encode(gain * t + offset).0,
+        };
         let (mut n, mut st, mut si, mut stt, mut sti, mut sii) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
         self.residuals.clear();
         self.scratch.clear();
@@ -346,14 +363,15 @@ impl Aligner {
             if v.is_nan() {
                 continue;
             }
+            self.residuals.push(v);
+            self.scratch.push(tp);
+            let v = light(v);
             n += 1.0;
             st += tp;
             si += v;
             stt += tp * tp;
             sti += tp * v;
             sii += v * v;
-            self.residuals.push(v);
-            self.scratch.push(tp);
         }
         self.values = values;
         let var = stt - st * st / n.max(1.0);
@@ -372,12 +390,13 @@ impl Aligner {
             let bound = OUTLIER_SIGMAS
                 * scale.unwrap_or_else(|| {
                     self.abs.clear();
-                    self.abs.extend(self.residuals.iter().zip(&self.scratch).map(|(v, t)| (v - gain * t - offset).abs()));
+                    self.abs.extend(self.residuals.iter().zip(&self.scratch).map(|(&v, &t)| residual(v, t, gain, offset).abs()));
                     robust_scale(&mut self.abs)
                 });
             let (mut m, mut st, mut si, mut stt, mut sti) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
             for (&v, &tp) in self.residuals.iter().zip(&self.scratch) {
-                if (v - gain * tp - offset).abs() <= bound {
+                if residual(v, tp, gain, offset).abs() <= bound {
+                    let v = light(v);
                     m += 1.0;
                     st += tp;
                     si += v;
@@ -391,8 +410,8 @@ impl Aligner {
                 offset = (si - gain * st) / m;
             }
         }
-        for (r, t) in self.residuals.iter_mut().zip(&self.scratch) {
-            *r = (*r - gain * t - offset).abs();
+        for (r, &t) in self.residuals.iter_mut().zip(&self.scratch) {
+            *r = residual(*r, t, gain, offset).abs();
         }
         let covered = self.covered;
         let loss = |scale: f64, residuals: &[f64]| {
@@ -407,17 +426,40 @@ impl Aligner {
     }
 
     /// The normal equations and mean cost at `pose` with photometry `(gain, offset)` and Huber scale `scale`.
-    fn evaluate(&self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag, gain: f64, offset: f64, scale: f64) -> Eval {
+    fn evaluate(&mut self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag, gain: f64, offset: f64, scale: f64) -> Eval {
         let (raw, w, h) = (image.as_raw(), image.width() as usize, image.height() as usize);
         let (rot, t) = rotation_translation(pose);
         let image = grid_pass::Image { raw, w, h };
+        let (template, residual) = match self.response {
+            None => (
+                grid_pass::Template { value: &self.pattern, d_gain: &self.pattern, d_offset: None },
+                residual_model(self.covered, gain, offset, scale),
+            ),
+            Some(curve) => {
+                // The model's values and slopes at this photometry; the
+                // pass compares them as they are (gain 1, offset 0).
+                self.model.clear();
+                self.d_gain.clear();
+                self.d_offset.clear();
+                for &tp in &self.pattern {
+                    let (value, slope) = curve.encode(gain * tp + offset);
+                    self.model.push(value);
+                    self.d_gain.push(slope * tp);
+                    self.d_offset.push(slope);
+                }
+                (
+                    grid_pass::Template { value: &self.model, d_gain: &self.d_gain, d_offset: Some(&self.d_offset) },
+                    residual_model(self.covered, 1.0, 0.0, scale),
+                )
+            }
+        };
         let sums = grid_pass::normal_equations(
             &self.grid_x,
             &self.grid_y,
-            &self.pattern,
+            template,
             image,
             &grid_pass::Projector::new(camera, &rot, &t),
-            residual_model(self.covered, gain, offset, scale),
+            residual,
         );
         let hs = sums.h;
         let mut e = Eval { h: SMatrix::zeros(), g: SVector::from(sums.g), cost: sums.cost, points: sums.points };
@@ -460,7 +502,7 @@ impl Aligner {
     }
 
     /// Up to `iterations` Levenberg-Marquardt steps from `state`, one pass over the grid each.
-    fn iterate(&self, camera: &Camera, image: &GrayImage, state: &mut State, iterations: usize) {
+    fn iterate(&mut self, camera: &Camera, image: &GrayImage, state: &mut State, iterations: usize) {
         let mut lambda = 1e-3;
         let mut e = self.evaluate(camera, image, &state.pose, state.gain, state.offset, state.scale);
         if e.points < 16 {
@@ -511,6 +553,7 @@ impl Aligner {
     ) -> Option<PhotometricFit> {
         let first = starts.first()?;
         self.covered = options.covered;
+        self.response = camera.response.curve();
         // The gradient needs a pixel each side of a 2 x 2 neighbourhood.
         if image.width() < 4 || image.height() < 4 {
             return None;

@@ -16,10 +16,14 @@
 //! tag of 27 pixels or more). The refined corners are kept only when the
 //! sides fit the image's edges better than the decoded corners' do, so a
 //! refinement never costs a tag and never makes its corners worse by its
-//! own measure.
+//! own measure. The edges are found in the light the camera saw (its
+//! response undone): in sRGB values a blurred edge's steepest step lies on
+//! its dark side, a quarter of a pixel inside the black square on
+//! Blender's renders.
 
 use super::grid_pass::{bilinear, Image};
 use super::Corners;
+use crate::response::Response;
 
 /// Farthest (pixels) the edge search looks from a side, the span of its
 /// brightness step included: AprilTag's at full resolution (a search of 2
@@ -42,18 +46,18 @@ const MIN_SIDE_POINTS: usize = 4;
 pub const MAX_CORNER_MOVE_CELLS: f64 = 0.5;
 
 /// `corners` (pixel-centre coordinates, any winding) refined on the grey
-/// image `raw` of `w x h` pixels, or `None` when the refinement does not fit
+/// image `raw` of `w x h` pixels from a camera of response `response`, or `None` when the refinement does not fit
 /// the image's edges better than `corners` do (the caller keeps them): too
 /// few edge points on a side, a corner moved by more than
 /// [`MAX_CORNER_MOVE_CELLS`], or no smaller edge-fit residual (the RMS
 /// distance from the sides to the edge points found around them). The
 /// sides are fitted again around the refined corners while the residual
 /// falls, up to [`REFINE_PASSES`] times.
-pub fn refine_corners(raw: &[u8], w: usize, h: usize, corners: &Corners) -> Option<Corners> {
+pub fn refine_corners(raw: &[u8], w: usize, h: usize, corners: &Corners, response: Response) -> Option<Corners> {
     if w < 2 || h < 2 || raw.len() < w * h || !corners.is_finite() {
         return None;
     }
-    let image = Image { raw, w, h };
+    let image = Light { image: Image { raw, w, h }, light: response.curve().map(|c| c.light()) };
     let cell = corners.shortest_edge_px() / 8.0;
     if cell.is_nan() || cell <= 0.0 {
         return None;
@@ -92,10 +96,35 @@ struct EdgeFit {
     points: usize,
 }
 
+/// The image as light: its values through the light of each (`None`: the values are the light).
+#[derive(Clone, Copy)]
+struct Light<'a> {
+    image: Image<'a>,
+    light: Option<&'a [f32; 256]>,
+}
+
+impl Light<'_> {
+    /// The bilinear light at pixel `(u, v)`, NaN off the image.
+    fn at(&self, u: f64, v: f64) -> f64 {
+        let Some(light) = self.light else { return bilinear(self.image, 1.0, u, v) };
+        let Image { raw, w, h } = self.image;
+        if !(u >= 0.0 && v >= 0.0 && u < (w - 1) as f64 && v < (h - 1) as f64) {
+            return f64::NAN;
+        }
+        let (xi, yi) = (u as usize, v as usize);
+        let (fx, fy) = (u - xi as f64, v - yi as f64);
+        let i = yi * w + xi;
+        let px = |k: usize| f64::from(light[usize::from(raw[k])]);
+        let (a, b, c, d) = (px(i), px(i + 1), px(i + w), px(i + w + 1));
+        let top = a + (b - a) * fx;
+        top + (c + (d - c) * fx - top) * fy
+    }
+}
+
 impl EdgeFit {
     /// The edges found within `reach` of each side of `corners`, `None` when
     /// a side has too few.
-    fn of(image: Image<'_>, corners: &Corners, reach: f64) -> Option<Self> {
+    fn of(image: Light<'_>, corners: &Corners, reach: f64) -> Option<Self> {
         let centre = [corners.iter().map(|c| c[0]).sum::<f64>() / 4.0, corners.iter().map(|c| c[1]).sum::<f64>() / 4.0];
         // The brightness step is taken `half` either side of each position
         // searched, the positions `reach - half` either way of the side.
@@ -166,8 +195,8 @@ impl EdgeFit {
 /// brightness step between `half` either side (AprilTag's weighting),
 /// steps that darken outwards left out. `None` when nothing brightens or
 /// the search leaves the image.
-fn edge_offset(image: Image<'_>, p: [f64; 2], n: [f64; 2], range: f64, half: f64) -> Option<f64> {
-    let at = |k: f64| bilinear(image, 1.0, p[0] + k * n[0], p[1] + k * n[1]);
+fn edge_offset(image: Light<'_>, p: [f64; 2], n: [f64; 2], range: f64, half: f64) -> Option<f64> {
+    let at = |k: f64| image.at(p[0] + k * n[0], p[1] + k * n[1]);
     let (mut sum, mut weight) = (0.0, 0.0);
     let steps = (range / SEARCH_STEP_PX).floor() as i32;
     for i in -steps..=steps {
@@ -259,7 +288,7 @@ mod tests {
             let (raw, w, h, truth) = square(side, 20.3, 17.6);
             let off = [[0.3, -0.2], [-0.25, 0.3], [0.2, 0.25], [-0.3, -0.3]];
             let start = Corners(std::array::from_fn(|k| [truth[k][0] + off[k][0], truth[k][1] + off[k][1]]));
-            let refined = refine_corners(&raw, w, h, &start).expect("refined");
+            let refined = refine_corners(&raw, w, h, &start, Response::Linear).expect("refined");
             let (e0, e1) = (worst(&start, &truth), worst(&refined, &truth));
             let bound = if side >= 16.0 { 0.2 } else { 0.7 * e0 };
             assert!(e1 < bound, "side {side}: {e0:.3} px -> {e1:.3} px");
@@ -271,12 +300,12 @@ mod tests {
         // The corners already on the square: nothing to gain, kept as they are
         // or refined to within a hundredth of a pixel.
         let (raw, w, h, truth) = square(24.0, 30.0, 20.0);
-        if let Some(r) = refine_corners(&raw, w, h, &truth) {
+        if let Some(r) = refine_corners(&raw, w, h, &truth, Response::Linear) {
             assert!(worst(&r, &truth) < 0.02);
         }
         // A flat image has no edges.
         let flat = vec![128u8; w * h];
-        assert_eq!(refine_corners(&flat, w, h, &truth), None);
+        assert_eq!(refine_corners(&flat, w, h, &truth, Response::Linear), None);
     }
 
     #[test]
@@ -287,9 +316,9 @@ mod tests {
         let point = [[40.0, 30.0]; 4];
         let line = [[10.0, 10.0], [20.0, 20.0], [30.0, 30.0], [40.0, 40.0]];
         for corners in [nan, off, point, line] {
-            assert_eq!(refine_corners(&raw, w, h, &Corners(corners)), None, "{corners:?}");
+            assert_eq!(refine_corners(&raw, w, h, &Corners(corners), Response::Linear), None, "{corners:?}");
         }
-        assert_eq!(refine_corners(&raw[..10], w, h, &truth), None);
-        assert_eq!(refine_corners(&[], 0, 0, &truth), None);
+        assert_eq!(refine_corners(&raw[..10], w, h, &truth, Response::Linear), None);
+        assert_eq!(refine_corners(&[], 0, 0, &truth, Response::Linear), None);
     }
 }

@@ -10,6 +10,7 @@
 use super::Corners;
 use super::{ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, MIN_IMAGE_SIDE};
 use crate::error::Result;
+use crate::response::Response;
 use crate::workers::Workers;
 use image::GrayImage;
 use std::sync::Mutex;
@@ -257,6 +258,11 @@ impl TagSearch {
     /// The same with the contrast floor `min_contrast` in every search.
     pub fn with_min_contrast(self, min_contrast: MinContrast) -> Self {
         TagSearch { whole: ApriltagConfig { min_contrast, ..self.whole }, region: ApriltagConfig { min_contrast, ..self.region }, ..self }
+    }
+
+    /// The same for a camera of response `response` (the corners' refinement finds edges in its light).
+    pub fn with_response(self, response: Response) -> Self {
+        TagSearch { whole: ApriltagConfig { response, ..self.whole }, region: ApriltagConfig { response, ..self.region }, ..self }
     }
 }
 

@@ -148,7 +148,8 @@ impl Pipeline {
         if !(1..=9).contains(&config.reader.window.lines) {
             return Err(Error::InvalidParameter(format!("sample lines {} must be in 1..=9", config.reader.window.lines)));
         }
-        let tags = TagTracker::new(config.tags, rig.robots.iter().map(|r| r.tag_id).collect(), config.tracking)?;
+        let tags =
+            TagTracker::new(config.tags.with_response(camera.response), rig.robots.iter().map(|r| r.tag_id).collect(), config.tracking)?;
         if (config.reader.temporal || config.reader.motion) && !config.reader.decode.ncc {
             return Err(Error::InvalidParameter("temporal filtering and the motion model need the NCC decoder".into()));
         }

@@ -231,7 +231,7 @@ fn sample_job(job: &WheelJob<'_>, options: &WindowOptions, scratch: &mut Scratch
     if window.facing < MIN_FACING_COS {
         return (window, None);
     }
-    sample(image, &mut window, &mut scratch.values, &mut scratch.mask);
+    sample(image, &mut window, &mut scratch.values, &mut scratch.mask, camera.response);
     let usable = scratch.mask.iter().filter(|&&v| v).count() as f64 / scratch.mask.len().max(1) as f64;
     (window, Some(usable))
 }

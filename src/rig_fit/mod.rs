@@ -32,7 +32,7 @@ pub mod report;
 pub mod search;
 pub mod write;
 
-use crate::camera::Camera;
+use crate::camera::{Camera, Response};
 use crate::decode::{DecodeOptions, Decoder};
 use crate::error::{Error, Result};
 use crate::geometry::CameraFromTag;
@@ -173,15 +173,15 @@ fn frame_score(
     work: &mut Work,
 ) -> Option<(f64, f64)> {
     let mut win = reading_window_with(camera, pose, robot, &robot.wheels[wheel], window);
-    window_score(&mut win, image, work)
+    window_score(&mut win, image, camera.response, work)
 }
 
 /// [`frame_score`] of a laid-out window (its points masked as sampled).
-fn window_score(win: &mut Window, image: &GrayImage, work: &mut Work) -> Option<(f64, f64)> {
+fn window_score(win: &mut Window, image: &GrayImage, response: Response, work: &mut Work) -> Option<(f64, f64)> {
     if win.facing < MIN_FACING_COS {
         return None;
     }
-    sample(image, win, &mut work.values, &mut work.mask);
+    sample(image, win, &mut work.values, &mut work.mask, response);
     let usable = work.mask.iter().filter(|&&v| v).count() as f64 / work.mask.len().max(1) as f64;
     if usable < MIN_VALID_FRACTION {
         return None;
@@ -281,7 +281,7 @@ impl Problem<'_> {
                     let wheel = &robot.wheels[self.wheel];
                     // One layout for both: the decoder samples (and masks) a copy.
                     let win = reading_window_with(self.camera, pose, &robot, wheel, &self.window);
-                    let found = match window_score(&mut win.clone(), image, work) {
+                    let found = match window_score(&mut win.clone(), image, self.camera.response, work) {
                         Some((fit, theta)) if fit >= MIN_FIT => boundary::crossings(self.camera, wheel, pose, image, &win, theta),
                         _ => Vec::new(),
                     };

@@ -134,7 +134,7 @@ impl Simulator {
     pub fn render(&mut self, index: u64, state: &FrameState, rng: &mut impl Rng) -> Result<SimFrame> {
         self.render_clean(state);
         let c = &self.camera;
-        let pixels = noise::apply(&self.clean, c.width, c.height, &self.config.noise, rng)?;
+        let pixels = noise::apply(&self.clean, c.width, c.height, &self.config.noise, c.response, rng)?;
         let image = GrayImage::from_raw(c.width, c.height, pixels).ok_or_else(|| Error::Internal("image buffer size mismatch".into()))?;
         let (truth, reader_poses) = self.truth(index, state, rng);
         Ok(SimFrame { image, truth, reader_poses })

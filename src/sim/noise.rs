@@ -6,6 +6,7 @@
 
 use crate::error::{Error, Result};
 use crate::geometry::CameraFromTag;
+use crate::response::Response;
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use opencv::core::{Mat, Size, BORDER_REPLICATE, CV_32F};
 use opencv::prelude::*;
@@ -89,13 +90,16 @@ pub fn perturb_pose(pose: &CameraFromTag, noise: &NoiseConfig, rng: &mut impl Rn
     ))
 }
 
-/// Applies the image noise to a clean image (`[0, 1]`, row major) and
-/// quantises it to 8 bits.
+/// Applies the image noise to a clean image (`[0, 1]` of linear light, row
+/// major) and quantises it to 8 bits: the lighting, the blur and the loss of
+/// range act on the light, which the camera's `response` then encodes (sRGB:
+/// as a real camera's frames; linear: the values are the light), and the
+/// white noise and JPEG's artefacts act on the pixel values.
 ///
 /// # Errors
 /// When OpenCV's blur or the JPEG round trip (the `image` crate's
 /// encoder and decoder) fails.
-pub fn apply(clean: &[f32], width: u32, height: u32, noise: &NoiseConfig, rng: &mut impl Rng) -> Result<Vec<u8>> {
+pub fn apply(clean: &[f32], width: u32, height: u32, noise: &NoiseConfig, response: Response, rng: &mut impl Rng) -> Result<Vec<u8>> {
     let c = noise.coefficient.max(0.0);
     let (w, h) = (width as usize, height as usize);
     let mut img = clean.to_vec();
@@ -121,10 +125,12 @@ pub fn apply(clean: &[f32], width: u32, height: u32, noise: &NoiseConfig, rng: &
     }
     let keep = (1.0 - noise.range_loss * c).max(0.0) as f32;
     let awgn = noise.awgn * c;
+    let curve = response.curve();
     let mut out: Vec<u8> = img
         .iter()
         .map(|&v| {
             let v = 0.5 + (v - 0.5) * keep;
+            let v = curve.map_or(v, |c| (c.encode(f64::from(v) * 255.0).0 / 255.0) as f32);
             let n = if awgn > 0.0 { (gaussian(rng) * awgn) as f32 } else { 0.0 };
             ((v + n) * 255.0).round().clamp(0.0, 255.0) as u8
         })
@@ -176,7 +182,7 @@ mod tests {
     #[test]
     fn jpeg_noise_adds_artefacts_that_grow_as_the_quality_falls() {
         let clean = picture();
-        let apply_q = |q| apply(&clean, 64, 48, &jpeg_only(q), &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+        let apply_q = |q| apply(&clean, 64, 48, &jpeg_only(q), Response::Linear, &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
         let plain = apply_q(None);
         let (fine, coarse) = (apply_q(Some(90)), apply_q(Some(10)));
         let (e_fine, e_coarse) = (mean_abs_diff(&plain, &fine), mean_abs_diff(&plain, &coarse));
@@ -195,9 +201,9 @@ mod tests {
         let clean = picture();
         let at = |c: f64| {
             let noise = NoiseConfig { coefficient: c, ..jpeg_only(Some(20)) };
-            apply(&clean, 64, 48, &noise, &mut ChaCha8Rng::seed_from_u64(1)).unwrap()
+            apply(&clean, 64, 48, &noise, Response::Linear, &mut ChaCha8Rng::seed_from_u64(1)).unwrap()
         };
-        let plain = apply(&clean, 64, 48, &jpeg_only(None), &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        let plain = apply(&clean, 64, 48, &jpeg_only(None), Response::Linear, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
         assert!(mean_abs_diff(&plain, &at(0.0)) < 1.0);
         assert!(mean_abs_diff(&plain, &at(1.0)) > mean_abs_diff(&plain, &at(0.5)));
     }

@@ -77,7 +77,14 @@ pub fn report(
         summary.not_visible,
         summary.skipped
     );
-    eprintln!("reader {}, pose {}{}{}", plan.reader_name, pipe.config().pose, floor_note(pipe), exposure_note(pipe));
+    eprintln!(
+        "reader {}, pose {}{}{}, camera response {}",
+        plan.reader_name,
+        pipe.config().pose,
+        floor_note(pipe),
+        exposure_note(pipe),
+        pipe.camera().response.name()
+    );
     if let Some(counts) = &info.live_counts {
         for line in live_summary(&counts.report(), summary) {
             eprintln!("{line}");
