@@ -8,7 +8,9 @@
 //! camera model; at each the image is compared with the tag's pattern
 //! blurred by the estimated blur (the pattern is a union of squares, so the
 //! blurred pattern is a sum of products of Gaussian CDFs, exactly), scaled
-//! by a gain and an offset (the print's contrast and the lighting). The six
+//! by a gain and an offset (the print's contrast and the lighting), in
+//! light, and turned into pixel values by the camera's response (sRGB for
+//! nearly every camera: the blur happens in light, before it). The six
 //! pose parameters and the two photometric ones are found by
 //! Levenberg-Marquardt on the Huber-weighted residuals, with the image
 //! gradient at each point chained through the projection.
