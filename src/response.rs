@@ -51,11 +51,6 @@ impl Response {
         }
     }
 
-    /// Whether pixel values are linear in the light.
-    pub fn is_linear(self) -> bool {
-        self == Response::Linear
-    }
-
     /// The curve's tables, `None` for the linear response.
     pub fn curve(self) -> Option<&'static Curve> {
         match self {
@@ -151,7 +146,7 @@ mod tests {
     #[test]
     fn srgbs_tables_follow_the_standards_curve_and_invert_each_other() {
         let c = Response::Srgb.curve().unwrap();
-        // IEC 61966-2-1's published points: 18% grey is 117.6, half the light 187.5.
+        // The standard's curve at 18% grey (117.6) and at half the light (187.5).
         assert!((c.encode(0.18 * 255.0).0 - 117.65).abs() < 0.05, "{}", c.encode(0.18 * 255.0).0);
         assert!((c.encode(127.5).0 - 187.5).abs() < 0.1, "{}", c.encode(127.5).0);
         assert_eq!(c.encode(0.0).0, 0.0);

@@ -52,7 +52,7 @@ pub struct CalibrateArgs {
     /// (nearly every USB, IP and phone camera: the default, and a
     /// converted file's unless it says) or linear (a machine-vision camera
     /// sending raw values). The tag's pose is fitted through it.
-    #[arg(long, value_parser = crate::cli::parse_response)]
+    #[arg(long, value_parser = codewheel::camera::Response::parse)]
     response: Option<codewheel::camera::Response>,
 }
 

@@ -43,7 +43,7 @@ pub struct DetectArgs {
     /// srgb (photos and camera frames: the default, or the calibration's
     /// camera_response) or linear (renders whose values are the light,
     /// such as `print`'s own PNG of a tag).
-    #[arg(long, value_parser = crate::cli::parse_response)]
+    #[arg(long, value_parser = codewheel::camera::Response::parse)]
     response: Option<codewheel::camera::Response>,
 }
 

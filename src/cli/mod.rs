@@ -30,11 +30,6 @@ mod world;
 
 use anyhow::Result;
 
-/// A `--response` flag's value: `linear` or `srgb`.
-pub(crate) fn parse_response(s: &str) -> std::result::Result<codewheel::camera::Response, String> {
-    codewheel::camera::Response::parse(s)
-}
-
 /// Writes one line to standard output and flushes it.
 ///
 /// # Errors

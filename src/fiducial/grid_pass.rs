@@ -209,6 +209,12 @@ fn values_lanes(x: &[f64], y: &[f64], image: Image<'_>, p: &Projector, out: &mut
 /// The bilinear value at pixel `(u, v)` of a point at depth `z`, NaN off the image or behind the camera.
 #[inline(always)]
 pub(super) fn bilinear(image: Image<'_>, z: f64, u: f64, v: f64) -> f64 {
+    bilinear_of(image, z, u, v, f64::from)
+}
+
+/// [`bilinear`] of each pixel's `value` (its light, say) instead of the pixel.
+#[inline(always)]
+pub(super) fn bilinear_of(image: Image<'_>, z: f64, u: f64, v: f64, value: impl Fn(u8) -> f64) -> f64 {
     let (w, h) = (image.w, image.h);
     if !in_bounds(z, u, v, 0.0, (w - 1) as f64, (h - 1) as f64) {
         return f64::NAN;
@@ -216,7 +222,7 @@ pub(super) fn bilinear(image: Image<'_>, z: f64, u: f64, v: f64) -> f64 {
     let (xi, yi) = (u as usize, v as usize);
     let (fx, fy) = (u - xi as f64, v - yi as f64);
     let i = yi * w + xi;
-    let px = |k: usize| f64::from(image.raw[k]);
+    let px = |k: usize| value(image.raw[k]);
     let (a, b, c, d) = (px(i), px(i + 1), px(i + w), px(i + w + 1));
     let top = a + (b - a) * fx;
     top + (c + (d - c) * fx - top) * fy

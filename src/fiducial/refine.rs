@@ -21,7 +21,7 @@
 //! its dark side, a quarter of a pixel inside the black square on
 //! Blender's renders.
 
-use super::grid_pass::{bilinear, Image};
+use super::grid_pass::{bilinear, bilinear_of, Image};
 use super::Corners;
 use crate::response::Response;
 
@@ -106,18 +106,10 @@ struct Light<'a> {
 impl Light<'_> {
     /// The bilinear light at pixel `(u, v)`, NaN off the image.
     fn at(&self, u: f64, v: f64) -> f64 {
-        let Some(light) = self.light else { return bilinear(self.image, 1.0, u, v) };
-        let Image { raw, w, h } = self.image;
-        if !(u >= 0.0 && v >= 0.0 && u < (w - 1) as f64 && v < (h - 1) as f64) {
-            return f64::NAN;
+        match self.light {
+            None => bilinear(self.image, 1.0, u, v),
+            Some(light) => bilinear_of(self.image, 1.0, u, v, |p| f64::from(light[usize::from(p)])),
         }
-        let (xi, yi) = (u as usize, v as usize);
-        let (fx, fy) = (u - xi as f64, v - yi as f64);
-        let i = yi * w + xi;
-        let px = |k: usize| f64::from(light[usize::from(raw[k])]);
-        let (a, b, c, d) = (px(i), px(i + 1), px(i + w), px(i + w + 1));
-        let top = a + (b - a) * fx;
-        top + (c + (d - c) * fx - top) * fy
     }
 }
 
