@@ -63,28 +63,25 @@ impl Response {
     }
 }
 
-/// Intervals of the tables over the 0-255 range.
+/// Intervals of the encoding's table over the 0-255 range.
 const ENCODE_STEPS: usize = 4096;
-const DECODE_STEPS: usize = 1024;
 
-/// A response's curve as tables, in grey levels (0-255) on both sides:
-/// `encode` takes linear light (255 the white that saturates) to a pixel
-/// value, `decode` the other way. Between entries the tables are
-/// interpolated linearly; past 0 and 255 each goes on as a line with its
-/// end's slope, so a fit's photometry may stray past the range smoothly.
+/// A response's curve, in grey levels (0-255) on both sides: the linear
+/// light of each 8-bit pixel value (what the reader works in), and the
+/// encoding of light (255 the white that saturates) as a table of
+/// 4096 intervals (what the simulator renders through).
 #[derive(Debug)]
 pub struct Curve {
     encode: Vec<f64>,
-    decode: Vec<f64>,
     /// The light of each 8-bit value, exactly.
     light: [f32; 256],
 }
 
 impl Curve {
     fn new(encode: fn(f64) -> f64, decode: fn(f64) -> f64) -> Self {
-        let table = |f: fn(f64) -> f64, n: usize| (0..=n).map(|i| 255.0 * f(i as f64 / n as f64)).collect();
+        let encode = (0..=ENCODE_STEPS).map(|i| 255.0 * encode(i as f64 / ENCODE_STEPS as f64)).collect();
         let light = std::array::from_fn(|v| (255.0 * decode(v as f64 / 255.0)) as f32);
-        Curve { encode: table(encode, ENCODE_STEPS), decode: table(decode, DECODE_STEPS), light }
+        Curve { encode, light }
     }
 
     /// The linear light (grey levels) of each 8-bit pixel value.
@@ -92,33 +89,16 @@ impl Curve {
         &self.light
     }
 
-    /// The pixel value of linear light `l` and the curve's slope there.
+    /// The pixel value of linear light `l`: the table interpolated
+    /// linearly, and past 0 and 255 on as a line with its end's slope.
     #[inline]
-    pub fn encode(&self, l: f64) -> (f64, f64) {
-        lookup(&self.encode, l)
+    pub fn encode(&self, l: f64) -> f64 {
+        let t = &self.encode;
+        let step = 255.0 / ENCODE_STEPS as f64;
+        let s = l / step;
+        let i = if s.is_nan() { 0 } else { (s.floor().max(0.0) as usize).min(ENCODE_STEPS - 1) };
+        t[i] + (l - i as f64 * step) * (t[i + 1] - t[i]) / step
     }
-
-    /// The linear light of pixel value `v`.
-    #[inline]
-    pub fn decode(&self, v: f64) -> f64 {
-        lookup(&self.decode, v).0
-    }
-}
-
-/// The table `t` (over 0-255) interpolated at `x`, and its slope there.
-#[inline]
-fn lookup(t: &[f64], x: f64) -> (f64, f64) {
-    let n = t.len() - 1;
-    let step = 255.0 / n as f64;
-    let s = x / step;
-    let i = if s.is_nan() {
-        0
-    } else {
-        // Past the ends the end's interval goes on.
-        (s.floor().max(0.0) as usize).min(n - 1)
-    };
-    let slope = (t[i + 1] - t[i]) / step;
-    (t[i] + (x - i as f64 * step) * slope, slope)
 }
 
 /// sRGB's encoding of linear `x` in [0, 1].
@@ -147,31 +127,25 @@ mod tests {
     fn srgbs_tables_follow_the_standards_curve_and_invert_each_other() {
         let c = Response::Srgb.curve().unwrap();
         // The standard's curve at 18% grey (117.6) and at half the light (187.5).
-        assert!((c.encode(0.18 * 255.0).0 - 117.65).abs() < 0.05, "{}", c.encode(0.18 * 255.0).0);
-        assert!((c.encode(127.5).0 - 187.5).abs() < 0.1, "{}", c.encode(127.5).0);
-        assert_eq!(c.encode(0.0).0, 0.0);
-        assert!((c.encode(255.0).0 - 255.0).abs() < 1e-9);
+        assert!((c.encode(0.18 * 255.0) - 117.65).abs() < 0.05, "{}", c.encode(0.18 * 255.0));
+        assert!((c.encode(127.5) - 187.5).abs() < 0.1, "{}", c.encode(127.5));
+        assert_eq!(c.encode(0.0), 0.0);
+        assert!((c.encode(255.0) - 255.0).abs() < 1e-9);
         for i in 0..=2550 {
             let l = i as f64 / 10.0;
-            let (v, slope) = c.encode(l);
             let exact = 255.0 * srgb_encode(l / 255.0);
-            assert!((v - exact).abs() < 0.02, "encode({l}) = {v}, not {exact}");
-            assert!((c.decode(v) - l).abs() < 0.02 + 0.002 * l, "decode(encode({l})) = {}", c.decode(v));
-            // The slope is the curve's, from the toe's 12.92 down to 1.055 / 2.4 at white.
-            let h = 0.01;
-            let numeric = (255.0 * (srgb_encode((l + h) / 255.0) - srgb_encode((l - h).max(0.0) / 255.0))) / (l + h - (l - h).max(0.0));
-            assert!(slope > 0.43 && slope <= 12.93, "slope {slope} at {l}");
-            if l > 2.0 {
-                assert!((slope / numeric - 1.0).abs() < 0.01, "slope {slope} at {l}, not {numeric}");
-            }
+            assert!((c.encode(l) - exact).abs() < 0.02, "encode({l}) = {}, not {exact}", c.encode(l));
         }
         // Past the range: on as lines, no NaN.
-        assert!((c.encode(-1.0).0 + 12.92).abs() < 1e-6);
-        assert!(c.encode(300.0).0 > 255.0 && c.decode(-5.0) < 0.0 && c.decode(260.0) > 255.0);
-        assert!(c.encode(f64::NAN).0.is_nan());
+        assert!((c.encode(-1.0) + 12.92).abs() < 1e-6);
+        assert!(c.encode(300.0) > 255.0);
+        assert!(c.encode(f64::NAN).is_nan());
+        // The light of each value: the standard's decoding, which the encoding takes back.
         for v in 0..=255u8 {
-            let want = c.decode(f64::from(v));
-            assert!((f64::from(c.light()[usize::from(v)]) - want).abs() < 0.02, "light of {v}: {} not {want}", c.light()[usize::from(v)]);
+            let light = f64::from(c.light()[usize::from(v)]);
+            let want = 255.0 * srgb_decode(f64::from(v) / 255.0);
+            assert!((light - want).abs() < 1e-4 * (1.0 + want), "light of {v}: {light} not {want}");
+            assert!((c.encode(light) - f64::from(v)).abs() < 0.02, "encode(light of {v}) = {}", c.encode(light));
         }
     }
 

@@ -94,18 +94,19 @@ fn blenders_stills_read_within_one_bit_and_pose_closer_than_apriltags_estimator(
 #[test]
 fn blenders_srgb_stills_are_posed_through_the_cameras_response() {
     // Cycles blurs in linear light and writes sRGB, as a camera does. The
-    // whole-tag alignment through the calibration's sRGB response finds the
-    // tag where it is; the same fit taken as linear reads it far (a blurred
-    // edge's half-way value lies on its dark side).
+    // whole-tag alignment fitted to the light the calibration's sRGB
+    // response decodes finds the tag where it is; the same fit taken as
+    // linear reads it far (a blurred edge's half-way value lies on its dark
+    // side).
     let srgb = read_set("photometric", None);
     let linear = read_set("photometric", Some("linear"));
     let (m, lm) = (quantile(&srgb.moved_mm, 0.5), quantile(&linear.moved_mm, 0.5));
     let (r, lr) = (quantile(&srgb.range, 0.5), quantile(&linear.range, 0.5));
-    // Measured: 0.29 mm and -0.04% through sRGB, 1.17 mm and +0.16% as linear.
+    // Measured: 0.34 mm and +0.05% through sRGB, 1.17 mm and +0.16% as linear.
     assert!(m < 0.6 && m < 0.5 * lm, "the tag's centre off by {m:.2} mm through sRGB, {lm:.2} mm as linear");
     assert!(r.abs() < 0.001 && lr > 0.001, "range off by {:.3}% through sRGB, {:.3}% as linear", r * 100.0, lr * 100.0);
     let (p95, lp95) = (quantile(&srgb.rotations, 0.95), quantile(&linear.rotations, 0.95));
-    // Measured: 0.34 and 0.62 degrees.
+    // Measured: 0.38 and 0.62 degrees.
     assert!(p95 < 0.5 && p95 < lp95, "rotation p95 {p95:.2} degrees through sRGB, {lp95:.2} as linear");
     assert_eq!(srgb.bits.iter().filter(|b| **b <= 1.0).count(), 80);
 }

@@ -134,8 +134,8 @@ fn the_alignment_converges_from_a_pose_degrees_off() {
 #[test]
 fn the_alignment_fits_through_the_cameras_response() {
     // Frames rendered as a real camera sends them: blurred in linear light,
-    // then sRGB-encoded. Aligned through the sRGB curve the tag is where it
-    // is; taken as linear, a blurred edge's half-way value lies on its dark
+    // then sRGB-encoded. Aligned to the light the sRGB curve decodes, the
+    // tag is where it is; taken as linear, a blurred edge's half-way value lies on its dark
     // side, the black square looks small and the tag far. (Blender's
     // renders, tests/blender.rs, show the same on frames we did not make.)
     let mut sim = simulator(0.6);
@@ -156,11 +156,12 @@ fn the_alignment_fits_through_the_cameras_response() {
         }
     }
     let [(srgb, linear), (srgb_mm, linear_mm)] = [(range[0], range[1]), (moved[0] * 1e3, moved[1] * 1e3)];
-    // Measured: -0.08% and +0.19%; 0.60 and 1.33 mm.
+    // Measured: -0.02% and +0.19%; 0.43 and 1.33 mm. (Fitted in the sRGB
+    // values instead of the light: -0.08% and 0.60 mm.)
     let shown = format!("range off by {:.3}% through the response, {:.3}% taken as linear", srgb * 100.0, linear * 100.0);
     assert!(linear > 0.001, "taken as linear the tag reads far: {shown}");
-    assert!(srgb.abs() < 0.6 * linear, "{shown}");
-    assert!(srgb_mm < 0.7 * linear_mm, "the tag's centre {srgb_mm:.2} mm off through the response, {linear_mm:.2} mm taken as linear");
+    assert!(srgb.abs() < 0.25 * linear, "{shown}");
+    assert!(srgb_mm < 0.5 * linear_mm, "the tag's centre {srgb_mm:.2} mm off through the response, {linear_mm:.2} mm taken as linear");
 }
 
 #[test]

@@ -92,20 +92,6 @@ impl Residual {
     }
 }
 
-/// What the pass compares the image with at each grid point: the model's
-/// `value[i]`, which the residual's gain scales and its offset shifts, and
-/// the model's derivatives by the gain (`d_gain[i]`) and by the offset
-/// (`d_offset[i]`, or 1 everywhere). A linear camera's model is the
-/// pattern itself (`d_gain` the pattern, `d_offset` none); through a
-/// camera's response it is the response of the pattern's light, with gain
-/// 1 and offset 0 and the response's slope in the derivatives.
-#[derive(Clone, Copy)]
-pub struct Template<'a> {
-    pub value: &'a [f64],
-    pub d_gain: &'a [f64],
-    pub d_offset: Option<&'a [f64]>,
-}
-
 /// The grey image the pass samples.
 #[derive(Clone, Copy)]
 pub struct Image<'a> {
@@ -115,22 +101,82 @@ pub struct Image<'a> {
     pub h: usize,
 }
 
+/// A window of the frame turned back into linear light through the
+/// camera's response: the light the lens mixed, which the passes
+/// interpolate and the pattern's model is compared with as a linear
+/// camera's values are.
+#[derive(Clone, Copy)]
+pub struct Light<'a> {
+    /// Row-major light (0-255), `w * h` of it.
+    pub px: &'a [f32],
+    pub w: usize,
+    pub h: usize,
+    /// The frame's column and row of the window's first pixel.
+    pub x0: usize,
+    pub y0: usize,
+}
+
+/// What the passes sample: a linear camera's frame, or a window's light.
+#[derive(Clone, Copy)]
+pub enum Source<'a> {
+    Values(Image<'a>),
+    Light(Light<'a>),
+}
+
+impl Source<'_> {
+    /// Its width and height (pixels).
+    fn size(&self) -> (usize, usize) {
+        match self {
+            Source::Values(i) => (i.w, i.h),
+            Source::Light(l) => (l.w, l.h),
+        }
+    }
+
+    /// The frame's pixel of its first pixel.
+    fn origin(&self) -> (f64, f64) {
+        match self {
+            Source::Values(_) => (0.0, 0.0),
+            Source::Light(l) => (l.x0 as f64, l.y0 as f64),
+        }
+    }
+
+    /// Whether it holds all its pixels.
+    fn is_whole(&self) -> bool {
+        match self {
+            Source::Values(i) => i.raw.len() >= i.w * i.h,
+            Source::Light(l) => l.px.len() >= l.w * l.h,
+        }
+    }
+
+    /// The 4 x 4 pixels from column `xi - 1` and row `yi - 1` (its own
+    /// pixels, a pixel in from its edge): `[row][column]`.
+    #[inline(always)]
+    fn neighbourhood(&self, xi: usize, yi: usize) -> [[f64; 4]; 4] {
+        match self {
+            Source::Values(image) => {
+                let i = yi * image.w + xi;
+                std::array::from_fn(|m| std::array::from_fn(|n| f64::from(image.raw[i + m * image.w + n - image.w - 1])))
+            }
+            Source::Light(light) => {
+                let i = yi * light.w + xi;
+                std::array::from_fn(|m| std::array::from_fn(|n| f64::from(light.px[i + m * light.w + n - light.w - 1])))
+            }
+        }
+    }
+}
+
 /// The sums of one pass over the grid points `(x[i], y[i])` (the tag's
-/// plane, metres) with the model `pattern` and the photometry residual
-/// `model`. Points
-/// outside the image (a pixel in from its edge) or behind the camera are
-/// left out.
+/// plane, metres) with the blurred pattern `pattern[i]` and the photometry
+/// residual `model`, sampling `image`. Points outside the image (a pixel
+/// in from its edge) or behind the camera are left out.
 ///
 /// # Panics
-/// When the grid's and the template's slices differ in length or the image
-/// is smaller than 4 x 4 or than `w * h`.
-pub fn normal_equations(x: &[f64], y: &[f64], pattern: Template<'_>, image: Image<'_>, p: &Projector, model: Residual) -> Sums {
-    let n = x.len();
-    assert!(
-        y.len() == n && pattern.value.len() == n && pattern.d_gain.len() == n && pattern.d_offset.is_none_or(|d| d.len() == n),
-        "grid and pattern differ in length"
-    );
-    assert!(image.w >= 4 && image.h >= 4 && image.raw.len() >= image.w * image.h, "image smaller than 4 x 4 or than its size");
+/// When the three slices differ in length or the image is smaller than
+/// 4 x 4 or than `w * h`.
+pub fn normal_equations(x: &[f64], y: &[f64], pattern: &[f64], image: Source<'_>, p: &Projector, model: Residual) -> Sums {
+    assert!(x.len() == y.len() && x.len() == pattern.len(), "grid and pattern differ in length");
+    let (w, h) = image.size();
+    assert!(w >= 4 && h >= 4 && image.is_whole(), "image smaller than 4 x 4 or than its size");
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: this CPU has AVX2 (checked just above).
@@ -141,20 +187,23 @@ pub fn normal_equations(x: &[f64], y: &[f64], pattern: Template<'_>, image: Imag
 
 /// The bilinear grey value at each grid point `(x[i], y[i])` (pixel-centre
 /// convention) into `out`, NaN where the point is behind the camera or its
-/// 2 x 2 pixels are not all in the image. Saturated pixels are used as they
-/// are (white paper often clips).
+/// 2 x 2 pixels are not all in the image. Saturated pixels are used as
+/// they are (white paper often clips).
 ///
 /// # Panics
 /// When the two slices differ in length or the image is smaller than 2 x 2
 /// or than `w * h`.
-pub fn values(x: &[f64], y: &[f64], image: Image<'_>, p: &Projector, out: &mut Vec<f64>) {
+pub fn values(x: &[f64], y: &[f64], image: Source<'_>, p: &Projector, out: &mut Vec<f64>) {
     assert_eq!(x.len(), y.len(), "grid coordinates differ in length");
-    assert!(image.w >= 2 && image.h >= 2 && image.raw.len() >= image.w * image.h, "image smaller than 2 x 2 or than its size");
+    let (w, h) = image.size();
+    assert!(w >= 2 && h >= 2 && image.is_whole(), "image smaller than 2 x 2 or than its size");
     out.clear();
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: this CPU has AVX2 (checked just above).
-        return unsafe { values_avx2(x, y, image, p, out) };
+    if let Source::Values(image) = image {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: this CPU has AVX2 (checked just above).
+            return unsafe { values_avx2(x, y, image, p, out) };
+        }
     }
     values_lanes(x, y, image, p, out);
 }
@@ -197,12 +246,18 @@ unsafe fn values_avx2(x: &[f64], y: &[f64], image: Image<'_>, p: &Projector, out
 
 /// The values without the CPU check.
 #[inline(always)]
-fn values_lanes(x: &[f64], y: &[f64], image: Image<'_>, p: &Projector, out: &mut Vec<f64>) {
+fn values_lanes(x: &[f64], y: &[f64], image: Source<'_>, p: &Projector, out: &mut Vec<f64>) {
     for c in (0..x.len()).step_by(LANES) {
         let live = (x.len() - c).min(LANES);
         let lanes = |v: &[f64]| each(|l| if l < live { v[c + l] } else { 0.0 });
         let q = project_lanes(lanes(x), lanes(y), p);
-        out.extend((0..live).map(|l| bilinear(image, q.xc[2][l], q.u[l], q.v[l])));
+        out.extend((0..live).map(|l| match image {
+            Source::Values(image) => bilinear(image, q.xc[2][l], q.u[l], q.v[l]),
+            Source::Light(light) => {
+                let (u, v) = (q.u[l] - light.x0 as f64, q.v[l] - light.y0 as f64);
+                bilinear_with((light.w, light.h), q.xc[2][l], u, v, |k| f64::from(light.px[k]))
+            }
+        }));
     }
 }
 
@@ -215,14 +270,19 @@ pub(super) fn bilinear(image: Image<'_>, z: f64, u: f64, v: f64) -> f64 {
 /// [`bilinear`] of each pixel's `value` (its light, say) instead of the pixel.
 #[inline(always)]
 pub(super) fn bilinear_of(image: Image<'_>, z: f64, u: f64, v: f64, value: impl Fn(u8) -> f64) -> f64 {
-    let (w, h) = (image.w, image.h);
+    bilinear_with((image.w, image.h), z, u, v, |k| value(image.raw[k]))
+}
+
+/// The bilinear mix at `(u, v)` of the values `px(k)` of an image of
+/// size `(w, h)` (`k` row-major), NaN off it or behind the camera.
+#[inline(always)]
+fn bilinear_with((w, h): (usize, usize), z: f64, u: f64, v: f64, px: impl Fn(usize) -> f64) -> f64 {
     if !in_bounds(z, u, v, 0.0, (w - 1) as f64, (h - 1) as f64) {
         return f64::NAN;
     }
     let (xi, yi) = (u as usize, v as usize);
     let (fx, fy) = (u - xi as f64, v - yi as f64);
     let i = yi * w + xi;
-    let px = |k: usize| value(image.raw[k]);
     let (a, b, c, d) = (px(i), px(i + 1), px(i + w), px(i + w + 1));
     let top = a + (b - a) * fx;
     top + (c + (d - c) * fx - top) * fy
@@ -231,7 +291,7 @@ pub(super) fn bilinear_of(image: Image<'_>, z: f64, u: f64, v: f64, value: impl 
 /// [`normal_equations_lanes`] in AVX2 registers, operation for operation.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: Template<'_>, image: Image<'_>, p: &Projector, model: Residual) -> Sums {
+unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: &[f64], image: Source<'_>, p: &Projector, model: Residual) -> Sums {
     use std::arch::x86_64::*;
     let zero = _mm256_setzero_pd();
     let (mut hs, mut gs, mut cost, mut points) = ([zero; 36], [zero; 8], zero, 0usize);
@@ -243,16 +303,17 @@ unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: Template<'_>, ima
         |a: __m256d, b: __m256d| _mm256_div_pd(a, b),
     );
     let (one, half) = (set(1.0), set(0.5));
-    let (right, bottom) = ((image.w - 2) as f64, (image.h - 2) as f64);
+    let (w, h) = image.size();
+    let (right, bottom) = ((w - 2) as f64, (h - 2) as f64);
+    let (ox, oy) = image.origin();
     let (kv, gainv, offsetv, rejectv) = (set(model.huber_k), set(model.gain), set(model.offset), set(model.reject));
     let sign = set(-0.0);
-    let (w, raw) = (image.w, image.raw);
     for c in (0..x.len()).step_by(LANES) {
         let live = (x.len() - c).min(LANES);
-        let (px, py, tp) = (load_avx2(x, c), load_avx2(y, c), load_avx2(pattern.value, c));
-        let d_gain = load_avx2(pattern.d_gain, c);
-        let d_offset = pattern.d_offset.map_or(one, |d| load_avx2(d, c));
+        let (px, py, tp) = (load_avx2(x, c), load_avx2(y, c), load_avx2(pattern, c));
         let Projected { y: [y0, y1, y2], xc: [x0, x1, x2], u, v } = project_avx2(px, py, p);
+        // In the image's own pixels.
+        let (u, v) = (sub(u, set(ox)), sub(v, set(oy)));
         let live_mask = _mm256_castsi256_pd(_mm256_cmpgt_epi64(_mm256_set1_epi64x(live as i64), _mm256_setr_epi64x(0, 1, 2, 3)));
         let inside = _mm256_and_pd(live_mask, in_bounds_avx2(x2, u, v, 1.0, right, bottom));
         let bits = _mm256_movemask_pd(inside);
@@ -266,20 +327,34 @@ unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: Template<'_>, ima
         let (mut xa, mut ya) = ([0.0; LANES], [0.0; LANES]);
         _mm256_storeu_pd(xa.as_mut_ptr(), xf);
         _mm256_storeu_pd(ya.as_mut_ptr(), yf);
-        // rows[m][l]: 4 pixels of row yi - 1 + m from column xi - 1, lane l.
-        let mut rows = [[0i32; LANES]; 4];
-        for l in 0..LANES {
-            let i = ya[l] as usize * w + xa[l] as usize;
-            for (m, start) in [i - w - 1, i - 1, i + w - 1, i + 2 * w - 1].into_iter().enumerate() {
-                let b: [u8; 4] = raw[start..start + 4].try_into().unwrap_or([0; 4]);
-                rows[m][l] = i32::from_le_bytes(b);
+        // pixels[m][n]: the pixel of row yi - 1 + m, column xi - 1 + n, in each lane.
+        let pixels: [[__m256d; 4]; 4] = match image {
+            Source::Values(image) => {
+                // rows[m][l]: 4 pixels of row yi - 1 + m from column xi - 1, lane l.
+                let mut rows = [[0i32; LANES]; 4];
+                for l in 0..LANES {
+                    let i = ya[l] as usize * w + xa[l] as usize;
+                    for (m, start) in [i - w - 1, i - 1, i + w - 1, i + 2 * w - 1].into_iter().enumerate() {
+                        let b: [u8; 4] = image.raw[start..start + 4].try_into().unwrap_or([0; 4]);
+                        rows[m][l] = i32::from_le_bytes(b);
+                    }
+                }
+                let rows = rows.map(|r| _mm_loadu_si128(r.as_ptr().cast()));
+                std::array::from_fn(|m| {
+                    std::array::from_fn(|n| {
+                        let shifted = _mm_srlv_epi32(rows[m], _mm_set1_epi32(8 * n as i32));
+                        _mm256_cvtepi32_pd(_mm_and_si128(shifted, _mm_set1_epi32(0xff)))
+                    })
+                })
             }
-        }
-        let rows = rows.map(|r| _mm_loadu_si128(r.as_ptr().cast()));
-        let px_at = |m: usize, n: i32| {
-            let shifted = _mm_srlv_epi32(rows[m], _mm_set1_epi32(8 * n));
-            _mm256_cvtepi32_pd(_mm_and_si128(shifted, _mm_set1_epi32(0xff)))
+            Source::Light(_) => {
+                let each_lane: [[[f64; 4]; 4]; LANES] = std::array::from_fn(|l| image.neighbourhood(xa[l] as usize, ya[l] as usize));
+                std::array::from_fn(|m| {
+                    std::array::from_fn(|n| _mm256_setr_pd(each_lane[0][m][n], each_lane[1][m][n], each_lane[2][m][n], each_lane[3][m][n]))
+                })
+            }
         };
+        let px_at = |m: usize, n: usize| pixels[m][n];
         let lerp = |a: __m256d, b: __m256d, c: __m256d, d: __m256d| {
             let t = add(a, mul(sub(b, a), fx));
             add(t, mul(sub(add(c, mul(sub(d, c), fx)), t), fy))
@@ -308,8 +383,8 @@ unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: Template<'_>, ima
             masked(gu),
             masked(gv),
             masked(dp2),
-            masked(_mm256_xor_pd(d_gain, sign)),
-            masked(_mm256_xor_pd(d_offset, sign)),
+            masked(_mm256_xor_pd(tp, sign)),
+            masked(set(-1.0)),
         ];
         let res = masked(res);
         let mut m = 0;
@@ -449,20 +524,17 @@ fn project_lanes(px: [f64; LANES], py: [f64; LANES], p: &Projector) -> Projected
 
 /// The pass without the CPU check (the reference the AVX2 build is tested against).
 #[inline(always)]
-fn normal_equations_lanes(x: &[f64], y: &[f64], pattern: Template<'_>, image: Image<'_>, p: &Projector, model: Residual) -> Sums {
+fn normal_equations_lanes(x: &[f64], y: &[f64], pattern: &[f64], image: Source<'_>, p: &Projector, model: Residual) -> Sums {
     let mut acc = Acc { h: [[0.0; LANES]; 36], g: [[0.0; LANES]; 8], cost: [0.0; LANES], points: 0 };
     let full = x.len() / LANES * LANES;
-    let offsets = |lanes: &dyn Fn(&[f64]) -> [f64; LANES]| pattern.d_offset.map_or([1.0; LANES], lanes);
     for c in (0..full).step_by(LANES) {
         let lanes = |v: &[f64]| -> [f64; LANES] { std::array::from_fn(|l| v[c + l]) };
-        let t = [lanes(pattern.value), lanes(pattern.d_gain), offsets(&lanes)];
-        step(&mut acc, [lanes(x), lanes(y)], t, LANES, image, p, model);
+        step(&mut acc, [lanes(x), lanes(y), lanes(pattern)], LANES, image, p, model);
     }
     if full < x.len() {
         let live = x.len() - full;
         let lanes = |v: &[f64]| -> [f64; LANES] { std::array::from_fn(|l| if l < live { v[full + l] } else { 0.0 }) };
-        let t = [lanes(pattern.value), lanes(pattern.d_gain), offsets(&lanes)];
-        step(&mut acc, [lanes(x), lanes(y)], t, live, image, p, model);
+        step(&mut acc, [lanes(x), lanes(y), lanes(pattern)], live, image, p, model);
     }
     // The lanes summed in one fixed order.
     let total = |v: &[f64; LANES]| (v[0] + v[1]) + (v[2] + v[3]);
@@ -483,39 +555,30 @@ fn each(f: impl Fn(usize) -> f64) -> [f64; LANES] {
     std::array::from_fn(f)
 }
 
-/// One step of the pass: the first `live` of the points `(px, py)` with
-/// the template's value `tp` and derivatives `d_gain`, `d_offset`.
+/// One step of the pass: the first `live` of the points `(px, py)` with pattern `tp`.
 #[inline(always)]
-fn step(
-    acc: &mut Acc,
-    [px, py]: [[f64; LANES]; 2],
-    [tp, d_gain, d_offset]: [[f64; LANES]; 3],
-    live: usize,
-    image: Image<'_>,
-    p: &Projector,
-    model: Residual,
-) {
+fn step(acc: &mut Acc, [px, py, tp]: [[f64; LANES]; 3], live: usize, image: Source<'_>, p: &Projector, model: Residual) {
     let Residual { gain, offset, .. } = model;
     let Projected { y: [y0, y1, y2], xc: [x0, x1, x2], u, v } = project_lanes(px, py, p);
-    let (w, h) = (image.w, image.h);
+    let (w, h) = image.size();
     let (right, bottom) = ((w - 2) as f64, (h - 2) as f64);
+    // In the image's own pixels.
+    let (ox, oy) = image.origin();
+    let (u, v) = (each(|l| u[l] - ox), each(|l| v[l] - oy));
     let inside: [bool; LANES] = std::array::from_fn(|l| l < live && in_bounds(x2[l], u[l], v[l], 1.0, right, bottom));
     // The 4 x 4 pixels around each point (a pixel in from the image's
     // edge, so every row read is inside it), the left-out lanes reading
     // the top-left ones.
-    let mut rows = [[[0u8; 4]; 4]; LANES];
+    let mut rows = [[[0.0; 4]; 4]; LANES];
     let (mut fx, mut fy) = ([0.0; LANES], [0.0; LANES]);
     for l in 0..LANES {
         let (xi, yi) = if inside[l] { (u[l] as usize, v[l] as usize) } else { (1, 1) };
         fx[l] = if inside[l] { u[l] - xi as f64 } else { 0.0 };
         fy[l] = if inside[l] { v[l] - yi as f64 } else { 0.0 };
-        let i = yi * w + xi;
-        for (row, start) in rows[l].iter_mut().zip([i - w - 1, i - 1, i + w - 1, i + 2 * w - 1]) {
-            row.copy_from_slice(&image.raw[start..start + 4]);
-        }
+        rows[l] = image.neighbourhood(xi, yi);
     }
     // rows[l][m][n]: the pixel at row yi - 1 + m, column xi - 1 + n.
-    let px_at = |l: usize, m: usize, n: usize| f64::from(rows[l][m][n]);
+    let px_at = |l: usize, m: usize, n: usize| rows[l][m][n];
     let lerp = |l: usize, a: f64, b: f64, c: f64, d: f64| {
         let t = a + (b - a) * fx[l];
         t + (c + (d - c) * fx[l] - t) * fy[l]
@@ -562,8 +625,8 @@ fn step(
         masked(gu),
         masked(gv),
         masked(dp2),
-        masked(each(|l| -d_gain[l])),
-        masked(each(|l| -d_offset[l])),
+        masked(each(|l| -tp[l])),
+        masked([-1.0; LANES]),
     ];
     let res = masked(res);
     let mut m = 0;
@@ -609,32 +672,33 @@ mod tests {
         (raw, x, y, pattern, camera, rot, t)
     }
 
-    /// Derivatives by the gain and the offset as a response's would be: the pattern times a slope, and the slope.
-    fn slopes(pattern: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let slope: Vec<f64> = pattern.iter().map(|t| 0.4 + 2.0 * (1.0 - t)).collect();
-        (pattern.iter().zip(&slope).map(|(t, s)| t * s).collect(), slope)
+    /// The light of the image `raw` (64 x 48) through sRGB in the window
+    /// `(x0, y0, w, h)`.
+    fn light_of(raw: &[u8], (x0, y0, w, h): (usize, usize, usize, usize)) -> Vec<f32> {
+        let light = crate::camera::Response::Srgb.curve().expect("sRGB has a curve").light();
+        (y0..y0 + h).flat_map(|r| (x0..x0 + w).map(move |c| light[usize::from(raw[r * 64 + c])])).collect()
     }
 
     #[test]
     fn the_avx2_build_gives_the_same_bits_as_the_baseline_build() {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
+            let window = (9, 5, 40, 36);
             for (seed, points) in [(1, 400), (2, 401), (3, 402), (4, 403), (5, 3)] {
                 let (raw, x, y, pattern, camera, rot, t) = case(seed, points);
-                let image = Image { raw: &raw, w: 64, h: 48 };
+                let light = light_of(&raw, window);
+                // A linear camera's frame, and a window's light.
+                let image = if seed % 2 == 0 {
+                    Source::Values(Image { raw: &raw, w: 64, h: 48 })
+                } else {
+                    Source::Light(Light { px: &light, w: window.2, h: window.3, x0: window.0, y0: window.1 })
+                };
                 let p = Projector::new(&camera, &rot, &t);
                 let reject = if seed % 2 == 0 { f64::INFINITY } else { 25.0 };
                 let model = Residual { gain: 180.0, offset: 30.0, huber_k: 9.0, reject };
-                // A linear camera's template, and one through a response (derivatives of their own).
-                let (d_gain, d_offset) = slopes(&pattern);
-                let template = if seed % 2 == 0 {
-                    Template { value: &pattern, d_gain: &pattern, d_offset: None }
-                } else {
-                    Template { value: &pattern, d_gain: &d_gain, d_offset: Some(&d_offset) }
-                };
-                let lanes = normal_equations_lanes(&x, &y, template, image, &p, model);
+                let lanes = normal_equations_lanes(&x, &y, &pattern, image, &p, model);
                 // SAFETY: this CPU has AVX2 (checked above).
-                let avx2 = unsafe { normal_equations_avx2(&x, &y, template, image, &p, model) };
+                let avx2 = unsafe { normal_equations_avx2(&x, &y, &pattern, image, &p, model) };
                 assert!(points < 100 || (lanes.points > 0 && lanes.points < points), "some points inside, some outside ({})", lanes.points);
                 assert_eq!(lanes, avx2, "seed {seed}");
             }
@@ -643,29 +707,47 @@ mod tests {
 
     #[test]
     fn the_pass_sums_what_each_point_adds_alone() {
-        // Every point through Camera::project and a scalar bilinear sample,
-        // one at a time: the sums agree to rounding.
         let (raw, x, y, pattern, camera, rot, t) = case(7, 301);
         let (w, h) = (64usize, 48usize);
-        let (gain, offset, k, reject) = (150.0, 40.0, 12.0, 30.0);
-        let (d_gain, d_offset) = slopes(&pattern);
-        let sums = normal_equations(
-            &x,
-            &y,
-            Template { value: &pattern, d_gain: &d_gain, d_offset: Some(&d_offset) },
-            Image { raw: &raw, w, h },
-            &Projector::new(&camera, &rot, &t),
-            Residual { gain, offset, huber_k: k, reject },
-        );
+        let model = Residual { gain: 150.0, offset: 40.0, huber_k: 12.0, reject: 30.0 };
+        let sums = |image: Source<'_>| normal_equations(&x, &y, &pattern, image, &Projector::new(&camera, &rot, &t), model);
         let pix = |c: usize, r: usize| f64::from(raw[r * w + c]);
+        let values = sums(Source::Values(Image { raw: &raw, w, h }));
+        let points = each_point_alone(&values, (&x, &y, &pattern), model, (&camera, &rot, &t), (0, 0, w, h), &pix);
+        assert!(points > 100 && points < 301, "some points inside, some outside ({points})");
+        // A window of the image's light, off its corner: sampled in the
+        // window's own pixels, points outside it left out.
+        let window = (9, 5, 40, 36);
+        let light = light_of(&raw, window);
+        let lit = |c: usize, r: usize| f64::from(light[(r - window.1) * window.2 + c - window.0]);
+        let of_light = sums(Source::Light(Light { px: &light, w: window.2, h: window.3, x0: window.0, y0: window.1 }));
+        let inside = each_point_alone(&of_light, (&x, &y, &pattern), model, (&camera, &rot, &t), window, &lit);
+        assert!(inside > 30 && inside < points, "some points inside the window, some outside ({inside})");
+    }
+
+    /// Checks `sums` against every point's terms computed alone, one at a
+    /// time, through `Camera::project` and a scalar bilinear sample of `pix`
+    /// (the frame's column and row) inside `window` (first column and row,
+    /// width, height): they agree to rounding. Returns the points inside.
+    fn each_point_alone(
+        sums: &Sums,
+        (x, y, pattern): (&[f64], &[f64], &[f64]),
+        model: Residual,
+        (camera, rot, t): (&Camera, &Matrix3<f64>, &Vector3<f64>),
+        (x0, y0, w, h): (usize, usize, usize, usize),
+        pix: &dyn Fn(usize, usize) -> f64,
+    ) -> usize {
+        let Residual { gain, offset, huber_k: k, reject } = model;
         let (mut hs, mut g, mut cost, mut points) = ([0.0; 36], [0.0; 8], 0.0, 0);
-        for (i, ((&px, &py), &tp)) in x.iter().zip(&y).zip(&pattern).enumerate() {
+        for ((&px, &py), &tp) in x.iter().zip(y).zip(pattern) {
             let yv = rot * Vector3::new(px, py, 0.0);
             let xc = yv + t;
-            let Some(uv) = camera.project(&xc) else { continue };
+            let Some(mut uv) = camera.project(&xc) else { continue };
+            uv -= nalgebra::Vector2::new(x0 as f64, y0 as f64);
             if !(uv.x >= 1.0 && uv.y >= 1.0 && uv.x < (w - 2) as f64 && uv.y < (h - 2) as f64) {
                 continue;
             }
+            let pix = |c: usize, r: usize| pix(c + x0, r + y0);
             let (xi, yi) = (uv.x.floor() as usize, uv.y.floor() as usize);
             let (fx, fy) = (uv.x - xi as f64, uv.y - yi as f64);
             let bil = |f: &dyn Fn(usize, usize) -> f64| {
@@ -691,7 +773,7 @@ mod tests {
             let dp =
                 Vector3::new(gx * camera.fx * iz, gy * camera.fy * iz, -(gx * camera.fx * iz * xc.x + gy * camera.fy * iz * xc.y) * iz);
             let dw = yv.cross(&dp);
-            let j = [dw.x, dw.y, dw.z, dp.x, dp.y, dp.z, -d_gain[i], -d_offset[i]];
+            let j = [dw.x, dw.y, dw.z, dp.x, dp.y, dp.z, -tp, -1.0];
             let mut m = 0;
             for a in 0..8 {
                 g[a] += weight * j[a] * r;
@@ -704,12 +786,12 @@ mod tests {
             points += 1;
         }
         assert_eq!(sums.points, points);
-        assert!(points > 100 && points < 301, "some points inside, some outside ({points})");
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()));
         assert!(close(sums.cost, cost), "cost {} against {cost}", sums.cost);
         for (a, b) in sums.g.iter().zip(&g).chain(sums.h.iter().zip(&hs)) {
             assert!(close(*a, *b), "{a} against {b}");
         }
+        points
     }
 
     #[test]
@@ -717,28 +799,60 @@ mod tests {
         let (raw, x, y, _, camera, rot, t) = case(9, 203);
         let (w, h) = (64usize, 48usize);
         let mut out = vec![];
-        values(&x, &y, Image { raw: &raw, w, h }, &Projector::new(&camera, &rot, &t), &mut out);
+        values(&x, &y, Source::Values(Image { raw: &raw, w, h }), &Projector::new(&camera, &rot, &t), &mut out);
         assert_eq!(out.len(), x.len());
         let mut lanes = vec![];
-        values_lanes(&x, &y, Image { raw: &raw, w, h }, &Projector::new(&camera, &rot, &t), &mut lanes);
+        values_lanes(&x, &y, Source::Values(Image { raw: &raw, w, h }), &Projector::new(&camera, &rot, &t), &mut lanes);
+        for (i, (a, b)) in out.iter().zip(&lanes).enumerate() {
+            assert_eq!(a.to_bits(), b.to_bits(), "point {i}: the AVX2 and baseline builds differ");
+        }
         let pix = |c: usize, r: usize| f64::from(raw[r * w + c]);
+        let inside = each_value_alone(&out, (&x, &y), (&camera, &rot, &t), (0, 0, w, h), &pix);
+        assert!(inside > 50 && inside < x.len(), "some points inside, some outside ({inside})");
+    }
+
+    /// Checks `out` against each point's bilinear mix of `at` (the
+    /// window's column and row) after `Camera::project`, inside `window`
+    /// (first column and row, width, height), NaN outside it; returns the
+    /// points inside.
+    fn each_value_alone(
+        out: &[f64],
+        (x, y): (&[f64], &[f64]),
+        (camera, rot, t): (&Camera, &Matrix3<f64>, &Vector3<f64>),
+        (x0, y0, w, h): (usize, usize, usize, usize),
+        at: &dyn Fn(usize, usize) -> f64,
+    ) -> usize {
+        assert_eq!(out.len(), x.len());
         let mut inside = 0;
-        for (i, (&px, &py)) in x.iter().zip(&y).enumerate() {
-            assert_eq!(out[i].to_bits(), lanes[i].to_bits(), "point {i}: the AVX2 and baseline builds differ");
+        for (i, (&px, &py)) in x.iter().zip(y).enumerate() {
             let uv = camera.project(&(rot * Vector3::new(px, py, 0.0) + t)).unwrap();
-            if !(uv.x >= 0.0 && uv.y >= 0.0 && uv.x < (w - 1) as f64 && uv.y < (h - 1) as f64) {
+            let (u, v) = (uv.x - x0 as f64, uv.y - y0 as f64);
+            if !(u >= 0.0 && v >= 0.0 && u < (w - 1) as f64 && v < (h - 1) as f64) {
                 assert!(out[i].is_nan(), "point {i} off the image has a value");
                 continue;
             }
             inside += 1;
-            let (xi, yi) = (uv.x.floor() as usize, uv.y.floor() as usize);
-            let (fx, fy) = (uv.x - xi as f64, uv.y - yi as f64);
-            let want = pix(xi, yi) * (1.0 - fx) * (1.0 - fy)
-                + pix(xi + 1, yi) * fx * (1.0 - fy)
-                + pix(xi, yi + 1) * (1.0 - fx) * fy
-                + pix(xi + 1, yi + 1) * fx * fy;
+            let (xi, yi) = (u.floor() as usize, v.floor() as usize);
+            let (fx, fy) = (u - xi as f64, v - yi as f64);
+            let want = at(xi, yi) * (1.0 - fx) * (1.0 - fy)
+                + at(xi + 1, yi) * fx * (1.0 - fy)
+                + at(xi, yi + 1) * (1.0 - fx) * fy
+                + at(xi + 1, yi + 1) * fx * fy;
             assert!((out[i] - want).abs() < 1e-9, "point {i}: {} against {want}", out[i]);
         }
-        assert!(inside > 50 && inside < x.len(), "some points inside, some outside ({inside})");
+        inside
+    }
+
+    #[test]
+    fn the_values_of_a_window_of_light_are_its_bilinear_light() {
+        let (raw, x, y, _, camera, rot, t) = case(11, 203);
+        let window = (9, 5, 40, 36);
+        let light = light_of(&raw, window);
+        let mut out = vec![];
+        let image = Source::Light(Light { px: &light, w: window.2, h: window.3, x0: window.0, y0: window.1 });
+        values(&x, &y, image, &Projector::new(&camera, &rot, &t), &mut out);
+        let at = |c: usize, r: usize| f64::from(light[r * window.2 + c]);
+        let inside = each_value_alone(&out, (&x, &y), (&camera, &rot, &t), window, &at);
+        assert!(inside > 30 && inside < x.len(), "some points inside, some outside ({inside})");
     }
 }

@@ -9,8 +9,13 @@
 //! blurred by the estimated blur (the pattern is a union of squares, so the
 //! blurred pattern is a sum of products of Gaussian CDFs, exactly), scaled
 //! by a gain and an offset (the print's contrast and the lighting), in
-//! light, and turned into pixel values by the camera's response (sRGB for
-//! nearly every camera: the blur happens in light, before it). The six
+//! light: the blur happens in light, before the camera's response (sRGB
+//! for nearly every camera) encodes it, so a window of the frame around
+//! the tag is turned back into light before it is interpolated. (Fitted
+//! in the values instead, the response's steep dark end weighs the black
+//! side of each edge many times the white, and a blur or smear the model
+//! gets a little wrong then pulls every edge outwards: the tag reads near
+//! by 0.1-0.2% on sRGB renders.) The six
 //! pose parameters and the two photometric ones are found by
 //! Levenberg-Marquardt on the Huber-weighted residuals, with the image
 //! gradient at each point chained through the projection.
@@ -218,14 +223,14 @@ pub struct Aligner {
     floor: Option<(Vector3<f64>, f64, f64)>,
     /// The motion smear of [`AlignOptions::smear_m`] and its steps.
     smear: ([f64; 2], usize),
-    /// The camera's response (`None`: linear), through which the pattern's
-    /// light becomes the model's pixel values.
+    /// The camera's response (`None`: linear): the frame's values turned
+    /// back into the light its lens mixed, which the pattern is fitted to.
     response: Option<&'static Curve>,
-    /// Through a response: the model's value at each grid point, and its
-    /// derivatives by the gain and the offset.
-    model: Vec<f64>,
-    d_gain: Vec<f64>,
-    d_offset: Vec<f64>,
+    /// Through a response: the light of the window of the frame around
+    /// the tag that the passes read, and the window (first column and row,
+    /// width and height).
+    light: Vec<f32>,
+    window: (usize, usize, usize, usize),
 }
 
 /// One evaluation of the fit at a pose.
@@ -337,43 +342,24 @@ impl Aligner {
     /// squares), the residuals' robust scale, and the mean Huber cost (floor
     /// prior included) in Huber scale `scale` (the robust scale when `None`).
     fn photometry(&mut self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag, scale: Option<f64>) -> Option<Photometry> {
-        let (raw, w, h) = (image.as_raw(), image.width() as usize, image.height() as usize);
-        if w < 4 || h < 4 {
-            return None;
-        }
         let (rot, t) = rotation_translation(pose);
-        // Through a response the gain and offset are the light's: fitted
-        // to the values turned back into light, the residuals in values.
-        let curve = self.response;
-        let light = |v: f64| curve.map_or(v, |c| c.decode(v));
-        let residual = |v: f64, t: f64, gain: f64, offset: f64| match curve {
-            None => v - gain * t - offset,
-            Some(c) => v - c.encode(gain * t + offset).0,
-        };
         let (mut n, mut st, mut si, mut stt, mut sti, mut sii) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
         self.residuals.clear();
         self.scratch.clear();
         let mut values = std::mem::take(&mut self.values);
-        grid_pass::values(
-            &self.grid_x,
-            &self.grid_y,
-            grid_pass::Image { raw, w, h },
-            &grid_pass::Projector::new(camera, &rot, &t),
-            &mut values,
-        );
+        grid_pass::values(&self.grid_x, &self.grid_y, self.source(image), &grid_pass::Projector::new(camera, &rot, &t), &mut values);
         for (&v, &tp) in values.iter().zip(&self.pattern) {
             if v.is_nan() {
                 continue;
             }
-            self.residuals.push(v);
-            self.scratch.push(tp);
-            let v = light(v);
             n += 1.0;
             st += tp;
             si += v;
             stt += tp * tp;
             sti += tp * v;
             sii += v * v;
+            self.residuals.push(v);
+            self.scratch.push(tp);
         }
         self.values = values;
         let var = stt - st * st / n.max(1.0);
@@ -392,13 +378,12 @@ impl Aligner {
             let bound = OUTLIER_SIGMAS
                 * scale.unwrap_or_else(|| {
                     self.abs.clear();
-                    self.abs.extend(self.residuals.iter().zip(&self.scratch).map(|(&v, &t)| residual(v, t, gain, offset).abs()));
+                    self.abs.extend(self.residuals.iter().zip(&self.scratch).map(|(v, t)| (v - gain * t - offset).abs()));
                     robust_scale(&mut self.abs)
                 });
             let (mut m, mut st, mut si, mut stt, mut sti) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
             for (&v, &tp) in self.residuals.iter().zip(&self.scratch) {
-                if residual(v, tp, gain, offset).abs() <= bound {
-                    let v = light(v);
+                if (v - gain * tp - offset).abs() <= bound {
                     m += 1.0;
                     st += tp;
                     si += v;
@@ -412,8 +397,8 @@ impl Aligner {
                 offset = (si - gain * st) / m;
             }
         }
-        for (r, &t) in self.residuals.iter_mut().zip(&self.scratch) {
-            *r = residual(*r, t, gain, offset).abs();
+        for (r, t) in self.residuals.iter_mut().zip(&self.scratch) {
+            *r = (*r - gain * t - offset).abs();
         }
         let covered = self.covered;
         let loss = |scale: f64, residuals: &[f64]| {
@@ -428,40 +413,15 @@ impl Aligner {
     }
 
     /// The normal equations and mean cost at `pose` with photometry `(gain, offset)` and Huber scale `scale`.
-    fn evaluate(&mut self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag, gain: f64, offset: f64, scale: f64) -> Eval {
-        let (raw, w, h) = (image.as_raw(), image.width() as usize, image.height() as usize);
+    fn evaluate(&self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag, gain: f64, offset: f64, scale: f64) -> Eval {
         let (rot, t) = rotation_translation(pose);
-        let image = grid_pass::Image { raw, w, h };
-        let (template, residual) = match self.response {
-            None => (
-                grid_pass::Template { value: &self.pattern, d_gain: &self.pattern, d_offset: None },
-                residual_model(self.covered, gain, offset, scale),
-            ),
-            Some(curve) => {
-                // The model's values and slopes at this photometry; the
-                // pass compares them as they are (gain 1, offset 0).
-                self.model.clear();
-                self.d_gain.clear();
-                self.d_offset.clear();
-                for &tp in &self.pattern {
-                    let (value, slope) = curve.encode(gain * tp + offset);
-                    self.model.push(value);
-                    self.d_gain.push(slope * tp);
-                    self.d_offset.push(slope);
-                }
-                (
-                    grid_pass::Template { value: &self.model, d_gain: &self.d_gain, d_offset: Some(&self.d_offset) },
-                    residual_model(self.covered, 1.0, 0.0, scale),
-                )
-            }
-        };
         let sums = grid_pass::normal_equations(
             &self.grid_x,
             &self.grid_y,
-            template,
-            image,
+            &self.pattern,
+            self.source(image),
             &grid_pass::Projector::new(camera, &rot, &t),
-            residual,
+            residual_model(self.covered, gain, offset, scale),
         );
         let hs = sums.h;
         let mut e = Eval { h: SMatrix::zeros(), g: SVector::from(sums.g), cost: sums.cost, points: sums.points };
@@ -496,6 +456,59 @@ impl Aligner {
         e
     }
 
+    /// What the passes read: the frame's values, or through a response the
+    /// light of the window [`Aligner::take_light`] made.
+    fn source<'a>(&'a self, image: &'a GrayImage) -> grid_pass::Source<'a> {
+        match self.response {
+            None => {
+                grid_pass::Source::Values(grid_pass::Image { raw: image.as_raw(), w: image.width() as usize, h: image.height() as usize })
+            }
+            Some(_) => {
+                let (x0, y0, w, h) = self.window;
+                grid_pass::Source::Light(grid_pass::Light { px: &self.light, w, h, x0, y0 })
+            }
+        }
+    }
+
+    /// Through a response: the light of the window of `image` that the
+    /// grid covers from any of `starts` (a tag of `tag_px` pixels), with a
+    /// quarter of the tag and 4 pixels to spare for the fit's steps.
+    /// `false` when the window is under 4 x 4 pixels (the tag is off the
+    /// image or behind the camera).
+    fn take_light(&mut self, camera: &Camera, image: &GrayImage, starts: &[CameraFromTag], tag_size: f64, tag_px: f64) -> bool {
+        let Some(curve) = self.response else { return true };
+        let half = SAMPLE_HALF_CELLS * tag_size / 8.0;
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for start in starts {
+            for (x, y) in [(-half, -half), (half, -half), (half, half), (-half, half)] {
+                let Some(p) = camera.project(&start.apply(&nalgebra::Point3::new(x, y, 0.0)).coords) else { continue };
+                for (a, v) in [p.x, p.y].into_iter().enumerate() {
+                    lo[a] = lo[a].min(v);
+                    hi[a] = hi[a].max(v);
+                }
+            }
+        }
+        let margin = 4.0 + 0.25 * tag_px;
+        let (iw, ih) = (image.width() as f64, image.height() as f64);
+        let clamp = |v: f64, size: f64| v.clamp(0.0, size) as usize;
+        let (x0, x1) = (clamp((lo[0] - margin).floor(), iw), clamp((hi[0] + margin).ceil() + 1.0, iw));
+        let (y0, y1) = (clamp((lo[1] - margin).floor(), ih), clamp((hi[1] + margin).ceil() + 1.0, ih));
+        if x1 < x0 + 4 || y1 < y0 + 4 {
+            return false;
+        }
+        let (w, h) = (x1 - x0, y1 - y0);
+        let table = curve.light();
+        self.light.clear();
+        self.light.reserve(w * h);
+        let raw = image.as_raw();
+        let stride = image.width() as usize;
+        for row in y0..y1 {
+            self.light.extend(raw[row * stride + x0..row * stride + x1].iter().map(|&v| table[usize::from(v)]));
+        }
+        self.window = (x0, y0, w, h);
+        true
+    }
+
     /// The floor prior's cost at `pose` (grey-level units of Huber scale `scale`).
     fn prior_cost(&self, pose: &CameraFromTag, scale: f64) -> f64 {
         self.floor.map_or(0.0, |(n, w, sigma2)| {
@@ -504,7 +517,7 @@ impl Aligner {
     }
 
     /// Up to `iterations` Levenberg-Marquardt steps from `state`, one pass over the grid each.
-    fn iterate(&mut self, camera: &Camera, image: &GrayImage, state: &mut State, iterations: usize) {
+    fn iterate(&self, camera: &Camera, image: &GrayImage, state: &mut State, iterations: usize) {
         let mut lambda = 1e-3;
         let mut e = self.evaluate(camera, image, &state.pose, state.gain, state.offset, state.scale);
         if e.points < 16 {
@@ -566,6 +579,9 @@ impl Aligner {
         }
         let px_per_m = tag_px / tag.tag_size;
         self.lay_grid(tag, tag_px);
+        if !self.take_light(camera, image, starts, tag.tag_size, tag_px) {
+            return None;
+        }
         // A step every third of a pixel of smear (at most 24).
         let smear_px = options.smear_m[0].hypot(options.smear_m[1]) * px_per_m;
         let steps = if smear_px.is_finite() { ((smear_px * 3.0).ceil() as usize).clamp(1, MAX_SMEAR_STEPS) } else { 1 };

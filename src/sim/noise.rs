@@ -130,7 +130,7 @@ pub fn apply(clean: &[f32], width: u32, height: u32, noise: &NoiseConfig, respon
         .iter()
         .map(|&v| {
             let v = 0.5 + (v - 0.5) * keep;
-            let v = curve.map_or(v, |c| (c.encode(f64::from(v) * 255.0).0 / 255.0) as f32);
+            let v = curve.map_or(v, |c| (c.encode(f64::from(v) * 255.0) / 255.0) as f32);
             let n = if awgn > 0.0 { (gaussian(rng) * awgn) as f32 } else { 0.0 };
             ((v + n) * 255.0).round().clamp(0.0, 255.0) as u8
         })
