@@ -51,7 +51,7 @@ pub struct CalibrateArgs {
     /// The camera's response, written as the file's camera_response: srgb
     /// (nearly every USB, IP and phone camera: the default, and a
     /// converted file's unless it says) or linear (a machine-vision camera
-    /// sending raw values). The tag's pose is fitted through it.
+    /// sending raw values). The tag's pose is fitted to the light it decodes.
     #[arg(long, value_parser = codewheel::camera::Response::parse)]
     response: Option<codewheel::camera::Response>,
 }

@@ -154,7 +154,8 @@ pub struct PhotometricFit {
     pub pose: CameraFromTag,
     /// Correlation of the image with the blurred pattern over the tag (1 = a perfect match).
     pub ncc: f64,
-    /// Robust standard deviation of the residuals, grey levels.
+    /// Robust standard deviation of the residuals, grey levels of light
+    /// (through a camera's response, of the light it decodes).
     pub sigma: f64,
     /// The robust cost (mean Huber loss over the points, in units of the start's residual scale).
     pub cost: f64,
@@ -162,11 +163,11 @@ pub struct PhotometricFit {
     pub start_cost: f64,
     /// The blur picked, pixels.
     pub blur_px: f64,
-    /// The tag's contrast: grey levels from black to white.
+    /// The tag's contrast: grey levels of light from black to white.
     pub contrast: f64,
     /// Points used.
     pub points: usize,
-    /// The Huber scale `cost` is measured in (grey levels).
+    /// The Huber scale `cost` is measured in (grey levels of light).
     pub huber_scale: f64,
     /// Full alignments: the best fit of another start that ended turned
     /// more than [`RIVAL_MIN_DEG`] from `pose`, iterated as far, when its
@@ -471,17 +472,24 @@ impl Aligner {
     }
 
     /// Through a response: the light of the window of `image` that the
-    /// grid covers from any of `starts` (a tag of `tag_px` pixels), with a
-    /// quarter of the tag and 4 pixels to spare for the fit's steps.
+    /// grid covers from any of `starts` (a tag of `tag_px` pixels; its
+    /// corners and the middles of its sides, which a lens's distortion
+    /// bows), with a quarter of the tag and 4 pixels to spare for the fit's
+    /// steps; the whole image when a start puts any of them behind the
+    /// camera (the grid's points in front of it may then project anywhere).
     /// `false` when the window is under 4 x 4 pixels (the tag is off the
-    /// image or behind the camera).
+    /// image).
     fn take_light(&mut self, camera: &Camera, image: &GrayImage, starts: &[CameraFromTag], tag_size: f64, tag_px: f64) -> bool {
         let Some(curve) = self.response else { return true };
         let half = SAMPLE_HALF_CELLS * tag_size / 8.0;
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        let rim = [(-1.0, -1.0), (0.0, -1.0), (1.0, -1.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0), (-1.0, 1.0), (-1.0, 0.0)];
         for start in starts {
-            for (x, y) in [(-half, -half), (half, -half), (half, half), (-half, half)] {
-                let Some(p) = camera.project(&start.apply(&nalgebra::Point3::new(x, y, 0.0)).coords) else { continue };
+            for (x, y) in rim {
+                let Some(p) = camera.project(&start.apply(&nalgebra::Point3::new(x * half, y * half, 0.0)).coords) else {
+                    (lo, hi) = ([f64::NEG_INFINITY; 2], [f64::INFINITY; 2]);
+                    break;
+                };
                 for (a, v) in [p.x, p.y].into_iter().enumerate() {
                     lo[a] = lo[a].min(v);
                     hi[a] = hi[a].max(v);
