@@ -153,16 +153,17 @@ impl Source<'_> {
     #[inline(always)]
     fn neighbourhood(&self, xi: usize, yi: usize) -> [[f64; 4]; 4] {
         match self {
-            Source::Values(image) => {
-                let i = yi * image.w + xi;
-                std::array::from_fn(|m| std::array::from_fn(|n| f64::from(image.raw[i + m * image.w + n - image.w - 1])))
-            }
-            Source::Light(light) => {
-                let i = yi * light.w + xi;
-                std::array::from_fn(|m| std::array::from_fn(|n| f64::from(light.px[i + m * light.w + n - light.w - 1])))
-            }
+            Source::Values(image) => around(image.raw, image.w, xi, yi),
+            Source::Light(light) => around(light.px, light.w, xi, yi),
         }
     }
+}
+
+/// The 4 x 4 of row-major `px` (rows `w` long) from column `xi - 1` and row `yi - 1`.
+#[inline(always)]
+fn around<T: Copy + Into<f64>>(px: &[T], w: usize, xi: usize, yi: usize) -> [[f64; 4]; 4] {
+    let first = (yi - 1) * w + xi - 1;
+    std::array::from_fn(|m| std::array::from_fn(|n| px[first + m * w + n].into()))
 }
 
 /// The sums of one pass over the grid points `(x[i], y[i])` (the tag's
