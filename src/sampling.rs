@@ -14,33 +14,30 @@ const SATURATED: u8 = 255;
 /// the image or when one of the four pixels is saturated.
 #[inline]
 pub fn bilinear(img: &GrayImage, x: f64, y: f64) -> Option<f32> {
-    bilinear_raw(img.as_raw(), img.width() as usize, img.height() as usize, x, y, None)
+    bilinear_at(img.as_raw(), img.width() as usize, img.height() as usize, x, y, &f32::from)
 }
 
-/// [`bilinear`] on a row-major buffer of `w x h` pixels, of the pixels'
-/// light through `light` (the light of each value) when given.
+/// [`bilinear`] on a row-major buffer of `w x h` pixels, of each pixel's
+/// `level` (its value, or its light).
 #[inline(always)]
-fn bilinear_raw(raw: &[u8], w: usize, h: usize, x: f64, y: f64, light: Option<&[f32; 256]>) -> Option<f32> {
-    if !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f64 && y <= (h - 1) as f64) {
+fn bilinear_at(raw: &[u8], w: usize, h: usize, x: f64, y: f64, level: &impl Fn(u8) -> f32) -> Option<f32> {
+    // (An empty image leaves no point inside.)
+    if !(x >= 0.0 && y >= 0.0 && x <= w as f64 - 1.0 && y <= h as f64 - 1.0) {
         return None;
     }
-    // Truncation is the floor here (both are at least 0). Through i32: a
-    // float to and from i32 is one instruction, where `floor` may be a call
-    // into libm and usize conversions take a dozen.
-    let (xi, yi) = (x as i32, y as i32);
-    let (fx, fy) = ((x - f64::from(xi)) as f32, (y - f64::from(yi)) as f32);
-    let (x0, y0) = (xi as usize, yi as usize);
-    let dx = usize::from(x0 + 1 < w);
-    let dy = if y0 + 1 < h { w } else { 0 };
-    let i = y0 * w + x0;
+    // SAFETY: x and y are in [0, w - 1] and [0, h - 1] (checked just
+    // above, NaN excluded), so truncating them (their floor) fits a u32:
+    // one instruction each, without the saturating cast's clamps.
+    let (xi, yi) = unsafe { (x.to_int_unchecked::<u32>() as usize, y.to_int_unchecked::<u32>() as usize) };
+    let (fx, fy) = ((x - xi as f64) as f32, (y - yi as f64) as f32);
+    let dx = usize::from(xi + 1 < w);
+    let dy = if yi + 1 < h { w } else { 0 };
+    let i = yi * w + xi;
     let (a, b, c, d) = (raw[i], raw[i + dx], raw[i + dy], raw[i + dy + dx]);
     if a.max(b).max(c).max(d) == SATURATED {
         return None;
     }
-    let (a, b, c, d) = match light {
-        None => (f32::from(a), f32::from(b), f32::from(c), f32::from(d)),
-        Some(l) => (l[usize::from(a)], l[usize::from(b)], l[usize::from(c)], l[usize::from(d)]),
-    };
+    let (a, b, c, d) = (level(a), level(b), level(c), level(d));
     Some((a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy)
 }
 
@@ -51,7 +48,16 @@ fn bilinear_raw(raw: &[u8], w: usize, h: usize, x: f64, y: f64, light: Option<&[
 /// The values are the light the camera saw, its `response` undone: a
 /// motion-smeared tread mixes its code's light, not its pixel values.
 pub fn sample(img: &GrayImage, window: &mut Window, values: &mut Vec<f32>, mask: &mut Vec<bool>, response: Response) {
-    let light = response.curve().map(|c| c.light());
+    // One loop for each: the pixel's value or its light.
+    match response.curve().map(|c| c.light()) {
+        None => sample_with(img, window, values, mask, &f32::from),
+        Some(light) => sample_with(img, window, values, mask, &|v| light[usize::from(v)]),
+    }
+}
+
+/// [`sample`] with each pixel's `level`.
+#[inline(always)]
+fn sample_with(img: &GrayImage, window: &mut Window, values: &mut Vec<f32>, mask: &mut Vec<bool>, level: &impl Fn(u8) -> f32) {
     values.clear();
     mask.clear();
     let lines = window.lines.max(1);
@@ -62,7 +68,7 @@ pub fn sample(img: &GrayImage, window: &mut Window, values: &mut Vec<f32>, mask:
             if !*ok {
                 continue;
             }
-            match bilinear_raw(raw, w, h, p.x, p.y, light) {
+            match bilinear_at(raw, w, h, p.x, p.y, level) {
                 Some(v) => {
                     sum += v;
                     used += 1;

@@ -94,12 +94,19 @@ pub struct Decoder {
     blurs: Arc<Vec<(Vec<f32>, Vec<f32>)>>,
     scores: Vec<f32>,
     blurred: Vec<f32>,
+    /// Scratch of the smeared decode: per shift, the window templates'
+    /// norms and one strip's sums and sums of squares.
+    norms: [Vec<f64>; 3],
     best: Vec<f32>,
     padded: Vec<f32>,
     centred: Vec<f32>,
     /// Scratch: the usable samples, reordered by the percentile selection.
     usable: Vec<f32>,
     blur_bits: f64,
+    /// The blur candidates tried: all, or those next to one
+    /// ([`Decoder::set_blurs_near`]); and the one the last decode matched.
+    blurs_near: Option<usize>,
+    blur_index: usize,
     /// Energy and count of the last decode's usable centred samples.
     energy: f32,
     used: usize,
@@ -261,11 +268,14 @@ impl Decoder {
             blurs: Arc::new(blurs),
             scores: vec![0.0; pk],
             blurred: Vec::new(),
+            norms: Default::default(),
             best: Vec::new(),
             padded: Vec::new(),
             centred: Vec::new(),
             usable: Vec::new(),
             blur_bits: 0.0,
+            blurs_near: None,
+            blur_index: 0,
             energy: 0.0,
             used: 0,
             symbols: book.sequences().iter().map(|s| s.symbols().to_vec()).collect(),
@@ -302,6 +312,29 @@ impl Decoder {
     /// The blur (sigma, bits) the last blur-aware decode matched; 0 otherwise.
     pub fn blur_bits(&self) -> f64 {
         self.blur_bits
+    }
+
+    /// The index in [`BLUR_CANDIDATES`] of the blur the last blur-aware
+    /// decode matched (0 otherwise).
+    pub fn blur_index(&self) -> usize {
+        self.blur_index
+    }
+
+    /// The blur-aware decodes from now on try only the blurs next to
+    /// candidate `index` ([`BLUR_CANDIDATES`]: it and one either side),
+    /// or every one with `None`. A wheel's blur, its focus and distance,
+    /// changes slowly: a followed wheel's decodes look near its last.
+    pub fn set_blurs_near(&mut self, index: Option<usize>) {
+        self.blurs_near = index.map(|i| i.min(self.blurs.len().saturating_sub(1)));
+    }
+
+    /// The blur candidates to try: `lo..=hi`.
+    fn blur_range(&self) -> (usize, usize) {
+        let last = self.blurs.len().saturating_sub(1);
+        match self.blurs_near {
+            Some(i) => (i.saturating_sub(1), (i + 1).min(last)),
+            None => (0, last),
+        }
     }
 
     /// Normalises `values` (grey levels, strip-major, `valid` marks usable
@@ -393,10 +426,11 @@ impl Decoder {
         // between blurs) they compare across shifts and blurs alike.
         self.blur_bits = 0.0;
         if self.blurs.len() > 1 {
-            let mut best = (f32::NEG_INFINITY, 0usize);
-            let pad = self.blurs.iter().map(|(kernel, _)| kernel.len() / 2).max().unwrap_or(0);
+            let (lo, hi) = self.blur_range();
+            let mut best = (f32::NEG_INFINITY, lo);
+            let pad = self.blurs[lo..=hi].iter().map(|(kernel, _)| kernel.len() / 2).max().unwrap_or(0);
             pad_cyclic(&self.scores, pad, &mut self.padded);
-            for (c, (kernel, inv_norms)) in self.blurs.iter().enumerate() {
+            for (c, (kernel, inv_norms)) in self.blurs.iter().enumerate().take(hi + 1).skip(lo) {
                 convolve_padded(&self.padded, pad, kernel, &mut self.blurred);
                 self.blurred.iter_mut().zip(inv_norms).for_each(|(s, n)| *s *= n);
                 let peak = self.blurred.iter().copied().fold(f32::NEG_INFINITY, f32::max);
@@ -406,6 +440,7 @@ impl Decoder {
                 }
             }
             self.blur_bits = BLUR_CANDIDATES[best.1];
+            self.blur_index = best.1;
             std::mem::swap(&mut self.scores, &mut self.best);
         } else if self.options.ncc {
             self.scores.iter_mut().zip(&self.blurs[0].1).for_each(|(s, n)| *s *= n);
@@ -628,6 +663,34 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_decode_near_the_last_blur_tries_only_its_neighbours_and_agrees_when_the_blur_is_among_them() {
+        let b = book();
+        let options = DecodeOptions { ncc: true, blur_aware: true, ..DecodeOptions::default() };
+        let mut d = Decoder::with_options(&b, 3, 40, options);
+        let x = blurred(&b, 3, 40, 41.3, 0.5);
+        let valid = vec![true; x.len()];
+        let full = d.decode(&x, &valid).unwrap();
+        let (index, scores) = (d.blur_index(), d.scores().to_vec());
+        assert_eq!(BLUR_CANDIDATES[index], 0.5);
+        // Around the blur found, and around each neighbour: the same decode, bit for bit.
+        for near in [index - 1, index, index + 1] {
+            d.set_blurs_near(Some(near));
+            assert_eq!(d.decode(&x, &valid), Some(full), "near {near}");
+            assert_eq!(d.blur_index(), index);
+            assert!(d.scores().iter().zip(&scores).all(|(a, b)| a.to_bits() == b.to_bits()));
+        }
+        // Around a blur two away: the best of its neighbours, still the right shift.
+        for (near, tried) in [(0, 0..=1), (5, 4..=5)] {
+            d.set_blurs_near(Some(near));
+            let r = d.decode(&x, &valid).unwrap();
+            assert!(tried.contains(&d.blur_index()), "near {near}: blur {}", d.blur_index());
+            assert!((r.shift - 41.3 * 3.0).abs() <= 0.5, "near {near}: shift {}", r.shift);
+        }
+        d.set_blurs_near(None);
+        assert_eq!(d.decode(&x, &valid), Some(full));
     }
 
     #[test]

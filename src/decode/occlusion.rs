@@ -104,7 +104,11 @@ impl Decoder {
         for (l, (symbols, prefix)) in self.symbols.iter().zip(self.level_sums.iter()).enumerate() {
             let (x, ok) = (&values[l * len..(l + 1) * len], &valid[l * len..(l + 1) * len]);
             levels.clear();
+            // Only a usable sample's level is read.
             levels.extend((0..len).map(|j| {
+                if !ok[j] {
+                    return None;
+                }
                 let smear = smear_bits.map_or(0.0, |s| f64::from(s[j].abs()));
                 let centre = (shift + j as f64 + 0.5) / p as f64;
                 let margin = blur + EDGE_MARGIN_BITS;
@@ -187,9 +191,11 @@ fn level(symbols: &[u8], prefix: &[f64], c: f64, smear: f64) -> f64 {
     let smear = smear.min(k);
     // The running sum up to x in [0, 2k): whole symbols, then a part of one
     // (x is not negative, so truncation is its floor).
+    let n = symbols.len();
     let upto = |x: f64| {
-        let i = (x as usize).min(2 * symbols.len() - 1);
-        prefix[i] + (x - i as f64) * f64::from(symbols[i % symbols.len()])
+        let i = (x as usize).min(2 * n - 1);
+        // i % n, for i under 2 n, without the division.
+        prefix[i] + (x - i as f64) * f64::from(symbols[if i >= n { i - n } else { i }])
     };
     let a = cyclic(c - smear / 2.0, k);
     (upto(a + smear) - upto(a)) / smear

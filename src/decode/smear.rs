@@ -134,6 +134,13 @@ fn add_difference_lanes(acc: &mut [f64], hi: &[f64], lo: &[f64]) {
     }
 }
 
+/// `acc[b] = hi[b] - lo[b]`: [`add_difference`] onto zeros, without them.
+fn set_difference(acc: &mut [f64], hi: &[f64], lo: &[f64]) {
+    for ((a, h), l) in acc.iter_mut().zip(hi).zip(lo) {
+        *a = h - l;
+    }
+}
+
 /// The cache slot of a smear of `bits` bits.
 fn bucket(bits: f32) -> usize {
     let l = f64::from(bits.abs()).min(MAX_SMEAR_BITS);
@@ -196,23 +203,30 @@ impl Decoder {
         }
         // Per blur candidate: the scores blurred along the shifts over the
         // blurred templates' centred norms; the best candidate's peak wins.
-        let n_blurs = self.blurs.len();
-        let pad = self.blurs.iter().map(|(kernel, _)| kernel.len() / 2).max().unwrap_or(0);
+        let (lo, hi) = self.blur_range();
+        let pad = self.blurs[lo..=hi].iter().map(|(kernel, _)| kernel.len() / 2).max().unwrap_or(0);
         pad_cyclic(&self.scores, pad, &mut self.padded);
-        let (mut norms, mut s1, mut s2) = (vec![0.0f64; pk], vec![0.0f64; pk], vec![0.0f64; pk]);
-        let mut best = (f32::NEG_INFINITY, 0usize);
+        let [mut norms, mut s1, mut s2] = std::mem::take(&mut self.norms);
+        for v in [&mut norms, &mut s1, &mut s2] {
+            v.resize(pk, 0.0);
+        }
+        let mut best = (f32::NEG_INFINITY, lo);
         let strips = self.templates.len();
-        for c in 0..n_blurs {
+        for c in lo..=hi {
             super::convolve_padded(&self.padded, pad, &self.blurs[c].0, &mut self.blurred);
-            norms.iter_mut().for_each(|n| *n = 0.0);
+            norms.fill(0.0);
             for l in 0..strips {
-                // Each run's sums over every shift at once (contiguous, vectorised).
-                s1.iter_mut().for_each(|v| *v = 0.0);
-                s2.iter_mut().for_each(|v| *v = 0.0);
-                for (&(_, j0, j1), t) in runs.iter().zip(&made) {
+                // Each run's sums over every shift at once (contiguous,
+                // vectorised); the first run's sets them.
+                for (r, (&(_, j0, j1), t)) in runs.iter().zip(&made).enumerate() {
                     let (p1, p2) = &t.prefix[c][l];
-                    add_difference(&mut s1, &p1[j1..j1 + pk], &p1[j0..j0 + pk]);
-                    add_difference(&mut s2, &p2[j1..j1 + pk], &p2[j0..j0 + pk]);
+                    if r == 0 {
+                        set_difference(&mut s1, &p1[j1..j1 + pk], &p1[j0..j0 + pk]);
+                        set_difference(&mut s2, &p2[j1..j1 + pk], &p2[j0..j0 + pk]);
+                    } else {
+                        add_difference(&mut s1, &p1[j1..j1 + pk], &p1[j0..j0 + pk]);
+                        add_difference(&mut s2, &p2[j1..j1 + pk], &p2[j0..j0 + pk]);
+                    }
                 }
                 for ((n, &a), &b) in norms.iter_mut().zip(&s1).zip(&s2) {
                     *n += b - a * a / len as f64;
@@ -227,7 +241,9 @@ impl Decoder {
                 std::mem::swap(&mut self.best, &mut self.blurred);
             }
         }
+        self.norms = [norms, s1, s2];
         self.blur_bits = BLUR_CANDIDATES[best.1];
+        self.blur_index = best.1;
         std::mem::swap(&mut self.scores, &mut self.best);
         let mut d = peak(&self.scores, self.per_bit, pk, self.options.refine);
         d.fit = if self.energy > 0.0 { d.fit / (f64::from(self.energy) * strips as f64).sqrt() } else { f64::NAN };
@@ -333,6 +349,27 @@ mod tests {
         assert!(smeared_worst < 0.34, "smeared decoder {smeared_worst} bits off");
         assert!(smeared_fit > plain_fit, "the matched templates fit worse: {smeared_fit} vs {plain_fit}");
         assert!(plain_worst > smeared_worst, "plain {plain_worst} bits, smeared {smeared_worst}");
+    }
+
+    #[test]
+    fn a_smeared_decode_near_its_blur_is_the_full_decode() {
+        // Around the blur the full search picks, and around either
+        // neighbour of it: the same decode and scores, bit for bit.
+        let b = book();
+        let options = DecodeOptions { ncc: true, blur_aware: true, ..DecodeOptions::default() };
+        let mut d = Decoder::with_options(&b, 3, 40, options);
+        let smear = |j: usize| 4.0 + 3.0 * (j as f64 / 120.0);
+        let lengths: Vec<f32> = (0..120).map(|j| smear(j) as f32).collect();
+        let x = smeared(&b, 3, 40, 88.2, &smear, 6.0, 3);
+        let valid = vec![true; x.len()];
+        let full = d.decode_smeared(&x, &valid, &lengths).unwrap();
+        let (index, scores) = (d.blur_index(), d.scores().to_vec());
+        for near in [index.saturating_sub(1), index, index + 1] {
+            d.set_blurs_near(Some(near));
+            assert_eq!(d.decode_smeared(&x, &valid, &lengths), Some(full), "near {near}");
+            assert_eq!(d.blur_index(), index);
+            assert!(d.scores().iter().zip(&scores).all(|(a, b)| a.to_bits() == b.to_bits()));
+        }
     }
 
     #[test]

@@ -126,16 +126,17 @@ impl AngleFilter {
         // Confidence: how far below the peak the best distant bin lies, on a
         // scale where 10 nats (e^-10) counts as certain.
         let near = (n / 40).max(2);
-        let far = self
-            .log_post
-            .iter()
-            .enumerate()
-            .filter(|&(b, _)| {
-                let d = (b + n - best) % n;
-                d.min(n - d) > near
-            })
-            .map(|(_, &v)| v)
-            .fold(f32::NEG_INFINITY, f32::max);
+        // The bins more than `near` from the best, cyclically: the run from
+        // `near + 1` past it to `near + 1` before it, in one or two slices.
+        let (lo, hi) = (best + near + 1, best + n - near);
+        let post = &self.log_post;
+        let far: [&[f32]; 2] = match (lo < hi, hi <= n, lo >= n) {
+            (false, _, _) => [&[], &[]],
+            (true, true, _) => [&post[lo..hi], &[]],
+            (true, false, true) => [&post[lo - n..hi - n], &[]],
+            (true, false, false) => [&post[lo..], &post[..hi - n]],
+        };
+        let far = far.iter().flat_map(|s| s.iter()).copied().fold(f32::NEG_INFINITY, f32::max);
         let confidence = f64::from((-far / 10.0).clamp(0.0, 1.0));
         let predicted = self.predicted();
         self.jumped = predicted.is_some_and(|p| {
@@ -225,6 +226,37 @@ mod tests {
                 v
             })
             .collect()
+    }
+
+    #[test]
+    fn the_confidence_is_the_margin_to_the_best_bin_more_than_a_fortieth_away() {
+        // Against every bin's cyclic distance from the peak, with the peak
+        // at each end of the turn and in the middle, and turns too short
+        // to leave any bin far enough.
+        let mut state = 11u64;
+        for (n, peak) in [(510, 0), (510, 509), (510, 255), (120, 3), (5, 2), (4, 0)] {
+            let ll: Vec<f32> = (0..n)
+                .map(|b| {
+                    state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    if b == peak {
+                        0.0
+                    } else {
+                        -1.0 - (state >> 40) as f32 / 1e6
+                    }
+                })
+                .collect();
+            let mut filter = AngleFilter::new(n, 8, 1);
+            let (_, confidence) = filter.update(&ll).unwrap();
+            let near = (n / 40).max(2);
+            let far = (0..n)
+                .filter(|&b| {
+                    let d = (b + n - peak) % n;
+                    d.min(n - d) > near
+                })
+                .map(|b| ll[b].max(-FLOOR))
+                .fold(f32::NEG_INFINITY, f32::max);
+            assert_eq!(confidence, f64::from((-far / 10.0).clamp(0.0, 1.0)), "{n} bins, peak {peak}");
+        }
     }
 
     #[test]

@@ -163,7 +163,15 @@ impl Source<'_> {
 #[inline(always)]
 fn around<T: Copy + Into<f64>>(px: &[T], w: usize, xi: usize, yi: usize) -> [[f64; 4]; 4] {
     let first = (yi - 1) * w + xi - 1;
-    std::array::from_fn(|m| std::array::from_fn(|n| px[first + m * w + n].into()))
+    // A row at a time, each one bounds check, written out: closures
+    // (`array::from_fn`) were left uninlined in the AVX2 build and took a
+    // third of its pass.
+    let mut out = [[0.0; 4]; 4];
+    for (m, o) in out.iter_mut().enumerate() {
+        let row = &px[first + m * w..first + m * w + 4];
+        *o = [row[0].into(), row[1].into(), row[2].into(), row[3].into()];
+    }
+    out
 }
 
 /// The sums of one pass over the grid points `(x[i], y[i])` (the tag's
@@ -175,15 +183,30 @@ fn around<T: Copy + Into<f64>>(px: &[T], w: usize, xi: usize, yi: usize) -> [[f6
 /// When the three slices differ in length or the image is smaller than
 /// 4 x 4 or than `w * h`.
 pub fn normal_equations(x: &[f64], y: &[f64], pattern: &[f64], image: Source<'_>, p: &Projector, model: Residual) -> Sums {
+    pass(x, y, pattern, image, p, model, true)
+}
+
+/// The cost and points of [`normal_equations`] alone (its `h` and `g`
+/// zero), the same bits, at about half the work: the step that ends a fit
+/// needs only its cost.
+///
+/// # Panics
+/// As [`normal_equations`].
+pub fn cost(x: &[f64], y: &[f64], pattern: &[f64], image: Source<'_>, p: &Projector, model: Residual) -> Sums {
+    pass(x, y, pattern, image, p, model, false)
+}
+
+/// [`normal_equations`], or with `jacobian` false [`cost`].
+fn pass(x: &[f64], y: &[f64], pattern: &[f64], image: Source<'_>, p: &Projector, model: Residual, jacobian: bool) -> Sums {
     assert!(x.len() == y.len() && x.len() == pattern.len(), "grid and pattern differ in length");
     let (w, h) = image.size();
     assert!(w >= 4 && h >= 4 && image.is_whole(), "image smaller than 4 x 4 or than its size");
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: this CPU has AVX2 (checked just above).
-        return unsafe { normal_equations_avx2(x, y, pattern, image, p, model) };
+        return unsafe { normal_equations_avx2(x, y, pattern, image, p, model, jacobian) };
     }
-    normal_equations_lanes(x, y, pattern, image, p, model)
+    normal_equations_lanes(x, y, pattern, image, p, model, jacobian)
 }
 
 /// The bilinear grey value at each grid point `(x[i], y[i])` (pixel-centre
@@ -292,7 +315,15 @@ fn bilinear_with((w, h): (usize, usize), z: f64, u: f64, v: f64, px: impl Fn(usi
 /// [`normal_equations_lanes`] in AVX2 registers, operation for operation.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: &[f64], image: Source<'_>, p: &Projector, model: Residual) -> Sums {
+unsafe fn normal_equations_avx2(
+    x: &[f64],
+    y: &[f64],
+    pattern: &[f64],
+    image: Source<'_>,
+    p: &Projector,
+    model: Residual,
+    jacobian: bool,
+) -> Sums {
     use std::arch::x86_64::*;
     let zero = _mm256_setzero_pd();
     let (mut hs, mut gs, mut cost, mut points) = ([zero; 36], [zero; 8], zero, 0usize);
@@ -340,19 +371,32 @@ unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: &[f64], image: So
                         rows[m][l] = i32::from_le_bytes(b);
                     }
                 }
-                let rows = rows.map(|r| _mm_loadu_si128(r.as_ptr().cast()));
-                std::array::from_fn(|m| {
-                    std::array::from_fn(|n| {
-                        let shifted = _mm_srlv_epi32(rows[m], _mm_set1_epi32(8 * n as i32));
-                        _mm256_cvtepi32_pd(_mm_and_si128(shifted, _mm_set1_epi32(0xff)))
-                    })
-                })
+                // Each byte n of the rows' words, widened: written out, as
+                // closures (`array::from_fn`) are not inlined here.
+                let mut out = [[_mm256_setzero_pd(); 4]; 4];
+                for (o, r) in out.iter_mut().zip(&rows) {
+                    let (r, low) = (_mm_loadu_si128(r.as_ptr().cast()), _mm_set1_epi32(0xff));
+                    *o = [
+                        _mm256_cvtepi32_pd(_mm_and_si128(r, low)),
+                        _mm256_cvtepi32_pd(_mm_and_si128(_mm_srli_epi32::<8>(r), low)),
+                        _mm256_cvtepi32_pd(_mm_and_si128(_mm_srli_epi32::<16>(r), low)),
+                        _mm256_cvtepi32_pd(_mm_srli_epi32::<24>(r)),
+                    ];
+                }
+                out
             }
             Source::Light(_) => {
-                let each_lane: [[[f64; 4]; 4]; LANES] = std::array::from_fn(|l| image.neighbourhood(xa[l] as usize, ya[l] as usize));
-                std::array::from_fn(|m| {
-                    std::array::from_fn(|n| _mm256_setr_pd(each_lane[0][m][n], each_lane[1][m][n], each_lane[2][m][n], each_lane[3][m][n]))
-                })
+                let mut each_lane = [[[0.0; 4]; 4]; LANES];
+                for (e, (&xl, &yl)) in each_lane.iter_mut().zip(xa.iter().zip(&ya)) {
+                    *e = image.neighbourhood(xl as usize, yl as usize);
+                }
+                let mut out = [[_mm256_setzero_pd(); 4]; 4];
+                for (m, o) in out.iter_mut().enumerate() {
+                    for (n, v) in o.iter_mut().enumerate() {
+                        *v = _mm256_setr_pd(each_lane[0][m][n], each_lane[1][m][n], each_lane[2][m][n], each_lane[3][m][n]);
+                    }
+                }
+                out
             }
         };
         let px_at = |m: usize, n: usize| pixels[m][n];
@@ -362,16 +406,21 @@ unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: &[f64], image: So
         };
         let d = |a: __m256d, b: __m256d| mul(half, sub(a, b));
         let value = lerp(px_at(1, 1), px_at(1, 2), px_at(2, 1), px_at(2, 2));
-        let gx = lerp(d(px_at(1, 2), px_at(1, 0)), d(px_at(1, 3), px_at(1, 1)), d(px_at(2, 2), px_at(2, 0)), d(px_at(2, 3), px_at(2, 1)));
-        let gy = lerp(d(px_at(2, 1), px_at(0, 1)), d(px_at(2, 2), px_at(0, 2)), d(px_at(3, 1), px_at(1, 1)), d(px_at(3, 2), px_at(1, 2)));
         let res = sub(sub(value, mul(gainv, tp)), offsetv);
         let a = _mm256_andnot_pd(sign, res);
         // Outliers past `reject`: no weight, the loss held at reject's.
         let kept = _mm256_cmp_pd::<_CMP_LE_OQ>(a, rejectv);
         let al = _mm256_min_pd(a, rejectv);
         let small = _mm256_cmp_pd::<_CMP_LE_OQ>(al, kv);
-        let weight = _mm256_and_pd(_mm256_and_pd(_mm256_blendv_pd(div(kv, al), one, small), inside), kept);
         let loss = _mm256_and_pd(_mm256_blendv_pd(mul(kv, sub(al, mul(half, kv))), mul(mul(half, al), al), small), inside);
+        cost = add(cost, loss);
+        points += bits.count_ones() as usize;
+        if !jacobian {
+            continue;
+        }
+        let gx = lerp(d(px_at(1, 2), px_at(1, 0)), d(px_at(1, 3), px_at(1, 1)), d(px_at(2, 2), px_at(2, 0)), d(px_at(2, 3), px_at(2, 1)));
+        let gy = lerp(d(px_at(2, 1), px_at(0, 1)), d(px_at(2, 2), px_at(0, 2)), d(px_at(3, 1), px_at(1, 1)), d(px_at(3, 2), px_at(1, 2)));
+        let weight = _mm256_and_pd(_mm256_and_pd(_mm256_blendv_pd(div(kv, al), one, small), inside), kept);
         let iz = div(one, x2);
         let gu = mul(mul(gx, set(p.fx)), iz);
         let gv = mul(mul(gy, set(p.fy)), iz);
@@ -397,8 +446,6 @@ unsafe fn normal_equations_avx2(x: &[f64], y: &[f64], pattern: &[f64], image: So
                 m += 1;
             }
         }
-        cost = add(cost, loss);
-        points += bits.count_ones() as usize;
     }
     let total = |v: __m256d| {
         let mut l = [0.0; LANES];
@@ -525,17 +572,25 @@ fn project_lanes(px: [f64; LANES], py: [f64; LANES], p: &Projector) -> Projected
 
 /// The pass without the CPU check (the reference the AVX2 build is tested against).
 #[inline(always)]
-fn normal_equations_lanes(x: &[f64], y: &[f64], pattern: &[f64], image: Source<'_>, p: &Projector, model: Residual) -> Sums {
+fn normal_equations_lanes(
+    x: &[f64],
+    y: &[f64],
+    pattern: &[f64],
+    image: Source<'_>,
+    p: &Projector,
+    model: Residual,
+    jacobian: bool,
+) -> Sums {
     let mut acc = Acc { h: [[0.0; LANES]; 36], g: [[0.0; LANES]; 8], cost: [0.0; LANES], points: 0 };
     let full = x.len() / LANES * LANES;
     for c in (0..full).step_by(LANES) {
         let lanes = |v: &[f64]| -> [f64; LANES] { std::array::from_fn(|l| v[c + l]) };
-        step(&mut acc, [lanes(x), lanes(y), lanes(pattern)], LANES, image, p, model);
+        step(&mut acc, [lanes(x), lanes(y), lanes(pattern)], LANES, image, p, model, jacobian);
     }
     if full < x.len() {
         let live = x.len() - full;
         let lanes = |v: &[f64]| -> [f64; LANES] { std::array::from_fn(|l| if l < live { v[full + l] } else { 0.0 }) };
-        step(&mut acc, [lanes(x), lanes(y), lanes(pattern)], live, image, p, model);
+        step(&mut acc, [lanes(x), lanes(y), lanes(pattern)], live, image, p, model, jacobian);
     }
     // The lanes summed in one fixed order.
     let total = |v: &[f64; LANES]| (v[0] + v[1]) + (v[2] + v[3]);
@@ -558,7 +613,8 @@ fn each(f: impl Fn(usize) -> f64) -> [f64; LANES] {
 
 /// One step of the pass: the first `live` of the points `(px, py)` with pattern `tp`.
 #[inline(always)]
-fn step(acc: &mut Acc, [px, py, tp]: [[f64; LANES]; 3], live: usize, image: Source<'_>, p: &Projector, model: Residual) {
+#[allow(clippy::too_many_arguments)]
+fn step(acc: &mut Acc, [px, py, tp]: [[f64; LANES]; 3], live: usize, image: Source<'_>, p: &Projector, model: Residual, jacobian: bool) {
     let Residual { gain, offset, .. } = model;
     let Projected { y: [y0, y1, y2], xc: [x0, x1, x2], u, v } = project_lanes(px, py, p);
     let (w, h) = image.size();
@@ -587,6 +643,17 @@ fn step(acc: &mut Acc, [px, py, tp]: [[f64; LANES]; 3], live: usize, image: Sour
     // The value from the middle 2 x 2, the gradient from central
     // differences interpolated alike (as the scalar sample does).
     let value = each(|l| lerp(l, px_at(l, 1, 1), px_at(l, 1, 2), px_at(l, 2, 1), px_at(l, 2, 2)));
+    let res = each(|l| value[l] - gain * tp[l] - offset);
+    let a = each(|l| res[l].abs());
+    // Huber's loss, zero for the lanes left out.
+    let loss = each(|l| if inside[l] { model.weight_loss(a[l]).1 } else { 0.0 });
+    for (c, l) in acc.cost.iter_mut().zip(loss) {
+        *c += l;
+    }
+    acc.points += inside.iter().filter(|&&i| i).count();
+    if !jacobian {
+        return;
+    }
     let gx = each(|l| {
         lerp(
             l,
@@ -605,11 +672,8 @@ fn step(acc: &mut Acc, [px, py, tp]: [[f64; LANES]; 3], live: usize, image: Sour
             0.5 * (px_at(l, 3, 2) - px_at(l, 1, 2)),
         )
     });
-    let res = each(|l| value[l] - gain * tp[l] - offset);
-    let a = each(|l| res[l].abs());
-    // Huber's weight and loss, zero for the lanes left out.
+    // Huber's weight, zero for the lanes left out.
     let weight = each(|l| if inside[l] { model.weight_loss(a[l]).0 } else { 0.0 });
-    let loss = each(|l| if inside[l] { model.weight_loss(a[l]).1 } else { 0.0 });
     // d pixel / d camera point (pinhole; the distortion's own derivative
     // is left out: it changes the step, not the optimum), then d value /
     // d camera point, and a rotation w about the tag centre moving the
@@ -643,10 +707,6 @@ fn step(acc: &mut Acc, [px, py, tp]: [[f64; LANES]; 3], live: usize, image: Sour
             m += 1;
         }
     }
-    for (c, l) in acc.cost.iter_mut().zip(loss) {
-        *c += l;
-    }
-    acc.points += inside.iter().filter(|&&i| i).count();
 }
 
 #[cfg(test)]
@@ -697,11 +757,19 @@ mod tests {
                 let p = Projector::new(&camera, &rot, &t);
                 let reject = if seed % 2 == 0 { f64::INFINITY } else { 25.0 };
                 let model = Residual { gain: 180.0, offset: 30.0, huber_k: 9.0, reject };
-                let lanes = normal_equations_lanes(&x, &y, &pattern, image, &p, model);
+                let lanes = normal_equations_lanes(&x, &y, &pattern, image, &p, model, true);
                 // SAFETY: this CPU has AVX2 (checked above).
-                let avx2 = unsafe { normal_equations_avx2(&x, &y, &pattern, image, &p, model) };
+                let avx2 = unsafe { normal_equations_avx2(&x, &y, &pattern, image, &p, model, true) };
                 assert!(points < 100 || (lanes.points > 0 && lanes.points < points), "some points inside, some outside ({})", lanes.points);
                 assert_eq!(lanes, avx2, "seed {seed}");
+                // The cost alone: the same cost and points, in both builds.
+                let lanes_cost = normal_equations_lanes(&x, &y, &pattern, image, &p, model, false);
+                // SAFETY: as above.
+                let avx2_cost = unsafe { normal_equations_avx2(&x, &y, &pattern, image, &p, model, false) };
+                assert_eq!(lanes_cost, avx2_cost, "seed {seed}, the cost alone");
+                assert_eq!((lanes_cost.cost.to_bits(), lanes_cost.points), (lanes.cost.to_bits(), lanes.points), "seed {seed}");
+                assert!(lanes_cost.h.iter().chain(&lanes_cost.g).all(|&v| v == 0.0));
+                assert_eq!(cost(&x, &y, &pattern, image, &p, model), avx2_cost);
             }
         }
     }

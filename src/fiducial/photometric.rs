@@ -413,10 +413,24 @@ impl Aligner {
         Some(Photometry { gain, offset, scale: robust, cost: (cost + self.prior_cost(pose, scale)) / n, ncc, points: n as usize })
     }
 
-    /// The normal equations and mean cost at `pose` with photometry `(gain, offset)` and Huber scale `scale`.
-    fn evaluate(&self, camera: &Camera, image: &GrayImage, pose: &CameraFromTag, gain: f64, offset: f64, scale: f64) -> Eval {
+    /// The normal equations and mean cost at `pose` with photometry
+    /// `(gain, offset)` and Huber scale `scale`; with `jacobian` false the
+    /// cost alone (the normal equations zero: a fit's last step needs only
+    /// its cost).
+    #[allow(clippy::too_many_arguments)]
+    fn evaluate(
+        &self,
+        camera: &Camera,
+        image: &GrayImage,
+        pose: &CameraFromTag,
+        gain: f64,
+        offset: f64,
+        scale: f64,
+        jacobian: bool,
+    ) -> Eval {
         let (rot, t) = rotation_translation(pose);
-        let sums = grid_pass::normal_equations(
+        let pass = if jacobian { grid_pass::normal_equations } else { grid_pass::cost };
+        let sums = pass(
             &self.grid_x,
             &self.grid_y,
             &self.pattern,
@@ -527,12 +541,12 @@ impl Aligner {
     /// Up to `iterations` Levenberg-Marquardt steps from `state`, one pass over the grid each.
     fn iterate(&self, camera: &Camera, image: &GrayImage, state: &mut State, iterations: usize) {
         let mut lambda = 1e-3;
-        let mut e = self.evaluate(camera, image, &state.pose, state.gain, state.offset, state.scale);
+        let mut e = self.evaluate(camera, image, &state.pose, state.gain, state.offset, state.scale, iterations > 0);
         if e.points < 16 {
             return;
         }
         state.cost = e.cost;
-        for _ in 0..iterations {
+        for it in 0..iterations {
             let mut a = e.h;
             for i in 0..8 {
                 a[(i, i)] += lambda * e.h[(i, i)].max(1e-12);
@@ -544,7 +558,8 @@ impl Aligner {
             let d = chol.solve(&(-e.g));
             let pose = apply_step(&state.pose, &d);
             let (gain, offset) = (state.gain + d[6], state.offset + d[7]);
-            let next = self.evaluate(camera, image, &pose, gain, offset, state.scale);
+            // The last step's normal equations would not be used.
+            let next = self.evaluate(camera, image, &pose, gain, offset, state.scale, it + 1 < iterations);
             if next.points >= 16 && next.cost <= state.cost {
                 // Converged: the step turns the tag by under 0.01 degrees and moves it by under 5 micrometres.
                 let small = Vector3::new(d[0], d[1], d[2]).norm() < 2e-4 && Vector3::new(d[3], d[4], d[5]).norm() < 5e-6;

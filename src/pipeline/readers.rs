@@ -170,7 +170,7 @@ impl ReaderOptions {
         let filter = (self.temporal && self.decode.ncc)
             .then(|| AngleFilter::new(p * wheel.codebook.length(), p * TRACK_MAX_STEP_BITS, p * TRACK_MAX_ACCEL_BITS));
         let motion = (self.motion && self.decode.ncc).then(|| WheelMotion::new(Exposure::Auto));
-        WheelState { decoder, filter, motion }
+        WheelState { decoder, filter, motion, blur: None }
     }
 }
 

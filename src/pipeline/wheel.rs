@@ -49,6 +49,10 @@ pub struct WheelState {
     pub filter: Option<AngleFilter>,
     /// The motion between frames (motion-aware readers).
     pub motion: Option<WheelMotion>,
+    /// The blur candidate ([`crate::decode::BLUR_CANDIDATES`]) the wheel
+    /// last read matched, while it is followed (temporal readers): its
+    /// decodes try the blurs next to it only.
+    pub blur: Option<usize>,
 }
 
 impl WheelState {
@@ -61,6 +65,7 @@ impl WheelState {
 
     /// Forgets what follows from earlier frames (the robot was lost).
     fn reset(&mut self) {
+        self.blur = None;
         if let Some(f) = self.filter.as_mut() {
             f.reset();
         }
@@ -145,6 +150,7 @@ impl WheelReader {
         if usable? < MIN_VALID_FRACTION {
             return None;
         }
+        state.decoder.set_blurs_near(state.blur);
         state.decoder.decode(&scratch.values, &scratch.mask).map(|d| d.fit).filter(|f| f.is_finite())
     }
 
@@ -159,6 +165,7 @@ impl WheelReader {
             state.reset();
             return (WheelReading::not_visible(&wheel.name), window);
         };
+        state.decoder.set_blurs_near(state.blur);
         let (decoded, smear_bits, smeared) = decode_window(wheel, &window, pose, time_s, state, scratch);
         // The filter's expectation, on the decoder's shifts (its bins are
         // the shifts rolled by the window's start, as below).
@@ -167,11 +174,14 @@ impl WheelReader {
             state.filter.as_ref().and_then(AngleFilter::predicted).map(|bin| (bin + window.alpha_start * pk / TAU).rem_euclid(pk));
         let decoded =
             decoded.filter(|_| usable >= MIN_VALID_FRACTION).map(|d| read_past_occluder(d, expected, smeared, &mut state.decoder, scratch));
+        let blur = decoded.is_some().then(|| state.decoder.blur_index());
         let decoder = &mut state.decoder;
         // `ok` needs the margin and, for NCC decoders, a match that noise alone
         // does not make, from samples not smeared past reading.
         let fit_ok = decoded.is_none_or(|d| d.fit.is_nan() || d.fit >= MIN_FIT) && smear_bits <= MAX_READABLE_SMEAR_BITS;
         let status = |confidence: f64| if confidence < low_confidence || !fit_ok { WheelStatus::LowConfidence } else { WheelStatus::Ok };
+        // The blur is followed while the filter follows the wheel.
+        state.blur = None;
         let reading = match (decoded, state.filter.as_mut()) {
             // Only NCC scores are likelihoods (the pipeline refuses temporal
             // readers without NCC); without one the filter cannot go on.
@@ -196,6 +206,7 @@ impl WheelReader {
                         window,
                     );
                 };
+                state.blur = blur;
                 let theta = (TAU * (bin + offset - exact) / pk as f64).rem_euclid(TAU);
                 let confidence = confidence.max(d.confidence);
                 // An estimate that left the motion's prediction is the
@@ -303,7 +314,7 @@ fn decode_window(
     state: &mut WheelState,
     scratch: &mut Scratch,
 ) -> (Option<Decoded>, f64, bool) {
-    let WheelState { decoder, filter, motion } = state;
+    let WheelState { decoder, filter, motion, .. } = state;
     let pk = (decoder.scores().len()).max(1) as f64;
     let filter_rate = filter.as_ref().and_then(AngleFilter::rate).map(|bins| bins * TAU / pk);
     let Some(m) = motion.as_mut() else { return (decoder.decode(&scratch.values, &scratch.mask), 0.0, false) };
