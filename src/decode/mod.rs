@@ -424,7 +424,7 @@ impl Decoder {
         // Each blur's scores are the plain scores convolved along the shifts;
         // over the blurred template's norm (NCC, or the blur-aware choice
         // between blurs) they compare across shifts and blurs alike.
-        self.blur_bits = 0.0;
+        (self.blur_bits, self.blur_index) = (0.0, 0);
         if self.blurs.len() > 1 {
             let (lo, hi) = self.blur_range();
             let mut best = (f32::NEG_INFINITY, lo);
