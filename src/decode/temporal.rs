@@ -128,7 +128,7 @@ impl AngleFilter {
         let near = (n / 40).max(2);
         // The bins more than `near` from the best, cyclically: the run from
         // `near + 1` past it to `near + 1` before it, in one or two slices.
-        let (lo, hi) = (best + near + 1, best + n - near);
+        let (lo, hi) = (best + near + 1, (best + n).saturating_sub(near));
         let post = &self.log_post;
         let far: [&[f32]; 2] = match (lo < hi, hi <= n, lo >= n) {
             (false, _, _) => [&[], &[]],
@@ -234,7 +234,7 @@ mod tests {
         // at each end of the turn and in the middle, and turns too short
         // to leave any bin far enough.
         let mut state = 11u64;
-        for (n, peak) in [(510, 0), (510, 509), (510, 255), (120, 3), (5, 2), (4, 0)] {
+        for (n, peak) in [(510, 0), (510, 509), (510, 255), (120, 3), (5, 2), (4, 0), (1, 0)] {
             let ll: Vec<f32> = (0..n)
                 .map(|b| {
                     state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);

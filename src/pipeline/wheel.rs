@@ -143,7 +143,8 @@ impl WheelReader {
     /// fit the tag alike (its planar flip). The window is decoded plainly;
     /// what the reader keeps between frames is not touched. `None` when
     /// the wheel faces away, too little of its window is in the image, or
-    /// the decoder is not NCC's.
+    /// the decoder is not NCC's. A followed wheel decodes with the blurs
+    /// next to its last ([`WheelState::blur`]), for every pose alike.
     pub fn tread_fit(&mut self, job: &WheelJob<'_>) -> Option<f64> {
         let WheelReader { state, scratch, window, .. } = self;
         let (_, usable) = sample_job(job, window, scratch);
