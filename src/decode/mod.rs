@@ -520,21 +520,27 @@ fn correlate_add_lanes(x: &[f32], tpl: &[f32], scores: &mut [f32]) {
 /// samples) away, cyclically.
 fn peak(scores: &[f32], per_bit: usize, pk: usize, refine: bool) -> Decoded {
     let (best, &c1) = scores.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap_or((0, &0.0));
-    // The shifts more than one bit from the peak, cyclically: the run that
-    // starts one bit past it and ends one bit before it.
-    let (lo, hi) = (best + per_bit + 1, best + pk - per_bit);
-    let far: [&[f32]; 2] = match (lo < hi, hi <= pk, lo >= pk) {
-        (false, _, _) => [&[], &[]],
-        (true, true, _) => [&scores[lo..hi], &[]],
-        (true, false, true) => [&scores[lo - pk..hi - pk], &[]],
-        (true, false, false) => [&scores[lo..], &scores[..hi - pk]],
-    };
-    let c2 = far.iter().flat_map(|s| s.iter()).copied().fold(f32::NEG_INFINITY, f32::max);
+    let c2 = max_beyond(&scores[..pk], best, per_bit);
     let (l, r) = (scores[(best + pk - 1) % pk], scores[(best + 1) % pk]);
     let denom = l - 2.0 * c1 + r;
     let delta = if refine && denom < 0.0 { (0.5 * (l - r) / denom).clamp(-0.5, 0.5) } else { 0.0 };
     let confidence = if c1 > 0.0 && c2.is_finite() { f64::from((c1 - c2.max(0.0)) / c1).clamp(0.0, 1.0) } else { 0.0 };
     Decoded { shift: (best as f64 + f64::from(delta)).rem_euclid(pk as f64), confidence, fit: f64::from(c1) }
+}
+
+/// The largest of the cyclic `values` more than `reach` places from index
+/// `best` (minus infinity when none is): the run that starts `reach + 1`
+/// past it and ends `reach + 1` before it, read as one or two slices.
+pub(crate) fn max_beyond(values: &[f32], best: usize, reach: usize) -> f32 {
+    let n = values.len();
+    let (lo, hi) = (best + reach + 1, (best + n).saturating_sub(reach));
+    let far: [&[f32]; 2] = match (lo < hi, hi <= n, lo >= n) {
+        (false, _, _) => [&[], &[]],
+        (true, true, _) => [&values[lo..hi], &[]],
+        (true, false, true) => [&values[lo - n..hi - n], &[]],
+        (true, false, false) => [&values[lo..], &values[..hi - n]],
+    };
+    far.iter().flat_map(|s| s.iter()).copied().fold(f32::NEG_INFINITY, f32::max)
 }
 
 /// The paper's summed cross-correlation written plainly (f64, index modulo

@@ -126,17 +126,7 @@ impl AngleFilter {
         // Confidence: how far below the peak the best distant bin lies, on a
         // scale where 10 nats (e^-10) counts as certain.
         let near = (n / 40).max(2);
-        // The bins more than `near` from the best, cyclically: the run from
-        // `near + 1` past it to `near + 1` before it, in one or two slices.
-        let (lo, hi) = (best + near + 1, (best + n).saturating_sub(near));
-        let post = &self.log_post;
-        let far: [&[f32]; 2] = match (lo < hi, hi <= n, lo >= n) {
-            (false, _, _) => [&[], &[]],
-            (true, true, _) => [&post[lo..hi], &[]],
-            (true, false, true) => [&post[lo - n..hi - n], &[]],
-            (true, false, false) => [&post[lo..], &post[..hi - n]],
-        };
-        let far = far.iter().flat_map(|s| s.iter()).copied().fold(f32::NEG_INFINITY, f32::max);
+        let far = super::max_beyond(&self.log_post, best, near);
         let confidence = f64::from((-far / 10.0).clamp(0.0, 1.0));
         let predicted = self.predicted();
         self.jumped = predicted.is_some_and(|p| {
