@@ -323,7 +323,7 @@ pub fn apriltag_tag_pose(camera: &Camera, corners: &Corners, tag_size: f64) -> R
 }
 
 /// The homography (row-major, `h[8] = 1`) taking each `from` point to its `to` point (direct linear transform).
-fn homography(from: &[[f64; 2]; 4], to: &[[f64; 2]; 4]) -> Option<[f64; 9]> {
+pub(super) fn homography(from: &[[f64; 2]; 4], to: &[[f64; 2]; 4]) -> Option<[f64; 9]> {
     let mut a = nalgebra::SMatrix::<f64, 8, 8>::zeros();
     let mut b = nalgebra::SVector::<f64, 8>::zeros();
     for i in 0..4 {

@@ -21,7 +21,7 @@
 //! its dark side, a quarter of a pixel inside the black square on
 //! Blender's renders.
 
-use super::grid_pass::{bilinear, bilinear_of, Image};
+use super::grid_pass::Image;
 use super::Corners;
 use crate::response::Response;
 
@@ -37,6 +37,10 @@ pub const EDGE_REACH_CELLS: f64 = 0.9;
 
 /// Step (pixels) of the search along a side's normal (AprilTag's).
 const SEARCH_STEP_PX: f64 = 0.25;
+
+/// Most search steps either way of a side, the brightness step's span
+/// included, whose light is taken once a position ([`edge_offset`]).
+const MAX_PROFILE_STEPS: i32 = 16;
 
 /// Least points of a side whose edge was found for the side to be fitted.
 const MIN_SIDE_POINTS: usize = 4;
@@ -57,13 +61,13 @@ pub fn refine_corners(raw: &[u8], w: usize, h: usize, corners: &Corners, respons
     if w < 2 || h < 2 || raw.len() < w * h || !corners.is_finite() {
         return None;
     }
-    let image = Light { image: Image { raw, w, h }, light: response.curve().map(|c| c.light()) };
+    let image = Light::new(raw, w, h, response);
     let cell = corners.shortest_edge_px() / 8.0;
     if cell.is_nan() || cell <= 0.0 {
         return None;
     }
     let reach = EDGE_REACH_PX.min(EDGE_REACH_CELLS * cell);
-    let mut fit = EdgeFit::of(image, corners, reach)?;
+    let mut fit = EdgeFit::of(&image, corners, reach, false)?;
     let (mut best, mut residual) = (None, fit.residual());
     for _ in 0..REFINE_PASSES {
         let Some(next) = fit.corners() else { break };
@@ -71,7 +75,7 @@ pub fn refine_corners(raw: &[u8], w: usize, h: usize, corners: &Corners, respons
         if moved.is_nan() || moved > MAX_CORNER_MOVE_CELLS * cell {
             break;
         }
-        match EdgeFit::of(image, &next, reach) {
+        match EdgeFit::of(&image, &next, reach, false) {
             Some(f) if f.residual() < residual => {
                 (best, residual, fit) = (Some(next), f.residual(), f);
             }
@@ -86,6 +90,93 @@ pub fn refine_corners(raw: &[u8], w: usize, h: usize, corners: &Corners, respons
 /// corner some tenths of a pixel off comes back in two or three.
 const REFINE_PASSES: usize = 3;
 
+/// Least share of a followed tag's search points on a side whose edge is
+/// found and lies on the side's line: under it the side is taken as
+/// covered, and the tag is left to AprilTag's search.
+pub const FOLLOW_MIN_SIDE_SHARE: f64 = 0.75;
+
+/// Farthest (pixels) a followed tag's edge point may lie from its side's
+/// first line and be kept for the second.
+pub const FOLLOW_MAX_POINT_PX: f64 = 0.5;
+
+/// Most fits of a followed tag's sides, each around the last one's corners.
+const FOLLOW_PASSES: usize = 4;
+
+/// A followed tag's corners are settled when a fit moves none of them
+/// by more than this (pixels).
+pub const FOLLOW_SETTLED_PX: f64 = 0.05;
+
+/// The corners of a tag followed from frame to frame, found from where its
+/// motion puts them (`predicted`, pixel-centre coordinates, the printed
+/// order) by its sides' edges in `raw` (`w x h` grey pixels from a camera
+/// of response `response`): each side fitted to the edge found within
+/// [`refine_corners`]'s reach around it, again around the corners found,
+/// until they settle ([`FOLLOW_SETTLED_PX`], at most [`FOLLOW_PASSES`]
+/// fits). `None` when a side's edge is not found along
+/// [`FOLLOW_MIN_SIDE_SHARE`] of it, when a corner ends more than
+/// [`MAX_CORNER_MOVE_CELLS`] from the prediction, or when they do not
+/// settle: the prediction was not good enough, or the tag is covered.
+/// The tag's identity is not checked here ([`bitmap_mismatches`]).
+pub fn follow_corners(raw: &[u8], w: usize, h: usize, predicted: &Corners, response: Response) -> Option<Corners> {
+    if w < 2 || h < 2 || raw.len() < w * h || !predicted.is_finite() {
+        return None;
+    }
+    let image = Light::new(raw, w, h, response);
+    let cell = predicted.shortest_edge_px() / 8.0;
+    if cell.is_nan() || cell <= 0.0 {
+        return None;
+    }
+    let reach = EDGE_REACH_PX.min(EDGE_REACH_CELLS * cell);
+    let mut corners = *predicted;
+    for _ in 0..FOLLOW_PASSES {
+        let next = EdgeFit::of(&image, &corners, reach, true)?.corners()?;
+        let (from_prediction, moved) = (next.largest_gap_px(predicted), next.largest_gap_px(&corners));
+        if from_prediction.is_nan() || from_prediction > MAX_CORNER_MOVE_CELLS * cell {
+            return None;
+        }
+        corners = next;
+        if moved <= FOLLOW_SETTLED_PX {
+            return Some(corners);
+        }
+    }
+    None
+}
+
+/// How many of the 64 cells of tag `bitmap` (8 x 8, the black border and
+/// the data, 0 black, as [`super::tag_bitmap`]) the image at `corners`
+/// shows the other way, and the contrast (light) between the cells shown
+/// white and black: each cell's centre taken through the corners'
+/// homography, against the half-way level between the mean light of the
+/// cells meant black and of those meant white. `None` when a cell's centre
+/// is off the image or the light is no brighter where the tag is white.
+pub fn bitmap_mismatches(raw: &[u8], w: usize, h: usize, corners: &Corners, bitmap: &[u8], response: Response) -> Option<(usize, f64)> {
+    if bitmap.len() != 64 || raw.len() < w * h {
+        return None;
+    }
+    let image = Light::new(raw, w, h, response);
+    let square = [[0.0, 0.0], [8.0, 0.0], [8.0, 8.0], [0.0, 8.0]];
+    let hm = super::pose::homography(&square, corners)?;
+    let mut light = [0.0f64; 64];
+    for (i, l) in light.iter_mut().enumerate() {
+        let (x, y) = ((i % 8) as f64 + 0.5, (i / 8) as f64 + 0.5);
+        let d = hm[6] * x + hm[7] * y + hm[8];
+        *l = image.at((hm[0] * x + hm[1] * y + hm[2]) / d, (hm[3] * x + hm[4] * y + hm[5]) / d);
+        if !l.is_finite() {
+            return None;
+        }
+    }
+    let mean = |white: bool| {
+        let (sum, n) = light.iter().zip(bitmap).filter(|(_, &b)| (b > 127) == white).fold((0.0, 0), |(s, n), (l, _)| (s + l, n + 1));
+        sum / f64::from(n.max(1))
+    };
+    let (black, white) = (mean(false), mean(true));
+    if white <= black {
+        return None;
+    }
+    let level = (black + white) / 2.0;
+    Some((light.iter().zip(bitmap).filter(|(&l, &b)| (l > level) != (b > 127)).count(), white - black))
+}
+
 /// The edge points found around a quad's four sides, and the lines fitted
 /// through them.
 struct EdgeFit {
@@ -96,27 +187,50 @@ struct EdgeFit {
     points: usize,
 }
 
-/// The image as light: its values through the light of each (`None`: the values are the light).
+/// The image as light: its values through the light of each.
 #[derive(Clone, Copy)]
 struct Light<'a> {
     image: Image<'a>,
-    light: Option<&'a [f32; 256]>,
+    /// The light of each value (the value itself for a linear camera).
+    light: [f64; 256],
 }
 
-impl Light<'_> {
-    /// The bilinear light at pixel `(u, v)`, NaN off the image.
+impl<'a> Light<'a> {
+    /// The `w x h` grey pixels `raw` of a camera of response `response`.
+    fn new(raw: &'a [u8], w: usize, h: usize, response: Response) -> Self {
+        let curve = response.curve().map(|c| c.light());
+        Light { image: Image { raw, w, h }, light: std::array::from_fn(|p| curve.map_or(p as f64, |l| f64::from(l[p]))) }
+    }
+
+    /// The bilinear light at pixel `(u, v)`, NaN off the image (as
+    /// `grid_pass`'s bilinear of the light, bit for bit).
+    #[inline(always)]
     fn at(&self, u: f64, v: f64) -> f64 {
-        match self.light {
-            None => bilinear(self.image, 1.0, u, v),
-            Some(light) => bilinear_of(self.image, 1.0, u, v, |p| f64::from(light[usize::from(p)])),
+        let Image { raw, w, h } = self.image;
+        if !(u >= 0.0 && v >= 0.0 && u < (w - 1) as f64 && v < (h - 1) as f64) {
+            return f64::NAN;
         }
+        // SAFETY: u and v are in [0, w - 1) and [0, h - 1) (checked just
+        // above, NaN excluded): their floors fit a u32, and the four pixels
+        // from `i` are inside the image (w x h <= raw.len(), checked by the callers).
+        let (xi, yi) = unsafe { (u.to_int_unchecked::<u32>() as usize, v.to_int_unchecked::<u32>() as usize) };
+        let (fx, fy) = (u - xi as f64, v - yi as f64);
+        let i = yi * w + xi;
+        let px = |k: usize| self.light[usize::from(unsafe { *raw.get_unchecked(k) })];
+        let (a, b, c, d) = (px(i), px(i + 1), px(i + w), px(i + w + 1));
+        let top = a + (b - a) * fx;
+        top + (c + (d - c) * fx - top) * fy
     }
 }
 
 impl EdgeFit {
     /// The edges found within `reach` of each side of `corners`, `None` when
-    /// a side has too few.
-    fn of(image: Light<'_>, corners: &Corners, reach: f64) -> Option<Self> {
+    /// a side has too few. `robust`: each side's line is fitted again
+    /// through the points within [`FOLLOW_MAX_POINT_PX`] of the first fit,
+    /// and a side whose found and kept points are under
+    /// [`FOLLOW_MIN_SIDE_SHARE`] of those searched gives `None` (a cable or
+    /// a hand over it).
+    fn of(image: &Light<'_>, corners: &Corners, reach: f64, robust: bool) -> Option<Self> {
         let centre = [corners.iter().map(|c| c[0]).sum::<f64>() / 4.0, corners.iter().map(|c| c[1]).sum::<f64>() / 4.0];
         // The brightness step is taken `half` either side of each position
         // searched, the positions `reach - half` either way of the side.
@@ -153,6 +267,14 @@ impl EdgeFit {
                 return None;
             }
             *line = fit_line(&found)?;
+            if robust {
+                let (m, n) = *line;
+                found.retain(|p| ((p[0] - m[0]) * n[0] + (p[1] - m[1]) * n[1]).abs() <= FOLLOW_MAX_POINT_PX);
+                if (found.len() as f64) < FOLLOW_MIN_SIDE_SHARE * count as f64 {
+                    return None;
+                }
+                *line = fit_line(&found)?;
+            }
         }
         Some(EdgeFit { lines, sum_sq, points })
     }
@@ -187,10 +309,33 @@ impl EdgeFit {
 /// brightness step between `half` either side (AprilTag's weighting),
 /// steps that darken outwards left out. `None` when nothing brightens or
 /// the search leaves the image.
-fn edge_offset(image: Light<'_>, p: [f64; 2], n: [f64; 2], range: f64, half: f64) -> Option<f64> {
+fn edge_offset(image: &Light<'_>, p: [f64; 2], n: [f64; 2], range: f64, half: f64) -> Option<f64> {
     let at = |k: f64| image.at(p[0] + k * n[0], p[1] + k * n[1]);
     let (mut sum, mut weight) = (0.0, 0.0);
     let steps = (range / SEARCH_STEP_PX).floor() as i32;
+    let shift = half / SEARCH_STEP_PX;
+    if shift.fract() == 0.0 && shift > 0.0 && steps + shift as i32 <= MAX_PROFILE_STEPS {
+        // The positions either side of each are on the search's own grid:
+        // each light is taken once (the same values as below).
+        let shift = shift as i32;
+        let reach = steps + shift;
+        let mut profile = [0.0f64; 2 * MAX_PROFILE_STEPS as usize + 1];
+        for (j, l) in (-reach..=reach).zip(profile.iter_mut()) {
+            *l = at(f64::from(j) * SEARCH_STEP_PX);
+            if l.is_nan() {
+                return None;
+            }
+        }
+        for i in -steps..=steps {
+            let step = profile[(i + shift + reach) as usize] - profile[(i - shift + reach) as usize];
+            if step > 0.0 {
+                let k = f64::from(i) * SEARCH_STEP_PX;
+                sum += step * step * k;
+                weight += step * step;
+            }
+        }
+        return (weight > 0.0).then(|| sum / weight);
+    }
     for i in -steps..=steps {
         let k = f64::from(i) * SEARCH_STEP_PX;
         let step = at(k + half) - at(k - half);
@@ -312,5 +457,29 @@ mod tests {
         }
         assert_eq!(refine_corners(&raw[..10], w, h, &truth, Response::Linear), None);
         assert_eq!(refine_corners(&[], 0, 0, &truth, Response::Linear), None);
+    }
+
+    #[test]
+    fn a_followed_square_is_found_from_a_pixel_off_and_not_where_a_side_is_covered() {
+        for side in [20.0, 27.0, 40.0] {
+            let (raw, w, h, truth) = square(side, 20.3, 17.6);
+            let predicted = Corners(truth.map(|c| [c[0] + 0.9, c[1] - 0.6]));
+            let found = follow_corners(&raw, w, h, &predicted, Response::Linear).expect("followed");
+            assert!(worst(&found, &truth) < 0.2, "side {side}: {} px from the truth", worst(&found, &truth));
+            // A dark bar (a cable) across the top side, a third of it.
+            let mut covered = raw.clone();
+            let x0 = (20.3 + side / 3.0) as usize;
+            for y in 12..22 {
+                for x in x0..x0 + (side / 3.0) as usize {
+                    covered[y * w + x] = 15;
+                }
+            }
+            assert_eq!(follow_corners(&covered, w, h, &predicted, Response::Linear), None, "side {side}: a covered side followed");
+        }
+        // Too far off (over half a cell after the fit), or nothing there.
+        let (raw, w, h, truth) = square(24.0, 30.0, 20.0);
+        assert_eq!(follow_corners(&raw, w, h, &Corners(truth.map(|c| [c[0] + 2.5, c[1]])), Response::Linear), None);
+        assert_eq!(follow_corners(&vec![128u8; w * h], w, h, &truth, Response::Linear), None);
+        assert_eq!(follow_corners(&raw[..10], w, h, &truth, Response::Linear), None);
     }
 }

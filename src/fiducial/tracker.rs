@@ -7,8 +7,9 @@
 //! and after every [`FULL_SCAN_EVERY`]. A tag lost is still looked for
 //! around its last corners for [`LOST_REGION_FRAMES`].
 
+use super::refine::{bitmap_mismatches, follow_corners};
 use super::Corners;
-use super::{ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, MIN_IMAGE_SIDE};
+use super::{tag_bitmap, ApriltagConfig, Detection, DetectorKind, MinContrast, TagDetector, APRILTAG_MIN_CONTRAST, MIN_IMAGE_SIDE};
 use crate::error::Result;
 use crate::response::Response;
 use crate::workers::Workers;
@@ -156,6 +157,33 @@ impl RegionSearch {
     }
 }
 
+/// One tag's search in a frame: AprilTag's in the region around
+/// `corners`, and around `then` when the tag is not there; first, when
+/// `follow` gives them, by its edges from the predicted corners, checked
+/// against its bitmap ([`followed`]).
+struct RegionJob<'a> {
+    corners: Corners,
+    then: Option<Corners>,
+    id: i32,
+    follow: Option<(Corners, &'a [u8])>,
+}
+
+/// Most cells of a followed tag's 64 (its border and data) that may show
+/// the other way: AprilTag's own decode corrects up to 2 of the 36 data bits.
+pub const FOLLOW_MAX_MISMATCHES: usize = 2;
+
+/// Tag `id` found by its edges from the corners `predicted` for it
+/// ([`follow_corners`]), when at the corners found its cells show its
+/// `bitmap` but for [`FOLLOW_MAX_MISMATCHES`]. Its margin is its contrast
+/// (light, the half-way level's distance to either side), its hamming the
+/// cells shown the other way.
+fn followed(image: &GrayImage, predicted: &Corners, id: i32, bitmap: &[u8], response: Response) -> Option<Detection> {
+    let (w, h) = (image.width() as usize, image.height() as usize);
+    let corners = follow_corners(image.as_raw(), w, h, predicted, response)?;
+    let (mismatches, contrast) = bitmap_mismatches(image.as_raw(), w, h, &corners, bitmap, response)?;
+    (mismatches <= FOLLOW_MAX_MISMATCHES).then_some(Detection { id, corners, hamming: mismatches as i32, margin: contrast / 2.0 })
+}
+
 /// A tag followed: its corners when last found, and how far each moved
 /// from the frame before, when the tag was found in both that frame and
 /// the one before.
@@ -217,6 +245,8 @@ pub struct TagTracker {
     full: Option<TagDetector>,
     /// Frames followed between whole-frame searches while a robot is unseen.
     unseen_scan_every: u32,
+    /// Per robot, its tag's bitmap, when tags are followed by their edges ([`TagSearch::follow_edges`]).
+    bitmaps: Option<Vec<Vec<u8>>>,
 }
 
 /// Blur (pixels of the decimated image) of the whole-frame search that
@@ -237,6 +267,11 @@ pub struct TagSearch {
     pub whole: ApriltagConfig,
     /// Searches around followed tags.
     pub region: ApriltagConfig,
+    /// A tag found in the last frame is first followed by its sides' edges
+    /// from where its motion puts it, its cells checked against its
+    /// bitmap ([`TagTracker::detect_with`]); AprilTag searches its region
+    /// only when that fails. For the native back end only.
+    pub follow_edges: bool,
 }
 
 impl Default for TagSearch {
@@ -250,6 +285,7 @@ impl Default for TagSearch {
             detector: DetectorKind::APRILTAG,
             whole: ApriltagConfig { quad_decimate: 2.0, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() },
             region: ApriltagConfig { nthreads: 1, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() },
+            follow_edges: true,
         }
     }
 }
@@ -273,8 +309,12 @@ impl TagTracker {
     /// # Errors
     /// When a detector cannot be created.
     pub fn new(search: TagSearch, tag_ids: Vec<i32>, tracking: bool) -> Result<Self> {
-        let TagSearch { detector: kind, whole, region } = search;
+        let TagSearch { detector: kind, whole, region, follow_edges } = search;
         let detector = TagDetector::with_config(kind, whole)?;
+        let bitmaps = match follow_edges && kind.apriltag_settings() {
+            true => Some(tag_ids.iter().map(|&id| tag_bitmap(id)).collect::<Result<Vec<_>>>()?),
+            false => None,
+        };
         let roi = vec![Mutex::new(RegionSearch::new(kind, region)?)];
         let tracks = vec![None; tag_ids.len()];
         Ok(TagTracker {
@@ -293,6 +333,7 @@ impl TagTracker {
             noisy: None,
             full: None,
             unseen_scan_every: UNSEEN_SCAN_EVERY,
+            bitmaps,
         })
     }
 
@@ -340,8 +381,16 @@ impl TagTracker {
         if self.tracking && self.since_full_scan < every {
             // The tags found in the last frame, and those lost a while ago
             // around their last corners.
-            let (jobs, seen): (Vec<_>, Vec<bool>) =
-                self.tracks.iter().zip(&self.tag_ids).filter_map(|(t, &id)| t.as_ref().map(|t| ((t.regions(), id), t.lost == 0))).unzip();
+            let bitmaps = self.bitmaps.as_deref();
+            let (jobs, seen): (Vec<_>, Vec<bool>) = (self.tracks.iter().zip(&self.tag_ids).enumerate())
+                .filter_map(|(k, (t, &id))| {
+                    let t = t.as_ref()?;
+                    let (corners, then) = t.regions();
+                    // A tag found in the last frame is followed by its edges first.
+                    let follow = bitmaps.filter(|_| t.lost == 0).map(|b| (then.unwrap_or(corners), b[k].as_slice()));
+                    Some((RegionJob { corners, then, id, follow }, t.lost == 0))
+                })
+                .unzip();
             let results = self.near_all(image, jobs, workers)?;
             // A tag found in the last frame and missed in its region is lost now.
             if results.iter().zip(&seen).all(|(r, &s)| r.is_some() || !s) {
@@ -402,7 +451,8 @@ impl TagTracker {
         // The whole-frame search may run at reduced resolution: take each
         // rig tag's corners from a full-resolution search around it.
         let rig: Vec<usize> = (0..found.len()).filter(|&i| self.tag_ids.contains(&found[i].id)).collect();
-        let fine = self.near_all(image, rig.iter().map(|&i| ((found[i].corners, None), found[i].id)).collect(), workers)?;
+        let jobs = rig.iter().map(|&i| RegionJob { corners: found[i].corners, then: None, id: found[i].id, follow: None }).collect();
+        let fine = self.near_all(image, jobs, workers)?;
         for (i, fine) in rig.into_iter().zip(fine) {
             if let Some(fine) = fine {
                 found[i] = fine;
@@ -413,19 +463,14 @@ impl TagTracker {
         Ok(found)
     }
 
-    /// Each tag `((corners, then), id)` searched for in the region around
-    /// `corners`, and around `then` when it is not there, a job each on
-    /// `workers`; the results in the jobs' order.
-    #[allow(clippy::type_complexity)]
-    fn near_all(
-        &self,
-        image: &GrayImage,
-        jobs: Vec<((Corners, Option<Corners>), i32)>,
-        workers: &Workers,
-    ) -> Result<Vec<Option<Detection>>> {
-        let (roi, kind, region) = (&self.roi, self.kind, self.region);
+    /// Each job's tag found, a job each on `workers`; the results in the jobs' order.
+    fn near_all(&self, image: &GrayImage, jobs: Vec<RegionJob<'_>>, workers: &Workers) -> Result<Vec<Option<Detection>>> {
+        let (roi, kind, region, response) = (&self.roi, self.kind, self.region, self.region.response);
         workers
-            .map(jobs, |((corners, then), id)| {
+            .map(jobs, |RegionJob { corners, then, id, follow }| {
+                if let Some(found) = follow.and_then(|(predicted, bitmap)| followed(image, &predicted, id, bitmap, response)) {
+                    return Ok(Some(found));
+                }
                 // Each worker has its own search; a lock taken by nobody else.
                 let slot = &roi[workers.current() % roi.len()];
                 let mut search = match slot.lock() {
@@ -517,17 +562,27 @@ mod tests {
 
     /// The region search's settings of the tests' tracker.
     fn region() -> ApriltagConfig {
-        ApriltagConfig { nthreads: 1, quad_sigma: 0.8, refine_edges: true, ..ApriltagConfig::default() }
+        // The frames are drawn in light: a linear camera's.
+        ApriltagConfig { nthreads: 1, quad_sigma: 0.8, refine_edges: true, response: Response::Linear, ..ApriltagConfig::default() }
     }
 
     /// Whole frames at half resolution, regions at full.
     fn coarse_search() -> TagSearch {
-        TagSearch { detector: DetectorKind::APRILTAG, whole: ApriltagConfig { quad_decimate: 2.0, ..region() }, region: region() }
+        TagSearch {
+            detector: DetectorKind::APRILTAG,
+            whole: ApriltagConfig { quad_decimate: 2.0, ..region() },
+            region: region(),
+            follow_edges: true,
+        }
     }
 
     fn tracker() -> TagTracker {
-        let whole = ApriltagConfig { quad_decimate: 2.0, ..region() };
-        TagTracker::new(TagSearch { detector: DetectorKind::APRILTAG, whole, region: region() }, vec![3], true).unwrap()
+        TagTracker::new(coarse_search(), vec![3], true).unwrap()
+    }
+
+    /// [`tracker`] with AprilTag's region searches alone, without following tags by their edges.
+    fn region_tracker() -> TagTracker {
+        TagTracker::new(TagSearch { follow_edges: false, ..coarse_search() }, vec![3], true).unwrap()
     }
 
     #[test]
@@ -539,7 +594,7 @@ mod tests {
             .detect(image.as_raw(), image.width(), image.height())
             .unwrap();
         let full = best_of(full.iter(), 3).expect("found at full resolution").corners;
-        let mut t = tracker();
+        let mut t = region_tracker();
         t.detect(&image).unwrap();
         let tracked = t.detect(&image).unwrap();
         assert_eq!(tracked.len(), 1);
@@ -719,7 +774,7 @@ mod tests {
 
     #[test]
     fn a_search_that_panicked_is_made_afresh_and_the_next_frames_are_searched() {
-        let mut t = tracker();
+        let mut t = region_tracker();
         let tag = frame(3, 5, 120, 80);
         assert_eq!(t.detect(&tag).unwrap().len(), 1);
         // A panic while the region search is held poisons its lock.
@@ -744,9 +799,56 @@ mod tests {
     fn a_small_tracked_tag_is_searched_at_full_resolution_only() {
         // A 5-pixel cell: a 40-pixel square, under the least edge.
         let image = frame(3, 5, 151, 97);
-        let mut t = tracker();
+        let mut t = region_tracker();
         t.detect(&image).unwrap();
         assert_eq!(t.detect(&image).unwrap().len(), 1);
         assert!(t.roi[0].lock().unwrap().coarse.is_none());
+    }
+
+    #[test]
+    fn a_followed_tag_is_found_by_its_edges_where_its_motion_puts_it() {
+        // A 40-pixel tag moving 2.4 pixels right and 1 down a frame: from
+        // the third frame on (its step known) its corners are its edges'
+        // from the moved-on corners, as near the truth as AprilTag's.
+        let (mut edges, mut apriltag) = (tracker(), region_tracker());
+        let mut last: Option<Corners> = None;
+        let mut step: Option<Corners> = None;
+        for i in 0..6u32 {
+            let (x, y) = (60 + 12 * i / 5, 80 + i);
+            let image = frame(3, 5, x, y);
+            let (a, c) = (f64::from(x) + 5.0 - 0.5, f64::from(y) + 5.0 - 0.5);
+            let truth = Corners([[a, c], [a + 40.0, c], [a + 40.0, c + 40.0], [a, c + 40.0]]);
+            let (found, theirs) = (edges.detect(&image).unwrap(), apriltag.detect(&image).unwrap());
+            assert_eq!((found.len(), theirs.len()), (1, 1), "frame {i}");
+            let (ours, theirs) = (found[0].corners.largest_gap_px(&truth), theirs[0].corners.largest_gap_px(&truth));
+            assert!(ours < 0.3 && ours < theirs + 0.1, "frame {i}: {ours} px from the truth, AprilTag's {theirs} px");
+            if let Some(last) = last {
+                let predicted = step.map_or(last, |s| last.moved_by(&s));
+                let want = follow_corners(image.as_raw(), image.width() as usize, image.height() as usize, &predicted, Response::Linear);
+                assert_eq!(Some(found[0].corners), want, "frame {i}: not the edges' corners");
+                assert_eq!(found[0].hamming, 0);
+                step = Some(found[0].corners.step_from(&last));
+            }
+            last = Some(found[0].corners);
+        }
+        assert_eq!(edges.since_full_scan, 5, "a frame after the first was searched whole");
+    }
+
+    #[test]
+    fn a_square_in_the_tags_place_that_is_not_the_tag_is_not_followed() {
+        // Tag 3 followed, then tag 5 where it was: the edges fit, the cells
+        // do not, and neither AprilTag's region search nor the whole frame's
+        // finds a tag 3.
+        let mut t = tracker();
+        for _ in 0..3 {
+            assert_eq!(t.detect(&frame(3, 5, 60, 80)).unwrap().len(), 1);
+        }
+        let image = frame(5, 5, 60, 80);
+        let k = t.tracks[0].unwrap();
+        let (w, h) = (image.width() as usize, image.height() as usize);
+        assert!(follow_corners(image.as_raw(), w, h, &k.corners, Response::Linear).is_some(), "the other tag's edges fit");
+        let (wrong, _) = bitmap_mismatches(image.as_raw(), w, h, &k.corners, &tag_bitmap(3).unwrap(), Response::Linear).unwrap();
+        assert!(wrong > 8, "only {wrong} cells of tag 5 differ from tag 3's");
+        assert!(!t.detect(&image).unwrap().iter().any(|d| d.id == 3), "tag 5 taken for tag 3");
     }
 }
