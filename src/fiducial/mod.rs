@@ -134,9 +134,11 @@ pub struct Detection {
     pub id: i32,
     /// Corners (pixels; the printed top-left, top-right, bottom-right, bottom-left).
     pub corners: Corners,
-    /// Bits corrected (AprilTag; 0 for aruco).
+    /// Bits corrected (AprilTag; 0 for aruco); for a tag the tracker
+    /// followed by its edges, the cells of 64 seen the other way.
     pub hamming: i32,
-    /// AprilTag's decision margin (0 for aruco).
+    /// AprilTag's decision margin (0 for aruco); for a tag followed by its
+    /// edges, half its contrast (light). Compared only between detections of one source.
     pub margin: f64,
 }
 

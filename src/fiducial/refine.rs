@@ -58,10 +58,10 @@ pub const MAX_CORNER_MOVE_CELLS: f64 = 0.5;
 /// sides are fitted again around the refined corners while the residual
 /// falls, up to [`REFINE_PASSES`] times.
 pub fn refine_corners(raw: &[u8], w: usize, h: usize, corners: &Corners, response: Response) -> Option<Corners> {
-    if w < 2 || h < 2 || raw.len() < w * h || !corners.is_finite() {
+    if !corners.is_finite() {
         return None;
     }
-    let image = Light::new(raw, w, h, response);
+    let image = Light::new(raw, w, h, response)?;
     let cell = corners.shortest_edge_px() / 8.0;
     if cell.is_nan() || cell <= 0.0 {
         return None;
@@ -113,15 +113,15 @@ pub const FOLLOW_SETTLED_PX: f64 = 0.05;
 /// [`refine_corners`]'s reach around it, again around the corners found,
 /// until they settle ([`FOLLOW_SETTLED_PX`], at most [`FOLLOW_PASSES`]
 /// fits). `None` when a side's edge is not found along
-/// [`FOLLOW_MIN_SIDE_SHARE`] of it, when a corner ends more than
-/// [`MAX_CORNER_MOVE_CELLS`] from the prediction, or when they do not
+/// [`FOLLOW_MIN_SIDE_SHARE`] of it, when after any fit a corner is more
+/// than [`MAX_CORNER_MOVE_CELLS`] from the prediction, or when they do not
 /// settle: the prediction was not good enough, or the tag is covered.
 /// The tag's identity is not checked here ([`bitmap_mismatches`]).
 pub fn follow_corners(raw: &[u8], w: usize, h: usize, predicted: &Corners, response: Response) -> Option<Corners> {
-    if w < 2 || h < 2 || raw.len() < w * h || !predicted.is_finite() {
+    if !predicted.is_finite() {
         return None;
     }
-    let image = Light::new(raw, w, h, response);
+    let image = Light::new(raw, w, h, response)?;
     let cell = predicted.shortest_edge_px() / 8.0;
     if cell.is_nan() || cell <= 0.0 {
         return None;
@@ -150,10 +150,10 @@ pub fn follow_corners(raw: &[u8], w: usize, h: usize, predicted: &Corners, respo
 /// cells meant black and of those meant white. `None` when a cell's centre
 /// is off the image or the light is no brighter where the tag is white.
 pub fn bitmap_mismatches(raw: &[u8], w: usize, h: usize, corners: &Corners, bitmap: &[u8], response: Response) -> Option<(usize, f64)> {
-    if bitmap.len() != 64 || raw.len() < w * h {
+    if bitmap.len() != 64 {
         return None;
     }
-    let image = Light::new(raw, w, h, response);
+    let image = Light::new(raw, w, h, response)?;
     let square = [[0.0, 0.0], [8.0, 0.0], [8.0, 8.0], [0.0, 8.0]];
     let hm = super::pose::homography(&square, corners)?;
     let mut light = [0.0f64; 64];
@@ -196,10 +196,15 @@ struct Light<'a> {
 }
 
 impl<'a> Light<'a> {
-    /// The `w x h` grey pixels `raw` of a camera of response `response`.
-    fn new(raw: &'a [u8], w: usize, h: usize, response: Response) -> Self {
+    /// The `w x h` grey pixels `raw` of a camera of response `response`;
+    /// `None` when the image is under 2 x 2 pixels or `raw` holds fewer
+    /// than `w x h`.
+    fn new(raw: &'a [u8], w: usize, h: usize, response: Response) -> Option<Self> {
+        if w < 2 || h < 2 || w.checked_mul(h).is_none_or(|n| raw.len() < n) {
+            return None;
+        }
         let curve = response.curve().map(|c| c.light());
-        Light { image: Image { raw, w, h }, light: std::array::from_fn(|p| curve.map_or(p as f64, |l| f64::from(l[p]))) }
+        Some(Light { image: Image { raw, w, h }, light: std::array::from_fn(|p| curve.map_or(p as f64, |l| f64::from(l[p]))) })
     }
 
     /// The bilinear light at pixel `(u, v)`, NaN off the image (as
@@ -211,11 +216,14 @@ impl<'a> Light<'a> {
             return f64::NAN;
         }
         // SAFETY: u and v are in [0, w - 1) and [0, h - 1) (checked just
-        // above, NaN excluded): their floors fit a u32, and the four pixels
-        // from `i` are inside the image (w x h <= raw.len(), checked by the callers).
-        let (xi, yi) = unsafe { (u.to_int_unchecked::<u32>() as usize, v.to_int_unchecked::<u32>() as usize) };
+        // above, NaN and infinities excluded), so their floors are
+        // xi <= w - 2 and yi <= h - 2, which fit a usize; the four pixels
+        // from i = yi w + xi end at (yi + 1) w + xi + 1 < w h <= raw.len()
+        // (checked in `Light::new`, the only way to make one).
+        let (xi, yi) = unsafe { (u.to_int_unchecked::<usize>(), v.to_int_unchecked::<usize>()) };
         let (fx, fy) = (u - xi as f64, v - yi as f64);
         let i = yi * w + xi;
+        // SAFETY: k is one of the four pixels above.
         let px = |k: usize| self.light[usize::from(unsafe { *raw.get_unchecked(k) })];
         let (a, b, c, d) = (px(i), px(i + 1), px(i + w), px(i + w + 1));
         let top = a + (b - a) * fx;
@@ -336,6 +344,14 @@ fn edge_offset(image: &Light<'_>, p: [f64; 2], n: [f64; 2], range: f64, half: f6
         }
         return (weight > 0.0).then(|| sum / weight);
     }
+    edge_offset_each(image, p, n, range, half)
+}
+
+/// [`edge_offset`] taking the light either side of each position afresh.
+fn edge_offset_each(image: &Light<'_>, p: [f64; 2], n: [f64; 2], range: f64, half: f64) -> Option<f64> {
+    let at = |k: f64| image.at(p[0] + k * n[0], p[1] + k * n[1]);
+    let (mut sum, mut weight) = (0.0, 0.0);
+    let steps = (range / SEARCH_STEP_PX).floor() as i32;
     for i in -steps..=steps {
         let k = f64::from(i) * SEARCH_STEP_PX;
         let step = at(k + half) - at(k - half);
@@ -481,5 +497,45 @@ mod tests {
         assert_eq!(follow_corners(&raw, w, h, &Corners(truth.map(|c| [c[0] + 2.5, c[1]])), Response::Linear), None);
         assert_eq!(follow_corners(&vec![128u8; w * h], w, h, &truth, Response::Linear), None);
         assert_eq!(follow_corners(&raw[..10], w, h, &truth, Response::Linear), None);
+    }
+
+    #[test]
+    fn the_edge_profile_taken_once_is_the_edge_taken_afresh() {
+        // The light taken once a position and taken twice per position:
+        // the same offsets, bit for bit, off the grid and at the image's edge.
+        let (raw, w, h, _) = square(27.0, 20.3, 17.6);
+        let image = Light::new(&raw, w, h, Response::Srgb).unwrap();
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut compared = 0;
+        for _ in 0..2000 {
+            let p = [next() * w as f64, next() * h as f64];
+            let a = next() * std::f64::consts::TAU;
+            let n = [a.cos(), a.sin()];
+            for (range, half) in [(2.0, 1.0), (1.0, 0.5), (2.25, 0.75)] {
+                let (once, each) = (edge_offset(&image, p, n, range, half), edge_offset_each(&image, p, n, range, half));
+                assert_eq!(once.map(f64::to_bits), each.map(f64::to_bits), "{p:?} {n:?} {range} {half}");
+                compared += usize::from(once.is_some());
+            }
+        }
+        assert!(compared > 200, "only {compared} offsets found");
+    }
+
+    #[test]
+    fn an_image_too_small_or_short_has_no_light() {
+        assert!(Light::new(&[0; 4], 2, 2, Response::Linear).is_some());
+        assert!(Light::new(&[0; 4], 1, 4, Response::Linear).is_none());
+        assert!(Light::new(&[0; 3], 2, 2, Response::Linear).is_none());
+        assert!(Light::new(&[0; 4], usize::MAX, 2, Response::Linear).is_none());
+        let (raw, w, h, truth) = square(24.0, 30.0, 20.0);
+        let bitmap = vec![0u8; 64];
+        assert_eq!(bitmap_mismatches(&raw, 0, h, &truth, &bitmap, Response::Linear), None);
+        assert_eq!(bitmap_mismatches(&raw[..w], w, h, &truth, &bitmap, Response::Linear), None);
+        assert_eq!(bitmap_mismatches(&raw, w, h, &truth, &bitmap[..63], Response::Linear), None);
     }
 }

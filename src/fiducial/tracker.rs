@@ -1,4 +1,6 @@
-//! Following a video's tags from frame to frame: each tag of the rig is
+//! Following a video's tags from frame to frame: a tag found in the last
+//! frame is followed by its sides' edges from where its motion puts it,
+//! its cells checked against its bitmap; where that fails, each tag of the rig is
 //! looked for in a small region around its last corners (full resolution,
 //! edge refinement; around them moved on by their last step when the tag
 //! has left it), and the whole frame is searched (possibly at reduced
@@ -173,13 +175,19 @@ struct RegionJob<'a> {
 pub const FOLLOW_MAX_MISMATCHES: usize = 2;
 
 /// Tag `id` found by its edges from the corners `predicted` for it
-/// ([`follow_corners`]), when at the corners found its cells show its
-/// `bitmap` but for [`FOLLOW_MAX_MISMATCHES`]. Its margin is its contrast
-/// (light, the half-way level's distance to either side), its hamming the
-/// cells shown the other way.
+/// ([`follow_corners`]), when the corners found are [`ROI_EDGE_PX`] or
+/// more inside the image (as a region search's must be inside its region:
+/// a tag cut by the image's edge gets extrapolated corners) and its cells
+/// there show its `bitmap` but for [`FOLLOW_MAX_MISMATCHES`]. Its margin
+/// is its contrast (light, the half-way level's distance to either side),
+/// its hamming the cells shown the other way.
 fn followed(image: &GrayImage, predicted: &Corners, id: i32, bitmap: &[u8], response: Response) -> Option<Detection> {
     let (w, h) = (image.width() as usize, image.height() as usize);
     let corners = follow_corners(image.as_raw(), w, h, predicted, response)?;
+    let (right, bottom) = (w as f64 - 1.0 - ROI_EDGE_PX, h as f64 - 1.0 - ROI_EDGE_PX);
+    if !corners.iter().all(|c| c[0] >= ROI_EDGE_PX && c[1] >= ROI_EDGE_PX && c[0] <= right && c[1] <= bottom) {
+        return None;
+    }
     let (mismatches, contrast) = bitmap_mismatches(image.as_raw(), w, h, &corners, bitmap, response)?;
     (mismatches <= FOLLOW_MAX_MISMATCHES).then_some(Detection { id, corners, hamming: mismatches as i32, margin: contrast / 2.0 })
 }
@@ -270,7 +278,8 @@ pub struct TagSearch {
     /// A tag found in the last frame is first followed by its sides' edges
     /// from where its motion puts it, its cells checked against its
     /// bitmap ([`TagTracker::detect_with`]); AprilTag searches its region
-    /// only when that fails. For the native back end only.
+    /// only when that fails. For the native back end only (the aruco
+    /// baseline's regions are always its own).
     pub follow_edges: bool,
 }
 
@@ -307,7 +316,7 @@ impl TagTracker {
     /// `search` says.
     ///
     /// # Errors
-    /// When a detector cannot be created.
+    /// When a detector cannot be created, or (following by edges) an id is not in tag36h11.
     pub fn new(search: TagSearch, tag_ids: Vec<i32>, tracking: bool) -> Result<Self> {
         let TagSearch { detector: kind, whole, region, follow_edges } = search;
         let detector = TagDetector::with_config(kind, whole)?;
@@ -647,7 +656,9 @@ mod tests {
         // A 40-pixel square moving 20 pixels a frame (and 3 down): beyond
         // the region around its last corners, inside the one moved on by its
         // last step. Then it stops: the region around its last corners.
-        let mut t = tracker();
+        // AprilTag's regions alone (followed by its edges, the tag would be
+        // found without them).
+        let mut t = region_tracker();
         let xs = [40u32, 60, 80, 100, 120, 140, 160, 160, 160];
         for (i, &x) in xs.iter().enumerate() {
             let y = 100 + 3 * u32::min(i as u32, 6);
@@ -663,7 +674,7 @@ mod tests {
             assert_eq!(t.since_full_scan, want, "frame {i}: the frames since the last whole-frame search");
         }
         // Without the step, each frame's region misses the tag.
-        let mut t = tracker();
+        let mut t = region_tracker();
         for &x in &xs[..4] {
             t.detect(&frame(3, 5, x, 100)).unwrap();
             t.tracks[0] = t.tracks[0].map(|k| Track { step: None, ..k });
@@ -850,5 +861,55 @@ mod tests {
         let (wrong, _) = bitmap_mismatches(image.as_raw(), w, h, &k.corners, &tag_bitmap(3).unwrap(), Response::Linear).unwrap();
         assert!(wrong > 8, "only {wrong} cells of tag 5 differ from tag 3's");
         assert!(!t.detect(&image).unwrap().iter().any(|d| d.id == 3), "tag 5 taken for tag 3");
+    }
+
+    #[test]
+    fn a_tag_with_two_cells_wrong_is_followed_and_one_with_three_is_not() {
+        // Data cells of tag 3 turned the other way, one at a time: the
+        // edges still fit, and the count of wrong cells decides.
+        let mut t = tracker();
+        for _ in 0..3 {
+            assert_eq!(t.detect(&frame(3, 5, 60, 80)).unwrap().len(), 1);
+        }
+        let bitmap = tag_bitmap(3).unwrap();
+        let data: Vec<usize> = (0..64).filter(|i| (1..7).contains(&(i % 8)) && (1..7).contains(&(i / 8))).collect();
+        for wrong in 0..=3usize {
+            let mut image = frame(3, 5, 60, 80);
+            for &cell in &data[..wrong] {
+                // The cell's 5 x 5 pixels (the white ring is a cell: the square starts at 65, 85).
+                let (x0, y0) = (65 + 5 * (cell % 8) as u32, 85 + 5 * (cell / 8) as u32);
+                let v = if bitmap[cell] > 127 { 0 } else { 255 };
+                for y in y0 + 1..y0 + 4 {
+                    for x in x0 + 1..x0 + 4 {
+                        image.put_pixel(x, y, image::Luma([v]));
+                    }
+                }
+            }
+            let k = t.tracks[0].unwrap();
+            let (w, h) = (image.width() as usize, image.height() as usize);
+            let found = followed(&image, &k.corners, 3, &bitmap, Response::Linear);
+            assert_eq!(found.is_some(), wrong <= FOLLOW_MAX_MISMATCHES, "{wrong} cells wrong");
+            if let Some(d) = found {
+                assert_eq!(d.hamming as usize, wrong);
+                assert_eq!(Some(d.corners), follow_corners(image.as_raw(), w, h, &k.corners, Response::Linear));
+            }
+        }
+    }
+
+    #[test]
+    fn a_tag_at_the_image_edge_is_not_followed() {
+        // The tag's left corners 3.5 px from the image's edge: its edges
+        // are found, but the corners are not ROI_EDGE_PX inside the image.
+        let drawn = frame(3, 5, 0, 80);
+        let image = GrayImage::from_fn(drawn.width(), drawn.height(), |x, y| *drawn.get_pixel((x + 1).min(drawn.width() - 1), y));
+        let (w, h) = (image.width() as usize, image.height() as usize);
+        let corners = Corners([[3.5, 84.5], [43.5, 84.5], [43.5, 124.5], [3.5, 124.5]]);
+        let found = follow_corners(image.as_raw(), w, h, &corners, Response::Linear).expect("its edges found");
+        assert!(found.largest_gap_px(&corners) < 0.3);
+        assert_eq!(followed(&image, &corners, 3, &tag_bitmap(3).unwrap(), Response::Linear), None);
+        // Moved 2 px further in, it is followed.
+        let inside = GrayImage::from_fn(drawn.width(), drawn.height(), |x, y| *drawn.get_pixel(x.saturating_sub(1), y));
+        let further = Corners(corners.map(|c| [c[0] + 2.0, c[1]]));
+        assert!(followed(&inside, &further, 3, &tag_bitmap(3).unwrap(), Response::Linear).is_some());
     }
 }
