@@ -58,15 +58,7 @@ pub const MAX_CORNER_MOVE_CELLS: f64 = 0.5;
 /// sides are fitted again around the refined corners while the residual
 /// falls, up to [`REFINE_PASSES`] times.
 pub fn refine_corners(raw: &[u8], w: usize, h: usize, corners: &Corners, response: Response) -> Option<Corners> {
-    if !corners.is_finite() {
-        return None;
-    }
-    let image = Light::new(raw, w, h, response)?;
-    let cell = corners.shortest_edge_px() / 8.0;
-    if cell.is_nan() || cell <= 0.0 {
-        return None;
-    }
-    let reach = EDGE_REACH_PX.min(EDGE_REACH_CELLS * cell);
+    let (image, cell, reach) = edge_search(raw, w, h, corners, response)?;
     let mut fit = EdgeFit::of(&image, corners, reach, false)?;
     let (mut best, mut residual) = (None, fit.residual());
     for _ in 0..REFINE_PASSES {
@@ -83,6 +75,22 @@ pub fn refine_corners(raw: &[u8], w: usize, h: usize, corners: &Corners, respons
         }
     }
     best
+}
+
+/// The light of the image `raw` (`w x h`, a camera of response
+/// `response`) that the sides of a quad at `corners` are searched in, the
+/// quad's cell (pixels) and the search's reach around each side: `None`
+/// when the image is too small, or the corners are not finite or make no
+/// quad.
+fn edge_search<'a>(raw: &'a [u8], w: usize, h: usize, corners: &Corners, response: Response) -> Option<(Light<'a>, f64, f64)> {
+    if !corners.is_finite() {
+        return None;
+    }
+    let cell = corners.shortest_edge_px() / 8.0;
+    if cell.is_nan() || cell <= 0.0 {
+        return None;
+    }
+    Some((Light::new(raw, w, h, response)?, cell, EDGE_REACH_PX.min(EDGE_REACH_CELLS * cell)))
 }
 
 /// Most fits of the sides, each around the last one's corners: the
@@ -118,15 +126,7 @@ pub const FOLLOW_SETTLED_PX: f64 = 0.05;
 /// settle: the prediction was not good enough, or the tag is covered.
 /// The tag's identity is not checked here ([`bitmap_mismatches`]).
 pub fn follow_corners(raw: &[u8], w: usize, h: usize, predicted: &Corners, response: Response) -> Option<Corners> {
-    if !predicted.is_finite() {
-        return None;
-    }
-    let image = Light::new(raw, w, h, response)?;
-    let cell = predicted.shortest_edge_px() / 8.0;
-    if cell.is_nan() || cell <= 0.0 {
-        return None;
-    }
-    let reach = EDGE_REACH_PX.min(EDGE_REACH_CELLS * cell);
+    let (image, cell, reach) = edge_search(raw, w, h, predicted, response)?;
     let mut corners = *predicted;
     for _ in 0..FOLLOW_PASSES {
         let next = EdgeFit::of(&image, &corners, reach, true)?.corners()?;
