@@ -197,10 +197,10 @@ struct Light<'a> {
 
 impl<'a> Light<'a> {
     /// The `w x h` grey pixels `raw` of a camera of response `response`;
-    /// `None` when the image is under 2 x 2 pixels or `raw` holds fewer
-    /// than `w x h`.
+    /// `None` when the image is under 2 x 2 pixels, a side is past a
+    /// `u32`, or `raw` holds fewer than `w x h`.
     fn new(raw: &'a [u8], w: usize, h: usize, response: Response) -> Option<Self> {
-        if w < 2 || h < 2 || w.checked_mul(h).is_none_or(|n| raw.len() < n) {
+        if w < 2 || h < 2 || u32::try_from(w).is_err() || u32::try_from(h).is_err() || w.checked_mul(h).is_none_or(|n| raw.len() < n) {
             return None;
         }
         let curve = response.curve().map(|c| c.light());
@@ -217,10 +217,11 @@ impl<'a> Light<'a> {
         }
         // SAFETY: u and v are in [0, w - 1) and [0, h - 1) (checked just
         // above, NaN and infinities excluded), so their floors are
-        // xi <= w - 2 and yi <= h - 2, which fit a usize; the four pixels
+        // xi <= w - 2 and yi <= h - 2, which fit a u32 (`Light::new`; the
+        // conversion to a u32 is one instruction, to a usize several); the four pixels
         // from i = yi w + xi end at (yi + 1) w + xi + 1 < w h <= raw.len()
         // (checked in `Light::new`, the only way to make one).
-        let (xi, yi) = unsafe { (u.to_int_unchecked::<usize>(), v.to_int_unchecked::<usize>()) };
+        let (xi, yi) = unsafe { (u.to_int_unchecked::<u32>() as usize, v.to_int_unchecked::<u32>() as usize) };
         let (fx, fy) = (u - xi as f64, v - yi as f64);
         let i = yi * w + xi;
         // SAFETY: k is one of the four pixels above.
@@ -532,6 +533,7 @@ mod tests {
         assert!(Light::new(&[0; 4], 1, 4, Response::Linear).is_none());
         assert!(Light::new(&[0; 3], 2, 2, Response::Linear).is_none());
         assert!(Light::new(&[0; 4], usize::MAX, 2, Response::Linear).is_none());
+        assert!(Light::new(&[0; 8], 2, 1 << 32, Response::Linear).is_none());
         let (raw, w, h, truth) = square(24.0, 30.0, 20.0);
         let bitmap = vec![0u8; 64];
         assert_eq!(bitmap_mismatches(&raw, 0, h, &truth, &bitmap, Response::Linear), None);

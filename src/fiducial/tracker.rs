@@ -146,17 +146,17 @@ impl RegionSearch {
         }
         // A tag cut by the region's edge gets extrapolated corners: only
         // tags well inside the region count (else the whole frame is searched).
-        let inside = |d: &Detection| {
-            d.corners.iter().all(|c| {
-                c[0] >= ROI_EDGE_PX
-                    && c[1] >= ROI_EDGE_PX
-                    && c[0] <= f64::from(cw) - 1.0 - ROI_EDGE_PX
-                    && c[1] <= f64::from(ch) - 1.0 - ROI_EDGE_PX
-            })
-        };
-        Ok(best_of(hits.iter().filter(|d| inside(d)), id)
+        Ok(best_of(hits.iter().filter(|d| well_inside(&d.corners, cw as usize, ch as usize)), id)
             .map(|d| Detection { corners: d.corners.shifted(f64::from(x0), f64::from(y0)), ..d.clone() }))
     }
+}
+
+/// Whether every corner is [`ROI_EDGE_PX`] or more inside an image (or a
+/// region) of `w x h` pixels: a tag cut by its edge gets extrapolated
+/// corners.
+fn well_inside(corners: &Corners, w: usize, h: usize) -> bool {
+    let (right, bottom) = (w as f64 - 1.0 - ROI_EDGE_PX, h as f64 - 1.0 - ROI_EDGE_PX);
+    corners.iter().all(|c| c[0] >= ROI_EDGE_PX && c[1] >= ROI_EDGE_PX && c[0] <= right && c[1] <= bottom)
 }
 
 /// One tag's search in a frame: AprilTag's in the region around
@@ -175,17 +175,15 @@ struct RegionJob<'a> {
 pub const FOLLOW_MAX_MISMATCHES: usize = 2;
 
 /// Tag `id` found by its edges from the corners `predicted` for it
-/// ([`follow_corners`]), when the corners found are [`ROI_EDGE_PX`] or
-/// more inside the image (as a region search's must be inside its region:
-/// a tag cut by the image's edge gets extrapolated corners) and its cells
+/// ([`follow_corners`]), when the corners found are [`well_inside`] the
+/// image (as a region search's must be inside its region) and its cells
 /// there show its `bitmap` but for [`FOLLOW_MAX_MISMATCHES`]. Its margin
 /// is its contrast (light, the half-way level's distance to either side),
 /// its hamming the cells shown the other way.
 fn followed(image: &GrayImage, predicted: &Corners, id: i32, bitmap: &[u8], response: Response) -> Option<Detection> {
     let (w, h) = (image.width() as usize, image.height() as usize);
     let corners = follow_corners(image.as_raw(), w, h, predicted, response)?;
-    let (right, bottom) = (w as f64 - 1.0 - ROI_EDGE_PX, h as f64 - 1.0 - ROI_EDGE_PX);
-    if !corners.iter().all(|c| c[0] >= ROI_EDGE_PX && c[1] >= ROI_EDGE_PX && c[0] <= right && c[1] <= bottom) {
+    if !well_inside(&corners, w, h) {
         return None;
     }
     let (mismatches, contrast) = bitmap_mismatches(image.as_raw(), w, h, &corners, bitmap, response)?;
@@ -474,10 +472,10 @@ impl TagTracker {
 
     /// Each job's tag found, a job each on `workers`; the results in the jobs' order.
     fn near_all(&self, image: &GrayImage, jobs: Vec<RegionJob<'_>>, workers: &Workers) -> Result<Vec<Option<Detection>>> {
-        let (roi, kind, region, response) = (&self.roi, self.kind, self.region, self.region.response);
+        let (roi, kind, region) = (&self.roi, self.kind, self.region);
         workers
             .map(jobs, |RegionJob { corners, then, id, follow }| {
-                if let Some(found) = follow.and_then(|(predicted, bitmap)| followed(image, &predicted, id, bitmap, response)) {
+                if let Some(found) = follow.and_then(|(predicted, bitmap)| followed(image, &predicted, id, bitmap, region.response)) {
                     return Ok(Some(found));
                 }
                 // Each worker has its own search; a lock taken by nobody else.
