@@ -9,7 +9,8 @@
 //! of the visible tread, so distinct positions differ in more bits than the
 //! codebook's `d`), and several sample lines across each strip, averaged
 //! (the paper samples the centre line only; the strip is several pixels
-//! wide, and averaging them beats image noise down).
+//! wide, and averaging them beats image noise down), a line a pixel up to
+//! the number asked for.
 
 use crate::camera::Camera;
 use crate::geometry::CameraFromTag;
@@ -34,7 +35,8 @@ pub struct WindowOptions {
     /// Bits per strip, at least the codebook's window `n` (0 = `n`, the paper).
     pub bits: usize,
     /// Sample lines across each strip, averaged into one sample (1 = the
-    /// centre line, the paper).
+    /// centre line, the paper): at most; fewer where a strip is narrow in
+    /// the image, a line a pixel ([`MAX_LINE_SPACING_PX`]).
     pub lines: usize,
 }
 
@@ -92,6 +94,34 @@ fn hidden_by_wheel(o: &Point3<f64>, p: &Point3<f64>, others: &[(Vector3<f64>, Ve
     others.iter().any(|(min, max)| ray_box(o, &d, min, max).is_some_and(|t| t < 1.0 - 1e-6))
 }
 
+/// Widest spacing (pixels) of a window's sample lines across a strip. The
+/// code does not change across a strip: the lines are there to average the
+/// image's noise, and bilinear samples a pixel apart weigh the strip's
+/// pixels as evenly as denser ones (the noise of their mean is within 10%
+/// of it at any phase), at a fraction of the cost where a strip is only a
+/// few pixels wide (docs/performance.md, "Lines at the resolution of the tread").
+pub const MAX_LINE_SPACING_PX: f64 = 1.0;
+/// Fewest lines a window of several keeps.
+pub const MIN_LINES: usize = 3;
+
+/// Sample lines across each strip: `most`, or as few (down to
+/// [`MIN_LINES`]) as keep them within [`MAX_LINE_SPACING_PX`] of each other
+/// where the lines' spread across a strip of `strip_width` (metres) projects
+/// at the window's centre (`at(x)`: the pixel of the tread point at axial
+/// offset `x` there); `most` when that point does not project. The lines
+/// sit `spread / lines` apart ([`reading_window_with`]).
+fn lines_for(most: usize, at: impl Fn(f64) -> Point2<f64>, strip_width: f64) -> usize {
+    if most <= MIN_LINES {
+        return most;
+    }
+    let half = LINE_SPREAD * strip_width / 2.0;
+    let spread_px = (at(half) - at(-half)).norm();
+    if !spread_px.is_finite() {
+        return most;
+    }
+    ((spread_px / MAX_LINE_SPACING_PX).ceil() as usize).clamp(MIN_LINES, most)
+}
+
 /// The paper's reading window of `wheel` on `robot` posed at `pose`: `n`
 /// bits of each strip's centre line (the codebook's window) centred on the
 /// body angle that faces the camera best, `per_bit` samples a bit.
@@ -103,7 +133,7 @@ pub fn reading_window(camera: &Camera, pose: &CameraFromTag, robot: &Robot, whee
 pub fn reading_window_with(camera: &Camera, pose: &CameraFromTag, robot: &Robot, wheel: &Wheel, options: &WindowOptions) -> Window {
     let book = &wheel.codebook;
     let (k, n, m) = (book.length() as f64, options.bits_for(book), book.strips());
-    let (per_bit, lines) = (options.per_bit.max(1), options.lines.max(1));
+    let per_bit = options.per_bit.max(1);
     let tag_from_camera = pose.inverse();
     let eye = tag_from_camera.apply(&Point3::origin());
     // The body angle whose tread normal points most towards the camera.
@@ -123,8 +153,6 @@ pub fn reading_window_with(camera: &Camera, pose: &CameraFromTag, robot: &Robot,
             (w.center - ext, w.center + ext)
         })
         .collect();
-    let mut points = Vec::with_capacity(len * m * lines);
-    let mut valid = Vec::with_capacity(len * m * lines);
     let (w, h) = (f64::from(camera.width), f64::from(camera.height));
     let strip_width = wheel.width / m as f64;
     // One tread point where the tread normal is `normal` (shared by the
@@ -141,6 +169,9 @@ pub fn reading_window_with(camera: &Camera, pose: &CameraFromTag, robot: &Robot,
         (px.unwrap_or(Point2::new(f64::NAN, f64::NAN)), ok)
     };
     let alpha_at = |j: f64| alpha_start + (j + 0.5) * step;
+    let lines = lines_for(options.lines.max(1), |x| point(&wheel.normal(alpha_c), x).0, strip_width);
+    let mut points = Vec::with_capacity(len * m * lines);
+    let mut valid = Vec::with_capacity(len * m * lines);
     for l in 0..m {
         let centre = wheel.strip_center(l);
         if lines == 1 {
@@ -216,22 +247,58 @@ mod tests {
         let options = WindowOptions { per_bit: 3, bits: 40, lines: 7 };
         let window = reading_window_with(&camera, &pose, robot, wheel, &options);
         let (k, m) = (wheel.codebook.length() as f64, wheel.codebook.strips());
+        let lines = window.lines;
         assert_eq!(window.len, 120);
-        assert_eq!(window.points.len(), m * 120 * 7);
+        assert!((MIN_LINES..=7).contains(&lines), "{lines}");
+        assert_eq!(window.points.len(), m * 120 * lines);
         let strip_width = wheel.width / m as f64;
         let mut worst: f64 = 0.0;
         for l in 0..m {
             for j in 0..window.len {
                 let alpha = window.alpha_start + (j as f64 + 0.5) * TAU / (k * 3.0);
-                for i in 0..7 {
-                    let x = wheel.strip_center(l) + ((i as f64 + 0.5) / 7.0 - 0.5) * LINE_SPREAD * strip_width;
+                for i in 0..lines {
+                    let x = wheel.strip_center(l) + ((i as f64 + 0.5) / lines as f64 - 0.5) * LINE_SPREAD * strip_width;
                     let exact = camera.project(&pose.apply(&wheel.point(alpha, x)).coords).unwrap();
-                    worst = worst.max((window.points[(l * window.len + j) * 7 + i] - exact).norm());
+                    worst = worst.max((window.points[(l * window.len + j) * lines + i] - exact).norm());
                 }
             }
         }
         assert!(worst < 0.01, "interpolation is {worst} px off");
         assert!(window.valid_fraction() > 0.9, "{}", window.valid_fraction());
+    }
+
+    /// The pixel distance between the first and last of a window's lines
+    /// at its centre sample, in strip 0.
+    fn line_spacing_px(window: &Window) -> f64 {
+        let j = window.len / 2;
+        let (a, b) = (window.points[j * window.lines], window.points[j * window.lines + window.lines - 1]);
+        (b - a).norm() / (window.lines - 1) as f64
+    }
+
+    #[test]
+    fn a_strip_gets_a_line_a_pixel_and_no_more_than_asked() {
+        let (_, rig, pose) = setup();
+        let robot = &rig.robots[0];
+        let wheel = &robot.wheels[0];
+        let options = WindowOptions { per_bit: 3, bits: 40, lines: 7 };
+        // The same view at three focal lengths: the strip (6 mm at 0.6 m)
+        // is about 3, 5 and 15 pixels wide.
+        let lines_at = |f: f64| {
+            let camera = Camera::centred(640, 480, f, [0.0; 5]);
+            let window = reading_window_with(&camera, &pose, robot, wheel, &options);
+            (window.lines, line_spacing_px(&window))
+        };
+        let (narrow, spacing) = lines_at(300.0);
+        assert_eq!(narrow, MIN_LINES, "a narrow strip keeps the fewest lines");
+        assert!(spacing < MAX_LINE_SPACING_PX, "{spacing}");
+        let (middle, spacing) = lines_at(500.0);
+        assert!((MIN_LINES + 1..7).contains(&middle), "{middle}");
+        assert!(spacing <= MAX_LINE_SPACING_PX && spacing > 0.8 * MAX_LINE_SPACING_PX, "{spacing}");
+        assert_eq!(lines_at(1400.0).0, 7, "a wide strip is held to the lines asked for");
+        // One line asked, one line given; a strip behind the camera keeps all.
+        let camera = Camera::centred(640, 480, 300.0, [0.0; 5]);
+        assert_eq!(reading_window_with(&camera, &pose, robot, wheel, &WindowOptions { lines: 1, ..options }).lines, 1);
+        assert_eq!(lines_for(7, |_| Point2::new(f64::NAN, f64::NAN), 0.006), 7);
     }
 
     #[test]
