@@ -114,7 +114,8 @@ impl Decoder {
                 let margin = blur + EDGE_MARGIN_BITS;
                 let at = |c: f64| level(symbols, prefix, c, smear);
                 let e = at(centre);
-                let steady = (at(centre - margin) - e).abs().max((at(centre + margin) - e).abs()) <= LEVEL_TOLERANCE;
+                // (Levels are finite: `max` of the two is `&&` of each.)
+                let steady = (at(centre - margin) - e).abs() <= LEVEL_TOLERANCE && (at(centre + margin) - e).abs() <= LEVEL_TOLERANCE;
                 steady.then(|| (e / f64::from(self.top)) as f32)
             }));
             // The strip's black and its contrast: a resistant line through
@@ -182,6 +183,7 @@ pub(super) fn prefix_sums(symbols: &[u8]) -> Vec<f64> {
 
 /// The code's mean symbol over `[c - smear / 2, c + smear / 2]` (code
 /// coordinates, cyclically), the symbol at `c` without a smear.
+#[inline(always)]
 fn level(symbols: &[u8], prefix: &[f64], c: f64, smear: f64) -> f64 {
     let k = symbols.len() as f64;
     let c = cyclic(c, k);

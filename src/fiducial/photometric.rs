@@ -185,6 +185,20 @@ pub const RIVAL_MAX_COST: f64 = 1.25;
 
 /// Error function, Abramowitz and Stegun 7.1.26 (absolute error under 1.5e-7).
 fn erf(x: f64) -> f64 {
+    // From 5.93 on the formula rounds to 1 exactly (tested); most of a
+    // blurred pattern's edges are that far from a grid point.
+    if x.abs() >= ERF_ONE_FROM {
+        return 1.0f64.copysign(x);
+    }
+    erf_formula(x)
+}
+
+/// Where [`erf`] is 1, to the last bit.
+const ERF_ONE_FROM: f64 = 6.0;
+
+/// [`erf`]'s formula, everywhere.
+#[inline(always)]
+fn erf_formula(x: f64) -> f64 {
     let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
     let y =
         1.0 - (((((1.061_405_429 * t - 1.453_152_027) * t) + 1.421_413_741) * t - 0.284_496_736) * t + 0.254_829_592) * t * (-x * x).exp();
@@ -782,6 +796,20 @@ fn apply_step(pose: &CameraFromTag, d: &SVector<f64, 8>) -> CameraFromTag {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn erf_is_its_formula_bit_for_bit_where_it_takes_one() {
+        let mut state = 7u64;
+        for i in 0..100_000 {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let u = (state >> 11) as f64 / (1u64 << 53) as f64;
+            let x = ERF_ONE_FROM + if i % 2 == 0 { u * 50.0 } else { u * 1e-6 };
+            assert_eq!(erf(x).to_bits(), erf_formula(x).to_bits(), "{x}");
+            assert_eq!(erf(-x).to_bits(), erf_formula(-x).to_bits(), "{}", -x);
+        }
+        assert_eq!(erf(f64::INFINITY), erf_formula(f64::INFINITY));
+        assert!(erf(f64::NAN).is_nan());
+    }
 
     #[test]
     fn erf_matches_known_values() {
