@@ -78,7 +78,7 @@ fn decode_stage(c: &mut Criterion) {
     group.bench_function("correlation only (motion: best + smears of 9 to 15 bits)", |b| {
         b.iter(|| black_box(best.decode_smeared(&vb, &mb, &smear)))
     });
-    group.bench_function("window only (best: 40 bits, 7 lines)", |b| {
+    group.bench_function("window only (best: 40 bits, up to 7 lines)", |b| {
         b.iter(|| black_box(reading_window_with(&camera, &pose, robot, wheel, &ReaderOptions::BEST.window)))
     });
     group.bench_function("sampling only (best)", |b| {

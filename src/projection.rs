@@ -24,7 +24,8 @@ pub const MIN_FACING_COS: f64 = 0.3;
 
 /// Part of a strip's width the sample lines spread over, centred: the very
 /// edges are left alone, where blur mixes in the neighbouring strip and pose
-/// error moves the lines across (0.85 measured best among 0.5, 0.7, 0.85, 1).
+/// error moves the lines across (0.85 measured best among 0.5, 0.7, 0.85, 1,
+/// with 7 lines).
 pub const LINE_SPREAD: f64 = 0.85;
 
 /// How a reading window is laid out.
@@ -36,14 +37,19 @@ pub struct WindowOptions {
     pub bits: usize,
     /// Sample lines across each strip, averaged into one sample (1 = the
     /// centre line, the paper): at most; fewer where a strip is narrow in
-    /// the image, a line a pixel ([`MAX_LINE_SPACING_PX`]).
+    /// the image, a line a pixel ([`MAX_LINE_SPACING_PX`]), unless
+    /// `fixed_lines`.
     pub lines: usize,
+    /// Always `lines` lines, however wide a strip is in the image: for an
+    /// objective that must move smoothly with the wheel's geometry (the
+    /// rig fit), where a count that changes with it would make it jump.
+    pub fixed_lines: bool,
 }
 
 impl WindowOptions {
     /// The paper's window: `n` bits of the centre line at `per_bit` samples a bit.
     pub const fn paper(per_bit: usize) -> Self {
-        WindowOptions { per_bit, bits: 0, lines: 1 }
+        WindowOptions { per_bit, bits: 0, lines: 1, fixed_lines: false }
     }
 
     /// Bits per strip for `book`: `bits`, at least `n` and at most `K`.
@@ -94,14 +100,19 @@ fn hidden_by_wheel(o: &Point3<f64>, p: &Point3<f64>, others: &[(Vector3<f64>, Ve
     others.iter().any(|(min, max)| ray_box(o, &d, min, max).is_some_and(|t| t < 1.0 - 1e-6))
 }
 
-/// Widest spacing (pixels) of a window's sample lines across a strip. The
-/// code does not change across a strip: the lines are there to average the
-/// image's noise, and bilinear samples a pixel apart weigh the strip's
-/// pixels as evenly as denser ones (the noise of their mean is within 10%
-/// of it at any phase), at a fraction of the cost where a strip is only a
-/// few pixels wide (docs/performance.md, "Lines at the resolution of the tread").
+/// Widest spacing (pixels) of a window's sample lines across a strip, as
+/// projected at the window's centre (elsewhere along the window, and on a
+/// lens that bends the strip, it may be a little more). The code does not
+/// change across a strip: the lines are there to average the image's
+/// noise, and bilinear samples a pixel apart weigh the strip's pixels about
+/// as evenly as denser ones (the standard deviation of their mean moves by
+/// under 10% with where they fall on the pixel grid), at a fraction of the
+/// cost where a strip is only a few pixels wide (docs/performance.md,
+/// "Lines at the tread's resolution").
 pub const MAX_LINE_SPACING_PX: f64 = 1.0;
-/// Fewest lines a window of several keeps.
+/// Fewest lines a window of several keeps: the strip's centre and a line
+/// either side, so that a strip a pixel or two wide is still averaged
+/// across (and a pose error across it leaves lines on it).
 pub const MIN_LINES: usize = 3;
 
 /// Sample lines across each strip: `most`, or as few (down to
@@ -169,7 +180,10 @@ pub fn reading_window_with(camera: &Camera, pose: &CameraFromTag, robot: &Robot,
         (px.unwrap_or(Point2::new(f64::NAN, f64::NAN)), ok)
     };
     let alpha_at = |j: f64| alpha_start + (j + 0.5) * step;
-    let lines = lines_for(options.lines.max(1), |x| point(&wheel.normal(alpha_c), x).0, strip_width);
+    let lines = match options.fixed_lines {
+        true => options.lines.max(1),
+        false => lines_for(options.lines.max(1), |x| point(&wheel.normal(alpha_c), x).0, strip_width),
+    };
     let mut points = Vec::with_capacity(len * m * lines);
     let mut valid = Vec::with_capacity(len * m * lines);
     for l in 0..m {
@@ -244,7 +258,8 @@ mod tests {
         let (camera, rig, pose) = setup();
         let robot = &rig.robots[0];
         let wheel = &robot.wheels[0];
-        let options = WindowOptions { per_bit: 3, bits: 40, lines: 7 };
+        // Seven lines, as asked; every count lays its lines alike.
+        let options = WindowOptions { per_bit: 3, bits: 40, lines: 7, fixed_lines: true };
         let window = reading_window_with(&camera, &pose, robot, wheel, &options);
         let (k, m) = (wheel.codebook.length() as f64, wheel.codebook.strips());
         let lines = window.lines;
@@ -280,7 +295,7 @@ mod tests {
         let (_, rig, pose) = setup();
         let robot = &rig.robots[0];
         let wheel = &robot.wheels[0];
-        let options = WindowOptions { per_bit: 3, bits: 40, lines: 7 };
+        let options = WindowOptions { per_bit: 3, bits: 40, lines: 7, fixed_lines: false };
         // The same view at three focal lengths: the strip (6 mm at 0.6 m)
         // is about 3, 5 and 15 pixels wide.
         let lines_at = |f: f64| {
@@ -299,6 +314,11 @@ mod tests {
         let camera = Camera::centred(640, 480, 300.0, [0.0; 5]);
         assert_eq!(reading_window_with(&camera, &pose, robot, wheel, &WindowOptions { lines: 1, ..options }).lines, 1);
         assert_eq!(lines_for(7, |_| Point2::new(f64::NAN, f64::NAN), 0.006), 7);
+        // Two or three asked for are given as asked, and fixed lines whatever the strip.
+        for most in [2, 3] {
+            assert_eq!(reading_window_with(&camera, &pose, robot, wheel, &WindowOptions { lines: most, ..options }).lines, most);
+        }
+        assert_eq!(reading_window_with(&camera, &pose, robot, wheel, &WindowOptions { fixed_lines: true, ..options }).lines, 7);
     }
 
     #[test]
@@ -314,7 +334,10 @@ mod tests {
         let v: Vector3<f64> = eye.coords - wheel.center;
         assert!((centre - v.dot(&wheel.forward).atan2(v.dot(&wheel.up))).abs() < 1e-12);
         // Bits shorter than n are raised to n, longer than K cut to K.
-        assert_eq!(WindowOptions { per_bit: 5, bits: 3, lines: 1 }.bits_for(&wheel.codebook), wheel.codebook.window());
-        assert_eq!(WindowOptions { per_bit: 5, bits: 10_000, lines: 1 }.bits_for(&wheel.codebook), wheel.codebook.length());
+        assert_eq!(WindowOptions { per_bit: 5, bits: 3, lines: 1, fixed_lines: false }.bits_for(&wheel.codebook), wheel.codebook.window());
+        assert_eq!(
+            WindowOptions { per_bit: 5, bits: 10_000, lines: 1, fixed_lines: false }.bits_for(&wheel.codebook),
+            wheel.codebook.length()
+        );
     }
 }

@@ -114,7 +114,8 @@ impl Decoder {
                 let margin = blur + EDGE_MARGIN_BITS;
                 let at = |c: f64| level(symbols, prefix, c, smear);
                 let e = at(centre);
-                // (Levels are finite: `max` of the two is `&&` of each.)
+                // (A sample's two margins are NaN together or not at all, so
+                // `&&` gives the answer `max` of the two would.)
                 let steady = (at(centre - margin) - e).abs() <= LEVEL_TOLERANCE && (at(centre + margin) - e).abs() <= LEVEL_TOLERANCE;
                 steady.then(|| (e / f64::from(self.top)) as f32)
             }));

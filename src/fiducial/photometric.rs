@@ -185,8 +185,8 @@ pub const RIVAL_MAX_COST: f64 = 1.25;
 
 /// Error function, Abramowitz and Stegun 7.1.26 (absolute error under 1.5e-7).
 fn erf(x: f64) -> f64 {
-    // From 5.93 on the formula rounds to 1 exactly (tested); most of a
-    // blurred pattern's edges are that far from a grid point.
+    // From 5.93 on the formula rounds to 1 exactly (from 6 on, tested);
+    // most of a blurred pattern's edges are that far from a grid point.
     if x.abs() >= ERF_ONE_FROM {
         return 1.0f64.copysign(x);
     }

@@ -412,7 +412,7 @@ mod tests {
             &pose,
             &rig.robots[0],
             &rig.robots[0].wheels[0],
-            &WindowOptions { per_bit: 3, bits: 40, lines: 7 },
+            &WindowOptions { per_bit: 3, bits: 40, lines: 7, fixed_lines: false },
         );
         (rig, pose, window)
     }

@@ -16,7 +16,7 @@ pub const DEFAULT_SAMPLES_PER_BIT: usize = 5;
 /// reading point on a wheel of K = 170, where the tread is still
 /// foreshortened by less than 0.75), when the codebook's `n` is shorter.
 pub const LONG_WINDOW_BITS: usize = 40;
-/// Sample lines across each strip of the wide window.
+/// Sample lines across each strip of the wide window, at most (a pixel apart at most: [`crate::projection::MAX_LINE_SPACING_PX`]).
 pub const WIDE_LINES: usize = 7;
 /// Samples per bit of the long window: 3 measured as good as 5 (a bit is
 /// about two pixels), and the correlation costs `p^2`.
@@ -75,9 +75,9 @@ pub const READERS: [Reader; 8] = [
     ),
     reader(
         "wide",
-        "+ seven sample lines across each strip, averaged",
+        "+ up to seven sample lines across each strip (a pixel apart at most), averaged",
         ReaderOptions::with(
-            WindowOptions { per_bit: DEFAULT_SAMPLES_PER_BIT, bits: 0, lines: WIDE_LINES },
+            WindowOptions { per_bit: DEFAULT_SAMPLES_PER_BIT, bits: 0, lines: WIDE_LINES, fixed_lines: false },
             DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false },
         ),
     ),
@@ -85,7 +85,7 @@ pub const READERS: [Reader; 8] = [
         "long",
         "+ a window of 40 bits instead of n (3 samples a bit)",
         ReaderOptions::with(
-            WindowOptions { per_bit: LONG_SAMPLES_PER_BIT, bits: LONG_WINDOW_BITS, lines: WIDE_LINES },
+            WindowOptions { per_bit: LONG_SAMPLES_PER_BIT, bits: LONG_WINDOW_BITS, lines: WIDE_LINES, fixed_lines: false },
             DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: false },
         ),
     ),
@@ -107,7 +107,7 @@ impl ReaderOptions {
     pub const PAPER: ReaderOptions = ReaderOptions::with(WindowOptions::paper(DEFAULT_SAMPLES_PER_BIT), DecodeOptions::PAPER);
     /// Every improvement: the default of `read`.
     pub const BEST: ReaderOptions = ReaderOptions::with(
-        WindowOptions { per_bit: LONG_SAMPLES_PER_BIT, bits: LONG_WINDOW_BITS, lines: WIDE_LINES },
+        WindowOptions { per_bit: LONG_SAMPLES_PER_BIT, bits: LONG_WINDOW_BITS, lines: WIDE_LINES, fixed_lines: false },
         DecodeOptions { normalise: Normalise::Percentile, ncc: true, refine: true, blur_aware: true },
     );
 

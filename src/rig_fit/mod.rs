@@ -107,7 +107,9 @@ pub const FIT_WINDOW_BITS: usize = 60;
 
 impl Default for FitConfig {
     fn default() -> Self {
-        let window = WindowOptions { bits: FIT_WINDOW_BITS, ..ReaderOptions::BEST.window };
+        // The lines fixed: a count that followed the strip's width in the
+        // image would make the objective jump as the geometry moves.
+        let window = WindowOptions { bits: FIT_WINDOW_BITS, fixed_lines: true, ..ReaderOptions::BEST.window };
         FitConfig { window, decode: ReaderOptions::BEST.decode, radius: true, max_frames: 48, zero_frame: None }
     }
 }
