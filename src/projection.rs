@@ -180,9 +180,10 @@ pub fn reading_window_with(camera: &Camera, pose: &CameraFromTag, robot: &Robot,
         (px.unwrap_or(Point2::new(f64::NAN, f64::NAN)), ok)
     };
     let alpha_at = |j: f64| alpha_start + (j + 0.5) * step;
-    let lines = match options.fixed_lines {
-        true => options.lines.max(1),
-        false => lines_for(options.lines.max(1), |x| point(&wheel.normal(alpha_c), x).0, strip_width),
+    let lines = if options.fixed_lines {
+        options.lines.max(1)
+    } else {
+        lines_for(options.lines.max(1), |x| point(&wheel.normal(alpha_c), x).0, strip_width)
     };
     let mut points = Vec::with_capacity(len * m * lines);
     let mut valid = Vec::with_capacity(len * m * lines);
@@ -264,7 +265,7 @@ mod tests {
         let (k, m) = (wheel.codebook.length() as f64, wheel.codebook.strips());
         let lines = window.lines;
         assert_eq!(window.len, 120);
-        assert!((MIN_LINES..=7).contains(&lines), "{lines}");
+        assert_eq!(lines, 7);
         assert_eq!(window.points.len(), m * 120 * lines);
         let strip_width = wheel.width / m as f64;
         let mut worst: f64 = 0.0;

@@ -193,7 +193,8 @@ fn erf(x: f64) -> f64 {
     erf_formula(x)
 }
 
-/// Where [`erf`] is 1, to the last bit.
+/// From where [`erf`] returns 1 without its formula (which is 1 there to
+/// the last bit).
 const ERF_ONE_FROM: f64 = 6.0;
 
 /// [`erf`]'s formula, everywhere.

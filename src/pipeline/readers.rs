@@ -16,7 +16,8 @@ pub const DEFAULT_SAMPLES_PER_BIT: usize = 5;
 /// reading point on a wheel of K = 170, where the tread is still
 /// foreshortened by less than 0.75), when the codebook's `n` is shorter.
 pub const LONG_WINDOW_BITS: usize = 40;
-/// Sample lines across each strip of the wide window, at most (a pixel apart at most: [`crate::projection::MAX_LINE_SPACING_PX`]).
+/// Most sample lines across each strip of the wide window (fewer where a
+/// strip is narrow in the image: [`crate::projection::MAX_LINE_SPACING_PX`]).
 pub const WIDE_LINES: usize = 7;
 /// Samples per bit of the long window: 3 measured as good as 5 (a bit is
 /// about two pixels), and the correlation costs `p^2`.
