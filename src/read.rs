@@ -18,9 +18,11 @@
 
 use crate::error::Result;
 use crate::output::{Sink, SinkFrame};
+use crate::pipeline::lookback::{self, Held};
 use crate::pipeline::Pipeline;
 use crate::readings::{FrameRead, FrameReadings, WheelStatus};
 use crate::source::Frame;
+use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 /// What the loop reports as it goes.
@@ -45,6 +47,11 @@ pub struct ReadOptions {
     pub max_frames: Option<u64>,
     /// The camera's name and place in the world, for several cameras.
     pub placement: Option<Placement>,
+    /// Frames of a file held back before they are written, so that a
+    /// robot found again is followed back through the frames it was
+    /// missing in ([`crate::pipeline::lookback`]; temporal readers only,
+    /// never a live source's frames). 0, the default, holds none.
+    pub lookback: usize,
 }
 
 /// One camera of several (`read --camera-name`, `--camera-pose`): each line
@@ -107,6 +114,8 @@ pub struct Summary {
     pub dropped: u64,
     /// Frames the video's decoder flagged as damaged (their wheels read `low_confidence` at best).
     pub damaged: u64,
+    /// Robots added to frames by following them back ([`ReadOptions::lookback`]), robot-frames.
+    pub looked_back: u64,
 }
 
 /// Width of a [`Latency`] bin (seconds): a tenth of a millisecond.
@@ -265,6 +274,11 @@ pub fn run(
     let mut summary = Summary::default();
     let mut last_time = 0.0;
     let mut frames = frames.peekable();
+    // Frames read and not yet written (the lookback's; none without it).
+    let mut held: VecDeque<(Held, Extra)> = VecDeque::new();
+    let hold = lookback::frames_to_hold(options.lookback, pipeline.camera().width, pipeline.camera().height);
+    let looks_back = hold > lookback::FOUND_FRAMES && (pipeline.config().reader.temporal || pipeline.config().reader.motion);
+    let mut out = Writer { sinks, annotate, placement: options.placement.as_ref() };
     let result = (|| -> Result<()> {
         while let Some(frame) = frames.next() {
             if options.max_frames.is_some_and(|m| summary.frames >= m) {
@@ -287,7 +301,6 @@ pub fn run(
             summary.last_frame = Some(frame.index);
             last_time = frame.time_s;
             let live = frame.live;
-            let damaged = frame.damaged;
             // A file's next frame is searched for tags beside this one's
             // poses and wheels; a live source's is not waited for.
             let last = options.max_frames.is_some_and(|m| summary.frames >= m);
@@ -301,7 +314,7 @@ pub fn run(
             // frames after it would fail the same way, and a run of skipped
             // frames is no success.
             let mut out_of_resources = None;
-            let (FrameRead { mut readings, windows }, image) = match read {
+            let (read, image) = match read {
                 Ok((r, img)) => (r, Some(img)),
                 Err(e) => {
                     summary.skipped += 1;
@@ -312,60 +325,22 @@ pub fn run(
                     (FrameRead { readings, windows: Vec::new() }, None)
                 }
             };
-            if let Some(p) = &options.placement {
-                p.apply(&mut readings);
-            }
-            if damaged {
-                // What the decoder concealed may look like a tread: nothing of it is `ok`.
-                readings.damaged = Some(true);
-                for w in readings.robots.iter_mut().flat_map(|r| &mut r.wheels) {
-                    if w.status == WheelStatus::Ok {
-                        w.status = WheelStatus::LowConfidence;
-                    }
-                }
-                if summary.damaged == 0 {
-                    progress.warn(&format!(
-                        "frame {}: the decoder concealed damage in it (or in a frame it is predicted from); its wheels and those of the frames after it up to the next whole key frame are low_confidence",
-                        frame.index
-                    ));
-                }
-                summary.damaged += 1;
-            }
-            if let Some(l) = &live {
-                readings.capture_s = Some(l.capture_s);
-                readings.dropped_before = Some(l.dropped_before);
-                readings.gap_before_s = l.gap_before_s;
-                summary.dropped += l.dropped_before;
-            }
-            for w in readings.robots.iter().flat_map(|r| &r.wheels) {
-                match w.status {
-                    WheelStatus::Ok => summary.ok += 1,
-                    WheelStatus::LowConfidence => summary.low_confidence += 1,
-                    WheelStatus::NotVisible => summary.not_visible += 1,
+            let stop = out_of_resources.is_some();
+            let extra = Extra { live, damaged: frame.damaged, out_of_resources };
+            held.push_back((Held { frame: frame.index, time_s: frame.time_s, image, read }, extra));
+            if looks_back && live.is_none() {
+                // A robot that cannot be followed back keeps the frames as read.
+                match lookback::look_back(pipeline, &mut held) {
+                    Ok(added) => summary.looked_back += added,
+                    Err(e) => progress.warn(&format!("frame {}: a robot found again could not be followed back: {e}", frame.index)),
                 }
             }
-            let annotated = match (&image, annotate) {
-                (Some(img), true) => Some(crate::output::annotate::draw(img, &readings, pipeline.camera(), pipeline.rig(), &windows)?),
-                _ => None,
-            };
-            let sink_frame = SinkFrame {
-                readings: &readings,
-                image: image.as_ref(),
-                camera: pipeline.camera(),
-                rig: pipeline.rig(),
-                windows: &windows,
-                annotated: annotated.as_ref(),
-            };
-            let mut warn = |m: &str| progress.warn(m);
-            for sink in sinks.iter_mut() {
-                sink.write(&sink_frame, &mut warn)?;
-            }
-            if let Some(l) = &live {
-                summary.latency.add(l.captured.elapsed().as_secs_f64());
-            }
-            progress.frame(&readings);
-            if let Some(e) = out_of_resources {
-                return Err(e);
+            // Live frames are never held: they are written as they are read.
+            let keep = if looks_back && live.is_none() && !stop { hold } else { 0 };
+            while held.len() > keep {
+                if let Some((h, extra)) = held.pop_front() {
+                    out.write(h, extra, pipeline, &mut summary, progress)?;
+                }
             }
         }
         // A live source ends its frames when a signal comes while it waits.
@@ -374,9 +349,16 @@ pub fn run(
         }
         Ok(())
     })();
-    summary.elapsed = started.elapsed();
+    // The frames still held are written whatever stopped the loop.
     let mut first_error = result.err();
-    for sink in sinks.iter_mut() {
+    while let Some((h, extra)) = held.pop_front() {
+        if first_error.is_some() {
+            break;
+        }
+        first_error = out.write(h, extra, pipeline, &mut summary, progress).err();
+    }
+    summary.elapsed = started.elapsed();
+    for sink in out.sinks.iter_mut() {
         match sink.finish() {
             Ok(Some(note)) => summary.notes.push(note),
             Ok(None) => {}
@@ -386,6 +368,86 @@ pub fn run(
     match first_error {
         Some(e) => Err(e),
         None => Ok(summary),
+    }
+}
+
+/// What the loop keeps of a frame beside what it read, to its writing.
+struct Extra {
+    live: Option<crate::source::live::LiveStamp>,
+    damaged: bool,
+    out_of_resources: Option<crate::Error>,
+}
+
+/// Where the frames go, and how.
+struct Writer<'s, 'b> {
+    sinks: &'s mut [Box<dyn Sink + 'b>],
+    annotate: bool,
+    placement: Option<&'s Placement>,
+}
+
+impl Writer<'_, '_> {
+    /// Writes one frame to every sink and counts its wheels; a frame that
+    /// could not be read for want of memory or threads is written, then
+    /// returned as the run's error.
+    fn write(&mut self, held: Held, extra: Extra, pipeline: &Pipeline, summary: &mut Summary, progress: &mut dyn Progress) -> Result<()> {
+        let Held { image, read: FrameRead { mut readings, windows }, .. } = held;
+        let Extra { live, damaged, out_of_resources } = extra;
+        if let Some(p) = self.placement {
+            p.apply(&mut readings);
+        }
+        if damaged {
+            // What the decoder concealed may look like a tread: nothing of it is `ok`.
+            readings.damaged = Some(true);
+            for w in readings.robots.iter_mut().flat_map(|r| &mut r.wheels) {
+                if w.status == WheelStatus::Ok {
+                    w.status = WheelStatus::LowConfidence;
+                }
+            }
+            if summary.damaged == 0 {
+                progress.warn(&format!(
+                    "frame {}: the decoder concealed damage in it (or in a frame it is predicted from); its wheels and those of the frames after it up to the next whole key frame are low_confidence",
+                    readings.frame
+                ));
+            }
+            summary.damaged += 1;
+        }
+        if let Some(l) = &live {
+            readings.capture_s = Some(l.capture_s);
+            readings.dropped_before = Some(l.dropped_before);
+            readings.gap_before_s = l.gap_before_s;
+            summary.dropped += l.dropped_before;
+        }
+        for w in readings.robots.iter().flat_map(|r| &r.wheels) {
+            match w.status {
+                WheelStatus::Ok => summary.ok += 1,
+                WheelStatus::LowConfidence => summary.low_confidence += 1,
+                WheelStatus::NotVisible => summary.not_visible += 1,
+            }
+        }
+        let annotated = match (&image, self.annotate) {
+            (Some(img), true) => Some(crate::output::annotate::draw(img, &readings, pipeline.camera(), pipeline.rig(), &windows)?),
+            _ => None,
+        };
+        let sink_frame = SinkFrame {
+            readings: &readings,
+            image: image.as_ref(),
+            camera: pipeline.camera(),
+            rig: pipeline.rig(),
+            windows: &windows,
+            annotated: annotated.as_ref(),
+        };
+        let mut warn = |m: &str| progress.warn(m);
+        for sink in self.sinks.iter_mut() {
+            sink.write(&sink_frame, &mut warn)?;
+        }
+        if let Some(l) = &live {
+            summary.latency.add(l.captured.elapsed().as_secs_f64());
+        }
+        progress.frame(&readings);
+        match out_of_resources {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
     }
 }
 

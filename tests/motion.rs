@@ -32,6 +32,17 @@ fn drive(speed: &str, exposure: &str, frames: &str) -> (tempfile::TempDir, std::
 
 /// [`drive`] with more flags of `simulate`.
 fn drive_with(speed: &str, exposure: &str, frames: &str, extra: &[&str]) -> (tempfile::TempDir, std::path::PathBuf, Vec<FrameReadings>) {
+    drive_seeded("1", speed, exposure, frames, extra)
+}
+
+/// [`drive_with`] with the simulator's seed.
+fn drive_seeded(
+    seed: &str,
+    speed: &str,
+    exposure: &str,
+    frames: &str,
+    extra: &[&str],
+) -> (tempfile::TempDir, std::path::PathBuf, Vec<FrameReadings>) {
     let dir = tempfile::tempdir().unwrap();
     let video = dir.path().join("drive.mp4");
     let mut args = vec![
@@ -40,7 +51,7 @@ fn drive_with(speed: &str, exposure: &str, frames: &str, extra: &[&str]) -> (tem
         "--frames",
         frames,
         "--seed",
-        "1",
+        seed,
         "--noise",
         "0.3",
         "--speed",
@@ -136,4 +147,50 @@ fn a_drive_under_a_cable_keeps_the_robot_and_reads_past_it() {
     let wrong = ok.iter().filter(|e| e.0 > 1.0).count();
     assert!(within >= 160, "{within} of {} wheels within one bit", e.len());
     assert!(ok.len() >= 140 && wrong * 100 <= 2 * ok.len(), "{wrong} of {} ok readings wrong", ok.len());
+}
+
+#[test]
+fn a_robot_under_the_cable_from_the_start_is_followed_back_from_where_it_is_found() {
+    // This drive starts with the cable over the tag: AprilTag finds it
+    // first in frame 11 (the whole frame is searched every 11th frame
+    // while a robot is unseen, and the tag comes clear in frame 5), so a
+    // forward reading has nothing to follow in frames 0-10. Read with the
+    // frames held back, the robot is followed back from frame 12 to frame 0.
+    let (dir, video, truth) = drive_seeded("2", "0.25", "20", "40", &["--cable"]);
+    let forward = dir.path().join("forward.jsonl");
+    read(&video, &forward, &["--lookback", "0"]);
+    let forward = read_json_lines(&forward).unwrap();
+    let missing: Vec<u64> = forward.iter().filter(|r| r.robots.is_empty()).map(|r| r.frame).collect();
+    assert!(missing.len() >= 8 && missing[0] == 0, "forward, the robot is missing in frames {missing:?}");
+    let out = dir.path().join("back.jsonl");
+    let summary = read(&video, &out, &[]);
+    assert!(summary.contains(&format!("{} robot-frames added by following robots back", missing.len())), "{summary}");
+    let back = read_json_lines(&out).unwrap();
+    assert_eq!(back.len(), 40);
+    assert!(back.iter().all(|r| r.robots.len() == 1), "a frame without the robot");
+    // The frames read forwards are written as they were read.
+    for (f, b) in forward.iter().zip(&back) {
+        if !f.robots.is_empty() {
+            assert_eq!(f, b, "frame {} changed", f.frame);
+        }
+    }
+    // The frames added read as the hidden frames of a forward drive do:
+    // the inner wheel within a bit, the outer one where the cable leaves
+    // it, and few wrong readings `ok`.
+    let pick = |r: &[FrameReadings]| r.iter().filter(|r| missing.contains(&r.frame)).cloned().collect::<Vec<_>>();
+    let added = errors(&pick(&truth), &pick(&back));
+    assert_eq!(added.len(), 2 * missing.len());
+    let within = added.iter().filter(|e| e.0 <= 1.0).count();
+    let wrong_ok = added.iter().filter(|e| e.1 && e.0 > 1.0).count();
+    assert!(within * 3 >= added.len() * 2, "{within} of {} added wheels within one bit", added.len());
+    assert!(wrong_ok <= 2, "{wrong_ok} wrong ok readings added: {added:?}");
+    let pose_mm = pick(&back)
+        .iter()
+        .zip(&pick(&truth))
+        .map(|(b, t)| {
+            let (b, t) = (b.robots[0].tvec, t.robots[0].tvec);
+            (0..3).map(|i| (b[i] - t[i]).powi(2)).sum::<f64>().sqrt() * 1000.0
+        })
+        .fold(0.0f64, f64::max);
+    assert!(pose_mm < 8.0, "an added pose is {pose_mm:.1} mm off");
 }

@@ -9,8 +9,11 @@
 //!   named readers `evaluate` compares;
 //! - [`wheel`]: the reader of one wheel ([`WheelReader`]), the stage after the tag;
 //! - [`motion`]: the smear of the samples over the exposure;
+//! - [`lookback`]: a robot found again in a file, followed back through
+//!   the frames held before it;
 //! - this module: the frame's stages, in order, on the worker threads.
 
+pub mod lookback;
 pub mod motion;
 pub mod readers;
 pub mod wheel;

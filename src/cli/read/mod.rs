@@ -91,6 +91,15 @@ pub struct ReadArgs {
     /// Stop after this many frames.
     #[arg(long)]
     max_frames: Option<u64>,
+    /// Frames of a file held back before they are written (default 60, 2 s
+    /// at 30 frames/s; 0: none): a robot found after frames it was missing
+    /// in (its tag under a cable at the start, say) is followed back
+    /// through them, and its readings there are added. The frames read
+    /// before are written unchanged, up to this many frames late. Not for
+    /// live sources, whose frames are written as they are read, nor for
+    /// images read one by one (the blur reader).
+    #[arg(long, value_name = "FRAMES")]
+    lookback: Option<usize>,
     /// Worker threads for the robots of a frame (0: one per core). Each
     /// robot's tag search, pose and wheels run as a job of their own; the
     /// readings are the same for any number of threads.
@@ -186,7 +195,8 @@ pub fn run(a: ReadArgs) -> Result<()> {
     let Sinks { mut sinks, locks } = sinks::build(&plan, &info, &mut collected)?;
     let mut progress = Bar::new(if a.out.is_some() && !plan.live { Some(info.stated_frames.unwrap_or(0)) } else { None });
     let placement = plan.place.clone().map(|camera| Placement { camera, timebase: info.timebase });
-    let options = ReadOptions { max_frames: a.max_frames, placement };
+    let lookback = if plan.live { 0 } else { a.lookback.unwrap_or(codewheel::pipeline::lookback::DEFAULT_LOOKBACK_FRAMES) };
+    let options = ReadOptions { max_frames: a.max_frames, placement, lookback };
     let summary = codewheel::read::run(frames, &mut pipeline, &mut sinks, options, &mut progress);
     progress.bar.finish_and_clear();
     drop(sinks);

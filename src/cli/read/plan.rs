@@ -87,6 +87,9 @@ impl<'a> ReadPlan<'a> {
                 "--width, --height and --device-fps ask a V4L2 device; {input_spec} sends the size and rate its camera or pipeline makes"
             );
         }
+        if live && a.lookback.is_some_and(|f| f > 0) {
+            bail!("--lookback is for files: a live source's frames are written as they are read, never held back");
+        }
         let reconnect = a.reconnect.parse::<Reconnect>()?;
         let place = camera_place(a, &camera)?;
         // The node's names and endpoints are checked before any frame is read.

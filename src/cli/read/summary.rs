@@ -85,6 +85,10 @@ pub fn report(
         exposure_note(pipe),
         pipe.camera().response.name()
     );
+    if summary.looked_back > 0 {
+        let s = if summary.looked_back == 1 { "" } else { "s" };
+        eprintln!("{} robot-frame{s} added by following robots back from where they were found again (--lookback)", summary.looked_back);
+    }
     if let Some(counts) = &info.live_counts {
         for line in live_summary(&counts.report(), summary) {
             eprintln!("{line}");
