@@ -22,10 +22,13 @@
 
 use super::motion::Exposure;
 use super::Pipeline;
+use crate::camera::Camera;
 use crate::error::Result;
+use crate::fiducial::pose::tag_corner_points;
 use crate::fiducial::Floor;
+use crate::geometry::CameraFromTag;
 use crate::readings::{FrameRead, RobotReading};
-use crate::rig::Rig;
+use crate::rig::{Rig, Robot};
 use image::GrayImage;
 use std::collections::VecDeque;
 
@@ -131,11 +134,23 @@ fn follow_back<E>(pipeline: &Pipeline, k: usize, held: &mut VecDeque<(Held, E)>)
             continue;
         }
         posed_run = 0;
-        let Some(reading) = read.readings.robots.into_iter().next() else { break };
+        // A tag that reaches the image's edge is a robot coming into view,
+        // not one hidden: what is left of it poses it poorly.
+        let Some(reading) = read.readings.robots.into_iter().next().filter(|r| tag_in_image(pipeline.camera(), robot, r)) else { break };
         insert_robot(rig, h, reading, read.windows, k);
         added += 1;
     }
     Ok(added)
+}
+
+/// Whether the tag of `robot`, where `reading` poses it, lies wholly
+/// inside `camera`'s image, a pixel in from its edges.
+fn tag_in_image(camera: &Camera, robot: &Robot, reading: &RobotReading) -> bool {
+    let pose = CameraFromTag::from_rvec_tvec(reading.rvec, reading.tvec);
+    let (w, h) = (f64::from(camera.width) - 1.0, f64::from(camera.height) - 1.0);
+    tag_corner_points(robot.tag_size)
+        .iter()
+        .all(|c| camera.project(&pose.apply(c).coords).is_some_and(|p| p.x >= 1.0 && p.y >= 1.0 && p.x <= w - 1.0 && p.y <= h - 1.0))
 }
 
 /// Adds robot `k`'s `reading` and its wheels' `windows` (numbered as the

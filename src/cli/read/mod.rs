@@ -33,7 +33,8 @@ pub struct ReadArgs {
     /// Camera calibration (default with no INPUT: calib/sim-640x480.yaml).
     #[arg(long)]
     calib: Option<PathBuf>,
-    /// Readings as JSON Lines (one line per frame, flushed as it is read); stdout without it.
+    /// Readings as JSON Lines (one line per frame, flushed as it is written: a file's
+    /// --lookback frames after it is read, a live source's at once); stdout without it.
     /// Each output file is locked for the run: a second run on it is refused.
     /// Ctrl-C or SIGTERM stops after the current frame with every output finished (exit 130/143).
     #[arg(long)]
