@@ -56,7 +56,7 @@ fn decode_stage(c: &mut Criterion) {
         ("best reader: window + sampling + correlation", ReaderOptions::BEST),
     ] {
         let mut reader = options.wheel_reader(wheel, 0.2);
-        let job = WheelJob { camera: &camera, pose: &pose, robot, wheel, image: &frame.image, time_s: 0.0 };
+        let job = WheelJob { camera: &camera, pose: &pose, robot, wheel, image: &frame.image, time_s: 0.0, occluder: None };
         group.bench_function(name, |b| b.iter(|| black_box(reader.read(&job))));
     }
     let mut decoder = Decoder::new(&wheel.codebook, 5);

@@ -132,7 +132,8 @@ fn a_drive_under_a_cable_keeps_the_robot_and_reads_past_it() {
     // circle: in about half the frames it lies over the tag, which
     // AprilTag then cannot decode, and over a tread. Read as before this
     // was built, the robot was lost in 42 of the 90 frames (96 of 180
-    // wheels within one bit); now its tag is followed under the cable.
+    // wheels within one bit); now its tag is followed under the cable
+    // (170 within one bit), and the cable's band masked from the treads.
     let (dir, video, truth) = drive_with("0.25", "20", "90", &["--cable"]);
     let out = dir.path().join("cable.jsonl");
     read(&video, &out, &[]);
@@ -145,8 +146,10 @@ fn a_drive_under_a_cable_keeps_the_robot_and_reads_past_it() {
     let within = e.iter().filter(|e| e.0 <= 1.0).count();
     let ok: Vec<_> = e.iter().filter(|e| e.1).collect();
     let wrong = ok.iter().filter(|e| e.0 > 1.0).count();
-    assert!(within >= 160, "{within} of {} wheels within one bit", e.len());
-    assert!(ok.len() >= 140 && wrong * 100 <= 2 * ok.len(), "{wrong} of {} ok readings wrong", ok.len());
+    // Where the cable lies over the tag, the points of the tag it covers
+    // lie along it, and the treads' samples under that band are left out.
+    assert!(within >= 176, "{within} of {} wheels within one bit", e.len());
+    assert!(ok.len() >= 170 && wrong == 0, "{wrong} of {} ok readings wrong", ok.len());
 }
 
 #[test]
@@ -174,16 +177,15 @@ fn a_robot_under_the_cable_from_the_start_is_followed_back_from_where_it_is_foun
             assert_eq!(f, b, "frame {} changed", f.frame);
         }
     }
-    // The frames added read as the hidden frames of a forward drive do:
-    // the inner wheel within a bit, the outer one where the cable leaves
-    // it, and few wrong readings `ok`.
+    // The frames added read as the hidden frames of a forward drive do,
+    // the cable's band over the tag masked from the treads.
     let pick = |r: &[FrameReadings]| r.iter().filter(|r| missing.contains(&r.frame)).cloned().collect::<Vec<_>>();
     let added = errors(&pick(&truth), &pick(&back));
     assert_eq!(added.len(), 2 * missing.len());
     let within = added.iter().filter(|e| e.0 <= 1.0).count();
     let wrong_ok = added.iter().filter(|e| e.1 && e.0 > 1.0).count();
-    assert!(within * 3 >= added.len() * 2, "{within} of {} added wheels within one bit", added.len());
-    assert!(wrong_ok <= 2, "{wrong_ok} wrong ok readings added: {added:?}");
+    assert!(within * 10 >= added.len() * 9, "{within} of {} added wheels within one bit", added.len());
+    assert!(wrong_ok == 0, "{wrong_ok} wrong ok readings added: {added:?}");
     let pose_mm = pick(&back)
         .iter()
         .zip(&pick(&truth))

@@ -357,6 +357,15 @@ fn a_tag_hidden_under_a_bar_is_followed_by_its_pattern_and_a_tag_gone_is_not() {
     let truth = *sim.camera_from_world() * states[4].robots[0].world_from_tag;
     let (moved, turned) = ((followed.pose.translation() - truth.translation()).norm(), pose_rotation_error_deg(&followed.pose, &truth));
     assert!(moved < 0.0015 && turned < 2.0, "followed {:.2} mm and {turned:.2} degrees from the truth", moved * 1000.0);
+    // The points the alignment took as covered lie along the bar: a band
+    // that goes on past the tag (where the treads are) and covers only the
+    // bar's width.
+    let band = estimator.hidden_band(0).expect("the bar is seen as a band");
+    let at = |t: f64, off: f64| nalgebra::Point2::new(p[0] + t * dx + off * dy / len, p[1] + t * dy - off * dx / len);
+    assert!((band.across.dot(&nalgebra::Vector2::new(dx, dy)) / len).abs() < 0.05, "{band:?} is not along the bar");
+    assert!(band.half_width >= half_width && band.half_width <= half_width + 4.0, "{band:?}, the bar {half_width:.1} px either side");
+    assert!(band.covers(&at(2.5, 0.0)) && band.covers(&at(-1.5, 0.5 * half_width)), "the band stops at the tag");
+    assert!(!band.covers(&at(0.5, 3.0 * half_width)) && !band.covers(&at(2.5, -3.0 * half_width)), "the band is too wide");
     // The robot gone: bare floor where its tag would be.
     let floor = image::GrayImage::from_pixel(camera.width, camera.height, image::Luma([128]));
     estimator.set_frame(states[5].time_s, None);

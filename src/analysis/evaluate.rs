@@ -540,7 +540,7 @@ fn trial(config: &EvalConfig, e: usize, t: usize, draw: &Draw, worker: &mut Opti
                     .zip(states.iter_mut())
                     .map(|(_, reader)| {
                         pose.and_then(|pose| {
-                            let job = WheelJob { camera, pose: &pose, robot, wheel, image: &image, time_s: state.time_s };
+                            let job = WheelJob { camera, pose: &pose, robot, wheel, image: &image, time_s: state.time_s, occluder: None };
                             let (reading, _) = reader.read(&job);
                             error_bits(&reading, truth, book.length()).map(|b| (b, reading.status == WheelStatus::Ok))
                         })

@@ -410,6 +410,17 @@ impl PoseEstimator {
     }
 }
 
+impl PoseEstimator {
+    /// The straight occluder (a cable) over tag `k` (rig order) where it
+    /// was last followed hidden ([`PoseEstimator::follow_hidden`]), when
+    /// the points its alignment took as covered lie along a band across
+    /// it ([`super::occluder::Band::fit`]). Only for a tag followed hidden
+    /// in the frame just posed.
+    pub fn hidden_band(&self, k: usize) -> Option<super::occluder::Band> {
+        self.aligners.get(k)?.covered_band()
+    }
+}
+
 /// The angle (radians) between the tag's normal under `pose` and `normal` (camera frame, unit).
 fn tilt_to(pose: &CameraFromTag, normal: &Vector3<f64>) -> f64 {
     (pose.isometry().rotation * Vector3::z()).angle(normal)

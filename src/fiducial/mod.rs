@@ -18,6 +18,7 @@ pub mod aruco;
 pub mod corners;
 pub mod estimator;
 mod grid_pass;
+pub mod occluder;
 pub mod photometric;
 pub mod pose;
 mod refine;

@@ -34,7 +34,7 @@ use crate::camera::Camera;
 use crate::geometry::CameraFromTag;
 use crate::response::Curve;
 use image::GrayImage;
-use nalgebra::{Isometry3, Matrix3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point2, Point3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
 
 /// The tag's cells from its centre to the edge of the sampled square: the
 /// white ring ends 5 cells out, and its outer 0.4 cells, which the surface
@@ -247,6 +247,11 @@ pub struct Aligner {
     /// width and height).
     light: Vec<f32>,
     window: (usize, usize, usize, usize),
+    /// After an alignment with covered points ([`AlignOptions::covered`]):
+    /// the image positions of the points it took as covered, and the tag's
+    /// size in pixels.
+    covered_px: Vec<Point2<f64>>,
+    tag_px: f64,
 }
 
 /// One evaluation of the fit at a pose.
@@ -352,6 +357,34 @@ impl Aligner {
                 self.pattern.push(if weight > 1e-9 { v / weight } else { 1.0 });
             }
         }
+    }
+
+    /// The image positions of the grid points that the photometry `ph`
+    /// at `pose` (its values the last pass's) takes as covered: off the
+    /// pattern by more than [`OUTLIER_SIGMAS`] Huber scales `scale`.
+    fn find_covered(&mut self, camera: &Camera, pose: &CameraFromTag, ph: &Photometry, scale: f64) {
+        let bound = OUTLIER_SIGMAS * scale;
+        for (((&v, &tp), &x), &y) in self.values.iter().zip(&self.pattern).zip(&self.grid_x).zip(&self.grid_y) {
+            if v.is_nan() || (v - ph.gain * tp - ph.offset).abs() <= bound {
+                continue;
+            }
+            if let Some(p) = camera.project(&pose.apply(&Point3::new(x, y, 0.0)).coords) {
+                self.covered_px.push(p);
+            }
+        }
+    }
+
+    /// After an alignment with covered points ([`AlignOptions::covered`]),
+    /// the image positions (pixels) of the points it took as covered.
+    pub fn covered_points(&self) -> &[Point2<f64>] {
+        &self.covered_px
+    }
+
+    /// The straight occluder over the tag of the last alignment with
+    /// covered points, when its covered points lie along a band across the
+    /// tag ([`super::occluder::Band::fit`]).
+    pub fn covered_band(&self) -> Option<super::occluder::Band> {
+        super::occluder::Band::fit(&self.covered_px, self.tag_px)
     }
 
     /// Gain and offset fitting the image to the pattern at `pose` (least
@@ -698,6 +731,11 @@ impl Aligner {
             std::mem::swap(r, &mut state);
         }
         let end = self.photometry(camera, image, &state.pose, Some(state.scale))?;
+        self.covered_px.clear();
+        self.tag_px = tag_px;
+        if self.covered {
+            self.find_covered(camera, &state.pose, &end, state.scale);
+        }
         // The first start's cost in the end's blur and scale, for the caller's test.
         let start_cost = match start_cost {
             Some(c) if blur == options.blur_px => c,

@@ -27,6 +27,7 @@ pub use wheel::{WheelJob, WheelReader, WheelState, MIN_FIT, MIN_VALID_FRACTION};
 use crate::camera::Camera;
 use crate::decode::LOW_CONFIDENCE;
 use crate::error::{Error, Result};
+use crate::fiducial::occluder::Band;
 use crate::fiducial::pose::reprojection_error;
 use crate::fiducial::tracker::{best_of, TagSearch};
 use crate::fiducial::Corners;
@@ -130,6 +131,9 @@ pub struct PosedRobot {
     /// Its tag was not found in the frame: the pose is its pattern aligned
     /// from where its motion put it ([`PoseEstimator::follow_hidden`]).
     pub hidden: bool,
+    /// A hidden tag's straight occluder (a cable), which its wheels'
+    /// samples under it are left out by ([`crate::fiducial::occluder`]).
+    pub occluder: Option<Band>,
 }
 
 /// A frame's tag detections made ahead of its turn, and how long they took.
@@ -357,7 +361,7 @@ impl Pipeline {
             jobs.extend(wheel_readers.iter_mut().zip(&robot.wheels).enumerate().map(|(wi, (reader, wheel))| WheelTask {
                 entry,
                 at: (k, wi),
-                job: WheelJob { camera, pose: &p.pose.pose, robot, wheel, image, time_s },
+                job: WheelJob { camera, pose: &p.pose.pose, robot, wheel, image, time_s, occluder: p.occluder.as_ref() },
                 reader,
             }));
         }
@@ -437,7 +441,7 @@ impl Pipeline {
         let followed = self.poses.follow_hidden(&missed, &self.camera, image, &self.workers);
         self.time(Stage::Pose, t);
         let mut posed: Vec<PosedRobot> =
-            jobs.into_iter().zip(poses).map(|((robot, _), pose)| PosedRobot { robot, pose, hidden: false }).collect();
+            jobs.into_iter().zip(poses).map(|((robot, _), pose)| PosedRobot { robot, pose, hidden: false, occluder: None }).collect();
         for (robot, pose) in missed.into_iter().zip(followed) {
             let Some(pose) = pose else { continue };
             let r = &self.rig.robots[robot];
@@ -446,7 +450,8 @@ impl Pipeline {
             if corners.iter().flatten().all(|v| v.is_finite()) {
                 self.hidden.push((r.tag_id, Corners(corners)));
             }
-            posed.push(PosedRobot { robot, pose, hidden: true });
+            let occluder = self.poses.hidden_band(robot);
+            posed.push(PosedRobot { robot, pose, hidden: true, occluder });
         }
         posed.sort_by_key(|p| p.robot);
         Ok(posed)

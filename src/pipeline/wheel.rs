@@ -8,6 +8,7 @@ use crate::camera::Camera;
 use crate::decode::occlusion::Occlusion;
 use crate::decode::temporal::AngleFilter;
 use crate::decode::{Decoded, Decoder};
+use crate::fiducial::occluder::Band;
 use crate::fiducial::TagPose;
 use crate::geometry::CameraFromTag;
 use crate::projection::{reading_window_with, Window, WindowOptions, MIN_FACING_COS};
@@ -103,6 +104,9 @@ pub struct WheelJob<'a> {
     pub image: &'a GrayImage,
     /// The frame's time, seconds.
     pub time_s: f64,
+    /// A straight occluder over the frame (a cable seen over the hidden
+    /// tag): the window's samples under it are left out.
+    pub occluder: Option<&'a Band>,
 }
 
 /// Reads one wheel, frame after frame: the part of the pipeline after the
@@ -238,10 +242,15 @@ impl WheelReader {
 /// camera its samples (into `scratch`) and the fraction of them in the
 /// image; `None` for a window facing away, which is not sampled.
 fn sample_job(job: &WheelJob<'_>, options: &WindowOptions, scratch: &mut Scratch) -> (Window, Option<f64>) {
-    let WheelJob { camera, pose, robot, wheel, image, .. } = *job;
+    let WheelJob { camera, pose, robot, wheel, image, occluder, .. } = *job;
     let mut window = reading_window_with(camera, pose, robot, wheel, options);
     if window.facing < MIN_FACING_COS {
         return (window, None);
+    }
+    if let Some(band) = occluder {
+        for (v, p) in window.valid.iter_mut().zip(&window.points) {
+            *v = *v && !band.covers(p);
+        }
     }
     sample(image, &mut window, &mut scratch.values, &mut scratch.mask, camera.response);
     let usable = scratch.mask.iter().filter(|&&v| v).count() as f64 / scratch.mask.len().max(1) as f64;
@@ -287,8 +296,9 @@ pub fn treads_prefer(
     let mut gain = 0.0;
     let mut seen = 0u32;
     for (reader, wheel) in readers.iter_mut().zip(&robot.wheels) {
-        let fit =
-            |reader: &mut WheelReader, pose: &CameraFromTag| reader.tread_fit(&WheelJob { camera, pose, robot, wheel, image, time_s: 0.0 });
+        let fit = |reader: &mut WheelReader, pose: &CameraFromTag| {
+            reader.tread_fit(&WheelJob { camera, pose, robot, wheel, image, time_s: 0.0, occluder: None })
+        };
         if let (Some(a), Some(b)) = (fit(reader, pose), fit(reader, rival)) {
             gain += b - a;
             seen += 1;
