@@ -336,7 +336,8 @@ pub fn run(
                 }
             }
             // Live frames are never held: they are written as they are read.
-            let keep = if looks_back && live.is_none() && !stop { hold } else { 0 };
+            // (The newest frame makes `hold` while it is looked back from.)
+            let keep = if looks_back && live.is_none() && !stop { hold - 1 } else { 0 };
             while held.len() > keep {
                 if let Some((h, extra)) = held.pop_front() {
                     out.write(h, extra, pipeline, &mut summary, progress)?;
@@ -349,7 +350,8 @@ pub fn run(
         }
         Ok(())
     })();
-    // The frames still held are written whatever stopped the loop.
+    // The frames still held are written whatever stopped the loop, but a
+    // failing sink: the loop's error is then the run's, and they are lost.
     let mut first_error = result.err();
     while let Some((h, extra)) = held.pop_front() {
         if first_error.is_some() {

@@ -383,6 +383,15 @@ impl PoseEstimator {
         }
     }
 
+    /// The straight occluder (a cable) over tag `k` (rig order) where it
+    /// was last followed hidden ([`PoseEstimator::follow_hidden`]), when
+    /// the points its alignment took as covered lie along a band across
+    /// it ([`super::occluder::Band::fit`]). Only for a tag followed hidden
+    /// in the frame just posed.
+    pub fn hidden_band(&self, k: usize) -> Option<super::occluder::Band> {
+        self.aligners.get(k)?.covered_band()
+    }
+
     /// The poses of the tags `ks` (increasing), followed though their
     /// detection was missed in this frame: each from its last fit, while
     /// it was fitted in the frame before and found within [`MAX_HIDDEN_S`],
@@ -407,17 +416,6 @@ impl PoseEstimator {
         let mut poses = workers.map(slots, |(tag, aligner, previous)| follow_hidden(&frame, tag, aligner, previous, camera, image));
         poses.resize(ks.len(), None);
         poses
-    }
-}
-
-impl PoseEstimator {
-    /// The straight occluder (a cable) over tag `k` (rig order) where it
-    /// was last followed hidden ([`PoseEstimator::follow_hidden`]), when
-    /// the points its alignment took as covered lie along a band across
-    /// it ([`super::occluder::Band::fit`]). Only for a tag followed hidden
-    /// in the frame just posed.
-    pub fn hidden_band(&self, k: usize) -> Option<super::occluder::Band> {
-        self.aligners.get(k)?.covered_band()
     }
 }
 

@@ -7,8 +7,20 @@
 //! occluder (a cable strung level is a straight line in the image) and it
 //! goes on past the tag: the wheels' samples under it are left out before
 //! the treads are decoded. A blob (a hand, a gripper) is not taken for one.
+//!
+//! The band is fitted and tested in ideal pixels ([`ideal_pixel`]): the
+//! image a pinhole camera of the same focal length and centre would see,
+//! where a straight cable stays straight past the tag.
 
+use crate::camera::Camera;
 use nalgebra::{Point2, Vector2};
+
+/// Pixel `p` of `camera`'s image with the lens's distortion taken out: where
+/// a pinhole camera of the same focal length and centre sees its ray.
+pub fn ideal_pixel(camera: &Camera, p: &Point2<f64>) -> Point2<f64> {
+    let ray = camera.ray(p.x, p.y);
+    Point2::new(camera.cx + camera.fx * ray.x, camera.cy + camera.fy * ray.y)
+}
 
 /// Least covered points for a band.
 pub const MIN_POINTS: usize = 8;
@@ -24,7 +36,7 @@ pub const MARGIN_PX: f64 = 2.0;
 /// A straight band of the image covered by an occluder.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Band {
-    /// A point on its centre line, pixels.
+    /// A point on its centre line, ideal pixels ([`ideal_pixel`]).
     pub centre: Point2<f64>,
     /// The unit normal to its centre line.
     pub across: Vector2<f64>,
@@ -33,7 +45,7 @@ pub struct Band {
 }
 
 impl Band {
-    /// The band through `points` (pixels), the covered points of a tag
+    /// The band through `points` (ideal pixels), the covered points of a tag
     /// `tag_px` pixels wide, when they lie along a line across it: their
     /// principal axis, at least [`MIN_LENGTH_TAGS`] of the tag long, and a
     /// half-width (the 95th percentile of their distances from the line)
@@ -69,9 +81,14 @@ impl Band {
         })
     }
 
-    /// Whether the band covers pixel `p`.
+    /// Whether the band covers ideal pixel `p` ([`ideal_pixel`]).
     pub fn covers(&self, p: &Point2<f64>) -> bool {
         (p - self.centre).dot(&self.across).abs() <= self.half_width
+    }
+
+    /// Whether the band covers pixel `p` of `camera`'s image.
+    pub fn covers_pixel(&self, camera: &Camera, p: &Point2<f64>) -> bool {
+        self.covers(&ideal_pixel(camera, p))
     }
 }
 
@@ -109,6 +126,27 @@ mod tests {
         assert!(band.covers(&Point2::new(20.0, 60.0)));
         assert!(!band.covers(&Point2::new(200.0, 165.0)));
         assert!(!band.covers(&Point2::new(100.0, 115.0)));
+    }
+
+    #[test]
+    fn a_straight_line_through_a_distorting_lens_is_straight_in_ideal_pixels() {
+        // A line in the camera frame, seen through barrel distortion: its
+        // pixels bend, its ideal pixels do not.
+        let camera = Camera::centred(640, 480, 500.0, [-0.3, 0.1, 0.0, 0.0, 0.0]);
+        let points: Vec<Point2<f64>> =
+            (0..=20).map(|i| camera.project(&nalgebra::Vector3::new(-0.5 + 0.05 * f64::from(i), 0.3, 1.0)).unwrap()).collect();
+        let bend = |p: &[Point2<f64>]| {
+            let (a, b) = (p[0], p[p.len() - 1]);
+            let n = Vector2::new(a.y - b.y, b.x - a.x).normalize();
+            p.iter().map(|q| (q - a).dot(&n).abs()).fold(0.0f64, f64::max)
+        };
+        let ideal: Vec<Point2<f64>> = points.iter().map(|p| ideal_pixel(&camera, p)).collect();
+        assert!(bend(&points) > 5.0, "the lens bends the line by {:.2} px", bend(&points));
+        assert!(bend(&ideal) < 1e-6, "ideal pixels bend it by {:.2e} px", bend(&ideal));
+        let band = Band::fit(&ideal[8..13], 10.0).map(|b| b.covers_pixel(&camera, &points[0]));
+        assert_eq!(band, None, "five points are too few");
+        let band = Band::fit(&ideal[6..15], 40.0).expect("a band");
+        assert!(band.covers_pixel(&camera, &points[0]) && band.covers_pixel(&camera, &points[20]));
     }
 
     #[test]

@@ -359,23 +359,26 @@ impl Aligner {
         }
     }
 
-    /// The image positions of the grid points that the photometry `ph`
-    /// at `pose` (its values the last pass's) takes as covered: off the
-    /// pattern by more than [`OUTLIER_SIGMAS`] Huber scales `scale`.
+    /// Where the grid points lie that the photometry `ph` at `pose` (its
+    /// values the last pass's) takes as covered, off the pattern by more
+    /// than [`OUTLIER_SIGMAS`] Huber scales `scale`: in the ideal pixels of
+    /// [`super::occluder::ideal_pixel`].
     fn find_covered(&mut self, camera: &Camera, pose: &CameraFromTag, ph: &Photometry, scale: f64) {
         let bound = OUTLIER_SIGMAS * scale;
         for (((&v, &tp), &x), &y) in self.values.iter().zip(&self.pattern).zip(&self.grid_x).zip(&self.grid_y) {
             if v.is_nan() || (v - ph.gain * tp - ph.offset).abs() <= bound {
                 continue;
             }
-            if let Some(p) = camera.project(&pose.apply(&Point3::new(x, y, 0.0)).coords) {
-                self.covered_px.push(p);
+            let p = pose.apply(&Point3::new(x, y, 0.0));
+            if p.z > 1e-9 {
+                self.covered_px.push(Point2::new(camera.cx + camera.fx * p.x / p.z, camera.cy + camera.fy * p.y / p.z));
             }
         }
     }
 
     /// After an alignment with covered points ([`AlignOptions::covered`]),
-    /// the image positions (pixels) of the points it took as covered.
+    /// where the points lie that it took as covered, in ideal pixels (the
+    /// lens's distortion taken out: [`super::occluder::ideal_pixel`]).
     pub fn covered_points(&self) -> &[Point2<f64>] {
         &self.covered_px
     }
@@ -637,6 +640,7 @@ impl Aligner {
         starts: &[CameraFromTag],
         options: &AlignOptions,
     ) -> Option<PhotometricFit> {
+        self.covered_px.clear();
         let first = starts.first()?;
         self.covered = options.covered;
         self.response = camera.response.curve();
@@ -731,7 +735,6 @@ impl Aligner {
             std::mem::swap(r, &mut state);
         }
         let end = self.photometry(camera, image, &state.pose, Some(state.scale))?;
-        self.covered_px.clear();
         self.tag_px = tag_px;
         if self.covered {
             self.find_covered(camera, &state.pose, &end, state.scale);

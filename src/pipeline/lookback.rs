@@ -11,10 +11,14 @@
 //! newest [`FOUND_FRAMES`] frames and not in the one before them, a
 //! pipeline of that robot alone, with the forward pipeline's settings (its
 //! exposure and floor once known), reads the held frames from the newest
-//! back, with time running backwards, and each frame it poses the robot in
-//! gets that reading. It stops at the first frame it loses the robot in,
-//! at one the forward pass posed it in, at a frame that could not be read,
-//! or at the oldest frame held.
+//! back, with time running backwards, and each frame without the robot that
+//! it poses the robot in gets that reading. It goes on through a frame the
+//! forward pass posed the robot in alone (a single sighting between two
+//! hidden stretches) and stops at the first frame it loses the robot in or
+//! poses its tag reaching the image's edge (a robot coming into view), at
+//! [`FOUND_FRAMES`] frames in a row that the forward pass posed it in (the
+//! frames before those were looked back through when they were read), at a
+//! frame that could not be read, or at the oldest frame held.
 //!
 //! The forward pass is not changed by it: every reading it makes is
 //! written as it was made, and the lookback only adds robots to frames
@@ -27,13 +31,14 @@ use crate::error::Result;
 use crate::fiducial::pose::tag_corner_points;
 use crate::fiducial::Floor;
 use crate::geometry::CameraFromTag;
-use crate::readings::{FrameRead, RobotReading};
+use crate::readings::{FrameRead, RobotReading, WheelWindow};
 use crate::rig::{Rig, Robot};
 use image::GrayImage;
 use std::collections::VecDeque;
 
-/// Frames `codewheel read` holds back by default (2 s at 30 frames/s): a
-/// robot found again is followed back through up to this many frames.
+/// Frames `codewheel read` holds by default (2 s at 30 frames/s), the
+/// newest among them: a robot found again in the newest is followed back
+/// through the others.
 pub const DEFAULT_LOOKBACK_FRAMES: usize = 60;
 /// Most bytes of frames held back: a large frame holds fewer (1080p's 60
 /// frames take 124 MB; 4K holds 16 frames).
@@ -42,6 +47,9 @@ pub const MAX_HELD_BYTES: usize = 128 << 20;
 /// it is followed back from them: the second gives the motion that a tag
 /// followed hidden needs.
 pub const FOUND_FRAMES: usize = 2;
+/// Fewest frames a lookback holds: the frames a robot is found in and one
+/// before them.
+pub const MIN_LOOKBACK_FRAMES: usize = FOUND_FRAMES + 1;
 
 /// A frame read and not yet written.
 #[derive(Debug)]
@@ -56,8 +64,9 @@ pub struct Held {
     pub read: FrameRead,
 }
 
-/// The frames to hold for `asked` frames of `width` x `height` pixels:
-/// `asked`, or fewer when they would take more than [`MAX_HELD_BYTES`].
+/// The frames to hold for `asked` frames of `width` x `height` pixels
+/// (the newest, looked back from, among them): `asked`, or fewer when
+/// they would take more than [`MAX_HELD_BYTES`].
 pub fn frames_to_hold(asked: usize, width: u32, height: u32) -> usize {
     let bytes = (width as usize).saturating_mul(height as usize).max(1);
     asked.min(MAX_HELD_BYTES / bytes)
@@ -155,19 +164,51 @@ fn tag_in_image(camera: &Camera, robot: &Robot, reading: &RobotReading) -> bool 
 
 /// Adds robot `k`'s `reading` and its wheels' `windows` (numbered as the
 /// robot alone's) to `held`, in rig order.
-fn insert_robot(rig: &Rig, held: &mut Held, reading: RobotReading, windows: Vec<crate::readings::WheelWindow>, k: usize) {
+fn insert_robot(rig: &Rig, held: &mut Held, reading: RobotReading, windows: Vec<WheelWindow>, k: usize) {
     let index_of = |r: &RobotReading| rig.robots.iter().position(|x| x.tag_id == r.tag_id).unwrap_or(usize::MAX);
     let robots = &mut held.read.readings.robots;
     let at = robots.iter().position(|r| index_of(r) > k).unwrap_or(robots.len());
     robots.insert(at, reading);
     let all = &mut held.read.windows;
-    all.extend(windows.into_iter().map(|w| crate::readings::WheelWindow { robot: k, ..w }));
+    all.extend(windows.into_iter().map(|w| WheelWindow { robot: k, ..w }));
     all.sort_by_key(|w| (w.robot, w.wheel));
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::readings::FrameReadings;
+
+    #[test]
+    fn a_robot_followed_back_goes_in_rig_order_with_its_windows() {
+        let demo = Rig::load(concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/demo/rig.json")).unwrap();
+        let robot = |id: i32| crate::rig::Robot { name: format!("r{id}"), tag_id: id, ..demo.robots[0].clone() };
+        let rig = Rig { tag_family: demo.tag_family.clone(), robots: vec![robot(4), robot(7), robot(9)] };
+        let reading = |id: i32| RobotReading::posed(&format!("r{id}"), id, [0.0; 3], [0.0, 0.0, 1.0], Vec::new());
+        let window = |robot: usize, wheel: usize| WheelWindow {
+            robot,
+            wheel,
+            window: crate::projection::Window {
+                alpha_start: 0.0,
+                per_bit: 3,
+                len: 0,
+                lines: 1,
+                points: Vec::new(),
+                valid: Vec::new(),
+                facing: 1.0,
+            },
+        };
+        let readings = FrameReadings { robots: vec![reading(4), reading(9)], ..FrameReadings::default() };
+        let windows = vec![window(0, 0), window(0, 1), window(2, 0), window(2, 1)];
+        let mut held = Held { frame: 3, time_s: 0.1, image: None, read: FrameRead { readings, windows } };
+        // The robot alone numbers its windows 0.
+        insert_robot(&rig, &mut held, reading(7), vec![window(0, 0), window(0, 1)], 1);
+        let ids: Vec<i32> = held.read.readings.robots.iter().map(|r| r.tag_id).collect();
+        assert_eq!(ids, [4, 7, 9]);
+        let at: Vec<(usize, usize)> = held.read.windows.iter().map(|w| (w.robot, w.wheel)).collect();
+        assert_eq!(at, [(0, 0), (0, 1), (1, 0), (1, 1), (2, 0), (2, 1)]);
+        assert!(has_robot(&held, 7) && !has_robot(&held, 5));
+    }
 
     #[test]
     fn a_large_frame_holds_fewer() {

@@ -249,7 +249,7 @@ fn sample_job(job: &WheelJob<'_>, options: &WindowOptions, scratch: &mut Scratch
     }
     if let Some(band) = occluder {
         for (v, p) in window.valid.iter_mut().zip(&window.points) {
-            *v = *v && !band.covers(p);
+            *v = *v && !band.covers_pixel(camera, p);
         }
     }
     sample(image, &mut window, &mut scratch.values, &mut scratch.mask, camera.response);
@@ -433,5 +433,56 @@ fn read_past_occluder(decoded: Decoded, expected: Option<f64>, smeared: bool, de
         // the same place more surely than with the covered samples.
         Some(d) if apart(d.shift, shift) <= p && (apart(shift, decoded.shift) > p || d.confidence >= decoded.confidence) => d,
         _ => decode(decoder, mask).unwrap_or(decoded),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline::ReaderOptions;
+    use crate::sim::scene::{camera_pose, trajectory};
+    use crate::sim::{NoiseConfig, SceneOptions, SimConfig, Simulator};
+    use nalgebra::{Point2, Vector2};
+    use rand::SeedableRng;
+
+    #[test]
+    fn the_samples_under_an_occluders_band_are_left_out() {
+        let root = |p: &str| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(p);
+        let camera = Camera::load(root("calib/sim-640x480.yaml")).unwrap();
+        let rig = crate::rig::Rig::load(root("fixtures/demo/rig.json")).unwrap();
+        let config = SimConfig { noise: NoiseConfig::paper(0.3), ..SimConfig::default() };
+        let mut sim = Simulator::new(camera.clone(), camera_pose(0.8, 0.0), rig.clone(), config).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let states =
+            trajectory(sim.camera(), sim.camera_from_world(), sim.rig(), &SceneOptions::default(), 1, 30.0, 0.1, &mut rng).unwrap();
+        let frame = sim.render(0, &states[0], &mut rng).unwrap();
+        let (robot, pose) = (&rig.robots[0], frame.reader_poses[0]);
+        let wheel = &robot.wheels[0];
+        let job = WheelJob { camera: &camera, pose: &pose, robot, wheel, image: &frame.image, time_s: 0.0, occluder: None };
+        let read = |band: Option<&Band>| {
+            let mut reader = ReaderOptions::BEST.wheel_reader(wheel, 0.2);
+            reader.read(&WheelJob { occluder: band, ..job })
+        };
+        let (plain, window) = read(None);
+        assert_eq!(plain.status, WheelStatus::Ok);
+        // A band across the window's middle, a quarter of its length wide.
+        let (a, b) = (window.points[0], window.points[window.points.len() - 1]);
+        let along = (b - a).normalize();
+        let centre = crate::fiducial::occluder::ideal_pixel(&camera, &Point2::from((a.coords + b.coords) / 2.0));
+        let band = Band { centre, across: along, half_width: (b - a).norm() / 8.0 };
+        let (masked, masked_window) = read(Some(&band));
+        let left_out = window.valid.iter().zip(&masked_window.valid).filter(|(&w, &m)| w && !m).count();
+        let usable = window.valid.iter().filter(|&&v| v).count();
+        assert!(left_out * 6 >= usable && left_out * 3 <= usable, "{left_out} of {usable} points left out");
+        for (p, (&w, &m)) in window.points.iter().zip(window.valid.iter().zip(&masked_window.valid)) {
+            assert_eq!(w && !band.covers_pixel(&camera, p), m, "{p:?}");
+        }
+        // Read from the rest, where the plain window reads.
+        let (x, y) = (plain.angle_rad.unwrap(), masked.angle_rad.unwrap());
+        let bit = TAU / wheel.codebook.length() as f64;
+        assert!(((x - y + TAU / 2.0).rem_euclid(TAU) - TAU / 2.0).abs() < 0.5 * bit, "{x} against {y}");
+        // A band over all of it leaves nothing to read.
+        let all = Band { centre, across: Vector2::new(1.0, 0.0), half_width: 1e4 };
+        assert_eq!(read(Some(&all)).0.status, WheelStatus::NotVisible);
     }
 }

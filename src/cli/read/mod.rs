@@ -33,8 +33,8 @@ pub struct ReadArgs {
     /// Camera calibration (default with no INPUT: calib/sim-640x480.yaml).
     #[arg(long)]
     calib: Option<PathBuf>,
-    /// Readings as JSON Lines (one line per frame, flushed as it is written: a file's
-    /// --lookback frames after it is read, a live source's at once); stdout without it.
+    /// Readings as JSON Lines (one line per frame, flushed as it is written: a video's
+    /// up to --lookback frames after it is read, a live source's at once); stdout without it.
     /// Each output file is locked for the run: a second run on it is refused.
     /// Ctrl-C or SIGTERM stops after the current frame with every output finished (exit 130/143).
     #[arg(long)]
@@ -92,13 +92,15 @@ pub struct ReadArgs {
     /// Stop after this many frames.
     #[arg(long)]
     max_frames: Option<u64>,
-    /// Frames of a file held back before they are written (default 60, 2 s
-    /// at 30 frames/s; 0: none): a robot found after frames it was missing
-    /// in (its tag under a cable at the start, say) is followed back
-    /// through them, and its readings there are added. The frames read
-    /// before are written unchanged, up to this many frames late. Not for
-    /// live sources, whose frames are written as they are read, nor for
-    /// images read one by one (the blur reader).
+    /// Frames of a video held before they are written (default 60, 2 s at
+    /// 30 frames/s; at most 128 MB of them, so 16 at 4K; 0: none, else at
+    /// least 3): a robot found after frames it was missing in (its tag
+    /// under a cable at the start, say) is followed back through them, and
+    /// its readings there are added. The frames read before are written
+    /// unchanged, up to this many frames late. For the readers that follow
+    /// frames (motion, track): not for images read one by one with the
+    /// blur reader, nor for live sources, whose frames are written as they
+    /// are read.
     #[arg(long, value_name = "FRAMES")]
     lookback: Option<usize>,
     /// Worker threads for the robots of a frame (0: one per core). Each

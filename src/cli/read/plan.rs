@@ -87,6 +87,13 @@ impl<'a> ReadPlan<'a> {
                 "--width, --height and --device-fps ask a V4L2 device; {input_spec} sends the size and rate its camera or pipeline makes"
             );
         }
+        if a.lookback.is_some_and(|f| f > 0 && f < codewheel::pipeline::lookback::MIN_LOOKBACK_FRAMES) {
+            bail!(
+                "--lookback {}: 0 (none) or at least {} frames (the two a robot is found in and one before them)",
+                a.lookback.unwrap_or(0),
+                codewheel::pipeline::lookback::MIN_LOOKBACK_FRAMES
+            );
+        }
         if live && a.lookback.is_some_and(|f| f > 0) {
             bail!("--lookback is for files: a live source's frames are written as they are read, never held back");
         }
