@@ -270,6 +270,7 @@ pub fn run(
     progress: &mut dyn Progress,
 ) -> Result<Summary> {
     let annotate = sinks.iter().any(|s| s.wants_annotation());
+    let windows = sinks.iter().any(|s| s.wants_windows());
     let started = Instant::now();
     let mut summary = Summary::default();
     let mut last_time = 0.0;
@@ -326,6 +327,11 @@ pub fn run(
                 }
             };
             let stop = out_of_resources.is_some();
+            // A frame held back keeps its windows only for a sink that reads them.
+            let mut read = read;
+            if !windows {
+                read.windows = Vec::new();
+            }
             let extra = Extra { live, damaged: frame.damaged, out_of_resources };
             held.push_back((Held { frame: frame.index, time_s: frame.time_s, image, read }, extra));
             if looks_back && live.is_none() {

@@ -283,6 +283,11 @@ impl FoxgloveServer {
 }
 
 impl Sink for FoxgloveServer {
+    /// A client watching the images gets the frame drawn from its windows.
+    fn wants_windows(&self) -> bool {
+        true
+    }
+
     fn write(&mut self, frame: &SinkFrame<'_>, _warn: &mut dyn FnMut(&str)) -> Result<()> {
         // The frame is drawn here only when a client watches the images and no other sink drew it.
         let drawn;

@@ -48,6 +48,13 @@ pub trait Sink {
         false
     }
 
+    /// Whether this sink reads [`SinkFrame::windows`] (to draw the frame
+    /// itself); without any that does, the reading loop does not keep them
+    /// for frames it holds back.
+    fn wants_windows(&self) -> bool {
+        self.wants_annotation()
+    }
+
     /// Takes one frame; `warn` reports what is worth saying but no reason
     /// to stop (a lost datagram).
     ///
@@ -70,6 +77,10 @@ pub trait Sink {
 impl<S: Sink + ?Sized> Sink for &mut S {
     fn wants_annotation(&self) -> bool {
         (**self).wants_annotation()
+    }
+
+    fn wants_windows(&self) -> bool {
+        (**self).wants_windows()
     }
 
     fn write(&mut self, frame: &SinkFrame<'_>, warn: &mut dyn FnMut(&str)) -> Result<()> {
