@@ -315,7 +315,7 @@ pub fn run(
             // frames after it would fail the same way, and a run of skipped
             // frames is no success.
             let mut out_of_resources = None;
-            let (read, image) = match read {
+            let (mut read, image) = match read {
                 Ok((r, img)) => (r, Some(img)),
                 Err(e) => {
                     summary.skipped += 1;
@@ -326,24 +326,24 @@ pub fn run(
                     (FrameRead { readings, windows: Vec::new() }, None)
                 }
             };
+            // Live frames are never held: they are written as they are read.
+            let holds = looks_back && live.is_none();
             let stop = out_of_resources.is_some();
             // A frame held back keeps its windows only for a sink that reads them.
-            let mut read = read;
             if !windows {
                 read.windows = Vec::new();
             }
             let extra = Extra { live, damaged: frame.damaged, out_of_resources };
             held.push_back((Held { frame: frame.index, time_s: frame.time_s, image, read }, extra));
-            if looks_back && live.is_none() {
+            if holds {
                 // A robot that cannot be followed back keeps the frames as read.
                 match lookback::look_back(pipeline, &mut held) {
                     Ok(added) => summary.looked_back += added,
                     Err(e) => progress.warn(&format!("frame {}: a robot found again could not be followed back: {e}", frame.index)),
                 }
             }
-            // Live frames are never held: they are written as they are read.
-            // (The newest frame makes `hold` while it is looked back from.)
-            let keep = if looks_back && live.is_none() && !stop { hold - 1 } else { 0 };
+            // The newest frame makes `hold` while it is looked back from.
+            let keep = if holds && !stop { hold - 1 } else { 0 };
             while held.len() > keep {
                 if let Some((h, extra)) = held.pop_front() {
                     out.write(h, extra, pipeline, &mut summary, progress)?;

@@ -2,7 +2,7 @@
 //! lies over the tag and, beside it, over a tread. Where the tag is
 //! followed under it ([`super::PoseEstimator::follow_hidden`]), the
 //! alignment tells which of the tag's points the occluder covers (they fit
-//! no pattern: [`super::photometric::Aligner::covered_points`]). When those
+//! no pattern: [`super::photometric::Aligner::covered_band`]). When those
 //! points form a long, narrow band across the tag, the band is a straight
 //! occluder (a cable strung level is a straight line in the image) and it
 //! goes on past the tag: the wheels' samples under it are left out before
@@ -13,13 +13,25 @@
 //! where a straight cable stays straight past the tag.
 
 use crate::camera::Camera;
-use nalgebra::{Point2, Vector2};
+use nalgebra::{Point2, Vector2, Vector3};
 
 /// Pixel `p` of `camera`'s image with the lens's distortion taken out: where
 /// a pinhole camera of the same focal length and centre sees its ray.
 pub fn ideal_pixel(camera: &Camera, p: &Point2<f64>) -> Point2<f64> {
     let ray = camera.ray(p.x, p.y);
-    Point2::new(camera.cx + camera.fx * ray.x, camera.cy + camera.fy * ray.y)
+    pinhole(camera, ray.x, ray.y)
+}
+
+/// Where `camera`'s pinhole (its focal length and centre, no distortion)
+/// sees the point `p` of the camera frame, in ideal pixels
+/// ([`ideal_pixel`]); `None` when it is not in front of the camera.
+pub fn ideal_projection(camera: &Camera, p: &Vector3<f64>) -> Option<Point2<f64>> {
+    (p.z > 1e-9).then(|| pinhole(camera, p.x / p.z, p.y / p.z))
+}
+
+/// The pixel of `camera`'s pinhole at normalised coordinates `(x, y)`.
+fn pinhole(camera: &Camera, x: f64, y: f64) -> Point2<f64> {
+    Point2::new(camera.cx + camera.fx * x, camera.cy + camera.fy * y)
 }
 
 /// Least covered points for a band.

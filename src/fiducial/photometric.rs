@@ -361,26 +361,18 @@ impl Aligner {
 
     /// Where the grid points lie that the photometry `ph` at `pose` (its
     /// values the last pass's) takes as covered, off the pattern by more
-    /// than [`OUTLIER_SIGMAS`] Huber scales `scale`: in the ideal pixels of
-    /// [`super::occluder::ideal_pixel`].
+    /// than [`OUTLIER_SIGMAS`] Huber scales `scale`, in ideal pixels
+    /// ([`super::occluder::ideal_projection`]).
     fn find_covered(&mut self, camera: &Camera, pose: &CameraFromTag, ph: &Photometry, scale: f64) {
         let bound = OUTLIER_SIGMAS * scale;
         for (((&v, &tp), &x), &y) in self.values.iter().zip(&self.pattern).zip(&self.grid_x).zip(&self.grid_y) {
             if v.is_nan() || (v - ph.gain * tp - ph.offset).abs() <= bound {
                 continue;
             }
-            let p = pose.apply(&Point3::new(x, y, 0.0));
-            if p.z > 1e-9 {
-                self.covered_px.push(Point2::new(camera.cx + camera.fx * p.x / p.z, camera.cy + camera.fy * p.y / p.z));
+            if let Some(p) = super::occluder::ideal_projection(camera, &pose.apply(&Point3::new(x, y, 0.0)).coords) {
+                self.covered_px.push(p);
             }
         }
-    }
-
-    /// After an alignment with covered points ([`AlignOptions::covered`]),
-    /// where the points lie that it took as covered, in ideal pixels (the
-    /// lens's distortion taken out: [`super::occluder::ideal_pixel`]).
-    pub fn covered_points(&self) -> &[Point2<f64>] {
-        &self.covered_px
     }
 
     /// The straight occluder over the tag of the last alignment with
